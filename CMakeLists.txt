@@ -1,0 +1,94 @@
+cmake_minimum_required(VERSION 3.20)
+project(HetNet VERSION 0.1.0 LANGUAGES CXX
+        DESCRIPTION "Heterogeneous graph neural networks and multi-agent RL, in C++")
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(HETNET_NATIVE   "Compile for this machine's CPU (-march=native); turn off for portable binaries" ON)
+option(HETNET_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+option(HETNET_TESTS    "Build the Catch2 test suite" ON)
+option(HETNET_BENCH    "Build hetnet-bench" ON)
+
+include(GNUInstallDirs)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(OpenMP REQUIRED)
+find_package(CLI11 CONFIG REQUIRED)
+
+# GCC 12 reports false positives inside Eigen's AVX-512 intrinsics and libstdc++'s char_traits.
+set(HETNET_WARNINGS -Wall -Wextra)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  list(APPEND HETNET_WARNINGS -Wno-maybe-uninitialized -Wno-restrict)
+endif()
+
+if(HETNET_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+# ---------------------------------------------------------------- the library
+set(HETNET_HEADER_DIRS autograd graph layers rl env)
+add_library(hetnetcore
+  autograd/tape.cpp
+  autograd/ops.cpp
+  autograd/nn.cpp
+  autograd/optim.cpp
+)
+add_library(HetNet::core ALIAS hetnetcore)
+target_include_directories(hetnetcore PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/hetnet>)
+target_link_libraries(hetnetcore PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX)
+target_compile_options(hetnetcore PRIVATE ${HETNET_WARNINGS})
+if(HETNET_NATIVE)
+  # PUBLIC: Eigen's vector alignment must agree between the library and its users.
+  target_compile_options(hetnetcore PUBLIC -march=native)
+endif()
+set_target_properties(hetnetcore PROPERTIES OUTPUT_NAME hetnet POSITION_INDEPENDENT_CODE ON)
+
+# ---------------------------------------------------------------- programs
+add_executable(hetnet cli/main.cpp)
+target_link_libraries(hetnet PRIVATE hetnetcore CLI11::CLI11)
+target_compile_options(hetnet PRIVATE ${HETNET_WARNINGS})
+target_compile_definitions(hetnet PRIVATE HETNET_VERSION="${PROJECT_VERSION}"
+  HETNET_BUILD_TYPE="${CMAKE_BUILD_TYPE}" HETNET_NATIVE_STR="$<IF:$<BOOL:${HETNET_NATIVE}>,on,off>")
+
+if(HETNET_BENCH)
+  add_executable(hetnet-bench
+    bench/main.cpp
+    bench/harness.cpp
+    bench/bench_autograd.cpp
+  )
+  target_link_libraries(hetnet-bench PRIVATE hetnetcore CLI11::CLI11)
+  target_compile_options(hetnet-bench PRIVATE ${HETNET_WARNINGS})
+endif()
+
+# ---------------------------------------------------------------- tests
+if(HETNET_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+
+# ---------------------------------------------------------------- install + package config
+include(CMakePackageConfigHelpers)
+install(TARGETS hetnetcore EXPORT HetNetTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(TARGETS hetnet RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+foreach(dir ${HETNET_HEADER_DIRS})
+  install(DIRECTORY ${dir}/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/hetnet/${dir}
+          FILES_MATCHING PATTERN "*.h")
+endforeach()
+install(EXPORT HetNetTargets NAMESPACE HetNet:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/HetNet)
+set_target_properties(hetnetcore PROPERTIES EXPORT_NAME core)
+configure_package_config_file(cmake/HetNetConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/HetNetConfig.cmake
+                              INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/HetNet)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/HetNetConfigVersion.cmake
+                                 COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/HetNetConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/HetNetConfigVersion.cmake
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/HetNet)

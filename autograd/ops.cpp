@@ -1,0 +1,482 @@
+// autograd/ops.cpp — every op: checks, forward, and its backward beside it.
+#include "autograd/ops.h"
+
+#include <cmath>
+#include <string>
+
+namespace hn {
+namespace {
+
+template <class T>
+Mat<T>& value_of(const Var<T>& v) {
+    return v.tape().node(v.id()).value;
+}
+
+[[noreturn]] void fail(const char* op, const std::string& what) {
+    throw ShapeError(std::string(op) + ": " + what);
+}
+
+template <class T>
+void check_broadcast(const char* op, const Var<T>& a, const Var<T>& b) {
+    const Mat<T>& A = a.value();
+    const Mat<T>& B = b.value();
+    bool rows_ok = B.rows() == A.rows() || B.rows() == 1;
+    bool cols_ok = B.cols() == A.cols() || B.cols() == 1;
+    if (!rows_ok || !cols_ok)
+        fail(op, shape_str(A) + " and " + shape_str(B) +
+                     ": the second operand must be (N,F), (1,F), (N,1) or (1,1) for a first of (N,F)");
+}
+
+// dst (=|+=) op(A, B) with B broadcast to A's shape (B is (N,F), (1,F),
+// (N,1) or (1,1)). Each case is written out so every row stays vectorised;
+// Eigen's replicate() would pay a modulo per packet. `op` combines two array
+// expressions, or an array expression and a scalar.
+template <bool Accumulate, class T, class Op>
+void apply_broadcast(Mat<T>& dst, const Mat<T>& A, const Mat<T>& B, Op op) {
+    if constexpr (!Accumulate) dst.resize(A.rows(), A.cols());
+    auto put = [](auto&& d, auto&& expr) {
+        if constexpr (Accumulate) d += expr;
+        else d = expr;
+    };
+    if (B.rows() == A.rows() && B.cols() == A.cols()) {
+        put(dst.array(), op(A.array(), B.array()));
+    } else if (B.rows() == 1 && B.cols() == A.cols()) {
+        for (Eigen::Index r = 0; r < A.rows(); ++r) put(dst.row(r).array(), op(A.row(r).array(), B.row(0).array()));
+    } else if (B.cols() == 1 && B.rows() == A.rows()) {
+        for (Eigen::Index r = 0; r < A.rows(); ++r) put(dst.row(r).array(), op(A.row(r).array(), B(r, 0)));
+    } else {
+        put(dst.array(), op(A.array(), B(0, 0)));
+    }
+}
+
+const auto plus = [](auto x, auto y) { return x + y; };
+const auto minus = [](auto x, auto y) { return x - y; };
+const auto times = [](auto x, auto y) { return x * y; };
+
+// dst += G summed down to dst's shape (the adjoint of broadcast).
+template <class T, class G>
+void acc_reduced(Mat<T>& dst, const G& g) {
+    if (dst.rows() == g.rows() && dst.cols() == g.cols())
+        dst += g;
+    else if (dst.rows() == 1 && dst.cols() == g.cols())
+        dst += g.colwise().sum();
+    else if (dst.cols() == 1 && dst.rows() == g.rows())
+        dst += g.rowwise().sum();
+    else
+        dst(0, 0) += g.sum();
+}
+
+// Throws if some idx[e] is outside [0, n); `where` describes n for the message
+// (built only on failure, so the hot path allocates nothing).
+template <class Where>
+void check_indices(const char* op, const std::vector<int>& idx, Eigen::Index n, Where where) {
+    for (size_t e = 0; e < idx.size(); ++e)
+        if (idx[e] < 0 || idx[e] >= n)
+            fail(op, "index " + std::to_string(idx[e]) + " at position " + std::to_string(e) +
+                         " is outside [0, " + std::to_string(n) + ") " + where());
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------- matmul
+template <class T>
+Var<T> matmul(const Var<T>& a, const Var<T>& b) {
+    Tape<T>& t = a.tape();
+    if (a.cols() != b.rows())
+        fail("matmul", shape_str(a.value()) + " * " + shape_str(b.value()) + ": inner sizes differ");
+    Var<T> out = t.push("matmul", [](Tape<T>& t, Node<T>& n) {
+        if (t.needs_grad(n.in[0])) t.accumulate(n.in[0], n.grad * t.value(n.in[1]).transpose());
+        if (t.needs_grad(n.in[1])) t.accumulate(n.in[1], t.value(n.in[0]).transpose() * n.grad);
+    }, {a, b});
+    value_of(out).noalias() = a.value() * b.value();
+    return out;
+}
+
+template <class T>
+Var<T> affine(const Var<T>& x, const Var<T>& W, const Var<T>& b) {
+    Tape<T>& t = x.tape();
+    if (x.cols() != W.rows() || b.rows() != 1 || b.cols() != W.cols())
+        fail("affine", shape_str(x.value()) + " * " + shape_str(W.value()) + " + " + shape_str(b.value()) +
+                           ": need x (N,K), W (K,M), b (1,M)");
+    Var<T> out = t.push("affine", [](Tape<T>& t, Node<T>& n) {
+        if (t.needs_grad(n.in[0])) t.accumulate(n.in[0], n.grad * t.value(n.in[1]).transpose());
+        if (t.needs_grad(n.in[1])) t.accumulate(n.in[1], t.value(n.in[0]).transpose() * n.grad);
+        if (t.needs_grad(n.in[2])) t.accumulate(n.in[2], n.grad.colwise().sum());
+    }, {x, W, b});
+    Mat<T>& y = value_of(out);
+    y.noalias() = x.value() * W.value();
+    y.rowwise() += b.value().row(0);
+    return out;
+}
+
+// ---------------------------------------------------------------- add / sub / mul
+template <class T>
+Var<T> add(const Var<T>& a, const Var<T>& b) {
+    Tape<T>& t = a.tape();
+    check_broadcast("add", a, b);
+    Var<T> out = t.push("add", [](Tape<T>& t, Node<T>& n) {
+        if (t.needs_grad(n.in[0])) t.accumulate(n.in[0], n.grad);
+        if (t.needs_grad(n.in[1])) acc_reduced(t.grad_of(n.in[1]), n.grad);
+    }, {a, b});
+    apply_broadcast<false>(value_of(out), a.value(), b.value(), plus);
+    return out;
+}
+
+template <class T>
+Var<T> sub(const Var<T>& a, const Var<T>& b) {
+    Tape<T>& t = a.tape();
+    check_broadcast("sub", a, b);
+    Var<T> out = t.push("sub", [](Tape<T>& t, Node<T>& n) {
+        if (t.needs_grad(n.in[0])) t.accumulate(n.in[0], n.grad);
+        if (t.needs_grad(n.in[1])) acc_reduced(t.grad_of(n.in[1]), -n.grad);
+    }, {a, b});
+    apply_broadcast<false>(value_of(out), a.value(), b.value(), minus);
+    return out;
+}
+
+template <class T>
+Var<T> mul(const Var<T>& a, const Var<T>& b) {
+    Tape<T>& t = a.tape();
+    check_broadcast("mul", a, b);
+    Var<T> out = t.push("mul", [](Tape<T>& t, Node<T>& n) {
+        const Mat<T>& A = t.value(n.in[0]);
+        const Mat<T>& B = t.value(n.in[1]);
+        if (t.needs_grad(n.in[0])) {
+            bool fresh;
+            Mat<T>& ga = t.grad_slot(n.in[0], fresh);
+            if (fresh) apply_broadcast<false>(ga, n.grad, B, times);
+            else apply_broadcast<true>(ga, n.grad, B, times);
+        }
+        if (t.needs_grad(n.in[1])) acc_reduced(t.grad_of(n.in[1]), n.grad.cwiseProduct(A));
+    }, {a, b});
+    apply_broadcast<false>(value_of(out), a.value(), b.value(), times);
+    return out;
+}
+
+template <class T>
+Var<T> scale(const Var<T>& a, T s) {
+    Tape<T>& t = a.tape();
+    Var<T> out = t.push("scale", [](Tape<T>& t, Node<T>& n) { t.accumulate(n.in[0], n.s0 * n.grad); }, {a});
+    t.node(out.id()).s0 = s;
+    value_of(out) = s * a.value();
+    return out;
+}
+
+template <class T>
+Var<T> add_scalar(const Var<T>& a, T s) {
+    Tape<T>& t = a.tape();
+    Var<T> out = t.push("add_scalar", [](Tape<T>& t, Node<T>& n) { t.accumulate(n.in[0], n.grad); }, {a});
+    value_of(out) = a.value().array() + s;
+    return out;
+}
+
+// ---------------------------------------------------------------- activations
+template <class T>
+Var<T> relu(const Var<T>& a) {
+    Tape<T>& t = a.tape();
+    Var<T> out = t.push("relu", [](Tape<T>& t, Node<T>& n) {
+        t.accumulate(n.in[0], (t.value(n.in[0]).array() > T(0)).select(n.grad.array(), T(0)));
+    }, {a});
+    value_of(out) = a.value().cwiseMax(T(0));
+    return out;
+}
+
+template <class T>
+Var<T> leaky_relu(const Var<T>& a, T slope) {
+    Tape<T>& t = a.tape();
+    Var<T> out = t.push("leaky_relu", [](Tape<T>& t, Node<T>& n) {
+        t.accumulate(n.in[0], (t.value(n.in[0]).array() > T(0)).select(n.grad.array(), n.s0 * n.grad.array()));
+    }, {a});
+    t.node(out.id()).s0 = slope;
+    value_of(out) = (a.value().array() > T(0)).select(a.value().array(), slope * a.value().array());
+    return out;
+}
+
+template <class T>
+Var<T> elu(const Var<T>& a, T alpha) {
+    Tape<T>& t = a.tape();
+    Var<T> out = t.push("elu", [](Tape<T>& t, Node<T>& n) {
+        // d/dx = 1 for x > 0, alpha * e^x = y + alpha otherwise
+        t.accumulate(n.in[0], (t.value(n.in[0]).array() > T(0))
+                                          .select(n.grad.array(), n.grad.array() * (n.value.array() + n.s0)));
+    }, {a});
+    t.node(out.id()).s0 = alpha;
+    const auto x = a.value().array();
+    value_of(out) = (x > T(0)).select(x, alpha * (x.exp() - T(1)));
+    return out;
+}
+
+template <class T>
+Var<T> tanh(const Var<T>& a) {
+    Tape<T>& t = a.tape();
+    Var<T> out = t.push("tanh", [](Tape<T>& t, Node<T>& n) {
+        t.accumulate(n.in[0], n.grad.array() * (T(1) - n.value.array().square()));
+    }, {a});
+    value_of(out) = a.value().array().tanh();
+    return out;
+}
+
+template <class T>
+Var<T> sigmoid(const Var<T>& a) {
+    Tape<T>& t = a.tape();
+    Var<T> out = t.push("sigmoid", [](Tape<T>& t, Node<T>& n) {
+        t.accumulate(n.in[0], n.grad.array() * n.value.array() * (T(1) - n.value.array()));
+    }, {a});
+    value_of(out) = (T(1) + (-a.value().array()).exp()).inverse();
+    return out;
+}
+
+template <class T>
+Var<T> exp(const Var<T>& a) {
+    Tape<T>& t = a.tape();
+    Var<T> out = t.push("exp", [](Tape<T>& t, Node<T>& n) {
+        t.accumulate(n.in[0], n.grad.array() * n.value.array());
+    }, {a});
+    value_of(out) = a.value().array().exp();
+    return out;
+}
+
+template <class T>
+Var<T> log(const Var<T>& a) {
+    Tape<T>& t = a.tape();
+    Var<T> out = t.push("log", [](Tape<T>& t, Node<T>& n) {
+        t.accumulate(n.in[0], n.grad.array() / t.value(n.in[0]).array());
+    }, {a});
+    value_of(out) = a.value().array().log();
+    return out;
+}
+
+// ---------------------------------------------------------------- row-wise softmax
+template <class T>
+Var<T> softmax_rows(const Var<T>& a) {
+    Tape<T>& t = a.tape();
+    Var<T> out = t.push("softmax_rows", [](Tape<T>& t, Node<T>& n) {
+        // dx = y .* (g - <g, y>_row)
+        const Mat<T>& y = n.value;
+        t.accumulate(n.in[0], y.array() * (n.grad.colwise() - n.grad.cwiseProduct(y).rowwise().sum()).array());
+    }, {a});
+    Mat<T>& y = value_of(out);
+    y = a.value();
+    if (y.cols() > 0)
+        for (Eigen::Index r = 0; r < y.rows(); ++r) {
+            auto row = y.row(r).array();
+            row = (row - row.maxCoeff()).exp();
+            row /= row.sum();
+        }
+    return out;
+}
+
+template <class T>
+Var<T> log_softmax_rows(const Var<T>& a) {
+    Tape<T>& t = a.tape();
+    Var<T> out = t.push("log_softmax_rows", [](Tape<T>& t, Node<T>& n) {
+        // dx = g - softmax(x) * sum_row(g)
+        t.accumulate(n.in[0], n.grad.array() - n.value.array().exp().colwise() * n.grad.rowwise().sum().array());
+    }, {a});
+    Mat<T>& y = value_of(out);
+    y = a.value();
+    if (y.cols() > 0)
+        for (Eigen::Index r = 0; r < y.rows(); ++r) {
+            auto row = y.row(r).array();
+            T m = row.maxCoeff();
+            row -= m + std::log((row - m).exp().sum());
+        }
+    return out;
+}
+
+// ---------------------------------------------------------------- reductions
+template <class T>
+Var<T> sum(const Var<T>& a) {
+    Tape<T>& t = a.tape();
+    Var<T> out = t.push("sum", [](Tape<T>& t, Node<T>& n) { t.grad_of(n.in[0]).array() += n.grad(0, 0); }, {a});
+    value_of(out).setConstant(1, 1, a.value().sum());
+    return out;
+}
+
+template <class T>
+Var<T> mean(const Var<T>& a) {
+    Tape<T>& t = a.tape();
+    Var<T> out = t.push("mean", [](Tape<T>& t, Node<T>& n) {
+        Mat<T>& g = t.grad_of(n.in[0]);
+        if (g.size() > 0) g.array() += n.grad(0, 0) / T(g.size());
+    }, {a});
+    const Mat<T>& A = a.value();
+    value_of(out).setConstant(1, 1, A.size() > 0 ? A.mean() : T(0));
+    return out;
+}
+
+template <class T>
+Var<T> sum_rows(const Var<T>& a) {
+    Tape<T>& t = a.tape();
+    Var<T> out = t.push("sum_rows", [](Tape<T>& t, Node<T>& n) {
+        t.grad_of(n.in[0]).colwise() += n.grad.col(0);
+    }, {a});
+    value_of(out) = a.value().rowwise().sum();
+    return out;
+}
+
+template <class T>
+Var<T> mean_rows(const Var<T>& a) {
+    Tape<T>& t = a.tape();
+    Var<T> out = t.push("mean_rows", [](Tape<T>& t, Node<T>& n) {
+        Mat<T>& g = t.grad_of(n.in[0]);
+        if (g.cols() > 0) g.colwise() += n.grad.col(0) / T(g.cols());
+    }, {a});
+    const Mat<T>& A = a.value();
+    if (A.cols() > 0)
+        value_of(out) = A.rowwise().mean();
+    else
+        value_of(out).setZero(A.rows(), 1);
+    return out;
+}
+
+// ---------------------------------------------------------------- column blocks
+template <class T>
+Var<T> concat_cols(const std::vector<Var<T>>& parts) {
+    if (parts.empty()) fail("concat_cols", "needs at least one input");
+    Tape<T>& t = parts[0].tape();
+    Eigen::Index rows = parts[0].rows(), cols = 0;
+    for (const Var<T>& p : parts) {
+        t.check_owned(p, "concat_cols");
+        if (p.rows() != rows)
+            fail("concat_cols", "input " + shape_str(p.value()) + " has a different row count from the first " +
+                                    shape_str(parts[0].value()));
+        cols += p.cols();
+    }
+    Var<T> out = t.push_n("concat_cols", [](Tape<T>& t, Node<T>& n) {
+        Eigen::Index off = 0;
+        for (int id : n.idx) {
+            Eigen::Index w = t.value(id).cols();
+            if (t.needs_grad(id)) t.accumulate(id, n.grad.middleCols(off, w));
+            off += w;
+        }
+    }, parts);
+    Mat<T>& y = value_of(out);
+    y.resize(rows, cols);
+    Eigen::Index off = 0;
+    for (const Var<T>& p : parts) {
+        y.middleCols(off, p.cols()) = p.value();
+        off += p.cols();
+    }
+    return out;
+}
+
+template <class T>
+Var<T> slice_cols(const Var<T>& a, Eigen::Index start, Eigen::Index width) {
+    Tape<T>& t = a.tape();
+    if (start < 0 || width < 0 || start + width > a.cols())
+        fail("slice_cols", "columns [" + std::to_string(start) + ", " + std::to_string(start + width) +
+                               ") do not fit in " + shape_str(a.value()));
+    Var<T> out = t.push("slice_cols", [](Tape<T>& t, Node<T>& n) {
+        t.grad_of(n.in[0]).middleCols(n.n0, n.grad.cols()) += n.grad;
+    }, {a});
+    t.node(out.id()).n0 = start;
+    value_of(out) = a.value().middleCols(start, width);
+    return out;
+}
+
+// ---------------------------------------------------------------- row indexing
+template <class T>
+Var<T> gather_rows(const Var<T>& x, const std::vector<int>& idx) {
+    Tape<T>& t = x.tape();
+    check_indices("gather_rows", idx, x.rows(), [&] { return "of the source " + shape_str(x.value()); });
+    Var<T> out = t.push("gather_rows", [](Tape<T>& t, Node<T>& n) {
+        Mat<T>& gx = t.grad_of(n.in[0]);
+        for (size_t e = 0; e < n.idx.size(); ++e) gx.row(n.idx[e]) += n.grad.row(static_cast<Eigen::Index>(e));
+    }, {x});
+    Node<T>& n = t.node(out.id());
+    n.idx = idx;
+    const Mat<T>& X = x.value();
+    n.value.resize(static_cast<Eigen::Index>(idx.size()), X.cols());
+    for (size_t e = 0; e < idx.size(); ++e) n.value.row(static_cast<Eigen::Index>(e)) = X.row(idx[e]);
+    return out;
+}
+
+template <class T>
+Var<T> scatter_add_rows(const Var<T>& m, const std::vector<int>& idx, Eigen::Index rows) {
+    Tape<T>& t = m.tape();
+    if (static_cast<Eigen::Index>(idx.size()) != m.rows())
+        fail("scatter_add_rows", "got " + std::to_string(idx.size()) + " indices for " + shape_str(m.value()) +
+                                     " messages; need one per row");
+    if (rows < 0) fail("scatter_add_rows", "negative output row count " + std::to_string(rows));
+    check_indices("scatter_add_rows", idx, rows, [] { return std::string("of the output rows"); });
+    Var<T> out = t.push("scatter_add_rows", [](Tape<T>& t, Node<T>& n) {
+        bool fresh;  // every row of the messages' gradient is written exactly once
+        Mat<T>& gm = t.grad_slot(n.in[0], fresh);
+        for (size_t e = 0; e < n.idx.size(); ++e) {
+            auto row = gm.row(static_cast<Eigen::Index>(e));
+            if (fresh) row = n.grad.row(n.idx[e]);
+            else row += n.grad.row(n.idx[e]);
+        }
+    }, {m});
+    Node<T>& n = t.node(out.id());
+    n.idx = idx;
+    const Mat<T>& M = m.value();
+    n.value.setZero(rows, M.cols());
+    for (size_t e = 0; e < idx.size(); ++e) n.value.row(idx[e]) += M.row(static_cast<Eigen::Index>(e));
+    return out;
+}
+
+template <class T>
+Var<T> pick_cols(const Var<T>& a, const std::vector<int>& col) {
+    Tape<T>& t = a.tape();
+    if (static_cast<Eigen::Index>(col.size()) != a.rows())
+        fail("pick_cols", "got " + std::to_string(col.size()) + " column indices for " + shape_str(a.value()) +
+                              "; need one per row");
+    check_indices("pick_cols", col, a.cols(), [&] { return "of the columns of " + shape_str(a.value()); });
+    Var<T> out = t.push("pick_cols", [](Tape<T>& t, Node<T>& n) {
+        Mat<T>& g = t.grad_of(n.in[0]);
+        for (size_t i = 0; i < n.idx.size(); ++i) g(static_cast<Eigen::Index>(i), n.idx[i]) += n.grad(static_cast<Eigen::Index>(i), 0);
+    }, {a});
+    Node<T>& n = t.node(out.id());
+    n.idx = col;
+    n.value.resize(a.rows(), 1);
+    for (size_t i = 0; i < col.size(); ++i)
+        n.value(static_cast<Eigen::Index>(i), 0) = a.value()(static_cast<Eigen::Index>(i), col[i]);
+    return out;
+}
+
+// ---------------------------------------------------------------- detach
+template <class T>
+Var<T> detach(const Var<T>& a) {
+    Tape<T>& t = a.tape();
+    Var<T> out = t.push("detach", nullptr, {a});
+    Node<T>& n = t.node(out.id());
+    n.requires_grad = false;
+    n.value = a.value();
+    return out;
+}
+
+// ---------------------------------------------------------------- instantiation
+#define HN_INSTANTIATE_OPS(T)                                                                     \
+    template Var<T> matmul(const Var<T>&, const Var<T>&);                                         \
+    template Var<T> affine(const Var<T>&, const Var<T>&, const Var<T>&);                          \
+    template Var<T> add(const Var<T>&, const Var<T>&);                                            \
+    template Var<T> sub(const Var<T>&, const Var<T>&);                                            \
+    template Var<T> mul(const Var<T>&, const Var<T>&);                                            \
+    template Var<T> scale(const Var<T>&, T);                                                      \
+    template Var<T> add_scalar(const Var<T>&, T);                                                 \
+    template Var<T> relu(const Var<T>&);                                                          \
+    template Var<T> leaky_relu(const Var<T>&, T);                                                 \
+    template Var<T> elu(const Var<T>&, T);                                                        \
+    template Var<T> tanh(const Var<T>&);                                                          \
+    template Var<T> sigmoid(const Var<T>&);                                                       \
+    template Var<T> exp(const Var<T>&);                                                           \
+    template Var<T> log(const Var<T>&);                                                           \
+    template Var<T> softmax_rows(const Var<T>&);                                                  \
+    template Var<T> log_softmax_rows(const Var<T>&);                                              \
+    template Var<T> sum(const Var<T>&);                                                           \
+    template Var<T> mean(const Var<T>&);                                                          \
+    template Var<T> sum_rows(const Var<T>&);                                                      \
+    template Var<T> mean_rows(const Var<T>&);                                                     \
+    template Var<T> concat_cols(const std::vector<Var<T>>&);                                      \
+    template Var<T> slice_cols(const Var<T>&, Eigen::Index, Eigen::Index);                        \
+    template Var<T> gather_rows(const Var<T>&, const std::vector<int>&);                          \
+    template Var<T> scatter_add_rows(const Var<T>&, const std::vector<int>&, Eigen::Index);       \
+    template Var<T> pick_cols(const Var<T>&, const std::vector<int>&);                            \
+    template Var<T> detach(const Var<T>&);
+
+HN_INSTANTIATE_OPS(float)
+HN_INSTANTIATE_OPS(double)
+
+}  // namespace hn

@@ -1,0 +1,62 @@
+// autograd/ops.h — the differentiable ops. Each op's forward, what it saves
+// and its backward live together in ops.cpp (or graph/ for message passing).
+//
+// Shapes: (N, F) means N rows, F columns. "b broadcasts" means b may be
+// (N, F), (1, F) (one row, repeated down), (N, 1) (one column, repeated
+// across) or (1, 1); the gradient of b is reduced back to b's shape.
+// Every op checks its shapes and throws ShapeError naming itself and the
+// shapes; none relies on Eigen's (Release-disabled) assertions.
+#pragma once
+
+#include "autograd/tape.h"
+
+#include <vector>
+
+namespace hn {
+
+// ---- linear algebra and elementwise arithmetic ----
+template <class T> Var<T> matmul(const Var<T>& a, const Var<T>& b);  // (N,K)*(K,M) -> (N,M)
+// x W + b in one node (the fused form of add(matmul(x, W), b), which stays
+// its reference in the tests): x (N,K), W (K,M), b (1,M) -> (N,M)
+template <class T> Var<T> affine(const Var<T>& x, const Var<T>& W, const Var<T>& b);
+template <class T> Var<T> add(const Var<T>& a, const Var<T>& b);     // (N,F) + b, b broadcasts
+template <class T> Var<T> sub(const Var<T>& a, const Var<T>& b);     // (N,F) - b, b broadcasts
+template <class T> Var<T> mul(const Var<T>& a, const Var<T>& b);     // (N,F) .* b, b broadcasts
+template <class T> Var<T> scale(const Var<T>& a, T s);               // s * a
+template <class T> Var<T> add_scalar(const Var<T>& a, T s);          // a + s
+
+// ---- activations (elementwise, shape-preserving) ----
+template <class T> Var<T> relu(const Var<T>& a);
+template <class T> Var<T> leaky_relu(const Var<T>& a, T slope = T(0.01));
+template <class T> Var<T> elu(const Var<T>& a, T alpha = T(1));
+template <class T> Var<T> tanh(const Var<T>& a);
+template <class T> Var<T> sigmoid(const Var<T>& a);
+template <class T> Var<T> exp(const Var<T>& a);
+template <class T> Var<T> log(const Var<T>& a);  // natural log; non-positive input gives -inf/NaN
+
+// ---- row-wise normalisation: each row of (N,F) independently ----
+template <class T> Var<T> softmax_rows(const Var<T>& a);      // (N,F) -> (N,F), rows sum to 1
+template <class T> Var<T> log_softmax_rows(const Var<T>& a);  // (N,F) -> (N,F)
+
+// ---- reductions ----
+template <class T> Var<T> sum(const Var<T>& a);        // (N,F) -> (1,1)
+template <class T> Var<T> mean(const Var<T>& a);       // (N,F) -> (1,1); empty input -> 0
+template <class T> Var<T> sum_rows(const Var<T>& a);   // (N,F) -> (N,1): each row's sum
+template <class T> Var<T> mean_rows(const Var<T>& a);  // (N,F) -> (N,1): each row's mean
+
+// ---- column blocks (heads, gates, streams) ----
+template <class T> Var<T> concat_cols(const std::vector<Var<T>>& parts);  // same N -> (N, sum F_i)
+template <class T> Var<T> slice_cols(const Var<T>& a, Eigen::Index start, Eigen::Index width);  // (N,F) -> (N,width)
+
+// ---- row indexing: an adjoint pair, the primitives of message passing ----
+// out[e] = X[idx[e]]: (N,F), idx of length E in [0,N) -> (E,F)
+template <class T> Var<T> gather_rows(const Var<T>& x, const std::vector<int>& idx);
+// out[idx[e]] += M[e]: (E,F), idx of length E in [0,n) -> (n,F); rows nobody hits stay 0
+template <class T> Var<T> scatter_add_rows(const Var<T>& m, const std::vector<int>& idx, Eigen::Index n);
+// out[i] = A(i, col[i]): (N,F), col of length N in [0,F) -> (N,1) (e.g. log-prob of the taken action)
+template <class T> Var<T> pick_cols(const Var<T>& a, const std::vector<int>& col);
+
+// ---- graph cutting ----
+template <class T> Var<T> detach(const Var<T>& a);  // same value, no gradient flows back
+
+}  // namespace hn

@@ -1,0 +1,146 @@
+#include "autograd/tape.h"
+
+namespace hn {
+
+template <class T>
+const Mat<T>& Var<T>::grad() const {
+    const Node<T>& n = tape().node(id_);
+    if (n.ext_grad) return *n.ext_grad;
+    if (!n.grad_ready)
+        throw ShapeError(std::string("Var::grad: no gradient reached this '") + n.op +
+                         "' node (is it used by the loss, and does it require grad?)");
+    return n.grad;
+}
+
+template <class T>
+Node<T>& Tape<T>::next_node() {
+    if (size_ == nodes_.size()) nodes_.emplace_back();
+    Node<T>& n = nodes_[size_++];
+    n.ext_value = nullptr;
+    n.ext_grad = nullptr;
+    n.in[0] = n.in[1] = n.in[2] = -1;
+    n.idx.clear();
+    n.s0 = n.s1 = T(0);
+    n.n0 = 0;
+    n.backward = nullptr;
+    n.requires_grad = false;
+    n.grad_ready = false;
+    return n;
+}
+
+template <class T>
+void Tape<T>::check_owned(const Var<T>& v, const char* op) const {
+    if (!v.valid()) throw ShapeError(std::string(op) + ": input is an empty handle");
+    if (&v.tape() != this || static_cast<size_t>(v.id()) >= size_)
+        throw ShapeError(std::string(op) + ": input belongs to another tape or was cleared");
+}
+
+template <class T>
+Var<T> Tape<T>::constant(const Eigen::Ref<const Mat<T>>& m) {
+    return leaf(m, false);
+}
+
+template <class T>
+Var<T> Tape<T>::leaf(const Eigen::Ref<const Mat<T>>& m, bool requires_grad) {
+    Node<T>& n = next_node();
+    n.op = requires_grad ? "leaf" : "constant";
+    n.value = m;
+    n.requires_grad = requires_grad;
+    return Var<T>(this, static_cast<int>(size_ - 1));
+}
+
+template <class T>
+Var<T> Tape<T>::param(Parameter<T>& p) {
+    if (p.grad.rows() != p.value.rows() || p.grad.cols() != p.value.cols())
+        p.grad.setZero(p.value.rows(), p.value.cols());
+    Node<T>& n = next_node();
+    n.op = "param";
+    n.ext_value = &p.value;
+    n.ext_grad = &p.grad;
+    n.requires_grad = true;
+    return Var<T>(this, static_cast<int>(size_ - 1));
+}
+
+template <class T>
+Var<T> Tape<T>::push(const char* op, BackwardFn<T> backward, std::initializer_list<Var<T>> inputs) {
+    bool rg = false;
+    for (const Var<T>& v : inputs) {
+        check_owned(v, op);
+        rg = rg || needs_grad(v.id());
+    }
+    Node<T>& n = next_node();
+    n.op = op;
+    n.backward = backward;
+    n.requires_grad = rg;
+    int k = 0;
+    for (const Var<T>& v : inputs) n.in[k++] = v.id();
+    return Var<T>(this, static_cast<int>(size_ - 1));
+}
+
+template <class T>
+Var<T> Tape<T>::push_n(const char* op, BackwardFn<T> backward, const std::vector<Var<T>>& inputs) {
+    bool rg = false;
+    for (const Var<T>& v : inputs) {
+        check_owned(v, op);
+        rg = rg || needs_grad(v.id());
+    }
+    Node<T>& n = next_node();
+    n.op = op;
+    n.backward = backward;
+    n.requires_grad = rg;
+    for (const Var<T>& v : inputs) n.idx.push_back(v.id());
+    return Var<T>(this, static_cast<int>(size_ - 1));
+}
+
+template <class T>
+Mat<T>& Tape<T>::grad_of(int id) {
+    Node<T>& n = node(id);
+    if (n.ext_grad) return *n.ext_grad;
+    if (!n.grad_ready) {
+        n.grad.setZero(n.val().rows(), n.val().cols());
+        n.grad_ready = true;
+    }
+    return n.grad;
+}
+
+template <class T>
+Mat<T>& Tape<T>::grad_slot(int id, bool& fresh) {
+    Node<T>& n = node(id);
+    if (n.ext_grad) {
+        fresh = false;  // a parameter's grad persists across steps: always accumulate
+        return *n.ext_grad;
+    }
+    fresh = !n.grad_ready;
+    if (fresh) {
+        n.grad.resize(n.val().rows(), n.val().cols());
+        n.grad_ready = true;
+    }
+    return n.grad;
+}
+
+template <class T>
+void Tape<T>::backward(const Var<T>& root) {
+    check_owned(root, "backward");
+    backward(root, Mat<T>::Ones(root.rows(), root.cols()));
+}
+
+template <class T>
+void Tape<T>::backward(const Var<T>& root, const Eigen::Ref<const Mat<T>>& seed) {
+    check_owned(root, "backward");
+    if (seed.rows() != root.rows() || seed.cols() != root.cols())
+        throw ShapeError("backward: seed " + shape_str(seed) + " does not match root " +
+                         shape_str(root.value()));
+    if (!needs_grad(root.id())) return;  // nothing on the path requires a gradient
+    grad_of(root.id()) += seed;
+    for (int i = root.id(); i >= 0; --i) {
+        Node<T>& n = node(i);
+        if (n.backward && n.requires_grad && n.grad_ready) n.backward(*this, n);
+    }
+}
+
+template class Tape<float>;
+template class Tape<double>;
+template class Var<float>;
+template class Var<double>;
+
+}  // namespace hn

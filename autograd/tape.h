@@ -1,0 +1,184 @@
+// autograd/tape.h — the tape: an arena of nodes in creation order.
+//
+// How it works, in four lines:
+//   * every op appends one Node (its output value, its inputs, its backward fn);
+//   * creation order is a topological order, so backward is a reverse loop
+//     (no recursion, no sort, any depth);
+//   * gradients accumulate with += into the inputs' grad, allocated lazily;
+//   * clear() rewinds the arena but keeps every node's buffers, so the next
+//     step of the same shapes allocates nothing.
+//
+// Worked example (y = relu(x W), dy/dW):
+//
+//   hn::Tape<float> tape;
+//   hn::Parameter<float> W("W", hn::Matf::Random(4, 3));
+//   auto x = tape.constant(input);                 // (N, 4), no gradient
+//   auto y = hn::sum(hn::relu(hn::matmul(x, tape.param(W))));  // (1, 1)
+//   tape.backward(y);                              // W.grad is now dy/dW
+//   tape.clear();                                  // ready for the next step
+//
+// Parameters live outside the tape (their value and grad persist across
+// steps); tape.param(p) puts a leaf on the tape that reads p.value in place
+// and accumulates into p.grad. The tape does not own parameters, does not
+// zero their gradients (the optimizer or ParamStore does) and is not
+// thread-safe: use one tape per thread.
+#pragma once
+
+#include "autograd/tensor.h"
+
+#include <deque>
+#include <initializer_list>
+#include <string>
+#include <type_traits>
+#include <vector>
+
+namespace hn {
+
+template <class T> class Tape;
+template <class T> struct Node;
+
+// A backward function reads n.grad (dL/d output) and accumulates dL/d input
+// into t.grad_of(n.in[k]) for every input that t.needs_grad().
+template <class T>
+using BackwardFn = void (*)(Tape<T>& t, Node<T>& n);
+
+// A trainable tensor with a persistent gradient of the same shape.
+template <class T>
+struct Parameter {
+    std::string name;
+    Mat<T> value;  // (rows, cols)
+    Mat<T> grad;   // (rows, cols), zeroed by ParamStore::zero_grad
+    Parameter() = default;
+    Parameter(std::string n, Mat<T> v)
+        : name(std::move(n)), value(std::move(v)), grad(Mat<T>::Zero(value.rows(), value.cols())) {}
+};
+
+template <class T>
+struct Node {
+    const char* op = "";
+    Mat<T> value;                       // (rows, cols): the op's output (unused for parameter leaves)
+    Mat<T> grad;                        // same shape as val() once grad_ready
+    const Mat<T>* ext_value = nullptr;  // parameter leaf: the parameter's value, read in place
+    Mat<T>* ext_grad = nullptr;         // parameter leaf: gradient accumulates here
+    int in[3] = {-1, -1, -1};           // input node ids (-1 = unused)
+    std::vector<int> idx;               // integer payload: row indices, or input ids of concat
+    T s0 = 0, s1 = 0;                   // scalar payload: scale factor, slope, ...
+    Eigen::Index n0 = 0;                // integer payload: output rows, column offset, ...
+    BackwardFn<T> backward = nullptr;
+    bool requires_grad = false;
+    bool grad_ready = false;
+
+    const Mat<T>& val() const { return ext_value ? *ext_value : value; }
+};
+
+// A handle to one node of one tape: cheap to copy, valid until tape.clear().
+template <class T>
+class Var {
+public:
+    Var() = default;
+    Var(Tape<T>* tape, int id) : tape_(tape), id_(id) {}
+
+    bool valid() const { return tape_ != nullptr && id_ >= 0; }
+    Tape<T>& tape() const;
+    int id() const { return id_; }
+    const Mat<T>& value() const;
+    // dL/d this after tape.backward(); throws if no gradient reached it.
+    const Mat<T>& grad() const;
+    Eigen::Index rows() const { return value().rows(); }
+    Eigen::Index cols() const { return value().cols(); }
+    bool requires_grad() const;
+
+private:
+    Tape<T>* tape_ = nullptr;
+    int id_ = -1;
+};
+
+template <class T>
+class Tape {
+public:
+    Tape() = default;
+    Tape(const Tape&) = delete;  // Vars point at their tape: it must not move
+    Tape& operator=(const Tape&) = delete;
+
+    // Leaves.
+    Var<T> constant(const Eigen::Ref<const Mat<T>>& m);           // copied, no gradient
+    Var<T> leaf(const Eigen::Ref<const Mat<T>>& m, bool requires_grad = true);  // copied
+    Var<T> param(Parameter<T>& p);                                // read in place, grad into p.grad
+
+    // For op authors: append a node computed from `inputs`. The caller fills
+    // node(result.id()).value (and any payload). requires_grad is true when any
+    // input requires it. Throws if an input is invalid or from another tape.
+    Var<T> push(const char* op, BackwardFn<T> backward, std::initializer_list<Var<T>> inputs);
+    // Same, for a variable number of inputs (their ids are stored in node.idx).
+    Var<T> push_n(const char* op, BackwardFn<T> backward, const std::vector<Var<T>>& inputs);
+
+    Node<T>& node(int id) { return nodes_[static_cast<size_t>(id)]; }
+    const Node<T>& node(int id) const { return nodes_[static_cast<size_t>(id)]; }
+    const Mat<T>& value(int id) const { return node(id).val(); }
+    bool needs_grad(int id) const { return id >= 0 && node(id).requires_grad; }
+    // dL/d(node id) += expr, for an expr (matrix or array) of the node's shape.
+    // The first contribution is assigned, so no buffer is zero-filled only to
+    // be added to. Use this in backward functions whenever the update covers
+    // the whole tensor.
+    template <class Expr>
+    void accumulate(int id, const Expr& expr);
+    // The gradient buffer of node `id`, zero-initialised on first use: for
+    // partial updates (a column block, scattered rows).
+    Mat<T>& grad_of(int id);
+    // The gradient buffer for a whole-tensor update, sized but left unzeroed
+    // when it holds no contribution yet (then `fresh` is true: assign, don't add).
+    Mat<T>& grad_slot(int id, bool& fresh);
+
+    // Reverse-mode sweep from `root`, seeded with ones (the usual case: a
+    // (1,1) loss) or with an explicit seed of root's shape.
+    void backward(const Var<T>& root);
+    void backward(const Var<T>& root, const Eigen::Ref<const Mat<T>>& seed);
+
+    // Rewind: all Vars become invalid, node buffers are kept for reuse.
+    void clear() { size_ = 0; }
+    size_t size() const { return size_; }
+
+    void check_owned(const Var<T>& v, const char* op) const;
+
+private:
+    Node<T>& next_node();
+    std::deque<Node<T>> nodes_;  // deque: node references stay valid while the tape grows
+    size_t size_ = 0;
+};
+
+template <class T>
+Tape<T>& Var<T>::tape() const {
+    if (!valid()) throw ShapeError("Var: use of an empty handle");
+    return *tape_;
+}
+
+template <class T>
+const Mat<T>& Var<T>::value() const {
+    return tape().value(id_);
+}
+
+template <class T>
+bool Var<T>::requires_grad() const {
+    return tape().needs_grad(id_);
+}
+
+template <class T>
+template <class Expr>
+void Tape<T>::accumulate(int id, const Expr& expr) {
+    bool fresh;
+    Mat<T>& g = grad_slot(id, fresh);
+    if constexpr (std::is_base_of_v<Eigen::ArrayBase<Expr>, Expr>) {
+        if (fresh) g.array() = expr;
+        else g.array() += expr;
+    } else {
+        if (fresh) g.noalias() = expr;
+        else g.noalias() += expr;
+    }
+}
+
+extern template class Tape<float>;
+extern template class Tape<double>;
+extern template class Var<float>;
+extern template class Var<double>;
+
+}  // namespace hn

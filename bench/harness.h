@@ -1,0 +1,55 @@
+// bench/harness.h — timing, result rows and output for hetnet-bench.
+//
+// Every case: verify against its reference first (a failed check aborts the
+// case, it is never timed), then one cold run (timed separately: first-touch
+// allocations, cold caches), then warm runs until both `min_runs` and
+// `min_seconds` are reached; the figure reported is the median warm run.
+#pragma once
+
+#include <functional>
+#include <map>
+#include <string>
+#include <vector>
+
+namespace hn::bench {
+
+struct Timing {
+    double cold_s = 0;    // the first run
+    double median_s = 0;  // median of the warm runs
+    double min_s = 0;
+    int runs = 0;         // warm runs taken
+};
+
+struct TimingOptions {
+    int min_runs = 5;
+    double min_seconds = 0.3;
+    int max_runs = 1000;
+};
+
+Timing time_runs(const std::function<void()>& run, const TimingOptions& opt);
+
+// One line of a result table: a case name, its parameters, and measured values.
+struct Row {
+    std::string suite;
+    std::string name;
+    std::vector<std::pair<std::string, std::string>> params;   // shown as given
+    std::vector<std::pair<std::string, double>> values;        // shown with %.4g
+};
+
+// Collects rows; prints them as aligned text tables (one per suite) and/or JSON.
+class Report {
+public:
+    void add(Row r) { rows_.push_back(std::move(r)); }
+    void print_table(const std::string& suite) const;
+    // Writes {"config": {...}, "results": [...]} atomically (temp file, rename).
+    void write_json(const std::string& path, const std::map<std::string, std::string>& config) const;
+    const std::vector<Row>& rows() const { return rows_; }
+
+private:
+    std::vector<Row> rows_;
+};
+
+// Sets OpenMP's and Eigen's thread count.
+void set_threads(int n);
+
+}  // namespace hn::bench

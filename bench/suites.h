@@ -1,0 +1,37 @@
+// bench/suites.h — the benchmark suites of hetnet-bench, one function each.
+#pragma once
+
+#include "bench/harness.h"
+
+#include <string>
+#include <vector>
+
+namespace hn::bench {
+
+struct BenchOptions {
+    std::vector<int> threads = {1, 2};  // every case runs at each count
+    std::string filter;                 // substring a case name must contain ("" = all)
+    bool quick = false;                 // smaller sizes, fewer runs (a smoke run)
+    TimingOptions timing;
+    bool selected(const std::string& case_name) const {
+        return filter.empty() || case_name.find(filter) != std::string::npos;
+    }
+};
+
+struct Suite {
+    const char* name;
+    const char* what;
+    void (*run)(Report&, const BenchOptions&);
+};
+
+void run_autograd_suite(Report& report, const BenchOptions& opt);
+
+inline const std::vector<Suite>& all_suites() {
+    static const std::vector<Suite> suites = {
+        {"autograd", "Linear + LSTMCell forward+backward: tape vs the same arithmetic in plain Eigen",
+         run_autograd_suite},
+    };
+    return suites;
+}
+
+}  // namespace hn::bench

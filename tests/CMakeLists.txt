@@ -1,0 +1,32 @@
+find_package(Catch2 2 REQUIRED)
+include(Catch)
+
+# Catch2's main, compiled once.
+add_library(hetnet_catch_main OBJECT catch_main.cpp)
+target_link_libraries(hetnet_catch_main PUBLIC Catch2::Catch2)
+
+add_executable(hetnet-tests
+  test_tape.cpp
+  test_ops.cpp
+  test_nn.cpp
+  test_optim.cpp
+)
+target_link_libraries(hetnet-tests PRIVATE hetnet_catch_main hetnetcore Catch2::Catch2)
+target_compile_options(hetnet-tests PRIVATE ${HETNET_WARNINGS})
+catch_discover_tests(hetnet-tests)
+
+# The CLI: exit codes and one-line errors.
+add_test(NAME cli_help COMMAND hetnet --help)
+add_test(NAME cli_unknown_subcommand COMMAND hetnet no-such-command)
+set_tests_properties(cli_unknown_subcommand PROPERTIES WILL_FAIL TRUE)
+
+# Reuse: install the package into a scratch prefix and build a consumer against it.
+if(NOT HETNET_SANITIZE)
+  add_test(NAME install_and_consume
+           COMMAND ${CMAKE_COMMAND}
+                   -DBUILD_DIR=${CMAKE_BINARY_DIR}
+                   -DCONSUMER_SRC=${CMAKE_CURRENT_SOURCE_DIR}/consumer
+                   -DWORK_DIR=${CMAKE_BINARY_DIR}/consumer-test
+                   -DNATIVE=${HETNET_NATIVE}
+                   -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run.cmake)
+endif()

@@ -1,0 +1,7 @@
+# A project that uses an installed HetNet the way a user's would.
+cmake_minimum_required(VERSION 3.20)
+project(hetnet_consumer LANGUAGES CXX)
+set(CMAKE_CXX_STANDARD 20)
+find_package(HetNet REQUIRED)
+add_executable(consumer consumer.cpp)
+target_link_libraries(consumer PRIVATE HetNet::core)

@@ -1,0 +1,242 @@
+// Every op's gradient against central differences, in double; shape errors.
+#include "autograd/gradcheck.h"
+#include "autograd/ops.h"
+
+#include <catch2/catch.hpp>
+
+using namespace hn;
+
+namespace {
+
+Parameter<double> rand_param(const char* name, Eigen::Index r, Eigen::Index c, uint64_t seed, double lo = -1.0,
+                             double hi = 1.0) {
+    Rng rng(seed);
+    Matd m(r, c);
+    for (Eigen::Index i = 0; i < m.size(); ++i) m.data()[i] = rng.uniform(lo, hi);
+    return Parameter<double>(name, m);
+}
+
+// Values away from the kinks of relu / leaky_relu / elu at 0, so the central
+// difference never straddles one.
+Parameter<double> away_from_zero(const char* name, Eigen::Index r, Eigen::Index c, uint64_t seed) {
+    Parameter<double> p = rand_param(name, r, c, seed);
+    for (Eigen::Index i = 0; i < p.value.size(); ++i) {
+        double& v = p.value.data()[i];
+        v = v < 0 ? v - 0.1 : v + 0.1;
+    }
+    return p;
+}
+
+#define REQUIRE_GRADCHECK(expr, ...)                      \
+    do {                                                  \
+        auto res_ = gradcheck(expr, {__VA_ARGS__});       \
+        INFO(res_.message);                               \
+        REQUIRE(res_.ok);                                 \
+    } while (0)
+
+}  // namespace
+
+TEST_CASE("gradcheck: matmul", "[ops][grad]") {
+    auto a = rand_param("a", 3, 4, 1), b = rand_param("b", 4, 5, 2);
+    REQUIRE_GRADCHECK([&](Tape<double>& t) { return matmul(t.param(a), t.param(b)); }, &a, &b);
+}
+
+TEST_CASE("gradcheck: affine, and it equals its composed reference add(matmul(x, W), b)", "[ops][grad]") {
+    auto x = rand_param("x", 5, 3, 1), W = rand_param("W", 3, 4, 2), b = rand_param("b", 1, 4, 3);
+    REQUIRE_GRADCHECK([&](Tape<double>& t) { return affine(t.param(x), t.param(W), t.param(b)); }, &x, &W, &b);
+    Tape<double> t;
+    Matd R = Matd::Random(5, 4);
+    for (auto* p : {&x, &W, &b}) p->grad.setZero();
+    auto fused = affine(t.param(x), t.param(W), t.param(b));
+    t.backward(fused, R);
+    const Matd y_fused = fused.value();
+    std::vector<Matd> g_fused = {x.grad, W.grad, b.grad};
+    for (auto* p : {&x, &W, &b}) p->grad.setZero();
+    t.clear();
+    auto ref = add(matmul(t.param(x), t.param(W)), t.param(b));
+    t.backward(ref, R);
+    REQUIRE(y_fused.isApprox(ref.value()));
+    REQUIRE(g_fused[0].isApprox(x.grad));
+    REQUIRE(g_fused[1].isApprox(W.grad));
+    REQUIRE(g_fused[2].isApprox(b.grad));
+    REQUIRE_THROWS_WITH(affine(t.param(x), t.param(W), t.param(x)),
+                        "affine: (5x3) * (3x4) + (5x3): need x (N,K), W (K,M), b (1,M)");
+}
+
+TEST_CASE("gradcheck: add, sub, mul with every broadcast shape", "[ops][grad]") {
+    auto a = rand_param("a", 3, 4, 1);
+    for (auto [r, c] : {std::pair<int, int>{3, 4}, {1, 4}, {3, 1}, {1, 1}}) {
+        auto b = rand_param("b", r, c, 2);
+        INFO("b is " << r << "x" << c);
+        REQUIRE_GRADCHECK([&](Tape<double>& t) { return add(t.param(a), t.param(b)); }, &a, &b);
+        REQUIRE_GRADCHECK([&](Tape<double>& t) { return sub(t.param(a), t.param(b)); }, &a, &b);
+        REQUIRE_GRADCHECK([&](Tape<double>& t) { return mul(t.param(a), t.param(b)); }, &a, &b);
+    }
+}
+
+TEST_CASE("gradcheck: an input used twice accumulates both paths", "[ops][grad]") {
+    auto a = rand_param("a", 2, 3, 3);
+    REQUIRE_GRADCHECK([&](Tape<double>& t) { auto x = t.param(a); return mul(x, add(x, x)); }, &a);
+}
+
+TEST_CASE("gradcheck: scale and add_scalar", "[ops][grad]") {
+    auto a = rand_param("a", 2, 5, 4);
+    REQUIRE_GRADCHECK([&](Tape<double>& t) { return scale(t.param(a), -2.5); }, &a);
+    REQUIRE_GRADCHECK([&](Tape<double>& t) { return add_scalar(t.param(a), 0.7); }, &a);
+}
+
+TEST_CASE("gradcheck: activations", "[ops][grad]") {
+    auto a = away_from_zero("a", 4, 6, 5);
+    REQUIRE_GRADCHECK([&](Tape<double>& t) { return relu(t.param(a)); }, &a);
+    REQUIRE_GRADCHECK([&](Tape<double>& t) { return leaky_relu(t.param(a), 0.2); }, &a);
+    REQUIRE_GRADCHECK([&](Tape<double>& t) { return elu(t.param(a), 1.3); }, &a);
+    REQUIRE_GRADCHECK([&](Tape<double>& t) { return tanh(t.param(a)); }, &a);
+    REQUIRE_GRADCHECK([&](Tape<double>& t) { return sigmoid(t.param(a)); }, &a);
+    REQUIRE_GRADCHECK([&](Tape<double>& t) { return exp(t.param(a)); }, &a);
+    auto pos = rand_param("pos", 4, 6, 6, 0.2, 3.0);
+    REQUIRE_GRADCHECK([&](Tape<double>& t) { return log(t.param(pos)); }, &pos);
+}
+
+TEST_CASE("gradcheck: row-wise softmax and log_softmax", "[ops][grad]") {
+    auto a = rand_param("a", 5, 7, 7, -3.0, 3.0);
+    REQUIRE_GRADCHECK([&](Tape<double>& t) { return softmax_rows(t.param(a)); }, &a);
+    REQUIRE_GRADCHECK([&](Tape<double>& t) { return log_softmax_rows(t.param(a)); }, &a);
+}
+
+TEST_CASE("softmax rows are stable for large inputs and sum to one", "[ops]") {
+    Tape<double> t;
+    Matd x(2, 3);
+    x << 1000, 1001, 1002, -1000, -1000, -1000;
+    auto y = softmax_rows(t.constant(x));
+    auto ly = log_softmax_rows(t.constant(x));
+    REQUIRE(y.value().allFinite());
+    REQUIRE(ly.value().allFinite());
+    REQUIRE(y.value().row(0).sum() == Approx(1.0));
+    REQUIRE(y.value()(1, 0) == Approx(1.0 / 3.0));
+    REQUIRE(ly.value()(0, 2) == Approx(-std::log(1 + std::exp(-1.0) + std::exp(-2.0))));
+}
+
+TEST_CASE("gradcheck: reductions", "[ops][grad]") {
+    auto a = rand_param("a", 3, 4, 8);
+    REQUIRE_GRADCHECK([&](Tape<double>& t) { return sum(t.param(a)); }, &a);
+    REQUIRE_GRADCHECK([&](Tape<double>& t) { return mean(t.param(a)); }, &a);
+    REQUIRE_GRADCHECK([&](Tape<double>& t) { return sum_rows(t.param(a)); }, &a);
+    REQUIRE_GRADCHECK([&](Tape<double>& t) { return mean_rows(t.param(a)); }, &a);
+}
+
+TEST_CASE("reductions of empty tensors are zero, not NaN", "[ops]") {
+    Tape<double> t;
+    auto e = t.leaf(Matd(0, 3));
+    REQUIRE(mean(e).value()(0, 0) == 0.0);
+    REQUIRE(sum(e).value()(0, 0) == 0.0);
+    REQUIRE(mean_rows(t.leaf(Matd(2, 0))).value().isZero());
+}
+
+TEST_CASE("gradcheck: concat_cols and slice_cols", "[ops][grad]") {
+    auto a = rand_param("a", 3, 2, 9), b = rand_param("b", 3, 5, 10), c = rand_param("c", 3, 1, 11);
+    REQUIRE_GRADCHECK([&](Tape<double>& t) { return concat_cols<double>({t.param(a), t.param(b), t.param(c)}); },
+                      &a, &b, &c);
+    REQUIRE_GRADCHECK([&](Tape<double>& t) { return slice_cols(t.param(b), 1, 3); }, &b);
+    // slicing the concatenation back gives the parts
+    Tape<double> t;
+    auto cat = concat_cols<double>({t.param(a), t.param(b)});
+    REQUIRE(slice_cols(cat, 2, 5).value() == b.value);
+}
+
+TEST_CASE("gradcheck: gather_rows and scatter_add_rows, with repeats and untouched rows", "[ops][grad]") {
+    auto x = rand_param("x", 5, 3, 12);
+    const std::vector<int> idx = {4, 0, 4, 2, 4, 0};  // row 1 and 3 never gathered; row 4 three times
+    REQUIRE_GRADCHECK([&](Tape<double>& t) { return gather_rows(t.param(x), idx); }, &x);
+    auto m = rand_param("m", 6, 3, 13);
+    REQUIRE_GRADCHECK([&](Tape<double>& t) { return scatter_add_rows(t.param(m), idx, 7); }, &m);
+    REQUIRE_GRADCHECK([&](Tape<double>& t) { return gather_rows(t.param(x), std::vector<int>{}); }, &x);
+}
+
+TEST_CASE("gather and scatter are adjoint: <gather(X), M> == <X, scatter(M)>", "[ops]") {
+    auto x = rand_param("x", 5, 3, 14), m = rand_param("m", 6, 3, 15);
+    const std::vector<int> idx = {1, 1, 3, 0, 4, 4};
+    Tape<double> t;
+    double lhs = gather_rows(t.param(x), idx).value().cwiseProduct(m.value).sum();
+    double rhs = x.value.cwiseProduct(scatter_add_rows(t.param(m), idx, 5).value()).sum();
+    REQUIRE(lhs == Approx(rhs).epsilon(1e-12));
+    REQUIRE(scatter_add_rows(t.param(m), idx, 5).value().row(2).isZero());
+}
+
+TEST_CASE("gradcheck: pick_cols", "[ops][grad]") {
+    auto a = rand_param("a", 4, 3, 16);
+    REQUIRE_GRADCHECK([&](Tape<double>& t) { return pick_cols(t.param(a), {2, 0, 0, 1}); }, &a);
+}
+
+TEST_CASE("detach stops the gradient", "[ops]") {
+    auto a = rand_param("a", 2, 2, 17);
+    Tape<double> t;
+    auto x = t.param(a);
+    auto y = sum(add(x, mul(detach(x), x)));  // dy/dx = 1 + detach(x) (the detached factor is constant)
+    a.grad.setZero();
+    t.backward(y);
+    REQUIRE(a.grad.isApprox((a.value.array() + 1.0).matrix()));
+}
+
+TEST_CASE("a composed expression (two-layer net with loss) passes gradcheck", "[ops][grad]") {
+    auto x = rand_param("x", 6, 4, 18), w1 = rand_param("w1", 4, 8, 19), w2 = rand_param("w2", 8, 3, 20);
+    REQUIRE_GRADCHECK([&](Tape<double>& t) {
+        auto h = tanh(matmul(t.param(x), t.param(w1)));
+        auto lp = log_softmax_rows(matmul(h, t.param(w2)));
+        return mean(pick_cols(lp, {0, 1, 2, 0, 1, 2}));
+    }, &x, &w1, &w2);
+}
+
+// ---------------------------------------------------------------- the checker can fail
+namespace {
+// y = 2x with a backward that forgets the factor 2.
+Var<double> broken_double(const Var<double>& a) {
+    Tape<double>& t = a.tape();
+    Var<double> out = t.push("broken", [](Tape<double>& t, Node<double>& n) { t.grad_of(n.in[0]) += n.grad; }, {a});
+    t.node(out.id()).value = 2.0 * a.value();
+    return out;
+}
+// y = x^2 with the correct backward, as the control.
+Var<double> right_square(const Var<double>& a) {
+    Tape<double>& t = a.tape();
+    Var<double> out = t.push("square", [](Tape<double>& t, Node<double>& n) {
+        t.grad_of(n.in[0]) += 2.0 * n.grad.cwiseProduct(t.value(n.in[0]));
+    }, {a});
+    t.node(out.id()).value = a.value().cwiseProduct(a.value());
+    return out;
+}
+}  // namespace
+
+TEST_CASE("gradcheck rejects a deliberately wrong backward and accepts the right one", "[ops][grad]") {
+    auto a = rand_param("a", 3, 3, 21);
+    auto bad = gradcheck([&](Tape<double>& t) { return broken_double(t.param(a)); }, {&a});
+    REQUIRE_FALSE(bad.ok);
+    REQUIRE(bad.message.find("'a'") != std::string::npos);
+    auto good = gradcheck([&](Tape<double>& t) { return right_square(t.param(a)); }, {&a});
+    REQUIRE(good.ok);
+}
+
+// ---------------------------------------------------------------- bad input
+TEST_CASE("shape mismatches throw ShapeError naming the op and both shapes", "[ops][errors]") {
+    Tape<float> t;
+    auto a = t.constant(Matf::Zero(3, 4));
+    auto b = t.constant(Matf::Zero(5, 2));
+    auto msg = [](auto f) {
+        try {
+            f();
+        } catch (const ShapeError& e) {
+            return std::string(e.what());
+        }
+        return std::string("no exception");
+    };
+    REQUIRE(msg([&] { matmul(a, b); }) == "matmul: (3x4) * (5x2): inner sizes differ");
+    REQUIRE(msg([&] { add(a, b); }).find("add: (3x4) and (5x2)") == 0);
+    REQUIRE(msg([&] { mul(a, t.constant(Matf::Zero(3, 2))); }).find("mul: (3x4) and (3x2)") == 0);
+    REQUIRE(msg([&] { concat_cols<float>({a, b}); }).find("concat_cols") == 0);
+    REQUIRE(msg([&] { slice_cols(a, 2, 3); }) == "slice_cols: columns [2, 5) do not fit in (3x4)");
+    REQUIRE(msg([&] { gather_rows(a, {0, 3}); }) ==
+            "gather_rows: index 3 at position 1 is outside [0, 3) of the source (3x4)");
+    REQUIRE(msg([&] { gather_rows(a, {-1}); }).find("index -1") != std::string::npos);
+    REQUIRE(msg([&] { scatter_add_rows(a, {0, 1}, 4); }).find("scatter_add_rows: got 2 indices") == 0);
+    REQUIRE(msg([&] { scatter_add_rows(a, {0, 1, 9}, 4); }).find("outside [0, 4)") != std::string::npos);
+    REQUIRE(msg([&] { pick_cols(a, {0, 1, 4}); }).find("pick_cols: index 4") == 0);
+}

@@ -1,0 +1,89 @@
+// The tape itself: ordering, accumulation, reuse, error handling.
+#include "autograd/ops.h"
+
+#include <catch2/catch.hpp>
+
+using namespace hn;
+
+TEST_CASE("backward is a reverse loop: a 200k-node chain needs no recursion", "[tape]") {
+    Tape<double> t;
+    Parameter<double> p("p", Matd::Constant(1, 1, 0.5));
+    Var<double> x = t.param(p);
+    for (int i = 0; i < 200000; ++i) x = add_scalar(x, 1e-6);
+    t.backward(sum(x));
+    REQUIRE(p.grad(0, 0) == 1.0);
+    REQUIRE(t.size() == 200002);
+}
+
+TEST_CASE("a parameter used on several tape entries accumulates into one grad", "[tape]") {
+    Tape<double> t;
+    Parameter<double> p("p", Matd::Constant(1, 1, 3.0));
+    auto y = add(mul(t.param(p), t.param(p)), t.param(p));  // p^2 + p -> 2p + 1
+    t.backward(y);
+    REQUIRE(p.grad(0, 0) == 7.0);
+    t.clear();
+    t.backward(add(mul(t.param(p), t.param(p)), t.param(p)));  // no zero_grad: accumulates
+    REQUIRE(p.grad(0, 0) == 14.0);
+}
+
+TEST_CASE("constants get no gradient and paths without parameters are skipped", "[tape]") {
+    Tape<float> t;
+    auto c = t.constant(Matf::Ones(2, 2));
+    auto y = sum(mul(c, c));
+    REQUIRE_FALSE(y.requires_grad());
+    t.backward(y);  // nothing to do, no throw
+    REQUIRE_THROWS_AS(c.grad(), ShapeError);
+}
+
+TEST_CASE("clear() rewinds and the next step of equal shapes reuses every buffer", "[tape]") {
+    Tape<float> t;
+    Parameter<float> w("w", Matf::Random(8, 8));
+    Matf input = Matf::Random(16, 8);
+    auto step = [&] {
+        t.clear();
+        auto y = sum(tanh(matmul(t.constant(input), t.param(w))));
+        t.backward(y);
+        return y;
+    };
+    step();
+    std::vector<const float*> before;
+    for (size_t i = 0; i < t.size(); ++i) before.push_back(t.node(static_cast<int>(i)).value.data());
+    std::vector<const float*> grads_before;
+    for (size_t i = 0; i < t.size(); ++i) grads_before.push_back(t.node(static_cast<int>(i)).grad.data());
+    step();
+    for (size_t i = 0; i < t.size(); ++i) {
+        INFO("node " << i << " (" << t.node(static_cast<int>(i)).op << ")");
+        REQUIRE(t.node(static_cast<int>(i)).value.data() == before[i]);
+        REQUIRE(t.node(static_cast<int>(i)).grad.data() == grads_before[i]);
+    }
+}
+
+TEST_CASE("a stale gradient does not leak into the next step", "[tape]") {
+    Tape<double> t;
+    Parameter<double> p("p", Matd::Constant(1, 1, 2.0));
+    auto run = [&](double k) {
+        t.clear();
+        p.grad.setZero();
+        t.backward(scale(mul(t.param(p), t.param(p)), k));
+        return p.grad(0, 0);
+    };
+    REQUIRE(run(1.0) == 4.0);
+    REQUIRE(run(3.0) == 12.0);  // intermediate grads were re-zeroed, not accumulated from step 1
+}
+
+TEST_CASE("inputs from another tape, cleared handles and empty handles are refused", "[tape][errors]") {
+    Tape<float> t1, t2;
+    auto a = t1.constant(Matf::Ones(2, 2));
+    auto b = t2.constant(Matf::Ones(2, 2));
+    REQUIRE_THROWS_WITH(add(a, b), "add: input belongs to another tape or was cleared");
+    t1.clear();
+    REQUIRE_THROWS_AS(relu(a), ShapeError);
+    REQUIRE_THROWS_WITH(Var<float>().value(), "Var: use of an empty handle");
+}
+
+TEST_CASE("backward with a seed of the wrong shape is refused", "[tape][errors]") {
+    Tape<float> t;
+    Parameter<float> p("p", Matf::Ones(2, 3));
+    auto y = relu(t.param(p));
+    REQUIRE_THROWS_WITH(t.backward(y, Matf::Ones(3, 2)), "backward: seed (3x2) does not match root (2x3)");
+}
