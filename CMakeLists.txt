@@ -32,12 +32,20 @@ if(HETNET_SANITIZE)
 endif()
 
 # ---------------------------------------------------------------- the library
-set(HETNET_HEADER_DIRS autograd graph layers rl env)
+set(HETNET_HEADER_DIRS autograd graph layers rl env io)
 add_library(hetnetcore
   autograd/tape.cpp
   autograd/ops.cpp
   autograd/nn.cpp
   autograd/optim.cpp
+  env/grid_world.cpp
+  env/vec_env.cpp
+  env/policies.cpp
+  env/eval_set.cpp
+  env/render.cpp
+  io/json.cpp
+  io/file.cpp
+  rl/evaluate.cpp
 )
 add_library(HetNet::core ALIAS hetnetcore)
 target_include_directories(hetnetcore PUBLIC
@@ -63,6 +71,7 @@ if(HETNET_BENCH)
     bench/main.cpp
     bench/harness.cpp
     bench/bench_autograd.cpp
+    bench/bench_env.cpp
   )
   target_link_libraries(hetnet-bench PRIVATE hetnetcore CLI11::CLI11)
   target_compile_options(hetnet-bench PRIVATE ${HETNET_WARNINGS})

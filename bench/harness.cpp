@@ -1,4 +1,6 @@
 #include "bench/harness.h"
+#include "io/file.h"
+#include "io/json.h"
 
 #include <Eigen/Core>
 #include <omp.h>
@@ -6,8 +8,6 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
-#include <filesystem>
-#include <fstream>
 #include <stdexcept>
 
 namespace hn::bench {
@@ -91,50 +91,20 @@ void Report::print_table(const std::string& suite) const {
     std::fflush(stdout);
 }
 
-namespace {
-std::string json_str(const std::string& s) {
-    std::string out = "\"";
-    for (char ch : s) {
-        if (ch == '"' || ch == '\\') out += '\\';
-        if (static_cast<unsigned char>(ch) < 0x20) {
-            char buf[8];
-            std::snprintf(buf, sizeof buf, "\\u%04x", ch);
-            out += buf;
-            continue;
-        }
-        out += ch;
-    }
-    return out + "\"";
-}
-}  // namespace
-
 void Report::write_json(const std::string& path, const std::map<std::string, std::string>& config) const {
-    const std::string tmp = path + ".tmp";
-    {
-        std::ofstream f(tmp);
-        if (!f) throw std::runtime_error("cannot write '" + tmp + "'");
-        f << "{\n  \"config\": {";
-        bool first = true;
-        for (auto& [k, v] : config) {
-            f << (first ? "" : ",") << "\n    " << json_str(k) << ": " << json_str(v);
-            first = false;
-        }
-        f << "\n  },\n  \"results\": [";
-        for (size_t i = 0; i < rows_.size(); ++i) {
-            const Row& r = rows_[i];
-            f << (i ? "," : "") << "\n    {\"suite\": " << json_str(r.suite) << ", \"case\": " << json_str(r.name);
-            for (auto& [k, v] : r.params) f << ", " << json_str(k) << ": " << json_str(v);
-            for (auto& [k, v] : r.values) {
-                char buf[40];
-                std::snprintf(buf, sizeof buf, "%.9g", v);
-                f << ", " << json_str(k) << ": " << buf;
-            }
-            f << "}";
-        }
-        f << "\n  ]\n}\n";
-        if (!f) throw std::runtime_error("failed writing '" + tmp + "'");
+    io::JsonObject cfg;
+    for (auto& [k, v] : config) cfg.add(k, v);
+    std::vector<std::string> results;
+    for (const Row& r : rows_) {
+        io::JsonObject o;
+        o.add("suite", r.suite).add("case", r.name);
+        for (auto& [k, v] : r.params) o.add(k, v);
+        for (auto& [k, v] : r.values) o.add(k, v);
+        results.push_back(o.str(0));
     }
-    std::filesystem::rename(tmp, path);
+    io::JsonObject top;
+    top.add_raw("config", cfg.str()).add_raw("results", io::json_array(results));
+    io::write_file_atomic(path, top.str() + "\n");
 }
 
 void set_threads(int n) {

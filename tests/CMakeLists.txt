@@ -10,8 +10,10 @@ add_executable(hetnet-tests
   test_ops.cpp
   test_nn.cpp
   test_optim.cpp
+  test_env.cpp
 )
 target_link_libraries(hetnet-tests PRIVATE hetnet_catch_main hetnetcore Catch2::Catch2)
+target_compile_definitions(hetnet-tests PRIVATE HETNET_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_compile_options(hetnet-tests PRIVATE ${HETNET_WARNINGS})
 catch_discover_tests(hetnet-tests)
 

@@ -1,0 +1,56 @@
+#include "env/render.h"
+
+#include <sstream>
+
+namespace hn::env {
+
+std::string render_frame(const World& w, const EnvConfig& cfg) {
+    std::ostringstream os;
+    for (int r = 0; r < cfg.dim; ++r) {
+        for (int c = 0; c < cfg.dim; ++c) {
+            std::string cell;
+            if (w.prey[0] == r && w.prey[1] == c) cell += 'X';
+            for (int i = 0; i < cfg.n_agents(); ++i)
+                if (w.pos[static_cast<size_t>(i)] == Cell{r, c})
+                    cell += cfg.class_of(i) == 0 ? 'P' : (w.done[static_cast<size_t>(i)] ? '*' : 'A');
+            if (cell.empty()) cell = ".";
+            if (cell.size() > 4) cell = cell.substr(0, 3) + "+";  // more agents than fit
+            os << cell << std::string(5 - cell.size(), ' ');
+        }
+        os << "\n";
+    }
+    return os.str();
+}
+
+void render_episode(const EpisodeRecord& rec, std::ostream& os) {
+    static const char* names[] = {"UP", "RIGHT", "DOWN", "LEFT", "STAY", "CAPTURE"};
+    for (size_t t = 0; t < rec.frames.size(); ++t) {
+        os << "step " << t;
+        if (t > 0) {
+            os << "  actions:";
+            for (int a : rec.actions[t - 1]) os << " " << names[a];
+        }
+        os << "\n" << render_frame(rec.frames[t], rec.cfg) << "\n";
+    }
+    const World& last = rec.frames.back();
+    os << (success(last) ? "success" : "failure") << " after " << last.t << " steps\n";
+}
+
+EpisodeRecord record_episode(const EnvConfig& cfg, const StartConfig& start, Policy& policy, uint64_t seed) {
+    VecEnv env(cfg, 1, seed, /*auto_reset=*/false);
+    env.reset({start});
+    policy.begin_episodes(env);
+    EpisodeRecord rec;
+    rec.cfg = cfg;
+    rec.frames.push_back(env.world(0));
+    std::vector<int> actions;
+    while (!env.all_over()) {
+        policy.act(env, actions);
+        env.step(actions);
+        rec.actions.push_back(actions);
+        rec.frames.push_back(env.world(0));
+    }
+    return rec;
+}
+
+}  // namespace hn::env

@@ -1,0 +1,68 @@
+// env/vec_env.h — B grid worlds stepped together.
+//
+// Layout (env-major everywhere): agent j of env b has flat index b*n + j
+// (n = agents per team); its observation is row b*count(c) + (j - first(c))
+// of obs(c) for its class c. Each env has its own Rng, seeded from
+// (seed, env index), and envs are stepped in parallel with OpenMP, so a run
+// is identical at any thread count.
+//
+// auto_reset = true: an env whose episode ends is recorded in finished() and
+// restarts at once from a new random start; obs() then shows the new episode,
+// while rewards()/done()/ended() still describe the step that ended the old one.
+// auto_reset = false: an ended env stays over (its rows are frozen, rewards 0)
+// until reset(); all_over() tells when a batch of whole episodes is complete.
+#pragma once
+
+#include "autograd/tensor.h"
+#include "env/grid_world.h"
+
+#include <vector>
+
+namespace hn::env {
+
+struct EpisodeStats {
+    int env = 0;
+    int steps = 0;            // steps played (max_steps on failure)
+    bool success = false;
+    float mean_reward = 0;    // episode reward, averaged over the team's agents
+};
+
+class VecEnv {
+public:
+    VecEnv(const EnvConfig& cfg, int batch, uint64_t seed, bool auto_reset = true);
+
+    void reset();                                        // every env from a fresh random start
+    void reset(const std::vector<StartConfig>& starts);  // env b from starts[b] (starts.size() == batch)
+    // actions: (batch * n_agents), env-major. Invalid actions throw before anything changes.
+    void step(const std::vector<int>& actions);
+
+    const EnvConfig& config() const { return cfg_; }
+    int batch() const { return batch_; }
+    const Matf& obs(int cls) const { return obs_[static_cast<size_t>(cls)]; }  // (batch*count(cls), obs_width(cls))
+    const Matf& rewards() const { return rewards_; }  // (batch, n_agents): the last step's rewards
+    bool done(int b, int agent) const { return done_[static_cast<size_t>(b * cfg_.n_agents() + agent)] != 0; }
+    bool ended(int b) const { return ended_[static_cast<size_t>(b)] != 0; }  // did env b's episode end in the last step
+    bool over(int b) const { return worlds_[static_cast<size_t>(b)].over; }
+    bool all_over() const;
+    const std::vector<EpisodeStats>& finished() const { return finished_; }  // episodes ended in the last step
+    const World& world(int b) const { return worlds_[static_cast<size_t>(b)]; }
+    Cell position(int b, int agent) const { return world(b).pos[static_cast<size_t>(agent)]; }
+    int time_step(int b) const { return world(b).t; }
+    Rng& rng(int b) { return rngs_[static_cast<size_t>(b)]; }
+
+private:
+    void encode(int b);  // writes env b's observation rows
+    EnvConfig cfg_;
+    int batch_;
+    bool auto_reset_;
+    std::vector<World> worlds_;
+    std::vector<Rng> rngs_;
+    std::vector<Matf> obs_;                    // one per class
+    Matf rewards_;
+    std::vector<unsigned char> done_, ended_;  // (batch*n), (batch)
+    std::vector<EpisodeStats> finished_;
+    std::vector<EpisodeStats> last_stats_;        // per env, written when its episode ends
+    std::vector<std::vector<unsigned char>> counts_;  // per env: agent counts per cell
+};
+
+}  // namespace hn::env

@@ -1,0 +1,35 @@
+// rl/evaluate.h — evaluation of any Policy on the fixed evaluation episodes.
+//
+// As in the paper: episodes played to the end with the policy's own
+// (sampled, unless the policy is greedy) actions; reported as the mean over
+// episodes of steps taken (a failure counts max_steps) with its standard
+// error, the success rate, and the mean over episodes of the team-averaged
+// cumulative reward.
+#pragma once
+
+#include "env/policies.h"
+
+#include <string>
+
+namespace hn::rl {
+
+struct EvalResult {
+    std::string env;       // "pp", "pcp" or "custom"
+    std::string policy;
+    int episodes = 0;
+    double avg_steps = 0, se_steps = 0;
+    double success_rate = 0;
+    double avg_reward = 0, se_reward = 0;
+    std::string to_json() const;  // fields: env, policy, episodes, avg_steps, se_steps, success_rate, avg_reward, se_reward
+    std::string summary() const;  // one human-readable line
+};
+
+// Plays the first `episodes` evaluation starts of cfg's team, all at once (one
+// env per episode), with `seed` seeding the envs' per-episode Rngs.
+EvalResult evaluate(const env::EnvConfig& cfg, env::Policy& policy, int episodes, uint64_t seed,
+                    const std::string& env_name);
+
+// "pp" for the PP preset's team, "pcp" for PCP's, else "custom".
+std::string preset_name(const env::EnvConfig& cfg);
+
+}  // namespace hn::rl

@@ -1,0 +1,407 @@
+// Predator-Prey / Predator-Capture-Prey: every rule of SPEC.md section 5.
+#include "env/eval_set.h"
+#include "env/policies.h"
+#include "env/render.h"
+#include "io/file.h"
+#include "rl/evaluate.h"
+
+#include <catch2/catch.hpp>
+#include <omp.h>
+
+#include <deque>
+#include <set>
+
+using namespace hn;
+using namespace hn::env;
+
+namespace {
+
+// A PCP world (P0, P1, A0) with the given cells.
+World make_world(const EnvConfig& cfg, Cell prey, std::vector<Cell> agents) {
+    World w;
+    reset_world(w, cfg, StartConfig{prey, std::move(agents)});
+    return w;
+}
+
+std::vector<float> step(World& w, const EnvConfig& cfg, std::vector<int> actions) {
+    check_actions(cfg, actions.data());
+    std::vector<float> r(static_cast<size_t>(cfg.n_agents()));
+    step_world(w, cfg, actions.data(), r.data());
+    return r;
+}
+
+std::vector<float> observe(const World& w, const EnvConfig& cfg, int agent) {
+    std::vector<unsigned char> counts;
+    count_agents(w, cfg, counts);
+    std::vector<float> row(static_cast<size_t>(cfg.obs_width(cfg.class_of(agent))));
+    encode_obs(w, cfg, counts, agent, row.data());
+    return row;
+}
+
+// The 4 class channels [capture, outside, prey, predators] of window cell (dr, dc) around the agent.
+std::array<float, 4> class_channels(const std::vector<float>& row, const EnvConfig& cfg, int cls, int dr, int dc) {
+    const int v = cfg.window_radius(cls);
+    const int k = (dr + v) * (2 * v + 1) + (dc + v);
+    const float* cell = row.data() + k * cfg.cell_width() + cfg.dim * cfg.dim;
+    return {cell[0], cell[1], cell[2], cell[3]};
+}
+
+const float* position_block(const std::vector<float>& row, const EnvConfig& cfg, int cls, int dr, int dc) {
+    const int v = cfg.window_radius(cls);
+    return row.data() + ((dr + v) * (2 * v + 1) + (dc + v)) * cfg.cell_width();
+}
+
+}  // namespace
+
+TEST_CASE("presets: PP is 3 predators, PCP is 2 predators + 1 capture agent, 5x5, vision 2, 80 steps", "[env]") {
+    EnvConfig pp = EnvConfig::pp(), pcp = EnvConfig::pcp();
+    REQUIRE(pp.n_predators == 3);
+    REQUIRE(pp.n_capture == 0);
+    REQUIRE(pcp.n_predators == 2);
+    REQUIRE(pcp.n_capture == 1);
+    REQUIRE(pcp.dim == 5);
+    REQUIRE(pcp.vision == 2);
+    REQUIRE(pcp.max_steps == 80);
+    REQUIRE(pcp.obs_width(0) == 25 * 29);
+    REQUIRE(pcp.obs_width(1) == 25 * 29);
+    REQUIRE(pcp.n_actions(0) == 5);
+    REQUIRE(pcp.n_actions(1) == 6);
+}
+
+TEST_CASE("moves: UP/RIGHT/DOWN/LEFT/STAY, and moves off the grid leave the agent in place", "[env]") {
+    EnvConfig cfg = EnvConfig::pcp();
+    World w = make_world(cfg, {2, 2}, {{0, 0}, {4, 4}, {0, 4}});
+    step(w, cfg, {UP, DOWN, RIGHT});  // all three push against a wall
+    REQUIRE(w.pos[0] == Cell{0, 0});
+    REQUIRE(w.pos[1] == Cell{4, 4});
+    REQUIRE(w.pos[2] == Cell{0, 4});
+    step(w, cfg, {LEFT, RIGHT, UP});
+    REQUIRE(w.pos[0] == Cell{0, 0});
+    REQUIRE(w.pos[1] == Cell{4, 4});
+    REQUIRE(w.pos[2] == Cell{0, 4});
+    step(w, cfg, {DOWN, UP, LEFT});
+    REQUIRE(w.pos[0] == Cell{1, 0});
+    REQUIRE(w.pos[1] == Cell{3, 4});
+    REQUIRE(w.pos[2] == Cell{0, 3});
+    step(w, cfg, {RIGHT, LEFT, STAY});
+    REQUIRE(w.pos[0] == Cell{1, 1});
+    REQUIRE(w.pos[1] == Cell{3, 3});
+    REQUIRE(w.pos[2] == Cell{0, 3});
+    step(w, cfg, {STAY, STAY, DOWN});
+    REQUIRE(w.pos[2] == Cell{1, 3});
+}
+
+TEST_CASE("a predator that reaches the prey is done and ignores further actions", "[env]") {
+    EnvConfig cfg = EnvConfig::pcp();
+    World w = make_world(cfg, {2, 2}, {{2, 1}, {4, 4}, {0, 0}});
+    step(w, cfg, {RIGHT, STAY, STAY});
+    REQUIRE(w.pos[0] == Cell{2, 2});
+    REQUIRE(w.done[0]);
+    for (int a : {UP, RIGHT, DOWN, LEFT}) {
+        step(w, cfg, {a, STAY, STAY});
+        REQUIRE(w.pos[0] == Cell{2, 2});
+    }
+}
+
+TEST_CASE("CAPTURE succeeds only on the prey's cell; a capture agent on the prey stays there", "[env]") {
+    EnvConfig cfg = EnvConfig::pcp();
+    World w = make_world(cfg, {2, 2}, {{0, 0}, {4, 4}, {2, 1}});
+    step(w, cfg, {STAY, STAY, CAPTURE});  // next to the prey: nothing happens
+    REQUIRE_FALSE(w.done[2]);
+    REQUIRE(w.pos[2] == Cell{2, 1});
+    step(w, cfg, {STAY, STAY, RIGHT});  // onto the prey: not done yet
+    REQUIRE(w.pos[2] == Cell{2, 2});
+    REQUIRE_FALSE(w.done[2]);
+    step(w, cfg, {STAY, STAY, UP});  // moves are ignored on the prey
+    REQUIRE(w.pos[2] == Cell{2, 2});
+    REQUIRE_FALSE(w.done[2]);
+    step(w, cfg, {STAY, STAY, CAPTURE});
+    REQUIRE(w.done[2]);
+}
+
+TEST_CASE("a predator may not CAPTURE: its actions are 0..4", "[env][errors]") {
+    EnvConfig cfg = EnvConfig::pcp();
+    std::vector<int> bad = {CAPTURE, STAY, STAY};
+    REQUIRE_THROWS_WITH(check_actions(cfg, bad.data()),
+                        "environment: action 5 for agent 0 (class P) is outside 0..4");
+    std::vector<int> bad2 = {STAY, STAY, 6};
+    REQUIRE_THROWS_WITH(check_actions(cfg, bad2.data()),
+                        "environment: action 6 for agent 2 (class A) is outside 0..5");
+}
+
+TEST_CASE("mixed rewards: -0.05 per agent per step until it is done, 0 from the step it is done", "[env]") {
+    EnvConfig cfg = EnvConfig::pcp();
+    World w = make_world(cfg, {2, 2}, {{2, 1}, {0, 0}, {2, 3}});
+    auto r = step(w, cfg, {RIGHT, STAY, LEFT});  // P0 reaches; A0 onto the prey but not captured
+    REQUIRE(r == std::vector<float>{0.0f, -0.05f, -0.05f});
+    r = step(w, cfg, {STAY, STAY, CAPTURE});
+    REQUIRE(r == std::vector<float>{0.0f, -0.05f, 0.0f});
+    r = step(w, cfg, {STAY, DOWN, CAPTURE});
+    REQUIRE(r == std::vector<float>{0.0f, -0.05f, 0.0f});
+    REQUIRE(w.episode_reward[1] == Approx(-0.15f));
+    REQUIRE(w.episode_reward[2] == Approx(-0.05f));
+}
+
+TEST_CASE("cooperative and competitive rewards pay agents on the prey", "[env]") {
+    EnvConfig cfg = EnvConfig::pp();
+    cfg.reward = RewardMode::cooperative;
+    World w = make_world(cfg, {2, 2}, {{2, 1}, {2, 3}, {0, 0}});
+    auto r = step(w, cfg, {RIGHT, LEFT, STAY});
+    REQUIRE(r[0] == Approx(0.10f));  // 0.05 x 2 agents on the prey
+    REQUIRE(r[1] == Approx(0.10f));
+    REQUIRE(r[2] == Approx(-0.05f));
+    cfg.reward = RewardMode::competitive;
+    w = make_world(cfg, {2, 2}, {{2, 1}, {2, 3}, {0, 0}});
+    r = step(w, cfg, {RIGHT, LEFT, STAY});
+    REQUIRE(r[0] == Approx(0.025f));  // 0.05 shared by 2
+    REQUIRE(r[2] == Approx(-0.05f));
+}
+
+TEST_CASE("the episode ends when every P reached the prey and every A captured", "[env]") {
+    EnvConfig cfg = EnvConfig::pcp();
+    World w = make_world(cfg, {2, 2}, {{2, 1}, {2, 3}, {1, 2}});
+    step(w, cfg, {RIGHT, LEFT, DOWN});  // both predators done, A on the prey
+    REQUIRE_FALSE(w.over);
+    step(w, cfg, {STAY, STAY, CAPTURE});
+    REQUIRE(w.over);
+    REQUIRE(success(w));
+    REQUIRE(w.t == 2);
+}
+
+TEST_CASE("a failed episode ends at max_steps and counts max_steps", "[env]") {
+    EnvConfig cfg = EnvConfig::pcp();
+    cfg.max_steps = 7;
+    VecEnv venv(cfg, 1, 3, /*auto_reset=*/false);
+    std::vector<int> stay(3, STAY);
+    int steps = 0;
+    while (!venv.all_over()) {
+        venv.step(stay);
+        ++steps;
+    }
+    REQUIRE(steps == 7);
+    REQUIRE(venv.finished().size() == 1);
+    REQUIRE(venv.finished()[0].steps == 7);
+    REQUIRE_FALSE(venv.finished()[0].success);
+    REQUIRE(venv.finished()[0].mean_reward == Approx(-0.35f));
+    venv.step(stay);  // an over env stays over and pays nothing
+    REQUIRE(venv.rewards().isZero());
+    REQUIRE(venv.finished().empty());
+}
+
+TEST_CASE("observation: position one-hots, counts, and outside padding", "[env][obs]") {
+    EnvConfig cfg = EnvConfig::pcp();
+    // P0 in the corner (0,0); P1 at (1,1); A0 at (0,1); prey at (2,2)
+    World w = make_world(cfg, {2, 2}, {{0, 0}, {1, 1}, {0, 1}});
+    auto row = observe(w, cfg, 0);
+    REQUIRE(row.size() == 725u);
+    // window cell (-2,-2) is outside: no position, outside = 1
+    const float* out_pos = position_block(row, cfg, 0, -2, -2);
+    for (int k = 0; k < 25; ++k) REQUIRE(out_pos[k] == 0.0f);
+    REQUIRE(class_channels(row, cfg, 0, -2, -2) == std::array<float, 4>{0, 1, 0, 0});
+    REQUIRE(class_channels(row, cfg, 0, 0, -1) == std::array<float, 4>{0, 1, 0, 0});
+    // the agent's own cell: position one-hot of cell 0, one predator (itself)
+    const float* own = position_block(row, cfg, 0, 0, 0);
+    REQUIRE(own[0] == 1.0f);
+    for (int k = 1; k < 25; ++k) REQUIRE(own[k] == 0.0f);
+    REQUIRE(class_channels(row, cfg, 0, 0, 0) == std::array<float, 4>{0, 0, 0, 1});
+    REQUIRE(class_channels(row, cfg, 0, 0, 1) == std::array<float, 4>{1, 0, 0, 0});  // the capture agent
+    REQUIRE(class_channels(row, cfg, 0, 1, 1) == std::array<float, 4>{0, 0, 0, 1});  // P1
+    REQUIRE(class_channels(row, cfg, 0, 2, 2) == std::array<float, 4>{0, 0, 1, 0});  // the prey
+    REQUIRE(position_block(row, cfg, 0, 2, 2)[2 * 5 + 2] == 1.0f);
+    // two agents in one cell are counted
+    World w2 = make_world(cfg, {4, 4}, {{1, 1}, {0, 0}, {0, 1}});
+    step(w2, cfg, {UP, STAY, STAY});  // P0 onto (0,1) with A0
+    auto row2 = observe(w2, cfg, 1);
+    REQUIRE(class_channels(row2, cfg, 0, 0, 1) == std::array<float, 4>{1, 0, 0, 1});
+}
+
+TEST_CASE("blind capture agents keep position one-hots and see -1 in every class channel", "[env][obs]") {
+    EnvConfig cfg = EnvConfig::pcp();
+    World w = make_world(cfg, {0, 2}, {{0, 0}, {1, 1}, {0, 1}});
+    auto row = observe(w, cfg, 2);
+    for (int dr = -2; dr <= 2; ++dr)
+        for (int dc = -2; dc <= 2; ++dc) REQUIRE(class_channels(row, cfg, 1, dr, dc) == std::array<float, 4>{-1, -1, -1, -1});
+    REQUIRE(position_block(row, cfg, 1, 0, 0)[1] == 1.0f);   // its own cell (0,1)
+    REQUIRE(position_block(row, cfg, 1, 1, 1)[7] == 1.0f);   // (1,2)
+    const float* outside = position_block(row, cfg, 1, -1, 0);
+    for (int k = 0; k < 25; ++k) REQUIRE(outside[k] == 0.0f);
+}
+
+TEST_CASE("blinding does not leak into the predators' views", "[env][obs]") {
+    EnvConfig cfg = EnvConfig::pcp();
+    World w = make_world(cfg, {0, 2}, {{0, 0}, {1, 1}, {0, 1}});
+    VecEnv venv(cfg, 1, 1, false);
+    venv.reset({StartConfig{{0, 2}, {{0, 0}, {1, 1}, {0, 1}}}});
+    // the predators' rows in the batch are exactly the single-world encoding, which has no -1 anywhere
+    for (int p = 0; p < 2; ++p) {
+        auto row = observe(w, cfg, p);
+        REQUIRE(*std::min_element(row.begin(), row.end()) == 0.0f);
+        Eigen::Map<const Eigen::RowVectorXf> expect(row.data(), static_cast<Eigen::Index>(row.size()));
+        REQUIRE(venv.obs(0).row(p) == expect);
+    }
+    REQUIRE(class_channels(observe(w, cfg, 0), cfg, 0, 0, 1) == std::array<float, 4>{1, 0, 0, 0});
+    REQUIRE(venv.obs(1).minCoeff() == -1.0f);
+}
+
+TEST_CASE("a capture agent with vision sees normally, with its own window size", "[env][obs]") {
+    EnvConfig cfg = EnvConfig::pcp();
+    cfg.capture_vision = 1;
+    REQUIRE(cfg.obs_width(1) == 9 * 29);
+    World w = make_world(cfg, {0, 2}, {{0, 0}, {1, 1}, {0, 1}});
+    auto row = observe(w, cfg, 2);
+    REQUIRE(row.size() == 9u * 29u);
+    REQUIRE(class_channels(row, cfg, 1, 0, 1) == std::array<float, 4>{0, 0, 1, 0});   // prey at (0,2)
+    REQUIRE(class_channels(row, cfg, 1, -1, 0) == std::array<float, 4>{0, 1, 0, 0});  // outside
+    REQUIRE(class_channels(row, cfg, 1, 0, 0) == std::array<float, 4>{1, 0, 0, 0});   // itself
+}
+
+TEST_CASE("start cells are distinct and uniformly drawn", "[env]") {
+    EnvConfig cfg = EnvConfig::pcp();
+    Rng rng(11);
+    std::vector<int> prey_hits(25, 0);
+    const int draws = 25000;
+    for (int k = 0; k < draws; ++k) {
+        StartConfig s = sample_start(cfg, rng);
+        std::set<Cell> cells(s.agents.begin(), s.agents.end());
+        cells.insert(s.prey);
+        REQUIRE(cells.size() == 4u);
+        ++prey_hits[static_cast<size_t>(s.prey[0] * 5 + s.prey[1])];
+    }
+    // each cell expects 1000 hits, sd ~31: allow 5 sd
+    for (int h : prey_hits) REQUIRE(std::abs(h - 1000) < 160);
+}
+
+TEST_CASE("a batch gives identical results at 1 and 2 threads", "[env][determinism]") {
+    auto run = [](int threads) {
+        omp_set_num_threads(threads);
+        VecEnv venv(EnvConfig::pcp(), 64, 99);
+        RandomPolicy pol;
+        std::vector<int> actions;
+        std::vector<float> trace;
+        for (int t = 0; t < 300; ++t) {
+            pol.act(venv, actions);
+            venv.step(actions);
+            for (const EpisodeStats& s : venv.finished()) {
+                trace.push_back(static_cast<float>(s.env));
+                trace.push_back(static_cast<float>(s.steps));
+                trace.push_back(s.mean_reward);
+            }
+        }
+        trace.insert(trace.end(), venv.obs(0).data(), venv.obs(0).data() + venv.obs(0).size());
+        trace.insert(trace.end(), venv.obs(1).data(), venv.obs(1).data() + venv.obs(1).size());
+        return trace;
+    };
+    auto one = run(1);
+    auto two = run(2);
+    omp_set_num_threads(1);
+    REQUIRE(one.size() > 64u * 725u * 3u);  // episodes finished, and every observation compared
+    REQUIRE(one == two);
+}
+
+TEST_CASE("auto-reset records the finished episode and starts a new one", "[env]") {
+    EnvConfig cfg = EnvConfig::pp();
+    cfg.max_steps = 3;
+    VecEnv venv(cfg, 2, 5, /*auto_reset=*/true);
+    std::vector<int> stay(6, STAY);
+    venv.step(stay);
+    venv.step(stay);
+    REQUIRE(venv.finished().empty());
+    venv.step(stay);
+    REQUIRE(venv.finished().size() == 2u);
+    REQUIRE(venv.ended(0));
+    REQUIRE(venv.time_step(0) == 0);  // already restarted
+    REQUIRE_FALSE(venv.over(0));
+    venv.step(stay);
+    REQUIRE(venv.finished().empty());
+    REQUIRE_FALSE(venv.ended(0));
+}
+
+TEST_CASE("bad input: wrong action count, bad config, bad start are refused with a reason", "[env][errors]") {
+    VecEnv venv(EnvConfig::pcp(), 2, 1);
+    REQUIRE_THROWS_WITH(venv.step({0, 0, 0}), "environment: got 3 actions for 2 environments x 3 agents");
+    EnvConfig c = EnvConfig::pcp();
+    c.dim = 1;
+    REQUIRE_THROWS_WITH(c.validate(), "environment: dim = 1 is not allowed (2..64)");
+    c = EnvConfig::pcp();
+    c.n_predators = 24;
+    REQUIRE_THROWS_AS(c.validate(), std::invalid_argument);
+    World w;
+    REQUIRE_THROWS_WITH(reset_world(w, EnvConfig::pcp(), StartConfig{{1, 1}, {{1, 1}, {0, 0}, {2, 2}}}),
+                        "environment: an agent starts on the prey's cell");
+    REQUIRE_THROWS_AS(reset_world(w, EnvConfig::pcp(), StartConfig{{1, 1}, {{0, 0}}}), std::invalid_argument);
+}
+
+// ---------------------------------------------------------------- oracle and evaluation set
+namespace {
+// Shortest path length by breadth-first search over the 4-neighbour grid.
+int bfs_distance(int dim, Cell from, Cell to) {
+    std::vector<int> dist(static_cast<size_t>(dim * dim), -1);
+    std::deque<Cell> q = {from};
+    dist[static_cast<size_t>(from[0] * dim + from[1])] = 0;
+    while (!q.empty()) {
+        Cell c = q.front();
+        q.pop_front();
+        if (c == to) return dist[static_cast<size_t>(c[0] * dim + c[1])];
+        for (auto [dr, dc] : {std::pair{-1, 0}, {1, 0}, {0, -1}, {0, 1}}) {
+            Cell n{c[0] + dr, c[1] + dc};
+            if (n[0] < 0 || n[0] >= dim || n[1] < 0 || n[1] >= dim) continue;
+            int& d = dist[static_cast<size_t>(n[0] * dim + n[1])];
+            if (d < 0) {
+                d = dist[static_cast<size_t>(c[0] * dim + c[1])] + 1;
+                q.push_back(n);
+            }
+        }
+    }
+    return -1;
+}
+}  // namespace
+
+TEST_CASE("the oracle finishes every evaluation episode in the brute-force minimum", "[env][oracle]") {
+    for (EnvConfig cfg : {EnvConfig::pp(), EnvConfig::pcp()}) {
+        const auto starts = eval_starts(cfg, kEvalSetSize);
+        double brute = 0;
+        for (const StartConfig& s : starts) {
+            int need = 0;  // every agent walks its shortest path; a capture agent then needs one CAPTURE
+            for (int i = 0; i < cfg.n_agents(); ++i)
+                need = std::max(need, bfs_distance(cfg.dim, s.agents[static_cast<size_t>(i)], s.prey) +
+                                          (cfg.class_of(i) == 1 ? 1 : 0));
+            brute += std::min(need, cfg.max_steps);
+        }
+        brute /= kEvalSetSize;
+        OraclePolicy oracle;
+        rl::EvalResult r = rl::evaluate(cfg, oracle, kEvalSetSize, 1, rl::preset_name(cfg));
+        INFO(r.summary());
+        REQUIRE(r.success_rate == 1.0);
+        REQUIRE(r.avg_steps == Approx(brute).epsilon(1e-12));
+        RandomPolicy random;
+        rl::EvalResult rr = rl::evaluate(cfg, random, 100, 1, rl::preset_name(cfg));
+        REQUIRE(rr.avg_steps > 3 * r.avg_steps);  // the two reference points are far apart
+    }
+}
+
+TEST_CASE("the committed evaluation sets are what the generator produces", "[env][evalset]") {
+    for (auto [cfg, file] : {std::pair{EnvConfig::pp(), "pp_5x5.csv"}, {EnvConfig::pcp(), "pcp_5x5.csv"}}) {
+        const std::string committed = io::read_file(std::string(HETNET_SOURCE_DIR) + "/env/eval_sets/" + file);
+        REQUIRE(committed == eval_set_csv(cfg, eval_starts(cfg, kEvalSetSize)));
+    }
+    // and PP's and PCP's lists differ
+    REQUIRE(eval_starts(EnvConfig::pp(), 5)[0].prey != eval_starts(EnvConfig::pcp(), 5)[0].prey);
+}
+
+TEST_CASE("render draws every frame of a recorded episode", "[env][render]") {
+    EnvConfig cfg = EnvConfig::pcp();
+    OraclePolicy oracle;
+    EpisodeRecord rec = record_episode(cfg, StartConfig{{2, 2}, {{2, 0}, {0, 2}, {4, 2}}}, oracle, 1);
+    REQUIRE(rec.frames.size() == 4u);  // start + 3 steps (A needs 2 moves + CAPTURE)
+    REQUIRE(render_frame(rec.frames[0], cfg) ==
+            ".    .    P    .    .    \n"
+            ".    .    .    .    .    \n"
+            "P    .    X    .    .    \n"
+            ".    .    .    .    .    \n"
+            ".    .    A    .    .    \n");
+    std::ostringstream os;
+    render_episode(rec, os);
+    REQUIRE(os.str().find("step 3  actions: STAY STAY CAPTURE") != std::string::npos);
+    REQUIRE(os.str().find("XPP* ") != std::string::npos);  // the prey, both predators and the captor
+    REQUIRE(os.str().find("success after 3 steps") != std::string::npos);
+}
