@@ -38,6 +38,11 @@ add_library(hetnetcore
   autograd/ops.cpp
   autograd/nn.cpp
   autograd/optim.cpp
+  graph/schema.cpp
+  graph/hetero_graph.cpp
+  graph/team_graph.cpp
+  graph/message_passing.cpp
+  graph/reference.cpp
   env/grid_world.cpp
   env/vec_env.cpp
   env/policies.cpp

@@ -20,6 +20,8 @@ Node<T>& Tape<T>::next_node() {
     n.ext_grad = nullptr;
     n.in[0] = n.in[1] = n.in[2] = -1;
     n.idx.clear();
+    n.aux.clear();
+    n.ctx = nullptr;
     n.s0 = n.s1 = T(0);
     n.n0 = 0;
     n.backward = nullptr;

@@ -62,6 +62,8 @@ struct Node {
     Mat<T>* ext_grad = nullptr;         // parameter leaf: gradient accumulates here
     int in[3] = {-1, -1, -1};           // input node ids (-1 = unused)
     std::vector<int> idx;               // integer payload: row indices, or input ids of concat
+    std::vector<int> aux;               // second integer payload (relation ids of graph ops, ...)
+    const void* ctx = nullptr;          // borrowed context (a graph); must outlive backward()
     T s0 = 0, s1 = 0;                   // scalar payload: scale factor, slope, ...
     Eigen::Index n0 = 0;                // integer payload: output rows, column offset, ...
     BackwardFn<T> backward = nullptr;

@@ -1,0 +1,120 @@
+#include "graph/hetero_graph.h"
+
+#include <stdexcept>
+#include <string>
+
+namespace hn::graph {
+namespace {
+
+// Fills r's dst-sorted edge arrays and both CSR indexes from unsorted lists.
+void index_relation(Relation& r, const std::vector<int>& src, const std::vector<int>& dst, int n_src, int n_dst) {
+    const size_t E = src.size();
+    r.in_ptr.assign(static_cast<size_t>(n_dst) + 1, 0);
+    for (int j : dst) ++r.in_ptr[static_cast<size_t>(j) + 1];
+    for (size_t j = 0; j < static_cast<size_t>(n_dst); ++j) r.in_ptr[j + 1] += r.in_ptr[j];
+    r.src.resize(E);
+    r.dst.resize(E);
+    r.input_order.resize(E);
+    std::vector<int> fill(r.in_ptr.begin(), r.in_ptr.end() - 1);
+    for (size_t e = 0; e < E; ++e) {  // counting sort: stable
+        const int pos = fill[static_cast<size_t>(dst[e])]++;
+        r.src[static_cast<size_t>(pos)] = src[e];
+        r.dst[static_cast<size_t>(pos)] = dst[e];
+        r.input_order[static_cast<size_t>(pos)] = static_cast<int>(e);
+    }
+    r.out_ptr.assign(static_cast<size_t>(n_src) + 1, 0);
+    for (int u : r.src) ++r.out_ptr[static_cast<size_t>(u) + 1];
+    for (size_t u = 0; u < static_cast<size_t>(n_src); ++u) r.out_ptr[u + 1] += r.out_ptr[u];
+    r.out_eid.resize(E);
+    std::vector<int> ofill(r.out_ptr.begin(), r.out_ptr.end() - 1);
+    for (size_t e = 0; e < E; ++e) r.out_eid[static_cast<size_t>(ofill[static_cast<size_t>(r.src[e])]++)] = static_cast<int>(e);
+}
+
+}  // namespace
+
+HeteroGraph::HeteroGraph(std::shared_ptr<const Schema> schema, std::vector<int> num_nodes, std::vector<EdgeList> edges)
+    : schema_(std::move(schema)), num_nodes_(std::move(num_nodes)) {
+    if (!schema_) throw std::invalid_argument("graph: no schema");
+    const Schema& s = *schema_;
+    if (static_cast<int>(num_nodes_.size()) != s.num_node_types())
+        throw std::invalid_argument("graph: got " + std::to_string(num_nodes_.size()) + " node counts for " +
+                                    std::to_string(s.num_node_types()) + " node types");
+    for (int t = 0; t < s.num_node_types(); ++t)
+        if (num_nodes_[static_cast<size_t>(t)] < 0)
+            throw std::invalid_argument("graph: negative node count for type " + s.node_type_name(t));
+    std::vector<const EdgeList*> given(static_cast<size_t>(s.num_edge_types()), nullptr);
+    for (const EdgeList& el : edges) {
+        if (el.edge_type < 0 || el.edge_type >= s.num_edge_types())
+            throw std::invalid_argument("graph: unknown edge type id " + std::to_string(el.edge_type) + " (the schema has " +
+                                        std::to_string(s.num_edge_types()) + ")");
+        if (given[static_cast<size_t>(el.edge_type)])
+            throw std::invalid_argument("graph: edges of " + s.edge_type_str(el.edge_type) + " given twice");
+        if (el.src.size() != el.dst.size())
+            throw std::invalid_argument("graph: " + s.edge_type_str(el.edge_type) + " has " +
+                                        std::to_string(el.src.size()) + " sources but " +
+                                        std::to_string(el.dst.size()) + " destinations");
+        given[static_cast<size_t>(el.edge_type)] = &el;
+    }
+    static const EdgeList kEmpty;
+    relations_.resize(static_cast<size_t>(s.num_edge_types()));
+    for (int r = 0; r < s.num_edge_types(); ++r) {
+        const EdgeType& et = s.edge_type(r);
+        const EdgeList& el = given[static_cast<size_t>(r)] ? *given[static_cast<size_t>(r)] : kEmpty;
+        const int ns = num_nodes_[static_cast<size_t>(et.src)], nd = num_nodes_[static_cast<size_t>(et.dst)];
+        for (size_t e = 0; e < el.src.size(); ++e) {
+            auto check = [&](int id, int n, const char* end, int type) {
+                if (id < 0 || id >= n)
+                    throw std::invalid_argument("graph: edge " + std::to_string(e) + " of " + s.edge_type_str(r) + ": " +
+                                                end + " " + std::to_string(id) + " is not a node of type " +
+                                                s.node_type_name(type) + " (it has " + std::to_string(n) + ")");
+            };
+            check(el.src[e], ns, "source", et.src);
+            check(el.dst[e], nd, "destination", et.dst);
+        }
+        Relation& rel = relations_[static_cast<size_t>(r)];
+        rel.src_type = et.src;
+        rel.dst_type = et.dst;
+        index_relation(rel, el.src, el.dst, ns, nd);
+    }
+    offsets_ = {std::vector<int>(num_nodes_.size(), 0), num_nodes_};
+}
+
+long long HeteroGraph::total_edges() const {
+    long long n = 0;
+    for (const Relation& r : relations_) n += r.num_edges();
+    return n;
+}
+
+HeteroGraph batch(const std::vector<const HeteroGraph*>& graphs) {
+    if (graphs.empty() || !graphs[0]) throw std::invalid_argument(graphs.empty() ? "graph batch: no graphs" : "graph batch: a null graph");
+    const auto& schema = graphs[0]->schema_ptr();
+    const size_t T = static_cast<size_t>(schema->num_node_types());
+    std::vector<std::vector<int>> offsets(1, std::vector<int>(T, 0));
+    for (const HeteroGraph* g : graphs) {
+        if (!g) throw std::invalid_argument("graph batch: a null graph");
+        if (g->schema_ptr() != schema)
+            throw std::invalid_argument("graph batch: the graphs have different schemas");
+        std::vector<int> next = offsets.back();
+        for (size_t t = 0; t < T; ++t) next[t] += g->num_nodes(static_cast<int>(t));
+        offsets.push_back(next);
+    }
+    std::vector<EdgeList> edges(static_cast<size_t>(schema->num_edge_types()));
+    for (int r = 0; r < schema->num_edge_types(); ++r) {
+        EdgeList& el = edges[static_cast<size_t>(r)];
+        el.edge_type = r;
+        const EdgeType& et = schema->edge_type(r);
+        for (size_t i = 0; i < graphs.size(); ++i) {
+            const Relation& rel = graphs[i]->relation(r);
+            const int so = offsets[i][static_cast<size_t>(et.src)], d_o = offsets[i][static_cast<size_t>(et.dst)];
+            for (int e = 0; e < rel.num_edges(); ++e) {
+                el.src.push_back(rel.src[static_cast<size_t>(e)] + so);
+                el.dst.push_back(rel.dst[static_cast<size_t>(e)] + d_o);
+            }
+        }
+    }
+    HeteroGraph out(schema, offsets.back(), std::move(edges));
+    out.offsets_ = std::move(offsets);
+    return out;
+}
+
+}  // namespace hn::graph

@@ -1,0 +1,76 @@
+// graph/hetero_graph.h — a heterogeneous graph: node counts per type and,
+// per edge type, the edges with the indexes message passing needs.
+//
+// Legend: r = edge type (relation), E_r = its edge count, N_t = node count of
+// type t. Node ids are per type, 0..N_t-1.
+//
+// Each relation stores its edges sorted by destination (stable, so among one
+// destination the input order is kept). Edge ids, and so the rows of every
+// per-edge tensor (E_r, K), follow that order; input_order[e] maps back to the
+// position the edge had in the list it was built from. Built once:
+//   CSR by destination:  in_ptr (N_dst+1): edges into j are [in_ptr[j], in_ptr[j+1])
+//   CSR by source:       out_ptr (N_src+1), out_eid (E_r): edges out of u are
+//                        out_eid[out_ptr[u] .. out_ptr[u+1]) (for backward passes)
+// Empty relations and nodes without incoming edges are ordinary cases.
+// Construction validates every edge: an id outside its type's node count
+// throws std::invalid_argument naming the relation, the edge and the bound.
+#pragma once
+
+#include "graph/schema.h"
+
+#include <memory>
+#include <vector>
+
+namespace hn::graph {
+
+// Edges of one relation as given by a user: parallel lists of node ids.
+struct EdgeList {
+    int edge_type = -1;
+    std::vector<int> src, dst;  // (E) each
+};
+
+struct Relation {
+    int src_type = -1, dst_type = -1;
+    std::vector<int> src, dst;       // (E_r), sorted by dst
+    std::vector<int> input_order;    // (E_r): position of edge e in the list it was built from
+    std::vector<int> in_ptr;         // (N_dst + 1)
+    std::vector<int> out_ptr;        // (N_src + 1)
+    std::vector<int> out_eid;        // (E_r)
+    int num_edges() const { return static_cast<int>(src.size()); }
+    int in_degree(int j) const { return in_ptr[static_cast<size_t>(j) + 1] - in_ptr[static_cast<size_t>(j)]; }
+};
+
+class HeteroGraph {
+public:
+    HeteroGraph() = default;
+    // num_nodes: one count per node type of the schema. Relations not listed are empty.
+    HeteroGraph(std::shared_ptr<const Schema> schema, std::vector<int> num_nodes, std::vector<EdgeList> edges);
+
+    const Schema& schema() const { return *schema_; }
+    const std::shared_ptr<const Schema>& schema_ptr() const { return schema_; }
+    int num_nodes(int type) const { return num_nodes_.at(static_cast<size_t>(type)); }
+    const std::vector<int>& num_nodes() const { return num_nodes_; }
+    const Relation& relation(int r) const { return relations_.at(static_cast<size_t>(r)); }
+    int num_edges(int r) const { return relation(r).num_edges(); }
+    long long total_edges() const;
+
+    // Batching: graphs[i]'s node n of type t becomes node node_offset(i, t) + n.
+    // Only set on a graph made by batch(); a plain graph is one graph of itself.
+    int num_graphs() const { return static_cast<int>(offsets_.size()) - 1; }
+    int node_offset(int graph, int type) const {
+        return offsets_.at(static_cast<size_t>(graph)).at(static_cast<size_t>(type));
+    }
+
+private:
+    friend HeteroGraph batch(const std::vector<const HeteroGraph*>& graphs);
+    std::shared_ptr<const Schema> schema_;
+    std::vector<int> num_nodes_;         // (num node types)
+    std::vector<Relation> relations_;    // (num edge types)
+    std::vector<std::vector<int>> offsets_;  // (num_graphs + 1) x (num node types)
+};
+
+// One graph holding all of `graphs` (same schema): node ids shifted per type,
+// edges re-indexed. Empty input is an error.
+HeteroGraph batch(const std::vector<const HeteroGraph*>& graphs);
+
+}  // namespace hn::graph

@@ -1,0 +1,347 @@
+// graph/message_passing.cpp — the fused kernels, forward and backward together.
+#include "graph/message_passing.h"
+
+#include <limits>
+#include <string>
+
+namespace hn::graph {
+namespace {
+
+// Below this much work (rows x columns) a loop runs on one thread: the
+// OpenMP fork costs more than it saves on the RL's tiny batched graphs.
+constexpr long kParallelWork = 1L << 14;
+
+template <class T>
+const HeteroGraph& graph_of(const Node<T>& n) {
+    return *static_cast<const HeteroGraph*>(n.ctx);
+}
+
+[[noreturn]] void fail(const char* op, const std::string& what) { throw ShapeError(std::string(op) + ": " + what); }
+
+void check_rel(const char* op, const HeteroGraph& g, int r) {
+    if (r < 0 || r >= g.schema().num_edge_types())
+        fail(op, "edge type id " + std::to_string(r) + " is outside [0, " + std::to_string(g.schema().num_edge_types()) + ")");
+}
+
+template <class T>
+void check_rows(const char* op, const Var<T>& v, Eigen::Index rows, const std::string& what) {
+    if (v.rows() != rows)
+        fail(op, what + " is " + shape_str(v.value()) + " but needs " + std::to_string(rows) + " rows");
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------- u_add_v
+template <class T>
+Var<T> u_add_v(const HeteroGraph& g, int r, const Var<T>& el, const Var<T>& er) {
+    check_rel("u_add_v", g, r);
+    const Relation& rel = g.relation(r);
+    const std::string rs = g.schema().edge_type_str(r);
+    check_rows("u_add_v", el, g.num_nodes(rel.src_type), "source term of " + rs);
+    check_rows("u_add_v", er, g.num_nodes(rel.dst_type), "destination term of " + rs);
+    if (el.cols() != er.cols()) fail("u_add_v", shape_str(el.value()) + " and " + shape_str(er.value()) + ": head counts differ");
+    Tape<T>& t = el.tape();
+    Var<T> out = t.push("u_add_v", [](Tape<T>& t, Node<T>& n) {
+        const Relation& rel = graph_of(n).relation(n.aux[0]);
+        const Eigen::Index K = n.grad.cols();
+        if (t.needs_grad(n.in[0])) {  // d el[u] = sum over edges out of u: source-parallel
+            Mat<T>& d = t.grad_of(n.in[0]);
+            const int N = static_cast<int>(d.rows());
+#pragma omp parallel for schedule(static) if (long(N) * K >= kParallelWork)
+            for (int u = 0; u < N; ++u)
+                for (int p = rel.out_ptr[size_t(u)]; p < rel.out_ptr[size_t(u) + 1]; ++p) d.row(u) += n.grad.row(rel.out_eid[size_t(p)]);
+        }
+        if (t.needs_grad(n.in[1])) {  // d er[j] = sum over edges into j: a contiguous block
+            Mat<T>& d = t.grad_of(n.in[1]);
+            const int N = static_cast<int>(d.rows());
+#pragma omp parallel for schedule(static) if (long(N) * K >= kParallelWork)
+            for (int j = 0; j < N; ++j) {
+                const int lo = rel.in_ptr[size_t(j)], deg = rel.in_ptr[size_t(j) + 1] - lo;
+                if (deg > 0) d.row(j) += n.grad.middleRows(lo, deg).colwise().sum();
+            }
+        }
+    }, {el, er});
+    Node<T>& n = t.node(out.id());
+    n.ctx = &g;
+    n.aux = {r};
+    const Mat<T>& L = el.value();
+    const Mat<T>& R = er.value();
+    n.value.resize(rel.num_edges(), L.cols());
+    const int E = rel.num_edges();
+#pragma omp parallel for schedule(static) if (long(E) * L.cols() >= kParallelWork)
+    for (int e = 0; e < E; ++e) n.value.row(e) = L.row(rel.src[size_t(e)]) + R.row(rel.dst[size_t(e)]);
+    return out;
+}
+
+// ---------------------------------------------------------------- edge_softmax
+template <class T>
+Var<T> edge_softmax(const HeteroGraph& g, int r, const Var<T>& scores) {
+    check_rel("edge_softmax", g, r);
+    const Relation& rel = g.relation(r);
+    check_rows("edge_softmax", scores, rel.num_edges(), "scores of " + g.schema().edge_type_str(r));
+    Tape<T>& t = scores.tape();
+    Var<T> out = t.push("edge_softmax", [](Tape<T>& t, Node<T>& n) {
+        // per destination block: ds = a .* (g - colsum(g .* a))
+        const Relation& rel = graph_of(n).relation(n.aux[0]);
+        bool fresh;
+        Mat<T>& d = t.grad_slot(n.in[0], fresh);
+        const Mat<T>& a = n.value;
+        const int N = static_cast<int>(rel.in_ptr.size()) - 1;
+#pragma omp parallel for schedule(static) if (long(rel.num_edges()) * a.cols() >= kParallelWork)
+        for (int j = 0; j < N; ++j) {
+            const int lo = rel.in_ptr[size_t(j)], deg = rel.in_ptr[size_t(j) + 1] - lo;
+            if (deg == 0) continue;
+            auto A = a.middleRows(lo, deg).array();
+            auto G = n.grad.middleRows(lo, deg).array();
+            auto dot = (G * A).colwise().sum().eval();
+            auto contrib = A * (G.rowwise() - dot);
+            if (fresh) d.middleRows(lo, deg).array() = contrib;
+            else d.middleRows(lo, deg).array() += contrib;
+        }
+    }, {scores});
+    Node<T>& n = t.node(out.id());
+    n.ctx = &g;
+    n.aux = {r};
+    const Mat<T>& S = scores.value();
+    n.value.resize(S.rows(), S.cols());
+    const int N = static_cast<int>(rel.in_ptr.size()) - 1;
+#pragma omp parallel for schedule(static) if (long(S.size()) >= kParallelWork)
+    for (int j = 0; j < N; ++j) {
+        const int lo = rel.in_ptr[size_t(j)], deg = rel.in_ptr[size_t(j) + 1] - lo;
+        if (deg == 0) continue;
+        auto blk = S.middleRows(lo, deg).array();
+        auto m = blk.colwise().maxCoeff().eval();
+        auto o = n.value.middleRows(lo, deg).array();
+        o = (blk.rowwise() - m).exp();
+        auto sum = o.colwise().sum().eval();
+        o.rowwise() /= sum;
+    }
+    return out;
+}
+
+// ---------------------------------------------------------------- u_mul_e_sum
+template <class T>
+Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std::vector<Var<T>>& X,
+                   const std::vector<Var<T>>& a) {
+    const char* op = "u_mul_e_sum";
+    if (rels.empty()) fail(op, "needs at least one relation");
+    if (X.size() != rels.size() || a.size() != rels.size())
+        fail(op, std::to_string(rels.size()) + " relations but " + std::to_string(X.size()) + " feature and " +
+                     std::to_string(a.size()) + " weight tensors");
+    for (int r : rels) check_rel(op, g, r);
+    const int dst_type = g.relation(rels[0]).dst_type;
+    const Eigen::Index K = a[0].cols(), width = X[0].cols();
+    if (K <= 0 || width % K != 0)
+        fail(op, "features " + shape_str(X[0].value()) + " do not split into " + std::to_string(K) + " heads");
+    for (size_t i = 0; i < rels.size(); ++i) {
+        const Relation& rel = g.relation(rels[i]);
+        const std::string rs = g.schema().edge_type_str(rels[i]);
+        if (rel.dst_type != dst_type)
+            fail(op, rs + " does not end at " + g.schema().node_type_name(dst_type) + " like the first relation");
+        check_rows(op, X[i], g.num_nodes(rel.src_type), "features of " + rs);
+        check_rows(op, a[i], rel.num_edges(), "edge weights of " + rs);
+        if (X[i].cols() != width || a[i].cols() != K)
+            fail(op, "features " + shape_str(X[i].value()) + " and weights " + shape_str(a[i].value()) + " of " + rs +
+                         " differ in width from the first relation's " + shape_str(X[0].value()) + ", " +
+                         shape_str(a[0].value()));
+    }
+    std::vector<Var<T>> inputs = X;
+    inputs.insert(inputs.end(), a.begin(), a.end());
+    Tape<T>& t = X[0].tape();
+    Var<T> out = t.push_n(op, [](Tape<T>& t, Node<T>& n) {
+        const HeteroGraph& g = graph_of(n);
+        const size_t R = n.aux.size();
+        const Eigen::Index K = n.n0, F = n.grad.cols() / K;
+        for (size_t i = 0; i < R; ++i) {
+            const Relation& rel = g.relation(n.aux[i]);
+            const int xid = n.idx[i], aid = n.idx[R + i];
+            const Mat<T>& Xv = t.value(xid);
+            const Mat<T>& Av = t.value(aid);
+            if (t.needs_grad(xid)) {  // dX[u] = sum over edges out of u of a[e,k] * g[dst e]: source-parallel
+                bool fresh;
+                Mat<T>& d = t.grad_slot(xid, fresh);
+                const int N = static_cast<int>(d.rows());
+#pragma omp parallel for schedule(dynamic, 64) if (long(rel.num_edges()) * d.cols() >= kParallelWork)
+                for (int u = 0; u < N; ++u) {
+                    auto row = d.row(u);
+                    if (fresh) row.setZero();
+                    for (int p = rel.out_ptr[size_t(u)]; p < rel.out_ptr[size_t(u) + 1]; ++p) {
+                        const int e = rel.out_eid[size_t(p)];
+                        const auto gj = n.grad.row(rel.dst[size_t(e)]);
+                        for (Eigen::Index k = 0; k < K; ++k) row.segment(k * F, F) += Av(e, k) * gj.segment(k * F, F);
+                    }
+                }
+            }
+            if (t.needs_grad(aid)) {  // da[e,k] = <X[src e], g[dst e]> per head: edge-parallel
+                bool fresh;
+                Mat<T>& d = t.grad_slot(aid, fresh);
+                const int E = rel.num_edges();
+#pragma omp parallel for schedule(static) if (long(E) * Xv.cols() >= kParallelWork)
+                for (int e = 0; e < E; ++e) {
+                    const auto xu = Xv.row(rel.src[size_t(e)]);
+                    const auto gj = n.grad.row(rel.dst[size_t(e)]);
+                    for (Eigen::Index k = 0; k < K; ++k) {
+                        const T v = xu.segment(k * F, F).dot(gj.segment(k * F, F));
+                        if (fresh) d(e, k) = v;
+                        else d(e, k) += v;
+                    }
+                }
+            }
+        }
+    }, inputs);
+    Node<T>& n = t.node(out.id());
+    n.ctx = &g;
+    n.aux = rels;
+    n.n0 = K;
+    const int N = g.num_nodes(dst_type);
+    const Eigen::Index F = width / K;
+    n.value.setZero(N, width);
+    std::vector<const Mat<T>*> Xs, As;
+    long E_total = 0;
+    for (size_t i = 0; i < rels.size(); ++i) {
+        Xs.push_back(&X[i].value());
+        As.push_back(&a[i].value());
+        E_total += g.num_edges(rels[i]);
+    }
+    Mat<T>& Y = n.value;
+#pragma omp parallel for schedule(dynamic, 64) if (E_total * width >= kParallelWork)
+    for (int j = 0; j < N; ++j) {
+        auto y = Y.row(j);
+        for (size_t i = 0; i < rels.size(); ++i) {
+            const Relation& rel = g.relation(rels[i]);
+            const Mat<T>& Xr = *Xs[i];
+            const Mat<T>& Ar = *As[i];
+            for (int e = rel.in_ptr[size_t(j)]; e < rel.in_ptr[size_t(j) + 1]; ++e) {
+                const auto xu = Xr.row(rel.src[size_t(e)]);
+                if (K == 1) {
+                    y += Ar(e, 0) * xu;
+                } else {
+                    for (Eigen::Index k = 0; k < K; ++k) y.segment(k * F, F) += Ar(e, k) * xu.segment(k * F, F);
+                }
+            }
+        }
+    }
+    return out;
+}
+
+// ---------------------------------------------------------------- copy_u_sum / mean / max
+namespace {
+
+enum class Reduce { sum, mean, max };
+
+template <class T>
+Var<T> copy_u(const char* op, Reduce how, const HeteroGraph& g, int r, const Var<T>& X) {
+    check_rel(op, g, r);
+    const Relation& rel = g.relation(r);
+    check_rows(op, X, g.num_nodes(rel.src_type), "features of " + g.schema().edge_type_str(r));
+    Tape<T>& t = X.tape();
+    BackwardFn<T> bw = nullptr;
+    if (how == Reduce::max) {
+        bw = [](Tape<T>& t, Node<T>& n) {  // to the argmax source of each (j, f); ties went to the first edge
+            Mat<T>& d = t.grad_of(n.in[0]);
+            const Eigen::Index F = n.grad.cols();
+            for (Eigen::Index j = 0; j < n.grad.rows(); ++j)
+                for (Eigen::Index f = 0; f < F; ++f) {
+                    const int u = n.idx[size_t(j * F + f)];
+                    if (u >= 0) d(u, f) += n.grad(j, f);
+                }
+        };
+    } else {
+        bw = [](Tape<T>& t, Node<T>& n) {  // dX[u] = sum over edges out of u of g[dst e] (/ deg for mean)
+            const Relation& rel = graph_of(n).relation(n.aux[0]);
+            const bool mean = n.n0 == 1;
+            bool fresh;
+            Mat<T>& d = t.grad_slot(n.in[0], fresh);
+            const int N = static_cast<int>(d.rows());
+#pragma omp parallel for schedule(dynamic, 64) if (long(rel.num_edges()) * d.cols() >= kParallelWork)
+            for (int u = 0; u < N; ++u) {
+                auto row = d.row(u);
+                if (fresh) row.setZero();
+                for (int p = rel.out_ptr[size_t(u)]; p < rel.out_ptr[size_t(u) + 1]; ++p) {
+                    const int j = rel.dst[size_t(rel.out_eid[size_t(p)])];
+                    if (mean) row += n.grad.row(j) / T(rel.in_degree(j));
+                    else row += n.grad.row(j);
+                }
+            }
+        };
+    }
+    Var<T> out = t.push(op, bw, {X});
+    Node<T>& n = t.node(out.id());
+    n.ctx = &g;
+    n.aux = {r};
+    n.n0 = how == Reduce::mean ? 1 : 0;
+    const Mat<T>& Xv = X.value();
+    const int N = g.num_nodes(rel.dst_type);
+    const Eigen::Index F = Xv.cols();
+    n.value.setZero(N, F);
+    if (how == Reduce::max) n.idx.assign(size_t(N) * size_t(F), -1);
+#pragma omp parallel for schedule(dynamic, 64) if (long(rel.num_edges()) * F >= kParallelWork)
+    for (int j = 0; j < N; ++j) {
+        auto y = n.value.row(j);
+        const int lo = rel.in_ptr[size_t(j)], hi = rel.in_ptr[size_t(j) + 1];
+        if (how == Reduce::max) {
+            for (int e = lo; e < hi; ++e) {
+                const int u = rel.src[size_t(e)];
+                for (Eigen::Index f = 0; f < F; ++f) {
+                    int& am = n.idx[size_t(j * F + f)];
+                    if (am < 0 || Xv(u, f) > y(f)) {
+                        y(f) = Xv(u, f);
+                        am = u;
+                    }
+                }
+            }
+        } else {
+            for (int e = lo; e < hi; ++e) y += Xv.row(rel.src[size_t(e)]);
+            if (how == Reduce::mean && hi > lo) y /= T(hi - lo);
+        }
+    }
+    return out;
+}
+
+}  // namespace
+
+template <class T>
+Var<T> copy_u_sum(const HeteroGraph& g, int r, const Var<T>& X) {
+    return copy_u("copy_u_sum", Reduce::sum, g, r, X);
+}
+template <class T>
+Var<T> copy_u_mean(const HeteroGraph& g, int r, const Var<T>& X) {
+    return copy_u("copy_u_mean", Reduce::mean, g, r, X);
+}
+template <class T>
+Var<T> copy_u_max(const HeteroGraph& g, int r, const Var<T>& X) {
+    return copy_u("copy_u_max", Reduce::max, g, r, X);
+}
+
+// ---------------------------------------------------------------- add_n
+template <class T>
+Var<T> add_n(const std::vector<Var<T>>& parts) {
+    if (parts.empty()) fail("add_n", "needs at least one input");
+    Tape<T>& t = parts[0].tape();
+    for (const Var<T>& p : parts)
+        if (p.rows() != parts[0].rows() || p.cols() != parts[0].cols())
+            fail("add_n", "input " + shape_str(p.value()) + " differs from the first " + shape_str(parts[0].value()));
+    Var<T> out = t.push_n("add_n", [](Tape<T>& t, Node<T>& n) {
+        for (int id : n.idx)
+            if (t.needs_grad(id)) t.accumulate(id, n.grad);
+    }, parts);
+    Mat<T>& y = t.node(out.id()).value;
+    y = parts[0].value();
+    for (size_t i = 1; i < parts.size(); ++i) y += parts[i].value();
+    return out;
+}
+
+#define HN_INSTANTIATE_MP(T)                                                                                     \
+    template Var<T> u_add_v(const HeteroGraph&, int, const Var<T>&, const Var<T>&);                              \
+    template Var<T> edge_softmax(const HeteroGraph&, int, const Var<T>&);                                        \
+    template Var<T> u_mul_e_sum(const HeteroGraph&, const std::vector<int>&, const std::vector<Var<T>>&,         \
+                                const std::vector<Var<T>>&);                                                     \
+    template Var<T> copy_u_sum(const HeteroGraph&, int, const Var<T>&);                                          \
+    template Var<T> copy_u_mean(const HeteroGraph&, int, const Var<T>&);                                         \
+    template Var<T> copy_u_max(const HeteroGraph&, int, const Var<T>&);                                          \
+    template Var<T> add_n(const std::vector<Var<T>>&);
+
+HN_INSTANTIATE_MP(float)
+HN_INSTANTIATE_MP(double)
+
+}  // namespace hn::graph

@@ -1,0 +1,48 @@
+// graph/schema.h — names of node types and edge types, mapped to integer ids.
+//
+// An edge type (relation) is a triple (source node type, relation name,
+// destination node type). Names are looked up once, when a model or graph is
+// built; hot paths use the integer ids. The same relation name may connect
+// different type pairs ("comm" for P->A and for A->P are two edge types).
+// Lookups of unknown names throw std::invalid_argument listing the known ones.
+#pragma once
+
+#include <string>
+#include <vector>
+
+namespace hn::graph {
+
+struct EdgeType {
+    int src = -1;      // source node type id
+    std::string name;  // relation name
+    int dst = -1;      // destination node type id
+};
+
+class Schema {
+public:
+    int add_node_type(const std::string& name);
+    int add_edge_type(const std::string& src, const std::string& relation, const std::string& dst);
+
+    int num_node_types() const { return static_cast<int>(node_types_.size()); }
+    int num_edge_types() const { return static_cast<int>(edge_types_.size()); }
+    const std::string& node_type_name(int t) const { return node_types_.at(static_cast<size_t>(t)); }
+    const EdgeType& edge_type(int r) const { return edge_types_.at(static_cast<size_t>(r)); }
+    // "(P, p2a, A)"
+    std::string edge_type_str(int r) const;
+
+    int node_type(const std::string& name) const;  // throws when unknown
+    int edge_type(const std::string& src, const std::string& relation, const std::string& dst) const;
+    // The one edge type from src to dst (throws when there are none or several).
+    int edge_type_between(int src, int dst) const;
+    // -1 when absent (no throw).
+    int find_node_type(const std::string& name) const;
+    // Edge types whose destination is node type t, in id order.
+    const std::vector<int>& edge_types_into(int t) const { return into_.at(static_cast<size_t>(t)); }
+
+private:
+    std::vector<std::string> node_types_;
+    std::vector<EdgeType> edge_types_;
+    std::vector<std::vector<int>> into_;
+};
+
+}  // namespace hn::graph

@@ -1,0 +1,299 @@
+// Graph store, batching, team builders, and the fused message-passing
+// kernels against their naive references (values and gradients) and against
+// central differences.
+#include "autograd/gradcheck.h"
+#include "autograd/ops.h"
+#include "graph/reference.h"
+#include "graph/team_graph.h"
+
+#include <catch2/catch.hpp>
+
+#include <functional>
+
+using namespace hn;
+using namespace hn::graph;
+
+namespace {
+
+std::shared_ptr<Schema> abc_schema() {
+    auto s = std::make_shared<Schema>();
+    s->add_node_type("A");
+    s->add_node_type("B");
+    s->add_node_type("C");
+    s->add_edge_type("A", "ab", "B");     // 0
+    s->add_edge_type("C", "cb", "B");     // 1
+    s->add_edge_type("B", "bb", "B");     // 2
+    s->add_edge_type("A", "empty", "B");  // 3: never given edges
+    s->add_edge_type("B", "ba", "A");     // 4
+    return s;
+}
+
+// Random edges; the last destination node of every relation gets none (zero in-degree).
+HeteroGraph random_graph(int nA, int nB, int nC, int edges_per_rel, uint64_t seed) {
+    static const std::shared_ptr<Schema> s = abc_schema();  // shared, so the graphs can be batched
+    Rng rng(seed);
+    const std::vector<int> n = {nA, nB, nC};
+    std::vector<EdgeList> edges;
+    for (int r : {0, 1, 2, 4}) {
+        EdgeList el;
+        el.edge_type = r;
+        const int ns = n[size_t(s->edge_type(r).src)], nd = n[size_t(s->edge_type(r).dst)];
+        if (nd > 1)
+            for (int e = 0; e < edges_per_rel; ++e) {
+                el.src.push_back(int(rng.below(uint64_t(ns))));
+                el.dst.push_back(int(rng.below(uint64_t(nd - 1))));
+            }
+        edges.push_back(el);
+    }
+    return HeteroGraph(s, n, edges);
+}
+
+Parameter<double> rnd(const char* name, Eigen::Index r, Eigen::Index c, uint64_t seed) {
+    Rng rng(seed);
+    Matd m(r, c);
+    for (Eigen::Index i = 0; i < m.size(); ++i) m.data()[i] = rng.uniform(-1, 1);
+    return Parameter<double>(name, m);
+}
+
+using Build = std::function<Var<double>(Tape<double>&)>;
+
+// Runs fused and reference with the same output projection; compares values and every gradient.
+void require_same(const Build& fused, const Build& ref, const std::vector<Parameter<double>*>& params) {
+    auto run = [&](const Build& f, Matd& value, std::vector<Matd>& grads) {
+        Tape<double> t;
+        for (auto* p : params) p->grad.setZero();
+        Var<double> out = f(t);
+        value = out.value();
+        Rng rng(77);
+        Matd R(out.rows(), out.cols());
+        for (Eigen::Index i = 0; i < R.size(); ++i) R.data()[i] = rng.uniform(-1, 1);
+        t.backward(out, R);
+        grads.clear();
+        for (auto* p : params) grads.push_back(p->grad);
+    };
+    Matd v1, v2;
+    std::vector<Matd> g1, g2;
+    run(fused, v1, g1);
+    run(ref, v2, g2);
+    REQUIRE(v1.rows() == v2.rows());
+    REQUIRE(v1.cols() == v2.cols());
+    REQUIRE((v1 - v2).cwiseAbs().maxCoeff() <= 1e-12 * (1 + v2.cwiseAbs().maxCoeff()));
+    for (size_t i = 0; i < params.size(); ++i) {
+        INFO("gradient of " << params[i]->name);
+        REQUIRE((g1[i] - g2[i]).cwiseAbs().maxCoeff() <= 1e-12 * (1 + g2[i].cwiseAbs().maxCoeff()));
+    }
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------- schema
+TEST_CASE("schema: ids, lookups and clear errors", "[graph][schema]") {
+    auto s = abc_schema();
+    REQUIRE(s->num_node_types() == 3);
+    REQUIRE(s->num_edge_types() == 5);
+    REQUIRE(s->edge_type("C", "cb", "B") == 1);
+    REQUIRE(s->edge_types_into(s->node_type("B")) == std::vector<int>{0, 1, 2, 3});
+    REQUIRE(s->edge_type_str(4) == "(B, ba, A)");
+    REQUIRE_THROWS_WITH(s->node_type("Z"), "schema: unknown node type 'Z' (known: A, B, C)");
+    REQUIRE_THROWS_WITH(s->add_edge_type("A", "ab", "B"), "schema: edge type (A, ab, B) already exists");
+    REQUIRE_THROWS_WITH(s->edge_type_between(0, 1), "schema: several edge types go from A to B; name the relation");
+    REQUIRE_THROWS_WITH(s->edge_type_between(2, 0), "schema: no edge type goes from C to A");
+}
+
+// ---------------------------------------------------------------- store and indexes
+TEST_CASE("graph: edges sorted by destination, stable, with both CSR indexes", "[graph][store]") {
+    auto s = abc_schema();
+    // (A, ab, B): edges given out of order
+    HeteroGraph g(s, {3, 4, 1}, {EdgeList{0, {2, 0, 1, 0}, {3, 1, 1, 0}}});
+    const Relation& r = g.relation(0);
+    REQUIRE(r.dst == std::vector<int>{0, 1, 1, 3});
+    REQUIRE(r.src == std::vector<int>{0, 0, 1, 2});  // the two edges into 1 keep their input order
+    REQUIRE(r.input_order == std::vector<int>{3, 1, 2, 0});
+    REQUIRE(r.in_ptr == std::vector<int>{0, 1, 3, 3, 4});
+    REQUIRE(r.in_degree(2) == 0);
+    REQUIRE(r.out_ptr == std::vector<int>{0, 2, 3, 4});
+    REQUIRE(r.out_eid == std::vector<int>{0, 1, 2, 3});
+    REQUIRE(g.num_edges(3) == 0);  // not given: empty
+    REQUIRE(g.relation(3).in_ptr == std::vector<int>(5, 0));
+    REQUIRE(g.total_edges() == 4);
+}
+
+TEST_CASE("graph: bad edges and counts are refused naming the relation and the bound", "[graph][store][errors]") {
+    auto s = abc_schema();
+    REQUIRE_THROWS_WITH(HeteroGraph(s, {3, 4, 1}, {EdgeList{0, {0, 3}, {0, 0}}}),
+                        "graph: edge 1 of (A, ab, B): source 3 is not a node of type A (it has 3)");
+    REQUIRE_THROWS_WITH(HeteroGraph(s, {3, 4, 1}, {EdgeList{1, {0}, {-1}}}),
+                        "graph: edge 0 of (C, cb, B): destination -1 is not a node of type B (it has 4)");
+    REQUIRE_THROWS_WITH(HeteroGraph(s, {3, 4}, {}), "graph: got 2 node counts for 3 node types");
+    REQUIRE_THROWS_WITH(HeteroGraph(s, {3, 4, 1}, {EdgeList{9, {}, {}}}),
+                        "graph: unknown edge type id 9 (the schema has 5)");
+    REQUIRE_THROWS_WITH(HeteroGraph(s, {3, 4, 1}, {EdgeList{0, {0}, {}}}),
+                        "graph: (A, ab, B) has 1 sources but 0 destinations");
+}
+
+TEST_CASE("batching shifts node ids per type and message passing on the batch equals per-graph results",
+          "[graph][batch]") {
+    HeteroGraph g1 = random_graph(3, 5, 2, 9, 1), g2 = random_graph(4, 2, 3, 7, 2), g3 = random_graph(1, 3, 1, 4, 3);
+    HeteroGraph b = batch({&g1, &g2, &g3});
+    REQUIRE(b.num_graphs() == 3);
+    REQUIRE(b.num_nodes(1) == 10);
+    REQUIRE(b.node_offset(2, 1) == 7);
+    REQUIRE(b.total_edges() == g1.total_edges() + g2.total_edges() + g3.total_edges());
+    // copy_u_sum over (A, ab, B) on the batch = the per-graph results stacked
+    Rng rng(4);
+    Matd XA = Matd::Random(b.num_nodes(0), 5);
+    Tape<double> t;
+    Matd whole = copy_u_sum(b, 0, t.constant(XA)).value();
+    const std::vector<const HeteroGraph*> parts = {&g1, &g2, &g3};
+    for (int gi = 0; gi < 3; ++gi) {
+        const HeteroGraph& g = *parts[size_t(gi)];
+        Matd part = copy_u_sum(g, 0, t.constant(XA.middleRows(b.node_offset(gi, 0), g.num_nodes(0)))).value();
+        REQUIRE(whole.middleRows(b.node_offset(gi, 1), g.num_nodes(1)).isApprox(part));
+    }
+    REQUIRE_THROWS_WITH(batch({&g1, nullptr}), "graph batch: a null graph");
+    HeteroGraph other(abc_schema(), {1, 1, 1}, {});
+    REQUIRE_THROWS_WITH(batch({&g1, &other}), "graph batch: the graphs have different schemas");
+}
+
+// ---------------------------------------------------------------- team graphs
+TEST_CASE("team graphs: fully connected between distinct agents, one-way into the state node", "[graph][team]") {
+    TeamLayout L{{"P", "A"}, {2, 1}, true, false};
+    auto s = team_schema(L);
+    REQUIRE(s->num_node_types() == 3);
+    REQUIRE(s->edge_type_str(s->edge_type_between(0, 1)) == "(P, p2a, A)");
+    REQUIRE(s->edge_types_into(s->node_type("P")).size() == 2);  // S never sends
+    HeteroGraph g = team_graphs(s, L, 4);
+    REQUIRE(g.num_nodes(0) == 8);
+    REQUIRE(g.num_nodes(1) == 4);
+    REQUIRE(g.num_nodes(2) == 4);
+    REQUIRE(g.num_edges(s->edge_type("P", "p2p", "P")) == 4 * 2);  // 2 ordered pairs per team, no self edges
+    REQUIRE(g.num_edges(s->edge_type("P", "p2a", "A")) == 4 * 2);
+    REQUIRE(g.num_edges(s->edge_type("A", "a2p", "P")) == 4 * 2);
+    REQUIRE(g.num_edges(s->edge_type("A", "a2a", "A")) == 0);      // a single capture agent talks to no other A
+    REQUIRE(g.num_edges(s->edge_type("P", "p2s", "S")) == 4 * 2);
+    const Relation& p2p = g.relation(s->edge_type("P", "p2p", "P"));
+    for (int e = 0; e < p2p.num_edges(); ++e) {
+        REQUIRE(p2p.src[size_t(e)] != p2p.dst[size_t(e)]);
+        REQUIRE(p2p.src[size_t(e)] / 2 == p2p.dst[size_t(e)] / 2);  // same team
+    }
+    // one state node per class: P feeds S 2b, A feeds S 2b+1
+    TeamLayout L2{{"P", "A"}, {2, 1}, true, true};
+    HeteroGraph g2 = team_graphs(team_schema(L2), L2, 3);
+    REQUIRE(g2.num_nodes(2) == 6);
+    REQUIRE(g2.relation(g2.schema().edge_type("A", "a2s", "S")).dst == std::vector<int>{1, 3, 5});
+}
+
+TEST_CASE("team graphs by communication range keep only agents within reach", "[graph][team]") {
+    TeamLayout L{{"P", "A"}, {2, 1}, false, false};
+    auto s = team_schema(L);
+    // team 0: P0 (0,0), P1 (0,1), A0 (4,4); team 1: all within 1
+    std::vector<std::array<int, 2>> pos = {{0, 0}, {0, 1}, {4, 4}, {2, 2}, {2, 3}, {3, 2}};
+    HeteroGraph g = team_graphs(s, L, 2, pos, 1.0);
+    REQUIRE(g.num_edges(s->edge_type("P", "p2p", "P")) == 4);  // both teams' P pairs are adjacent
+    const Relation& p2a = g.relation(s->edge_type("P", "p2a", "A"));
+    REQUIRE(p2a.num_edges() == 1);  // team 1: P0 (2,2) -> A (3,2) only; (2,3)-(3,2) is sqrt(2) away
+    REQUIRE(p2a.src[0] == 2);
+    REQUIRE(p2a.dst[0] == 1);
+    REQUIRE_THROWS_WITH(team_graphs(s, L, 2, {}, 1.0), "team graph: need 6 agent positions for range edges, got 0");
+}
+
+// ---------------------------------------------------------------- fused vs reference
+TEST_CASE("fused kernels equal their naive references, values and gradients, across sizes", "[graph][mp]") {
+    for (int n : {1, 7, 8, 9, 31, 33}) {
+        INFO("nodes per type " << n << " (destination sets of " << n << ")");
+        HeteroGraph g = random_graph(n, n + 1, std::max(1, n / 2), 3 * n + 1, uint64_t(n));
+        const int nA = g.num_nodes(0), nB = g.num_nodes(1), nC = g.num_nodes(2);
+        for (int K : {1, 4}) {
+            const int F = K == 1 ? 9 : 3;
+            auto XA = rnd("XA", nA, K * F, 1), XC = rnd("XC", nC, K * F, 2), XB = rnd("XB", nB, K * F, 3);
+            auto XA2 = rnd("XA2", nA, K * F, 9);
+            auto elA = rnd("elA", nA, K, 4), erB = rnd("erB", nB, K, 5);
+            auto s0 = rnd("s0", g.num_edges(0), K, 6), s2 = rnd("s2", g.num_edges(2), K, 7);
+            auto s3 = rnd("s3", 0, K, 8);
+            auto a1 = rnd("a1", g.num_edges(1), K, 10);
+
+            require_same([&](Tape<double>& t) { return u_add_v(g, 0, t.param(elA), t.param(erB)); },
+                         [&](Tape<double>& t) { return reference::u_add_v(g, 0, t.param(elA), t.param(erB)); },
+                         {&elA, &erB});
+            require_same([&](Tape<double>& t) { return edge_softmax(g, 0, t.param(s0)); },
+                         [&](Tape<double>& t) { return reference::edge_softmax(g, 0, t.param(s0)); }, {&s0});
+            // all relations into B, including the empty one
+            auto fused_sum = [&](Tape<double>& t) {
+                return u_mul_e_sum<double>(g, {0, 1, 2, 3}, {t.param(XA), t.param(XC), t.param(XB), t.param(XA2)},
+                                           {edge_softmax(g, 0, t.param(s0)), t.param(a1), t.param(s2), t.param(s3)});
+            };
+            auto ref_sum = [&](Tape<double>& t) {
+                return reference::u_mul_e_sum<double>(
+                    g, {0, 1, 2, 3}, {t.param(XA), t.param(XC), t.param(XB), t.param(XA2)},
+                    {reference::edge_softmax(g, 0, t.param(s0)), t.param(a1), t.param(s2), t.param(s3)});
+            };
+            require_same(fused_sum, ref_sum, {&XA, &XC, &XB, &XA2, &s0, &a1, &s2});
+            for (int r : {0, 1, 3, 4}) {
+                Parameter<double>& X = r == 1 ? XC : (r == 4 ? XB : XA);
+                require_same([&](Tape<double>& t) { return copy_u_sum(g, r, t.param(X)); },
+                             [&](Tape<double>& t) { return reference::copy_u_sum(g, r, t.param(X)); }, {&X});
+                require_same([&](Tape<double>& t) { return copy_u_mean(g, r, t.param(X)); },
+                             [&](Tape<double>& t) { return reference::copy_u_mean(g, r, t.param(X)); }, {&X});
+                require_same([&](Tape<double>& t) { return copy_u_max(g, r, t.param(X)); },
+                             [&](Tape<double>& t) { return reference::copy_u_max(g, r, t.param(X)); }, {&X});
+            }
+        }
+    }
+}
+
+TEST_CASE("fused kernels pass gradcheck against central differences", "[graph][mp][grad]") {
+    HeteroGraph g = random_graph(5, 6, 3, 14, 21);
+    const int K = 2, F = 3;
+    auto XA = rnd("XA", 5, K * F, 1), XC = rnd("XC", 3, K * F, 2), el = rnd("el", 5, K, 3), er = rnd("er", 6, K, 4);
+    auto a1 = rnd("a1", g.num_edges(1), K, 5);
+    auto check = [](auto f, std::vector<Parameter<double>*> ps) {
+        auto r = gradcheck(f, ps);
+        INFO(r.message);
+        REQUIRE(r.ok);
+    };
+    check([&](Tape<double>& t) { return u_add_v(g, 0, t.param(el), t.param(er)); }, {&el, &er});
+    check([&](Tape<double>& t) { return edge_softmax(g, 0, leaky_relu(u_add_v(g, 0, t.param(el), t.param(er)), 0.2)); },
+          {&el, &er});
+    check([&](Tape<double>& t) {
+        return u_mul_e_sum<double>(g, {0, 1}, {t.param(XA), t.param(XC)},
+                                   {edge_softmax(g, 0, u_add_v(g, 0, t.param(el), t.param(er))), t.param(a1)});
+    }, {&XA, &XC, &el, &er, &a1});
+    check([&](Tape<double>& t) { return copy_u_sum(g, 0, t.param(XA)); }, {&XA});
+    check([&](Tape<double>& t) { return copy_u_mean(g, 1, t.param(XC)); }, {&XC});
+    check([&](Tape<double>& t) { return copy_u_max(g, 0, t.param(XA)); }, {&XA});
+    check([&](Tape<double>& t) { return add_n<double>({t.param(XA), t.param(XA), scale(t.param(XA), 2.0)}); }, {&XA});
+}
+
+TEST_CASE("edge softmax: each destination's incoming weights sum to 1 per head, stably; no edges gives nothing",
+          "[graph][mp]") {
+    HeteroGraph g = random_graph(4, 5, 2, 12, 5);
+    Matd s = Matd::Random(g.num_edges(0), 3) * 1000.0;  // huge scores
+    Tape<double> t;
+    Matd a = edge_softmax(g, 0, t.constant(s)).value();
+    REQUIRE(a.allFinite());
+    const Relation& rel = g.relation(0);
+    for (int j = 0; j < g.num_nodes(1); ++j) {
+        if (rel.in_degree(j) == 0) continue;
+        Eigen::RowVectorXd tot = a.middleRows(rel.in_ptr[size_t(j)], rel.in_degree(j)).colwise().sum();
+        REQUIRE(tot.isApprox(Eigen::RowVectorXd::Ones(3)));
+    }
+    // the destination with no incoming edge receives exactly zero from u_mul_e_sum
+    Matd X = Matd::Random(4, 6);
+    Matd out = u_mul_e_sum<double>(g, {0}, {t.constant(X)}, {t.constant(a)}).value();
+    REQUIRE(out.row(g.num_nodes(1) - 1).isZero());
+    REQUIRE(out.allFinite());
+}
+
+TEST_CASE("message passing refuses mismatched shapes naming the relation", "[graph][mp][errors]") {
+    HeteroGraph g = random_graph(4, 5, 2, 12, 5);
+    Tape<float> t;
+    auto X = t.constant(Matf::Zero(3, 4));  // A has 4 nodes, not 3
+    REQUIRE_THROWS_WITH(copy_u_sum(g, 0, X), "copy_u_sum: features of (A, ab, B) is (3x4) but needs 4 rows");
+    auto XA = t.constant(Matf::Zero(4, 6));
+    REQUIRE_THROWS_WITH(u_mul_e_sum<float>(g, {0, 4}, {XA, XA}, {t.constant(Matf::Zero(g.num_edges(0), 2)),
+                                                             t.constant(Matf::Zero(g.num_edges(4), 2))}),
+                        "u_mul_e_sum: (B, ba, A) does not end at B like the first relation");
+    REQUIRE_THROWS_WITH(u_mul_e_sum<float>(g, {0}, {XA}, {t.constant(Matf::Zero(g.num_edges(0), 4))}),
+                        "u_mul_e_sum: features (4x6) do not split into 4 heads");
+    REQUIRE_THROWS_AS(edge_softmax(g, 7, XA), ShapeError);
+}
