@@ -43,6 +43,7 @@ add_library(hetnetcore
   graph/team_graph.cpp
   graph/message_passing.cpp
   graph/reference.cpp
+  layers/hetgat.cpp
   env/grid_world.cpp
   env/vec_env.cpp
   env/policies.cpp

@@ -1,0 +1,121 @@
+#include "layers/hetgat.h"
+
+#include "autograd/ops.h"
+#include "graph/message_passing.h"
+
+#include <cmath>
+#include <stdexcept>
+
+namespace hn::layers {
+
+template <class T>
+Var<T> activate(Activation a, const Var<T>& x) {
+    switch (a) {
+        case Activation::none: return x;
+        case Activation::relu: return relu(x);
+        case Activation::elu: return elu(x, T(1));
+        case Activation::leaky_relu: return leaky_relu(x, T(0.01));
+        case Activation::tanh: return tanh(x);
+    }
+    return x;
+}
+
+namespace {
+
+// (K*F, K) 0/1 matrix summing each head's F columns: X (N, K*F) * S -> (N, K).
+template <class T>
+Mat<T> head_sum_matrix(Eigen::Index K, Eigen::Index F) {
+    Mat<T> S = Mat<T>::Zero(K * F, K);
+    for (Eigen::Index k = 0; k < K; ++k) S.block(k * F, k, F, 1).setOnes();
+    return S;
+}
+
+}  // namespace
+
+template <class T>
+HetGATLayer<T>::HetGATLayer(ParamStore<T>& store, const std::string& name, const graph::Schema& schema,
+                            const HetGATConfig& cfg, Rng& rng)
+    : cfg_(cfg) {
+    const int NT = schema.num_node_types();
+    if (static_cast<int>(cfg.in_dim.size()) != NT || static_cast<int>(cfg.out_dim.size()) != NT)
+        throw std::invalid_argument("HetGAT '" + name + "': need in_dim and out_dim for each of the " +
+                                    std::to_string(NT) + " node types");
+    if (cfg.heads < 1) throw std::invalid_argument("HetGAT '" + name + "': heads must be at least 1");
+    const int K = cfg.heads;
+    const double relu_gain = std::sqrt(2.0);
+    self_.resize(static_cast<size_t>(NT));
+    into_.resize(static_cast<size_t>(NT));
+    for (int t = 0; t < NT; ++t) {
+        if (cfg.in_dim[size_t(t)] <= 0) continue;
+        const std::string tn = name + "." + schema.node_type_name(t);
+        self_[size_t(t)] = Linear<T>(store, tn + ".self", cfg.in_dim[size_t(t)], K * cfg.out_dim[size_t(t)], rng);
+        for (int r : schema.edge_types_into(t)) {
+            const graph::EdgeType& et = schema.edge_type(r);
+            if (cfg.in_dim[size_t(et.src)] <= 0) continue;  // a featureless type sends nothing
+            const int KF = K * cfg.out_dim[size_t(t)];
+            const std::string rn = name + "." + schema.node_type_name(et.src) + "-" + et.name + "-" +
+                                   schema.node_type_name(t);
+            Rel rel;
+            rel.r = r;
+            rel.W = Linear<T>(store, rn + ".W", cfg.in_dim[size_t(et.src)], KF, rng);
+            const Eigen::Index F = cfg.out_dim[size_t(t)];
+            rel.a_src = &store.add(rn + ".a_src", xavier_normal<T>(1, KF, K * F, F, rng, relu_gain));
+            rel.a_dst = &store.add(rn + ".a_dst", xavier_normal<T>(1, KF, K * F, F, rng, relu_gain));
+            into_[size_t(t)].push_back(std::move(rel));
+        }
+    }
+}
+
+template <class T>
+int HetGATLayer<T>::out_width(int t) const {
+    return cfg_.merge == HeadMerge::concat ? cfg_.heads * cfg_.out_dim[size_t(t)] : cfg_.out_dim[size_t(t)];
+}
+
+template <class T>
+std::vector<Var<T>> HetGATLayer<T>::forward(Tape<T>& tape, const graph::HeteroGraph& g,
+                                            const std::vector<Var<T>>& h) const {
+    const int NT = g.schema().num_node_types();
+    if (static_cast<int>(h.size()) != NT)
+        throw std::invalid_argument("HetGAT: got inputs for " + std::to_string(h.size()) + " node types, the graph has " +
+                                    std::to_string(NT));
+    const Eigen::Index K = cfg_.heads;
+    const T slope = static_cast<T>(cfg_.negative_slope);
+    // W_r h_u per relation and the self terms, computed once each
+    std::vector<Var<T>> out(static_cast<size_t>(NT));
+    for (int t = 0; t < NT; ++t) {
+        if (cfg_.in_dim[size_t(t)] <= 0) continue;
+        const Eigen::Index F = cfg_.out_dim[size_t(t)];
+        Var<T> self = self_[size_t(t)].forward(tape, h[size_t(t)]);  // (N_t, K*F)
+        Var<T> z = self;
+        if (!into_[size_t(t)].empty()) {
+            Var<T> S = tape.constant(head_sum_matrix<T>(K, F));     // (K*F, K)
+            std::vector<int> rels;
+            std::vector<Var<T>> msgs, alphas;
+            for (const Rel& rel : into_[size_t(t)]) {
+                const int s = g.schema().edge_type(rel.r).src;
+                Var<T> Wh = rel.W.forward(tape, h[size_t(s)]);                               // (N_s, K*F)
+                Var<T> el = matmul(mul(Wh, tape.param(*rel.a_src)), S);                      // (N_s, K)
+                Var<T> er = matmul(mul(self, tape.param(*rel.a_dst)), S);                    // (N_t, K)
+                Var<T> score = leaky_relu(graph::u_add_v(g, rel.r, el, er), slope);         // (E_r, K)
+                rels.push_back(rel.r);
+                msgs.push_back(Wh);
+                alphas.push_back(graph::edge_softmax(g, rel.r, score));                      // (E_r, K)
+            }
+            z = add(self, graph::u_mul_e_sum(g, rels, msgs, alphas));                        // (N_t, K*F)
+        }
+        if (cfg_.merge == HeadMerge::mean && K > 1) {
+            Mat<T> avg = Mat<T>::Zero(K * F, F);  // (K*F, F): the mean over heads
+            for (Eigen::Index k = 0; k < K; ++k) avg.block(k * F, 0, F, F) = Mat<T>::Identity(F, F) / T(K);
+            z = matmul(z, tape.constant(avg));
+        }
+        out[size_t(t)] = activate(cfg_.activation, z);
+    }
+    return out;
+}
+
+template Var<float> activate(Activation, const Var<float>&);
+template Var<double> activate(Activation, const Var<double>&);
+template class HetGATLayer<float>;
+template class HetGATLayer<double>;
+
+}  // namespace hn::layers

@@ -1,0 +1,150 @@
+// HetGAT against a naive per-edge implementation written from the equations.
+#include "autograd/gradcheck.h"
+#include "graph/team_graph.h"
+#include "layers/hetgat.h"
+
+#include <catch2/catch.hpp>
+
+#include <cmath>
+
+using namespace hn;
+using namespace hn::graph;
+using namespace hn::layers;
+
+namespace {
+
+// Three agent classes X, Y, Z plus S; random partial connectivity so some nodes have no incoming edges.
+HeteroGraph three_class_graph(uint64_t seed) {
+    TeamLayout L{{"X", "Y", "Z"}, {3, 2, 1}, true, false};
+    auto s = team_schema(L);
+    std::vector<std::array<int, 2>> pos;
+    Rng rng(seed);
+    for (int i = 0; i < 2 * 6; ++i) pos.push_back({int(rng.below(4)), int(rng.below(4))});
+    return team_graphs(s, L, 2, pos, 1.0);
+}
+
+Matd row_block(const Matd& m, Eigen::Index r, Eigen::Index c0, Eigen::Index w) { return m.block(r, c0, 1, w); }
+
+// out[t] computed edge by edge, straight from the equations in layers/hetgat.h.
+std::vector<Matd> naive_hetgat(ParamStore<double>& ps, const std::string& name, const HeteroGraph& g,
+                               const HetGATConfig& cfg, const std::vector<Matd>& h) {
+    const Schema& s = g.schema();
+    const int K = cfg.heads;
+    std::vector<Matd> out(size_t(s.num_node_types()));
+    auto lin = [&](const std::string& n, const Matd& x) {
+        return Matd((x * ps.find(n + ".W")->value).rowwise() + ps.find(n + ".b")->value.row(0));
+    };
+    auto leaky = [&](double v) { return v > 0 ? v : cfg.negative_slope * v; };
+    for (int t = 0; t < s.num_node_types(); ++t) {
+        if (cfg.in_dim[size_t(t)] == 0) continue;
+        const int F = cfg.out_dim[size_t(t)];
+        const std::string tn = name + "." + s.node_type_name(t);
+        Matd self = lin(tn + ".self", h[size_t(t)]);
+        Matd z = self;
+        for (int r : s.edge_types_into(t)) {
+            const EdgeType& et = s.edge_type(r);
+            if (cfg.in_dim[size_t(et.src)] == 0) continue;
+            const std::string rn = name + "." + s.node_type_name(et.src) + "-" + et.name + "-" + s.node_type_name(t);
+            Matd Wh = lin(rn + ".W", h[size_t(et.src)]);
+            const Matd& as = ps.find(rn + ".a_src")->value;
+            const Matd& ad = ps.find(rn + ".a_dst")->value;
+            const Relation& rel = g.relation(r);
+            for (int j = 0; j < g.num_nodes(t); ++j)
+                for (int k = 0; k < K; ++k) {
+                    std::vector<int> us;
+                    std::vector<double> sc;
+                    for (size_t e = 0; e < rel.dst.size(); ++e)  // scan all edges: no CSR
+                        if (rel.dst[e] == j) {
+                            const int u = rel.src[e];
+                            us.push_back(u);
+                            sc.push_back(leaky((row_block(ad, 0, k * F, F) * row_block(self, j, k * F, F).transpose())(0, 0) +
+                                               (row_block(as, 0, k * F, F) * row_block(Wh, u, k * F, F).transpose())(0, 0)));
+                        }
+                    if (us.empty()) continue;
+                    double m = *std::max_element(sc.begin(), sc.end()), tot = 0;
+                    for (double& v : sc) tot += (v = std::exp(v - m));
+                    for (size_t i = 0; i < us.size(); ++i)
+                        z.block(j, k * F, 1, F) += (sc[i] / tot) * row_block(Wh, us[i], k * F, F);
+                }
+        }
+        if (cfg.merge == HeadMerge::mean) {
+            Matd avg = Matd::Zero(z.rows(), F);
+            for (int k = 0; k < K; ++k) avg += z.middleCols(k * F, F) / K;
+            z = avg;
+        }
+        if (cfg.activation == Activation::elu) z = z.unaryExpr([](double v) { return v > 0 ? v : std::exp(v) - 1; });
+        out[size_t(t)] = z;
+    }
+    return out;
+}
+
+}  // namespace
+
+TEST_CASE("HetGAT equals a naive per-edge implementation on a three-class schema", "[hetgat]") {
+    HeteroGraph g = three_class_graph(3);
+    const int NT = g.schema().num_node_types();  // X, Y, Z, S
+    // some node has no incoming edges at all in this graph
+    bool isolated = false;
+    for (int t = 0; t < 3; ++t)
+        for (int j = 0; j < g.num_nodes(t); ++j) {
+            int deg = 0;
+            for (int r : g.schema().edge_types_into(t)) deg += g.relation(r).in_degree(j);
+            isolated = isolated || deg == 0;
+        }
+    REQUIRE(isolated);
+    for (HeadMerge merge : {HeadMerge::concat, HeadMerge::mean}) {
+        HetGATConfig cfg;
+        cfg.in_dim = {5, 4, 3, 2};
+        cfg.out_dim = {3, 2, 4, 2};
+        cfg.heads = 3;
+        cfg.merge = merge;
+        cfg.activation = Activation::elu;
+        ParamStore<double> ps;
+        Rng rng(1);
+        HetGATLayer<double> layer(ps, "gat", g.schema(), cfg, rng);
+        std::vector<Matd> h;
+        for (int t = 0; t < NT; ++t) h.push_back(Matd::Random(g.num_nodes(t), cfg.in_dim[size_t(t)]));
+        Tape<double> tape;
+        std::vector<Var<double>> hv;
+        for (auto& m : h) hv.push_back(tape.constant(m));
+        auto out = layer.forward(tape, g, hv);
+        auto expect = naive_hetgat(ps, "gat", g, cfg, h);
+        for (int t = 0; t < NT; ++t) {
+            INFO("node type " << g.schema().node_type_name(t));
+            REQUIRE(out[size_t(t)].cols() == layer.out_width(t));
+            REQUIRE(out[size_t(t)].value().isApprox(expect[size_t(t)], 1e-12));
+        }
+    }
+}
+
+TEST_CASE("HetGAT passes gradcheck for every parameter and input", "[hetgat][grad]") {
+    HeteroGraph g = three_class_graph(5);
+    HetGATConfig cfg;
+    cfg.in_dim = {3, 2, 2, 2};
+    cfg.out_dim = {2, 2, 2, 1};
+    cfg.heads = 2;
+    cfg.activation = Activation::tanh;
+    ParamStore<double> ps;
+    Rng rng(2);
+    HetGATLayer<double> layer(ps, "gat", g.schema(), cfg, rng);
+    std::vector<Parameter<double>> inputs;
+    for (int t = 0; t < 4; ++t) inputs.emplace_back("h" + std::to_string(t), Matd::Random(g.num_nodes(t), cfg.in_dim[size_t(t)]));
+    std::vector<Parameter<double>*> probe;
+    for (auto& p : inputs) probe.push_back(&p);
+    for (auto& p : ps) probe.push_back(&p);
+    auto r = gradcheck([&](Tape<double>& t) {
+        std::vector<Var<double>> hv;
+        for (auto& p : inputs) hv.push_back(t.param(p));
+        auto out = layer.forward(t, g, hv);
+        std::vector<Var<double>> parts;  // every type's output, each weighted by a fixed random matrix
+        for (int k = 0; k < 4; ++k) {
+            Rng wr(uint64_t(40 + k));
+            Matd W(out[size_t(k)].rows(), out[size_t(k)].cols());
+            for (Eigen::Index i = 0; i < W.size(); ++i) W.data()[i] = wr.uniform(-1, 1);
+            parts.push_back(sum(mul(out[size_t(k)], t.constant(W))));
+        }
+        return concat_cols(parts);
+    }, probe);
+    INFO(r.message);
+    REQUIRE(r.ok);
+}
