@@ -78,6 +78,7 @@ if(HETNET_BENCH)
     bench/harness.cpp
     bench/bench_autograd.cpp
     bench/bench_env.cpp
+    bench/bench_aggregation.cpp
   )
   target_link_libraries(hetnet-bench PRIVATE hetnetcore CLI11::CLI11)
   target_compile_options(hetnet-bench PRIVATE ${HETNET_WARNINGS})

@@ -64,6 +64,14 @@ Var<T> Tape<T>::param(Parameter<T>& p) {
 }
 
 template <class T>
+Var<T> Tape<T>::borrow(const Mat<T>& m) {
+    Node<T>& n = next_node();
+    n.op = "borrow";
+    n.ext_value = &m;
+    return Var<T>(this, static_cast<int>(size_ - 1));
+}
+
+template <class T>
 Var<T> Tape<T>::push(const char* op, BackwardFn<T> backward, std::initializer_list<Var<T>> inputs) {
     bool rg = false;
     for (const Var<T>& v : inputs) {

@@ -26,11 +26,13 @@ struct Suite {
 
 void run_autograd_suite(Report& report, const BenchOptions& opt);
 void run_env_suite(Report& report, const BenchOptions& opt);
+void run_aggregation_suite(Report& report, const BenchOptions& opt);
 
 inline const std::vector<Suite>& all_suites() {
     static const std::vector<Suite> suites = {
         {"autograd", "Linear + LSTMCell forward+backward: tape vs the same arithmetic in plain Eigen",
          run_autograd_suite},
+        {"aggregation", "fused per-edge-type u_mul_e_sum: edges/s and GB/s against STREAM triad", run_aggregation_suite},
         {"env", "environment throughput: B = 512 worlds stepped together, random actions", run_env_suite},
     };
     return suites;

@@ -76,6 +76,28 @@ HeteroGraph::HeteroGraph(std::shared_ptr<const Schema> schema, std::vector<int> 
         rel.dst_type = et.dst;
         index_relation(rel, el.src, el.dst, ns, nd);
     }
+    into_.resize(num_nodes_.size());
+    for (int t = 0; t < s.num_node_types(); ++t) {
+        DstIndex& ix = into_[static_cast<size_t>(t)];
+        const std::vector<int>& rels = s.edge_types_into(t);
+        const int n = num_nodes_[static_cast<size_t>(t)];
+        ix.ptr.assign(static_cast<size_t>(n) + 1, 0);
+        for (int j = 0; j < n; ++j) {
+            int deg = 0;
+            for (int r : rels) deg += relations_[static_cast<size_t>(r)].in_degree(j);
+            ix.ptr[static_cast<size_t>(j) + 1] = ix.ptr[static_cast<size_t>(j)] + deg;
+        }
+        ix.slot.reserve(static_cast<size_t>(ix.ptr.back()));
+        for (int j = 0; j < n; ++j)
+            for (size_t k = 0; k < rels.size(); ++k) {
+                const Relation& rel = relations_[static_cast<size_t>(rels[k])];
+                for (int e = rel.in_ptr[static_cast<size_t>(j)]; e < rel.in_ptr[static_cast<size_t>(j) + 1]; ++e) {
+                    ix.slot.push_back(static_cast<int>(k));
+                    ix.eid.push_back(e);
+                    ix.src.push_back(rel.src[static_cast<size_t>(e)]);
+                }
+            }
+    }
     offsets_ = {std::vector<int>(num_nodes_.size(), 0), num_nodes_};
 }
 

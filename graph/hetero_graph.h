@@ -40,6 +40,17 @@ struct Relation {
     int in_degree(int j) const { return in_ptr[static_cast<size_t>(j) + 1] - in_ptr[static_cast<size_t>(j)]; }
 };
 
+// All edges into one node type t, over every relation into it (the
+// schema's edge_types_into(t), in that order): entries [ptr[j], ptr[j+1])
+// are the edges into node j, grouped by relation. Lets a kernel that sums
+// over relations walk one list per destination, whatever the relation count.
+struct DstIndex {
+    std::vector<int> ptr;   // (N_t + 1)
+    std::vector<int> slot;  // (E_t): position of the edge's relation in edge_types_into(t)
+    std::vector<int> eid;   // (E_t): the edge's id within its relation
+    std::vector<int> src;   // (E_t): its source node
+};
+
 class HeteroGraph {
 public:
     HeteroGraph() = default;
@@ -53,6 +64,7 @@ public:
     const Relation& relation(int r) const { return relations_.at(static_cast<size_t>(r)); }
     int num_edges(int r) const { return relation(r).num_edges(); }
     long long total_edges() const;
+    const DstIndex& into(int type) const { return into_.at(static_cast<size_t>(type)); }
 
     // Batching: graphs[i]'s node n of type t becomes node node_offset(i, t) + n.
     // Only set on a graph made by batch(); a plain graph is one graph of itself.
@@ -66,6 +78,7 @@ private:
     std::shared_ptr<const Schema> schema_;
     std::vector<int> num_nodes_;         // (num node types)
     std::vector<Relation> relations_;    // (num edge types)
+    std::vector<DstIndex> into_;         // (num node types)
     std::vector<std::vector<int>> offsets_;  // (num_graphs + 1) x (num node types)
 };
 

@@ -1,6 +1,7 @@
 // graph/message_passing.cpp — the fused kernels, forward and backward together.
 #include "graph/message_passing.h"
 
+#include <algorithm>
 #include <limits>
 #include <string>
 
@@ -27,6 +28,29 @@ template <class T>
 void check_rows(const char* op, const Var<T>& v, Eigen::Index rows, const std::string& what) {
     if (v.rows() != rows)
         fail(op, what + " is " + shape_str(v.value()) + " but needs " + std::to_string(rows) + " rows");
+}
+
+// y[0..n) += a * x[0..n): the inner loop of every weighted aggregation.
+template <class T>
+inline void axpy(T* __restrict y, T a, const T* __restrict x, Eigen::Index n) {
+#pragma omp simd
+    for (Eigen::Index f = 0; f < n; ++f) y[f] += a * x[f];
+}
+
+template <class T>
+inline T dot(const T* __restrict x, const T* __restrict y, Eigen::Index n) {
+    T s = 0;
+#pragma omp simd reduction(+ : s)
+    for (Eigen::Index f = 0; f < n; ++f) s += x[f] * y[f];
+    return s;
+}
+
+// y += sum_k w[k] * x (head k's F columns): one edge's weighted message.
+template <class T>
+inline void add_message(T* y, const T* w, const T* x, Eigen::Index K, Eigen::Index F) {
+    if (K == 1) axpy(y, w[0], x, F);
+    else
+        for (Eigen::Index k = 0; k < K; ++k) axpy(y + k * F, w[k], x + k * F, F);
 }
 
 }  // namespace
@@ -157,18 +181,21 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
             const int xid = n.idx[i], aid = n.idx[R + i];
             const Mat<T>& Xv = t.value(xid);
             const Mat<T>& Av = t.value(aid);
+            const Eigen::Index W = K * F;
+            const T* G = n.grad.data();
             if (t.needs_grad(xid)) {  // dX[u] = sum over edges out of u of a[e,k] * g[dst e]: source-parallel
                 bool fresh;
                 Mat<T>& d = t.grad_slot(xid, fresh);
                 const int N = static_cast<int>(d.rows());
-#pragma omp parallel for schedule(dynamic, 64) if (long(rel.num_edges()) * d.cols() >= kParallelWork)
+                T* D = d.data();
+                const T* A = Av.data();
+#pragma omp parallel for schedule(dynamic, 64) if (long(rel.num_edges()) * W >= kParallelWork)
                 for (int u = 0; u < N; ++u) {
-                    auto row = d.row(u);
-                    if (fresh) row.setZero();
+                    T* row = D + Eigen::Index(u) * W;
+                    if (fresh) std::fill(row, row + W, T(0));
                     for (int p = rel.out_ptr[size_t(u)]; p < rel.out_ptr[size_t(u) + 1]; ++p) {
                         const int e = rel.out_eid[size_t(p)];
-                        const auto gj = n.grad.row(rel.dst[size_t(e)]);
-                        for (Eigen::Index k = 0; k < K; ++k) row.segment(k * F, F) += Av(e, k) * gj.segment(k * F, F);
+                        add_message(row, A + Eigen::Index(e) * K, G + Eigen::Index(rel.dst[size_t(e)]) * W, K, F);
                     }
                 }
             }
@@ -176,14 +203,16 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
                 bool fresh;
                 Mat<T>& d = t.grad_slot(aid, fresh);
                 const int E = rel.num_edges();
-#pragma omp parallel for schedule(static) if (long(E) * Xv.cols() >= kParallelWork)
+                T* D = d.data();
+                const T* X = Xv.data();
+#pragma omp parallel for schedule(static) if (long(E) * W >= kParallelWork)
                 for (int e = 0; e < E; ++e) {
-                    const auto xu = Xv.row(rel.src[size_t(e)]);
-                    const auto gj = n.grad.row(rel.dst[size_t(e)]);
+                    const T* xu = X + Eigen::Index(rel.src[size_t(e)]) * W;
+                    const T* gj = G + Eigen::Index(rel.dst[size_t(e)]) * W;
                     for (Eigen::Index k = 0; k < K; ++k) {
-                        const T v = xu.segment(k * F, F).dot(gj.segment(k * F, F));
-                        if (fresh) d(e, k) = v;
-                        else d(e, k) += v;
+                        const T v = dot(xu + k * F, gj + k * F, F);
+                        if (fresh) D[Eigen::Index(e) * K + k] = v;
+                        else D[Eigen::Index(e) * K + k] += v;
                     }
                 }
             }
@@ -203,22 +232,37 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
         As.push_back(&a[i].value());
         E_total += g.num_edges(rels[i]);
     }
-    Mat<T>& Y = n.value;
+    // raw views of each relation, hoisted out of the destination loop
+    struct View {
+        const int* in_ptr;
+        const int* src;
+        const T* X;
+        const T* A;
+    };
+    std::vector<View> views;
+    for (size_t i = 0; i < rels.size(); ++i) {
+        const Relation& rel = g.relation(rels[i]);
+        views.push_back({rel.in_ptr.data(), rel.src.data(), Xs[i]->data(), As[i]->data()});
+    }
+    T* Y = n.value.data();
+    if (rels == g.schema().edge_types_into(dst_type)) {
+        // every relation into the type: one merged list per destination, whatever R is
+        const DstIndex& ix = g.into(dst_type);
 #pragma omp parallel for schedule(dynamic, 64) if (E_total * width >= kParallelWork)
-    for (int j = 0; j < N; ++j) {
-        auto y = Y.row(j);
-        for (size_t i = 0; i < rels.size(); ++i) {
-            const Relation& rel = g.relation(rels[i]);
-            const Mat<T>& Xr = *Xs[i];
-            const Mat<T>& Ar = *As[i];
-            for (int e = rel.in_ptr[size_t(j)]; e < rel.in_ptr[size_t(j) + 1]; ++e) {
-                const auto xu = Xr.row(rel.src[size_t(e)]);
-                if (K == 1) {
-                    y += Ar(e, 0) * xu;
-                } else {
-                    for (Eigen::Index k = 0; k < K; ++k) y.segment(k * F, F) += Ar(e, k) * xu.segment(k * F, F);
-                }
+        for (int j = 0; j < N; ++j) {
+            T* y = Y + Eigen::Index(j) * width;
+            for (int p = ix.ptr[size_t(j)]; p < ix.ptr[size_t(j) + 1]; ++p) {
+                const View& v = views[size_t(ix.slot[size_t(p)])];
+                add_message(y, v.A + Eigen::Index(ix.eid[size_t(p)]) * K, v.X + Eigen::Index(ix.src[size_t(p)]) * width, K, F);
             }
+        }
+    } else {
+#pragma omp parallel for schedule(dynamic, 64) if (E_total * width >= kParallelWork)
+        for (int j = 0; j < N; ++j) {
+            T* y = Y + Eigen::Index(j) * width;
+            for (const View& v : views)
+                for (int e = v.in_ptr[j]; e < v.in_ptr[j + 1]; ++e)
+                    add_message(y, v.A + Eigen::Index(e) * K, v.X + Eigen::Index(v.src[e]) * width, K, F);
         }
     }
     return out;

@@ -116,6 +116,11 @@ TEST_CASE("graph: edges sorted by destination, stable, with both CSR indexes", "
     REQUIRE(g.num_edges(3) == 0);  // not given: empty
     REQUIRE(g.relation(3).in_ptr == std::vector<int>(5, 0));
     REQUIRE(g.total_edges() == 4);
+    // the merged index into B lists each destination's edges over all relations into B
+    const DstIndex& ix = g.into(1);
+    REQUIRE(ix.ptr == std::vector<int>{0, 1, 3, 3, 4});
+    REQUIRE(ix.src == std::vector<int>{0, 0, 1, 2});
+    REQUIRE(ix.slot == std::vector<int>(4, 0));
 }
 
 TEST_CASE("graph: bad edges and counts are refused naming the relation and the bound", "[graph][store][errors]") {
@@ -228,6 +233,12 @@ TEST_CASE("fused kernels equal their naive references, values and gradients, acr
                     {reference::edge_softmax(g, 0, t.param(s0)), t.param(a1), t.param(s2), t.param(s3)});
             };
             require_same(fused_sum, ref_sum, {&XA, &XC, &XB, &XA2, &s0, &a1, &s2});
+            // a subset of the relations into B takes the per-relation path instead of the merged index
+            require_same([&](Tape<double>& t) {
+                return u_mul_e_sum<double>(g, {2, 1}, {t.param(XB), t.param(XC)}, {t.param(s2), t.param(a1)});
+            }, [&](Tape<double>& t) {
+                return reference::u_mul_e_sum<double>(g, {2, 1}, {t.param(XB), t.param(XC)}, {t.param(s2), t.param(a1)});
+            }, {&XB, &XC, &s2, &a1});
             for (int r : {0, 1, 3, 4}) {
                 Parameter<double>& X = r == 1 ? XC : (r == 4 ? XB : XA);
                 require_same([&](Tape<double>& t) { return copy_u_sum(g, r, t.param(X)); },

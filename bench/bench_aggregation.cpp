@@ -1,0 +1,224 @@
+// Suite "aggregation": per-edge-type aggregation throughput of the fused
+// u_mul_e_sum, against the machine's STREAM-triad bandwidth measured in the
+// same process.
+//
+// Graph: node types "src" and "dst" with N nodes each; R relations src -> dst
+// sharing E = 10 N edges (uniform random endpoints, average in-degree 10
+// in total); source features X (N, d) shared by the relations; one weight
+// per edge (K = 1). out[j] = sum_r sum_{e in r into j} a_r[e] X[src e].
+// Minimum bytes moved: per edge 4d (the source row) + 8 (its index and
+// weight), plus 4d per destination row written.
+// Every case is first checked against the reference: the composed
+// graph::reference version where it fits in memory, else 256 sampled
+// destination rows summed straight from the edge lists.
+#include "bench/suites.h"
+#include "graph/reference.h"
+#include "graph/team_graph.h"
+#include "autograd/random.h"
+
+#include <omp.h>
+
+#include <cmath>
+#include <stdexcept>
+
+namespace hn::bench {
+namespace {
+
+double stream_triad_gbs(int threads) {
+    set_threads(threads);
+    const long n = 1L << 25;  // 3 x 128 MiB: far beyond any cache
+    std::vector<float> a(static_cast<size_t>(n)), b(static_cast<size_t>(n), 1.0f), c(static_cast<size_t>(n), 2.0f);
+#pragma omp parallel for schedule(static)
+    for (long i = 0; i < n; ++i) a[size_t(i)] = 0.0f;  // first touch by the thread that will use it
+    const float s = 3.0f;
+    TimingOptions opt;
+    opt.min_runs = 5;
+    opt.min_seconds = 0.2;
+    Timing t = time_runs([&] {
+#pragma omp parallel for schedule(static)
+        for (long i = 0; i < n; ++i) a[size_t(i)] = b[size_t(i)] + s * c[size_t(i)];
+    }, opt);
+    if (a[size_t(n / 2)] != 7.0f) throw std::runtime_error("stream triad: wrong result");
+    return 3.0 * 4.0 * double(n) / t.median_s / 1e9;
+}
+
+struct Case {
+    std::shared_ptr<graph::Schema> schema;
+    graph::HeteroGraph g;
+    Matf X;                  // (N, d)
+    std::vector<Matf> a;     // (E_r, 1) per relation
+    std::vector<int> rels;
+};
+
+Case make_case(int N, int R, int d, uint64_t seed) {
+    Case c;
+    c.schema = std::make_shared<graph::Schema>();
+    c.schema->add_node_type("src");
+    c.schema->add_node_type("dst");
+    for (int r = 0; r < R; ++r) c.rels.push_back(c.schema->add_edge_type("src", "r" + std::to_string(r), "dst"));
+    Rng rng(seed);
+    const long E = 10L * N;
+    std::vector<graph::EdgeList> edges(static_cast<size_t>(R));
+    for (int r = 0; r < R; ++r) {
+        edges[size_t(r)].edge_type = r;
+        const long Er = E / R + (r < E % R ? 1 : 0);
+        edges[size_t(r)].src.resize(size_t(Er));
+        edges[size_t(r)].dst.resize(size_t(Er));
+        for (long e = 0; e < Er; ++e) {
+            edges[size_t(r)].src[size_t(e)] = int(rng.below(uint64_t(N)));
+            edges[size_t(r)].dst[size_t(e)] = int(rng.below(uint64_t(N)));
+        }
+    }
+    c.g = graph::HeteroGraph(c.schema, {N, N}, std::move(edges));
+    c.X.resize(N, d);
+    for (Eigen::Index i = 0; i < c.X.size(); ++i) c.X.data()[i] = float(rng.uniform(-1, 1));
+    for (int r = 0; r < R; ++r) {
+        Matf w(c.g.num_edges(r), 1);
+        for (Eigen::Index i = 0; i < w.size(); ++i) w.data()[i] = float(rng.uniform(0, 1));
+        c.a.push_back(std::move(w));
+    }
+    return c;
+}
+
+Var<float> fused(Tape<float>& t, const Case& c) {
+    std::vector<Var<float>> X(c.rels.size(), t.borrow(c.X)), a;
+    for (const Matf& w : c.a) a.push_back(t.borrow(w));
+    return graph::u_mul_e_sum(c.g, c.rels, X, a);
+}
+
+void verify(const Case& c, const Matf& out) {
+    const long E = c.g.total_edges();
+    const float tol = 1e-4f;
+    if (E * c.X.cols() <= 40'000'000L) {
+        Tape<float> t;
+        std::vector<Var<float>> X(c.rels.size(), t.borrow(c.X)), a;
+        for (const Matf& w : c.a) a.push_back(t.borrow(w));
+        const Matf ref = graph::reference::u_mul_e_sum(c.g, c.rels, X, a).value();
+        const float err = (ref - out).cwiseAbs().maxCoeff(), scale = 1.0f + ref.cwiseAbs().maxCoeff();
+        if (err > tol * scale) throw std::runtime_error("aggregation bench: fused result differs from the reference");
+        return;
+    }
+    const int N = c.g.num_nodes(1);
+    Rng rng(5);
+    std::vector<int> slot(static_cast<size_t>(N), -1), rows;
+    for (int k = 0; k < 256; ++k) {
+        int j = int(rng.below(uint64_t(N)));
+        if (slot[size_t(j)] < 0) {
+            slot[size_t(j)] = int(rows.size());
+            rows.push_back(j);
+        }
+    }
+    Matf expect = Matf::Zero(Eigen::Index(rows.size()), c.X.cols());
+    for (size_t i = 0; i < c.rels.size(); ++i) {
+        const graph::Relation& rel = c.g.relation(c.rels[i]);
+        for (int e = 0; e < rel.num_edges(); ++e)
+            if (slot[size_t(rel.dst[size_t(e)])] >= 0)
+                expect.row(slot[size_t(rel.dst[size_t(e)])]) += c.a[i](e, 0) * c.X.row(rel.src[size_t(e)]);
+    }
+    for (size_t k = 0; k < rows.size(); ++k) {
+        const float err = (expect.row(Eigen::Index(k)) - out.row(rows[k])).cwiseAbs().maxCoeff();
+        if (err > tol * (1.0f + expect.row(Eigen::Index(k)).cwiseAbs().maxCoeff()))
+            throw std::runtime_error("aggregation bench: fused result differs from the sampled reference");
+    }
+}
+
+}  // namespace
+
+void run_aggregation_suite(Report& report, const BenchOptions& opt) {
+    const std::vector<int> dims = opt.quick ? std::vector<int>{16, 64} : std::vector<int>{16, 64, 256};
+    const std::vector<int> relcounts = opt.quick ? std::vector<int>{1, 6} : std::vector<int>{1, 6, 50, 200};
+    const std::vector<int> sizes = opt.quick ? std::vector<int>{20000} : std::vector<int>{20000, 1000000};
+    std::vector<double> stream(opt.threads.size());
+    for (size_t i = 0; i < opt.threads.size(); ++i) {
+        stream[i] = stream_triad_gbs(opt.threads[i]);
+        report.add({"aggregation", "stream_triad", {{"threads", std::to_string(opt.threads[i])}},
+                    {{"GB_per_s", stream[i]}}});
+    }
+    for (int N : sizes)
+        for (int R : relcounts)
+            for (int d : dims) {
+                const std::string name = "u_mul_e_sum_N" + std::to_string(N) + "_R" + std::to_string(R) + "_d" +
+                                         std::to_string(d);
+                if (!opt.selected(name)) continue;
+                Case c = make_case(N, R, d, uint64_t(N) * 31 + uint64_t(R));
+                const double E = double(c.g.total_edges());
+                const double bytes = E * (4.0 * d + 8.0) + double(N) * 4.0 * d;
+                for (size_t ti = 0; ti < opt.threads.size(); ++ti) {
+                    set_threads(opt.threads[ti]);
+                    Tape<float> tape;
+                    verify(c, fused(tape, c).value());
+                    Timing t = time_runs([&] {
+                        tape.clear();
+                        fused(tape, c);
+                    }, opt.timing);
+                    const double gbs = bytes / t.median_s / 1e9;
+                    report.add({"aggregation", name,
+                                {{"N", std::to_string(N)}, {"R", std::to_string(R)}, {"d", std::to_string(d)},
+                                 {"threads", std::to_string(opt.threads[ti])}},
+                                {{"median_ms", t.median_s * 1e3},
+                                 {"cold_ms", t.cold_s * 1e3},
+                                 {"Medges_per_s", E / t.median_s / 1e6},
+                                 {"GB_per_s", gbs},
+                                 {"of_stream", gbs / stream[ti]}}});
+                }
+            }
+    // the RL case: 500 batched team graphs, everything that flows into the predators
+    for (auto [nP, nA] : {std::pair{2, 1}, {6, 4}}) {
+        const int B = 500, d = 64;
+        const std::string name = "team_B500_agents" + std::to_string(nP + nA) + "_d64";
+        if (!opt.selected(name)) continue;
+        graph::TeamLayout L{{"P", "A"}, {nP, nA}, false, false};
+        auto schema = graph::team_schema(L);
+        graph::HeteroGraph g = graph::team_graphs(schema, L, B);
+        Rng rng(9);
+        auto rnd = [&](Eigen::Index r, Eigen::Index c) {
+            Matf m(r, c);
+            for (Eigen::Index i = 0; i < m.size(); ++i) m.data()[i] = float(rng.uniform(-1, 1));
+            return m;
+        };
+        const std::vector<Matf> X = {rnd(B * nP, d), rnd(B * nA, d)};
+        const std::vector<int> rels = schema->edge_types_into(0);
+        std::vector<Matf> a;
+        double E = 0, bytes = double(B * nP) * 4.0 * d;
+        for (int r : rels) {
+            a.push_back(rnd(g.num_edges(r), 1));
+            E += g.num_edges(r);
+        }
+        bytes += E * (4.0 * d + 8.0);
+        auto run = [&](Tape<float>& t) {
+            std::vector<Var<float>> xs, as;
+            for (size_t i = 0; i < rels.size(); ++i) {
+                xs.push_back(t.borrow(X[size_t(schema->edge_type(rels[i]).src)]));
+                as.push_back(t.borrow(a[i]));
+            }
+            return std::pair{graph::u_mul_e_sum(g, rels, xs, as), graph::reference::u_mul_e_sum(g, rels, xs, as)};
+        };
+        for (int threads : opt.threads) {
+            set_threads(threads);
+            Tape<float> tape;
+            auto [f, ref] = run(tape);
+            if ((f.value() - ref.value()).cwiseAbs().maxCoeff() > 1e-4f * (1.0f + ref.value().cwiseAbs().maxCoeff()))
+                throw std::runtime_error("aggregation bench: team case differs from the reference");
+            Timing t = time_runs([&] {
+                tape.clear();
+                std::vector<Var<float>> xs, as;
+                for (size_t i = 0; i < rels.size(); ++i) {
+                    xs.push_back(tape.borrow(X[size_t(schema->edge_type(rels[i]).src)]));
+                    as.push_back(tape.borrow(a[i]));
+                }
+                graph::u_mul_e_sum(g, rels, xs, as);
+            }, opt.timing);
+            const double gbs = bytes / t.median_s / 1e9;
+            report.add({"aggregation", name,
+                        {{"N", std::to_string(B * nP)}, {"R", std::to_string(rels.size())}, {"d", std::to_string(d)},
+                         {"threads", std::to_string(threads)}},
+                        {{"median_ms", t.median_s * 1e3},
+                         {"cold_ms", t.cold_s * 1e3},
+                         {"Medges_per_s", E / t.median_s / 1e6},
+                         {"GB_per_s", gbs},
+                         {"of_stream", gbs / stream[0]}}});
+        }
+    }
+}
+
+}  // namespace hn::bench
