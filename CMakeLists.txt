@@ -79,6 +79,7 @@ if(HETNET_BENCH)
     bench/bench_autograd.cpp
     bench/bench_env.cpp
     bench/bench_aggregation.cpp
+    bench/bench_layer.cpp
   )
   target_link_libraries(hetnet-bench PRIVATE hetnetcore CLI11::CLI11)
   target_compile_options(hetnet-bench PRIVATE ${HETNET_WARNINGS})

@@ -171,13 +171,46 @@ Var<T> add_scalar(const Var<T>& a, T s) {
 }
 
 // ---------------------------------------------------------------- activations
+namespace {
+// out[i] = f(in[i]), a plain loop the compiler vectorises (Eigen's select()
+// with a comparison does not, and branches on random signs mispredict).
+template <class T, class F>
+void map_into(Mat<T>& out, const Mat<T>& in, F f) {
+    out.resize(in.rows(), in.cols());
+    const T* x = in.data();
+    T* y = out.data();
+    const Eigen::Index n = in.size();
+#pragma omp simd
+    for (Eigen::Index i = 0; i < n; ++i) y[i] = f(x[i]);
+}
+
+// dL/d(input) (=|+=) f(g[i], x[i], y[i]) for an elementwise op.
+template <class T, class F>
+void accumulate_map(Tape<T>& t, Node<T>& n, F f) {
+    bool fresh;
+    Mat<T>& d = t.grad_slot(n.in[0], fresh);
+    const T* g = n.grad.data();
+    const T* x = t.value(n.in[0]).data();
+    const T* y = n.value.data();
+    T* o = d.data();
+    const Eigen::Index m = d.size();
+    if (fresh) {
+#pragma omp simd
+        for (Eigen::Index i = 0; i < m; ++i) o[i] = f(g[i], x[i], y[i]);
+    } else {
+#pragma omp simd
+        for (Eigen::Index i = 0; i < m; ++i) o[i] += f(g[i], x[i], y[i]);
+    }
+}
+}  // namespace
+
 template <class T>
 Var<T> relu(const Var<T>& a) {
     Tape<T>& t = a.tape();
     Var<T> out = t.push("relu", [](Tape<T>& t, Node<T>& n) {
-        t.accumulate(n.in[0], (t.value(n.in[0]).array() > T(0)).select(n.grad.array(), T(0)));
+        accumulate_map(t, n, [](T g, T x, T) { return x > T(0) ? g : T(0); });
     }, {a});
-    value_of(out) = a.value().cwiseMax(T(0));
+    map_into(value_of(out), a.value(), [](T x) { return x > T(0) ? x : T(0); });
     return out;
 }
 
@@ -185,10 +218,11 @@ template <class T>
 Var<T> leaky_relu(const Var<T>& a, T slope) {
     Tape<T>& t = a.tape();
     Var<T> out = t.push("leaky_relu", [](Tape<T>& t, Node<T>& n) {
-        t.accumulate(n.in[0], (t.value(n.in[0]).array() > T(0)).select(n.grad.array(), n.s0 * n.grad.array()));
+        const T s = n.s0;
+        accumulate_map(t, n, [s](T g, T x, T) { return x > T(0) ? g : s * g; });
     }, {a});
     t.node(out.id()).s0 = slope;
-    value_of(out) = (a.value().array() > T(0)).select(a.value().array(), slope * a.value().array());
+    map_into(value_of(out), a.value(), [slope](T x) { return x > T(0) ? x : slope * x; });
     return out;
 }
 
@@ -197,12 +231,15 @@ Var<T> elu(const Var<T>& a, T alpha) {
     Tape<T>& t = a.tape();
     Var<T> out = t.push("elu", [](Tape<T>& t, Node<T>& n) {
         // d/dx = 1 for x > 0, alpha * e^x = y + alpha otherwise
-        t.accumulate(n.in[0], (t.value(n.in[0]).array() > T(0))
-                                          .select(n.grad.array(), n.grad.array() * (n.value.array() + n.s0)));
+        const T al = n.s0;
+        accumulate_map(t, n, [al](T g, T x, T y) { return x > T(0) ? g : g * (y + al); });
     }, {a});
     t.node(out.id()).s0 = alpha;
-    const auto x = a.value().array();
-    value_of(out) = (x > T(0)).select(x, alpha * (x.exp() - T(1)));
+    value_of(out) = a.value().array().exp();  // vectorised exp, then the select in a plain loop
+    Mat<T>& y = value_of(out);
+    const T* x = a.value().data();
+    T* o = y.data();
+    for (Eigen::Index i = 0; i < y.size(); ++i) o[i] = x[i] > T(0) ? x[i] : alpha * (o[i] - T(1));
     return out;
 }
 

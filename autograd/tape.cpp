@@ -1,5 +1,7 @@
 #include "autograd/tape.h"
 
+#include <chrono>
+
 namespace hn {
 
 template <class T>
@@ -12,8 +14,48 @@ const Mat<T>& Var<T>::grad() const {
     return n.grad;
 }
 
+namespace {
+double now_s() {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+}  // namespace
+
+template <class T>
+void Tape<T>::clear() {
+    if (profiling_) fold_profile();
+    size_ = 0;
+    folded_ = 0;
+}
+
+template <class T>
+void Tape<T>::fold_profile() {
+    const double now = now_s();
+    for (size_t i = folded_; i < size_; ++i) {
+        OpTime& o = profile_[nodes_[i].op];
+        ++o.calls;
+        // a node's forward runs from its push to the next push (or to backward's start)
+        const double end = i + 1 < stamp_.size() && stamp_[i + 1] > 0.0 ? stamp_[i + 1] : now;
+        if (i < stamp_.size() && stamp_[i] > 0.0) o.forward_s += end - stamp_[i];
+        if (i < bwd_time_.size()) o.backward_s += bwd_time_[i];
+    }
+    folded_ = size_;
+    stamp_.clear();
+    bwd_time_.clear();
+}
+
+template <class T>
+const std::map<std::string, typename Tape<T>::OpTime>& Tape<T>::profile() {
+    if (profiling_) fold_profile();
+    return profile_;
+}
+
 template <class T>
 Node<T>& Tape<T>::next_node() {
+    if (profiling_) {
+        if (stamp_.size() < size_ + 2) stamp_.resize(size_ + 2, 0.0);
+        stamp_[size_] = now_s();
+        stamp_[size_ + 1] = 0.0;  // "not yet ended"
+    }
     if (size_ == nodes_.size()) nodes_.emplace_back();
     Node<T>& n = nodes_[size_++];
     n.ext_value = nullptr;
@@ -142,9 +184,21 @@ void Tape<T>::backward(const Var<T>& root, const Eigen::Ref<const Mat<T>>& seed)
                          shape_str(root.value()));
     if (!needs_grad(root.id())) return;  // nothing on the path requires a gradient
     grad_of(root.id()) += seed;
+    if (profiling_) {
+        if (stamp_.size() < size_ + 1) stamp_.resize(size_ + 1, 0.0);
+        if (stamp_[size_] == 0.0) stamp_[size_] = now_s();  // the last forward ends here
+        if (bwd_time_.size() < size_) bwd_time_.resize(size_, 0.0);
+    }
     for (int i = root.id(); i >= 0; --i) {
         Node<T>& n = node(i);
-        if (n.backward && n.requires_grad && n.grad_ready) n.backward(*this, n);
+        if (!(n.backward && n.requires_grad && n.grad_ready)) continue;
+        if (profiling_) {
+            const double t0 = now_s();
+            n.backward(*this, n);
+            bwd_time_[static_cast<size_t>(i)] += now_s() - t0;
+        } else {
+            n.backward(*this, n);
+        }
     }
 }
 

@@ -28,6 +28,7 @@
 
 #include <deque>
 #include <initializer_list>
+#include <map>
 #include <string>
 #include <type_traits>
 #include <vector>
@@ -138,15 +139,33 @@ public:
     void backward(const Var<T>& root, const Eigen::Ref<const Mat<T>>& seed);
 
     // Rewind: all Vars become invalid, node buffers are kept for reuse.
-    void clear() { size_ = 0; }
+    void clear();
     size_t size() const { return size_; }
+
+    // Profiling (off by default; costs one clock read per op when on): time
+    // per op name, forward (from one push to the next) and backward,
+    // accumulated over steps until reset_profile().
+    struct OpTime {
+        long calls = 0;
+        double forward_s = 0, backward_s = 0;
+    };
+    void set_profiling(bool on) { profiling_ = on; }
+    // Folds the current step in and returns the totals by op name.
+    const std::map<std::string, OpTime>& profile();
+    void reset_profile() { profile_.clear(); }
 
     void check_owned(const Var<T>& v, const char* op) const;
 
 private:
     Node<T>& next_node();
+    void fold_profile();
     std::deque<Node<T>> nodes_;  // deque: node references stay valid while the tape grows
     size_t size_ = 0;
+    bool profiling_ = false;
+    std::vector<double> stamp_;     // (size_): clock at each push, when profiling
+    std::vector<double> bwd_time_;  // (size_): seconds in each node's backward, when profiling
+    size_t folded_ = 0;             // nodes of this step already in profile_
+    std::map<std::string, OpTime> profile_;
 };
 
 template <class T>

@@ -18,13 +18,17 @@ int main(int argc, char** argv) {
     std::string suite_help = "suites to run (default: all):";
     for (const Suite& s : all_suites()) suite_help += std::string("\n  ") + s.name + ": " + s.what;
     app.add_option("suites", suites, suite_help);
-    app.add_option("--threads", opt.threads, "thread counts to run every case at")->check(CLI::Range(1, 256));
+    app.add_option("--threads", opt.threads, "thread counts to run every case at, e.g. 1,2")
+        ->delimiter(',')
+        ->check(CLI::Range(1, 256));
     app.add_option("--filter", opt.filter, "only cases whose name contains this text");
     app.add_option("--json", json_path, "also write all results as JSON to this file");
     app.add_option("--min-runs", opt.timing.min_runs, "at least this many warm runs per case")
         ->check(CLI::Range(1, 100000));
     app.add_option("--min-seconds", opt.timing.min_seconds, "and at least this much warm time per case")
         ->check(CLI::Range(0.0, 600.0));
+    app.add_option("--dump", opt.dump_dir, "write the layer cases' graphs to this folder (for bench/compare_torch.py)")
+        ->check(CLI::ExistingDirectory);
     app.add_flag("--quick", opt.quick, "small sizes and few runs: a smoke run, not a measurement");
     CLI11_PARSE(app, argc, argv);
     if (opt.quick) {
@@ -52,6 +56,7 @@ int main(int argc, char** argv) {
             std::fprintf(stderr, "running suite %s ...\n", s->name);
             s->run(report, opt);
             report.print_table(s->name);
+            report.print_table(std::string(s->name) + "_profile");
         }
         if (!json_path.empty()) {
             std::string threads;

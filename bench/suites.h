@@ -12,6 +12,7 @@ struct BenchOptions {
     std::vector<int> threads = {1, 2};  // every case runs at each count
     std::string filter;                 // substring a case name must contain ("" = all)
     bool quick = false;                 // smaller sizes, fewer runs (a smoke run)
+    std::string dump_dir;               // where suites that support it write their graphs (for compare_torch.py)
     TimingOptions timing;
     bool selected(const std::string& case_name) const {
         return filter.empty() || case_name.find(filter) != std::string::npos;
@@ -27,12 +28,14 @@ struct Suite {
 void run_autograd_suite(Report& report, const BenchOptions& opt);
 void run_env_suite(Report& report, const BenchOptions& opt);
 void run_aggregation_suite(Report& report, const BenchOptions& opt);
+void run_layer_suite(Report& report, const BenchOptions& opt);
 
 inline const std::vector<Suite>& all_suites() {
     static const std::vector<Suite> suites = {
         {"autograd", "Linear + LSTMCell forward+backward: tape vs the same arithmetic in plain Eigen",
          run_autograd_suite},
         {"aggregation", "fused per-edge-type u_mul_e_sum: edges/s and GB/s against STREAM triad", run_aggregation_suite},
+        {"layer", "one HetGAT layer forward + backward: 3 types x 20k nodes, and 500 batched PCP teams", run_layer_suite},
         {"env", "environment throughput: B = 512 worlds stepped together, random actions", run_env_suite},
     };
     return suites;

@@ -25,6 +25,11 @@ void check_rel(const char* op, const HeteroGraph& g, int r) {
 }
 
 template <class T>
+int g_rows(const Tape<T>& t, int id) {
+    return static_cast<int>(t.value(id).rows());
+}
+
+template <class T>
 void check_rows(const char* op, const Var<T>& v, Eigen::Index rows, const std::string& what) {
     if (v.rows() != rows)
         fail(op, what + " is " + shape_str(v.value()) + " but needs " + std::to_string(rows) + " rows");
@@ -45,12 +50,53 @@ inline T dot(const T* __restrict x, const T* __restrict y, Eigen::Index n) {
     return s;
 }
 
-// y += sum_k w[k] * x (head k's F columns): one edge's weighted message.
+// y += w[k] * x over head k's F columns, for every head: one edge's weighted
+// message. Common head widths get a fixed trip count (fully vectorised).
+template <int F, class T>
+inline void add_message_fixed(T* __restrict y, const T* __restrict w, const T* __restrict x, Eigen::Index K) {
+    for (Eigen::Index k = 0; k < K; ++k) {
+        const T wk = w[k];
+#pragma omp simd
+        for (int f = 0; f < F; ++f) y[k * F + f] += wk * x[k * F + f];
+    }
+}
+
 template <class T>
 inline void add_message(T* y, const T* w, const T* x, Eigen::Index K, Eigen::Index F) {
-    if (K == 1) axpy(y, w[0], x, F);
-    else
-        for (Eigen::Index k = 0; k < K; ++k) axpy(y + k * F, w[k], x + k * F, F);
+    switch (F) {
+        case 8: add_message_fixed<8>(y, w, x, K); return;
+        case 16: add_message_fixed<16>(y, w, x, K); return;
+        case 32: add_message_fixed<32>(y, w, x, K); return;
+        case 64: add_message_fixed<64>(y, w, x, K); return;
+        default:
+            for (Eigen::Index k = 0; k < K; ++k) axpy(y + k * F, w[k], x + k * F, F);
+    }
+}
+
+// d[k] (=|+=) <x, g> over head k's F columns, for every head.
+template <int F, class T>
+inline void head_dots_fixed(T* d, const T* __restrict x, const T* __restrict g, Eigen::Index K, bool fresh) {
+    for (Eigen::Index k = 0; k < K; ++k) {
+        T s = 0;
+#pragma omp simd reduction(+ : s)
+        for (int f = 0; f < F; ++f) s += x[k * F + f] * g[k * F + f];
+        d[k] = fresh ? s : d[k] + s;
+    }
+}
+
+template <class T>
+inline void head_dots(T* d, const T* x, const T* g, Eigen::Index K, Eigen::Index F, bool fresh) {
+    switch (F) {
+        case 8: head_dots_fixed<8>(d, x, g, K, fresh); return;
+        case 16: head_dots_fixed<16>(d, x, g, K, fresh); return;
+        case 32: head_dots_fixed<32>(d, x, g, K, fresh); return;
+        case 64: head_dots_fixed<64>(d, x, g, K, fresh); return;
+        default:
+            for (Eigen::Index k = 0; k < K; ++k) {
+                const T v = dot(x + k * F, g + k * F, F);
+                d[k] = fresh ? v : d[k] + v;
+            }
+    }
 }
 
 }  // namespace
@@ -68,32 +114,39 @@ Var<T> u_add_v(const HeteroGraph& g, int r, const Var<T>& el, const Var<T>& er) 
     Var<T> out = t.push("u_add_v", [](Tape<T>& t, Node<T>& n) {
         const Relation& rel = graph_of(n).relation(n.aux[0]);
         const Eigen::Index K = n.grad.cols();
+        const T* G = n.grad.data();
         if (t.needs_grad(n.in[0])) {  // d el[u] = sum over edges out of u: source-parallel
-            Mat<T>& d = t.grad_of(n.in[0]);
-            const int N = static_cast<int>(d.rows());
-#pragma omp parallel for schedule(static) if (long(N) * K >= kParallelWork)
+            T* D = t.grad_of(n.in[0]).data();
+            const int N = g_rows(t, n.in[0]);
+#pragma omp parallel for schedule(static) if (long(rel.num_edges()) * K >= kParallelWork)
             for (int u = 0; u < N; ++u)
-                for (int p = rel.out_ptr[size_t(u)]; p < rel.out_ptr[size_t(u) + 1]; ++p) d.row(u) += n.grad.row(rel.out_eid[size_t(p)]);
+                for (int p = rel.out_ptr[size_t(u)]; p < rel.out_ptr[size_t(u) + 1]; ++p)
+                    axpy(D + Eigen::Index(u) * K, T(1), G + Eigen::Index(rel.out_eid[size_t(p)]) * K, K);
         }
         if (t.needs_grad(n.in[1])) {  // d er[j] = sum over edges into j: a contiguous block
-            Mat<T>& d = t.grad_of(n.in[1]);
-            const int N = static_cast<int>(d.rows());
-#pragma omp parallel for schedule(static) if (long(N) * K >= kParallelWork)
-            for (int j = 0; j < N; ++j) {
-                const int lo = rel.in_ptr[size_t(j)], deg = rel.in_ptr[size_t(j) + 1] - lo;
-                if (deg > 0) d.row(j) += n.grad.middleRows(lo, deg).colwise().sum();
-            }
+            T* D = t.grad_of(n.in[1]).data();
+            const int N = g_rows(t, n.in[1]);
+#pragma omp parallel for schedule(static) if (long(rel.num_edges()) * K >= kParallelWork)
+            for (int j = 0; j < N; ++j)
+                for (int e = rel.in_ptr[size_t(j)]; e < rel.in_ptr[size_t(j) + 1]; ++e)
+                    axpy(D + Eigen::Index(j) * K, T(1), G + Eigen::Index(e) * K, K);
         }
     }, {el, er});
     Node<T>& n = t.node(out.id());
     n.ctx = &g;
     n.aux = {r};
-    const Mat<T>& L = el.value();
-    const Mat<T>& R = er.value();
-    n.value.resize(rel.num_edges(), L.cols());
+    const Eigen::Index K = el.cols();
+    const T* L = el.value().data();
+    const T* R = er.value().data();
+    n.value.resize(rel.num_edges(), K);
+    T* S = n.value.data();
     const int E = rel.num_edges();
-#pragma omp parallel for schedule(static) if (long(E) * L.cols() >= kParallelWork)
-    for (int e = 0; e < E; ++e) n.value.row(e) = L.row(rel.src[size_t(e)]) + R.row(rel.dst[size_t(e)]);
+#pragma omp parallel for schedule(static) if (long(E) * K >= kParallelWork)
+    for (int e = 0; e < E; ++e) {
+        const T* l = L + Eigen::Index(rel.src[size_t(e)]) * K;
+        const T* rr = R + Eigen::Index(rel.dst[size_t(e)]) * K;
+        for (Eigen::Index k = 0; k < K; ++k) S[Eigen::Index(e) * K + k] = l[k] + rr[k];
+    }
     return out;
 }
 
@@ -105,40 +158,60 @@ Var<T> edge_softmax(const HeteroGraph& g, int r, const Var<T>& scores) {
     check_rows("edge_softmax", scores, rel.num_edges(), "scores of " + g.schema().edge_type_str(r));
     Tape<T>& t = scores.tape();
     Var<T> out = t.push("edge_softmax", [](Tape<T>& t, Node<T>& n) {
-        // per destination block: ds = a .* (g - colsum(g .* a))
+        // per destination j and head k: ds[e] = a[e] (g[e] - sum_{e' into j} g[e'] a[e'])
         const Relation& rel = graph_of(n).relation(n.aux[0]);
         bool fresh;
-        Mat<T>& d = t.grad_slot(n.in[0], fresh);
-        const Mat<T>& a = n.value;
+        T* D = t.grad_slot(n.in[0], fresh).data();
+        const T* A = n.value.data();
+        const T* G = n.grad.data();
+        const Eigen::Index K = n.value.cols();
         const int N = static_cast<int>(rel.in_ptr.size()) - 1;
-#pragma omp parallel for schedule(static) if (long(rel.num_edges()) * a.cols() >= kParallelWork)
+#pragma omp parallel for schedule(static) if (long(rel.num_edges()) * K >= kParallelWork)
         for (int j = 0; j < N; ++j) {
-            const int lo = rel.in_ptr[size_t(j)], deg = rel.in_ptr[size_t(j) + 1] - lo;
-            if (deg == 0) continue;
-            auto A = a.middleRows(lo, deg).array();
-            auto G = n.grad.middleRows(lo, deg).array();
-            auto dot = (G * A).colwise().sum().eval();
-            auto contrib = A * (G.rowwise() - dot);
-            if (fresh) d.middleRows(lo, deg).array() = contrib;
-            else d.middleRows(lo, deg).array() += contrib;
+            const int lo = rel.in_ptr[size_t(j)], hi = rel.in_ptr[size_t(j) + 1];
+            for (Eigen::Index k = 0; k < K; ++k) {
+                T dotk = 0;
+                for (int e = lo; e < hi; ++e) dotk += G[e * K + k] * A[e * K + k];
+                for (int e = lo; e < hi; ++e) {
+                    const T v = A[e * K + k] * (G[e * K + k] - dotk);
+                    if (fresh) D[e * K + k] = v;
+                    else D[e * K + k] += v;
+                }
+            }
         }
     }, {scores});
     Node<T>& n = t.node(out.id());
     n.ctx = &g;
     n.aux = {r};
-    const Mat<T>& S = scores.value();
-    n.value.resize(S.rows(), S.cols());
+    const Mat<T>& Sm = scores.value();
+    const Eigen::Index K = Sm.cols();
+    n.value.resize(Sm.rows(), K);
+    const T* S = Sm.data();
+    T* O = n.value.data();
     const int N = static_cast<int>(rel.in_ptr.size()) - 1;
-#pragma omp parallel for schedule(static) if (long(S.size()) >= kParallelWork)
+    const long work = long(Sm.size());
+    // pass 1: subtract each destination's max (per head), so exp never overflows
+#pragma omp parallel for schedule(static) if (work >= kParallelWork)
     for (int j = 0; j < N; ++j) {
-        const int lo = rel.in_ptr[size_t(j)], deg = rel.in_ptr[size_t(j) + 1] - lo;
-        if (deg == 0) continue;
-        auto blk = S.middleRows(lo, deg).array();
-        auto m = blk.colwise().maxCoeff().eval();
-        auto o = n.value.middleRows(lo, deg).array();
-        o = (blk.rowwise() - m).exp();
-        auto sum = o.colwise().sum().eval();
-        o.rowwise() /= sum;
+        const int lo = rel.in_ptr[size_t(j)], hi = rel.in_ptr[size_t(j) + 1];
+        for (Eigen::Index k = 0; k < K; ++k) {
+            T m = -std::numeric_limits<T>::infinity();
+            for (int e = lo; e < hi; ++e) m = std::max(m, S[e * K + k]);
+            for (int e = lo; e < hi; ++e) O[e * K + k] = S[e * K + k] - m;
+        }
+    }
+    // pass 2: one vectorised exp over the whole (E, K) block
+    n.value.array() = n.value.array().exp();
+    // pass 3: normalise per destination and head
+#pragma omp parallel for schedule(static) if (work >= kParallelWork)
+    for (int j = 0; j < N; ++j) {
+        const int lo = rel.in_ptr[size_t(j)], hi = rel.in_ptr[size_t(j) + 1];
+        for (Eigen::Index k = 0; k < K; ++k) {
+            T sum = 0;
+            for (int e = lo; e < hi; ++e) sum += O[e * K + k];
+            const T inv = T(1) / sum;
+            for (int e = lo; e < hi; ++e) O[e * K + k] *= inv;
+        }
     }
     return out;
 }
@@ -209,11 +282,7 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
                 for (int e = 0; e < E; ++e) {
                     const T* xu = X + Eigen::Index(rel.src[size_t(e)]) * W;
                     const T* gj = G + Eigen::Index(rel.dst[size_t(e)]) * W;
-                    for (Eigen::Index k = 0; k < K; ++k) {
-                        const T v = dot(xu + k * F, gj + k * F, F);
-                        if (fresh) D[Eigen::Index(e) * K + k] = v;
-                        else D[Eigen::Index(e) * K + k] += v;
-                    }
+                    head_dots(D + Eigen::Index(e) * K, xu, gj, K, F, fresh);
                 }
             }
         }

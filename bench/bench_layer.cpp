@@ -1,0 +1,202 @@
+// Suite "layer": one HetGAT layer, forward + backward to every parameter.
+//
+//   hetgat_3types_20k  3 node types x 20k nodes, 6 relations (every ordered
+//                      pair of distinct types), in-degree 10 per relation
+//                      (1.2M edges), d_in 64, 4 heads x 16 concatenated, ReLU.
+//   hetgat_pcp_B500    500 batched PCP teams (2 P + 1 A + a state node S;
+//                      p2p, p2a, a2p, p2s, a2s edges), the same layer widths.
+// Loss = sum over node types of sum(out_t .* R_t), fixed random R_t.
+// Before timing, the float forward is checked against the same layer run in
+// double (tests/test_hetgat.cpp checks the layer against a naive per-edge
+// implementation). With --dump DIR the graphs are written for
+// bench/compare_torch.py, which times the PyTorch reference on them.
+#include "autograd/ops.h"
+#include "bench/suites.h"
+#include "graph/message_passing.h"
+#include "graph/team_graph.h"
+#include "io/file.h"
+#include "io/json.h"
+#include "layers/hetgat.h"
+
+#include <stdexcept>
+
+namespace hn::bench {
+namespace {
+
+struct LayerCase {
+    std::string name;
+    graph::HeteroGraph g;
+    int d_in = 64, heads = 4, head_dim = 16;
+};
+
+LayerCase three_types(int n, uint64_t seed) {
+    auto s = std::make_shared<graph::Schema>();
+    for (const char* t : {"T0", "T1", "T2"}) s->add_node_type(t);
+    for (int a = 0; a < 3; ++a)
+        for (int b = 0; b < 3; ++b)
+            if (a != b)
+                s->add_edge_type("T" + std::to_string(a), "t" + std::to_string(a) + "t" + std::to_string(b),
+                                 "T" + std::to_string(b));
+    Rng rng(seed);
+    std::vector<graph::EdgeList> edges;
+    for (int r = 0; r < s->num_edge_types(); ++r) {
+        graph::EdgeList el;
+        el.edge_type = r;
+        for (int j = 0; j < n; ++j)
+            for (int k = 0; k < 10; ++k) {
+                el.src.push_back(int(rng.below(uint64_t(n))));
+                el.dst.push_back(j);
+            }
+        edges.push_back(std::move(el));
+    }
+    return {"hetgat_3types_" + std::to_string(n / 1000) + "k", graph::HeteroGraph(s, {n, n, n}, std::move(edges))};
+}
+
+LayerCase pcp_teams(int B) {
+    graph::TeamLayout L{{"P", "A"}, {2, 1}, true, false};
+    return {"hetgat_pcp_B" + std::to_string(B), graph::team_graphs(graph::team_schema(L), L, B)};
+}
+
+template <class T>
+struct LayerRun {
+    ParamStore<T> params;
+    layers::HetGATLayer<T> layer;
+    std::vector<Mat<T>> h, R;
+    Tape<T> tape;
+
+    LayerRun(const LayerCase& c, uint64_t seed) {
+        const int NT = c.g.schema().num_node_types();
+        layers::HetGATConfig cfg;
+        cfg.in_dim.assign(size_t(NT), c.d_in);
+        cfg.out_dim.assign(size_t(NT), c.head_dim);
+        cfg.heads = c.heads;
+        Rng rng(seed);
+        layer = layers::HetGATLayer<T>(params, "gat", c.g.schema(), cfg, rng);
+        for (int t = 0; t < NT; ++t) {
+            Mat<T> x(c.g.num_nodes(t), c.d_in), r(c.g.num_nodes(t), c.heads * c.head_dim);
+            for (Eigen::Index i = 0; i < x.size(); ++i) x.data()[i] = T(rng.uniform(-1, 1));
+            for (Eigen::Index i = 0; i < r.size(); ++i) r.data()[i] = T(rng.uniform(-1, 1));
+            h.push_back(std::move(x));
+            R.push_back(std::move(r));
+        }
+    }
+    std::vector<Var<T>> forward(const graph::HeteroGraph& g) {
+        tape.clear();
+        std::vector<Var<T>> hv;
+        for (const Mat<T>& x : h) hv.push_back(tape.borrow(x));
+        return layer.forward(tape, g, hv);
+    }
+    void step(const graph::HeteroGraph& g) {
+        params.zero_grad();
+        auto out = forward(g);
+        std::vector<Var<T>> terms;
+        for (size_t t = 0; t < out.size(); ++t) terms.push_back(sum(mul(out[t], tape.borrow(R[t]))));
+        tape.backward(sum(concat_cols(terms)));
+    }
+};
+
+// The case's graph for the PyTorch reference: CASE.json (sizes, relations and
+// byte offsets) and CASE.bin (int32 src then dst of each relation, edge order).
+void dump(const LayerCase& c, const std::string& dir) {
+    std::string bin;
+    std::vector<std::string> rels;
+    const graph::Schema& s = c.g.schema();
+    for (int r = 0; r < s.num_edge_types(); ++r) {
+        const graph::Relation& rel = c.g.relation(r);
+        io::JsonObject o;
+        o.add("src", rel.src_type).add("dst", rel.dst_type).add("edges", rel.num_edges()).add("offset", int(bin.size()));
+        rels.push_back(o.str(0));
+        bin.append(reinterpret_cast<const char*>(rel.src.data()), rel.src.size() * sizeof(int));
+        bin.append(reinterpret_cast<const char*>(rel.dst.data()), rel.dst.size() * sizeof(int));
+    }
+    std::vector<std::string> counts;
+    for (int t = 0; t < s.num_node_types(); ++t) counts.push_back(std::to_string(c.g.num_nodes(t)));
+    io::JsonObject top;
+    top.add("name", c.name).add("d_in", c.d_in).add("heads", c.heads).add("head_dim", c.head_dim)
+        .add_raw("node_counts", io::json_array(counts, 0)).add_raw("relations", io::json_array(rels));
+    io::write_file_atomic(dir + "/" + c.name + ".bin", bin);
+    io::write_file_atomic(dir + "/" + c.name + ".json", top.str() + "\n");
+}
+
+}  // namespace
+
+void run_layer_suite(Report& report, const BenchOptions& opt) {
+    std::vector<LayerCase> cases;
+    cases.push_back(three_types(opt.quick ? 2000 : 20000, 3));
+    cases.push_back(pcp_teams(500));
+    for (LayerCase& c : cases) {
+        if (!opt.selected(c.name)) continue;
+        if (!opt.dump_dir.empty()) dump(c, opt.dump_dir);
+        LayerRun<float> run(c, 11);
+        {  // oracle: the float forward agrees with the same layer in double
+            LayerRun<double> ref(c, 11);
+            auto a = run.forward(c.g);
+            auto b = ref.forward(c.g);
+            for (size_t t = 0; t < a.size(); ++t) {
+                const double err = (a[t].value().template cast<double>() - b[t].value()).cwiseAbs().maxCoeff();
+                if (!(err <= 1e-3 * (1.0 + b[t].value().cwiseAbs().maxCoeff())))
+                    throw std::runtime_error("layer bench: float and double forward differ in " + c.name);
+            }
+        }
+        // the weighted aggregation alone (d = 64, one weight per edge) on the same graph
+        const graph::Schema& sc = c.g.schema();
+        Rng arng(17);
+        auto rnd = [&](Eigen::Index r, Eigen::Index cols) {
+            Matf m(r, cols);
+            for (Eigen::Index i = 0; i < m.size(); ++i) m.data()[i] = float(arng.uniform(0, 1));
+            return m;
+        };
+        std::vector<Matf> aggX, aggW;
+        for (int t = 0; t < sc.num_node_types(); ++t) aggX.push_back(rnd(c.g.num_nodes(t), 64));
+        for (int r = 0; r < sc.num_edge_types(); ++r) aggW.push_back(rnd(c.g.num_edges(r), 1));
+        Tape<float> agg_tape;
+        auto aggregate = [&] {
+            agg_tape.clear();
+            for (int t = 0; t < sc.num_node_types(); ++t) {
+                const std::vector<int>& rels = sc.edge_types_into(t);
+                if (rels.empty()) continue;
+                std::vector<Var<float>> xs, ws;
+                for (int r : rels) {
+                    xs.push_back(agg_tape.borrow(aggX[size_t(sc.edge_type(r).src)]));
+                    ws.push_back(agg_tape.borrow(aggW[size_t(r)]));
+                }
+                graph::u_mul_e_sum(c.g, rels, xs, ws);
+            }
+        };
+        for (int threads : opt.threads) {
+            set_threads(threads);
+            Timing agg = time_runs(aggregate, opt.timing);
+            Timing fwd = time_runs([&] { run.forward(c.g); }, opt.timing);
+            Timing step = time_runs([&] { run.step(c.g); }, opt.timing);
+            // where the time goes: a few profiled steps, split into graph ops and dense ops
+            run.tape.clear();
+            run.tape.reset_profile();
+            run.tape.set_profiling(true);
+            const int steps = 3;
+            for (int k = 0; k < steps; ++k) run.step(c.g);
+            run.tape.clear();
+            double graph_s = 0, dense_s = 0;
+            for (const auto& [op, tm] : run.tape.profile()) {
+                const bool is_graph = op == "u_add_v" || op == "edge_softmax" || op == "u_mul_e_sum" ||
+                                      op.rfind("copy_u", 0) == 0 || op == "add_n";
+                (is_graph ? graph_s : dense_s) += tm.forward_s + tm.backward_s;
+                report.add({"layer_profile", c.name + ":" + op,
+                            {{"threads", std::to_string(threads)}},
+                            {{"calls_per_step", double(tm.calls) / steps},
+                             {"fwd_ms", tm.forward_s / steps * 1e3},
+                             {"bwd_ms", tm.backward_s / steps * 1e3}}});
+            }
+            run.tape.set_profiling(false);
+            report.add({"layer", c.name,
+                        {{"edges", std::to_string(c.g.total_edges())}, {"threads", std::to_string(threads)}},
+                        {{"fwd_ms", fwd.median_s * 1e3},
+                         {"fwd_bwd_ms", step.median_s * 1e3},
+                         {"fwd_bwd_cold_ms", step.cold_s * 1e3},
+                         {"Medges_per_s", double(c.g.total_edges()) / step.median_s / 1e6},
+                         {"graph_share", graph_s / (graph_s + dense_s)},
+                         {"agg_fwd_ms", agg.median_s * 1e3}}});
+        }
+    }
+}
+
+}  // namespace hn::bench
