@@ -19,6 +19,7 @@ include(GNUInstallDirs)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(OpenMP REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
 
 # GCC 12 reports false positives inside Eigen's AVX-512 intrinsics and libstdc++'s char_traits.
 set(HETNET_WARNINGS -Wall -Wextra)
@@ -51,13 +52,15 @@ add_library(hetnetcore
   env/render.cpp
   io/json.cpp
   io/file.cpp
+  io/safetensors.cpp
   rl/evaluate.cpp
 )
 add_library(HetNet::core ALIAS hetnetcore)
 target_include_directories(hetnetcore PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/hetnet>)
-target_link_libraries(hetnetcore PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX)
+target_link_libraries(hetnetcore PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX
+                                 PRIVATE $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
 target_compile_options(hetnetcore PRIVATE ${HETNET_WARNINGS})
 if(HETNET_NATIVE)
   # PUBLIC: Eigen's vector alignment must agree between the library and its users.

@@ -27,6 +27,16 @@ struct ShapeError : std::invalid_argument {
     using std::invalid_argument::invalid_argument;
 };
 
+// Asks the kernel to back m with huge pages (Linux, transparent huge pages in
+// "madvise" mode). Call it on a large matrix before its first write: random
+// row gathers over hundreds of MiB then miss the TLB far less often.
+// Returns false where it is not supported; m is unchanged either way.
+bool advise_huge_pages(void* data, size_t bytes);
+template <class M>
+bool advise_huge_pages(M& m) {
+    return advise_huge_pages(m.data(), static_cast<size_t>(m.size()) * sizeof(typename M::Scalar));
+}
+
 inline std::string shape_str(Eigen::Index rows, Eigen::Index cols) {
     return "(" + std::to_string(rows) + "x" + std::to_string(cols) + ")";
 }

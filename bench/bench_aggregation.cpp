@@ -71,6 +71,7 @@ Case make_case(int N, int R, int d, uint64_t seed) {
     }
     c.g = graph::HeteroGraph(c.schema, {N, N}, std::move(edges));
     c.X.resize(N, d);
+    advise_huge_pages(c.X);  // before the first write, so the pages are huge from the start
     for (Eigen::Index i = 0; i < c.X.size(); ++i) c.X.data()[i] = float(rng.uniform(-1, 1));
     for (int r = 0; r < R; ++r) {
         Matf w(c.g.num_edges(r), 1);

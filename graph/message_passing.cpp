@@ -35,6 +35,15 @@ void check_rows(const char* op, const Var<T>& v, Eigen::Index rows, const std::s
         fail(op, what + " is " + shape_str(v.value()) + " but needs " + std::to_string(rows) + " rows");
 }
 
+// How many edges ahead the gathers prefetch their source rows.
+constexpr int kPrefetch = 12;
+
+template <class T>
+inline void prefetch_row(const T* row, Eigen::Index n) {
+    const char* p = reinterpret_cast<const char*>(row);
+    for (Eigen::Index b = 0; b < n * Eigen::Index(sizeof(T)); b += 64) __builtin_prefetch(p + b);
+}
+
 // y[0..n) += a * x[0..n): the inner loop of every weighted aggregation.
 template <class T>
 inline void axpy(T* __restrict y, T a, const T* __restrict x, Eigen::Index n) {
@@ -317,10 +326,15 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
     if (rels == g.schema().edge_types_into(dst_type)) {
         // every relation into the type: one merged list per destination, whatever R is
         const DstIndex& ix = g.into(dst_type);
+        const int n_entries = ix.ptr.back();
 #pragma omp parallel for schedule(dynamic, 64) if (E_total * width >= kParallelWork)
         for (int j = 0; j < N; ++j) {
             T* y = Y + Eigen::Index(j) * width;
             for (int p = ix.ptr[size_t(j)]; p < ix.ptr[size_t(j) + 1]; ++p) {
+                // source rows are random reads: ask for the one kPrefetch entries ahead now, so
+                // several DRAM requests are in flight instead of one
+                if (p + kPrefetch < n_entries)
+                    prefetch_row(views[size_t(ix.slot[size_t(p + kPrefetch)])].X + Eigen::Index(ix.src[size_t(p + kPrefetch)]) * width, width);
                 const View& v = views[size_t(ix.slot[size_t(p)])];
                 add_message(y, v.A + Eigen::Index(ix.eid[size_t(p)]) * K, v.X + Eigen::Index(ix.src[size_t(p)]) * width, K, F);
             }
@@ -329,9 +343,13 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
 #pragma omp parallel for schedule(dynamic, 64) if (E_total * width >= kParallelWork)
         for (int j = 0; j < N; ++j) {
             T* y = Y + Eigen::Index(j) * width;
-            for (const View& v : views)
-                for (int e = v.in_ptr[j]; e < v.in_ptr[j + 1]; ++e)
+            for (const View& v : views) {
+                const int hi = v.in_ptr[j + 1], last = v.in_ptr[N];
+                for (int e = v.in_ptr[j]; e < hi; ++e) {
+                    if (e + kPrefetch < last) prefetch_row(v.X + Eigen::Index(v.src[e + kPrefetch]) * width, width);
                     add_message(y, v.A + Eigen::Index(e) * K, v.X + Eigen::Index(v.src[e]) * width, K, F);
+                }
+            }
         }
     }
     return out;

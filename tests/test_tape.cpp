@@ -87,3 +87,29 @@ TEST_CASE("backward with a seed of the wrong shape is refused", "[tape][errors]"
     auto y = relu(t.param(p));
     REQUIRE_THROWS_WITH(t.backward(y, Matf::Ones(3, 2)), "backward: seed (3x2) does not match root (2x3)");
 }
+
+TEST_CASE("borrow reads a matrix in place, without a copy or a gradient", "[tape]") {
+    Tape<float> t;
+    Matf m = Matf::Random(3, 2);
+    auto b = t.borrow(m);
+    REQUIRE(b.value().data() == m.data());
+    REQUIRE_FALSE(b.requires_grad());
+}
+
+TEST_CASE("profiling counts every op per step, forward and backward", "[tape]") {
+    Tape<double> t;
+    Parameter<double> p("p", Matd::Random(4, 4));
+    t.set_profiling(true);
+    for (int step = 0; step < 2; ++step) {
+        t.clear();
+        t.backward(sum(tanh(matmul(t.param(p), t.param(p)))));
+    }
+    const auto& prof = t.profile();
+    REQUIRE(prof.at("matmul").calls == 2);
+    REQUIRE(prof.at("tanh").calls == 2);
+    REQUIRE(prof.at("param").calls == 4);
+    REQUIRE(prof.at("matmul").forward_s >= 0.0);
+    REQUIRE(prof.at("matmul").backward_s > 0.0);
+    t.reset_profile();
+    REQUIRE(t.profile().empty());
+}

@@ -1,0 +1,140 @@
+#include "io/safetensors.h"
+
+#include "io/file.h"
+
+#include <nlohmann/json.hpp>
+
+#include <cstdint>
+#include <cstring>
+#include <stdexcept>
+
+namespace hn::io {
+namespace {
+
+[[noreturn]] void bad(const std::string& path, const std::string& what) {
+    throw std::runtime_error("checkpoint '" + path + "': " + what);
+}
+
+}  // namespace
+
+void save_safetensors(const std::string& path, const std::vector<NamedTensor>& tensors,
+                      const std::map<std::string, std::string>& metadata) {
+    nlohmann::ordered_json header = nlohmann::ordered_json::object();
+    size_t offset = 0;
+    for (const NamedTensor& t : tensors) {
+        const size_t bytes = static_cast<size_t>(t.value.size()) * sizeof(float);
+        header[t.name] = {{"dtype", "F32"},
+                          {"shape", {t.value.rows(), t.value.cols()}},
+                          {"data_offsets", {offset, offset + bytes}}};
+        offset += bytes;
+    }
+    if (!metadata.empty()) header["__metadata__"] = metadata;
+    std::string json = header.dump();
+    while ((8 + json.size()) % 8 != 0) json += ' ';  // align the data to 8 bytes, as the reference writer does
+    std::string out(8, '\0');
+    uint64_t n = json.size();
+    for (int i = 0; i < 8; ++i) out[static_cast<size_t>(i)] = static_cast<char>((n >> (8 * i)) & 0xff);
+    out += json;
+    out.reserve(out.size() + offset);
+    for (const NamedTensor& t : tensors)  // row-major Mat: data() is already C order; x86 is little-endian
+        out.append(reinterpret_cast<const char*>(t.value.data()), static_cast<size_t>(t.value.size()) * sizeof(float));
+    write_file_atomic(path, out);
+}
+
+const NamedTensor* SafetensorsFile::find(const std::string& name) const {
+    for (const NamedTensor& t : tensors)
+        if (t.name == name) return &t;
+    return nullptr;
+}
+
+SafetensorsFile load_safetensors(const std::string& path) {
+    const std::string raw = read_file(path);
+    if (raw.size() < 8) bad(path, "too short to be a safetensors file (" + std::to_string(raw.size()) + " bytes)");
+    uint64_t n = 0;
+    for (int i = 0; i < 8; ++i) n |= static_cast<uint64_t>(static_cast<unsigned char>(raw[static_cast<size_t>(i)])) << (8 * i);
+    if (n > raw.size() - 8) bad(path, "header length " + std::to_string(n) + " runs past the end of the file (truncated?)");
+    nlohmann::ordered_json header;
+    try {
+        header = nlohmann::ordered_json::parse(raw.begin() + 8, raw.begin() + 8 + static_cast<std::ptrdiff_t>(n));
+    } catch (const std::exception& e) {
+        bad(path, std::string("header is not valid JSON (") + e.what() + ")");
+    }
+    if (!header.is_object()) bad(path, "header is not a JSON object");
+    const size_t data_start = 8 + static_cast<size_t>(n);
+    const size_t data_size = raw.size() - data_start;
+    SafetensorsFile file;
+    size_t expected_begin = 0;
+    for (auto it = header.begin(); it != header.end(); ++it) {
+        const std::string& name = it.key();
+        const auto& v = it.value();
+        if (name == "__metadata__") {
+            if (!v.is_object()) bad(path, "__metadata__ is not an object");
+            for (auto m = v.begin(); m != v.end(); ++m) {
+                if (!m.value().is_string()) bad(path, "metadata '" + m.key() + "' is not a string");
+                file.metadata[m.key()] = m.value().get<std::string>();
+            }
+            continue;
+        }
+        try {
+            if (v.at("dtype").get<std::string>() != "F32")
+                bad(path, "tensor '" + name + "' has dtype " + v.at("dtype").get<std::string>() + "; only F32 is supported");
+            const auto& shape = v.at("shape");
+            const auto& off = v.at("data_offsets");
+            if (!shape.is_array() || shape.size() > 2 || !off.is_array() || off.size() != 2)
+                bad(path, "tensor '" + name + "' needs a shape of at most 2 sizes and 2 data offsets");
+            int64_t rows = 1, cols = 1;
+            if (shape.size() == 2) {
+                rows = shape[0].get<int64_t>();
+                cols = shape[1].get<int64_t>();
+            } else if (shape.size() == 1) {
+                cols = shape[0].get<int64_t>();
+            }
+            const uint64_t begin = off[0].get<uint64_t>(), end = off[1].get<uint64_t>();
+            if (rows < 0 || cols < 0 || (cols > 0 && rows > (int64_t(1) << 40) / cols))
+                bad(path, "tensor '" + name + "' has an impossible shape");
+            if (begin != expected_begin || end < begin || end > data_size)
+                bad(path, "tensor '" + name + "' data offsets [" + std::to_string(begin) + ", " + std::to_string(end) +
+                              ") do not follow the previous tensor or lie outside the " + std::to_string(data_size) +
+                              " data bytes (truncated?)");
+            if (end - begin != static_cast<uint64_t>(rows * cols) * sizeof(float))
+                bad(path, "tensor '" + name + "' holds " + std::to_string(end - begin) + " bytes, its shape needs " +
+                              std::to_string(rows * cols * 4));
+            NamedTensor t{name, Matf(rows, cols)};
+            if (end > begin) std::memcpy(t.value.data(), raw.data() + data_start + begin, end - begin);
+            expected_begin = end;
+            file.tensors.push_back(std::move(t));
+        } catch (const nlohmann::json::exception& e) {
+            bad(path, "tensor '" + name + "' has a malformed entry (" + e.what() + ")");
+        }
+    }
+    if (expected_begin != data_size)
+        bad(path, std::to_string(data_size - expected_begin) + " bytes after the last tensor belong to none");
+    return file;
+}
+
+void save_params(const std::string& path, const ParamStore<float>& params,
+                 const std::map<std::string, std::string>& metadata) {
+    std::vector<NamedTensor> ts;
+    for (const Parameter<float>& p : params) ts.push_back({p.name, p.value});
+    save_safetensors(path, ts, metadata);
+}
+
+std::map<std::string, std::string> load_params(const std::string& path, ParamStore<float>& params) {
+    SafetensorsFile f = load_safetensors(path);
+    for (const Parameter<float>& p : params) {  // check everything before changing anything
+        const NamedTensor* t = f.find(p.name);
+        if (!t) bad(path, "has no tensor '" + p.name + "' that the model needs (does it belong to another model or env?)");
+        if (t->value.rows() != p.value.rows() || t->value.cols() != p.value.cols())
+            bad(path, "tensor '" + p.name + "' is " + shape_str(t->value) + " but the model's is " + shape_str(p.value));
+    }
+    if (f.tensors.size() != params.size())
+        for (const NamedTensor& t : f.tensors) {
+            bool known = false;
+            for (const Parameter<float>& p : params) known = known || p.name == t.name;
+            if (!known) bad(path, "tensor '" + t.name + "' is not a parameter of this model");
+        }
+    for (Parameter<float>& p : params) p.value = f.find(p.name)->value;
+    return f.metadata;
+}
+
+}  // namespace hn::io

@@ -1,0 +1,47 @@
+// io/safetensors.h — save and load named tensors as safetensors.
+//
+// The format (readable by PyTorch users with the `safetensors` package):
+//   8 bytes   little-endian u64 N, the header's length
+//   N bytes   JSON: {"NAME": {"dtype": "F32", "shape": [rows, cols],
+//                     "data_offsets": [begin, end]}, ..., "__metadata__": {...}}
+//   the data  raw little-endian values, offsets relative to the data's start
+// Tensors are written in the order given (a ParamStore's registration order)
+// and saved atomically (temp file, then rename). Loading checks everything:
+// header length and JSON, dtypes, that offsets lie inside the file, do not
+// overlap and match the shapes; any fault is an std::runtime_error naming
+// the file and what is wrong, never a crash.
+#pragma once
+
+#include "autograd/nn.h"
+
+#include <map>
+#include <string>
+#include <vector>
+
+namespace hn::io {
+
+struct NamedTensor {
+    std::string name;
+    Matf value;  // (rows, cols), saved as F32 with shape [rows, cols]
+};
+
+void save_safetensors(const std::string& path, const std::vector<NamedTensor>& tensors,
+                      const std::map<std::string, std::string>& metadata = {});
+
+struct SafetensorsFile {
+    std::vector<NamedTensor> tensors;  // in file order
+    std::map<std::string, std::string> metadata;
+    const NamedTensor* find(const std::string& name) const;
+};
+
+SafetensorsFile load_safetensors(const std::string& path);
+
+// A model's parameters, by their registry names.
+void save_params(const std::string& path, const ParamStore<float>& params,
+                 const std::map<std::string, std::string>& metadata = {});
+// Copies every parameter's value from the file. Refuses (std::runtime_error,
+// nothing changed) a file whose names or shapes differ from the model's,
+// naming the first mismatch. Returns the file's metadata.
+std::map<std::string, std::string> load_params(const std::string& path, ParamStore<float>& params);
+
+}  // namespace hn::io

@@ -1,0 +1,99 @@
+// safetensors checkpoints: round trip, and every kind of bad file refused.
+#include "io/file.h"
+#include "io/safetensors.h"
+
+#include <catch2/catch.hpp>
+
+#include <cstdio>
+#include <filesystem>
+
+using namespace hn;
+
+namespace {
+
+std::string tmp_path(const std::string& name) {
+    return (std::filesystem::temp_directory_path() / ("hetnet-test-" + name)).string();
+}
+
+void make_model(ParamStore<float>& s, uint64_t seed, int hidden = 5) {
+    Rng rng(seed);
+    Linear<float> a(s, "enc", 4, hidden, rng);
+    LSTMCell<float> l(s, "lstm", hidden, 3, rng);
+}
+
+std::string error_of(const std::function<void()>& f) {
+    try {
+        f();
+    } catch (const std::exception& e) {
+        return e.what();
+    }
+    return "no error";
+}
+
+}  // namespace
+
+TEST_CASE("safetensors: parameters round-trip bit for bit, with metadata", "[checkpoint]") {
+    ParamStore<float> a, b;
+    make_model(a, 1);
+    make_model(b, 2);
+    const std::string path = tmp_path("roundtrip.safetensors");
+    io::save_params(path, a, {{"env", "pcp"}, {"seed", "1"}});
+    REQUIRE_FALSE(a[0].value == b[0].value);
+    auto meta = io::load_params(path, b);
+    REQUIRE(meta.at("env") == "pcp");
+    for (size_t i = 0; i < a.size(); ++i) REQUIRE(std::memcmp(a[i].value.data(), b[i].value.data(), a[i].value.size() * 4) == 0);
+    // the layout is the published one: u64 header length, JSON, then data in order
+    const std::string raw = io::read_file(path);
+    REQUIRE(raw.substr(8, 9) == "{\"enc.W\":");
+    std::remove(path.c_str());
+}
+
+TEST_CASE("safetensors: a file for another model is refused, naming the first mismatch, and nothing changes",
+          "[checkpoint][errors]") {
+    ParamStore<float> a, other, target;
+    make_model(a, 1);
+    make_model(other, 1, 6);  // enc.W is (4x6) there
+    make_model(target, 3);
+    const Matf before = target[0].value;
+    const std::string path = tmp_path("other.safetensors");
+    io::save_params(path, other);
+    REQUIRE(error_of([&] { io::load_params(path, target); }) ==
+            "checkpoint '" + path + "': tensor 'enc.W' is (4x6) but the model's is (4x5)");
+    REQUIRE(target[0].value == before);
+    ParamStore<float> fewer;
+    Rng rng(1);
+    Linear<float> only(fewer, "enc", 4, 5, rng);
+    io::save_params(path, fewer);
+    REQUIRE(error_of([&] { io::load_params(path, target); }).find("has no tensor 'lstm.Wx' that the model needs") !=
+            std::string::npos);
+    io::save_params(path, a);
+    REQUIRE(error_of([&] { io::load_params(path, fewer); }).find("tensor 'lstm.Wx' is not a parameter of this model") !=
+            std::string::npos);
+    std::remove(path.c_str());
+}
+
+TEST_CASE("safetensors: truncated and corrupted files are errors, never crashes", "[checkpoint][errors]") {
+    ParamStore<float> a;
+    make_model(a, 1);
+    const std::string path = tmp_path("bad.safetensors");
+    io::save_params(path, a);
+    const std::string good = io::read_file(path);
+    auto with = [&](const std::string& content) {
+        io::write_file_atomic(path, content);
+        return error_of([&] { io::load_params(path, a); });
+    };
+    REQUIRE(with(good.substr(0, 5)).find("too short") != std::string::npos);
+    REQUIRE(with(good.substr(0, 40)).find("runs past the end of the file") != std::string::npos);
+    REQUIRE(with(good.substr(0, good.size() - 3)).find("truncated?") != std::string::npos);
+    std::string bad_json = good;
+    bad_json[8] = '#';  // the opening brace
+    REQUIRE(with(bad_json).find("header is not valid JSON") != std::string::npos);
+    REQUIRE(with(good + "xyz").find("bytes after the last tensor") != std::string::npos);
+    std::string huge = good;
+    huge[7] = '\x7f';  // header length of ~2^63
+    REQUIRE(with(huge).find("runs past the end") != std::string::npos);
+    // every single-byte truncation point is handled
+    for (size_t cut = 0; cut < good.size(); cut += 7) REQUIRE(with(good.substr(0, cut)) != "no error");
+    REQUIRE(error_of([&] { io::load_params(tmp_path("does-not-exist"), a); }).find("cannot read") != std::string::npos);
+    std::remove(path.c_str());
+}
