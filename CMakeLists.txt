@@ -45,6 +45,7 @@ add_library(hetnetcore
   graph/message_passing.cpp
   graph/reference.cpp
   layers/hetgat.cpp
+  layers/hetnet.cpp
   env/grid_world.cpp
   env/vec_env.cpp
   env/policies.cpp

@@ -92,6 +92,7 @@ std::vector<Var<T>> HetGATLayer<T>::forward(Tape<T>& tape, const graph::HeteroGr
             std::vector<int> rels;
             std::vector<Var<T>> msgs, alphas;
             for (const Rel& rel : into_[size_t(t)]) {
+                if (g.num_edges(rel.r) == 0) continue;  // contributes nothing: skip its transform too
                 const int s = g.schema().edge_type(rel.r).src;
                 Var<T> Wh = rel.W.forward(tape, h[size_t(s)]);                               // (N_s, K*F)
                 Var<T> el = matmul(mul(Wh, tape.param(*rel.a_src)), S);                      // (N_s, K)
@@ -101,7 +102,7 @@ std::vector<Var<T>> HetGATLayer<T>::forward(Tape<T>& tape, const graph::HeteroGr
                 msgs.push_back(Wh);
                 alphas.push_back(graph::edge_softmax(g, rel.r, score));                      // (E_r, K)
             }
-            z = add(self, graph::u_mul_e_sum(g, rels, msgs, alphas));                        // (N_t, K*F)
+            if (!rels.empty()) z = add(self, graph::u_mul_e_sum(g, rels, msgs, alphas));    // (N_t, K*F)
         }
         if (cfg_.merge == HeadMerge::mean && K > 1) {
             Mat<T> avg = Mat<T>::Zero(K * F, F);  // (K*F, F): the mean over heads

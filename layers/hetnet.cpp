@@ -1,0 +1,140 @@
+#include "layers/hetnet.h"
+
+#include "autograd/ops.h"
+
+#include <stdexcept>
+
+namespace hn::layers {
+
+const char* to_string(CriticKind c) {
+    switch (c) {
+        case CriticKind::centralized: return "centralized";
+        case CriticKind::per_class: return "per-class";
+        case CriticKind::per_agent: return "per-agent";
+    }
+    return "?";
+}
+
+HetNetPolicy::HetNetPolicy(ParamStore<float>& store, const env::EnvConfig& env, const HetNetConfig& cfg, Rng& rng)
+    : env_(env), cfg_(cfg) {
+    env_.validate();
+    if (cfg.layers < 2 || cfg.layers > 3)
+        throw std::invalid_argument("HetNet: layers = " + std::to_string(cfg.layers) + " is not allowed (2 or 3)");
+    const int C = env_.n_classes();
+    for (int c = 0; c < C; ++c) {
+        layout_.classes.push_back(env_.class_name(c));
+        layout_.agents_per_class.push_back(env_.count(c));
+    }
+    layout_.state_node = true;
+    layout_.state_per_class = cfg.critic == CriticKind::per_class;
+    schema_ = graph::team_schema(layout_);
+    const int S = schema_->node_type("S");
+    const int H = cfg.encoder_hidden, KF = cfg.heads * cfg.head_dim;
+    for (int c = 0; c < C; ++c) {
+        const std::string n = std::string("hetnet.") + env_.class_name(c);
+        encoder_.emplace_back(store, n + ".encoder", env_.obs_width(c), H, rng);
+        lstm_.emplace_back(store, n + ".lstm", H, H, rng);
+    }
+    for (int l = 0; l < cfg.layers; ++l) {
+        const bool last = l + 1 == cfg.layers;
+        HetGATConfig g;
+        g.heads = cfg.heads;
+        for (int t = 0; t < schema_->num_node_types(); ++t) {
+            g.in_dim.push_back(l == 0 ? (t == S ? 4 : H) : KF);
+            g.out_dim.push_back(!last ? cfg.head_dim : (t == S ? cfg.state_out : env_.n_actions(t)));
+        }
+        g.merge = last ? HeadMerge::mean : HeadMerge::concat;
+        g.activation = last ? Activation::none : Activation::relu;
+        gat_.emplace_back(store, "hetnet.gat" + std::to_string(l), *schema_, g, rng);
+    }
+    if (cfg.critic == CriticKind::centralized) {
+        critic_.emplace_back(store, "hetnet.critic", cfg.state_out, 1, rng);
+    } else {
+        for (int c = 0; c < C; ++c) {
+            const int in = cfg.critic == CriticKind::per_class ? cfg.state_out : env_.n_actions(c) + cfg.state_out;
+            critic_.emplace_back(store, std::string("hetnet.critic.") + env_.class_name(c), in, 1, rng);
+        }
+    }
+}
+
+PolicyMemory HetNetPolicy::initial_memory(Tape<float>& tape, int batch) const {
+    PolicyMemory m;
+    for (int c = 0; c < env_.n_classes(); ++c) m.lstm.push_back(lstm_[size_t(c)].zero_state(tape, batch * env_.count(c)));
+    return m;
+}
+
+const graph::HeteroGraph& HetNetPolicy::graph_for(const env::VecEnv& env, bool with_state_node) {
+    const int B = env.batch();
+    if (cfg_.comm_range >= 0 || graph_batch_ != B) {
+        std::vector<std::array<int, 2>> pos;
+        if (cfg_.comm_range >= 0)
+            for (int b = 0; b < B; ++b)
+                for (int i = 0; i < env_.n_agents(); ++i) pos.push_back(env.position(b, i));
+        graph_ = graph::team_graphs(schema_, layout_, B, pos, cfg_.comm_range);
+        // the same graph without S: no S nodes, no edges into S
+        const int S = schema_->node_type("S");
+        std::vector<int> counts = graph_.num_nodes();
+        counts[size_t(S)] = 0;
+        std::vector<graph::EdgeList> edges;
+        for (int r = 0; r < schema_->num_edge_types(); ++r) {
+            if (schema_->edge_type(r).dst == S) continue;
+            edges.push_back({r, graph_.relation(r).src, graph_.relation(r).dst});
+        }
+        graph_no_state_ = graph::HeteroGraph(schema_, counts, std::move(edges));
+        graph_batch_ = B;
+    }
+    return with_state_node ? graph_ : graph_no_state_;
+}
+
+PolicyOutput HetNetPolicy::forward(Tape<float>& tape, const env::VecEnv& env, PolicyMemory& memory,
+                                   bool with_state_node) {
+    if (env.config().n_predators != env_.n_predators || env.config().n_capture != env_.n_capture ||
+        env.config().obs_width(0) != env_.obs_width(0) || env.config().obs_width(1) != env_.obs_width(1))
+        throw std::invalid_argument("HetNet: the environment's team or observation size differs from the model's");
+    const int B = env.batch(), C = env_.n_classes();
+    const graph::HeteroGraph& g = graph_for(env, with_state_node);
+    const int S = schema_->node_type("S");
+    std::vector<Var<float>> h(size_t(schema_->num_node_types()));
+    for (int c = 0; c < C; ++c) {
+        Var<float> x = relu(encoder_[size_t(c)].forward(tape, tape.borrow(env.obs(c))));
+        memory.lstm[size_t(c)] = lstm_[size_t(c)].forward(tape, x, memory.lstm[size_t(c)]);
+        h[size_t(c)] = memory.lstm[size_t(c)].h;
+    }
+    const int n_state = g.num_nodes(S);
+    Matf desc(n_state, 4);  // [n_P, n_A, dim, t / max_steps] of each S node's team
+    const int per_team = B > 0 ? n_state / B : 0;
+    for (int k = 0; k < n_state; ++k) {
+        const int b = per_team > 0 ? k / per_team : 0;
+        desc.row(k) << float(env_.n_predators), float(env_.n_capture), float(env_.dim),
+            float(env.time_step(b)) / float(env_.max_steps);
+    }
+    h[size_t(S)] = tape.constant(desc);
+    for (HetGATLayer<float>& layer : gat_) h = layer.forward(tape, g, h);
+
+    PolicyOutput out;
+    for (int c = 0; c < C; ++c) out.log_probs.push_back(log_softmax_rows(h[size_t(c)]));
+    if (!with_state_node) return out;
+    Var<float> hs = relu(h[size_t(S)]);  // (n_state, state_out)
+    switch (cfg_.critic) {
+        case CriticKind::centralized: out.values.push_back(critic_[0].forward(tape, hs)); break;
+        case CriticKind::per_class:
+            for (int c = 0; c < C; ++c) {
+                std::vector<int> rows;
+                for (int b = 0; b < B; ++b) rows.push_back(b * C + c);
+                out.values.push_back(critic_[size_t(c)].forward(tape, gather_rows(hs, rows)));
+            }
+            break;
+        case CriticKind::per_agent:
+            for (int c = 0; c < C; ++c) {
+                std::vector<int> team;
+                for (int b = 0; b < B; ++b)
+                    for (int j = 0; j < env_.count(c); ++j) team.push_back(b);
+                out.values.push_back(
+                    critic_[size_t(c)].forward(tape, concat_cols<float>({h[size_t(c)], gather_rows(hs, team)})));
+            }
+            break;
+    }
+    return out;
+}
+
+}  // namespace hn::layers

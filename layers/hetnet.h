@@ -1,0 +1,85 @@
+// layers/hetnet.h — the HetNet policy and its critics (paper section 5).
+//
+// Per class c (P, A, ...): encoder Linear -> ReLU -> LSTMCell on the class's
+// observation rows. A simpler equivalent of the published code's two streams
+// for P (position channels and class channels, each Linear -> ReLU ->
+// LSTMCell, concatenated): one stream over the whole observation row; for the
+// blind A class the two are the same thing (its class channels are constant).
+// The State Summary Node S (one per team, or one per class with the
+// per-class critic) gets the team's descriptors [n_P, n_A, dim, t / max_steps]
+// and receives only agent -> S edges, so dropping it changes no action.
+// Then `layers` HetGAT layers: hidden ones K heads x head_dim concatenated
+// with ReLU; the last one averages K heads into each class's action count
+// (S: state_out features), no activation. Policies: log_softmax per class.
+//
+// Critics (values, one Var per entry of `values`):
+//   centralized  Linear(relu(h_S))                 -> 1 entry, (B, 1)
+//   per-class    Linear_c(relu(h_S_c))             -> C entries, (B, 1) each
+//   per-agent    Linear_c([out_i, h_S of i's team]) -> C entries, (B*n_c, 1) each
+// Rows follow env::VecEnv: class c's agent j of team b is row b*n_c + j.
+#pragma once
+
+#include "env/vec_env.h"
+#include "graph/team_graph.h"
+#include "layers/hetgat.h"
+
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace hn::layers {
+
+enum class CriticKind { centralized, per_class, per_agent };
+const char* to_string(CriticKind c);
+
+struct HetNetConfig {
+    int encoder_hidden = 64;  // encoder Linear width = LSTMCell hidden size, per class
+    int layers = 2;           // HetGAT layers: 2 (the published code) or 3 (the paper's text)
+    int heads = 4;
+    int head_dim = 16;
+    int state_out = 8;        // S's width after the last layer (the critic's input)
+    CriticKind critic = CriticKind::per_class;
+    double comm_range = -1;   // < 0: fully connected teams; else edges between agents within this distance
+};
+
+// Recurrent state of every class's LSTMCell, as Vars on the step's tape.
+struct PolicyMemory {
+    std::vector<LSTMState<float>> lstm;  // per class, (B*n_c, H)
+};
+
+struct PolicyOutput {
+    std::vector<Var<float>> log_probs;  // per class: (B*n_c, n_actions_c)
+    std::vector<Var<float>> values;     // see the critic table above
+};
+
+class HetNetPolicy {
+public:
+    HetNetPolicy(ParamStore<float>& store, const env::EnvConfig& env, const HetNetConfig& cfg, Rng& rng);
+
+    PolicyMemory initial_memory(Tape<float>& tape, int batch) const;
+    // One step for every team of `env`; `memory` is read and replaced by the new state.
+    // with_state_node = false drops S (and its edges) from the graph: the actions must not change.
+    PolicyOutput forward(Tape<float>& tape, const env::VecEnv& env, PolicyMemory& memory,
+                         bool with_state_node = true);
+
+    const HetNetConfig& config() const { return cfg_; }
+    const env::EnvConfig& env_config() const { return env_; }
+    const graph::Schema& schema() const { return *schema_; }
+
+private:
+    const graph::HeteroGraph& graph_for(const env::VecEnv& env, bool with_state_node);
+    env::EnvConfig env_;
+    HetNetConfig cfg_;
+    graph::TeamLayout layout_;
+    std::shared_ptr<graph::Schema> schema_;
+    std::vector<Linear<float>> encoder_;   // per class
+    std::vector<LSTMCell<float>> lstm_;    // per class
+    std::vector<HetGATLayer<float>> gat_;
+    std::vector<Linear<float>> critic_;    // 1 (centralized) or one per class
+    // the communication graph, rebuilt only when the batch changes (or every step with a range)
+    graph::HeteroGraph graph_, graph_no_state_;
+    int graph_batch_ = -1;
+    Matf state_input_;  // (S nodes, 4)
+};
+
+}  // namespace hn::layers

@@ -1,0 +1,127 @@
+// HetNet policy and critics.
+#include "autograd/ops.h"
+#include "layers/hetnet.h"
+
+#include <catch2/catch.hpp>
+
+using namespace hn;
+using namespace hn::layers;
+
+namespace {
+
+std::vector<Matf> run_policy(HetNetPolicy& pol, const env::VecEnv& venv, bool with_state, int steps = 2) {
+    Tape<float> tape;
+    PolicyMemory mem = pol.initial_memory(tape, venv.batch());
+    PolicyOutput out;
+    for (int s = 0; s < steps; ++s) out = pol.forward(tape, venv, mem, with_state);
+    std::vector<Matf> lp;
+    for (auto& v : out.log_probs) lp.push_back(v.value());
+    return lp;
+}
+
+}  // namespace
+
+TEST_CASE("HetNet: per-class policies and every critic have the documented shapes", "[hetnet]") {
+    for (CriticKind ck : {CriticKind::centralized, CriticKind::per_class, CriticKind::per_agent}) {
+        INFO("critic " << to_string(ck));
+        env::VecEnv venv(env::EnvConfig::pcp(), 4, 1);
+        ParamStore<float> ps;
+        Rng rng(1);
+        HetNetConfig cfg;
+        cfg.critic = ck;
+        HetNetPolicy pol(ps, venv.config(), cfg, rng);
+        Tape<float> tape;
+        PolicyMemory mem = pol.initial_memory(tape, 4);
+        PolicyOutput out = pol.forward(tape, venv, mem);
+        out = pol.forward(tape, venv, mem);  // a second step, so the recurrent weights matter too
+        REQUIRE(out.log_probs[0].rows() == 8);
+        REQUIRE(out.log_probs[0].cols() == 5);
+        REQUIRE(out.log_probs[1].rows() == 4);
+        REQUIRE(out.log_probs[1].cols() == 6);
+        for (auto& lp : out.log_probs)
+            REQUIRE(lp.value().array().exp().rowwise().sum().isApprox(Eigen::ArrayXf::Ones(lp.rows()), 1e-5f));
+        if (ck == CriticKind::centralized) {
+            REQUIRE(out.values.size() == 1);
+            REQUIRE(out.values[0].rows() == 4);
+        } else if (ck == CriticKind::per_class) {
+            REQUIRE(out.values.size() == 2);
+            REQUIRE(out.values[1].rows() == 4);
+        } else {
+            REQUIRE(out.values[0].rows() == 8);
+            REQUIRE(out.values[1].rows() == 4);
+        }
+        // every parameter receives a gradient from policy + critic
+        std::vector<Var<float>> terms;
+        for (auto& v : out.log_probs) terms.push_back(sum(v));
+        for (auto& v : out.values) terms.push_back(sum(v));
+        ps.zero_grad();
+        tape.backward(sum(concat_cols(terms)));
+        for (auto& p : ps) {
+            INFO(p.name);
+            if (p.name.find(".A-a2a-A.") != std::string::npos) continue;  // one capture agent: no a2a edges
+            // a softmax over a single incoming edge is constant 1: relations whose destinations all have
+            // in-degree 1 (p2p and a2p into each predator, a2s) give their attention vectors no gradient
+            const bool attention = p.name.find(".a_src") != std::string::npos || p.name.find(".a_dst") != std::string::npos;
+            if (attention && (p.name.find("P-p2p-P") != std::string::npos || p.name.find("A-a2p-P") != std::string::npos ||
+                              p.name.find("A-a2s-S") != std::string::npos))
+                continue;
+            REQUIRE(p.grad.cwiseAbs().maxCoeff() > 0.0f);
+        }
+    }
+}
+
+TEST_CASE("HetNet: dropping the state summary node leaves every action distribution unchanged", "[hetnet]") {
+    for (int layers : {2, 3}) {
+        env::VecEnv venv(env::EnvConfig::pcp(), 6, 3);
+        ParamStore<float> ps;
+        Rng rng(2);
+        HetNetConfig cfg;
+        cfg.layers = layers;
+        HetNetPolicy pol(ps, venv.config(), cfg, rng);
+        auto with = run_policy(pol, venv, true);
+        auto without = run_policy(pol, venv, false);
+        REQUIRE(with.size() == without.size());
+        for (size_t c = 0; c < with.size(); ++c) REQUIRE(with[c] == without[c]);  // bit for bit
+    }
+}
+
+TEST_CASE("HetNet: agents communicate over the graph, and a range of 0 cuts them off", "[hetnet]") {
+    env::EnvConfig ec = env::EnvConfig::pcp();
+    env::VecEnv a(ec, 1, 5), b(ec, 1, 5);
+    // same start except the capture agent's cell
+    env::StartConfig s1{{0, 0}, {{0, 4}, {1, 4}, {4, 0}}}, s2{{0, 0}, {{0, 4}, {1, 4}, {4, 1}}};
+    a.reset({s1});
+    b.reset({s2});
+    for (double range : {-1.0, 0.0}) {
+        ParamStore<float> ps;
+        Rng rng(4);
+        HetNetConfig cfg;
+        cfg.comm_range = range;
+        HetNetPolicy pol(ps, ec, cfg, rng);
+        auto la = run_policy(pol, a, true, 1), lb = run_policy(pol, b, true, 1);
+        // predator 0's own observation is identical in both (prey and capture agent are outside its window)
+        REQUIRE(a.obs(0).row(0) == b.obs(0).row(0));
+        if (range < 0)
+            REQUIRE_FALSE(la[0].row(0).isApprox(lb[0].row(0)));  // it heard about the capture agent
+        else
+            REQUIRE(la[0].row(0) == lb[0].row(0));  // no edges: nothing reaches it
+    }
+}
+
+TEST_CASE("HetNet runs on PP (no capture agents) and refuses a mismatched environment", "[hetnet][errors]") {
+    env::VecEnv pp(env::EnvConfig::pp(), 3, 1);
+    ParamStore<float> ps;
+    Rng rng(1);
+    HetNetPolicy pol(ps, pp.config(), HetNetConfig{}, rng);
+    auto lp = run_policy(pol, pp, true);
+    REQUIRE(lp[0].rows() == 9);
+    REQUIRE(lp[1].rows() == 0);
+    env::VecEnv pcp(env::EnvConfig::pcp(), 3, 1);
+    Tape<float> tape;
+    PolicyMemory mem = pol.initial_memory(tape, 3);
+    REQUIRE_THROWS_WITH(pol.forward(tape, pcp, mem), "HetNet: the environment's team or observation size differs from the model's");
+    HetNetConfig bad;
+    bad.layers = 4;
+    ParamStore<float> ps2;
+    REQUIRE_THROWS_WITH(HetNetPolicy(ps2, pp.config(), bad, rng), "HetNet: layers = 4 is not allowed (2 or 3)");
+}
