@@ -46,6 +46,7 @@ add_library(hetnetcore
   graph/reference.cpp
   layers/hetgat.cpp
   layers/hetnet.cpp
+  layers/commnet.cpp
   env/grid_world.cpp
   env/vec_env.cpp
   env/policies.cpp

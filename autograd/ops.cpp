@@ -399,6 +399,36 @@ Var<T> concat_cols(const std::vector<Var<T>>& parts) {
 }
 
 template <class T>
+Var<T> concat_rows(const std::vector<Var<T>>& parts) {
+    if (parts.empty()) fail("concat_rows", "needs at least one input");
+    Tape<T>& t = parts[0].tape();
+    Eigen::Index rows = 0, cols = parts[0].cols();
+    for (const Var<T>& p : parts) {
+        t.check_owned(p, "concat_rows");
+        if (p.cols() != cols)
+            fail("concat_rows", "input " + shape_str(p.value()) + " has a different column count from the first " +
+                                    shape_str(parts[0].value()));
+        rows += p.rows();
+    }
+    Var<T> out = t.push_n("concat_rows", [](Tape<T>& t, Node<T>& n) {
+        Eigen::Index off = 0;
+        for (int id : n.idx) {
+            Eigen::Index h = t.value(id).rows();
+            if (t.needs_grad(id)) t.accumulate(id, n.grad.middleRows(off, h));
+            off += h;
+        }
+    }, parts);
+    Mat<T>& y = value_of(out);
+    y.resize(rows, cols);
+    Eigen::Index off = 0;
+    for (const Var<T>& p : parts) {
+        y.middleRows(off, p.rows()) = p.value();
+        off += p.rows();
+    }
+    return out;
+}
+
+template <class T>
 Var<T> slice_cols(const Var<T>& a, Eigen::Index start, Eigen::Index width) {
     Tape<T>& t = a.tape();
     if (start < 0 || width < 0 || start + width > a.cols())
@@ -507,6 +537,7 @@ Var<T> detach(const Var<T>& a) {
     template Var<T> sum_rows(const Var<T>&);                                                      \
     template Var<T> mean_rows(const Var<T>&);                                                     \
     template Var<T> concat_cols(const std::vector<Var<T>>&);                                      \
+    template Var<T> concat_rows(const std::vector<Var<T>>&);                                      \
     template Var<T> slice_cols(const Var<T>&, Eigen::Index, Eigen::Index);                        \
     template Var<T> gather_rows(const Var<T>&, const std::vector<int>&);                          \
     template Var<T> scatter_add_rows(const Var<T>&, const std::vector<int>&, Eigen::Index);       \

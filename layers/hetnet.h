@@ -42,14 +42,18 @@ struct HetNetConfig {
     double comm_range = -1;   // < 0: fully connected teams; else edges between agents within this distance
 };
 
-// Recurrent state of every class's LSTMCell, as Vars on the step's tape.
+// Recurrent state, as Vars on the step's tape. HetNet: one LSTMState per
+// class, (B*n_c, H). CommNet / IC3Net: one shared LSTMState over all agents
+// (class-major rows) in lstm[0], and IC3Net's last gate actions in gates.
 struct PolicyMemory {
-    std::vector<LSTMState<float>> lstm;  // per class, (B*n_c, H)
+    std::vector<LSTMState<float>> lstm;
+    std::vector<float> gates;  // IC3Net: (sum_c B*n_c), 1 = the agent communicates
 };
 
 struct PolicyOutput {
     std::vector<Var<float>> log_probs;  // per class: (B*n_c, n_actions_c)
-    std::vector<Var<float>> values;     // see the critic table above
+    std::vector<Var<float>> values;     // HetNet: see the critic table above; CommNet: per class (B*n_c, 1)
+    Var<float> gate_log_probs;          // IC3Net only: (sum_c B*n_c, 2), class-major rows
 };
 
 class HetNetPolicy {

@@ -137,6 +137,8 @@ TEST_CASE("gradcheck: concat_cols and slice_cols", "[ops][grad]") {
     REQUIRE_GRADCHECK([&](Tape<double>& t) { return concat_cols<double>({t.param(a), t.param(b), t.param(c)}); },
                       &a, &b, &c);
     REQUIRE_GRADCHECK([&](Tape<double>& t) { return slice_cols(t.param(b), 1, 3); }, &b);
+    auto d = rand_param("d", 2, 5, 22);
+    REQUIRE_GRADCHECK([&](Tape<double>& t) { return concat_rows<double>({t.param(b), t.param(d), t.param(b)}); }, &b, &d);
     // slicing the concatenation back gives the parts
     Tape<double> t;
     auto cat = concat_cols<double>({t.param(a), t.param(b)});

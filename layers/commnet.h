@@ -1,0 +1,48 @@
+// layers/commnet.h — the CommNet and IC3Net baselines, in the same framework.
+//
+// One network shared by every agent of every class (as the paper ran the
+// baselines on heterogeneous teams), on agents stacked class-major
+// (class c's agent j of team b is row offset_c + b*n_c + j):
+//   x_i   = Linear(obs_i)                      (narrower observation rows are zero-padded)
+//   m_i   = C * sum_{j != i, same team} w_ij h_j(t-1)
+//   h_i,c_i = LSTMCell(x_i + m_i, (h_i, c_i))
+//   logits = Linear(h_i) over the largest action set; actions a class does
+//            not have (P's CAPTURE) are masked out; value = Linear(h_i)
+// CommNet: w_ij = 1 / (n - 1), the mean of the other agents' hidden states.
+// IC3Net:  w_ij = g_i g_j / (n - 1), with g the binary gate actions each agent
+//          sampled at the previous step from its gate head Linear(h_i) -> 2
+//          (both sender and receiver must be on); gates start on.
+// The message passing is graph::u_mul_e_sum over a one-type team graph.
+#pragma once
+
+#include "layers/hetnet.h"
+
+namespace hn::layers {
+
+struct CommNetConfig {
+    int hidden = 64;
+    double comm_coef = 1.0;  // C
+    bool gated = false;      // true: IC3Net
+};
+
+class CommNetPolicy {
+public:
+    CommNetPolicy(ParamStore<float>& store, const env::EnvConfig& env, const CommNetConfig& cfg, Rng& rng);
+
+    PolicyMemory initial_memory(Tape<float>& tape, int batch) const;
+    PolicyOutput forward(Tape<float>& tape, const env::VecEnv& env, PolicyMemory& memory);
+    const CommNetConfig& config() const { return cfg_; }
+
+private:
+    const graph::HeteroGraph& graph_for(int batch);
+    env::EnvConfig env_;
+    CommNetConfig cfg_;
+    int width_ = 0;  // the widest observation row
+    Linear<float> encoder_, action_head_, value_head_, gate_head_;
+    LSTMCell<float> lstm_;
+    std::shared_ptr<graph::Schema> schema_;
+    graph::HeteroGraph graph_;
+    int graph_batch_ = -1;
+};
+
+}  // namespace hn::layers
