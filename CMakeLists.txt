@@ -90,6 +90,11 @@ if(HETNET_BENCH)
   target_compile_options(hetnet-bench PRIVATE ${HETNET_WARNINGS})
 endif()
 
+# ---------------------------------------------------------------- examples (templates for users)
+add_executable(example-node-classification examples/node_classification.cpp)
+target_link_libraries(example-node-classification PRIVATE hetnetcore)
+target_compile_options(example-node-classification PRIVATE ${HETNET_WARNINGS})
+
 # ---------------------------------------------------------------- tests
 if(HETNET_TESTS)
   enable_testing()

@@ -16,7 +16,10 @@
 #include "graph/team_graph.h"
 #include "io/file.h"
 #include "io/json.h"
+#include "layers/commnet.h"
 #include "layers/hetgat.h"
+
+#include <functional>
 
 #include <stdexcept>
 
@@ -118,6 +121,63 @@ void dump(const LayerCase& c, const std::string& dir) {
     io::write_file_atomic(dir + "/" + c.name + ".json", top.str() + "\n");
 }
 
+// Runs a few profiled steps, adds one layer_profile row per op, and returns the
+// share of the time spent in graph (message-passing) ops.
+double graph_share(Report& report, const std::string& name, int threads, Tape<float>& tape,
+                   const std::function<void()>& step) {
+    tape.clear();
+    tape.reset_profile();
+    tape.set_profiling(true);
+    const int steps = 3;
+    for (int k = 0; k < steps; ++k) step();
+    tape.clear();
+    double graph_s = 0, dense_s = 0;
+    for (const auto& [op, tm] : tape.profile()) {
+        const bool is_graph = op == "u_add_v" || op == "edge_softmax" || op == "u_mul_e_sum" ||
+                              op.rfind("copy_u", 0) == 0 || op == "add_n";
+        (is_graph ? graph_s : dense_s) += tm.forward_s + tm.backward_s;
+        report.add({"layer_profile", name + ":" + op, {{"threads", std::to_string(threads)}},
+                    {{"calls_per_step", double(tm.calls) / steps},
+                     {"fwd_ms", tm.forward_s / steps * 1e3},
+                     {"bwd_ms", tm.backward_s / steps * 1e3}}});
+    }
+    tape.set_profiling(false);
+    tape.reset_profile();
+    return graph_s / (graph_s + dense_s);
+}
+
+// One policy step (forward from a fresh memory, loss on every output, backward).
+template <class Policy>
+void policy_step(Policy& pol, ParamStore<float>& params, Tape<float>& tape, const env::VecEnv& venv) {
+    tape.clear();
+    params.zero_grad();
+    layers::PolicyMemory mem = pol.initial_memory(tape, venv.batch());
+    layers::PolicyOutput out = pol.forward(tape, venv, mem);
+    std::vector<Var<float>> terms;
+    for (auto& v : out.log_probs) terms.push_back(sum(v));
+    for (auto& v : out.values) terms.push_back(sum(v));
+    tape.backward(sum(concat_cols(terms)));
+}
+
+template <class Policy>
+void run_policy_case(Report& report, const BenchOptions& opt, const std::string& name, Policy& pol,
+                     ParamStore<float>& params, const env::VecEnv& venv) {
+    Tape<float> tape;
+    {  // sanity before timing: every class's action distribution is a distribution
+        layers::PolicyMemory mem = pol.initial_memory(tape, venv.batch());
+        for (auto& lp : pol.forward(tape, venv, mem).log_probs)
+            if (lp.rows() > 0 && !lp.value().array().exp().rowwise().sum().isApprox(Eigen::ArrayXf::Ones(lp.rows()), 1e-4f))
+                throw std::runtime_error("layer bench: " + name + " produced rows that are not distributions");
+    }
+    for (int threads : opt.threads) {
+        set_threads(threads);
+        Timing t = time_runs([&] { policy_step(pol, params, tape, venv); }, opt.timing);
+        const double share = graph_share(report, name, threads, tape, [&] { policy_step(pol, params, tape, venv); });
+        report.add({"layer", name, {{"threads", std::to_string(threads)}},
+                    {{"fwd_bwd_ms", t.median_s * 1e3}, {"fwd_bwd_cold_ms", t.cold_s * 1e3}, {"graph_share", share}}});
+    }
+}
+
 }  // namespace
 
 void run_layer_suite(Report& report, const BenchOptions& opt) {
@@ -168,34 +228,34 @@ void run_layer_suite(Report& report, const BenchOptions& opt) {
             Timing agg = time_runs(aggregate, opt.timing);
             Timing fwd = time_runs([&] { run.forward(c.g); }, opt.timing);
             Timing step = time_runs([&] { run.step(c.g); }, opt.timing);
-            // where the time goes: a few profiled steps, split into graph ops and dense ops
-            run.tape.clear();
-            run.tape.reset_profile();
-            run.tape.set_profiling(true);
-            const int steps = 3;
-            for (int k = 0; k < steps; ++k) run.step(c.g);
-            run.tape.clear();
-            double graph_s = 0, dense_s = 0;
-            for (const auto& [op, tm] : run.tape.profile()) {
-                const bool is_graph = op == "u_add_v" || op == "edge_softmax" || op == "u_mul_e_sum" ||
-                                      op.rfind("copy_u", 0) == 0 || op == "add_n";
-                (is_graph ? graph_s : dense_s) += tm.forward_s + tm.backward_s;
-                report.add({"layer_profile", c.name + ":" + op,
-                            {{"threads", std::to_string(threads)}},
-                            {{"calls_per_step", double(tm.calls) / steps},
-                             {"fwd_ms", tm.forward_s / steps * 1e3},
-                             {"bwd_ms", tm.backward_s / steps * 1e3}}});
-            }
-            run.tape.set_profiling(false);
+            const double share = graph_share(report, c.name, threads, run.tape, [&] { run.step(c.g); });
             report.add({"layer", c.name,
                         {{"edges", std::to_string(c.g.total_edges())}, {"threads", std::to_string(threads)}},
                         {{"fwd_ms", fwd.median_s * 1e3},
                          {"fwd_bwd_ms", step.median_s * 1e3},
                          {"fwd_bwd_cold_ms", step.cold_s * 1e3},
                          {"Medges_per_s", double(c.g.total_edges()) / step.median_s / 1e6},
-                         {"graph_share", graph_s / (graph_s + dense_s)},
+                         {"graph_share", share},
                          {"agg_fwd_ms", agg.median_s * 1e3}}});
         }
+    }
+    // whole policies on 500 batched PCP teams
+    env::VecEnv venv(env::EnvConfig::pcp(), 500, 1);
+    if (opt.selected("hetnet_policy_pcp_B500")) {
+        ParamStore<float> params;
+        Rng rng(1);
+        layers::HetNetPolicy pol(params, venv.config(), layers::HetNetConfig{}, rng);
+        run_policy_case(report, opt, "hetnet_policy_pcp_B500", pol, params, venv);
+    }
+    for (bool gated : {false, true}) {
+        const std::string name = gated ? "ic3net_policy_pcp_B500" : "commnet_policy_pcp_B500";
+        if (!opt.selected(name)) continue;
+        ParamStore<float> params;
+        Rng rng(1);
+        layers::CommNetConfig cfg;
+        cfg.gated = gated;
+        layers::CommNetPolicy pol(params, venv.config(), cfg, rng);
+        run_policy_case(report, opt, name, pol, params, venv);
     }
 }
 

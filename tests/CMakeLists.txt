@@ -27,6 +27,9 @@ add_test(NAME cli_help COMMAND hetnet --help)
 add_test(NAME cli_unknown_subcommand COMMAND hetnet no-such-command)
 set_tests_properties(cli_unknown_subcommand PROPERTIES WILL_FAIL TRUE)
 
+# The reuse example trains to its accuracy threshold.
+add_test(NAME example_node_classification COMMAND example-node-classification)
+
 # Reuse: install the package into a scratch prefix and build a consumer against it.
 if(NOT HETNET_SANITIZE)
   add_test(NAME install_and_consume

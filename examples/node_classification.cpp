@@ -1,0 +1,104 @@
+// examples/node_classification.cpp — the template for a heterogeneous GNN
+// task of your own: a typed graph, a two-layer HetGAT, Adam, full-batch
+// training. Nothing here is specific to multi-agent RL.
+//
+// The task is generated with a planted signal: papers belong to one of 3
+// topics, but a paper's own features are pure noise; each author's features
+// carry the topic most of their papers have. So a paper's topic can only be
+// read off its authors (and, weaker, the papers it cites): a model must pass
+// messages across node types to beat chance (1/3).
+//
+//   node types: paper (P nodes, 8 features), author (A nodes, 8 features)
+//   edge types: (author, writes, paper), (paper, written_by, author), (paper, cites, paper)
+//
+// Exit status 0 when the held-out accuracy reaches 0.8 (a test runs this).
+#include "autograd/ops.h"
+#include "autograd/optim.h"
+#include "layers/hetgat.h"
+
+#include <cstdio>
+
+using namespace hn;
+
+int main() {
+    const int P = 3000, A = 300, D = 8, topics = 3;
+    Rng rng(7);
+    // ---- the data
+    auto schema = std::make_shared<graph::Schema>();
+    const int paper = schema->add_node_type("paper"), author = schema->add_node_type("author");
+    const int writes = schema->add_edge_type("author", "writes", "paper");
+    const int written_by = schema->add_edge_type("paper", "written_by", "author");
+    const int cites = schema->add_edge_type("paper", "cites", "paper");
+    std::vector<int> author_topic(A), paper_topic(P);
+    Matf author_x(A, D), paper_x(P, D);
+    for (int a = 0; a < A; ++a) {
+        author_topic[size_t(a)] = int(rng.below(topics));
+        for (int k = 0; k < D; ++k) author_x(a, k) = float(rng.normal()) + (k == author_topic[size_t(a)] ? 3.0f : 0.0f);
+    }
+    graph::EdgeList w{writes, {}, {}}, wb{written_by, {}, {}}, c{cites, {}, {}};
+    for (int p = 0; p < P; ++p) {
+        paper_topic[size_t(p)] = int(rng.below(topics));
+        for (int k = 0; k < D; ++k) paper_x(p, k) = float(rng.normal());  // no signal of its own
+        for (int n = 0; n < 5; ++n) {  // five authors, mostly of the paper's topic
+            int a;
+            do a = int(rng.below(A));
+            while (rng.uniform() < 0.85 && author_topic[size_t(a)] != paper_topic[size_t(p)]);
+            w.src.push_back(a), w.dst.push_back(p);
+            wb.src.push_back(p), wb.dst.push_back(a);
+        }
+        for (int n = 0; n < 2; ++n) c.src.push_back(int(rng.below(P))), c.dst.push_back(p);
+    }
+    graph::HeteroGraph g(schema, {P, A}, {w, wb, c});
+    std::vector<int> train, test;
+    for (int p = 0; p < P; ++p) (p % 5 == 0 ? test : train).push_back(p);
+
+    // ---- the model: two HetGAT layers, then per-paper log-probabilities
+    ParamStore<float> params;
+    layers::HetGATConfig l1, l2;
+    l1.in_dim = {D, D};
+    l1.out_dim = {8, 8};
+    l1.heads = 4;
+    l1.activation = layers::Activation::elu;
+    l2.in_dim = {32, 32};
+    l2.out_dim = {topics, topics};
+    l2.heads = 4;
+    l2.merge = layers::HeadMerge::mean;
+    l2.activation = layers::Activation::none;
+    layers::HetGATLayer<float> gat1(params, "gat1", *schema, l1, rng), gat2(params, "gat2", *schema, l2, rng);
+    Adam<float> opt;
+    opt.lr = 0.01;
+
+    Tape<float> tape;
+    auto predict = [&] {
+        auto h = gat1.forward(tape, g, {tape.borrow(paper_x), tape.borrow(author_x)});
+        return log_softmax_rows(gat2.forward(tape, g, h)[size_t(paper)]);  // (P, topics)
+    };
+    auto accuracy = [&](const Matf& lp, const std::vector<int>& idx) {
+        int ok = 0;
+        for (int p : idx) {
+            Eigen::Index best;
+            lp.row(p).maxCoeff(&best);
+            ok += int(best) == paper_topic[size_t(p)];
+        }
+        return double(ok) / double(idx.size());
+    };
+    std::vector<int> train_topic;
+    for (int p : train) train_topic.push_back(paper_topic[size_t(p)]);
+    double test_acc = 0;
+    for (int epoch = 1; epoch <= 60; ++epoch) {
+        tape.clear();
+        params.zero_grad();
+        Var<float> lp = predict();
+        Var<float> loss = scale(mean(pick_cols(gather_rows(lp, train), train_topic)), -1.0f);  // NLL
+        tape.backward(loss);
+        opt.step(params);
+        if (epoch % 10 == 0) {
+            test_acc = accuracy(lp.value(), test);
+            std::printf("epoch %3d  loss %.4f  train acc %.3f  test acc %.3f\n", epoch, loss.value()(0, 0),
+                        accuracy(lp.value(), train), test_acc);
+        }
+    }
+    (void)author;
+    std::printf("held-out accuracy %.3f (chance %.3f)\n", test_acc, 1.0 / topics);
+    return test_acc >= 0.8 ? 0 : 1;
+}
