@@ -1,6 +1,10 @@
 // HetNet policy and critics.
 #include "autograd/ops.h"
+#include "io/safetensors.h"
 #include "layers/hetnet.h"
+
+#include <cstdio>
+#include <filesystem>
 
 #include <catch2/catch.hpp>
 
@@ -124,4 +128,18 @@ TEST_CASE("HetNet runs on PP (no capture agents) and refuses a mismatched enviro
     bad.layers = 4;
     ParamStore<float> ps2;
     REQUIRE_THROWS_WITH(HetNetPolicy(ps2, pp.config(), bad, rng), "HetNet: layers = 4 is not allowed (2 or 3)");
+}
+
+TEST_CASE("HetNet: a saved checkpoint restores the same policy bit for bit", "[hetnet][checkpoint]") {
+    env::VecEnv venv(env::EnvConfig::pcp(), 3, 9);
+    ParamStore<float> a, b;
+    Rng r1(1), r2(2);
+    HetNetPolicy pa(a, venv.config(), HetNetConfig{}, r1), pb(b, venv.config(), HetNetConfig{}, r2);
+    const std::string path = (std::filesystem::temp_directory_path() / "hetnet-test-policy.safetensors").string();
+    io::save_params(path, a);
+    REQUIRE_FALSE(run_policy(pa, venv, true)[0] == run_policy(pb, venv, true)[0]);
+    io::load_params(path, b);
+    auto la = run_policy(pa, venv, true), lb = run_policy(pb, venv, true);
+    for (size_t c = 0; c < la.size(); ++c) REQUIRE(la[c] == lb[c]);
+    std::remove(path.c_str());
 }
