@@ -55,7 +55,11 @@ add_library(hetnetcore
   io/json.cpp
   io/file.cpp
   io/safetensors.cpp
+  io/svg.cpp
   rl/evaluate.cpp
+  rl/model.cpp
+  rl/mahac.cpp
+  rl/learned_policy.cpp
 )
 add_library(HetNet::core ALIAS hetnetcore)
 target_include_directories(hetnetcore PUBLIC
@@ -71,7 +75,7 @@ endif()
 set_target_properties(hetnetcore PROPERTIES OUTPUT_NAME hetnet POSITION_INDEPENDENT_CODE ON)
 
 # ---------------------------------------------------------------- programs
-add_executable(hetnet cli/main.cpp)
+add_executable(hetnet cli/main.cpp cli/train.cpp)
 target_link_libraries(hetnet PRIVATE hetnetcore CLI11::CLI11)
 target_compile_options(hetnet PRIVATE ${HETNET_WARNINGS})
 target_compile_definitions(hetnet PRIVATE HETNET_VERSION="${PROJECT_VERSION}"

@@ -107,7 +107,7 @@ public:
     Var<T> constant(const Eigen::Ref<const Mat<T>>& m);           // copied, no gradient
     Var<T> leaf(const Eigen::Ref<const Mat<T>>& m, bool requires_grad = true);  // copied
     Var<T> param(Parameter<T>& p);                                // read in place, grad into p.grad
-    Var<T> borrow(const Mat<T>& m);  // read in place, no gradient; m must outlive the step
+    Var<T> borrow(const Mat<T>& m);  // read in place, no gradient; m must stay unchanged until backward()
 
     // For op authors: append a node computed from `inputs`. The caller fills
     // node(result.id()).value (and any payload). requires_grad is true when any

@@ -2,6 +2,8 @@
 // one struct and calls a plain run_xxx(const Options&); errors become one line
 // on stderr and a non-zero exit.
 #include "cli/env_options.h"
+#include "cli/train.h"
+#include "rl/learned_policy.h"
 #include "env/eval_set.h"
 #include "env/render.h"
 #include "io/file.h"
@@ -49,6 +51,8 @@ int run_info(const InfoOptions& opt) {
 // ---------------------------------------------------------------- eval
 struct EvalOptions {
     cli::EnvOptions env;
+    std::string checkpoint;
+    bool greedy = false;
     RefPolicy policy = RefPolicy::oracle;
     int episodes = 100;
     uint64_t seed = 1;
@@ -59,9 +63,16 @@ struct EvalOptions {
 
 int run_eval(const EvalOptions& opt) {
     set_threads(opt.threads);
-    const env::EnvConfig cfg = opt.env.config();
-    auto policy = make_policy(opt.policy);
-    rl::EvalResult r = rl::evaluate(cfg, *policy, opt.episodes, opt.seed, rl::preset_name(cfg));
+    rl::EvalResult r;
+    if (!opt.checkpoint.empty()) {
+        cli::LoadedModel m = cli::load_model(opt.checkpoint);
+        rl::LearnedPolicy policy(*m.model, opt.seed, opt.greedy);
+        r = rl::evaluate(m.cfg.env, policy, opt.episodes, opt.seed, m.cfg.env_name);
+    } else {
+        const env::EnvConfig cfg = opt.env.config();
+        auto policy = make_policy(opt.policy);
+        r = rl::evaluate(cfg, *policy, opt.episodes, opt.seed, rl::preset_name(cfg));
+    }
     if (opt.json_stdout)
         std::printf("%s\n", r.to_json().c_str());
     else
@@ -73,14 +84,25 @@ int run_eval(const EvalOptions& opt) {
 // ---------------------------------------------------------------- render
 struct RenderOptions {
     cli::EnvOptions env;
+    std::string checkpoint;
+    bool greedy = false;
     RefPolicy policy = RefPolicy::oracle;
     int episode = 0;
     uint64_t seed = 1;
 };
 
 int run_render(const RenderOptions& opt) {
-    const env::EnvConfig cfg = opt.env.config();
-    auto policy = make_policy(opt.policy);
+    cli::LoadedModel m;
+    std::unique_ptr<env::Policy> policy;
+    env::EnvConfig cfg;
+    if (!opt.checkpoint.empty()) {
+        m = cli::load_model(opt.checkpoint);
+        cfg = m.cfg.env;
+        policy = std::make_unique<rl::LearnedPolicy>(*m.model, opt.seed, opt.greedy);
+    } else {
+        cfg = opt.env.config();
+        policy = make_policy(opt.policy);
+    }
     const auto starts = env::eval_starts(cfg, opt.episode + 1);
     env::EpisodeRecord rec = env::record_episode(cfg, starts.back(), *policy, opt.seed);
     std::printf("%s policy, evaluation episode %d (%s)\n\n", policy->name().c_str(), opt.episode,
@@ -120,6 +142,10 @@ int main(int argc, char** argv) {
     auto* eval_cmd = app.add_subcommand("eval", "evaluate a policy on the fixed evaluation episodes");
     ev.env.bind(eval_cmd);
     cli::add_enum(eval_cmd, "--policy", ev.policy, kPolicies, "reference policy: oracle or random");
+    auto* ev_ck = eval_cmd->add_option("--checkpoint", ev.checkpoint, "evaluate this trained model (its env is in the file)")
+                      ->check(CLI::ExistingFile);
+    eval_cmd->add_flag("--greedy", ev.greedy, "take each agent's most likely action instead of sampling");
+    ev_ck->excludes("--policy");
     eval_cmd->add_option("--episodes", ev.episodes, "evaluation episodes (1..1000)")->capture_default_str()
         ->check(CLI::Range(1, env::kEvalSetSize));
     eval_cmd->add_option("--seed", ev.seed, "seed of the policy's action sampling")->capture_default_str();
@@ -131,6 +157,8 @@ int main(int argc, char** argv) {
     auto* render_cmd = app.add_subcommand("render", "play one evaluation episode and draw it in the terminal");
     rd.env.bind(render_cmd);
     cli::add_enum(render_cmd, "--policy", rd.policy, kPolicies, "reference policy: oracle or random");
+    render_cmd->add_option("--checkpoint", rd.checkpoint, "play this trained model")->check(CLI::ExistingFile)->excludes("--policy");
+    render_cmd->add_flag("--greedy", rd.greedy, "take each agent's most likely action instead of sampling");
     render_cmd->add_option("--episode", rd.episode, "which evaluation episode (0..999)")->capture_default_str()
         ->check(CLI::Range(0, env::kEvalSetSize - 1));
     render_cmd->add_option("--seed", rd.seed, "seed of the policy's action sampling")->capture_default_str();
@@ -141,8 +169,71 @@ int main(int argc, char** argv) {
     set_cmd->add_option("--episodes", es.episodes, "how many (1..1000)")->capture_default_str()->check(CLI::Range(1, env::kEvalSetSize));
     set_cmd->add_option("--out", es.out, "file to write (default: standard output)");
 
+    cli::TrainOptions tr;
+    cli::EnvOptions tr_env;
+    auto* train_cmd = app.add_subcommand("train", "train a model with MAHAC; writes config.json, log.csv, "
+                                                  "checkpoint.safetensors, curve.svg and eval.json to --out");
+    train_cmd->set_config("--config", "", "read these options from a TOML/INI file (key = value, as the long names)");
+    tr_env.bind(train_cmd);
+    static const std::map<std::string, rl::ModelKind> models = {
+        {"hetnet", rl::ModelKind::hetnet}, {"commnet", rl::ModelKind::commnet}, {"ic3net", rl::ModelKind::ic3net}};
+    static const std::map<std::string, layers::CriticKind> critics = {{"centralized", layers::CriticKind::centralized},
+                                                                      {"per-class", layers::CriticKind::per_class},
+                                                                      {"per-agent", layers::CriticKind::per_agent}};
+    static const std::map<std::string, rl::OptimizerKind> optims = {{"adam", rl::OptimizerKind::adam},
+                                                                    {"rmsprop", rl::OptimizerKind::rmsprop}};
+    rl::TrainConfig& tc = tr.cfg;
+    cli::add_enum(train_cmd, "--model", tc.model.kind, models, "hetnet, commnet or ic3net");
+    cli::add_enum(train_cmd, "--critic", tc.model.hetnet.critic, critics, "HetNet's critic: centralized, per-class or per-agent");
+    train_cmd->add_option("--seed", tc.seed, "seed of everything random in the run")->capture_default_str();
+    train_cmd->add_option("--out", tr.out, "run directory (must not exist or be empty)");
+    train_cmd->add_option("--resume", tr.resume, "continue the run in this directory from its last checkpoint")
+        ->excludes("--out");
+    train_cmd->add_option("--epochs", tc.epochs, "epochs (each --updates updates)")->capture_default_str()->check(CLI::Range(1, 1000000));
+    train_cmd->add_option("--updates", tc.updates_per_epoch, "updates per epoch")->capture_default_str()->check(CLI::Range(1, 100000));
+    train_cmd->add_option("--batch", tc.batch, "episodes per update, played together")->capture_default_str()->check(CLI::Range(1, 100000));
+    cli::add_enum(train_cmd, "--optimizer", tc.optimizer, optims, "adam or rmsprop (alpha 0.97, eps 1e-6)");
+    train_cmd->add_option("--lr", tc.lr, "learning rate")->capture_default_str()->check(CLI::PositiveNumber);
+    train_cmd->add_option("--gamma", tc.gamma, "discount")->capture_default_str()->check(CLI::Range(0.0, 1.0));
+    train_cmd->add_option("--lambda", tc.gae_lambda, "GAE lambda (1 = Monte-Carlo; baselines default to 1)")
+        ->capture_default_str()->check(CLI::Range(0.0, 1.0));
+    train_cmd->add_option("--policy-coef", tc.policy_coef, "weight of the policy loss")->capture_default_str();
+    train_cmd->add_option("--value-coef", tc.value_coef, "weight of the value loss (baselines default to 0.01)")->capture_default_str();
+    train_cmd->add_option("--entropy-coef", tc.entropy_coef, "weight of the entropy bonus")->capture_default_str();
+    train_cmd->add_option("--grad-clip", tc.grad_clip, "global gradient-norm clip")->capture_default_str()->check(CLI::PositiveNumber);
+    train_cmd->add_option("--detach-every", tc.detach_every, "truncate backprop through the LSTMs every k steps")
+        ->capture_default_str()->check(CLI::Range(1, 100000));
+    train_cmd->add_option("--checkpoint-every", tc.checkpoint_every, "epochs between checkpoints")->capture_default_str()->check(CLI::Range(1, 1000000));
+    train_cmd->add_option("--layers", tc.model.hetnet.layers, "HetGAT layers: 2 or 3")->capture_default_str()->check(CLI::Range(2, 3));
+    train_cmd->add_option("--hidden", tc.model.hetnet.encoder_hidden, "encoder / LSTM width (HetNet)")->capture_default_str()->check(CLI::Range(1, 4096));
+    train_cmd->add_option("--heads", tc.model.hetnet.heads, "attention heads")->capture_default_str()->check(CLI::Range(1, 64));
+    train_cmd->add_option("--head-dim", tc.model.hetnet.head_dim, "width of one head in hidden layers")->capture_default_str()->check(CLI::Range(1, 1024));
+    train_cmd->add_option("--comm-range", tc.model.hetnet.comm_range, "communication range in cells (< 0: everyone)")->capture_default_str();
+    train_cmd->add_option("--threads", tr.threads, "OpenMP threads (0 = default)")->check(CLI::Range(0, 256));
+    train_cmd->add_option("--eval-episodes", tr.eval_episodes, "evaluation episodes at the end")->capture_default_str()->check(CLI::Range(1, env::kEvalSetSize));
+    train_cmd->add_flag("--quiet", tr.quiet, "no progress line");
+
+    cli::ReproduceOptions rp;
+    auto* repro_cmd = app.add_subcommand("reproduce", "train CommNet, IC3Net and HetNet (3 critics) on PP and PCP for "
+                                                      "several seeds; write table.md and curves.svg");
+    repro_cmd->add_option("--out", rp.out, "output directory (must not exist or be empty)")->required();
+    repro_cmd->add_option("--seeds", rp.seeds, "seeds per method and env")->capture_default_str()->check(CLI::Range(1, 100));
+    repro_cmd->add_option("--epochs", rp.epochs, "epochs per run")->capture_default_str()->check(CLI::Range(1, 1000000));
+    repro_cmd->add_option("--threads", rp.threads, "OpenMP threads (0 = default)")->check(CLI::Range(0, 256));
+    repro_cmd->add_option("--eval-episodes", rp.eval_episodes, "evaluation episodes per run")->capture_default_str()->check(CLI::Range(1, env::kEvalSetSize));
+
     CLI11_PARSE(app, argc, argv);
     try {
+        if (*train_cmd) {
+            tc.env = tr_env.config();
+            tc.env_name = tr_env.preset_name();
+            if (tc.model.kind != rl::ModelKind::hetnet) {  // the baselines' published loss, unless told otherwise
+                if (train_cmd->count("--lambda") == 0) tc.gae_lambda = 1.0;
+                if (train_cmd->count("--value-coef") == 0) tc.value_coef = 0.01;
+            }
+            return cli::run_train(tr);
+        }
+        if (*repro_cmd) return cli::run_reproduce(rp);
         if (*info_cmd) return run_info(info);
         if (*eval_cmd) return run_eval(ev);
         if (*render_cmd) return run_render(rd);

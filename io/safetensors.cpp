@@ -119,8 +119,13 @@ void save_params(const std::string& path, const ParamStore<float>& params,
     save_safetensors(path, ts, metadata);
 }
 
-std::map<std::string, std::string> load_params(const std::string& path, ParamStore<float>& params) {
-    SafetensorsFile f = load_safetensors(path);
+std::map<std::string, std::string> load_params(const std::string& path, ParamStore<float>& params,
+                                               const std::string& ignore_prefix) {
+    return load_params(load_safetensors(path), path, params, ignore_prefix);
+}
+
+std::map<std::string, std::string> load_params(const SafetensorsFile& f, const std::string& path,
+                                               ParamStore<float>& params, const std::string& ignore_prefix) {
     for (const Parameter<float>& p : params) {  // check everything before changing anything
         const NamedTensor* t = f.find(p.name);
         if (!t) bad(path, "has no tensor '" + p.name + "' that the model needs (does it belong to another model or env?)");
@@ -129,6 +134,7 @@ std::map<std::string, std::string> load_params(const std::string& path, ParamSto
     }
     if (f.tensors.size() != params.size())
         for (const NamedTensor& t : f.tensors) {
+            if (!ignore_prefix.empty() && t.name.rfind(ignore_prefix, 0) == 0) continue;
             bool known = false;
             for (const Parameter<float>& p : params) known = known || p.name == t.name;
             if (!known) bad(path, "tensor '" + t.name + "' is not a parameter of this model");

@@ -41,7 +41,13 @@ void save_params(const std::string& path, const ParamStore<float>& params,
                  const std::map<std::string, std::string>& metadata = {});
 // Copies every parameter's value from the file. Refuses (std::runtime_error,
 // nothing changed) a file whose names or shapes differ from the model's,
-// naming the first mismatch. Returns the file's metadata.
-std::map<std::string, std::string> load_params(const std::string& path, ParamStore<float>& params);
+// naming the first mismatch; tensors whose names start with ignore_prefix
+// (a training checkpoint's optimizer state, say) are allowed and skipped.
+// Returns the file's metadata.
+std::map<std::string, std::string> load_params(const std::string& path, ParamStore<float>& params,
+                                               const std::string& ignore_prefix = "");
+// The same, from a file already read.
+std::map<std::string, std::string> load_params(const SafetensorsFile& file, const std::string& path,
+                                               ParamStore<float>& params, const std::string& ignore_prefix = "");
 
 }  // namespace hn::io

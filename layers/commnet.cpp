@@ -67,7 +67,7 @@ PolicyOutput CommNetPolicy::forward(Tape<float>& tape, const env::VecEnv& env, P
     std::vector<Var<float>> rows;
     for (int c = 0; c < C; ++c) {
         if (env_.count(c) == 0) continue;
-        Var<float> o = tape.borrow(env.obs(c));
+        Var<float> o = tape.constant(env.obs(c));  // a copy: the env overwrites it every step
         if (o.cols() < width_) o = concat_cols<float>({o, tape.constant(Matf::Zero(o.rows(), width_ - o.cols()))});
         rows.push_back(o);
     }

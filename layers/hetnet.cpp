@@ -57,7 +57,11 @@ HetNetPolicy::HetNetPolicy(ParamStore<float>& store, const env::EnvConfig& env, 
     }
 }
 
-PolicyMemory HetNetPolicy::initial_memory(Tape<float>& tape, int batch) const {
+PolicyMemory HetNetPolicy::initial_memory(Tape<float>& tape, int batch) {
+    if (cfg_.comm_range >= 0) {
+        graphs_.clear();
+        graphs_no_state_.clear();
+    }
     PolicyMemory m;
     for (int c = 0; c < env_.n_classes(); ++c) m.lstm.push_back(lstm_[size_t(c)].zero_state(tape, batch * env_.count(c)));
     return m;
@@ -70,20 +74,24 @@ const graph::HeteroGraph& HetNetPolicy::graph_for(const env::VecEnv& env, bool w
         if (cfg_.comm_range >= 0)
             for (int b = 0; b < B; ++b)
                 for (int i = 0; i < env_.n_agents(); ++i) pos.push_back(env.position(b, i));
-        graph_ = graph::team_graphs(schema_, layout_, B, pos, cfg_.comm_range);
+        if (cfg_.comm_range < 0) {  // one graph serves every step
+            graphs_.clear();
+            graphs_no_state_.clear();
+        }
+        const graph::HeteroGraph& g = graphs_.emplace_back(graph::team_graphs(schema_, layout_, B, pos, cfg_.comm_range));
         // the same graph without S: no S nodes, no edges into S
         const int S = schema_->node_type("S");
-        std::vector<int> counts = graph_.num_nodes();
+        std::vector<int> counts = g.num_nodes();
         counts[size_t(S)] = 0;
         std::vector<graph::EdgeList> edges;
         for (int r = 0; r < schema_->num_edge_types(); ++r) {
             if (schema_->edge_type(r).dst == S) continue;
-            edges.push_back({r, graph_.relation(r).src, graph_.relation(r).dst});
+            edges.push_back({r, g.relation(r).src, g.relation(r).dst});
         }
-        graph_no_state_ = graph::HeteroGraph(schema_, counts, std::move(edges));
+        graphs_no_state_.emplace_back(schema_, counts, std::move(edges));
         graph_batch_ = B;
     }
-    return with_state_node ? graph_ : graph_no_state_;
+    return with_state_node ? graphs_.back() : graphs_no_state_.back();
 }
 
 PolicyOutput HetNetPolicy::forward(Tape<float>& tape, const env::VecEnv& env, PolicyMemory& memory,
@@ -96,7 +104,8 @@ PolicyOutput HetNetPolicy::forward(Tape<float>& tape, const env::VecEnv& env, Po
     const int S = schema_->node_type("S");
     std::vector<Var<float>> h(size_t(schema_->num_node_types()));
     for (int c = 0; c < C; ++c) {
-        Var<float> x = relu(encoder_[size_t(c)].forward(tape, tape.borrow(env.obs(c))));
+        // a copy: the env overwrites its observations every step, and backward needs this step's
+        Var<float> x = relu(encoder_[size_t(c)].forward(tape, tape.constant(env.obs(c))));
         memory.lstm[size_t(c)] = lstm_[size_t(c)].forward(tape, x, memory.lstm[size_t(c)]);
         h[size_t(c)] = memory.lstm[size_t(c)].h;
     }

@@ -23,6 +23,7 @@
 #include "graph/team_graph.h"
 #include "layers/hetgat.h"
 
+#include <deque>
 #include <memory>
 #include <string>
 #include <vector>
@@ -60,7 +61,8 @@ class HetNetPolicy {
 public:
     HetNetPolicy(ParamStore<float>& store, const env::EnvConfig& env, const HetNetConfig& cfg, Rng& rng);
 
-    PolicyMemory initial_memory(Tape<float>& tape, int batch) const;
+    // Also starts a new rollout: graphs kept for earlier steps' backward are released.
+    PolicyMemory initial_memory(Tape<float>& tape, int batch);
     // One step for every team of `env`; `memory` is read and replaced by the new state.
     // with_state_node = false drops S (and its edges) from the graph: the actions must not change.
     PolicyOutput forward(Tape<float>& tape, const env::VecEnv& env, PolicyMemory& memory,
@@ -80,8 +82,10 @@ private:
     std::vector<LSTMCell<float>> lstm_;    // per class
     std::vector<HetGATLayer<float>> gat_;
     std::vector<Linear<float>> critic_;    // 1 (centralized) or one per class
-    // the communication graph, rebuilt only when the batch changes (or every step with a range)
-    graph::HeteroGraph graph_, graph_no_state_;
+    // The communication graph, rebuilt when the batch changes, or every step with a range.
+    // Ops on the tape point at the graph they ran on, so with a range every step's graph
+    // is kept (in a deque: addresses stay put) until the next initial_memory().
+    std::deque<graph::HeteroGraph> graphs_, graphs_no_state_;
     int graph_batch_ = -1;
     Matf state_input_;  // (S nodes, 4)
 };

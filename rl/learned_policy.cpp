@@ -1,0 +1,35 @@
+#include "rl/learned_policy.h"
+
+#include "rl/mahac.h"
+
+namespace hn::rl {
+
+void LearnedPolicy::begin_episodes(const env::VecEnv& env) {
+    tape_.clear();
+    layers::PolicyMemory m = model_.initial_memory(tape_, env.batch());
+    memory_values(m, h_, c_);
+    gates_ = m.gates;
+}
+
+void LearnedPolicy::act(env::VecEnv& env, std::vector<int>& actions) {
+    const env::EnvConfig& ec = env.config();
+    const int B = env.batch(), n = ec.n_agents();
+    tape_.clear();
+    layers::PolicyMemory mem = carry_memory(tape_, h_, c_, gates_);
+    layers::PolicyOutput out = model_.forward(tape_, env, mem);
+    actions.assign(size_t(B * n), int(env::STAY));
+    for (int c = 0; c < ec.n_classes(); ++c) {
+        const Matf& lp = out.log_probs[size_t(c)].value();
+        for (int b = 0; b < B; ++b)
+            for (int j = 0; j < ec.count(c); ++j)
+                actions[size_t(b * n + ec.first_agent(c) + j)] = sample_action(lp, b * ec.count(c) + j, rng_, greedy_);
+    }
+    if (model_.gated()) {
+        const Matf& g = out.gate_log_probs.value();
+        for (Eigen::Index r = 0; r < g.rows(); ++r) mem.gates[size_t(r)] = float(sample_action(g, r, rng_, greedy_));
+    }
+    memory_values(mem, h_, c_);
+    gates_ = mem.gates;
+}
+
+}  // namespace hn::rl

@@ -1,0 +1,118 @@
+#include "rl/model.h"
+
+#include <stdexcept>
+
+namespace hn::rl {
+
+const char* to_string(ModelKind k) {
+    switch (k) {
+        case ModelKind::hetnet: return "hetnet";
+        case ModelKind::commnet: return "commnet";
+        case ModelKind::ic3net: return "ic3net";
+    }
+    return "?";
+}
+
+std::map<std::string, std::string> ModelConfig::to_metadata() const {
+    return {{"model", to_string(kind)},
+            {"critic", layers::to_string(hetnet.critic)},
+            {"encoder_hidden", std::to_string(hetnet.encoder_hidden)},
+            {"layers", std::to_string(hetnet.layers)},
+            {"heads", std::to_string(hetnet.heads)},
+            {"head_dim", std::to_string(hetnet.head_dim)},
+            {"state_out", std::to_string(hetnet.state_out)},
+            {"comm_range", std::to_string(hetnet.comm_range)},
+            {"commnet_hidden", std::to_string(commnet.hidden)},
+            {"comm_coef", std::to_string(commnet.comm_coef)}};
+}
+
+ModelConfig ModelConfig::from_metadata(const std::map<std::string, std::string>& m) {
+    auto get = [&](const char* k) {
+        auto it = m.find(k);
+        if (it == m.end()) throw std::runtime_error(std::string("checkpoint: metadata has no '") + k + "'");
+        return it->second;
+    };
+    ModelConfig c;
+    const std::string kind = get("model");
+    if (kind == "hetnet") c.kind = ModelKind::hetnet;
+    else if (kind == "commnet") c.kind = ModelKind::commnet;
+    else if (kind == "ic3net") c.kind = ModelKind::ic3net;
+    else throw std::runtime_error("checkpoint: unknown model '" + kind + "' (known: hetnet, commnet, ic3net)");
+    const std::string critic = get("critic");
+    if (critic == "centralized") c.hetnet.critic = layers::CriticKind::centralized;
+    else if (critic == "per-class") c.hetnet.critic = layers::CriticKind::per_class;
+    else if (critic == "per-agent") c.hetnet.critic = layers::CriticKind::per_agent;
+    else throw std::runtime_error("checkpoint: unknown critic '" + critic + "'");
+    c.hetnet.encoder_hidden = std::stoi(get("encoder_hidden"));
+    c.hetnet.layers = std::stoi(get("layers"));
+    c.hetnet.heads = std::stoi(get("heads"));
+    c.hetnet.head_dim = std::stoi(get("head_dim"));
+    c.hetnet.state_out = std::stoi(get("state_out"));
+    c.hetnet.comm_range = std::stod(get("comm_range"));
+    c.commnet.hidden = std::stoi(get("commnet_hidden"));
+    c.commnet.comm_coef = std::stod(get("comm_coef"));
+    c.commnet.gated = c.kind == ModelKind::ic3net;
+    return c;
+}
+
+Model::Model(const env::EnvConfig& env, const ModelConfig& cfg, uint64_t seed) : env_(env), cfg_(cfg) {
+    Rng rng(seed);
+    if (cfg.kind == ModelKind::hetnet) {
+        hetnet_ = std::make_unique<layers::HetNetPolicy>(params_, env, cfg.hetnet, rng);
+    } else {
+        cfg_.commnet.gated = cfg.kind == ModelKind::ic3net;
+        commnet_ = std::make_unique<layers::CommNetPolicy>(params_, env, cfg_.commnet, rng);
+    }
+}
+
+std::string Model::name() const {
+    if (cfg_.kind == ModelKind::hetnet) return std::string("hetnet (") + layers::to_string(cfg_.hetnet.critic) + " critic)";
+    return to_string(cfg_.kind);
+}
+
+layers::PolicyMemory Model::initial_memory(Tape<float>& tape, int batch) {
+    return hetnet_ ? hetnet_->initial_memory(tape, batch) : commnet_->initial_memory(tape, batch);
+}
+
+layers::PolicyOutput Model::forward(Tape<float>& tape, const env::VecEnv& env, layers::PolicyMemory& memory) {
+    return hetnet_ ? hetnet_->forward(tape, env, memory) : commnet_->forward(tape, env, memory);
+}
+
+ValueTarget Model::value_target() const {
+    switch (cfg_.kind) {
+        case ModelKind::commnet: return ValueTarget::team_mean;
+        case ModelKind::ic3net: return ValueTarget::own;
+        case ModelKind::hetnet: break;
+    }
+    switch (cfg_.hetnet.critic) {
+        case layers::CriticKind::centralized: return ValueTarget::team_mean;
+        case layers::CriticKind::per_class: return ValueTarget::class_mean;
+        case layers::CriticKind::per_agent: return ValueTarget::own;
+    }
+    return ValueTarget::own;
+}
+
+std::pair<int, int> Model::value_of(int b, int cls, int j) const {
+    if (hetnet_ && cfg_.hetnet.critic == layers::CriticKind::centralized) return {0, b};
+    if (hetnet_ && cfg_.hetnet.critic == layers::CriticKind::per_class) return {cls, b};
+    return {cls, b * env_.count(cls) + j};  // one value per agent
+}
+
+layers::PolicyMemory carry_memory(Tape<float>& tape, const std::vector<Matf>& h, const std::vector<Matf>& c,
+                                  const std::vector<float>& gates) {
+    layers::PolicyMemory m;
+    for (size_t i = 0; i < h.size(); ++i) m.lstm.push_back({tape.constant(h[i]), tape.constant(c[i])});
+    m.gates = gates;
+    return m;
+}
+
+void memory_values(const layers::PolicyMemory& m, std::vector<Matf>& h, std::vector<Matf>& c) {
+    h.clear();
+    c.clear();
+    for (const auto& s : m.lstm) {
+        h.push_back(s.h.value());
+        c.push_back(s.c.value());
+    }
+}
+
+}  // namespace hn::rl

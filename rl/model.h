@@ -1,0 +1,67 @@
+// rl/model.h — one trainable team policy: HetNet (any critic), CommNet or
+// IC3Net, with its parameters, behind one interface for training and
+// evaluation; plus how its values map onto the agents (the baseline of each
+// agent and the return each value regresses to).
+#pragma once
+
+#include "layers/commnet.h"
+#include "layers/hetnet.h"
+
+#include <map>
+#include <memory>
+#include <string>
+
+namespace hn::rl {
+
+enum class ModelKind { hetnet, commnet, ic3net };
+const char* to_string(ModelKind k);
+
+struct ModelConfig {
+    ModelKind kind = ModelKind::hetnet;
+    layers::HetNetConfig hetnet;
+    layers::CommNetConfig commnet;
+    // Every setting as strings (stored in checkpoints) and back.
+    std::map<std::string, std::string> to_metadata() const;
+    static ModelConfig from_metadata(const std::map<std::string, std::string>& m);
+};
+
+// Which return a value row predicts, for the agents it serves.
+//   team_mean  the mean return over the team's agents (centralized critic; CommNet)
+//   class_mean the mean return over the class's agents in the team (per-class critic)
+//   own        the agent's own return (per-agent critic; IC3Net)
+enum class ValueTarget { team_mean, class_mean, own };
+
+class Model {
+public:
+    Model(const env::EnvConfig& env, const ModelConfig& cfg, uint64_t seed);
+
+    layers::PolicyMemory initial_memory(Tape<float>& tape, int batch);
+    layers::PolicyOutput forward(Tape<float>& tape, const env::VecEnv& env, layers::PolicyMemory& memory);
+
+    // For agent j of class c in team b: which entry of PolicyOutput::values
+    // and which row of it is its baseline.
+    std::pair<int, int> value_of(int b, int cls, int j) const;
+    ValueTarget value_target() const;
+    bool gated() const { return cfg_.kind == ModelKind::ic3net; }
+
+    ParamStore<float>& params() { return params_; }
+    const ParamStore<float>& params() const { return params_; }
+    const ModelConfig& config() const { return cfg_; }
+    const env::EnvConfig& env_config() const { return env_; }
+    std::string name() const;  // "hetnet (per-class critic)", "commnet", ...
+
+private:
+    env::EnvConfig env_;
+    ModelConfig cfg_;
+    ParamStore<float> params_;
+    std::unique_ptr<layers::HetNetPolicy> hetnet_;
+    std::unique_ptr<layers::CommNetPolicy> commnet_;
+};
+
+// Copies memory's values onto `tape` as constants (after tape.clear()):
+// carries the recurrent state across steps without keeping their graph.
+layers::PolicyMemory carry_memory(Tape<float>& tape, const std::vector<Matf>& h, const std::vector<Matf>& c,
+                                  const std::vector<float>& gates);
+void memory_values(const layers::PolicyMemory& m, std::vector<Matf>& h, std::vector<Matf>& c);
+
+}  // namespace hn::rl
