@@ -217,6 +217,10 @@ int main(int argc, char** argv) {
     auto* repro_cmd = app.add_subcommand("reproduce", "train CommNet, IC3Net and HetNet (3 critics) on PP and PCP for "
                                                       "several seeds; write table.md and curves.svg");
     repro_cmd->add_option("--out", rp.out, "output directory (must not exist or be empty)")->required();
+    repro_cmd->add_option("--envs", rp.envs, "environments, comma-separated")
+        ->delimiter(',')
+        ->check(CLI::IsMember({"pp", "pcp"}))
+        ->capture_default_str();
     repro_cmd->add_option("--seeds", rp.seeds, "seeds per method and env")->capture_default_str()->check(CLI::Range(1, 100));
     repro_cmd->add_option("--epochs", rp.epochs, "epochs per run")->capture_default_str()->check(CLI::Range(1, 1000000));
     repro_cmd->add_option("--threads", rp.threads, "OpenMP threads (0 = default)")->check(CLI::Range(0, 256));

@@ -168,7 +168,9 @@ int run_reproduce(const ReproduceOptions& opt) {
     };
     std::map<std::string, std::map<std::string, Cell>> table;  // method -> env -> results over seeds
     io::LineChart chart{"learning curves (seed 1)", "env-steps", "avg steps per episode", {}, {}};
-    for (const std::string envname : {"pp", "pcp"}) {
+    for (const std::string& envname : opt.envs) {
+        if (envname != "pp" && envname != "pcp")
+            throw std::invalid_argument("reproduce: unknown env '" + envname + "' (allowed: pp, pcp)");
         for (const Method& m : methods)
             for (int seed = 1; seed <= opt.seeds; ++seed) {
                 TrainOptions t;
@@ -203,6 +205,7 @@ int run_reproduce(const ReproduceOptions& opt) {
             }
     }
     auto ms = [](const std::vector<double>& v) {
+        if (v.empty()) return std::string("(not run)");
         double mean = 0, sd = 0;
         for (double x : v) mean += x / double(v.size());
         for (double x : v) sd += (x - mean) * (x - mean);

@@ -31,8 +31,9 @@ LoadedModel load_model(const std::string& checkpoint);
 
 struct ReproduceOptions {
     std::string out;
+    std::vector<std::string> envs = {"pp", "pcp"};
     int seeds = 3;
-    int epochs = 60;
+    int epochs = 100;
     int threads = 0;
     int eval_episodes = 100;
 };

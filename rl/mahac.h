@@ -34,7 +34,7 @@ struct TrainConfig {
     ModelConfig model;
     uint64_t seed = 1;
     int batch = 32;             // episodes per update, played together
-    int epochs = 60;
+    int epochs = 100;
     int updates_per_epoch = 10;
     OptimizerKind optimizer = OptimizerKind::adam;
     double lr = 1e-3;
