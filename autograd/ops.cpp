@@ -368,64 +368,63 @@ Var<T> mean_rows(const Var<T>& a) {
 }
 
 // ---------------------------------------------------------------- column blocks
+namespace {
+// Joins parts side by side (by_rows = false: same N, columns add up) or one
+// under another (by_rows = true: same F, rows add up); backward hands each
+// part its block of the gradient.
 template <class T>
-Var<T> concat_cols(const std::vector<Var<T>>& parts) {
-    if (parts.empty()) fail("concat_cols", "needs at least one input");
+Var<T> concat(const std::vector<Var<T>>& parts, bool by_rows) {
+    const char* op = by_rows ? "concat_rows" : "concat_cols";
+    if (parts.empty()) fail(op, "needs at least one input");
     Tape<T>& t = parts[0].tape();
-    Eigen::Index rows = parts[0].rows(), cols = 0;
+    auto kept = [by_rows](const Var<T>& v) { return by_rows ? v.cols() : v.rows(); };
+    auto joined = [by_rows](const Var<T>& v) { return by_rows ? v.rows() : v.cols(); };
+    Eigen::Index total = 0;
     for (const Var<T>& p : parts) {
-        t.check_owned(p, "concat_cols");
-        if (p.rows() != rows)
-            fail("concat_cols", "input " + shape_str(p.value()) + " has a different row count from the first " +
-                                    shape_str(parts[0].value()));
-        cols += p.cols();
+        t.check_owned(p, op);
+        if (kept(p) != kept(parts[0]))
+            fail(op, "input " + shape_str(p.value()) + " has a different " + (by_rows ? "column" : "row") +
+                         " count from the first " + shape_str(parts[0].value()));
+        total += joined(p);
     }
-    Var<T> out = t.push_n("concat_cols", [](Tape<T>& t, Node<T>& n) {
+    BackwardFn<T> bw = by_rows ? BackwardFn<T>([](Tape<T>& t, Node<T>& n) {
         Eigen::Index off = 0;
         for (int id : n.idx) {
-            Eigen::Index w = t.value(id).cols();
+            const Eigen::Index h = t.value(id).rows();
+            if (t.needs_grad(id)) t.accumulate(id, n.grad.middleRows(off, h));
+            off += h;
+        }
+    })
+                               : BackwardFn<T>([](Tape<T>& t, Node<T>& n) {
+        Eigen::Index off = 0;
+        for (int id : n.idx) {
+            const Eigen::Index w = t.value(id).cols();
             if (t.needs_grad(id)) t.accumulate(id, n.grad.middleCols(off, w));
             off += w;
         }
-    }, parts);
+    });
+    Var<T> out = t.push_n(op, bw, parts);
     Mat<T>& y = value_of(out);
-    y.resize(rows, cols);
+    if (by_rows) y.resize(total, kept(parts[0]));
+    else y.resize(kept(parts[0]), total);
     Eigen::Index off = 0;
     for (const Var<T>& p : parts) {
-        y.middleCols(off, p.cols()) = p.value();
-        off += p.cols();
+        if (by_rows) y.middleRows(off, p.rows()) = p.value();
+        else y.middleCols(off, p.cols()) = p.value();
+        off += joined(p);
     }
     return out;
+}
+}  // namespace
+
+template <class T>
+Var<T> concat_cols(const std::vector<Var<T>>& parts) {
+    return concat(parts, false);
 }
 
 template <class T>
 Var<T> concat_rows(const std::vector<Var<T>>& parts) {
-    if (parts.empty()) fail("concat_rows", "needs at least one input");
-    Tape<T>& t = parts[0].tape();
-    Eigen::Index rows = 0, cols = parts[0].cols();
-    for (const Var<T>& p : parts) {
-        t.check_owned(p, "concat_rows");
-        if (p.cols() != cols)
-            fail("concat_rows", "input " + shape_str(p.value()) + " has a different column count from the first " +
-                                    shape_str(parts[0].value()));
-        rows += p.rows();
-    }
-    Var<T> out = t.push_n("concat_rows", [](Tape<T>& t, Node<T>& n) {
-        Eigen::Index off = 0;
-        for (int id : n.idx) {
-            Eigen::Index h = t.value(id).rows();
-            if (t.needs_grad(id)) t.accumulate(id, n.grad.middleRows(off, h));
-            off += h;
-        }
-    }, parts);
-    Mat<T>& y = value_of(out);
-    y.resize(rows, cols);
-    Eigen::Index off = 0;
-    for (const Var<T>& p : parts) {
-        y.middleRows(off, p.rows()) = p.value();
-        off += p.rows();
-    }
-    return out;
+    return concat(parts, true);
 }
 
 template <class T>

@@ -130,16 +130,24 @@ Var<T> Tape<T>::borrow(const Mat<T>& m) {
 }
 
 template <class T>
-Var<T> Tape<T>::push(const char* op, BackwardFn<T> backward, std::initializer_list<Var<T>> inputs) {
+template <class It>
+Node<T>& Tape<T>::append_op(const char* op, BackwardFn<T> backward, It first, It last) {
     bool rg = false;
-    for (const Var<T>& v : inputs) {
-        check_owned(v, op);
-        rg = rg || needs_grad(v.id());
+    for (It v = first; v != last; ++v) {
+        check_owned(*v, op);
+        rg = rg || needs_grad(v->id());
     }
     Node<T>& n = next_node();
     n.op = op;
     n.backward = backward;
     n.requires_grad = rg;
+    return n;
+}
+
+template <class T>
+Var<T> Tape<T>::push(const char* op, BackwardFn<T> backward, std::initializer_list<Var<T>> inputs) {
+    if (inputs.size() > 3) throw ShapeError(std::string(op) + ": push takes at most 3 inputs; use push_n");
+    Node<T>& n = append_op(op, backward, inputs.begin(), inputs.end());
     int k = 0;
     for (const Var<T>& v : inputs) n.in[k++] = v.id();
     return Var<T>(this, static_cast<int>(size_ - 1));
@@ -147,15 +155,7 @@ Var<T> Tape<T>::push(const char* op, BackwardFn<T> backward, std::initializer_li
 
 template <class T>
 Var<T> Tape<T>::push_n(const char* op, BackwardFn<T> backward, const std::vector<Var<T>>& inputs) {
-    bool rg = false;
-    for (const Var<T>& v : inputs) {
-        check_owned(v, op);
-        rg = rg || needs_grad(v.id());
-    }
-    Node<T>& n = next_node();
-    n.op = op;
-    n.backward = backward;
-    n.requires_grad = rg;
+    Node<T>& n = append_op(op, backward, inputs.begin(), inputs.end());
     for (const Var<T>& v : inputs) n.idx.push_back(v.id());
     return Var<T>(this, static_cast<int>(size_ - 1));
 }

@@ -159,6 +159,9 @@ public:
 private:
     Node<T>& next_node();
     void fold_profile();
+    // Checks the inputs and appends a node for them (requires_grad if any input does).
+    template <class It>
+    Node<T>& append_op(const char* op, BackwardFn<T> backward, It first, It last);
     std::deque<Node<T>> nodes_;  // deque: node references stay valid while the tape grows
     size_t size_ = 0;
     bool profiling_ = false;
