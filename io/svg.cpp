@@ -22,7 +22,8 @@ std::string esc(const std::string& s) {
 
 std::string fmt(double v) {
     char b[32];
-    if (std::abs(v) >= 1e4) std::snprintf(b, sizeof b, "%.3g", v);
+    if (std::abs(v) >= 1e6) std::snprintf(b, sizeof b, "%gM", v / 1e6);
+    else if (std::abs(v) >= 1e4) std::snprintf(b, sizeof b, "%gk", v / 1e3);
     else std::snprintf(b, sizeof b, "%.4g", v);
     return b;
 }
@@ -50,7 +51,12 @@ std::string LineChart::svg(int width, int height) const {
     if (x1 <= x0) x1 = x0 + 1;
     if (y1 <= y0) y1 = y0 + 1;
     y0 = std::min(y0, 0.0);
-    const double L = 70, R = 170, T = 40, Bm = 55, W = width - L - R, H = height - T - Bm;
+    size_t longest = 8;  // the legend's and reference lines' labels set the right margin
+    for (const Series& s : series) longest = std::max(longest, s.name.size());
+    for (auto& [label, v] : hlines) longest = std::max(longest, label.size() + 4);
+    const double L = 70, R = 50 + 7.0 * double(longest), T = 40, Bm = 55;
+    width = std::max(width, int(L + R + 300));
+    const double W = width - L - R, H = height - T - Bm;
     auto X = [&](double x) { return L + (x - x0) / (x1 - x0) * W; };
     auto Y = [&](double y) { return T + H - (y - y0) / (y1 - y0) * H; };
     std::ostringstream o;
@@ -71,12 +77,15 @@ std::string LineChart::svg(int width, int height) const {
     o << "<text x=\"" << L + W / 2 << "\" y=\"" << height - 12 << "\" text-anchor=\"middle\">" << esc(x_label) << "</text>\n";
     o << "<text transform=\"translate(18," << T + H / 2 << ") rotate(-90)\" text-anchor=\"middle\">" << esc(y_label)
       << "</text>\n";
-    int k = 0;
-    for (auto& [label, v] : hlines) {
+    double last_label_y = -1e9;
+    std::vector<std::pair<std::string, double>> lines = hlines;
+    std::sort(lines.begin(), lines.end(), [](auto& a, auto& b) { return a.second > b.second; });
+    for (auto& [label, v] : lines) {  // top to bottom, each label at least 13 px below the last
+        const double ly = std::max(Y(v) + 4, last_label_y + 13);
+        last_label_y = ly;
         o << "<line x1=\"" << L << "\" y1=\"" << Y(v) << "\" x2=\"" << L + W << "\" y2=\"" << Y(v)
-          << "\" stroke=\"#888\" stroke-dasharray=\"5,4\"/><text x=\"" << L + W + 6 << "\" y=\"" << Y(v) + 4
-          << "\" fill=\"#555\">" << esc(label) << "</text>\n";
-        ++k;
+          << "\" stroke=\"#888\" stroke-dasharray=\"5,4\"/><text x=\"" << L + W + 6 << "\" y=\"" << ly
+          << "\" fill=\"#555\">" << esc(label) << " " << fmt(v) << "</text>\n";
     }
     for (size_t i = 0; i < series.size(); ++i) {
         const Series& s = series[i];
@@ -85,8 +94,8 @@ std::string LineChart::svg(int width, int height) const {
         for (size_t j = 0; j < s.x.size() && j < s.y.size(); ++j)
             if (std::isfinite(s.x[j]) && std::isfinite(s.y[j])) o << X(s.x[j]) << "," << Y(s.y[j]) << " ";
         o << "\"/>\n";
-        const double ly = T + 14 + 18 * double(i) + 18 * double(hlines.empty() ? 0 : 0);
-        o << "<line x1=\"" << L + W + 10 << "\" y1=\"" << ly + 20 * 0 << "\" x2=\"" << L + W + 30 << "\" y2=\"" << ly
+        const double ly = T + 14 + 18 * double(i);
+        o << "<line x1=\"" << L + W + 10 << "\" y1=\"" << ly << "\" x2=\"" << L + W + 30 << "\" y2=\"" << ly
           << "\" stroke=\"" << col << "\" stroke-width=\"3\"/><text x=\"" << L + W + 35 << "\" y=\"" << ly + 4 << "\">"
           << esc(s.name) << "</text>\n";
     }

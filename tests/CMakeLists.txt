@@ -17,6 +17,7 @@ add_executable(hetnet-tests
   test_hetnet.cpp
   test_commnet.cpp
   test_train.cpp
+  test_io.cpp
 )
 target_link_libraries(hetnet-tests PRIVATE hetnet_catch_main hetnetcore Catch2::Catch2)
 target_compile_definitions(hetnet-tests PRIVATE HETNET_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
