@@ -75,7 +75,7 @@ endif()
 set_target_properties(hetnetcore PROPERTIES OUTPUT_NAME hetnet POSITION_INDEPENDENT_CODE ON)
 
 # ---------------------------------------------------------------- programs
-add_executable(hetnet cli/main.cpp cli/train.cpp)
+add_executable(hetnet cli/main.cpp cli/train.cpp cli/config_file.cpp)
 target_link_libraries(hetnet PRIVATE hetnetcore CLI11::CLI11)
 target_compile_options(hetnet PRIVATE ${HETNET_WARNINGS})
 target_compile_definitions(hetnet PRIVATE HETNET_VERSION="${PROJECT_VERSION}"

@@ -1,6 +1,7 @@
 // hetnet: the command-line program. Each subcommand binds its options onto
 // one struct and calls a plain run_xxx(const Options&); errors become one line
 // on stderr and a non-zero exit.
+#include "cli/config_file.h"
 #include "cli/env_options.h"
 #include "cli/train.h"
 #include "rl/learned_policy.h"
@@ -173,7 +174,9 @@ int main(int argc, char** argv) {
     cli::EnvOptions tr_env;
     auto* train_cmd = app.add_subcommand("train", "train a model with MAHAC; writes config.json, log.csv, "
                                                   "checkpoint.safetensors, curve.svg and eval.json to --out");
-    train_cmd->set_config("--config", "", "read these options from a TOML/INI file (key = value, as the long names)");
+    std::string config_file;  // already spliced into the arguments by expand_config()
+    train_cmd->add_option("--config", config_file,
+                          "read options from this file: 'name = value' lines with the long names; the command line wins");
     tr_env.bind(train_cmd);
     static const std::map<std::string, rl::ModelKind> models = {
         {"hetnet", rl::ModelKind::hetnet}, {"commnet", rl::ModelKind::commnet}, {"ic3net", rl::ModelKind::ic3net}};
@@ -226,7 +229,16 @@ int main(int argc, char** argv) {
     repro_cmd->add_option("--threads", rp.threads, "OpenMP threads (0 = default)")->check(CLI::Range(0, 256));
     repro_cmd->add_option("--eval-episodes", rp.eval_episodes, "evaluation episodes per run")->capture_default_str()->check(CLI::Range(1, env::kEvalSetSize));
 
-    CLI11_PARSE(app, argc, argv);
+    std::vector<std::string> args;
+    try {
+        args = cli::expand_config(argc, argv, "train");
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "hetnet: %s\n", e.what());
+        return 2;
+    }
+    std::vector<char*> cargs;
+    for (std::string& a : args) cargs.push_back(a.data());
+    CLI11_PARSE(app, static_cast<int>(cargs.size()), cargs.data());
     try {
         if (*train_cmd) {
             tc.env = tr_env.config();

@@ -117,8 +117,12 @@ int run_train(const TrainOptions& opt) {
         try {
             e = trainer.epoch();
         } catch (const std::exception& ex) {
-            std::fprintf(stderr, "\ntraining stopped in epoch %d: %s\nthe last good checkpoint is kept: %s\n",
-                         trainer.epochs_done() + 1, ex.what(), ckpt.c_str());
+            if (fs::exists(ckpt))
+                std::fprintf(stderr, "\ntraining stopped in epoch %d: %s; the last good checkpoint is kept: %s\n",
+                             trainer.epochs_done() + 1, ex.what(), ckpt.c_str());
+            else
+                std::fprintf(stderr, "\ntraining stopped in epoch %d: %s; no checkpoint had been written yet\n",
+                             trainer.epochs_done() + 1, ex.what());
             return 1;
         }
         log << csv_row(e) << "\n" << std::flush;

@@ -17,4 +17,16 @@ grep -q '"policy": "hetnet (per-class critic)"' "$tmp/run/eval.json"
 # the same settings and seed give the same log
 "$hetnet" train "${small[@]}" --epochs 2 --out "$tmp/again" >/dev/null
 head -3 "$tmp/run/log.csv" | cmp - "$tmp/again/log.csv"
-echo "train, resume and eval work"
+# --config reads the same options from a file
+printf 'epochs = 1\nbatch = 2\nupdates = 1\nseed = 7\n' >"$tmp/opts.toml"
+"$hetnet" train "${small[@]}" --config "$tmp/opts.toml" --out "$tmp/cfg" >/dev/null
+grep -q '"seed": "7"' "$tmp/cfg/config.json"
+grep -q '"batch": "4"' "$tmp/cfg/config.json"  # the command line's --batch 4 wins over the file's
+[ "$(wc -l <"$tmp/cfg/log.csv")" -eq 2 ]
+# a diverging run stops with a message and a non-zero exit, leaving no half-written file
+if "$hetnet" train "${small[@]}" --epochs 20 --lr 1e4 --grad-clip 1e30 --out "$tmp/nan" 2>"$tmp/nan.err" >/dev/null; then
+    echo "a diverging run should fail"; exit 1
+fi
+grep -q "training stopped in epoch" "$tmp/nan.err"
+! ls "$tmp/nan" | grep -q tmp
+echo "train, resume, config files and eval work"

@@ -1,0 +1,58 @@
+#include "cli/config_file.h"
+
+#include <fstream>
+#include <set>
+#include <stdexcept>
+
+namespace hn::cli {
+namespace {
+
+std::string trim(const std::string& s) {
+    const size_t a = s.find_first_not_of(" \t\r"), b = s.find_last_not_of(" \t\r");
+    return a == std::string::npos ? "" : s.substr(a, b - a + 1);
+}
+
+}  // namespace
+
+std::vector<std::string> expand_config(int argc, char** argv, const std::string& sub) {
+    std::vector<std::string> in(argv, argv + argc), out;
+    bool in_sub = false;
+    std::set<std::string> given;  // long options given on the command line
+    for (const std::string& a : in)
+        if (a.rfind("--", 0) == 0) given.insert(a.substr(0, a.find('=')));
+    for (size_t i = 0; i < in.size(); ++i) {
+        const std::string& a = in[i];
+        if (i > 0 && a == sub) in_sub = true;
+        std::string path;
+        if (in_sub && a == "--config" && i + 1 < in.size()) path = in[++i];
+        else if (in_sub && a.rfind("--config=", 0) == 0) path = a.substr(9);
+        else {
+            out.push_back(a);
+            continue;
+        }
+        std::ifstream f(path);
+        if (!f) throw std::runtime_error("--config: cannot read '" + path + "'");
+        std::string line;
+        for (int n = 1; std::getline(f, line); ++n) {
+            line = trim(line.substr(0, line.find('#')));
+            if (line.empty() || line == "[" + sub + "]") continue;
+            const size_t eq = line.find('=');
+            if (eq == std::string::npos)
+                throw std::runtime_error("--config: " + path + ":" + std::to_string(n) + ": expected 'name = value', got '" +
+                                         line + "'");
+            const std::string key = "--" + trim(line.substr(0, eq));
+            std::string value = trim(line.substr(eq + 1));
+            if (value.size() >= 2 && (value.front() == '"' || value.front() == '\'') && value.back() == value.front())
+                value = value.substr(1, value.size() - 2);
+            if (given.count(key)) continue;  // the command line wins
+            if (value == "true") out.push_back(key);
+            else if (value != "false") {
+                out.push_back(key);
+                out.push_back(value);
+            }
+        }
+    }
+    return out;
+}
+
+}  // namespace hn::cli
