@@ -71,6 +71,11 @@ struct EnvConfig {
 
     // Throws std::invalid_argument naming the bad field and its allowed range.
     void validate() const;
+    // Whether a model built for this config can act in `other`: the same team and observation widths.
+    bool same_shapes(const EnvConfig& other) const {
+        return n_predators == other.n_predators && n_capture == other.n_capture && obs_width(0) == other.obs_width(0) &&
+               obs_width(1) == other.obs_width(1);
+    }
 };
 
 using Cell = std::array<int, 2>;  // (row, col)

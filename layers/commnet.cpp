@@ -57,8 +57,7 @@ const graph::HeteroGraph& CommNetPolicy::graph_for(int B) {
 }
 
 PolicyOutput CommNetPolicy::forward(Tape<float>& tape, const env::VecEnv& env, PolicyMemory& memory) {
-    if (env.config().n_predators != env_.n_predators || env.config().n_capture != env_.n_capture ||
-        env.config().obs_width(0) != env_.obs_width(0) || env.config().obs_width(1) != env_.obs_width(1))
+    if (!env_.same_shapes(env.config()))
         throw std::invalid_argument("CommNet: the environment's team or observation size differs from the model's");
     const int B = env.batch(), C = env_.n_classes(), n = env_.n_agents();
     const graph::HeteroGraph& g = graph_for(B);

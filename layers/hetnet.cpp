@@ -96,8 +96,7 @@ const graph::HeteroGraph& HetNetPolicy::graph_for(const env::VecEnv& env, bool w
 
 PolicyOutput HetNetPolicy::forward(Tape<float>& tape, const env::VecEnv& env, PolicyMemory& memory,
                                    bool with_state_node) {
-    if (env.config().n_predators != env_.n_predators || env.config().n_capture != env_.n_capture ||
-        env.config().obs_width(0) != env_.obs_width(0) || env.config().obs_width(1) != env_.obs_width(1))
+    if (!env_.same_shapes(env.config()))
         throw std::invalid_argument("HetNet: the environment's team or observation size differs from the model's");
     const int B = env.batch(), C = env_.n_classes();
     const graph::HeteroGraph& g = graph_for(env, with_state_node);
