@@ -133,7 +133,8 @@ def main():
                        check=True, stdout=subprocess.DEVNULL)
         with open(ours_json) as f:
             ours = {(r["case"], int(r["threads"])): r for r in json.load(f)["results"] if r["suite"] == "layer"}
-        cases = sorted({c for c, _ in ours})
+        # the layer cases that dumped their graph (the whole-policy rows have none)
+        cases = sorted({c for c, _ in ours if os.path.exists(os.path.join(tmp, c + ".json"))})
         loaded = {c: load_case(os.path.join(tmp, c)) for c in cases}
 
     rows = []
