@@ -16,6 +16,8 @@
 //     +0.05 x (number of agents on the prey), "competitive" +0.05 / that number;
 //   * the episode ends when every agent is done (success) or after max_steps
 //     steps; steps_taken is the number of steps played (max_steps on failure).
+//     This holds in every reward mode (IC3Net's cooperative mode never ends
+//     early; here a team that is all done is finished whatever it is paid).
 // Agent order inside a team: all of class 0, then all of class 1.
 //
 // Observation of agent i, one row: for each cell of its window, in row-major
