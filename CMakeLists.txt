@@ -92,6 +92,10 @@ if(HETNET_BENCH)
   )
   target_link_libraries(hetnet-bench PRIVATE hetnetcore CLI11::CLI11)
   target_compile_options(hetnet-bench PRIVATE ${HETNET_WARNINGS})
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    # the same GCC 12 false positive ("__m512 __Y = __Y" in avx512fintrin.h) in its -Wuninitialized form
+    set_source_files_properties(bench/bench_layer.cpp PROPERTIES COMPILE_OPTIONS -Wno-uninitialized)
+  endif()
 endif()
 
 # ---------------------------------------------------------------- examples (templates for users)

@@ -79,7 +79,7 @@ LoadedModel load_model(const std::string& checkpoint) {
     return m;
 }
 
-int run_train(const TrainOptions& opt) {
+int run_train(const TrainOptions& opt, rl::EvalResult* result) {
     if (opt.threads > 0) omp_set_num_threads(opt.threads);
     const int threads = omp_get_max_threads();
     rl::TrainConfig cfg = opt.cfg;
@@ -147,6 +147,7 @@ int run_train(const TrainOptions& opt) {
     chart.hlines.push_back({"eval", r.avg_steps});
     io::write_file_atomic(dir + "/curve.svg", chart.svg());
     io::write_file_atomic(dir + "/eval.json", r.to_json() + "\n");
+    if (result) *result = r;
     std::printf("%s\nresults in %s: config.json, log.csv, timing.csv, checkpoint.safetensors, curve.svg, eval.json\n",
                 r.summary().c_str(), dir.c_str());
     return 0;
@@ -194,17 +195,10 @@ int run_reproduce(const ReproduceOptions& opt) {
                 for (char& ch : slug)
                     if (!std::isalnum(static_cast<unsigned char>(ch))) ch = '-';
                 t.out = opt.out + "/" + envname + "/" + slug + "/seed" + std::to_string(seed);
-                if (run_train(t) != 0) return 1;
-                std::ifstream f(t.out + "/eval.json");
-                std::stringstream ss;
-                ss << f.rdbuf();
-                const std::string js = ss.str();
-                auto field = [&](const std::string& k) {
-                    const size_t p = js.find("\"" + k + "\": ");
-                    return p == std::string::npos ? NAN : std::atof(js.c_str() + p + k.size() + 4);
-                };
-                table[m.name][envname].reward.push_back(field("avg_reward"));
-                table[m.name][envname].steps.push_back(field("avg_steps"));
+                rl::EvalResult r;
+                if (run_train(t, &r) != 0) return 1;
+                table[m.name][envname].reward.push_back(r.avg_reward);
+                table[m.name][envname].steps.push_back(r.avg_steps);
                 if (seed == 1) chart.series.push_back(read_curve(t.out + "/log.csv", envname + " " + m.name, 1, 3));
             }
     }

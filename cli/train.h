@@ -19,8 +19,8 @@ struct TrainOptions {
 };
 
 // Trains, writing DIR/config.json, log.csv, timing.csv, checkpoint.safetensors,
-// curve.svg and eval.json. Returns the exit code.
-int run_train(const TrainOptions& opt);
+// curve.svg and eval.json. Returns the exit code; the evaluation goes to *result when given.
+int run_train(const TrainOptions& opt, rl::EvalResult* result = nullptr);
 
 // A model restored from a checkpoint file (its configuration is in the file).
 struct LoadedModel {

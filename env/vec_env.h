@@ -49,6 +49,7 @@ public:
     Cell position(int b, int agent) const { return world(b).pos[static_cast<size_t>(agent)]; }
     int time_step(int b) const { return world(b).t; }
     Rng& rng(int b) { return rngs_[static_cast<size_t>(b)]; }
+    const Rng& rng(int b) const { return rngs_[static_cast<size_t>(b)]; }
 
 private:
     void encode(int b);  // writes env b's observation rows

@@ -396,7 +396,7 @@ void Trainer::save_checkpoint(const std::string& path) const {
     meta["env_steps_done"] = std::to_string(env_steps_);
     meta["adam_t"] = std::to_string(adam_.t);
     meta["rng"] = hex_state(rng_);
-    for (int b = 0; b < cfg_.batch; ++b) meta["rng.env." + std::to_string(b)] = hex_state(const_cast<env::VecEnv&>(venv_).rng(b));
+    for (int b = 0; b < cfg_.batch; ++b) meta["rng.env." + std::to_string(b)] = hex_state(venv_.rng(b));
     io::save_safetensors(path, ts, meta);
 }
 
