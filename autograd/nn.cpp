@@ -74,6 +74,14 @@ Var<T> Linear<T>::forward(Tape<T>& tape, const Var<T>& x) const {
     return affine(x, tape.param(*W_), tape.param(*b_));
 }
 
+template <class T>
+Var<T> Linear<T>::forward_sparse(Tape<T>& tape, const Var<T>& x) const {
+    if (x.cols() != W_->value.rows())
+        throw ShapeError("Linear '" + W_->name + "': input " + shape_str(x.value()) + " but the layer takes " +
+                         std::to_string(W_->value.rows()) + " features");
+    return sparse_affine(x, tape.param(*W_), tape.param(*b_));
+}
+
 // ---------------------------------------------------------------- LSTMCell
 template <class T>
 LSTMCell<T>::LSTMCell(ParamStore<T>& store, const std::string& name, Eigen::Index in, Eigen::Index hidden,

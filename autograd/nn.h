@@ -57,6 +57,8 @@ public:
     Linear() = default;
     Linear(ParamStore<T>& store, const std::string& name, Eigen::Index in, Eigen::Index out, Rng& rng);
     Var<T> forward(Tape<T>& tape, const Var<T>& x) const;  // (N, in) -> (N, out)
+    // The same for an x that is mostly zeros (one-hot observations); see sparse_affine.
+    Var<T> forward_sparse(Tape<T>& tape, const Var<T>& x) const;
     Eigen::Index in_features() const { return W_->value.rows(); }
     Eigen::Index out_features() const { return W_->value.cols(); }
     Parameter<T>& weight() const { return *W_; }

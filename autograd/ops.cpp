@@ -109,6 +109,56 @@ Var<T> affine(const Var<T>& x, const Var<T>& W, const Var<T>& b) {
     return out;
 }
 
+template <class T>
+Var<T> sparse_affine(const Var<T>& x, const Var<T>& W, const Var<T>& b) {
+    Tape<T>& t = x.tape();
+    if (x.cols() != W.rows() || b.rows() != 1 || b.cols() != W.cols())
+        fail("sparse_affine", shape_str(x.value()) + " * " + shape_str(W.value()) + " + " + shape_str(b.value()) +
+                                  ": need x (N,K), W (K,M), b (1,M)");
+    Var<T> out = t.push("sparse_affine", [](Tape<T>& t, Node<T>& n) {
+        // x's non-zeros: row i's column indices are idx[aux[i] .. aux[i+1])
+        const Mat<T>& X = t.value(n.in[0]);
+        if (t.needs_grad(n.in[0])) t.accumulate(n.in[0], n.grad * t.value(n.in[1]).transpose());
+        if (t.needs_grad(n.in[1])) {
+            Mat<T>& dW = t.grad_of(n.in[1]);
+            const Eigen::Index M = dW.cols();
+            for (Eigen::Index i = 0; i < X.rows(); ++i) {
+                const T* gi = n.grad.row(i).data();
+                for (int p = n.aux[size_t(i)]; p < n.aux[size_t(i) + 1]; ++p) {
+                    const int k = n.idx[size_t(p)];
+                    const T v = X(i, k);
+                    T* dk = dW.row(k).data();
+#pragma omp simd
+                    for (Eigen::Index m = 0; m < M; ++m) dk[m] += v * gi[m];
+                }
+            }
+        }
+        if (t.needs_grad(n.in[2])) t.accumulate(n.in[2], n.grad.colwise().sum());
+    }, {x, W, b});
+    Node<T>& n = t.node(out.id());
+    const Mat<T>& X = x.value();
+    const Mat<T>& Wv = W.value();
+    const Eigen::Index M = Wv.cols();
+    Mat<T>& y = n.value;
+    y.resize(X.rows(), M);
+    y.rowwise() = b.value().row(0);
+    n.aux.assign(size_t(X.rows()) + 1, 0);
+    for (Eigen::Index i = 0; i < X.rows(); ++i) {  // one pass: find row i's non-zeros and add their W rows
+        const T* xi = X.row(i).data();
+        T* yi = y.row(i).data();
+        for (Eigen::Index k = 0; k < X.cols(); ++k) {
+            const T v = xi[k];
+            if (v == T(0)) continue;
+            n.idx.push_back(int(k));
+            const T* wk = Wv.row(k).data();
+#pragma omp simd
+            for (Eigen::Index m = 0; m < M; ++m) yi[m] += v * wk[m];
+        }
+        n.aux[size_t(i) + 1] = int(n.idx.size());
+    }
+    return out;
+}
+
 // ---------------------------------------------------------------- add / sub / mul
 template <class T>
 Var<T> add(const Var<T>& a, const Var<T>& b) {
@@ -517,6 +567,7 @@ Var<T> detach(const Var<T>& a) {
 #define HN_INSTANTIATE_OPS(T)                                                                     \
     template Var<T> matmul(const Var<T>&, const Var<T>&);                                         \
     template Var<T> affine(const Var<T>&, const Var<T>&, const Var<T>&);                          \
+    template Var<T> sparse_affine(const Var<T>&, const Var<T>&, const Var<T>&);                   \
     template Var<T> add(const Var<T>&, const Var<T>&);                                            \
     template Var<T> sub(const Var<T>&, const Var<T>&);                                            \
     template Var<T> mul(const Var<T>&, const Var<T>&);                                            \

@@ -19,6 +19,9 @@ template <class T> Var<T> matmul(const Var<T>& a, const Var<T>& b);  // (N,K)*(K
 // x W + b in one node (the fused form of add(matmul(x, W), b), which stays
 // its reference in the tests): x (N,K), W (K,M), b (1,M) -> (N,M)
 template <class T> Var<T> affine(const Var<T>& x, const Var<T>& W, const Var<T>& b);
+// The same for an x that is mostly zeros (one-hot observations): the cost is
+// proportional to x's non-zeros, not to N*K. affine is its reference in the tests.
+template <class T> Var<T> sparse_affine(const Var<T>& x, const Var<T>& W, const Var<T>& b);
 template <class T> Var<T> add(const Var<T>& a, const Var<T>& b);     // (N,F) + b, b broadcasts
 template <class T> Var<T> sub(const Var<T>& a, const Var<T>& b);     // (N,F) - b, b broadcasts
 template <class T> Var<T> mul(const Var<T>& a, const Var<T>& b);     // (N,F) .* b, b broadcasts

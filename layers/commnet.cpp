@@ -71,7 +71,7 @@ PolicyOutput CommNetPolicy::forward(Tape<float>& tape, const env::VecEnv& env, P
         rows.push_back(o);
     }
     Var<float> obs = concat_rows(rows);  // (N, width)
-    Var<float> x = encoder_.forward(tape, obs);  // (N, H)
+    Var<float> x = encoder_.forward_sparse(tape, obs);  // (N, H); observations are one-hot rows
     // messages from the previous hidden states, weighted per edge
     Matf w(rel.num_edges(), 1);
     const float base = n > 1 ? float(cfg_.comm_coef) / float(n - 1) : 0.0f;

@@ -104,7 +104,7 @@ PolicyOutput HetNetPolicy::forward(Tape<float>& tape, const env::VecEnv& env, Po
     std::vector<Var<float>> h(size_t(schema_->num_node_types()));
     for (int c = 0; c < C; ++c) {
         // a copy: the env overwrites its observations every step, and backward needs this step's
-        Var<float> x = relu(encoder_[size_t(c)].forward(tape, tape.constant(env.obs(c))));
+        Var<float> x = relu(encoder_[size_t(c)].forward_sparse(tape, tape.constant(env.obs(c))));  // one-hot rows
         memory.lstm[size_t(c)] = lstm_[size_t(c)].forward(tape, x, memory.lstm[size_t(c)]);
         h[size_t(c)] = memory.lstm[size_t(c)].h;
     }

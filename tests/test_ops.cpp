@@ -63,6 +63,27 @@ TEST_CASE("gradcheck: affine, and it equals its composed reference add(matmul(x,
                         "affine: (5x3) * (3x4) + (5x3): need x (N,K), W (K,M), b (1,M)");
 }
 
+TEST_CASE("sparse_affine equals affine on a mostly-zero input, and passes gradcheck", "[ops][grad]") {
+    auto x = rand_param("x", 6, 9, 31), W = rand_param("W", 9, 4, 32), b = rand_param("b", 1, 4, 33);
+    for (Eigen::Index i = 0; i < x.value.size(); ++i)
+        if (i % 3 != 0) x.value.data()[i] = 0.0;  // two thirds zeros
+    x.value.row(2).setZero();                   // and a row with none
+    REQUIRE_GRADCHECK([&](Tape<double>& t) { return sparse_affine(t.param(x), t.param(W), t.param(b)); }, &x, &W, &b);
+    Tape<double> t;
+    Matd R = Matd::Random(6, 4);
+    for (auto* p : {&x, &W, &b}) p->grad.setZero();
+    auto s = sparse_affine(t.param(x), t.param(W), t.param(b));
+    t.backward(s, R);
+    const Matd ys = s.value(), gW = W.grad, gb = b.grad;
+    for (auto* p : {&x, &W, &b}) p->grad.setZero();
+    t.clear();
+    auto d = affine(t.param(x), t.param(W), t.param(b));
+    t.backward(d, R);
+    REQUIRE(ys.isApprox(d.value()));
+    REQUIRE(gW.isApprox(W.grad));
+    REQUIRE(gb.isApprox(b.grad));
+}
+
 TEST_CASE("gradcheck: add, sub, mul with every broadcast shape", "[ops][grad]") {
     auto a = rand_param("a", 3, 4, 1);
     for (auto [r, c] : {std::pair<int, int>{3, 4}, {1, 4}, {3, 1}, {1, 1}}) {
