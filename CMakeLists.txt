@@ -37,6 +37,7 @@ set(HETNET_HEADER_DIRS autograd graph layers rl env io)
 add_library(hetnetcore
   autograd/tape.cpp
   autograd/ops.cpp
+  autograd/ops_activation.cpp
   autograd/nn.cpp
   autograd/optim.cpp
   graph/schema.cpp

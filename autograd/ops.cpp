@@ -1,20 +1,16 @@
 // autograd/ops.cpp — every op: checks, forward, and its backward beside it.
 #include "autograd/ops.h"
+#include "autograd/ops_detail.h"
 
 #include <cmath>
 #include <string>
 
 namespace hn {
+using detail::fail;
+using detail::value_of;
+
 namespace {
 
-template <class T>
-Mat<T>& value_of(const Var<T>& v) {
-    return v.tape().node(v.id()).value;
-}
-
-[[noreturn]] void fail(const char* op, const std::string& what) {
-    throw ShapeError(std::string(op) + ": " + what);
-}
 
 template <class T>
 void check_broadcast(const char* op, const Var<T>& a, const Var<T>& b) {
@@ -220,157 +216,6 @@ Var<T> add_scalar(const Var<T>& a, T s) {
     return out;
 }
 
-// ---------------------------------------------------------------- activations
-namespace {
-// out[i] = f(in[i]), a plain loop the compiler vectorises (Eigen's select()
-// with a comparison does not, and branches on random signs mispredict).
-template <class T, class F>
-void map_into(Mat<T>& out, const Mat<T>& in, F f) {
-    out.resize(in.rows(), in.cols());
-    const T* x = in.data();
-    T* y = out.data();
-    const Eigen::Index n = in.size();
-#pragma omp simd
-    for (Eigen::Index i = 0; i < n; ++i) y[i] = f(x[i]);
-}
-
-// dL/d(input) (=|+=) f(g[i], x[i], y[i]) for an elementwise op.
-template <class T, class F>
-void accumulate_map(Tape<T>& t, Node<T>& n, F f) {
-    bool fresh;
-    Mat<T>& d = t.grad_slot(n.in[0], fresh);
-    const T* g = n.grad.data();
-    const T* x = t.value(n.in[0]).data();
-    const T* y = n.value.data();
-    T* o = d.data();
-    const Eigen::Index m = d.size();
-    if (fresh) {
-#pragma omp simd
-        for (Eigen::Index i = 0; i < m; ++i) o[i] = f(g[i], x[i], y[i]);
-    } else {
-#pragma omp simd
-        for (Eigen::Index i = 0; i < m; ++i) o[i] += f(g[i], x[i], y[i]);
-    }
-}
-}  // namespace
-
-template <class T>
-Var<T> relu(const Var<T>& a) {
-    Tape<T>& t = a.tape();
-    Var<T> out = t.push("relu", [](Tape<T>& t, Node<T>& n) {
-        accumulate_map(t, n, [](T g, T x, T) { return x > T(0) ? g : T(0); });
-    }, {a});
-    map_into(value_of(out), a.value(), [](T x) { return x > T(0) ? x : T(0); });
-    return out;
-}
-
-template <class T>
-Var<T> leaky_relu(const Var<T>& a, T slope) {
-    Tape<T>& t = a.tape();
-    Var<T> out = t.push("leaky_relu", [](Tape<T>& t, Node<T>& n) {
-        const T s = n.s0;
-        accumulate_map(t, n, [s](T g, T x, T) { return x > T(0) ? g : s * g; });
-    }, {a});
-    t.node(out.id()).s0 = slope;
-    map_into(value_of(out), a.value(), [slope](T x) { return x > T(0) ? x : slope * x; });
-    return out;
-}
-
-template <class T>
-Var<T> elu(const Var<T>& a, T alpha) {
-    Tape<T>& t = a.tape();
-    Var<T> out = t.push("elu", [](Tape<T>& t, Node<T>& n) {
-        // d/dx = 1 for x > 0, alpha * e^x = y + alpha otherwise
-        const T al = n.s0;
-        accumulate_map(t, n, [al](T g, T x, T y) { return x > T(0) ? g : g * (y + al); });
-    }, {a});
-    t.node(out.id()).s0 = alpha;
-    value_of(out) = a.value().array().exp();  // vectorised exp, then the select in a plain loop
-    Mat<T>& y = value_of(out);
-    const T* x = a.value().data();
-    T* o = y.data();
-    for (Eigen::Index i = 0; i < y.size(); ++i) o[i] = x[i] > T(0) ? x[i] : alpha * (o[i] - T(1));
-    return out;
-}
-
-template <class T>
-Var<T> tanh(const Var<T>& a) {
-    Tape<T>& t = a.tape();
-    Var<T> out = t.push("tanh", [](Tape<T>& t, Node<T>& n) {
-        t.accumulate(n.in[0], n.grad.array() * (T(1) - n.value.array().square()));
-    }, {a});
-    value_of(out) = a.value().array().tanh();
-    return out;
-}
-
-template <class T>
-Var<T> sigmoid(const Var<T>& a) {
-    Tape<T>& t = a.tape();
-    Var<T> out = t.push("sigmoid", [](Tape<T>& t, Node<T>& n) {
-        t.accumulate(n.in[0], n.grad.array() * n.value.array() * (T(1) - n.value.array()));
-    }, {a});
-    value_of(out) = (T(1) + (-a.value().array()).exp()).inverse();
-    return out;
-}
-
-template <class T>
-Var<T> exp(const Var<T>& a) {
-    Tape<T>& t = a.tape();
-    Var<T> out = t.push("exp", [](Tape<T>& t, Node<T>& n) {
-        t.accumulate(n.in[0], n.grad.array() * n.value.array());
-    }, {a});
-    value_of(out) = a.value().array().exp();
-    return out;
-}
-
-template <class T>
-Var<T> log(const Var<T>& a) {
-    Tape<T>& t = a.tape();
-    Var<T> out = t.push("log", [](Tape<T>& t, Node<T>& n) {
-        t.accumulate(n.in[0], n.grad.array() / t.value(n.in[0]).array());
-    }, {a});
-    value_of(out) = a.value().array().log();
-    return out;
-}
-
-// ---------------------------------------------------------------- row-wise softmax
-template <class T>
-Var<T> softmax_rows(const Var<T>& a) {
-    Tape<T>& t = a.tape();
-    Var<T> out = t.push("softmax_rows", [](Tape<T>& t, Node<T>& n) {
-        // dx = y .* (g - <g, y>_row)
-        const Mat<T>& y = n.value;
-        t.accumulate(n.in[0], y.array() * (n.grad.colwise() - n.grad.cwiseProduct(y).rowwise().sum()).array());
-    }, {a});
-    Mat<T>& y = value_of(out);
-    y = a.value();
-    if (y.cols() > 0)
-        for (Eigen::Index r = 0; r < y.rows(); ++r) {
-            auto row = y.row(r).array();
-            row = (row - row.maxCoeff()).exp();
-            row /= row.sum();
-        }
-    return out;
-}
-
-template <class T>
-Var<T> log_softmax_rows(const Var<T>& a) {
-    Tape<T>& t = a.tape();
-    Var<T> out = t.push("log_softmax_rows", [](Tape<T>& t, Node<T>& n) {
-        // dx = g - softmax(x) * sum_row(g)
-        t.accumulate(n.in[0], n.grad.array() - n.value.array().exp().colwise() * n.grad.rowwise().sum().array());
-    }, {a});
-    Mat<T>& y = value_of(out);
-    y = a.value();
-    if (y.cols() > 0)
-        for (Eigen::Index r = 0; r < y.rows(); ++r) {
-            auto row = y.row(r).array();
-            T m = row.maxCoeff();
-            row -= m + std::log((row - m).exp().sum());
-        }
-    return out;
-}
-
 // ---------------------------------------------------------------- reductions
 template <class T>
 Var<T> sum(const Var<T>& a) {
@@ -573,15 +418,6 @@ Var<T> detach(const Var<T>& a) {
     template Var<T> mul(const Var<T>&, const Var<T>&);                                            \
     template Var<T> scale(const Var<T>&, T);                                                      \
     template Var<T> add_scalar(const Var<T>&, T);                                                 \
-    template Var<T> relu(const Var<T>&);                                                          \
-    template Var<T> leaky_relu(const Var<T>&, T);                                                 \
-    template Var<T> elu(const Var<T>&, T);                                                        \
-    template Var<T> tanh(const Var<T>&);                                                          \
-    template Var<T> sigmoid(const Var<T>&);                                                       \
-    template Var<T> exp(const Var<T>&);                                                           \
-    template Var<T> log(const Var<T>&);                                                           \
-    template Var<T> softmax_rows(const Var<T>&);                                                  \
-    template Var<T> log_softmax_rows(const Var<T>&);                                              \
     template Var<T> sum(const Var<T>&);                                                           \
     template Var<T> mean(const Var<T>&);                                                          \
     template Var<T> sum_rows(const Var<T>&);                                                      \

@@ -1,11 +1,15 @@
 // graph/message_passing.cpp — the fused kernels, forward and backward together.
 #include "graph/message_passing.h"
 
+#include "autograd/ops_detail.h"
+
 #include <algorithm>
 #include <limits>
 #include <string>
 
 namespace hn::graph {
+using detail::fail;
+
 namespace {
 
 // Below this much work (rows x columns) a loop runs on one thread: the
@@ -17,7 +21,6 @@ const HeteroGraph& graph_of(const Node<T>& n) {
     return *static_cast<const HeteroGraph*>(n.ctx);
 }
 
-[[noreturn]] void fail(const char* op, const std::string& what) { throw ShapeError(std::string(op) + ": " + what); }
 
 void check_rel(const char* op, const HeteroGraph& g, int r) {
     if (r < 0 || r >= g.schema().num_edge_types())
