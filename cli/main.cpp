@@ -62,18 +62,35 @@ struct EvalOptions {
     bool json_stdout = false;
 };
 
+// The policy a subcommand plays: a trained model from its checkpoint (its
+// environment comes with it), or a reference policy on the chosen environment.
+struct ChosenPolicy {
+    cli::LoadedModel model;
+    std::unique_ptr<env::Policy> policy;
+    env::EnvConfig env;
+    std::string env_name;
+};
+
+ChosenPolicy choose_policy(const std::string& checkpoint, bool greedy, uint64_t seed, const cli::EnvOptions& env,
+                           RefPolicy ref) {
+    ChosenPolicy c;
+    if (!checkpoint.empty()) {
+        c.model = cli::load_model(checkpoint);
+        c.env = c.model.cfg.env;
+        c.env_name = c.model.cfg.env_name;
+        c.policy = std::make_unique<rl::LearnedPolicy>(*c.model.model, seed, greedy);
+    } else {
+        c.env = env.config();
+        c.env_name = rl::preset_name(c.env);
+        c.policy = make_policy(ref);
+    }
+    return c;
+}
+
 int run_eval(const EvalOptions& opt) {
     set_threads(opt.threads);
-    rl::EvalResult r;
-    if (!opt.checkpoint.empty()) {
-        cli::LoadedModel m = cli::load_model(opt.checkpoint);
-        rl::LearnedPolicy policy(*m.model, opt.seed, opt.greedy);
-        r = rl::evaluate(m.cfg.env, policy, opt.episodes, opt.seed, m.cfg.env_name);
-    } else {
-        const env::EnvConfig cfg = opt.env.config();
-        auto policy = make_policy(opt.policy);
-        r = rl::evaluate(cfg, *policy, opt.episodes, opt.seed, rl::preset_name(cfg));
-    }
+    ChosenPolicy c = choose_policy(opt.checkpoint, opt.greedy, opt.seed, opt.env, opt.policy);
+    const rl::EvalResult r = rl::evaluate(c.env, *c.policy, opt.episodes, opt.seed, c.env_name);
     if (opt.json_stdout)
         std::printf("%s\n", r.to_json().c_str());
     else
@@ -93,21 +110,11 @@ struct RenderOptions {
 };
 
 int run_render(const RenderOptions& opt) {
-    cli::LoadedModel m;
-    std::unique_ptr<env::Policy> policy;
-    env::EnvConfig cfg;
-    if (!opt.checkpoint.empty()) {
-        m = cli::load_model(opt.checkpoint);
-        cfg = m.cfg.env;
-        policy = std::make_unique<rl::LearnedPolicy>(*m.model, opt.seed, opt.greedy);
-    } else {
-        cfg = opt.env.config();
-        policy = make_policy(opt.policy);
-    }
-    const auto starts = env::eval_starts(cfg, opt.episode + 1);
-    env::EpisodeRecord rec = env::record_episode(cfg, starts.back(), *policy, opt.seed);
-    std::printf("%s policy, evaluation episode %d (%s)\n\n", policy->name().c_str(), opt.episode,
-                rl::preset_name(cfg).c_str());
+    ChosenPolicy c = choose_policy(opt.checkpoint, opt.greedy, opt.seed, opt.env, opt.policy);
+    const auto starts = env::eval_starts(c.env, opt.episode + 1);
+    env::EpisodeRecord rec = env::record_episode(c.env, starts.back(), *c.policy, opt.seed);
+    std::printf("%s policy, evaluation episode %d (%s)\n\n", c.policy->name().c_str(), opt.episode,
+                c.env_name.c_str());
     env::render_episode(rec, std::cout);
     return 0;
 }
