@@ -25,7 +25,8 @@ int main() {
     Rng rng(7);
     // ---- the data
     auto schema = std::make_shared<graph::Schema>();
-    const int paper = schema->add_node_type("paper"), author = schema->add_node_type("author");
+    const int paper = schema->add_node_type("paper");
+    schema->add_node_type("author");
     const int writes = schema->add_edge_type("author", "writes", "paper");
     const int written_by = schema->add_edge_type("paper", "written_by", "author");
     const int cites = schema->add_edge_type("paper", "cites", "paper");
@@ -98,7 +99,6 @@ int main() {
                         accuracy(lp.value(), train), test_acc);
         }
     }
-    (void)author;
     std::printf("held-out accuracy %.3f (chance %.3f)\n", test_acc, 1.0 / topics);
     return test_acc >= 0.8 ? 0 : 1;
 }

@@ -23,14 +23,16 @@ std::string hex_state(const Rng& r) {
 void set_hex_state(Rng& r, const std::string& text) {
     Rng::State s{};
     std::istringstream is(text);
-    char sep;
+    char sep[5] = {};
     int spare_flag = 0;
-    is >> std::hex >> s.s[0] >> sep >> s.s[1] >> sep >> s.s[2] >> sep >> s.s[3] >> sep >> spare_flag >> sep;
+    is >> std::hex >> s.s[0] >> sep[0] >> s.s[1] >> sep[1] >> s.s[2] >> sep[2] >> s.s[3] >> sep[3] >> spare_flag >> sep[4];
     std::string rest;
     is >> rest;
-    s.spare = std::strtod(rest.c_str(), nullptr);
+    char* end = nullptr;
+    s.spare = std::strtod(rest.c_str(), &end);
+    const bool ok = !is.fail() && std::string(sep, 5) == ":::::" && !rest.empty() && *end == '\0';
+    if (!ok) throw std::runtime_error("checkpoint: malformed random-generator state '" + text + "'");
     s.has_spare = spare_flag != 0;
-    if (!is && !is.eof()) throw std::runtime_error("checkpoint: malformed random-generator state '" + text + "'");
     r.set_state(s);
 }
 

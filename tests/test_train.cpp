@@ -1,6 +1,7 @@
 // MAHAC training: it learns, it is reproducible, and resume is exact.
 #include "rl/evaluate.h"
 #include "rl/learned_policy.h"
+#include "io/safetensors.h"
 #include "rl/mahac.h"
 
 #include <catch2/catch.hpp>
@@ -75,11 +76,11 @@ TEST_CASE("the same seed gives the same run, a different seed another", "[train]
         other.seed = 6;
         Trainer c(other);
         for (int e = 0; e < 2; ++e) {
-            EpochStats sa = a.epoch(), sb = b.epoch(), sc = c.epoch();
+            EpochStats sa = a.epoch(), sb = b.epoch();
+            c.epoch();
             REQUIRE(sa.mean.avg_steps == sb.mean.avg_steps);
             REQUIRE(sa.mean.policy_loss == sb.mean.policy_loss);
             REQUIRE(sa.env_steps == sb.env_steps);
-            (void)sc;
         }
         REQUIRE(same_params(a.model().params(), b.model().params()));
         REQUIRE_FALSE(same_params(a.model().params(), c.model().params()));
@@ -120,4 +121,17 @@ TEST_CASE("the training configuration round-trips through checkpoint metadata", 
     REQUIRE(d.to_metadata() == c.to_metadata());
     REQUIRE(d.lr == c.lr);
     REQUIRE(d.env.dim == 3);
+}
+
+TEST_CASE("a checkpoint whose random-generator state is malformed is refused", "[train][checkpoint][errors]") {
+    const TrainConfig cfg = tiny();
+    Trainer t(cfg);
+    const std::string path = (std::filesystem::temp_directory_path() / "hetnet-test-badrng.safetensors").string();
+    t.save_checkpoint(path);
+    io::SafetensorsFile f = io::load_safetensors(path);
+    f.metadata["rng"] = "12:34:zz";
+    io::save_safetensors(path, f.tensors, f.metadata);
+    Trainer u(cfg);
+    REQUIRE_THROWS_WITH(u.load_checkpoint(path), Catch::Contains("malformed random-generator state"));
+    std::remove(path.c_str());
 }
