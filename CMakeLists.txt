@@ -33,6 +33,12 @@ if(HETNET_SANITIZE)
 endif()
 
 # ---------------------------------------------------------------- the library
+# The published evaluation starts, compiled in (env/eval_set.h).
+file(READ env/eval_sets/published_pcp_5x5.csv HETNET_PUBLISHED_PCP)
+file(READ env/eval_sets/published_pp_5x5.csv HETNET_PUBLISHED_PP)
+configure_file(env/published_starts.cpp.in published_starts.cpp @ONLY)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS
+  env/eval_sets/published_pcp_5x5.csv env/eval_sets/published_pp_5x5.csv)
 set(HETNET_HEADER_DIRS autograd graph layers rl env io)
 add_library(hetnetcore
   autograd/tape.cpp
@@ -61,6 +67,7 @@ add_library(hetnetcore
   rl/model.cpp
   rl/mahac.cpp
   rl/learned_policy.cpp
+  ${CMAKE_CURRENT_BINARY_DIR}/published_starts.cpp
 )
 add_library(HetNet::core ALIAS hetnetcore)
 target_include_directories(hetnetcore PUBLIC
@@ -76,7 +83,7 @@ endif()
 set_target_properties(hetnetcore PROPERTIES OUTPUT_NAME hetnet POSITION_INDEPENDENT_CODE ON)
 
 # ---------------------------------------------------------------- programs
-add_executable(hetnet cli/main.cpp cli/train.cpp cli/config_file.cpp)
+add_executable(hetnet cli/main.cpp cli/train.cpp cli/reproduce.cpp cli/config_file.cpp)
 target_link_libraries(hetnet PRIVATE hetnetcore CLI11::CLI11)
 target_compile_options(hetnet PRIVATE ${HETNET_WARNINGS})
 target_compile_definitions(hetnet PRIVATE HETNET_VERSION="${PROJECT_VERSION}"
@@ -90,6 +97,7 @@ if(HETNET_BENCH)
     bench/bench_env.cpp
     bench/bench_aggregation.cpp
     bench/bench_layer.cpp
+    bench/bench_train.cpp
   )
   target_link_libraries(hetnet-bench PRIVATE hetnetcore CLI11::CLI11)
   target_compile_options(hetnet-bench PRIVATE ${HETNET_WARNINGS})

@@ -29,6 +29,7 @@ void run_autograd_suite(Report& report, const BenchOptions& opt);
 void run_env_suite(Report& report, const BenchOptions& opt);
 void run_aggregation_suite(Report& report, const BenchOptions& opt);
 void run_layer_suite(Report& report, const BenchOptions& opt);
+void run_train_suite(Report& report, const BenchOptions& opt);
 
 inline const std::vector<Suite>& all_suites() {
     static const std::vector<Suite> suites = {
@@ -37,6 +38,9 @@ inline const std::vector<Suite>& all_suites() {
         {"aggregation", "fused per-edge-type u_mul_e_sum: edges/s and GB/s against STREAM triad", run_aggregation_suite},
         {"layer", "one HetGAT layer forward + backward: 3 types x 20k nodes, and 500 batched PCP teams", run_layer_suite},
         {"env", "environment throughput: B = 512 worlds stepped together, random actions", run_env_suite},
+        {"train", "the whole training update (learning included), per phase, every model, vision 0 and 2, "
+                  "both rollout kinds; GEMM FLOPs per env-step against a measured GEMM peak",
+         run_train_suite},
     };
     return suites;
 }

@@ -29,7 +29,7 @@ struct EnvOptions {
                                                                      {"competitive", env::RewardMode::competitive}};
         add_enum(a, "--env", preset, presets, "environment preset: pp (3 predators) or pcp (2 predators + 1 capture agent)");
         a->add_option("--dim", overrides.dim, "grid side (default 5)");
-        a->add_option("--vision", overrides.vision, "predators' vision radius (default 2)");
+        a->add_option("--vision", overrides.vision, "predators' vision radius (default 0, the paper's; 2 is the easy variant: a predator sees nearly all of 5x5)");
         a->add_option("--predators", overrides.n_predators, "number of predators (class P)");
         a->add_option("--capture", overrides.n_capture, "number of capture agents (class A)");
         a->add_option("--max-steps", overrides.max_steps, "episode length limit (default 80)");

@@ -23,11 +23,13 @@ namespace {
 
 using namespace hn;
 
-enum class RefPolicy { oracle, random };
-const std::map<std::string, RefPolicy> kPolicies = {{"oracle", RefPolicy::oracle}, {"random", RefPolicy::random}};
+enum class RefPolicy { oracle, search, random };
+const std::map<std::string, RefPolicy> kPolicies = {
+    {"oracle", RefPolicy::oracle}, {"search", RefPolicy::search}, {"random", RefPolicy::random}};
 
 std::unique_ptr<env::Policy> make_policy(RefPolicy p) {
     if (p == RefPolicy::oracle) return std::make_unique<env::OraclePolicy>();
+    if (p == RefPolicy::search) return std::make_unique<env::SearchPolicy>();
     return std::make_unique<env::RandomPolicy>();
 }
 
@@ -55,7 +57,8 @@ struct EvalOptions {
     std::string checkpoint;
     bool greedy = false;
     RefPolicy policy = RefPolicy::oracle;
-    int episodes = 100;
+    int episodes = 0;  // 0: 100 of ours, or all of another set
+    std::string starts = "ours";
     uint64_t seed = 1;
     int threads = 0;
     std::string json_path;
@@ -90,7 +93,8 @@ ChosenPolicy choose_policy(const std::string& checkpoint, bool greedy, uint64_t 
 int run_eval(const EvalOptions& opt) {
     set_threads(opt.threads);
     ChosenPolicy c = choose_policy(opt.checkpoint, opt.greedy, opt.seed, opt.env, opt.policy);
-    const rl::EvalResult r = rl::evaluate(c.env, *c.policy, opt.episodes, opt.seed, c.env_name);
+    const auto starts = env::load_starts(opt.starts, c.env, opt.episodes);
+    const rl::EvalResult r = rl::evaluate(c.env, *c.policy, starts, opt.seed, c.env_name, opt.starts);
     if (opt.json_stdout)
         std::printf("%s\n", r.to_json().c_str());
     else
@@ -106,15 +110,16 @@ struct RenderOptions {
     bool greedy = false;
     RefPolicy policy = RefPolicy::oracle;
     int episode = 0;
+    std::string starts = "ours";
     uint64_t seed = 1;
 };
 
 int run_render(const RenderOptions& opt) {
     ChosenPolicy c = choose_policy(opt.checkpoint, opt.greedy, opt.seed, opt.env, opt.policy);
-    const auto starts = env::eval_starts(c.env, opt.episode + 1);
+    const auto starts = env::load_starts(opt.starts, c.env, opt.episode + 1);
     env::EpisodeRecord rec = env::record_episode(c.env, starts.back(), *c.policy, opt.seed);
-    std::printf("%s policy, evaluation episode %d (%s)\n\n", c.policy->name().c_str(), opt.episode,
-                c.env_name.c_str());
+    std::printf("%s policy, evaluation episode %d of %s starts (%s)\n\n", c.policy->name().c_str(), opt.episode,
+                opt.starts.c_str(), c.env_name.c_str());
     env::render_episode(rec, std::cout);
     return 0;
 }
@@ -136,6 +141,38 @@ int run_eval_set(const EvalSetOptions& opt) {
     return 0;
 }
 
+// The training recipe's options, shared by train and reproduce.
+void bind_recipe(CLI::App* app, rl::TrainConfig& cfg) {
+    static const std::map<std::string, rl::OptimizerKind> optims = {{"adam", rl::OptimizerKind::adam},
+                                                                    {"rmsprop", rl::OptimizerKind::rmsprop}};
+    app->add_option("--epochs", cfg.epochs, "epochs (each --updates updates)")->capture_default_str()->check(CLI::Range(1, 1000000));
+    app->add_option("--updates", cfg.updates_per_epoch, "updates per epoch")->capture_default_str()->check(CLI::Range(1, 100000));
+    app->add_option("--batch", cfg.batch, "worlds per update, played together")->capture_default_str()->check(CLI::Range(1, 100000));
+    static const std::map<std::string, rl::RolloutKind> rollouts = {{"segments", rl::RolloutKind::segments},
+                                                                    {"episodes", rl::RolloutKind::episodes}};
+    cli::add_enum(app, "--rollout", cfg.rollout, rollouts,
+                  "segments (--segment steps per world, finished worlds restart at once) or episodes (one whole "
+                  "episode per world; the batch waits for its longest)");
+    app->add_option("--segment", cfg.segment, "steps per world per update (segments rollouts; 0 = the episode limit, which makes every update hold each world's whole first episode)")->capture_default_str()->check(CLI::Range(0, 100000));
+    app->add_flag("--lr-decay", cfg.lr_decay, "decay the learning rate linearly to 0 over the run");
+    cli::add_enum(app, "--optimizer", cfg.optimizer, optims, "adam or rmsprop (alpha 0.97, eps 1e-6)");
+    app->add_option("--lr", cfg.lr, "learning rate")->capture_default_str()->check(CLI::PositiveNumber);
+    app->add_option("--gamma", cfg.gamma, "discount")->capture_default_str()->check(CLI::Range(0.0, 1.0));
+    app->add_option("--lambda", cfg.gae_lambda, "GAE lambda (1 = Monte-Carlo returns, the baselines' published loss)")
+        ->capture_default_str()->check(CLI::Range(0.0, 1.0));
+    app->add_option("--policy-coef", cfg.policy_coef, "weight of the policy loss")->capture_default_str();
+    app->add_option("--value-coef", cfg.value_coef, "weight of the value loss (the baselines' published loss: 0.01)")->capture_default_str();
+    app->add_option("--entropy-coef", cfg.entropy_coef, "weight of the entropy bonus")->capture_default_str();
+    app->add_option("--grad-clip", cfg.grad_clip, "global gradient-norm clip")->capture_default_str()->check(CLI::PositiveNumber);
+    app->add_option("--detach-every", cfg.detach_every, "truncate backprop through the LSTMs every k steps")
+        ->capture_default_str()->check(CLI::Range(1, 100000));
+    app->add_option("--checkpoint-every", cfg.checkpoint_every, "epochs between checkpoints")->capture_default_str()->check(CLI::Range(1, 1000000));
+    app->add_option("--layers", cfg.model.hetnet.layers, "HetGAT layers: 2 or 3")->capture_default_str()->check(CLI::Range(2, 3));
+    app->add_option("--hidden", cfg.model.hetnet.encoder_hidden, "encoder / LSTM width (HetNet)")->capture_default_str()->check(CLI::Range(1, 4096));
+    app->add_option("--heads", cfg.model.hetnet.heads, "attention heads")->capture_default_str()->check(CLI::Range(1, 64));
+    app->add_option("--head-dim", cfg.model.hetnet.head_dim, "width of one head in hidden layers")->capture_default_str()->check(CLI::Range(1, 1024));
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -149,13 +186,15 @@ int main(int argc, char** argv) {
     EvalOptions ev;
     auto* eval_cmd = app.add_subcommand("eval", "evaluate a policy on the fixed evaluation episodes");
     ev.env.bind(eval_cmd);
-    cli::add_enum(eval_cmd, "--policy", ev.policy, kPolicies, "reference policy: oracle or random");
+    cli::add_enum(eval_cmd, "--policy", ev.policy, kPolicies, "reference policy: oracle (knows the prey's cell), search (perfect communication, simple plan) or random");
     auto* ev_ck = eval_cmd->add_option("--checkpoint", ev.checkpoint, "evaluate this trained model (its env is in the file)")
                       ->check(CLI::ExistingFile);
     eval_cmd->add_flag("--greedy", ev.greedy, "take each agent's most likely action instead of sampling");
     ev_ck->excludes("--policy");
-    eval_cmd->add_option("--episodes", ev.episodes, "evaluation episodes (1..1000)")->capture_default_str()
-        ->check(CLI::Range(1, env::kEvalSetSize));
+    eval_cmd->add_option("--episodes", ev.episodes, "evaluation episodes (default: 100 of ours, or all of another set)")
+        ->check(CLI::Range(1, 1000000));
+    eval_cmd->add_option("--starts", ev.starts, "start set: ours, published (the official code's 100 5x5 starts) or a CSV file "
+                                                "in the layout of env/eval_sets/")->capture_default_str();
     eval_cmd->add_option("--seed", ev.seed, "seed of the policy's action sampling")->capture_default_str();
     eval_cmd->add_option("--threads", ev.threads, "OpenMP threads (0 = default)")->check(CLI::Range(0, 256));
     eval_cmd->add_option("--json-out", ev.json_path, "also write the result as JSON to this file");
@@ -164,11 +203,12 @@ int main(int argc, char** argv) {
     RenderOptions rd;
     auto* render_cmd = app.add_subcommand("render", "play one evaluation episode and draw it in the terminal");
     rd.env.bind(render_cmd);
-    cli::add_enum(render_cmd, "--policy", rd.policy, kPolicies, "reference policy: oracle or random");
+    cli::add_enum(render_cmd, "--policy", rd.policy, kPolicies, "reference policy: oracle (knows the prey's cell), search (perfect communication, simple plan) or random");
     render_cmd->add_option("--checkpoint", rd.checkpoint, "play this trained model")->check(CLI::ExistingFile)->excludes("--policy");
     render_cmd->add_flag("--greedy", rd.greedy, "take each agent's most likely action instead of sampling");
-    render_cmd->add_option("--episode", rd.episode, "which evaluation episode (0..999)")->capture_default_str()
-        ->check(CLI::Range(0, env::kEvalSetSize - 1));
+    render_cmd->add_option("--episode", rd.episode, "which episode of the start set (from 0)")->capture_default_str()
+        ->check(CLI::Range(0, 1000000));
+    render_cmd->add_option("--starts", rd.starts, "start set: ours, published or a CSV file")->capture_default_str();
     render_cmd->add_option("--seed", rd.seed, "seed of the policy's action sampling")->capture_default_str();
 
     EvalSetOptions es;
@@ -190,8 +230,6 @@ int main(int argc, char** argv) {
     static const std::map<std::string, layers::CriticKind> critics = {{"centralized", layers::CriticKind::centralized},
                                                                       {"per-class", layers::CriticKind::per_class},
                                                                       {"per-agent", layers::CriticKind::per_agent}};
-    static const std::map<std::string, rl::OptimizerKind> optims = {{"adam", rl::OptimizerKind::adam},
-                                                                    {"rmsprop", rl::OptimizerKind::rmsprop}};
     rl::TrainConfig& tc = tr.cfg;
     cli::add_enum(train_cmd, "--model", tc.model.kind, models, "hetnet, commnet or ic3net");
     cli::add_enum(train_cmd, "--critic", tc.model.hetnet.critic, critics, "HetNet's critic: centralized, per-class or per-agent");
@@ -199,42 +237,34 @@ int main(int argc, char** argv) {
     train_cmd->add_option("--out", tr.out, "run directory (must not exist or be empty)");
     train_cmd->add_option("--resume", tr.resume, "continue the run in this directory from its last checkpoint")
         ->excludes("--out");
-    train_cmd->add_option("--epochs", tc.epochs, "epochs (each --updates updates)")->capture_default_str()->check(CLI::Range(1, 1000000));
-    train_cmd->add_option("--updates", tc.updates_per_epoch, "updates per epoch")->capture_default_str()->check(CLI::Range(1, 100000));
-    train_cmd->add_option("--batch", tc.batch, "episodes per update, played together")->capture_default_str()->check(CLI::Range(1, 100000));
-    cli::add_enum(train_cmd, "--optimizer", tc.optimizer, optims, "adam or rmsprop (alpha 0.97, eps 1e-6)");
-    train_cmd->add_option("--lr", tc.lr, "learning rate")->capture_default_str()->check(CLI::PositiveNumber);
-    train_cmd->add_option("--gamma", tc.gamma, "discount")->capture_default_str()->check(CLI::Range(0.0, 1.0));
-    train_cmd->add_option("--lambda", tc.gae_lambda, "GAE lambda (1 = Monte-Carlo; baselines default to 1)")
-        ->capture_default_str()->check(CLI::Range(0.0, 1.0));
-    train_cmd->add_option("--policy-coef", tc.policy_coef, "weight of the policy loss")->capture_default_str();
-    train_cmd->add_option("--value-coef", tc.value_coef, "weight of the value loss (baselines default to 0.01)")->capture_default_str();
-    train_cmd->add_option("--entropy-coef", tc.entropy_coef, "weight of the entropy bonus")->capture_default_str();
-    train_cmd->add_option("--grad-clip", tc.grad_clip, "global gradient-norm clip")->capture_default_str()->check(CLI::PositiveNumber);
-    train_cmd->add_option("--detach-every", tc.detach_every, "truncate backprop through the LSTMs every k steps")
-        ->capture_default_str()->check(CLI::Range(1, 100000));
-    train_cmd->add_option("--checkpoint-every", tc.checkpoint_every, "epochs between checkpoints")->capture_default_str()->check(CLI::Range(1, 1000000));
-    train_cmd->add_option("--layers", tc.model.hetnet.layers, "HetGAT layers: 2 or 3")->capture_default_str()->check(CLI::Range(2, 3));
-    train_cmd->add_option("--hidden", tc.model.hetnet.encoder_hidden, "encoder / LSTM width (HetNet)")->capture_default_str()->check(CLI::Range(1, 4096));
-    train_cmd->add_option("--heads", tc.model.hetnet.heads, "attention heads")->capture_default_str()->check(CLI::Range(1, 64));
-    train_cmd->add_option("--head-dim", tc.model.hetnet.head_dim, "width of one head in hidden layers")->capture_default_str()->check(CLI::Range(1, 1024));
+    bind_recipe(train_cmd, tc);
     train_cmd->add_option("--comm-range", tc.model.hetnet.comm_range, "communication range in cells (< 0: everyone)")->capture_default_str();
-    train_cmd->add_option("--threads", tr.threads, "OpenMP threads (0 = default)")->check(CLI::Range(0, 256));
-    train_cmd->add_option("--eval-episodes", tr.eval_episodes, "evaluation episodes at the end")->capture_default_str()->check(CLI::Range(1, env::kEvalSetSize));
+    train_cmd->add_flag("--no-comm{false}", tc.model.hetnet.comm,
+                        "HetNet without agent-to-agent edges (the ablation: each agent hears only itself)");
+    train_cmd->add_option("--threads", tr.threads, "threads: the batch is split into this many slices, one per thread (0 = every core)")->check(CLI::Range(0, 256));
+    train_cmd->add_option("--eval-episodes", tr.eval_episodes, "evaluation episodes at the end (0: 100 of ours, or all of another set)")->capture_default_str()->check(CLI::Range(0, 1000000));
+    train_cmd->add_option("--starts", tr.starts, "start set of the evaluation at the end: ours, published or a CSV file")->capture_default_str();
     train_cmd->add_flag("--quiet", tr.quiet, "no progress line");
 
     cli::ReproduceOptions rp;
-    auto* repro_cmd = app.add_subcommand("reproduce", "train CommNet, IC3Net and HetNet (3 critics) on PP and PCP for "
-                                                      "several seeds; write table.md and curves.svg");
-    repro_cmd->add_option("--out", rp.out, "output directory (must not exist or be empty)")->required();
+    auto* repro_cmd = app.add_subcommand("reproduce", "train CommNet, IC3Net, HetNet (3 critics) and HetNet without "
+                                                      "communication on PP and PCP for several seeds; evaluate each on "
+                                                      "both start sets; write table.md, results.json, runs.csv and curves");
+    repro_cmd->add_option("--out", rp.out, "output directory (new, or one this command wrote before: finished runs are kept, unfinished ones resumed)")->required();
     repro_cmd->add_option("--envs", rp.envs, "environments, comma-separated")
         ->delimiter(',')
         ->check(CLI::IsMember({"pp", "pcp"}))
         ->capture_default_str();
     repro_cmd->add_option("--seeds", rp.seeds, "seeds per method and env")->capture_default_str()->check(CLI::Range(1, 100));
-    repro_cmd->add_option("--epochs", rp.epochs, "epochs per run")->capture_default_str()->check(CLI::Range(1, 1000000));
-    repro_cmd->add_option("--threads", rp.threads, "OpenMP threads (0 = default)")->check(CLI::Range(0, 256));
-    repro_cmd->add_option("--eval-episodes", rp.eval_episodes, "evaluation episodes per run")->capture_default_str()->check(CLI::Range(1, env::kEvalSetSize));
+    static const std::vector<std::string> method_keys = {"commnet", "ic3net", "hetnet-centralized", "hetnet-per-class",
+                                                         "hetnet-per-agent", "hetnet-no-comm"};
+    repro_cmd->add_option("--methods", rp.methods, "methods, comma-separated (default: all)")
+        ->delimiter(',')
+        ->check(CLI::IsMember(method_keys));
+    repro_cmd->add_option("--jobs", rp.jobs, "runs trained at the same time")->capture_default_str()->check(CLI::Range(1, 256));
+    repro_cmd->add_option("--threads", rp.threads, "threads of each run")->capture_default_str()->check(CLI::Range(1, 256));
+    bind_recipe(repro_cmd, rp.base);
+    repro_cmd->add_option("--eval-episodes", rp.eval_episodes, "evaluation episodes per run on our set (the published set: all 100)")->capture_default_str()->check(CLI::Range(1, env::kEvalSetSize));
 
     std::vector<std::string> args;
     try {
@@ -250,10 +280,6 @@ int main(int argc, char** argv) {
         if (*train_cmd) {
             tc.env = tr_env.config();
             tc.env_name = tr_env.preset_name();
-            if (tc.model.kind != rl::ModelKind::hetnet) {  // the baselines' published loss, unless told otherwise
-                if (train_cmd->count("--lambda") == 0) tc.gae_lambda = 1.0;
-                if (train_cmd->count("--value-coef") == 0) tc.value_coef = 0.01;
-            }
             return cli::run_train(tr);
         }
         if (*repro_cmd) return cli::run_reproduce(rp);

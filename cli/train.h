@@ -2,6 +2,7 @@
 // evaluation: options structs and their run functions.
 #pragma once
 
+#include "io/svg.h"
 #include "rl/evaluate.h"
 #include "rl/mahac.h"
 
@@ -14,13 +15,18 @@ struct TrainOptions {
     std::string out;         // run directory (must not exist, or be empty)
     std::string resume;      // continue the run in this directory
     int threads = 0;         // 0 = OpenMP's default
-    int eval_episodes = 100;
+    int eval_episodes = 0;   // 0: 100 of ours, or all of another set
+    std::string starts = "ours";  // the final evaluation's start set: ours, published or a CSV file
     bool quiet = false;      // no progress line
+    bool silent = false;     // nothing on the terminal at all (reproduce's parallel runs)
 };
 
 // Trains, writing DIR/config.json, log.csv, timing.csv, checkpoint.safetensors,
 // curve.svg and eval.json. Returns the exit code; the evaluation goes to *result when given.
 int run_train(const TrainOptions& opt, rl::EvalResult* result = nullptr);
+
+// Columns `xcol` and `ycol` of a CSV written by us (a header line, then numbers).
+io::Series read_curve(const std::string& path, const std::string& name, int xcol, int ycol);
 
 // A model restored from a checkpoint file (its configuration is in the file).
 struct LoadedModel {
@@ -29,13 +35,19 @@ struct LoadedModel {
 };
 LoadedModel load_model(const std::string& checkpoint);
 
+// `reproduce`: every method x env x seed, `jobs` runs at a time (each on
+// `threads` threads), into OUT/ENV/METHOD/seedK; a re-run skips finished runs
+// and resumes unfinished ones. Writes table.md, results.json, runs.csv and
+// curves_ENV.svg (cli/reproduce.cpp).
 struct ReproduceOptions {
     std::string out;
     std::vector<std::string> envs = {"pp", "pcp"};
+    std::vector<std::string> methods;  // empty: all (see kMethods in cli/reproduce.cpp)
     int seeds = 3;
-    int epochs = 100;
-    int threads = 0;
+    int jobs = 1;
+    int threads = 1;
     int eval_episodes = 100;
+    rl::TrainConfig base;  // the recipe of every run (env, model and seed are set per run)
 };
 int run_reproduce(const ReproduceOptions& opt);
 

@@ -1,5 +1,8 @@
 #include "env/eval_set.h"
 
+#include <cerrno>
+#include <cstdlib>
+#include <fstream>
 #include <sstream>
 #include <stdexcept>
 
@@ -32,6 +35,110 @@ std::string eval_set_csv(const EnvConfig& cfg, const std::vector<StartConfig>& s
         os << "\n";
     }
     return os.str();
+}
+
+namespace {
+
+std::string entity_name(const EnvConfig& cfg, int k) {  // k = 0: prey, else agent k-1
+    if (k == 0) return "the prey";
+    const int i = k - 1, c = cfg.class_of(i);
+    return std::string(cfg.class_name(c)) + std::to_string(i - cfg.first_agent(c));
+}
+
+}  // namespace
+
+std::vector<StartConfig> parse_starts_csv(const std::string& text, const EnvConfig& cfg, const std::string& source) {
+    cfg.validate();
+    const int n = cfg.n_agents(), columns = 3 + 2 * n;
+    std::vector<StartConfig> starts;
+    std::istringstream in(text);
+    std::string line;
+    int line_no = 0;
+    while (std::getline(in, line)) {
+        ++line_no;
+        if (!line.empty() && line.back() == '\r') line.pop_back();
+        if (line.empty()) continue;
+        auto fail = [&](int col, const std::string& what) {
+            std::string where = source + ": line " + std::to_string(line_no);
+            if (col > 0) where += ", column " + std::to_string(col);
+            throw std::invalid_argument(where + ": " + what);
+        };
+        if (line_no == 1 && line.rfind("episode", 0) == 0) continue;  // the header
+        std::vector<std::string> cells;
+        std::stringstream ss(line);
+        std::string cell;
+        while (std::getline(ss, cell, ',')) cells.push_back(cell);
+        if (!line.empty() && line.back() == ',') cells.push_back("");
+        if (int(cells.size()) != columns)
+            fail(0, std::to_string(cells.size()) + " columns, expected " + std::to_string(columns) +
+                        " (episode, prey row and column, then row and column of each of the " + std::to_string(n) +
+                        " agents of this team)");
+        std::vector<long> v;
+        for (int k = 0; k < columns; ++k) {
+            const std::string& c = cells[size_t(k)];
+            char* end = nullptr;
+            errno = 0;
+            const long x = std::strtol(c.c_str(), &end, 10);
+            if (c.empty() || *end != '\0' || errno != 0)
+                fail(k + 1, "'" + c + "' is not a whole number");
+            v.push_back(x);
+        }
+        StartConfig s;
+        std::vector<Cell> cells_of(size_t(n) + 1);
+        for (int k = 0; k <= n; ++k) {
+            for (int d = 0; d < 2; ++d) {
+                const long x = v[size_t(1 + 2 * k + d)];
+                if (x < 0 || x >= cfg.dim)
+                    fail(2 + 2 * k + d, std::to_string(x) + " is outside the " + std::to_string(cfg.dim) + "x" +
+                                            std::to_string(cfg.dim) + " grid (0.." + std::to_string(cfg.dim - 1) +
+                                            ") for " + entity_name(cfg, k));
+            }
+            cells_of[size_t(k)] = {int(v[size_t(1 + 2 * k)]), int(v[size_t(2 + 2 * k)])};
+            for (int o = 0; o < k; ++o)
+                if (cells_of[size_t(o)] == cells_of[size_t(k)])
+                    fail(2 + 2 * k, entity_name(cfg, o) + " and " + entity_name(cfg, k) + " share the cell (" +
+                                        std::to_string(cells_of[size_t(k)][0]) + ", " +
+                                        std::to_string(cells_of[size_t(k)][1]) + ")");
+        }
+        s.prey = cells_of[0];
+        s.agents.assign(cells_of.begin() + 1, cells_of.end());
+        starts.push_back(std::move(s));
+    }
+    if (starts.empty()) throw std::invalid_argument(source + ": no start configurations in it");
+    return starts;
+}
+
+std::vector<StartConfig> load_starts(const std::string& spec, const EnvConfig& cfg, int episodes) {
+    std::vector<StartConfig> all;
+    std::string name = spec;
+    if (spec == "ours") {
+        return eval_starts(cfg, episodes > 0 ? episodes : 100);
+    } else if (spec == "published") {
+        const bool pcp = cfg.n_predators == 2 && cfg.n_capture == 1, pp = cfg.n_predators == 3 && cfg.n_capture == 0;
+        if (cfg.dim != 5 || !(pp || pcp))
+            throw std::invalid_argument("--starts published: the published starts are for the 5x5 PP (3 predators) and "
+                                        "PCP (2 predators + 1 capture agent) teams only");
+        name = pcp ? "published starts (PCP)" : "published starts (PP)";
+        all = parse_starts_csv(published_starts_csv(pcp), cfg, name);
+    } else {
+        constexpr std::streamoff kMaxBytes = 16 << 20;
+        std::ifstream f(spec, std::ios::binary);
+        if (!f) throw std::invalid_argument("--starts: cannot read '" + spec + "' (allowed: ours, published, or a CSV file)");
+        std::string text;
+        char buf[65536];
+        while (f.read(buf, sizeof buf) || f.gcount() > 0) {
+            text.append(buf, size_t(f.gcount()));
+            if (std::streamoff(text.size()) > kMaxBytes)
+                throw std::invalid_argument(spec + ": larger than 16 MiB; not a start-set file");
+        }
+        all = parse_starts_csv(text, cfg, spec);
+    }
+    if (episodes <= 0) return all;
+    if (episodes > int(all.size()))
+        throw std::invalid_argument(name + " has " + std::to_string(all.size()) + " start configurations; " +
+                                    std::to_string(episodes) + " were asked for");
+    all.resize(size_t(episodes));
+    return all;
 }
 
 }  // namespace hn::env

@@ -25,4 +25,19 @@ constexpr int kEvalSetSize = 1000;
 std::vector<StartConfig> eval_starts(const EnvConfig& cfg, int episodes = kEvalSetSize);
 std::string eval_set_csv(const EnvConfig& cfg, const std::vector<StartConfig>& starts);
 
+// Start configurations in that CSV layout (a header line, then one episode
+// per line), checked line by line against cfg: the column count for its team,
+// whole numbers, cells inside the grid, no two entities on one cell. Errors
+// throw std::invalid_argument("SOURCE: line L, column C: what is wrong").
+std::vector<StartConfig> parse_starts_csv(const std::string& text, const EnvConfig& cfg, const std::string& source);
+
+// A start set by name: "ours" (the first `episodes` of eval_starts), "published"
+// (the 100 starts published with the official code: 5x5 PP or PCP teams only,
+// compiled in), or the path of a CSV file (at most 16 MiB). episodes <= 0: all of
+// the set (100 for "ours"); otherwise the first `episodes`, which the set must have.
+std::vector<StartConfig> load_starts(const std::string& spec, const EnvConfig& cfg, int episodes = 0);
+
+// The published sets' text (generated from env/eval_sets/published_*_5x5.csv).
+const char* published_starts_csv(bool capture_team);
+
 }  // namespace hn::env

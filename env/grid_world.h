@@ -47,7 +47,7 @@ constexpr float kPreyReward = 0.05f;  // cooperative / competitive modes
 
 struct EnvConfig {
     int dim = 5;             // grid side
-    int vision = 2;          // predators' window radius
+    int vision = 0;          // predators' window radius (the paper: 0, only their own cell)
     int n_predators = 2;     // class P
     int n_capture = 1;       // class A
     int max_steps = 80;

@@ -4,6 +4,18 @@
 //                 then columns), then CAPTUREs (class A) or stays (class P).
 //                 No policy can finish an episode in fewer steps: it is the
 //                 lower bound every learned policy is measured against.
+//   SearchPolicy  a team that communicates perfectly and plans simply: the
+//                 predators share a record of every cell any of them has
+//                 seen (their windows); before the prey is seen, each
+//                 predator in turn walks to the nearest unseen cell not
+//                 already claimed by a teammate (Manhattan distance, ties to
+//                 the lowest cell index), and capture agents walk to the
+//                 unseen cell nearest the centre of the unseen cells; once a
+//                 predator sees the prey, everyone walks to it (as the oracle
+//                 does) and capture agents CAPTURE. It uses only what the
+//                 predators observe, shared at once: how close a learned team
+//                 comes to it says how well it learned to communicate.
+//                 Deterministic.
 //   RandomPolicy  uniform over each agent's class actions, drawn from the
 //                 env's per-environment Rng (so it is thread-count independent).
 #pragma once
@@ -33,6 +45,25 @@ public:
     std::string name() const override { return "oracle"; }
     void act(VecEnv& env, std::vector<int>& actions) override;
 };
+
+class SearchPolicy : public Policy {
+public:
+    std::string name() const override { return "search"; }
+    void begin_episodes(const VecEnv& env) override;
+    void act(VecEnv& env, std::vector<int>& actions) override;
+
+private:
+    struct Memory {
+        std::vector<unsigned char> seen;  // (dim*dim): a predator's window has covered the cell
+        bool prey_known = false;
+        Cell prey{};
+        int t = -1;                       // the world's step count when last updated
+    };
+    std::vector<Memory> memory_;          // per world
+};
+
+// One step toward `to`: rows first, then columns (STAY when there).
+int step_toward(const Cell& from, const Cell& to);
 
 class RandomPolicy : public Policy {
 public:

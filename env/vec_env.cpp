@@ -4,14 +4,14 @@
 
 namespace hn::env {
 
-VecEnv::VecEnv(const EnvConfig& cfg, int batch, uint64_t seed, bool auto_reset)
+VecEnv::VecEnv(const EnvConfig& cfg, int batch, uint64_t seed, bool auto_reset, int first)
     : cfg_(cfg), batch_(batch), auto_reset_(auto_reset) {
     cfg_.validate();
     if (batch < 1) throw std::invalid_argument("environment: batch = " + std::to_string(batch) + " (need at least 1)");
     const size_t B = static_cast<size_t>(batch);
     worlds_.resize(B);
     counts_.resize(B);
-    for (size_t b = 0; b < B; ++b) rngs_.emplace_back(seed * 0x9E3779B97F4A7C15ULL + b + 1);
+    for (size_t b = 0; b < B; ++b) rngs_.emplace_back(seed * 0x9E3779B97F4A7C15ULL + static_cast<uint64_t>(first) + b + 1);
     for (int c = 0; c < cfg_.n_classes(); ++c) obs_.emplace_back(Matf::Zero(batch * cfg_.count(c), cfg_.obs_width(c)));
     rewards_ = Matf::Zero(batch, cfg_.n_agents());
     done_.assign(B * static_cast<size_t>(cfg_.n_agents()), 0);

@@ -4,7 +4,10 @@
 // (n = agents per team); its observation is row b*count(c) + (j - first(c))
 // of obs(c) for its class c. Each env has its own Rng, seeded from
 // (seed, env index), and envs are stepped in parallel with OpenMP, so a run
-// is identical at any thread count.
+// is identical at any thread count. A VecEnv may hold a slice of a larger
+// batch: `first` is the global index of its env 0, and env b is seeded as
+// env first + b of the whole batch would be (training splits its batch into
+// one slice per thread this way).
 //
 // auto_reset = true: an env whose episode ends is recorded in finished() and
 // restarts at once from a new random start; obs() then shows the new episode,
@@ -29,7 +32,7 @@ struct EpisodeStats {
 
 class VecEnv {
 public:
-    VecEnv(const EnvConfig& cfg, int batch, uint64_t seed, bool auto_reset = true);
+    VecEnv(const EnvConfig& cfg, int batch, uint64_t seed, bool auto_reset = true, int first = 0);
 
     void reset();                                        // every env from a fresh random start
     void reset(const std::vector<StartConfig>& starts);  // env b from starts[b] (starts.size() == batch)

@@ -67,6 +67,22 @@ PolicyMemory HetNetPolicy::initial_memory(Tape<float>& tape, int batch) {
     return m;
 }
 
+namespace {
+
+// g without the relations `drop` says no to, and without the nodes of type `empty_type` (-1: none).
+template <class Drop>
+graph::HeteroGraph subgraph(const std::shared_ptr<graph::Schema>& schema, const graph::HeteroGraph& g, Drop drop,
+                            int empty_type = -1) {
+    std::vector<int> counts = g.num_nodes();
+    if (empty_type >= 0) counts[size_t(empty_type)] = 0;
+    std::vector<graph::EdgeList> edges;
+    for (int r = 0; r < schema->num_edge_types(); ++r)
+        if (!drop(schema->edge_type(r))) edges.push_back({r, g.relation(r).src, g.relation(r).dst});
+    return graph::HeteroGraph(schema, counts, std::move(edges));
+}
+
+}  // namespace
+
 const graph::HeteroGraph& HetNetPolicy::graph_for(const env::VecEnv& env, bool with_state_node) {
     const int B = env.batch();
     if (cfg_.comm_range >= 0 || graph_batch_ != B) {
@@ -78,17 +94,14 @@ const graph::HeteroGraph& HetNetPolicy::graph_for(const env::VecEnv& env, bool w
             graphs_.clear();
             graphs_no_state_.clear();
         }
-        const graph::HeteroGraph& g = graphs_.emplace_back(graph::team_graphs(schema_, layout_, B, pos, cfg_.comm_range));
-        // the same graph without S: no S nodes, no edges into S
         const int S = schema_->node_type("S");
-        std::vector<int> counts = g.num_nodes();
-        counts[size_t(S)] = 0;
-        std::vector<graph::EdgeList> edges;
-        for (int r = 0; r < schema_->num_edge_types(); ++r) {
-            if (schema_->edge_type(r).dst == S) continue;
-            edges.push_back({r, g.relation(r).src, g.relation(r).dst});
-        }
-        graphs_no_state_.emplace_back(schema_, counts, std::move(edges));
+        graph::HeteroGraph full = graph::team_graphs(schema_, layout_, B, pos, cfg_.comm_range);
+        // the ablation keeps only the agent -> S edges
+        const graph::HeteroGraph& g =
+            cfg_.comm ? graphs_.emplace_back(std::move(full))
+                      : graphs_.emplace_back(subgraph(schema_, full, [&](const graph::EdgeType& e) { return e.dst != S; }));
+        // the same graph without S: no S nodes, no edges into S
+        graphs_no_state_.emplace_back(subgraph(schema_, g, [&](const graph::EdgeType& e) { return e.dst == S; }, S));
         graph_batch_ = B;
     }
     return with_state_node ? graphs_.back() : graphs_no_state_.back();

@@ -41,6 +41,8 @@ struct HetNetConfig {
     int state_out = 8;        // S's width after the last layer (the critic's input)
     CriticKind critic = CriticKind::per_class;
     double comm_range = -1;   // < 0: fully connected teams; else edges between agents within this distance
+    bool comm = true;         // false: no agent-to-agent edges (the ablation: each agent hears only
+                              // itself; S still hears every agent, for the critic)
 };
 
 // Recurrent state, as Vars on the step's tape. HetNet: one LSTMState per

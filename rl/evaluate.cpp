@@ -19,8 +19,14 @@ std::string preset_name(const env::EnvConfig& c) {
 
 EvalResult evaluate(const env::EnvConfig& cfg, env::Policy& policy, int episodes, uint64_t seed,
                     const std::string& env_name) {
+    return evaluate(cfg, policy, env::eval_starts(cfg, episodes), seed, env_name, "ours");
+}
+
+EvalResult evaluate(const env::EnvConfig& cfg, env::Policy& policy, const std::vector<env::StartConfig>& starts,
+                    uint64_t seed, const std::string& env_name, const std::string& starts_name) {
+    const int episodes = int(starts.size());
     env::VecEnv venv(cfg, episodes, seed, /*auto_reset=*/false);
-    venv.reset(env::eval_starts(cfg, episodes));
+    venv.reset(starts);
     policy.begin_episodes(venv);
     std::vector<env::EpisodeStats> stats;
     std::vector<int> actions;
@@ -32,6 +38,7 @@ EvalResult evaluate(const env::EnvConfig& cfg, env::Policy& policy, int episodes
     EvalResult r;
     r.env = env_name;
     r.policy = policy.name();
+    r.starts = starts_name;
     r.episodes = episodes;
     double s = 0, s2 = 0, rw = 0, rw2 = 0, ok = 0;
     for (const env::EpisodeStats& e : stats) {
@@ -58,16 +65,16 @@ EvalResult evaluate(const env::EnvConfig& cfg, env::Policy& policy, int episodes
 
 std::string EvalResult::to_json() const {
     io::JsonObject o;
-    o.add("env", env).add("policy", policy).add("episodes", episodes).add("avg_steps", avg_steps)
+    o.add("env", env).add("policy", policy).add("starts", starts).add("episodes", episodes).add("avg_steps", avg_steps)
         .add("se_steps", se_steps).add("success_rate", success_rate).add("avg_reward", avg_reward)
         .add("se_reward", se_reward);
     return o.str();
 }
 
 std::string EvalResult::summary() const {
-    char buf[256];
-    std::snprintf(buf, sizeof buf, "%s on %s, %d episodes: avg steps %.2f +- %.2f, success %.1f%%, avg reward %.3f +- %.3f",
-                  policy.c_str(), env.c_str(), episodes, avg_steps, se_steps, 100.0 * success_rate, avg_reward,
+    char buf[1024];
+    std::snprintf(buf, sizeof buf, "%s on %s, %d episodes (%s starts): avg steps %.2f +- %.2f, success %.1f%%, avg reward %.3f +- %.3f",
+                  policy.c_str(), env.c_str(), episodes, starts.c_str(), avg_steps, se_steps, 100.0 * success_rate, avg_reward,
                   se_reward);
     return buf;
 }

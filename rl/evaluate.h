@@ -16,11 +16,12 @@ namespace hn::rl {
 struct EvalResult {
     std::string env;       // "pp", "pcp" or "custom"
     std::string policy;
+    std::string starts = "ours";  // which start set: ours, published, or a file
     int episodes = 0;
     double avg_steps = 0, se_steps = 0;
     double success_rate = 0;
     double avg_reward = 0, se_reward = 0;
-    std::string to_json() const;  // fields: env, policy, episodes, avg_steps, se_steps, success_rate, avg_reward, se_reward
+    std::string to_json() const;  // fields: env, policy, starts, episodes, avg_steps, se_steps, success_rate, avg_reward, se_reward
     std::string summary() const;  // one human-readable line
 };
 
@@ -28,6 +29,9 @@ struct EvalResult {
 // env per episode), with `seed` seeding the envs' per-episode Rngs.
 EvalResult evaluate(const env::EnvConfig& cfg, env::Policy& policy, int episodes, uint64_t seed,
                     const std::string& env_name);
+// The same on the given starts (one episode each), recorded as set `starts_name`.
+EvalResult evaluate(const env::EnvConfig& cfg, env::Policy& policy, const std::vector<env::StartConfig>& starts,
+                    uint64_t seed, const std::string& env_name, const std::string& starts_name);
 
 // "pp" for the PP preset's team, "pcp" for PCP's, else "custom".
 std::string preset_name(const env::EnvConfig& cfg);

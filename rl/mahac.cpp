@@ -4,6 +4,8 @@
 #include "graph/message_passing.h"
 #include "io/safetensors.h"
 
+#include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <sstream>
@@ -96,6 +98,9 @@ std::map<std::string, std::string> TrainConfig::to_metadata() const {
     m["env"] = env_name;
     m["seed"] = std::to_string(seed);
     m["batch"] = std::to_string(batch);
+    m["rollout"] = to_string(rollout);
+    m["segment"] = std::to_string(segment);
+    m["lr_decay"] = lr_decay ? "linear" : "none";
     m["epochs"] = std::to_string(epochs);
     m["updates_per_epoch"] = std::to_string(updates_per_epoch);
     m["optimizer"] = optimizer == OptimizerKind::adam ? "adam" : "rmsprop";
@@ -118,6 +123,14 @@ TrainConfig TrainConfig::from_metadata(const std::map<std::string, std::string>&
     c.env_name = need(m, "env");
     c.seed = std::stoull(need(m, "seed"));
     c.batch = std::stoi(need(m, "batch"));
+    // written since the segment rollouts; a checkpoint without them played whole episodes
+    auto opt = [&](const char* k, const char* dflt) { return m.count(k) ? m.at(k) : std::string(dflt); };
+    const std::string ro = opt("rollout", "episodes");
+    if (ro != "segments" && ro != "episodes")
+        throw std::runtime_error("checkpoint: unknown rollout '" + ro + "' (known: segments, episodes)");
+    c.rollout = ro == "segments" ? RolloutKind::segments : RolloutKind::episodes;
+    c.segment = std::stoi(opt("segment", "80"));
+    c.lr_decay = opt("lr_decay", "none") == "linear";
     c.epochs = std::stoi(need(m, "epochs"));
     c.updates_per_epoch = std::stoi(need(m, "updates_per_epoch"));
     c.optimizer = need(m, "optimizer") == "rmsprop" ? OptimizerKind::rmsprop : OptimizerKind::adam;
@@ -133,83 +146,184 @@ TrainConfig TrainConfig::from_metadata(const std::map<std::string, std::string>&
     return c;
 }
 
-Trainer::Trainer(const TrainConfig& cfg)
-    : cfg_(cfg), model_(cfg.env, cfg.model, cfg.seed), venv_(cfg.env, cfg.batch, cfg.seed ^ 0xE57E5EEDULL, false),
-      rng_(cfg.seed * 0x2545F4914F6CDD1DULL + 17) {
-    if (cfg.batch < 1) throw std::invalid_argument("training: batch must be at least 1");
-    if (cfg.detach_every < 1) throw std::invalid_argument("training: detach_every must be at least 1");
-    adam_.lr = rmsprop_.lr = cfg.lr;
+const char* to_string(RolloutKind k) { return k == RolloutKind::segments ? "segments" : "episodes"; }
+
+PhaseTimes& PhaseTimes::operator+=(const PhaseTimes& o) {
+    act += o.act;
+    env += o.env;
+    loss += o.loss;
+    backward += o.backward;
+    optim += o.optim;
+    total += o.total;
+    return *this;
 }
 
-UpdateStats Trainer::update() {
-    const env::EnvConfig& ec = cfg_.env;
-    const int B = cfg_.batch, C = ec.n_classes(), n = ec.n_agents();
-    venv_.reset();
-    tape_.clear();
-    model_.params().zero_grad();
-    layers::PolicyMemory mem = model_.initial_memory(tape_, B);
+namespace {
 
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+// Seeds of world w's two generators (starts: inside VecEnv; actions: here).
+uint64_t action_seed(uint64_t seed, int w) { return seed * 0x2545F4914F6CDD1DULL + 17 + 0x9E3779B97F4A7C15ULL * uint64_t(w); }
+
+}  // namespace
+
+// One slice of the batch: worlds [first, first + count), a replica of the
+// model, a tape, and what the rollout recorded.
+struct Shard {
     struct Step {
         std::vector<Var<float>> logp;       // per class: (B*n_c, 1), the taken actions
         std::vector<Var<float>> entropy;    // per class: (B*n_c, 1)
         Var<float> gate_logp;               // IC3Net: (N, 1)
         std::vector<Var<float>> values;
         std::vector<unsigned char> acting;  // (B*n), env-major: the agent's action mattered
-        std::vector<unsigned char> running; // (B): the env was running at this step
+        std::vector<unsigned char> running; // (B): the world was in an episode at this step
+        std::vector<unsigned char> ended;   // (B): its episode ended with this step
         Matf rewards;                       // (B, n)
     };
+
+    Shard(const TrainConfig& cfg, int first, int count)
+        : first(first), model(cfg.env, cfg.model, cfg.seed),
+          venv(cfg.env, count, cfg.seed ^ 0xE57E5EEDULL, cfg.rollout == RolloutKind::segments, first) {
+        for (int b = 0; b < count; ++b) act_rng.emplace_back(action_seed(cfg.seed, first + b));
+    }
+
+    int first;
+    Model model;
+    env::VecEnv venv;
+    std::vector<Rng> act_rng;  // per world: action sampling
+    Tape<float> tape;
     std::vector<Step> steps;
+    std::vector<Matf> bootstrap;  // per value entry: (rows, 1), the value after the last step
+    // per value entry q: (rows, T) of values, returns, advantages; owner of each row
+    std::vector<Matf> V, R, A;
+    std::vector<std::vector<std::array<int, 3>>> owner;
+    std::vector<Matf> adv;  // per class: (B*n_c, T), the acting agents' advantages
     UpdateStats st;
+    double steps_sum = 0, success_sum = 0, reward_sum = 0;
+    double n_act = 0, n_val = 0;
+    std::vector<double> adv_s1, adv_s2, adv_n;  // per class
+};
+
+Trainer::Trainer(const TrainConfig& cfg, int threads) : cfg_(cfg), model_(cfg.env, cfg.model, cfg.seed) {
+    if (cfg.batch < 1) throw std::invalid_argument("training: batch must be at least 1");
+    if (cfg.detach_every < 1) throw std::invalid_argument("training: detach_every must be at least 1");
+    if (cfg.segment < 0) throw std::invalid_argument("training: segment must be at least 1 step (0: max_steps)");
+    if (cfg_.segment == 0) cfg_.segment = cfg.env.max_steps;
+    const int S = std::max(1, std::min(threads, cfg.batch));
+    for (int k = 0; k < S; ++k) {
+        const int first = cfg.batch * k / S, last = cfg.batch * (k + 1) / S;
+        shards_.push_back(std::make_unique<Shard>(cfg, first, last - first));
+    }
+    adam_.lr = rmsprop_.lr = cfg.lr;
+}
+
+Trainer::~Trainer() = default;
+
+namespace {
+
+// Step 2: one rollout of the shard's worlds, on its tape.
+void rollout(Shard& sh, const TrainConfig& cfg, PhaseTimes& tm) {
+    const env::EnvConfig& ec = cfg.env;
+    Model& model = sh.model;
+    env::VecEnv& venv = sh.venv;
+    const int B = venv.batch(), C = ec.n_classes(), n = ec.n_agents();
+    const bool segments = cfg.rollout == RolloutKind::segments;
+    venv.reset();
+    sh.tape.clear();
+    sh.steps.clear();
+    sh.st = UpdateStats{};
+    sh.steps_sum = sh.success_sum = sh.reward_sum = 0;
+    model.params().zero_grad();
+    layers::PolicyMemory mem = model.initial_memory(sh.tape, B);
     std::vector<int> actions(static_cast<size_t>(B * n));
-    double reward_sum = 0, steps_sum = 0, success_sum = 0;
-    while (!venv_.all_over()) {
-        const int t = int(steps.size());
-        if (t > 0 && t % cfg_.detach_every == 0)
+    std::vector<unsigned char> first_over(size_t(B), 0);
+    for (int t = 0; segments ? t < cfg.segment : !venv.all_over(); ++t) {
+        if (t > 0 && t % cfg.detach_every == 0)
             for (auto& s : mem.lstm) s = {detach(s.h), detach(s.c)};
-        Step s;
-        for (int b = 0; b < B; ++b) s.running.push_back(venv_.over(b) ? 0 : 1);
+        Shard::Step s;
+        for (int b = 0; b < B; ++b) s.running.push_back(venv.over(b) ? 0 : 1);
         for (int b = 0; b < B; ++b)
-            for (int i = 0; i < n; ++i) s.acting.push_back(!venv_.over(b) && !venv_.world(b).done[size_t(i)]);
-        layers::PolicyOutput out = model_.forward(tape_, venv_, mem);
+            for (int i = 0; i < n; ++i) s.acting.push_back(!venv.over(b) && !venv.world(b).done[size_t(i)]);
+        auto t0 = Clock::now();
+        layers::PolicyOutput out = model.forward(sh.tape, venv, mem);
+        for (int c = 0; c < C; ++c) {
+            s.entropy.push_back(
+                scale(sum_rows(mul(exp(out.log_probs[size_t(c)]), out.log_probs[size_t(c)])), -1.0f));
+        }
+        tm.act += since(t0);
+        t0 = Clock::now();
+        std::vector<std::vector<int>> picked(static_cast<size_t>(C));
         for (int c = 0; c < C; ++c) {
             const Matf& lp = out.log_probs[size_t(c)].value();
-            std::vector<int> picked(size_t(lp.rows()));
+            picked[size_t(c)].resize(size_t(lp.rows()));
             for (int b = 0; b < B; ++b)
                 for (int j = 0; j < ec.count(c); ++j) {
                     const int row = b * ec.count(c) + j, agent = ec.first_agent(c) + j;
-                    const int a = venv_.over(b) ? int(env::STAY) : sample_action(lp, row, rng_);
-                    picked[size_t(row)] = a;
+                    const int a = venv.over(b) ? int(env::STAY) : sample_action(lp, row, sh.act_rng[size_t(b)]);
+                    picked[size_t(c)][size_t(row)] = a;
                     actions[size_t(b * n + agent)] = a;
                 }
-            s.logp.push_back(pick_cols(out.log_probs[size_t(c)], picked));
-            s.entropy.push_back(scale(sum_rows(mul(exp(out.log_probs[size_t(c)]), out.log_probs[size_t(c)])), -1.0f));
         }
-        if (model_.gated()) {
+        std::vector<int> gate_pick;
+        if (model.gated()) {
             const Matf& g = out.gate_log_probs.value();
-            std::vector<int> picked(size_t(g.rows()));
-            for (Eigen::Index r = 0; r < g.rows(); ++r) {
-                picked[size_t(r)] = sample_action(g, r, rng_);
-                mem.gates[size_t(r)] = float(picked[size_t(r)]);
-            }
-            s.gate_logp = pick_cols(out.gate_log_probs, picked);
+            gate_pick.resize(size_t(g.rows()));
+            // gate rows are class-major: class c's agent j of team b
+            int row = 0;
+            for (int c = 0; c < C; ++c)
+                for (int b = 0; b < B; ++b)
+                    for (int j = 0; j < ec.count(c); ++j, ++row) {
+                        gate_pick[size_t(row)] = sample_action(g, row, sh.act_rng[size_t(b)]);
+                        mem.gates[size_t(row)] = float(gate_pick[size_t(row)]);
+                    }
         }
+        venv.step(actions);
+        s.rewards = venv.rewards();
+        s.ended.assign(size_t(B), 0);
+        for (int b = 0; b < B; ++b) s.ended[size_t(b)] = venv.ended(b);
+        for (const env::EpisodeStats& e : venv.finished()) {
+            // statistics from each world's first episode: it began with the update, so with
+            // segment >= max_steps it always ends inside it (an unbiased sample of episodes);
+            // shorter segments count every episode that ends in them (biased to short ones)
+            if (segments && cfg.segment >= cfg.env.max_steps && first_over[size_t(e.env)]) continue;
+            first_over[size_t(e.env)] = 1;
+            ++sh.st.episodes;
+            sh.steps_sum += e.steps;
+            sh.success_sum += e.success;
+            sh.reward_sum += e.mean_reward;
+        }
+        for (int b = 0; b < B; ++b) sh.st.env_steps += s.running[size_t(b)];
+        tm.env += since(t0);
+        t0 = Clock::now();
+        for (int c = 0; c < C; ++c) s.logp.push_back(pick_cols(out.log_probs[size_t(c)], picked[size_t(c)]));
+        if (model.gated()) s.gate_logp = pick_cols(out.gate_log_probs, gate_pick);
         s.values = out.values;
-        venv_.step(actions);
-        s.rewards = venv_.rewards();
-        for (const env::EpisodeStats& e : venv_.finished()) {
-            ++st.episodes;
-            steps_sum += e.steps;
-            success_sum += e.success;
-            reward_sum += e.mean_reward;
-        }
-        for (int b = 0; b < B; ++b) st.env_steps += s.running[size_t(b)];
-        steps.push_back(std::move(s));
+        if (segments) model.restart(sh.tape, mem, s.ended);
+        sh.steps.push_back(std::move(s));
+        tm.act += since(t0);
     }
-    const int T = int(steps.size());
+    // the critic's value after the last step: the bootstrap of episodes the segment cut
+    sh.bootstrap.clear();
+    auto t0 = Clock::now();
+    if (segments) {
+        layers::PolicyOutput last = model.forward(sh.tape, venv, mem);
+        for (const auto& v : last.values) sh.bootstrap.push_back(v.value());
+    } else {
+        for (const auto& v : sh.steps[0].values) sh.bootstrap.push_back(Matf::Zero(v.rows(), 1));
+    }
+    tm.act += since(t0);
+}
 
-    // ---- returns and advantages, per value row, from its reward signal
-    const ValueTarget target = model_.value_target();
-    auto signal = [&](const Step& s, int b, int c, int j) -> double {
+// Step 3: returns and advantages of the shard's rows, and its sums for the
+// batch-wide normalisation.
+void advantages(Shard& sh, const TrainConfig& cfg) {
+    const env::EnvConfig& ec = cfg.env;
+    const Model& model = sh.model;
+    const int B = sh.venv.batch(), C = ec.n_classes(), n = ec.n_agents(), T = int(sh.steps.size());
+    const auto& steps = sh.steps;
+    const ValueTarget target = model.value_target();
+    auto signal = [&](const Shard::Step& s, int b, int c, int j) -> double {
         double sum = 0;
         int cnt = 0;
         for (int i = 0; i < n; ++i) {
@@ -220,77 +334,93 @@ UpdateStats Trainer::update() {
         }
         return cnt ? sum / cnt : 0.0;
     };
-    // per value entry q: (rows, T) of values, returns, advantages
     const size_t Q = steps[0].values.size();
-    std::vector<Matf> V(Q), R(Q), A(Q);
-    std::vector<std::vector<std::array<int, 3>>> owner(Q);  // for each row: (b, c, j) of an agent it serves
+    sh.V.assign(Q, Matf());
+    sh.R.assign(Q, Matf());
+    sh.A.assign(Q, Matf());
+    sh.owner.assign(Q, {});
     for (size_t q = 0; q < Q; ++q) {
         const Eigen::Index rows = steps[0].values[q].rows();
-        V[q].resize(rows, T);
-        for (int t = 0; t < T; ++t) V[q].col(t) = steps[size_t(t)].values[q].value().col(0);
-        owner[q].assign(size_t(rows), {-1, -1, -1});
+        sh.V[q].resize(rows, T);
+        for (int t = 0; t < T; ++t) sh.V[q].col(t) = steps[size_t(t)].values[q].value().col(0);
+        sh.owner[q].assign(size_t(rows), {-1, -1, -1});
     }
     for (int b = 0; b < B; ++b)
         for (int c = 0; c < C; ++c)
             for (int j = 0; j < ec.count(c); ++j) {
-                auto [q, row] = model_.value_of(b, c, j);
-                owner[size_t(q)][size_t(row)] = {b, c, j};
+                auto [q, row] = model.value_of(b, c, j);
+                sh.owner[size_t(q)][size_t(row)] = {b, c, j};
             }
     for (size_t q = 0; q < Q; ++q) {
-        R[q].setZero(V[q].rows(), T);
-        A[q].setZero(V[q].rows(), T);
-        for (Eigen::Index row = 0; row < V[q].rows(); ++row) {
-            const auto [b, c, j] = owner[q][size_t(row)];
+        sh.R[q].setZero(sh.V[q].rows(), T);
+        sh.A[q].setZero(sh.V[q].rows(), T);
+        for (Eigen::Index row = 0; row < sh.V[q].rows(); ++row) {
+            const auto [b, c, j] = sh.owner[q][size_t(row)];
             if (b < 0) continue;  // a value row no agent uses (a class without agents)
-            double next_adv = 0, next_v = 0;
+            double next_adv = 0, next_v = sh.bootstrap[q](row, 0);
             for (int t = T - 1; t >= 0; --t) {
-                if (!steps[size_t(t)].running[size_t(b)]) {
+                const Shard::Step& s = steps[size_t(t)];
+                if (!s.running[size_t(b)]) {
                     next_adv = next_v = 0;
                     continue;
                 }
-                const bool has_next = t + 1 < T && steps[size_t(t) + 1].running[size_t(b)];
-                const double v = V[q](row, t);
-                const double delta = signal(steps[size_t(t)], b, c, j) + cfg_.gamma * (has_next ? next_v : 0.0) - v;
-                const double adv = delta + cfg_.gamma * cfg_.gae_lambda * (has_next ? next_adv : 0.0);
-                A[q](row, t) = float(adv);
-                R[q](row, t) = float(adv + v);
-                next_adv = adv;
+                const bool terminal = s.ended[size_t(b)];
+                const double v = sh.V[q](row, t);
+                const double delta = signal(s, b, c, j) + cfg.gamma * (terminal ? 0.0 : next_v) - v;
+                const double a = delta + cfg.gamma * cfg.gae_lambda * (terminal ? 0.0 : next_adv);
+                sh.A[q](row, t) = float(a);
+                sh.R[q](row, t) = float(a + v);
+                next_adv = a;
                 next_v = v;
             }
         }
     }
-    // ---- per-agent advantages, normalised per class over the agent-steps that count
-    std::vector<Matf> adv(static_cast<size_t>(C));
+    sh.adv.assign(size_t(C), Matf());
+    sh.adv_s1.assign(size_t(C), 0.0);
+    sh.adv_s2.assign(size_t(C), 0.0);
+    sh.adv_n.assign(size_t(C), 0.0);
     for (int c = 0; c < C; ++c) {
-        adv[size_t(c)].setZero(B * ec.count(c), T);
-        double s1 = 0, s2 = 0, cnt = 0;
+        sh.adv[size_t(c)].setZero(B * ec.count(c), T);
         for (int t = 0; t < T; ++t)
             for (int b = 0; b < B; ++b)
                 for (int j = 0; j < ec.count(c); ++j) {
                     if (!steps[size_t(t)].acting[size_t(b * n + ec.first_agent(c) + j)]) continue;
-                    auto [q, row] = model_.value_of(b, c, j);
-                    const double a = A[size_t(q)](row, t);
-                    adv[size_t(c)](b * ec.count(c) + j, t) = float(a);
-                    s1 += a, s2 += a * a, ++cnt;
+                    auto [q, row] = model.value_of(b, c, j);
+                    const double a = sh.A[size_t(q)](row, t);
+                    sh.adv[size_t(c)](b * ec.count(c) + j, t) = float(a);
+                    sh.adv_s1[size_t(c)] += a;
+                    sh.adv_s2[size_t(c)] += a * a;
+                    sh.adv_n[size_t(c)] += 1;
                 }
-        if (cnt > 1) {
-            const double mean = s1 / cnt, sd = std::sqrt(std::max(0.0, s2 / cnt - mean * mean));
-            adv[size_t(c)].array() = (adv[size_t(c)].array() - float(mean)) / float(sd + 1e-8);
-        }
     }
-    // ---- the loss
-    double n_act = 0, n_val = 0;
-    for (const Step& s : steps) {
-        for (unsigned char a : s.acting) n_act += a;
+    sh.n_act = sh.n_val = 0;
+    for (const Shard::Step& s : steps) {
+        for (unsigned char a : s.acting) sh.n_act += a;
         for (size_t q = 0; q < Q; ++q)
-            for (Eigen::Index row = 0; row < V[q].rows(); ++row)
-                n_val += owner[q][size_t(row)][0] >= 0 && s.running[size_t(owner[q][size_t(row)][0])];
+            for (Eigen::Index row = 0; row < sh.V[q].rows(); ++row)
+                sh.n_val += sh.owner[q][size_t(row)][0] >= 0 && s.running[size_t(sh.owner[q][size_t(row)][0])];
     }
+}
+
+// Steps 3-4: normalise with the batch's statistics, build the shard's share of
+// the loss, run backward (gradients land in the replica's parameters).
+// Returns the shard's share of the loss, and adds its parts to st.
+float loss_and_backward(Shard& sh, const TrainConfig& cfg, const std::vector<double>& mean,
+                        const std::vector<double>& sd, double n_act, double n_val, PhaseTimes& tm) {
+    auto t0 = Clock::now();
+    const env::EnvConfig& ec = cfg.env;
+    const Model& model = sh.model;
+    const int B = sh.venv.batch(), C = ec.n_classes(), n = ec.n_agents(), T = int(sh.steps.size());
+    Tape<float>& tape = sh.tape;
+    for (int c = 0; c < C; ++c)
+        if (sd[size_t(c)] >= 0) sh.adv[size_t(c)].array() = (sh.adv[size_t(c)].array() - float(mean[size_t(c)])) / float(sd[size_t(c)] + 1e-8);
+    const size_t Q = sh.V.size();
+    double pl = 0, vl = 0, ent = 0;
     std::vector<Var<float>> terms;
     for (int t = 0; t < T; ++t) {
-        const Step& s = steps[size_t(t)];
+        const Shard::Step& s = sh.steps[size_t(t)];
         Matf gate_w;
-        if (model_.gated()) gate_w = Matf::Zero(s.gate_logp.rows(), 1);
+        if (model.gated()) gate_w = Matf::Zero(s.gate_logp.rows(), 1);
         int gate_row = 0;
         for (int c = 0; c < C; ++c) {
             const int rows = B * ec.count(c);
@@ -299,63 +429,129 @@ UpdateStats Trainer::update() {
                 for (int j = 0; j < ec.count(c); ++j) {
                     const int row = b * ec.count(c) + j;
                     if (!s.acting[size_t(b * n + ec.first_agent(c) + j)]) continue;
-                    wp(row, 0) = float(-cfg_.policy_coef * adv[size_t(c)](row, t) / n_act);
-                    we(row, 0) = float(-cfg_.entropy_coef / n_act);
-                    if (model_.gated()) gate_w(gate_row + row, 0) = wp(row, 0);
+                    const double a = sh.adv[size_t(c)](row, t);
+                    wp(row, 0) = float(-cfg.policy_coef * a / n_act);
+                    we(row, 0) = float(-cfg.entropy_coef / n_act);
+                    if (model.gated()) gate_w(gate_row + row, 0) = wp(row, 0);
+                    pl += -s.logp[size_t(c)].value()(row, 0) * a / n_act;
+                    ent += s.entropy[size_t(c)].value()(row, 0) / n_act;
                 }
             gate_row += rows;
             if (rows == 0) continue;
-            terms.push_back(sum(mul(s.logp[size_t(c)], tape_.constant(wp))));
-            if (cfg_.entropy_coef != 0) terms.push_back(sum(mul(s.entropy[size_t(c)], tape_.constant(we))));
+            terms.push_back(sum(mul(s.logp[size_t(c)], tape.constant(wp))));
+            if (cfg.entropy_coef != 0) terms.push_back(sum(mul(s.entropy[size_t(c)], tape.constant(we))));
         }
-        if (model_.gated()) terms.push_back(sum(mul(s.gate_logp, tape_.constant(gate_w))));
+        if (model.gated()) terms.push_back(sum(mul(s.gate_logp, tape.constant(gate_w))));
         for (size_t q = 0; q < Q; ++q) {
-            const Eigen::Index rows = V[q].rows();
+            const Eigen::Index rows = sh.V[q].rows();
             if (rows == 0) continue;
             Matf target_r(rows, 1), wv = Matf::Zero(rows, 1);
             for (Eigen::Index row = 0; row < rows; ++row) {
-                target_r(row, 0) = R[q](row, t);
-                const int b = owner[q][size_t(row)][0];
-                if (b >= 0 && s.running[size_t(b)]) wv(row, 0) = float(cfg_.value_coef / n_val);
+                target_r(row, 0) = sh.R[q](row, t);
+                const int b = sh.owner[q][size_t(row)][0];
+                if (b >= 0 && s.running[size_t(b)]) {
+                    wv(row, 0) = float(cfg.value_coef / n_val);
+                    vl += std::pow(sh.V[q](row, t) - sh.R[q](row, t), 2) / n_val;
+                }
             }
-            Var<float> d = sub(s.values[q], tape_.constant(target_r));
-            terms.push_back(sum(mul(mul(d, d), tape_.constant(wv))));
+            Var<float> d = sub(s.values[q], tape.constant(target_r));
+            terms.push_back(sum(mul(mul(d, d), tape.constant(wv))));
         }
     }
     Var<float> loss = sum(concat_cols(terms));
     const float lv = loss.value()(0, 0);
-    if (!std::isfinite(lv)) throw std::runtime_error("training: the loss became " + std::to_string(lv) + " (not finite)");
-    tape_.backward(loss);
-    st.grad_norm = clip_grad_norm(model_.params(), cfg_.grad_clip);
-    if (!std::isfinite(st.grad_norm)) throw std::runtime_error("training: the gradient norm is not finite");
-    if (cfg_.optimizer == OptimizerKind::adam) adam_.step(model_.params());
-    else rmsprop_.step(model_.params());
+    tm.loss += since(t0);
+    t0 = Clock::now();
+    if (std::isfinite(lv)) tape.backward(loss);
+    tm.backward += since(t0);
+    sh.st.policy_loss = pl;
+    sh.st.value_loss = vl;
+    sh.st.entropy = ent;
+    return lv;
+}
 
-    // ---- statistics (the losses' parts, recomputed from the numbers)
-    double pl = 0, vl = 0, ent = 0;
-    for (int t = 0; t < T; ++t) {
-        const Step& s = steps[size_t(t)];
-        for (int c = 0; c < C; ++c)
-            for (Eigen::Index row = 0; row < s.logp[size_t(c)].rows(); ++row) {
-                const int b = int(row) / std::max(1, ec.count(c)), j = int(row) % std::max(1, ec.count(c));
-                if (!s.acting[size_t(b * n + ec.first_agent(c) + j)]) continue;
-                pl += -s.logp[size_t(c)].value()(row, 0) * adv[size_t(c)](row, t) / n_act;
-                ent += s.entropy[size_t(c)].value()(row, 0) / n_act;
-            }
-        for (size_t q = 0; q < Q; ++q)
-            for (Eigen::Index row = 0; row < V[q].rows(); ++row) {
-                const int b = owner[q][size_t(row)][0];
-                if (b >= 0 && s.running[size_t(b)]) vl += std::pow(V[q](row, t) - R[q](row, t), 2) / n_val;
-            }
+}  // namespace
+
+UpdateStats Trainer::update() {
+    const auto t_update = Clock::now();
+    const int C = cfg_.env.n_classes(), S = int(shards_.size());
+    std::vector<PhaseTimes> tm(static_cast<size_t>(S));
+    // phase 1 (parallel): rollouts and each shard's advantages
+#pragma omp parallel for num_threads(S) schedule(static, 1) if (S > 1)
+    for (int k = 0; k < S; ++k) {
+        rollout(*shards_[size_t(k)], cfg_, tm[size_t(k)]);
+        auto t0 = Clock::now();
+        advantages(*shards_[size_t(k)], cfg_);
+        tm[size_t(k)].loss += since(t0);
     }
-    st.policy_loss = pl;
-    st.value_loss = vl;
-    st.entropy = ent;
+    // the batch's statistics
+    std::vector<double> s1(size_t(C), 0.0), s2(size_t(C), 0.0), cnt(size_t(C), 0.0), mean(size_t(C), 0.0),
+        sd(size_t(C), -1.0);
+    double n_act = 0, n_val = 0;
+    for (const auto& sh : shards_) {
+        for (int c = 0; c < C; ++c) {
+            s1[size_t(c)] += sh->adv_s1[size_t(c)];
+            s2[size_t(c)] += sh->adv_s2[size_t(c)];
+            cnt[size_t(c)] += sh->adv_n[size_t(c)];
+        }
+        n_act += sh->n_act;
+        n_val += sh->n_val;
+    }
+    for (int c = 0; c < C; ++c)
+        if (cnt[size_t(c)] > 1) {
+            mean[size_t(c)] = s1[size_t(c)] / cnt[size_t(c)];
+            sd[size_t(c)] = std::sqrt(std::max(0.0, s2[size_t(c)] / cnt[size_t(c)] - mean[size_t(c)] * mean[size_t(c)]));
+        }
+    n_act = std::max(n_act, 1.0);
+    n_val = std::max(n_val, 1.0);
+    // phase 2 (parallel): each shard's loss and backward
+    std::vector<float> losses(static_cast<size_t>(S), 0.0f);
+#pragma omp parallel for num_threads(S) schedule(static, 1) if (S > 1)
+    for (int k = 0; k < S; ++k)
+        losses[size_t(k)] = loss_and_backward(*shards_[size_t(k)], cfg_, mean, sd, n_act, n_val, tm[size_t(k)]);
+    for (float lv : losses)
+        if (!std::isfinite(lv)) throw std::runtime_error("training: the loss became " + std::to_string(lv) + " (not finite)");
+    // phase 3: sum the replicas' gradients into the master, clip, step, copy back
+    auto t0 = Clock::now();
+    ParamStore<float>& ps = model_.params();
+    for (size_t i = 0; i < ps.size(); ++i) {
+        ps[i].grad = shards_[0]->model.params()[i].grad;
+        for (int k = 1; k < S; ++k) ps[i].grad += shards_[size_t(k)]->model.params()[i].grad;
+    }
+    UpdateStats st;
+    st.grad_norm = clip_grad_norm(ps, cfg_.grad_clip);
+    if (!std::isfinite(st.grad_norm)) throw std::runtime_error("training: the gradient norm is not finite");
+    const long total_updates = long(cfg_.epochs) * cfg_.updates_per_epoch;
+    const double lr = cfg_.lr_decay && total_updates > 0
+                          ? cfg_.lr * std::max(0.0, 1.0 - double(updates_done_) / double(total_updates))
+                          : cfg_.lr;
+    adam_.lr = rmsprop_.lr = lr;
+    if (cfg_.optimizer == OptimizerKind::adam) adam_.step(ps);
+    else rmsprop_.step(ps);
+    for (auto& sh : shards_)
+        for (size_t i = 0; i < ps.size(); ++i) sh->model.params()[i].value = ps[i].value;
+    ++updates_done_;
+    tm[0].optim += since(t0);
+
+    // ---- statistics
+    double steps_sum = 0, success_sum = 0, reward_sum = 0;
+    for (const auto& sh : shards_) {
+        st.env_steps += sh->st.env_steps;
+        st.episodes += sh->st.episodes;
+        st.policy_loss += sh->st.policy_loss;
+        st.value_loss += sh->st.value_loss;
+        st.entropy += sh->st.entropy;
+        steps_sum += sh->steps_sum;
+        success_sum += sh->success_sum;
+        reward_sum += sh->reward_sum;
+        sh->tape.clear();
+    }
     st.avg_steps = st.episodes ? steps_sum / st.episodes : 0;
     st.success = st.episodes ? success_sum / st.episodes : 0;
     st.avg_reward = st.episodes ? reward_sum / st.episodes : 0;
     env_steps_ += st.env_steps;
-    tape_.clear();
+    st.time = tm[0];
+    st.time.total = since(t_update);
     return st;
 }
 
@@ -374,6 +570,7 @@ EpochStats Trainer::epoch() {
         e.mean.value_loss += k * s.value_loss;
         e.mean.entropy += k * s.entropy;
         e.mean.grad_norm += k * s.grad_norm;
+        e.mean.time += s.time;
     }
     e.epoch = ++epochs_done_;
     e.env_steps = env_steps_;
@@ -397,8 +594,13 @@ void Trainer::save_checkpoint(const std::string& path) const {
     meta["epochs_done"] = std::to_string(epochs_done_);
     meta["env_steps_done"] = std::to_string(env_steps_);
     meta["adam_t"] = std::to_string(adam_.t);
-    meta["rng"] = hex_state(rng_);
-    for (int b = 0; b < cfg_.batch; ++b) meta["rng.env." + std::to_string(b)] = hex_state(venv_.rng(b));
+    meta["updates_done"] = std::to_string(updates_done_);
+    for (const auto& sh : shards_)
+        for (int b = 0; b < sh->venv.batch(); ++b) {
+            const std::string w = std::to_string(sh->first + b);
+            meta["rng.env." + w] = hex_state(sh->venv.rng(b));
+            meta["rng.act." + w] = hex_state(sh->act_rng[size_t(b)]);
+        }
     io::save_safetensors(path, ts, meta);
 }
 
@@ -428,8 +630,20 @@ void Trainer::load_checkpoint(const std::string& path) {
     }
     epochs_done_ = std::stoi(need(f.metadata, "epochs_done"));
     env_steps_ = std::stol(need(f.metadata, "env_steps_done"));
-    set_hex_state(rng_, need(f.metadata, "rng"));
-    for (int b = 0; b < cfg_.batch; ++b) set_hex_state(venv_.rng(b), need(f.metadata, "rng.env." + std::to_string(b)));
+    if (!f.metadata.count("rng.act.0"))
+        throw std::runtime_error("checkpoint: '" + path +
+                                 "' was written by an older version (one shared action generator); it can be "
+                                 "evaluated and rendered, but not resumed");
+    updates_done_ = std::stol(need(f.metadata, "updates_done"));
+    if (updates_done_ < 0) throw std::runtime_error("checkpoint: updates_done is negative");
+    for (const auto& sh : shards_) {
+        for (int b = 0; b < sh->venv.batch(); ++b) {
+            const std::string w = std::to_string(sh->first + b);
+            set_hex_state(sh->venv.rng(b), need(f.metadata, "rng.env." + w));
+            set_hex_state(sh->act_rng[size_t(b)], need(f.metadata, "rng.act." + w));
+        }
+        for (size_t i = 0; i < ps.size(); ++i) sh->model.params()[i].value = ps[i].value;
+    }
 }
 
 }  // namespace hn::rl

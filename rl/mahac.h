@@ -1,39 +1,63 @@
 // rl/mahac.h — multi-agent heterogeneous actor-critic (paper eq. 9).
 //
 // One update:
-//   1. `batch` environments start fresh episodes (each its own seeded Rng);
-//   2. the model acts in all of them, step after step, until every episode
-//      is over, sampling each agent's action from its class's policy; the
-//      whole rollout stays on one tape, with the recurrent state detached
-//      every `detach_every` steps (truncated backprop through time);
+//   1. the `batch` worlds start fresh episodes (each world its own seeded
+//      Rng for its starts and another for its agents' actions);
+//   2. the model acts in all of them for one rollout, sampling each agent's
+//      action from its class's policy, the whole rollout on one tape, with
+//      the recurrent state detached every `detach_every` steps (truncated
+//      backprop through time). Two rollout kinds:
+//        segments  `segment` steps for every world; a world whose episode ends
+//                  restarts at once (its recurrent state zeroed), so every
+//                  step of every world is a step of some episode and the cost
+//                  per env-step does not depend on how good the policy is. An
+//                  episode cut by the segment's end is bootstrapped with the
+//                  critic's value of the state it reached.
+//        episodes  one whole episode per world; the batch steps until its
+//                  longest episode ends (finished worlds idle): the published
+//                  code's accounting, kept for comparison.
 //   3. each value row regresses to its return signal (the team's mean reward,
 //      the class's mean, or the agent's own: rl/model.h), with GAE(gamma,
-//      lambda) advantages; advantages are normalised per class;
+//      lambda) advantages; advantages are normalised per class over the
+//      whole batch;
 //   4. loss = policy_coef * mean(-log pi(a) * A) + value_coef * mean((V - R)^2)
 //            - entropy_coef * mean(entropy), over the agent-steps that count
 //      (an agent that is done, or an episode that is over, adds nothing);
-//   5. gradients clipped to a global norm, one optimizer step.
-// Everything random comes from seeded Rngs whose state is in the checkpoint,
-// so the same seed and thread count give the same run, and a resumed run
-// continues exactly.
+//   5. gradients clipped to a global norm, one optimizer step (the learning
+//      rate optionally decays linearly to 0 over the run).
+// Threads: the batch is split into one contiguous slice of worlds per thread
+// (a "shard": its own replica of the model, tape and worlds), so each thread
+// runs whole rollouts and backward passes on its own, with two coarse
+// parallel regions per update; gradients are summed in shard order and the
+// master parameters are copied back to every replica after the step.
+// Everything random comes from per-world seeded Rngs whose state is in the
+// checkpoint, so the same seed and thread count give the same run, a resumed
+// run continues exactly, and every world plays the same episodes whatever
+// the thread count (the gradients then differ only by float summation order).
 #pragma once
 
 #include "autograd/optim.h"
 #include "rl/model.h"
 
 #include <map>
+#include <memory>
 #include <string>
 
 namespace hn::rl {
 
 enum class OptimizerKind { adam, rmsprop };
+enum class RolloutKind { segments, episodes };
+const char* to_string(RolloutKind k);
 
 struct TrainConfig {
     std::string env_name = "pcp";  // recorded only; the rules are in `env`
     env::EnvConfig env = env::EnvConfig::pcp();
     ModelConfig model;
     uint64_t seed = 1;
-    int batch = 32;             // episodes per update, played together
+    int batch = 32;             // worlds per update, played together
+    RolloutKind rollout = RolloutKind::segments;
+    int segment = 0;            // steps per world per update (segments rollouts); 0 = env.max_steps
+    bool lr_decay = false;      // linear decay of lr to 0 over epochs x updates_per_epoch
     int epochs = 100;
     int updates_per_epoch = 10;
     OptimizerKind optimizer = OptimizerKind::adam;
@@ -51,8 +75,21 @@ struct TrainConfig {
     static TrainConfig from_metadata(const std::map<std::string, std::string>& m);
 };
 
+// Wall time of one update's phases (seconds; phases run inside the shards are
+// those of shard 0, which runs in parallel with the others).
+struct PhaseTimes {
+    double act = 0;       // forward passes of the policy (observation encoding, graph, HetGAT, heads)
+    double env = 0;       // sampling actions and stepping the worlds
+    double loss = 0;      // returns, advantages and building the loss on the tape
+    double backward = 0;  // the reverse pass
+    double optim = 0;     // gradient reduction across shards, clipping, optimizer, parameter copy-back
+    double total = 0;     // the whole update
+    PhaseTimes& operator+=(const PhaseTimes& o);
+};
+
 struct UpdateStats {
     long env_steps = 0;          // team-steps played in this update (over envs x steps)
+    PhaseTimes time;
     int episodes = 0;
     double avg_steps = 0, success = 0, avg_reward = 0;
     double policy_loss = 0, value_loss = 0, entropy = 0, grad_norm = 0;
@@ -65,15 +102,20 @@ struct EpochStats {
     double seconds = 0;        // wall time of the epoch
 };
 
+struct Shard;
+
 class Trainer {
 public:
-    explicit Trainer(const TrainConfig& cfg);
+    // threads: how many shards the batch is split into (at most batch; 1 = serial)
+    explicit Trainer(const TrainConfig& cfg, int threads = 1);
+    ~Trainer();
     UpdateStats update();
     EpochStats epoch();
     int epochs_done() const { return epochs_done_; }
     long env_steps() const { return env_steps_; }
     Model& model() { return model_; }
     const TrainConfig& config() const { return cfg_; }
+    int shards() const { return int(shards_.size()); }
 
     // Parameters, optimizer state and every Rng, atomically written.
     void save_checkpoint(const std::string& path) const;
@@ -82,12 +124,11 @@ public:
 
 private:
     TrainConfig cfg_;
-    Model model_;
-    env::VecEnv venv_;
+    Model model_;  // the master parameters; the shards hold replicas
+    std::vector<std::unique_ptr<Shard>> shards_;
     Adam<float> adam_;
     RMSprop<float> rmsprop_;
-    Rng rng_;  // action sampling
-    Tape<float> tape_;
+    long updates_done_ = 0;
     int epochs_done_ = 0;
     long env_steps_ = 0;
 };

@@ -1,5 +1,7 @@
 #include "rl/model.h"
 
+#include "autograd/ops.h"
+
 #include <stdexcept>
 
 namespace hn::rl {
@@ -22,6 +24,7 @@ std::map<std::string, std::string> ModelConfig::to_metadata() const {
             {"head_dim", std::to_string(hetnet.head_dim)},
             {"state_out", std::to_string(hetnet.state_out)},
             {"comm_range", std::to_string(hetnet.comm_range)},
+            {"comm", hetnet.comm ? "1" : "0"},
             {"commnet_hidden", std::to_string(commnet.hidden)},
             {"comm_coef", std::to_string(commnet.comm_coef)}};
 }
@@ -49,6 +52,7 @@ ModelConfig ModelConfig::from_metadata(const std::map<std::string, std::string>&
     c.hetnet.head_dim = std::stoi(get("head_dim"));
     c.hetnet.state_out = std::stoi(get("state_out"));
     c.hetnet.comm_range = std::stod(get("comm_range"));
+    c.hetnet.comm = !m.count("comm") || m.at("comm") != "0";  // written since the ablation; before it, always on
     c.commnet.hidden = std::stoi(get("commnet_hidden"));
     c.commnet.comm_coef = std::stod(get("comm_coef"));
     c.commnet.gated = c.kind == ModelKind::ic3net;
@@ -66,7 +70,9 @@ Model::Model(const env::EnvConfig& env, const ModelConfig& cfg, uint64_t seed) :
 }
 
 std::string Model::name() const {
-    if (cfg_.kind == ModelKind::hetnet) return std::string("hetnet (") + layers::to_string(cfg_.hetnet.critic) + " critic)";
+    if (cfg_.kind == ModelKind::hetnet)
+        return std::string("hetnet (") + layers::to_string(cfg_.hetnet.critic) + " critic" +
+               (cfg_.hetnet.comm ? ")" : ", no communication)");
     return to_string(cfg_.kind);
 }
 
@@ -76,6 +82,37 @@ layers::PolicyMemory Model::initial_memory(Tape<float>& tape, int batch) {
 
 layers::PolicyOutput Model::forward(Tape<float>& tape, const env::VecEnv& env, layers::PolicyMemory& memory) {
     return hetnet_ ? hetnet_->forward(tape, env, memory) : commnet_->forward(tape, env, memory);
+}
+
+void Model::restart(Tape<float>& tape, layers::PolicyMemory& memory, const std::vector<unsigned char>& restarted) const {
+    const int B = int(restarted.size()), C = env_.n_classes();
+    // rows of the state matrices: HetNet one per class (team-major), CommNet / IC3Net one over
+    // all agents, class-major; the gates follow CommNet's rows
+    auto row_of = [&](int c, int b, int j) {
+        int offset = 0;
+        if (!hetnet_)
+            for (int k = 0; k < c; ++k) offset += B * env_.count(k);
+        return offset + b * env_.count(c) + j;
+    };
+    std::vector<Matf> keep;
+    for (const auto& s : memory.lstm) keep.push_back(Matf::Ones(s.h.rows(), 1));
+    bool any = false;
+    for (int b = 0; b < B; ++b) {
+        if (!restarted[size_t(b)]) continue;
+        any = true;
+        for (int c = 0; c < C; ++c)
+            for (int j = 0; j < env_.count(c); ++j) {
+                const int row = row_of(c, b, j);
+                keep[hetnet_ ? size_t(c) : 0](row, 0) = 0.0f;
+                if (!memory.gates.empty()) memory.gates[size_t(row)] = 1.0f;
+            }
+    }
+    if (!any) return;
+    for (size_t k = 0; k < memory.lstm.size(); ++k) {
+        if (memory.lstm[k].h.rows() == 0) continue;
+        Var<float> m = tape.constant(keep[k]);
+        memory.lstm[k] = {mul(memory.lstm[k].h, m), mul(memory.lstm[k].c, m)};
+    }
 }
 
 ValueTarget Model::value_target() const {

@@ -37,6 +37,9 @@ public:
 
     layers::PolicyMemory initial_memory(Tape<float>& tape, int batch);
     layers::PolicyOutput forward(Tape<float>& tape, const env::VecEnv& env, layers::PolicyMemory& memory);
+    // Zeroes the recurrent state (and opens IC3Net's gates) of every team b
+    // with restarted[b] != 0: its world began a new episode.
+    void restart(Tape<float>& tape, layers::PolicyMemory& memory, const std::vector<unsigned char>& restarted) const;
 
     // For agent j of class c in team b: which entry of PolicyOutput::values
     // and which row of it is its baseline.

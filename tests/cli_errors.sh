@@ -34,5 +34,22 @@ expect_error "nothing to resume" "$hetnet" train --resume "$tmp/none"
 printf 'garbage' >"$tmp/bad.safetensors"
 expect_error "too short to be a safetensors file" "$hetnet" eval --checkpoint "$tmp/bad.safetensors"
 expect_error "File does not exist" "$hetnet" eval --checkpoint "$tmp/missing.safetensors"
+# start files: every kind of bad row is named by file, line and column
+printf 'episode,prey_row,prey_col,P0_row,P0_col,P1_row,P1_col,A0_row,A0_col\n0,1,1,2,2,3,3\n' >"$tmp/cols.csv"
+expect_error "cols.csv: line 2: 7 columns, expected 9" "$hetnet" eval --env pcp --starts "$tmp/cols.csv"
+printf '0,1,1,2,2,3,3,4,x\n' >"$tmp/nan.csv"
+expect_error "nan.csv: line 1, column 9: 'x' is not a whole number" "$hetnet" eval --env pcp --starts "$tmp/nan.csv"
+printf '0,1,1,2,2,3,3,4,5\n' >"$tmp/out.csv"
+expect_error "out.csv: line 1, column 9: 5 is outside the 5x5 grid" "$hetnet" eval --env pcp --starts "$tmp/out.csv"
+printf '0,1,1,2,2,1,1,4,4\n' >"$tmp/same.csv"
+expect_error "same.csv: line 1, column 6: the prey and P1 share the cell (1, 1)" "$hetnet" eval --env pcp --starts "$tmp/same.csv"
+printf 'episode,prey_row\n' >"$tmp/empty.csv"
+expect_error "no start configurations" "$hetnet" eval --env pcp --starts "$tmp/empty.csv"
+expect_error "cannot read" "$hetnet" eval --env pcp --starts "$tmp/missing.csv"
+expect_error "5x5 PP (3 predators) and PCP" "$hetnet" eval --env pcp --dim 6 --starts published
+expect_error "has 100 start configurations; 101 were asked for" "$hetnet" eval --env pp --starts published --episodes 101
+expect_error "not in {oracle,random,search}" "$hetnet" eval --policy nobody
+expect_error "not in {episodes,segments}" "$hetnet" train --rollout forever --out "$tmp/a"
+expect_error "hetnet-no-comm" "$hetnet" reproduce --out "$tmp/r" --methods nothing
 if [ "$fails" -eq 0 ]; then echo "all CLI error checks passed"; fi
 exit "$fails"

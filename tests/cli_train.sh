@@ -29,4 +29,29 @@ if "$hetnet" train "${small[@]}" --epochs 20 --lr 1e4 --grad-clip 1e30 --out "$t
 fi
 grep -q "training stopped in epoch" "$tmp/nan.err"
 ! ls "$tmp/nan" | grep -q tmp
-echo "train, resume, config files and eval work"
+# the start sets: ours, the published ones and a file give their own episodes
+"$hetnet" eval --env pcp --policy search --starts published --json | grep -q '"episodes": 100'
+"$hetnet" eval --env pcp --policy oracle --starts published --json | grep -q '"avg_steps": 5.77'
+"$hetnet" eval-set --env pcp --episodes 7 --out "$tmp/seven.csv"
+"$hetnet" eval --env pcp --policy oracle --starts "$tmp/seven.csv" --json | grep -q '"episodes": 7'
+"$hetnet" render --env pcp --policy search --starts published --episode 99 | grep -q "episode 99 of published"
+# the ablation is a model of its own
+"$hetnet" train --env pcp --hidden 8 --heads 2 --head-dim 4 --batch 2 --updates 1 --eval-episodes 5 --quiet --epochs 1 --no-comm --out "$tmp/nocomm" >/dev/null
+grep -q '"comm": "0"' "$tmp/nocomm/config.json"
+grep -q 'no communication' "$tmp/nocomm/eval.json"
+# reproduce: two runs at once, a table on both start sets; a re-run skips the finished runs
+tiny=(--envs pcp --methods hetnet-per-class,hetnet-no-comm --seeds 1 --epochs 1 --updates 1 --batch 2 --hidden 8 --heads 2 --head-dim 4 --eval-episodes 5)
+"$hetnet" reproduce "${tiny[@]}" --jobs 2 --out "$tmp/repro" >/dev/null 2>"$tmp/repro.err"
+for f in table.md results.json runs.csv curves_pcp.svg reproduce.json pcp/hetnet-per-class/seed1/result.csv; do
+    [ -s "$tmp/repro/$f" ] || { echo "reproduce: missing $f"; exit 1; }
+done
+grep -q "The published starts" "$tmp/repro/table.md"
+grep -q "search team" "$tmp/repro/table.md"
+[ "$(grep -c '^pcp,' "$tmp/repro/runs.csv")" -eq 4 ]  # 2 runs x 2 start sets
+"$hetnet" reproduce "${tiny[@]}" --jobs 2 --out "$tmp/repro" >/dev/null 2>"$tmp/again.err"
+grep -q "(2 finished before)" "$tmp/again.err"
+! grep -q "start " "$tmp/again.err"
+if "$hetnet" reproduce "${tiny[@]}" --epochs 2 --out "$tmp/repro" >/dev/null 2>&1; then
+    echo "reproduce into a folder of other settings should fail"; exit 1
+fi
+echo "train, resume, config files, start sets, the ablation, reproduce and eval work"

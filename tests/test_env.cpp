@@ -53,17 +53,20 @@ const float* position_block(const std::vector<float>& row, const EnvConfig& cfg,
 
 }  // namespace
 
-TEST_CASE("presets: PP is 3 predators, PCP is 2 predators + 1 capture agent, 5x5, vision 2, 80 steps", "[env]") {
+TEST_CASE("presets follow the paper: PP is 3 predators, PCP is 2 predators + 1 capture agent, 5x5, vision 0, 80 steps",
+          "[env]") {
     EnvConfig pp = EnvConfig::pp(), pcp = EnvConfig::pcp();
     REQUIRE(pp.n_predators == 3);
     REQUIRE(pp.n_capture == 0);
     REQUIRE(pcp.n_predators == 2);
     REQUIRE(pcp.n_capture == 1);
     REQUIRE(pcp.dim == 5);
-    REQUIRE(pcp.vision == 2);
+    REQUIRE(pp.vision == 0);
+    REQUIRE(pcp.vision == 0);
+    REQUIRE(pp.max_steps == 80);
     REQUIRE(pcp.max_steps == 80);
-    REQUIRE(pcp.obs_width(0) == 25 * 29);
-    REQUIRE(pcp.obs_width(1) == 25 * 29);
+    REQUIRE(pcp.obs_width(0) == 1 * 29);  // a predator sees only its own cell
+    REQUIRE(pcp.obs_width(1) == 1 * 29);
     REQUIRE(pcp.n_actions(0) == 5);
     REQUIRE(pcp.n_actions(1) == 6);
 }
@@ -190,6 +193,7 @@ TEST_CASE("a failed episode ends at max_steps and counts max_steps", "[env]") {
 
 TEST_CASE("observation: position one-hots, counts, and outside padding", "[env][obs]") {
     EnvConfig cfg = EnvConfig::pcp();
+    cfg.vision = 2;  // the easy variant: a 5x5 window
     // P0 in the corner (0,0); P1 at (1,1); A0 at (0,1); prey at (2,2)
     World w = make_world(cfg, {2, 2}, {{0, 0}, {1, 1}, {0, 1}});
     auto row = observe(w, cfg, 0);
@@ -217,6 +221,7 @@ TEST_CASE("observation: position one-hots, counts, and outside padding", "[env][
 
 TEST_CASE("blind capture agents keep position one-hots and see -1 in every class channel", "[env][obs]") {
     EnvConfig cfg = EnvConfig::pcp();
+    cfg.vision = 2;  // the easy variant: a 5x5 window
     World w = make_world(cfg, {0, 2}, {{0, 0}, {1, 1}, {0, 1}});
     auto row = observe(w, cfg, 2);
     for (int dr = -2; dr <= 2; ++dr)
@@ -229,6 +234,7 @@ TEST_CASE("blind capture agents keep position one-hots and see -1 in every class
 
 TEST_CASE("blinding does not leak into the predators' views", "[env][obs]") {
     EnvConfig cfg = EnvConfig::pcp();
+    cfg.vision = 2;  // the easy variant: a 5x5 window
     World w = make_world(cfg, {0, 2}, {{0, 0}, {1, 1}, {0, 1}});
     VecEnv venv(cfg, 1, 1, false);
     venv.reset({StartConfig{{0, 2}, {{0, 0}, {1, 1}, {0, 1}}}});
@@ -274,7 +280,9 @@ TEST_CASE("start cells are distinct and uniformly drawn", "[env]") {
 TEST_CASE("a batch gives identical results at 1 and 2 threads", "[env][determinism]") {
     auto run = [](int threads) {
         omp_set_num_threads(threads);
-        VecEnv venv(EnvConfig::pcp(), 64, 99);
+        EnvConfig cfg = EnvConfig::pcp();
+        cfg.vision = 2;  // wide windows: more of each observation to compare
+        VecEnv venv(cfg, 64, 99);
         RandomPolicy pol;
         std::vector<int> actions;
         std::vector<float> trace;
@@ -404,4 +412,101 @@ TEST_CASE("render draws every frame of a recorded episode", "[env][render]") {
     REQUIRE(os.str().find("step 3  actions: STAY STAY CAPTURE") != std::string::npos);
     REQUIRE(os.str().find("XPP* ") != std::string::npos);  // the prey, both predators and the captor
     REQUIRE(os.str().find("success after 3 steps") != std::string::npos);
+}
+
+TEST_CASE("the search team finishes every episode, between the oracle and random", "[env][search]") {
+    for (EnvConfig cfg : {EnvConfig::pp(), EnvConfig::pcp()}) {
+        SearchPolicy search;
+        OraclePolicy oracle;
+        RandomPolicy random;
+        const auto starts = eval_starts(cfg, 200);
+        const rl::EvalResult s = rl::evaluate(cfg, search, starts, 1, "x", "ours");
+        const rl::EvalResult s2 = rl::evaluate(cfg, search, starts, 2, "x", "ours");
+        const rl::EvalResult o = rl::evaluate(cfg, oracle, starts, 1, "x", "ours");
+        const rl::EvalResult r = rl::evaluate(cfg, random, starts, 1, "x", "ours");
+        REQUIRE(s.success_rate == 1.0);
+        REQUIRE(s.avg_steps == s2.avg_steps);  // deterministic
+        REQUIRE(s.avg_steps > o.avg_steps + 1.0);  // it must search: vision 0 hides the prey
+        REQUIRE(s.avg_steps < 0.25 * r.avg_steps);
+        // with vision 2 a predator sees almost the whole grid: search is nearly the oracle
+        EnvConfig wide = cfg;
+        wide.vision = 2;
+        const rl::EvalResult sw = rl::evaluate(wide, search, starts, 1, "x", "ours");
+        REQUIRE(sw.avg_steps < s.avg_steps);
+        REQUIRE(sw.avg_steps < o.avg_steps + 1.0);
+    }
+}
+
+TEST_CASE("the search team does not know where an unseen prey is", "[env][search]") {
+    EnvConfig cfg = EnvConfig::pcp();  // vision 0
+    // the same agents; the prey in one of two cells nobody stands on
+    VecEnv a(cfg, 1, 1, false), b(cfg, 1, 1, false);
+    a.reset({StartConfig{{4, 4}, {{0, 0}, {0, 4}, {2, 2}}}});
+    b.reset({StartConfig{{4, 0}, {{0, 0}, {0, 4}, {2, 2}}}});
+    SearchPolicy sa, sb;
+    sa.begin_episodes(a);
+    sb.begin_episodes(b);
+    std::vector<int> xa, xb;
+    sa.act(a, xa);
+    sb.act(b, xb);
+    REQUIRE(xa == xb);
+    // once a predator's window covers the prey, everyone heads there
+    EnvConfig seeing = cfg;
+    seeing.vision = 1;
+    VecEnv c(seeing, 1, 1, false);
+    c.reset({StartConfig{{0, 1}, {{0, 0}, {4, 4}, {2, 1}}}});
+    SearchPolicy sc;
+    sc.begin_episodes(c);
+    std::vector<int> xc;
+    sc.act(c, xc);
+    REQUIRE(xc == std::vector<int>{RIGHT, UP, UP});
+}
+
+TEST_CASE("start files: our CSV round-trips, the published sets load, bad rows are named", "[env][evalset][errors]") {
+    const EnvConfig cfg = EnvConfig::pcp();
+    const auto ours = eval_starts(cfg, 50);
+    const auto back = parse_starts_csv(eval_set_csv(cfg, ours), cfg, "mem");
+    REQUIRE(back.size() == ours.size());
+    for (size_t k = 0; k < ours.size(); ++k) {
+        REQUIRE(back[k].prey == ours[k].prey);
+        REQUIRE(back[k].agents == ours[k].agents);
+    }
+    REQUIRE(load_starts("ours", cfg).size() == 100);
+    for (EnvConfig c : {EnvConfig::pp(), EnvConfig::pcp()}) {
+        const auto pub = load_starts("published", c);
+        REQUIRE(pub.size() == 100);
+        // as the source says: no two entities share a row or a column; the oracle's 5.77 / 5.33
+        for (const StartConfig& s : pub) {
+            std::vector<Cell> all = s.agents;
+            all.push_back(s.prey);
+            for (size_t i = 0; i < all.size(); ++i)
+                for (size_t j = 0; j < i; ++j) {
+                    REQUIRE(all[i][0] != all[j][0]);
+                    REQUIRE(all[i][1] != all[j][1]);
+                }
+        }
+        OraclePolicy oracle;
+        const double want = c.n_capture ? 5.77 : 5.33;
+        REQUIRE(rl::evaluate(c, oracle, pub, 1, "x", "published").avg_steps == Approx(want).margin(0.005));
+    }
+    auto bad = [&](const std::string& text) {
+        try {
+            parse_starts_csv(text, cfg, "f.csv");
+        } catch (const std::invalid_argument& e) {
+            return std::string(e.what());
+        }
+        return std::string("accepted");
+    };
+    REQUIRE(bad("0,1,1,2,2,3,3\n") == "f.csv: line 1: 7 columns, expected 9 (episode, prey row and column, then row "
+                                      "and column of each of the 3 agents of this team)");
+    REQUIRE(bad("episode\n0,1,1,2,2,3,3,4,4\n1,1,1,2,2,3,3,4,4.5\n") == "f.csv: line 3, column 9: '4.5' is not a whole number");
+    REQUIRE(bad("0,1,1,2,2,3,3,4,\n") == "f.csv: line 1, column 9: '' is not a whole number");
+    REQUIRE(bad("0,1,-1,2,2,3,3,4,4\n") == "f.csv: line 1, column 3: -1 is outside the 5x5 grid (0..4) for the prey");
+    REQUIRE(bad("0,1,1,2,2,2,2,4,4\n") == "f.csv: line 1, column 6: P0 and P1 share the cell (2, 2)");
+    REQUIRE(bad("episode,prey_row\n") == "f.csv: no start configurations in it");
+    REQUIRE(bad("0,1,1,2,2,3,3,4,4\r\n") == "accepted");  // Windows line ends are fine
+    REQUIRE_THROWS_WITH(load_starts("published", EnvConfig::pcp(), 101), Catch::Contains("has 100"));
+    EnvConfig big = cfg;
+    big.dim = 6;
+    REQUIRE_THROWS_WITH(load_starts("published", big), Catch::Contains("5x5 PP"));
 }

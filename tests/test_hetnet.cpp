@@ -112,6 +112,31 @@ TEST_CASE("HetNet: agents communicate over the graph, and a range of 0 cuts them
     }
 }
 
+TEST_CASE("HetNet without communication: no agent hears another, while the critic still hears all", "[hetnet]") {
+    env::EnvConfig ec = env::EnvConfig::pcp();
+    env::VecEnv a(ec, 1, 5), b(ec, 1, 5);
+    env::StartConfig s1{{0, 0}, {{0, 4}, {1, 4}, {4, 0}}}, s2{{0, 0}, {{0, 4}, {1, 4}, {4, 1}}};
+    a.reset({s1});
+    b.reset({s2});
+    for (bool comm : {true, false}) {
+        ParamStore<float> ps;
+        Rng rng(4);
+        HetNetConfig cfg;
+        cfg.comm = comm;
+        HetNetPolicy pol(ps, ec, cfg, rng);
+        Tape<float> tape;
+        PolicyMemory ma = pol.initial_memory(tape, 1);
+        PolicyOutput oa = pol.forward(tape, a, ma);
+        PolicyMemory mb = pol.initial_memory(tape, 1);
+        PolicyOutput ob = pol.forward(tape, b, mb);
+        REQUIRE(a.obs(0).row(0) == b.obs(0).row(0));
+        if (comm) REQUIRE_FALSE(oa.log_probs[0].value().row(0).isApprox(ob.log_probs[0].value().row(0)));
+        else REQUIRE(oa.log_probs[0].value().row(0) == ob.log_probs[0].value().row(0));
+        // the capture agent's own view changed; the A-class state node's value follows it either way
+        REQUIRE_FALSE(oa.values[1].value().isApprox(ob.values[1].value()));
+    }
+}
+
 TEST_CASE("HetNet runs on PP (no capture agents) and refuses a mismatched environment", "[hetnet][errors]") {
     env::VecEnv pp(env::EnvConfig::pp(), 3, 1);
     ParamStore<float> ps;

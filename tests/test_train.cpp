@@ -6,6 +6,7 @@
 
 #include <catch2/catch.hpp>
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 
@@ -129,9 +130,145 @@ TEST_CASE("a checkpoint whose random-generator state is malformed is refused", "
     const std::string path = (std::filesystem::temp_directory_path() / "hetnet-test-badrng.safetensors").string();
     t.save_checkpoint(path);
     io::SafetensorsFile f = io::load_safetensors(path);
-    f.metadata["rng"] = "12:34:zz";
+    f.metadata["rng.act.3"] = "12:34:zz";
     io::save_safetensors(path, f.tensors, f.metadata);
     Trainer u(cfg);
     REQUIRE_THROWS_WITH(u.load_checkpoint(path), Catch::Contains("malformed random-generator state"));
     std::remove(path.c_str());
+}
+
+TEST_CASE("a checkpoint from before per-world action generators can be evaluated but not resumed",
+          "[train][checkpoint][errors]") {
+    const TrainConfig cfg = tiny();
+    Trainer t(cfg);
+    const std::string path = (std::filesystem::temp_directory_path() / "hetnet-test-oldrng.safetensors").string();
+    t.save_checkpoint(path);
+    io::SafetensorsFile f = io::load_safetensors(path);
+    for (int b = 0; b < cfg.batch; ++b) f.metadata.erase("rng.act." + std::to_string(b));
+    f.metadata["rng"] = f.metadata["rng.env.0"];
+    io::save_safetensors(path, f.tensors, f.metadata);
+    Trainer u(cfg);
+    REQUIRE_THROWS_WITH(u.load_checkpoint(path), Catch::Contains("older version") && Catch::Contains("not resumed"));
+    std::remove(path.c_str());
+}
+
+TEST_CASE("segment rollouts cost batch x segment env-steps per update, however good the policy", "[train][rollout]") {
+    TrainConfig cfg = tiny();
+    cfg.segment = 10;  // shorter than an episode limit of 12: some episodes are cut and bootstrapped
+    Trainer t(cfg);
+    for (int u = 0; u < 20; ++u) {
+        const UpdateStats s = t.update();
+        REQUIRE(s.env_steps == long(cfg.batch) * cfg.segment);
+    }
+    // whole episodes: the batch steps until its longest episode ends, and only running worlds count
+    TrainConfig ep = tiny();
+    ep.rollout = RolloutKind::episodes;
+    Trainer e(ep);
+    const UpdateStats s = e.update();
+    REQUIRE(s.episodes == ep.batch);
+    REQUIRE(s.env_steps == std::lround(s.avg_steps * s.episodes));
+}
+
+TEST_CASE("with segment = max_steps the statistics count exactly each world's first episode", "[train][rollout]") {
+    TrainConfig cfg = tiny();  // segment 0 = max_steps: every first episode ends inside the segment
+    Trainer t(cfg);
+    for (int u = 0; u < 3; ++u) REQUIRE(t.update().episodes == cfg.batch);
+}
+
+TEST_CASE("sharded updates: each world plays the same episodes at any thread count, and the run is reproducible",
+          "[train][threads][determinism]") {
+    for (ModelKind k : {ModelKind::hetnet, ModelKind::commnet, ModelKind::ic3net}) {
+        const TrainConfig cfg = tiny(k);
+        Trainer one(cfg, 1), two(cfg, 2), again(cfg, 2);
+        REQUIRE(two.shards() == 2);
+        const UpdateStats a = one.update(), b = two.update(), c = again.update();
+        // the same parameters before the first update: the same actions, episodes and losses
+        REQUIRE(a.env_steps == b.env_steps);
+        REQUIRE(a.avg_steps == b.avg_steps);
+        REQUIRE(a.policy_loss == Approx(b.policy_loss).epsilon(1e-5));
+        REQUIRE(a.grad_norm == Approx(b.grad_norm).epsilon(1e-4));
+        // the same thread count: bit for bit
+        REQUIRE(b.policy_loss == c.policy_loss);
+        REQUIRE(same_params(two.model().params(), again.model().params()));
+        // the gradients were summed over the shards: one step moved the parameters alike
+        double diff = 0, norm = 0;
+        for (size_t i = 0; i < one.model().params().size(); ++i) {
+            diff += (one.model().params()[i].value - two.model().params()[i].value).squaredNorm();
+            norm += one.model().params()[i].value.squaredNorm();
+        }
+        REQUIRE(std::sqrt(diff) < 1e-5 * std::sqrt(norm));
+    }
+}
+
+TEST_CASE("a resumed sharded run equals the uninterrupted one bit for bit", "[train][threads][checkpoint]") {
+    const TrainConfig cfg = tiny();
+    Trainer straight(cfg, 2);
+    straight.epoch();
+    straight.epoch();
+    const std::string path = (std::filesystem::temp_directory_path() / "hetnet-test-resume2.safetensors").string();
+    Trainer first(cfg, 2);
+    first.epoch();
+    first.save_checkpoint(path);
+    Trainer resumed(cfg, 2);
+    resumed.load_checkpoint(path);
+    resumed.epoch();
+    REQUIRE(same_params(resumed.model().params(), straight.model().params()));
+    std::remove(path.c_str());
+}
+
+TEST_CASE("the learning rate decays linearly to 0 over the run when asked", "[train]") {
+    TrainConfig cfg = tiny();
+    cfg.lr_decay = true;
+    cfg.epochs = 1;
+    cfg.updates_per_epoch = 2;
+    Trainer t(cfg);
+    auto values = [&] {
+        std::vector<Matf> v;
+        for (const auto& p : t.model().params()) v.push_back(p.value);
+        return v;
+    };
+    t.update();  // lr * (1 - 0/2)
+    const auto before = values();
+    t.update();  // lr * (1 - 1/2): still moves
+    const auto after = values();
+    REQUIRE(before != after);
+    t.update();  // past the end: lr 0, nothing moves
+    REQUIRE(values() == after);
+}
+
+TEST_CASE("restart zeroes exactly the recurrent state of the teams that began a new episode", "[train][rollout]") {
+    for (ModelKind k : {ModelKind::hetnet, ModelKind::commnet, ModelKind::ic3net}) {
+        TrainConfig cfg = tiny(k);
+        cfg.env.n_predators = 2;
+        cfg.env.n_capture = 1;
+        Model model(cfg.env, cfg.model, 1);
+        env::VecEnv venv(cfg.env, 3, 1);
+        Tape<float> tape;
+        layers::PolicyMemory mem = model.initial_memory(tape, 3);
+        model.forward(tape, venv, mem);
+        model.forward(tape, venv, mem);
+        for (float& g : mem.gates) g = 0.0f;
+        std::vector<Matf> before;
+        for (const auto& s : mem.lstm) before.push_back(s.h.value());
+        model.restart(tape, mem, {0, 1, 0});  // team 1 restarts
+        for (size_t q = 0; q < mem.lstm.size(); ++q) {
+            const Matf& h = mem.lstm[q].h.value();
+            const Matf& c = mem.lstm[q].c.value();
+            for (Eigen::Index row = 0; row < h.rows(); ++row) {
+                // which team a row belongs to: HetNet per class (team-major); CommNet class-major
+                int team = -1;
+                if (k == ModelKind::hetnet) team = int(row) / cfg.env.count(int(q));
+                else team = row < 3 * 2 ? int(row) / 2 : int(row - 6);
+                INFO("model " << to_string(k) << ", state " << q << ", row " << row);
+                if (team == 1) {
+                    REQUIRE(h.row(row).isZero());
+                    REQUIRE(c.row(row).isZero());
+                } else {
+                    REQUIRE(h.row(row) == before[q].row(row));
+                    REQUIRE_FALSE(h.row(row).isZero());
+                }
+                if (!mem.gates.empty()) REQUIRE(mem.gates[size_t(row)] == (team == 1 ? 1.0f : 0.0f));
+            }
+        }
+    }
 }

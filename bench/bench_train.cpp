@@ -1,0 +1,174 @@
+// Suite "train": the whole MAHAC update (rollout with learning included:
+// forward passes, action sampling, env steps, returns, loss, backward,
+// gradient reduction, optimizer), as `hetnet train` runs it.
+//
+// Cases: PCP at the paper's vision 0 and at vision 2, every model, both
+// rollout kinds (segments: fixed cost per env-step; episodes: the batch waits
+// for its longest episode), at each thread count, with a fresh policy; and a
+// HetNet policy trained until its episodes are short (vision 2, where that
+// takes seconds), to show the cost per env-step does not depend on how good
+// the policy is. Each timed run is one update; the figure is the median
+// update, split into phases (rl::PhaseTimes). Before timing, a case checks
+// that an update played exactly the env-steps its rollout kind implies.
+//
+// FLOPs: the dense GEMM work of one rollout, counted from the tape (matmul,
+// affine, sparse_affine nodes: 2 N K M forward, and the backward products
+// each node needs), per env-step; against an Eigen float GEMM measured in
+// the same run at the same thread count, as the fraction of that peak.
+#include "autograd/tape.h"
+#include "bench/suites.h"
+#include "rl/mahac.h"
+
+#include <Eigen/Dense>
+
+#include <algorithm>
+#include <chrono>
+#include <cstring>
+#include <stdexcept>
+
+namespace hn::bench {
+namespace {
+
+struct ModelCase {
+    const char* name;
+    rl::ModelKind kind;
+    layers::CriticKind critic;
+};
+
+const ModelCase kModels[] = {
+    {"hetnet_centralized", rl::ModelKind::hetnet, layers::CriticKind::centralized},
+    {"hetnet_per_class", rl::ModelKind::hetnet, layers::CriticKind::per_class},
+    {"hetnet_per_agent", rl::ModelKind::hetnet, layers::CriticKind::per_agent},
+    {"commnet", rl::ModelKind::commnet, layers::CriticKind::per_class},
+    {"ic3net", rl::ModelKind::ic3net, layers::CriticKind::per_class},
+};
+
+// Dense GEMM FLOPs of one rollout of `steps` steps (forward, and the backward
+// each product needs: dW always, dX when X needs a gradient).
+double gemm_flops_per_env_step(const rl::TrainConfig& cfg, int steps) {
+    rl::Model model(cfg.env, cfg.model, cfg.seed);
+    env::VecEnv venv(cfg.env, cfg.batch, 1, true);
+    Tape<float> tape;
+    layers::PolicyMemory mem = model.initial_memory(tape, cfg.batch);
+    std::vector<int> stay(size_t(cfg.batch * cfg.env.n_agents()), env::STAY);
+    for (int t = 0; t < steps; ++t) {
+        model.forward(tape, venv, mem);
+        venv.step(stay);
+    }
+    double fwd = 0, bwd = 0;
+    for (int id = 0; id < int(tape.size()); ++id) {
+        const Node<float>& n = tape.node(id);
+        const bool dense = std::strcmp(n.op, "matmul") == 0 || std::strcmp(n.op, "affine") == 0;
+        const bool sparse = std::strcmp(n.op, "sparse_affine") == 0;
+        if (!dense && !sparse) continue;
+        const Node<float>& x = tape.node(n.in[0]);
+        const Node<float>& w = tape.node(n.in[1]);
+        const double M = double(w.val().cols());
+        const double work = sparse ? 2.0 * double((x.val().array() != 0.0f).count()) * M
+                                   : 2.0 * double(x.val().rows()) * double(x.val().cols()) * M;
+        fwd += work;
+        bwd += work;                       // dW = X^T dY
+        if (x.requires_grad) bwd += work;  // dX = dY W^T
+    }
+    return (fwd + bwd) / (double(cfg.batch) * steps);
+}
+
+// GFLOP/s of an Eigen float GEMM (n x n) * (n x n) at the current thread count.
+double gemm_peak_gflops(int n) {
+    Matf a = Matf::Random(n, n), b = Matf::Random(n, n), c(n, n);
+    TimingOptions t;
+    t.min_runs = 5;
+    t.min_seconds = 0.2;
+    const Timing tm = time_runs([&] { c.noalias() = a * b; }, t);
+    return 2.0 * double(n) * n * n / tm.median_s * 1e-9;
+}
+
+double median(std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return v.empty() ? 0.0 : v[v.size() / 2];
+}
+
+}  // namespace
+
+void run_train_suite(Report& report, const BenchOptions& opt) {
+    std::map<int, double> peak;
+    for (int threads : opt.threads) {
+        set_threads(threads);
+        peak[threads] = gemm_peak_gflops(opt.quick ? 128 : 512);
+        report.add({"train_profile", "gemm_peak", {{"threads", std::to_string(threads)}},
+                    {{"gflops", peak[threads]}}});
+    }
+    struct Variant {
+        int vision;
+        rl::RolloutKind rollout;
+        int pretrain_epochs;  // > 0: train this long first, so that episodes are short
+    };
+    std::vector<Variant> variants = {{0, rl::RolloutKind::segments, 0}, {0, rl::RolloutKind::episodes, 0},
+                                     {2, rl::RolloutKind::segments, 0}};
+    if (!opt.quick) {
+        variants.push_back({2, rl::RolloutKind::segments, 25});
+        variants.push_back({2, rl::RolloutKind::episodes, 25});
+    }
+    for (const Variant& v : variants)
+        for (const ModelCase& m : kModels) {
+            if (v.pretrain_epochs > 0 && m.critic != layers::CriticKind::per_class) continue;
+            if (v.pretrain_epochs > 0 && m.kind != rl::ModelKind::hetnet) continue;
+            const std::string name = std::string("pcp_v") + std::to_string(v.vision) + "_" + m.name + "_" +
+                                     rl::to_string(v.rollout) + (v.pretrain_epochs > 0 ? "_trained" : "_fresh");
+            if (!opt.selected(name)) continue;
+            rl::TrainConfig cfg;
+            cfg.env = env::EnvConfig::pcp();
+            cfg.env.vision = v.vision;
+            cfg.model.kind = m.kind;
+            cfg.model.hetnet.critic = m.critic;
+            cfg.rollout = v.rollout;
+            cfg.epochs = 1000000;  // no decay, no end
+            const double flops = gemm_flops_per_env_step(cfg, 20);
+            for (int threads : opt.threads) {
+                set_threads(threads);
+                rl::Trainer trainer(cfg, threads);
+                for (int e = 0; e < v.pretrain_epochs; ++e) trainer.epoch();
+                // the check: an update plays what its rollout kind implies
+                const rl::UpdateStats first = trainer.update();
+                const long expect = v.rollout == rl::RolloutKind::segments ? long(cfg.batch) * cfg.env.max_steps
+                                                                           : std::lround(first.avg_steps * first.episodes);
+                if (first.env_steps != expect || first.episodes < 1)
+                    throw std::runtime_error("train bench: " + name + " played " + std::to_string(first.env_steps) +
+                                             " env-steps, expected " + std::to_string(expect));
+                std::vector<rl::UpdateStats> runs;
+                TimingOptions to = opt.timing;
+                to.min_runs = std::max(to.min_runs, opt.quick ? 3 : 8);
+                to.min_seconds = std::max(to.min_seconds, opt.quick ? 0.0 : 1.5);
+                time_runs([&] { runs.push_back(trainer.update()); }, to);
+                std::vector<double> total, act, envt, loss, bwd, optim, per_step, ep_len;
+                for (const rl::UpdateStats& s : runs) {
+                    total.push_back(s.time.total);
+                    act.push_back(s.time.act);
+                    envt.push_back(s.time.env);
+                    loss.push_back(s.time.loss);
+                    bwd.push_back(s.time.backward);
+                    optim.push_back(s.time.optim);
+                    per_step.push_back(s.time.total / double(s.env_steps));
+                    ep_len.push_back(s.avg_steps);
+                }
+                const double sps = 1.0 / median(per_step);
+                report.add({"train", name,
+                            {{"threads", std::to_string(threads)}, {"batch", std::to_string(cfg.batch)}},
+                            {{"env_steps_per_s", sps},
+                             {"ms_per_update", median(total) * 1e3},
+                             {"avg_episode", median(ep_len)},
+                             {"gemm_mflop_per_step", flops * 1e-6},
+                             {"of_gemm_peak", flops * sps / (peak[threads] * 1e9)}}});
+                report.add({"train_profile", name,
+                            {{"threads", std::to_string(threads)}},
+                            {{"act_ms", median(act) * 1e3},
+                             {"env_ms", median(envt) * 1e3},
+                             {"loss_ms", median(loss) * 1e3},
+                             {"backward_ms", median(bwd) * 1e3},
+                             {"optim_ms", median(optim) * 1e3},
+                             {"total_ms", median(total) * 1e3}}});
+            }
+        }
+}
+
+}  // namespace hn::bench

@@ -1,0 +1,368 @@
+// cli/reproduce.cpp — `hetnet reproduce`: the paper's Table 1 with our runs.
+//
+// Every (env, method, seed) is one `train` run in OUT/ENV/METHOD/seedK, then
+// evaluated on both start sets (ours and the published ones); its numbers go
+// to that folder's result.csv, written last, so a folder with result.csv is a
+// finished run. Runs are handed to `jobs` worker threads from one queue; a
+// re-run of the same command skips finished runs and resumes unfinished ones
+// from their checkpoints. The recipe is in OUT/reproduce.json; a re-run with
+// another recipe is refused.
+#include "cli/train.h"
+
+#include "env/eval_set.h"
+#include "io/file.h"
+#include "io/json.h"
+#include "rl/learned_policy.h"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <mutex>
+#include <sstream>
+#include <stdexcept>
+#include <thread>
+
+namespace fs = std::filesystem;
+
+namespace hn::cli {
+namespace {
+
+struct Method {
+    std::string key, name;
+    rl::ModelKind kind;
+    layers::CriticKind critic;
+    bool comm;
+};
+
+const std::vector<Method> kMethods = {
+    {"commnet", "CommNet", rl::ModelKind::commnet, layers::CriticKind::per_class, true},
+    {"ic3net", "IC3Net", rl::ModelKind::ic3net, layers::CriticKind::per_class, true},
+    {"hetnet-centralized", "HetNet, centralized critic", rl::ModelKind::hetnet, layers::CriticKind::centralized, true},
+    {"hetnet-per-class", "HetNet, per-class critic", rl::ModelKind::hetnet, layers::CriticKind::per_class, true},
+    {"hetnet-per-agent", "HetNet, per-agent critic", rl::ModelKind::hetnet, layers::CriticKind::per_agent, true},
+    {"hetnet-no-comm", "HetNet without communication (ablation, per-class critic)", rl::ModelKind::hetnet,
+     layers::CriticKind::per_class, false},
+};
+
+const std::vector<std::string> kSets = {"ours", "published"};
+
+struct Run {
+    std::string env;
+    const Method* method = nullptr;
+    int seed = 1;
+    std::string dir;
+    std::map<std::string, rl::EvalResult> eval;  // by start set
+    double seconds = 0;
+    bool ok = false;
+    std::string error;
+};
+
+env::EnvConfig preset(const std::string& name) { return name == "pp" ? env::EnvConfig::pp() : env::EnvConfig::pcp(); }
+
+std::string result_csv(const Run& r) {
+    std::ostringstream os;
+    os.precision(9);
+    os << "env,method,seed,starts,episodes,avg_steps,se_steps,success_rate,avg_reward,se_reward,seconds\n";
+    for (const std::string& set : kSets) {
+        const rl::EvalResult& e = r.eval.at(set);
+        os << r.env << "," << r.method->key << "," << r.seed << "," << set << "," << e.episodes << "," << e.avg_steps
+           << "," << e.se_steps << "," << e.success_rate << "," << e.avg_reward << "," << e.se_reward << ","
+           << r.seconds << "\n";
+    }
+    return os.str();
+}
+
+// Reads a result.csv written by result_csv(); false if it is missing or not whole.
+bool read_result(Run& r) {
+    std::ifstream f(r.dir + "/result.csv");
+    if (!f) return false;
+    std::string line;
+    std::getline(f, line);
+    while (std::getline(f, line)) {
+        std::vector<std::string> c;
+        std::stringstream ss(line);
+        std::string cell;
+        while (std::getline(ss, cell, ',')) c.push_back(cell);
+        if (c.size() != 11) return false;
+        rl::EvalResult e;
+        e.env = c[0];
+        e.policy = c[1];
+        e.starts = c[3];
+        e.episodes = std::atoi(c[4].c_str());
+        e.avg_steps = std::atof(c[5].c_str());
+        e.se_steps = std::atof(c[6].c_str());
+        e.success_rate = std::atof(c[7].c_str());
+        e.avg_reward = std::atof(c[8].c_str());
+        e.se_reward = std::atof(c[9].c_str());
+        r.seconds = std::atof(c[10].c_str());
+        r.eval[e.starts] = e;
+    }
+    for (const std::string& set : kSets)
+        if (!r.eval.count(set)) return false;
+    return true;
+}
+
+std::string slow(double s) {
+    char b[32];
+    std::snprintf(b, sizeof b, "%dm%02ds", int(s / 60), int(std::fmod(s, 60)));
+    return b;
+}
+
+struct Summary {
+    double mean = 0, sd = 0, se = 0;
+    int n = 0;
+};
+
+Summary summarise(const std::vector<double>& v) {
+    Summary s;
+    s.n = int(v.size());
+    if (v.empty()) return s;
+    for (double x : v) s.mean += x / double(v.size());
+    for (double x : v) s.sd += (x - s.mean) * (x - s.mean);
+    s.sd = v.size() > 1 ? std::sqrt(s.sd / double(v.size() - 1)) : 0.0;
+    s.se = s.sd / std::sqrt(double(v.size()));
+    return s;
+}
+
+}  // namespace
+
+int run_reproduce(const ReproduceOptions& opt) {
+    if (opt.seeds < 1) throw std::invalid_argument("reproduce: seeds must be at least 1");
+    if (opt.jobs < 1) throw std::invalid_argument("reproduce: jobs must be at least 1");
+    std::vector<const Method*> methods;
+    for (const Method& m : kMethods)
+        if (opt.methods.empty() || std::find(opt.methods.begin(), opt.methods.end(), m.key) != opt.methods.end())
+            methods.push_back(&m);
+    for (const std::string& k : opt.methods) {
+        bool known = false;
+        for (const Method& m : kMethods) known = known || m.key == k;
+        if (!known) {
+            std::string allowed;
+            for (const Method& m : kMethods) allowed += (allowed.empty() ? "" : ", ") + m.key;
+            throw std::invalid_argument("reproduce: unknown method '" + k + "' (allowed: " + allowed + ")");
+        }
+    }
+    for (const std::string& e : opt.envs)
+        if (e != "pp" && e != "pcp") throw std::invalid_argument("reproduce: unknown env '" + e + "' (allowed: pp, pcp)");
+
+    // the recipe, recorded; a re-run must use the same one
+    io::JsonObject recipe;
+    const rl::TrainConfig& base = opt.base;
+    for (auto& [k, v] : base.to_metadata())
+        if (k.rfind("env", 0) != 0 && k != "model" && k != "critic" && k != "comm" && k != "seed") recipe.add(k, v);
+    recipe.add("eval_episodes", opt.eval_episodes);
+    const std::string recipe_text = recipe.str() + "\n";
+    const std::string recipe_path = opt.out + "/reproduce.json";
+    if (fs::exists(opt.out) && !(fs::is_directory(opt.out) && fs::is_empty(opt.out))) {
+        std::ifstream f(recipe_path);
+        std::stringstream old;
+        old << f.rdbuf();
+        if (!f || old.str() != recipe_text)
+            throw std::invalid_argument("reproduce: '" + opt.out +
+                                        "' holds another reproduction (its reproduce.json differs from these "
+                                        "settings, or is missing); choose another --out, or repeat its settings");
+    }
+    fs::create_directories(opt.out);
+    io::write_file_atomic(recipe_path, recipe_text);
+
+    std::vector<Run> runs;
+    for (const std::string& e : opt.envs)
+        for (const Method* m : methods)
+            for (int seed = 1; seed <= opt.seeds; ++seed) {
+                Run r;
+                r.env = e;
+                r.method = m;
+                r.seed = seed;
+                r.dir = opt.out + "/" + e + "/" + m->key + "/seed" + std::to_string(seed);
+                runs.push_back(r);
+            }
+    std::mutex print;
+    int done_before = 0;
+    for (Run& r : runs)
+        if (read_result(r)) r.ok = true, ++done_before;
+    std::fprintf(stderr, "reproduce: %zu runs (%d finished before), %d at a time, %d thread(s) each -> %s\n",
+                 runs.size(), done_before, opt.jobs, opt.threads, opt.out.c_str());
+    std::atomic<size_t> next{0};
+    std::atomic<int> finished{done_before};
+    const auto t_start = std::chrono::steady_clock::now();
+    auto worker = [&]() {
+        omp_set_num_threads(std::max(1, opt.threads));
+        for (size_t i = next++; i < runs.size(); i = next++) {
+            Run& r = runs[i];
+            if (r.ok) continue;
+            const auto t0 = std::chrono::steady_clock::now();
+            try {
+                TrainOptions t;
+                t.cfg = base;
+                t.cfg.env_name = r.env;
+                t.cfg.env = preset(r.env);
+                t.cfg.model.kind = r.method->kind;
+                t.cfg.model.hetnet.critic = r.method->critic;
+                t.cfg.model.hetnet.comm = r.method->comm;
+                t.cfg.seed = uint64_t(r.seed);
+                t.threads = opt.threads;
+                t.eval_episodes = opt.eval_episodes;
+                t.quiet = t.silent = true;
+                if (fs::exists(r.dir + "/checkpoint.safetensors")) {
+                    t.resume = r.dir;
+                } else {
+                    fs::remove_all(r.dir);  // a run that died before its first checkpoint starts again
+                    t.out = r.dir;
+                }
+                {
+                    std::lock_guard<std::mutex> lock(print);
+                    std::fprintf(stderr, "  start  %s %s seed %d%s\n", r.env.c_str(), r.method->name.c_str(), r.seed,
+                                 t.resume.empty() ? "" : " (resuming)");
+                }
+                rl::EvalResult ours;
+                if (run_train(t, &ours) != 0) throw std::runtime_error("training failed (see " + r.dir + ")");
+                r.eval["ours"] = ours;
+                LoadedModel lm = load_model(r.dir + "/checkpoint.safetensors");
+                rl::LearnedPolicy policy(*lm.model, lm.cfg.seed);
+                r.eval["published"] = rl::evaluate(lm.cfg.env, policy, env::load_starts("published", lm.cfg.env),
+                                                   lm.cfg.seed, r.env, "published");
+                r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+                io::write_file_atomic(r.dir + "/result.csv", result_csv(r));
+                r.ok = true;
+            } catch (const std::exception& e) {
+                r.error = e.what();
+            }
+            const int k = ++finished;
+            const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+            std::lock_guard<std::mutex> lock(print);
+            if (r.ok)
+                std::fprintf(stderr, "  [%d/%zu] %s %s seed %d: %.2f steps (ours), %.2f (published) in %s; %s elapsed\n",
+                             k, runs.size(), r.env.c_str(), r.method->name.c_str(), r.seed, r.eval["ours"].avg_steps,
+                             r.eval["published"].avg_steps, slow(r.seconds).c_str(), slow(el).c_str());
+            else
+                std::fprintf(stderr, "  [%d/%zu] %s %s seed %d FAILED: %s\n", k, runs.size(), r.env.c_str(),
+                             r.method->name.c_str(), r.seed, r.error.c_str());
+        }
+    };
+    std::vector<std::thread> pool;
+    for (int j = 0; j < std::min<int>(opt.jobs, int(runs.size())); ++j) pool.emplace_back(worker);
+    for (std::thread& t : pool) t.join();
+
+    // ---- the table, per start set, in the paper's layout
+    std::map<std::string, std::map<std::string, rl::EvalResult>> refs;  // set -> "env/policy"
+    for (const std::string& set : kSets)
+        for (const std::string& e : {std::string("pp"), std::string("pcp")}) {
+            const env::EnvConfig cfg = preset(e);
+            const auto starts = env::load_starts(set, cfg, set == "ours" ? opt.eval_episodes : 0);
+            env::SearchPolicy search;
+            env::OraclePolicy oracle;
+            env::RandomPolicy random;
+            refs[set][e + "/search"] = rl::evaluate(cfg, search, starts, 1, e, set);
+            refs[set][e + "/oracle"] = rl::evaluate(cfg, oracle, starts, 1, e, set);
+            refs[set][e + "/random"] = rl::evaluate(cfg, random, starts, 1, e, set);
+        }
+    auto cell = [&](const std::string& set, const Method* m, const std::string& e, bool steps) {
+        std::vector<double> v;
+        for (const Run& r : runs)
+            if (r.ok && r.method == m && r.env == e) v.push_back(steps ? r.eval.at(set).avg_steps : r.eval.at(set).avg_reward);
+        if (v.empty()) return std::string("(not run)");
+        const Summary s = summarise(v);
+        char b[96];
+        if (steps) std::snprintf(b, sizeof b, "%.2f +- %.2f (se %.2f)", s.mean, s.sd, s.se);
+        else std::snprintf(b, sizeof b, "%.2f +- %.2f", s.mean, s.sd);
+        return std::string(b);
+    };
+    std::ostringstream md;
+    md << "# Reproduction of the paper's Table 1 (5x5 grid, vision 0, max 80 steps)\n\n"
+       << "Each method: " << opt.seeds << " seeds x " << base.epochs << " epochs x " << base.updates_per_epoch
+       << " updates x " << base.batch << " worlds x " << (base.segment > 0 ? base.segment : 80)
+       << " steps (segments), the same recipe for every method (`reproduce.json`). Cells: mean +- std over seeds "
+       << "of each run's average over the evaluation episodes, sampled actions; (se: the standard error of that mean "
+       << "over seeds). Reference policies are deterministic except random.\n\n";
+    for (const std::string& set : kSets) {
+        md << "## " << (set == "ours" ? "Our fixed evaluation episodes (first " + std::to_string(opt.eval_episodes) + " of env/eval_sets/*_5x5.csv)"
+                                      : std::string("The published starts (env/eval_sets/published_*_5x5.csv, 100 episodes)"))
+           << "\n\n| method | PP reward | PP steps | PCP reward | PCP steps |\n|---|---|---|---|---|\n";
+        for (const Method* m : methods)
+            md << "| " << m->name << " | " << cell(set, m, "pp", false) << " | " << cell(set, m, "pp", true) << " | "
+               << cell(set, m, "pcp", false) << " | " << cell(set, m, "pcp", true) << " |\n";
+        for (const char* p : {"search", "oracle", "random"}) {
+            const auto& a = refs[set][std::string("pp/") + p];
+            const auto& b = refs[set][std::string("pcp/") + p];
+            char line[256];
+            std::snprintf(line, sizeof line, "| %s (reference) | %.2f | %.2f | %.2f | %.2f |\n",
+                          std::string(p) == "search" ? "search team: perfect communication, simple plan"
+                          : std::string(p) == "oracle" ? "oracle: knows the prey's cell" : "random",
+                          a.avg_reward, a.avg_steps, b.avg_reward, b.avg_steps);
+            md << line;
+        }
+        md << "| CommNet (paper) | -0.33 +- 0.01 | 9.53 +- 0.05 | -0.40 +- 0.01 | 11.03 +- 0.08 |\n"
+           << "| IC3Net (paper) | -0.33 +- 0.00 | 9.43 +- 0.12 | -0.40 +- 0.02 | 11.23 +- 0.63 |\n"
+           << "| HetNet, centralized critic (paper) | -0.30 +- 0.03 | 8.10 +- 0.35 | -0.38 +- 0.01 | 10.01 +- 0.39 |\n"
+           << "| HetNet, per-class / per-agent critic (paper) | | | | 9.81 |\n\n";
+    }
+    int failed = 0;
+    for (const Run& r : runs) failed += !r.ok;
+    if (failed) md << failed << " run(s) failed; their cells leave them out.\n";
+    // every run, machine-readable
+    std::vector<std::string> rows;
+    std::string csv = "env,method,seed,starts,episodes,avg_steps,se_steps,success_rate,avg_reward,se_reward,seconds\n";
+    for (const Run& r : runs) {
+        if (!r.ok) continue;
+        std::string one = result_csv(r);
+        csv += one.substr(one.find('\n') + 1);
+        for (const std::string& set : kSets) {
+            io::JsonObject o;
+            o.add("env", r.env).add("method", r.method->key).add("seed", r.seed).add("seconds", r.seconds);
+            o.add_raw("eval", r.eval.at(set).to_json());
+            rows.push_back(o.str());
+        }
+    }
+    io::JsonObject results;
+    results.add_raw("recipe", recipe.str());
+    results.add_raw("runs", io::json_array(rows));
+    std::vector<std::string> ref_rows;
+    for (auto& [set, m] : refs)
+        for (auto& [k, e] : m) ref_rows.push_back(e.to_json());
+    results.add_raw("references", io::json_array(ref_rows));
+    io::write_file_atomic(opt.out + "/table.md", md.str());
+    io::write_file_atomic(opt.out + "/runs.csv", csv);
+    io::write_file_atomic(opt.out + "/results.json", results.str() + "\n");
+    // learning curves: per env, one line per method (mean over its seeds, epoch by epoch)
+    for (const std::string& e : opt.envs) {
+        io::LineChart chart{e + ", vision 0: average steps of training episodes (mean over seeds)", "env-steps",
+                            "avg steps per episode", {}, {}};
+        for (const Method* m : methods) {
+            io::Series mean{m->name, {}, {}};
+            int n = 0;
+            for (const Run& r : runs) {
+                if (!r.ok || r.method != m || r.env != e) continue;
+                const io::Series s = read_curve(r.dir + "/log.csv", m->name, 1, 3);
+                if (n == 0) mean = s;
+                else
+                    for (size_t k = 0; k < std::min(mean.y.size(), s.y.size()); ++k) mean.y[k] += s.y[k];
+                mean.x.resize(std::min(mean.x.size(), s.x.size()));
+                mean.y.resize(mean.x.size());
+                ++n;
+            }
+            if (n == 0) continue;
+            for (double& y : mean.y) y /= n;
+            mean.name = m->name;
+            chart.series.push_back(mean);
+        }
+        chart.hlines.push_back({"paper HetNet", e == "pp" ? 8.10 : 10.01});
+        chart.hlines.push_back({"search team", refs["ours"][e + "/search"].avg_steps});
+        chart.hlines.push_back({"oracle", refs["ours"][e + "/oracle"].avg_steps});
+        io::write_file_atomic(opt.out + "/curves_" + e + ".svg", chart.svg(900, 480));
+    }
+    std::printf("%s\nwrote %s/table.md, results.json, runs.csv and curves_*.svg\n", md.str().c_str(), opt.out.c_str());
+    if (failed) {
+        std::fprintf(stderr, "reproduce: %d run(s) failed; run the same command again to retry them\n", failed);
+        return 1;
+    }
+    return 0;
+}
+
+}  // namespace hn::cli
