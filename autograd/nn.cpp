@@ -110,13 +110,8 @@ LSTMState<T> LSTMCell<T>::forward(Tape<T>& tape, const Var<T>& x, const LSTMStat
                          shape_str(s.h.value()) + ", c " + shape_str(s.c.value()) + "; expected (N, " +
                          std::to_string(in_features()) + ") and (N, " + std::to_string(H) + ")");
     Var<T> gates = add(affine(x, tape.param(*Wx_), tape.param(*b_)), matmul(s.h, tape.param(*Wh_)));
-    Var<T> i = sigmoid(slice_cols(gates, 0, H));
-    Var<T> f = sigmoid(slice_cols(gates, H, H));
-    Var<T> g = tanh(slice_cols(gates, 2 * H, H));
-    Var<T> o = sigmoid(slice_cols(gates, 3 * H, H));
-    Var<T> c = add(mul(f, s.c), mul(i, g));
-    Var<T> h = mul(o, tanh(c));
-    return {h, c};
+    Var<T> c = lstm_c(gates, s.c);  // sigmoid(f) * c + sigmoid(i) * tanh(g), fused
+    return {lstm_h(gates, c), c};   // sigmoid(o) * tanh(c)
 }
 
 template class ParamStore<float>;

@@ -34,6 +34,12 @@ template <class T> Var<T> leaky_relu(const Var<T>& a, T slope = T(0.01));
 template <class T> Var<T> elu(const Var<T>& a, T alpha = T(1));
 template <class T> Var<T> tanh(const Var<T>& a);
 template <class T> Var<T> sigmoid(const Var<T>& a);
+// The LSTM cell's state update, fused (PyTorch gate order i, f, g, o in the
+// column blocks of z, (N, 4H)): lstm_c = sigmoid(z_f) * c_prev + sigmoid(z_i) * tanh(z_g),
+// lstm_h = sigmoid(z_o) * tanh(c). Each stores only its (N, H) output; the
+// gates are recomputed from z in backward (instead of ten (N, H)-sized nodes).
+template <class T> Var<T> lstm_c(const Var<T>& z, const Var<T>& c_prev);  // (N,4H), (N,H) -> (N,H)
+template <class T> Var<T> lstm_h(const Var<T>& z, const Var<T>& c);       // (N,4H), (N,H) -> (N,H)
 template <class T> Var<T> exp(const Var<T>& a);
 template <class T> Var<T> log(const Var<T>& a);  // natural log; non-positive input gives -inf/NaN
 

@@ -6,6 +6,7 @@
 #include <cmath>
 
 namespace hn {
+using detail::fail;
 using detail::value_of;
 
 // ---------------------------------------------------------------- activations
@@ -101,6 +102,65 @@ Var<T> sigmoid(const Var<T>& a) {
     return out;
 }
 
+namespace {
+
+template <class Expr>
+auto sigm(const Expr& x) {  // the logistic function of an Eigen array expression
+    return (1 + (-x).exp()).inverse();
+}
+
+template <class T>
+void check_lstm(const char* op, const Var<T>& z, const Var<T>& c) {
+    if (z.rows() != c.rows() || z.cols() != 4 * c.cols())
+        fail(op, shape_str(z.value()) + " and " + shape_str(c.value()) + ": need z (N, 4H) and c (N, H)");
+}
+
+}  // namespace
+
+template <class T>
+Var<T> lstm_c(const Var<T>& z, const Var<T>& c_prev) {
+    check_lstm("lstm_c", z, c_prev);
+    Tape<T>& t = z.tape();
+    Var<T> out = t.push("lstm_c", [](Tape<T>& t, Node<T>& n) {
+        const Mat<T>& Z = t.value(n.in[0]);
+        const Eigen::Index H = n.grad.cols();
+        using A = Eigen::Array<T, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+        const A i = sigm(Z.leftCols(H).array()), f = sigm(Z.middleCols(H, H).array());
+        const A g = Z.middleCols(2 * H, H).array().tanh();
+        const auto dc = n.grad.array();
+        if (t.needs_grad(n.in[0])) {  // the i, f, g blocks; lstm_h writes the o block
+            Mat<T>& GZ = t.grad_of(n.in[0]);
+            GZ.leftCols(H).array() += dc * g * i * (T(1) - i);
+            GZ.middleCols(H, H).array() += dc * t.value(n.in[1]).array() * f * (T(1) - f);
+            GZ.middleCols(2 * H, H).array() += dc * i * (T(1) - g.square());
+        }
+        if (t.needs_grad(n.in[1])) t.accumulate(n.in[1], dc * f);
+    }, {z, c_prev});
+    const Mat<T>& Z = z.value();
+    const Eigen::Index H = c_prev.cols();
+    value_of(out) = (sigm(Z.middleCols(H, H).array()) * c_prev.value().array() +
+                     sigm(Z.leftCols(H).array()) * Z.middleCols(2 * H, H).array().tanh()).matrix();
+    return out;
+}
+
+template <class T>
+Var<T> lstm_h(const Var<T>& z, const Var<T>& c) {
+    check_lstm("lstm_h", z, c);
+    Tape<T>& t = z.tape();
+    Var<T> out = t.push("lstm_h", [](Tape<T>& t, Node<T>& n) {
+        const Mat<T>& Z = t.value(n.in[0]);
+        const Eigen::Index H = n.grad.cols();
+        using A = Eigen::Array<T, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+        const A o = sigm(Z.rightCols(H).array()), tc = t.value(n.in[1]).array().tanh();
+        const auto dh = n.grad.array();
+        if (t.needs_grad(n.in[0])) t.grad_of(n.in[0]).rightCols(H).array() += dh * tc * o * (T(1) - o);
+        if (t.needs_grad(n.in[1])) t.accumulate(n.in[1], dh * o * (T(1) - tc.square()));
+    }, {z, c});
+    const Eigen::Index H = c.cols();
+    value_of(out) = (sigm(z.value().rightCols(H).array()) * c.value().array().tanh()).matrix();
+    return out;
+}
+
 template <class T>
 Var<T> exp(const Var<T>& a) {
     Tape<T>& t = a.tape();
@@ -166,6 +226,8 @@ Var<T> log_softmax_rows(const Var<T>& a) {
     template Var<T> elu(const Var<T>&, T); \
     template Var<T> tanh(const Var<T>&); \
     template Var<T> sigmoid(const Var<T>&); \
+    template Var<T> lstm_c(const Var<T>&, const Var<T>&); \
+    template Var<T> lstm_h(const Var<T>&, const Var<T>&); \
     template Var<T> exp(const Var<T>&); \
     template Var<T> log(const Var<T>&); \
     template Var<T> softmax_rows(const Var<T>&); \

@@ -3,11 +3,18 @@
 
 #include <CLI/CLI.hpp>
 
+#include <malloc.h>
+
 #include <cstdio>
 #include <exception>
 #include <thread>
 
 int main(int argc, char** argv) {
+    // Keep freed memory in the process: training frees and reallocates the same buffers every
+    // update, and handing them back to the kernel (heap trimming, per-thread arenas shrinking
+    // with mprotect) made every update fault its pages in again.
+    mallopt(M_TRIM_THRESHOLD, 1 << 30);
+    mallopt(M_MMAP_THRESHOLD, 1 << 30);
     using namespace hn::bench;
     CLI::App app{"hetnet-bench: throughput of the HetNet framework's kernels, layers and environments.\n"
                  "Every case is checked against its reference before it is timed; figures are medians of\n"

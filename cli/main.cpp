@@ -13,6 +13,8 @@
 #include <CLI/CLI.hpp>
 #include <omp.h>
 
+#include <malloc.h>
+
 #include <cstdio>
 #include <exception>
 #include <iostream>
@@ -154,7 +156,7 @@ void bind_recipe(CLI::App* app, rl::TrainConfig& cfg) {
                   "segments (--segment steps per world, finished worlds restart at once) or episodes (one whole "
                   "episode per world; the batch waits for its longest)");
     app->add_option("--segment", cfg.segment, "steps per world per update (segments rollouts; 0 = the episode limit, which makes every update hold each world's whole first episode)")->capture_default_str()->check(CLI::Range(0, 100000));
-    app->add_flag("--lr-decay", cfg.lr_decay, "decay the learning rate linearly to 0 over the run");
+    app->add_flag("--lr-decay,!--no-lr-decay", cfg.lr_decay, "decay the learning rate linearly to 0 over the run (default), or keep it constant");
     cli::add_enum(app, "--optimizer", cfg.optimizer, optims, "adam or rmsprop (alpha 0.97, eps 1e-6)");
     app->add_option("--lr", cfg.lr, "learning rate")->capture_default_str()->check(CLI::PositiveNumber);
     app->add_option("--gamma", cfg.gamma, "discount")->capture_default_str()->check(CLI::Range(0.0, 1.0));
@@ -176,6 +178,11 @@ void bind_recipe(CLI::App* app, rl::TrainConfig& cfg) {
 }  // namespace
 
 int main(int argc, char** argv) {
+    // Keep freed memory in the process: training frees and reallocates the same buffers every
+    // update, and handing them back to the kernel (heap trimming, per-thread arenas shrinking
+    // with mprotect) made every update fault its pages in again.
+    mallopt(M_TRIM_THRESHOLD, 1 << 30);
+    mallopt(M_MMAP_THRESHOLD, 1 << 30);
     CLI::App app{"hetnet: heterogeneous graph attention networks for multi-agent communication"};
     app.require_subcommand(1);
 

@@ -332,14 +332,14 @@ int run_reproduce(const ReproduceOptions& opt) {
     io::write_file_atomic(opt.out + "/results.json", results.str() + "\n");
     // learning curves: per env, one line per method (mean over its seeds, epoch by epoch)
     for (const std::string& e : opt.envs) {
-        io::LineChart chart{e + ", vision 0: average steps of training episodes (mean over seeds)", "env-steps",
-                            "avg steps per episode", {}, {}};
+        io::LineChart chart{e + ", vision 0: average steps on the evaluation starts (ours; mean over seeds)",
+                            "env-steps", "avg steps per episode", {}, {}};
         for (const Method* m : methods) {
             io::Series mean{m->name, {}, {}};
             int n = 0;
             for (const Run& r : runs) {
                 if (!r.ok || r.method != m || r.env != e) continue;
-                const io::Series s = read_curve(r.dir + "/log.csv", m->name, 1, 3);
+                const io::Series s = read_curve(r.dir + "/eval_curve.csv", m->name, 1, 2);
                 if (n == 0) mean = s;
                 else
                     for (size_t k = 0; k < std::min(mean.y.size(), s.y.size()); ++k) mean.y[k] += s.y[k];

@@ -107,11 +107,19 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
     rl::Trainer trainer(cfg, threads);
     if (resuming) trainer.load_checkpoint(ckpt);
     const std::string log_path = dir + "/log.csv", timing_path = dir + "/timing.csv";
+    const std::string curve_path = dir + "/eval_curve.csv";
     if (!resuming || !fs::exists(log_path)) {
         io::write_file_atomic(log_path, std::string(kLogHeader) + "\n");
         io::write_file_atomic(timing_path, "epoch,seconds,env_steps_per_s,act_s,env_s,loss_s,backward_s,optim_s\n");
     }
-    std::ofstream log(log_path, std::ios::app), timing(timing_path, std::ios::app);
+    if (!fs::exists(curve_path)) io::write_file_atomic(curve_path, "epoch,env_steps,avg_steps,se_steps,success_rate\n");
+    std::ofstream log(log_path, std::ios::app), timing(timing_path, std::ios::app), curve(curve_path, std::ios::app);
+    // the learning curve: the policy on the evaluation starts at every checkpoint
+    const auto starts = env::load_starts(opt.starts, cfg.env, opt.eval_episodes);
+    auto evaluate_now = [&]() {
+        rl::LearnedPolicy p(trainer.model(), cfg.seed);
+        return rl::evaluate(cfg.env, p, starts, cfg.seed, cfg.env_name, opt.starts);
+    };
     const bool tty = isatty(STDERR_FILENO) && !opt.quiet;
     if (!opt.silent)
         std::fprintf(stderr, "training %s on %s (vision %d, seed %llu, %d threads) -> %s\n",
@@ -136,7 +144,12 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
         const rl::PhaseTimes& pt = e.mean.time;
         timing << e.epoch << "," << e.seconds << "," << double(e.mean.env_steps) / e.seconds << "," << pt.act << ","
                << pt.env << "," << pt.loss << "," << pt.backward << "," << pt.optim << "\n" << std::flush;
-        if (e.epoch % cfg.checkpoint_every == 0 || e.epoch == cfg.epochs) trainer.save_checkpoint(ckpt);
+        if (e.epoch % cfg.checkpoint_every == 0 || e.epoch == cfg.epochs) {
+            trainer.save_checkpoint(ckpt);
+            const rl::EvalResult r = evaluate_now();
+            curve << e.epoch << "," << e.env_steps << "," << r.avg_steps << "," << r.se_steps << "," << r.success_rate
+                  << "\n" << std::flush;
+        }
         const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
         const double eta = elapsed / double(e.epoch - first) * double(cfg.epochs - e.epoch);
         if (!opt.quiet)
@@ -149,9 +162,8 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
     // the learning curve and the evaluation on the fixed episodes
     io::LineChart chart{cfg.env_name + ": " + trainer.model().name(), "env-steps", "avg steps per episode", {}, {}};
     chart.series.push_back(read_curve(log_path, "training episodes", 1, 3));
-    const auto starts = env::load_starts(opt.starts, cfg.env, opt.eval_episodes);
-    rl::LearnedPolicy policy(trainer.model(), cfg.seed);
-    rl::EvalResult r = rl::evaluate(cfg.env, policy, starts, cfg.seed, cfg.env_name, opt.starts);
+    chart.series.push_back(read_curve(curve_path, "evaluation starts (" + opt.starts + ")", 1, 2));
+    rl::EvalResult r = evaluate_now();
     env::OraclePolicy oracle;
     env::SearchPolicy search;
     chart.hlines.push_back({"oracle", rl::evaluate(cfg.env, oracle, starts, 1, cfg.env_name, opt.starts).avg_steps});
@@ -161,7 +173,7 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
     io::write_file_atomic(dir + "/eval.json", r.to_json() + "\n");
     if (result) *result = r;
     if (!opt.silent)
-        std::printf("%s\nresults in %s: config.json, log.csv, timing.csv, checkpoint.safetensors, curve.svg, eval.json\n",
+        std::printf("%s\nresults in %s: config.json, log.csv, timing.csv, eval_curve.csv, checkpoint.safetensors, curve.svg, eval.json\n",
                     r.summary().c_str(), dir.c_str());
     return 0;
 }

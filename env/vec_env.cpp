@@ -1,5 +1,7 @@
 #include "env/vec_env.h"
 
+#include "autograd/parallel.h"
+
 #include <stdexcept>
 
 namespace hn::env {
@@ -35,8 +37,7 @@ void VecEnv::reset(const std::vector<StartConfig>& starts) {
     std::fill(done_.begin(), done_.end(), 0);
     std::fill(ended_.begin(), ended_.end(), 0);
     finished_.clear();
-#pragma omp parallel for schedule(static)
-    for (int b = 0; b < batch_; ++b) encode(b);
+    hn::parallel_for(batch_, long(batch_) * 256, [&](int b) { encode(b); });
 }
 
 void VecEnv::encode(int b) {
@@ -56,14 +57,13 @@ void VecEnv::step(const std::vector<int>& actions) {
         throw std::invalid_argument("environment: got " + std::to_string(actions.size()) + " actions for " +
                                     std::to_string(batch_) + " environments x " + std::to_string(n) + " agents");
     for (int b = 0; b < batch_; ++b) check_actions(cfg_, actions.data() + static_cast<size_t>(b * n));
-#pragma omp parallel for schedule(static)
-    for (int b = 0; b < batch_; ++b) {
+    hn::parallel_for(batch_, long(batch_) * 256, [&](int b) {
         World& w = worlds_[static_cast<size_t>(b)];
         float* r = rewards_.row(b).data();
         ended_[static_cast<size_t>(b)] = 0;
         if (w.over) {  // only without auto-reset: frozen until reset()
             for (int i = 0; i < n; ++i) r[i] = 0.0f;
-            continue;
+            return;
         }
         step_world(w, cfg_, actions.data() + static_cast<size_t>(b * n), r);
         for (int i = 0; i < n; ++i) done_[static_cast<size_t>(b * n + i)] = w.done[static_cast<size_t>(i)];
@@ -79,7 +79,7 @@ void VecEnv::step(const std::vector<int>& actions) {
             if (auto_reset_) reset_world(w, cfg_, sample_start(cfg_, rngs_[static_cast<size_t>(b)]));
         }
         encode(b);
-    }
+    });
     finished_.clear();
     for (int b = 0; b < batch_; ++b)
         if (ended_[static_cast<size_t>(b)]) finished_.push_back(last_stats_[static_cast<size_t>(b)]);

@@ -1,6 +1,8 @@
 // graph/message_passing.cpp — the fused kernels, forward and backward together.
 #include "graph/message_passing.h"
 
+#include "autograd/parallel.h"
+
 #include "autograd/ops_detail.h"
 
 #include <algorithm>
@@ -12,9 +14,6 @@ using detail::fail;
 
 namespace {
 
-// Below this much work (rows x columns) a loop runs on one thread: the
-// OpenMP fork costs more than it saves on the RL's tiny batched graphs.
-constexpr long kParallelWork = 1L << 14;
 
 template <class T>
 const HeteroGraph& graph_of(const Node<T>& n) {
@@ -130,18 +129,18 @@ Var<T> u_add_v(const HeteroGraph& g, int r, const Var<T>& el, const Var<T>& er) 
         if (t.needs_grad(n.in[0])) {  // d el[u] = sum over edges out of u: source-parallel
             T* D = t.grad_of(n.in[0]).data();
             const int N = g_rows(t, n.in[0]);
-#pragma omp parallel for schedule(static) if (long(rel.num_edges()) * K >= kParallelWork)
-            for (int u = 0; u < N; ++u)
+hn::parallel_for(N, long(rel.num_edges()) * K, [&](int u) {
                 for (int p = rel.out_ptr[size_t(u)]; p < rel.out_ptr[size_t(u) + 1]; ++p)
                     axpy(D + Eigen::Index(u) * K, T(1), G + Eigen::Index(rel.out_eid[size_t(p)]) * K, K);
+            });
         }
         if (t.needs_grad(n.in[1])) {  // d er[j] = sum over edges into j: a contiguous block
             T* D = t.grad_of(n.in[1]).data();
             const int N = g_rows(t, n.in[1]);
-#pragma omp parallel for schedule(static) if (long(rel.num_edges()) * K >= kParallelWork)
-            for (int j = 0; j < N; ++j)
+hn::parallel_for(N, long(rel.num_edges()) * K, [&](int j) {
                 for (int e = rel.in_ptr[size_t(j)]; e < rel.in_ptr[size_t(j) + 1]; ++e)
                     axpy(D + Eigen::Index(j) * K, T(1), G + Eigen::Index(e) * K, K);
+            });
         }
     }, {el, er});
     Node<T>& n = t.node(out.id());
@@ -153,12 +152,11 @@ Var<T> u_add_v(const HeteroGraph& g, int r, const Var<T>& el, const Var<T>& er) 
     n.value.resize(rel.num_edges(), K);
     T* S = n.value.data();
     const int E = rel.num_edges();
-#pragma omp parallel for schedule(static) if (long(E) * K >= kParallelWork)
-    for (int e = 0; e < E; ++e) {
+hn::parallel_for(E, long(E) * K, [&](int e) {
         const T* l = L + Eigen::Index(rel.src[size_t(e)]) * K;
         const T* rr = R + Eigen::Index(rel.dst[size_t(e)]) * K;
         for (Eigen::Index k = 0; k < K; ++k) S[Eigen::Index(e) * K + k] = l[k] + rr[k];
-    }
+    });
     return out;
 }
 
@@ -178,8 +176,7 @@ Var<T> edge_softmax(const HeteroGraph& g, int r, const Var<T>& scores) {
         const T* G = n.grad.data();
         const Eigen::Index K = n.value.cols();
         const int N = static_cast<int>(rel.in_ptr.size()) - 1;
-#pragma omp parallel for schedule(static) if (long(rel.num_edges()) * K >= kParallelWork)
-        for (int j = 0; j < N; ++j) {
+hn::parallel_for(N, long(rel.num_edges()) * K, [&](int j) {
             const int lo = rel.in_ptr[size_t(j)], hi = rel.in_ptr[size_t(j) + 1];
             for (Eigen::Index k = 0; k < K; ++k) {
                 T dotk = 0;
@@ -190,7 +187,7 @@ Var<T> edge_softmax(const HeteroGraph& g, int r, const Var<T>& scores) {
                     else D[e * K + k] += v;
                 }
             }
-        }
+        });
     }, {scores});
     Node<T>& n = t.node(out.id());
     n.ctx = &g;
@@ -203,20 +200,18 @@ Var<T> edge_softmax(const HeteroGraph& g, int r, const Var<T>& scores) {
     const int N = static_cast<int>(rel.in_ptr.size()) - 1;
     const long work = long(Sm.size());
     // pass 1: subtract each destination's max (per head), so exp never overflows
-#pragma omp parallel for schedule(static) if (work >= kParallelWork)
-    for (int j = 0; j < N; ++j) {
+hn::parallel_for(N, work, [&](int j) {
         const int lo = rel.in_ptr[size_t(j)], hi = rel.in_ptr[size_t(j) + 1];
         for (Eigen::Index k = 0; k < K; ++k) {
             T m = -std::numeric_limits<T>::infinity();
             for (int e = lo; e < hi; ++e) m = std::max(m, S[e * K + k]);
             for (int e = lo; e < hi; ++e) O[e * K + k] = S[e * K + k] - m;
         }
-    }
+    });
     // pass 2: one vectorised exp over the whole (E, K) block
     n.value.array() = n.value.array().exp();
     // pass 3: normalise per destination and head
-#pragma omp parallel for schedule(static) if (work >= kParallelWork)
-    for (int j = 0; j < N; ++j) {
+hn::parallel_for(N, work, [&](int j) {
         const int lo = rel.in_ptr[size_t(j)], hi = rel.in_ptr[size_t(j) + 1];
         for (Eigen::Index k = 0; k < K; ++k) {
             T sum = 0;
@@ -224,7 +219,7 @@ Var<T> edge_softmax(const HeteroGraph& g, int r, const Var<T>& scores) {
             const T inv = T(1) / sum;
             for (int e = lo; e < hi; ++e) O[e * K + k] *= inv;
         }
-    }
+    });
     return out;
 }
 
@@ -274,15 +269,14 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
                 const int N = static_cast<int>(d.rows());
                 T* D = d.data();
                 const T* A = Av.data();
-#pragma omp parallel for schedule(dynamic, 64) if (long(rel.num_edges()) * W >= kParallelWork)
-                for (int u = 0; u < N; ++u) {
+hn::parallel_for_dynamic(N, long(rel.num_edges()) * W, [&](int u) {
                     T* row = D + Eigen::Index(u) * W;
                     if (fresh) std::fill(row, row + W, T(0));
                     for (int p = rel.out_ptr[size_t(u)]; p < rel.out_ptr[size_t(u) + 1]; ++p) {
                         const int e = rel.out_eid[size_t(p)];
                         add_message(row, A + Eigen::Index(e) * K, G + Eigen::Index(rel.dst[size_t(e)]) * W, K, F);
                     }
-                }
+                });
             }
             if (t.needs_grad(aid)) {  // da[e,k] = <X[src e], g[dst e]> per head: edge-parallel
                 bool fresh;
@@ -290,12 +284,11 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
                 const int E = rel.num_edges();
                 T* D = d.data();
                 const T* X = Xv.data();
-#pragma omp parallel for schedule(static) if (long(E) * W >= kParallelWork)
-                for (int e = 0; e < E; ++e) {
+hn::parallel_for(E, long(E) * W, [&](int e) {
                     const T* xu = X + Eigen::Index(rel.src[size_t(e)]) * W;
                     const T* gj = G + Eigen::Index(rel.dst[size_t(e)]) * W;
                     head_dots(D + Eigen::Index(e) * K, xu, gj, K, F, fresh);
-                }
+                });
             }
         }
     }, inputs);
@@ -330,8 +323,7 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
         // every relation into the type: one merged list per destination, whatever R is
         const DstIndex& ix = g.into(dst_type);
         const int n_entries = ix.ptr.back();
-#pragma omp parallel for schedule(dynamic, 64) if (E_total * width >= kParallelWork)
-        for (int j = 0; j < N; ++j) {
+hn::parallel_for_dynamic(N, E_total * width, [&](int j) {
             T* y = Y + Eigen::Index(j) * width;
             for (int p = ix.ptr[size_t(j)]; p < ix.ptr[size_t(j) + 1]; ++p) {
                 // source rows are random reads: ask for the one kPrefetch entries ahead now, so
@@ -341,10 +333,9 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
                 const View& v = views[size_t(ix.slot[size_t(p)])];
                 add_message(y, v.A + Eigen::Index(ix.eid[size_t(p)]) * K, v.X + Eigen::Index(ix.src[size_t(p)]) * width, K, F);
             }
-        }
+        });
     } else {
-#pragma omp parallel for schedule(dynamic, 64) if (E_total * width >= kParallelWork)
-        for (int j = 0; j < N; ++j) {
+hn::parallel_for_dynamic(N, E_total * width, [&](int j) {
             T* y = Y + Eigen::Index(j) * width;
             for (const View& v : views) {
                 const int hi = v.in_ptr[j + 1], last = v.in_ptr[N];
@@ -353,7 +344,7 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
                     add_message(y, v.A + Eigen::Index(e) * K, v.X + Eigen::Index(v.src[e]) * width, K, F);
                 }
             }
-        }
+        });
     }
     return out;
 }
@@ -387,8 +378,7 @@ Var<T> copy_u(const char* op, Reduce how, const HeteroGraph& g, int r, const Var
             bool fresh;
             Mat<T>& d = t.grad_slot(n.in[0], fresh);
             const int N = static_cast<int>(d.rows());
-#pragma omp parallel for schedule(dynamic, 64) if (long(rel.num_edges()) * d.cols() >= kParallelWork)
-            for (int u = 0; u < N; ++u) {
+hn::parallel_for_dynamic(N, long(rel.num_edges()) * d.cols(), [&](int u) {
                 auto row = d.row(u);
                 if (fresh) row.setZero();
                 for (int p = rel.out_ptr[size_t(u)]; p < rel.out_ptr[size_t(u) + 1]; ++p) {
@@ -396,7 +386,7 @@ Var<T> copy_u(const char* op, Reduce how, const HeteroGraph& g, int r, const Var
                     if (mean) row += n.grad.row(j) / T(rel.in_degree(j));
                     else row += n.grad.row(j);
                 }
-            }
+            });
         };
     }
     Var<T> out = t.push(op, bw, {X});
@@ -409,8 +399,7 @@ Var<T> copy_u(const char* op, Reduce how, const HeteroGraph& g, int r, const Var
     const Eigen::Index F = Xv.cols();
     n.value.setZero(N, F);
     if (how == Reduce::max) n.idx.assign(size_t(N) * size_t(F), -1);
-#pragma omp parallel for schedule(dynamic, 64) if (long(rel.num_edges()) * F >= kParallelWork)
-    for (int j = 0; j < N; ++j) {
+hn::parallel_for_dynamic(N, long(rel.num_edges()) * F, [&](int j) {
         auto y = n.value.row(j);
         const int lo = rel.in_ptr[size_t(j)], hi = rel.in_ptr[size_t(j) + 1];
         if (how == Reduce::max) {
@@ -428,7 +417,7 @@ Var<T> copy_u(const char* op, Reduce how, const HeteroGraph& g, int r, const Var
             for (int e = lo; e < hi; ++e) y += Xv.row(rel.src[size_t(e)]);
             if (how == Reduce::mean && hi > lo) y /= T(hi - lo);
         }
-    }
+    });
     return out;
 }
 

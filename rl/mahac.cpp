@@ -477,12 +477,17 @@ UpdateStats Trainer::update() {
     const int C = cfg_.env.n_classes(), S = int(shards_.size());
     std::vector<PhaseTimes> tm(static_cast<size_t>(S));
     // phase 1 (parallel): rollouts and each shard's advantages
-#pragma omp parallel for num_threads(S) schedule(static, 1) if (S > 1)
-    for (int k = 0; k < S; ++k) {
+    auto phase1 = [&](int k) {
         rollout(*shards_[size_t(k)], cfg_, tm[size_t(k)]);
         auto t0 = Clock::now();
         advantages(*shards_[size_t(k)], cfg_);
         tm[size_t(k)].loss += since(t0);
+    };
+    if (S == 1) {
+        phase1(0);  // no parallel region: every kernel may use OpenMP itself
+    } else {
+#pragma omp parallel for num_threads(S) schedule(static, 1)
+        for (int k = 0; k < S; ++k) phase1(k);
     }
     // the batch's statistics
     std::vector<double> s1(size_t(C), 0.0), s2(size_t(C), 0.0), cnt(size_t(C), 0.0), mean(size_t(C), 0.0),
@@ -506,9 +511,15 @@ UpdateStats Trainer::update() {
     n_val = std::max(n_val, 1.0);
     // phase 2 (parallel): each shard's loss and backward
     std::vector<float> losses(static_cast<size_t>(S), 0.0f);
-#pragma omp parallel for num_threads(S) schedule(static, 1) if (S > 1)
-    for (int k = 0; k < S; ++k)
+    auto phase2 = [&](int k) {
         losses[size_t(k)] = loss_and_backward(*shards_[size_t(k)], cfg_, mean, sd, n_act, n_val, tm[size_t(k)]);
+    };
+    if (S == 1) {
+        phase2(0);
+    } else {
+#pragma omp parallel for num_threads(S) schedule(static, 1)
+        for (int k = 0; k < S; ++k) phase2(k);
+    }
     for (float lv : losses)
         if (!std::isfinite(lv)) throw std::runtime_error("training: the loss became " + std::to_string(lv) + " (not finite)");
     // phase 3: sum the replicas' gradients into the master, clip, step, copy back

@@ -56,9 +56,9 @@ struct TrainConfig {
     uint64_t seed = 1;
     int batch = 32;             // worlds per update, played together
     RolloutKind rollout = RolloutKind::segments;
-    int segment = 0;            // steps per world per update (segments rollouts); 0 = env.max_steps
-    bool lr_decay = false;      // linear decay of lr to 0 over epochs x updates_per_epoch
-    int epochs = 100;
+    int segment = 40;           // steps per world per update (segments rollouts); 0 = env.max_steps
+    bool lr_decay = true;       // linear decay of lr to 0 over epochs x updates_per_epoch
+    int epochs = 800;
     int updates_per_epoch = 10;
     OptimizerKind optimizer = OptimizerKind::adam;
     double lr = 1e-3;

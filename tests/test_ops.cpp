@@ -118,6 +118,30 @@ TEST_CASE("gradcheck: activations", "[ops][grad]") {
     REQUIRE_GRADCHECK([&](Tape<double>& t) { return log(t.param(pos)); }, &pos);
 }
 
+TEST_CASE("gradcheck: the fused LSTM state ops, and they equal their composition", "[ops][grad]") {
+    const Eigen::Index N = 3, H = 4;
+    auto z = rand_param("z", N, 4 * H, 31, -2.0, 2.0), c = rand_param("c", N, H, 32);
+    REQUIRE_GRADCHECK([&](Tape<double>& t) { return lstm_c(t.param(z), t.param(c)); }, &z, &c);
+    REQUIRE_GRADCHECK([&](Tape<double>& t) { return lstm_h(t.param(z), t.param(c)); }, &z, &c);
+    // both at once, as LSTMCell uses them: z feeds both, and h reads the new c
+    auto both = [&](Tape<double>& t) {
+        Var<double> zz = t.param(z);
+        Var<double> cn = lstm_c(zz, t.param(c));
+        return mul(lstm_h(zz, cn), cn);
+    };
+    REQUIRE_GRADCHECK(both, &z, &c);
+    Tape<double> t;
+    Var<double> zz = t.param(z), cp = t.param(c);
+    Var<double> i = sigmoid(slice_cols(zz, 0, H)), f = sigmoid(slice_cols(zz, H, H));
+    Var<double> g = tanh(slice_cols(zz, 2 * H, H)), o = sigmoid(slice_cols(zz, 3 * H, H));
+    Var<double> c_ref = add(mul(f, cp), mul(i, g));
+    Var<double> h_ref = mul(o, tanh(c_ref));
+    Var<double> c_new = lstm_c(zz, cp);
+    REQUIRE(c_new.value().isApprox(c_ref.value(), 1e-14));
+    REQUIRE(lstm_h(zz, c_new).value().isApprox(h_ref.value(), 1e-14));
+    REQUIRE_THROWS_WITH(lstm_c(zz, t.param(z)), Catch::Contains("lstm_c") && Catch::Contains("need z (N, 4H)"));
+}
+
 TEST_CASE("gradcheck: row-wise softmax and log_softmax", "[ops][grad]") {
     auto a = rand_param("a", 5, 7, 7, -3.0, 3.0);
     REQUIRE_GRADCHECK([&](Tape<double>& t) { return softmax_rows(t.param(a)); }, &a);
