@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Sets up a fresh Debian machine, builds, and runs the main job: HetNet with
-# the per-class critic trained on Predator-Capture-Prey, then evaluated on the
-# fixed evaluation episodes.
+# the per-class critic trained on Predator-Capture-Prey at the paper's setting
+# (5x5, vision 0, 80 steps), then evaluated on both fixed start sets beside the
+# reference teams (oracle, perfect-communication search, random).
 #   ./run.sh [OUT_DIR] [more hetnet train options...]
 #   (default OUT_DIR: results/pcp-hetnet-<date-time>; it must not exist yet)
 set -euo pipefail
@@ -14,12 +15,14 @@ ensure_packages
 build "$HETNET_ROOT/build" -DCMAKE_BUILD_TYPE=Release
 hetnet="$HETNET_ROOT/build/hetnet"
 mkdir -p "$(dirname "$out")"
-say "training HetNet (per-class critic) on PCP -> $out"
+say "training HetNet (per-class critic) on PCP, vision 0 -> $out"
 "$hetnet" train --env pcp --model hetnet --critic per-class --seed 1 --out "$out" "$@"
-say "the same checkpoint, evaluated greedily"
-"$hetnet" eval --checkpoint "$out/checkpoint.safetensors" --greedy
-say "reference points on the same episodes"
-"$hetnet" eval --env pcp --policy oracle
-"$hetnet" eval --env pcp --policy random
-say "results: $out (config.json, log.csv, checkpoint.safetensors, curve.svg, eval.json)"
-echo "watch one episode: build/hetnet render --checkpoint $out/checkpoint.safetensors"
+for starts in ours published; do
+    say "evaluation on the $starts start set (100 episodes, sampled actions), beside the reference teams"
+    "$hetnet" eval --checkpoint "$out/checkpoint.safetensors" --starts "$starts"
+    for policy in search oracle random; do
+        "$hetnet" eval --env pcp --policy "$policy" --starts "$starts"
+    done
+done
+say "results: $out (config.json, log.csv, eval_curve.csv, timing.csv, checkpoint.safetensors, curve.svg, eval.json)"
+echo "the paper's HetNet: 10.01 +- 0.39 steps on PCP; watch one episode: build/hetnet render --checkpoint $out/checkpoint.safetensors"

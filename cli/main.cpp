@@ -156,14 +156,16 @@ void bind_recipe(CLI::App* app, rl::TrainConfig& cfg) {
                   "segments (--segment steps per world, finished worlds restart at once) or episodes (one whole "
                   "episode per world; the batch waits for its longest)");
     app->add_option("--segment", cfg.segment, "steps per world per update (segments rollouts; 0 = the episode limit, which makes every update hold each world's whole first episode)")->capture_default_str()->check(CLI::Range(0, 100000));
+    app->add_flag("--entropy-decay,!--no-entropy-decay", cfg.entropy_decay,
+                  "decay the entropy weight linearly to 0 over the run (default), or keep it constant");
     app->add_flag("--lr-decay,!--no-lr-decay", cfg.lr_decay, "decay the learning rate linearly to 0 over the run (default), or keep it constant");
     cli::add_enum(app, "--optimizer", cfg.optimizer, optims, "adam or rmsprop (alpha 0.97, eps 1e-6)");
     app->add_option("--lr", cfg.lr, "learning rate")->capture_default_str()->check(CLI::PositiveNumber);
     app->add_option("--gamma", cfg.gamma, "discount")->capture_default_str()->check(CLI::Range(0.0, 1.0));
-    app->add_option("--lambda", cfg.gae_lambda, "GAE lambda (1 = Monte-Carlo returns, the baselines' published loss)")
+    app->add_option("--lambda", cfg.gae_lambda, "GAE lambda (1 = Monte-Carlo returns; CommNet and IC3Net default to 1, their published loss)")
         ->capture_default_str()->check(CLI::Range(0.0, 1.0));
     app->add_option("--policy-coef", cfg.policy_coef, "weight of the policy loss")->capture_default_str();
-    app->add_option("--value-coef", cfg.value_coef, "weight of the value loss (the baselines' published loss: 0.01)")->capture_default_str();
+    app->add_option("--value-coef", cfg.value_coef, "weight of the value loss (CommNet and IC3Net default to 0.01, their published loss)")->capture_default_str();
     app->add_option("--entropy-coef", cfg.entropy_coef, "weight of the entropy bonus")->capture_default_str();
     app->add_option("--grad-clip", cfg.grad_clip, "global gradient-norm clip")->capture_default_str()->check(CLI::PositiveNumber);
     app->add_option("--detach-every", cfg.detach_every, "truncate backprop through the LSTMs every k steps")
@@ -287,6 +289,10 @@ int main(int argc, char** argv) {
         if (*train_cmd) {
             tc.env = tr_env.config();
             tc.env_name = tr_env.preset_name();
+            if (tc.model.kind != rl::ModelKind::hetnet) {  // the baselines' published loss, unless told otherwise
+                if (train_cmd->count("--lambda") == 0) tc.gae_lambda = 1.0;
+                if (train_cmd->count("--value-coef") == 0) tc.value_coef = 0.01;
+            }
             return cli::run_train(tr);
         }
         if (*repro_cmd) return cli::run_reproduce(rp);

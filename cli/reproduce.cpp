@@ -158,6 +158,8 @@ int run_reproduce(const ReproduceOptions& opt) {
     for (auto& [k, v] : base.to_metadata())
         if (k.rfind("env", 0) != 0 && k != "model" && k != "critic" && k != "comm" && k != "seed") recipe.add(k, v);
     recipe.add("eval_episodes", opt.eval_episodes);
+    recipe.add("baselines", "CommNet and IC3Net: their published loss, gae_lambda 1 (Monte-Carlo returns) and "
+                            "value_coef 0.01");
     const std::string recipe_text = recipe.str() + "\n";
     const std::string recipe_path = opt.out + "/reproduce.json";
     if (fs::exists(opt.out) && !(fs::is_directory(opt.out) && fs::is_empty(opt.out))) {
@@ -173,9 +175,10 @@ int run_reproduce(const ReproduceOptions& opt) {
     io::write_file_atomic(recipe_path, recipe_text);
 
     std::vector<Run> runs;
-    for (const std::string& e : opt.envs)
-        for (const Method* m : methods)
-            for (int seed = 1; seed <= opt.seeds; ++seed) {
+    // seed-major order: an interrupted reproduction has whole seeds of every cell
+    for (int seed = 1; seed <= opt.seeds; ++seed)
+        for (const std::string& e : opt.envs)
+            for (const Method* m : methods) {
                 Run r;
                 r.env = e;
                 r.method = m;
@@ -207,6 +210,10 @@ int run_reproduce(const ReproduceOptions& opt) {
                 t.cfg.model.hetnet.critic = r.method->critic;
                 t.cfg.model.hetnet.comm = r.method->comm;
                 t.cfg.seed = uint64_t(r.seed);
+                if (r.method->kind != rl::ModelKind::hetnet) {  // the baselines' published loss
+                    t.cfg.gae_lambda = 1.0;
+                    t.cfg.value_coef = 0.01;
+                }
                 t.threads = opt.threads;
                 t.eval_episodes = opt.eval_episodes;
                 t.quiet = t.silent = true;
@@ -278,7 +285,9 @@ int run_reproduce(const ReproduceOptions& opt) {
     md << "# Reproduction of the paper's Table 1 (5x5 grid, vision 0, max 80 steps)\n\n"
        << "Each method: " << opt.seeds << " seeds x " << base.epochs << " epochs x " << base.updates_per_epoch
        << " updates x " << base.batch << " worlds x " << (base.segment > 0 ? base.segment : 80)
-       << " steps (segments), the same recipe for every method (`reproduce.json`). Cells: mean +- std over seeds "
+       << " steps (segments), the same recipe and budget for every method (`reproduce.json`), except that CommNet "
+       << "and IC3Net keep their published loss (Monte-Carlo returns, value weight 0.01; with HetNet's GAE and "
+       << "value weight 0.5 their shared trunk did not learn). Cells: mean +- std over seeds "
        << "of each run's average over the evaluation episodes, sampled actions; (se: the standard error of that mean "
        << "over seeds). Reference policies are deterministic except random.\n\n";
     for (const std::string& set : kSets) {

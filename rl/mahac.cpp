@@ -101,6 +101,7 @@ std::map<std::string, std::string> TrainConfig::to_metadata() const {
     m["rollout"] = to_string(rollout);
     m["segment"] = std::to_string(segment);
     m["lr_decay"] = lr_decay ? "linear" : "none";
+    m["entropy_decay"] = entropy_decay ? "linear" : "none";
     m["epochs"] = std::to_string(epochs);
     m["updates_per_epoch"] = std::to_string(updates_per_epoch);
     m["optimizer"] = optimizer == OptimizerKind::adam ? "adam" : "rmsprop";
@@ -131,6 +132,7 @@ TrainConfig TrainConfig::from_metadata(const std::map<std::string, std::string>&
     c.rollout = ro == "segments" ? RolloutKind::segments : RolloutKind::episodes;
     c.segment = std::stoi(opt("segment", "80"));
     c.lr_decay = opt("lr_decay", "none") == "linear";
+    c.entropy_decay = opt("entropy_decay", "none") == "linear";
     c.epochs = std::stoi(need(m, "epochs"));
     c.updates_per_epoch = std::stoi(need(m, "updates_per_epoch"));
     c.optimizer = need(m, "optimizer") == "rmsprop" ? OptimizerKind::rmsprop : OptimizerKind::adam;
@@ -405,7 +407,7 @@ void advantages(Shard& sh, const TrainConfig& cfg) {
 // Steps 3-4: normalise with the batch's statistics, build the shard's share of
 // the loss, run backward (gradients land in the replica's parameters).
 // Returns the shard's share of the loss, and adds its parts to st.
-float loss_and_backward(Shard& sh, const TrainConfig& cfg, const std::vector<double>& mean,
+float loss_and_backward(Shard& sh, const TrainConfig& cfg, double entropy_coef, const std::vector<double>& mean,
                         const std::vector<double>& sd, double n_act, double n_val, PhaseTimes& tm) {
     auto t0 = Clock::now();
     const env::EnvConfig& ec = cfg.env;
@@ -431,7 +433,7 @@ float loss_and_backward(Shard& sh, const TrainConfig& cfg, const std::vector<dou
                     if (!s.acting[size_t(b * n + ec.first_agent(c) + j)]) continue;
                     const double a = sh.adv[size_t(c)](row, t);
                     wp(row, 0) = float(-cfg.policy_coef * a / n_act);
-                    we(row, 0) = float(-cfg.entropy_coef / n_act);
+                    we(row, 0) = float(-entropy_coef / n_act);
                     if (model.gated()) gate_w(gate_row + row, 0) = wp(row, 0);
                     pl += -s.logp[size_t(c)].value()(row, 0) * a / n_act;
                     ent += s.entropy[size_t(c)].value()(row, 0) / n_act;
@@ -439,7 +441,7 @@ float loss_and_backward(Shard& sh, const TrainConfig& cfg, const std::vector<dou
             gate_row += rows;
             if (rows == 0) continue;
             terms.push_back(sum(mul(s.logp[size_t(c)], tape.constant(wp))));
-            if (cfg.entropy_coef != 0) terms.push_back(sum(mul(s.entropy[size_t(c)], tape.constant(we))));
+            if (entropy_coef != 0) terms.push_back(sum(mul(s.entropy[size_t(c)], tape.constant(we))));
         }
         if (model.gated()) terms.push_back(sum(mul(s.gate_logp, tape.constant(gate_w))));
         for (size_t q = 0; q < Q; ++q) {
@@ -509,10 +511,15 @@ UpdateStats Trainer::update() {
         }
     n_act = std::max(n_act, 1.0);
     n_val = std::max(n_val, 1.0);
+    // the schedule: lr and entropy weight decay linearly to 0 over the run, when asked
+    const long total_updates = long(cfg_.epochs) * cfg_.updates_per_epoch;
+    const double left = total_updates > 0 ? std::max(0.0, 1.0 - double(updates_done_) / double(total_updates)) : 1.0;
+    const double entropy_coef = cfg_.entropy_coef * (cfg_.entropy_decay ? left : 1.0);
     // phase 2 (parallel): each shard's loss and backward
     std::vector<float> losses(static_cast<size_t>(S), 0.0f);
     auto phase2 = [&](int k) {
-        losses[size_t(k)] = loss_and_backward(*shards_[size_t(k)], cfg_, mean, sd, n_act, n_val, tm[size_t(k)]);
+        losses[size_t(k)] =
+            loss_and_backward(*shards_[size_t(k)], cfg_, entropy_coef, mean, sd, n_act, n_val, tm[size_t(k)]);
     };
     if (S == 1) {
         phase2(0);
@@ -532,10 +539,7 @@ UpdateStats Trainer::update() {
     UpdateStats st;
     st.grad_norm = clip_grad_norm(ps, cfg_.grad_clip);
     if (!std::isfinite(st.grad_norm)) throw std::runtime_error("training: the gradient norm is not finite");
-    const long total_updates = long(cfg_.epochs) * cfg_.updates_per_epoch;
-    const double lr = cfg_.lr_decay && total_updates > 0
-                          ? cfg_.lr * std::max(0.0, 1.0 - double(updates_done_) / double(total_updates))
-                          : cfg_.lr;
+    const double lr = cfg_.lr * (cfg_.lr_decay ? left : 1.0);
     adam_.lr = rmsprop_.lr = lr;
     if (cfg_.optimizer == OptimizerKind::adam) adam_.step(ps);
     else rmsprop_.step(ps);

@@ -24,7 +24,7 @@
 //            - entropy_coef * mean(entropy), over the agent-steps that count
 //      (an agent that is done, or an episode that is over, adds nothing);
 //   5. gradients clipped to a global norm, one optimizer step (the learning
-//      rate optionally decays linearly to 0 over the run).
+//      rate and the entropy weight optionally decay linearly to 0 over the run).
 // Threads: the batch is split into one contiguous slice of worlds per thread
 // (a "shard": its own replica of the model, tape and worlds), so each thread
 // runs whole rollouts and backward passes on its own, with two coarse
@@ -58,6 +58,7 @@ struct TrainConfig {
     RolloutKind rollout = RolloutKind::segments;
     int segment = 40;           // steps per world per update (segments rollouts); 0 = env.max_steps
     bool lr_decay = true;       // linear decay of lr to 0 over epochs x updates_per_epoch
+    bool entropy_decay = true;  // the entropy weight decays the same way (a sharper policy at the end)
     int epochs = 800;
     int updates_per_epoch = 10;
     OptimizerKind optimizer = OptimizerKind::adam;
