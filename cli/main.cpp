@@ -19,6 +19,7 @@
 #include <exception>
 #include <iostream>
 #include <memory>
+#include <set>
 #include <thread>
 
 namespace {
@@ -287,6 +288,17 @@ int main(int argc, char** argv) {
     CLI11_PARSE(app, static_cast<int>(cargs.size()), cargs.data());
     try {
         if (*train_cmd) {
+            if (!tr.resume.empty()) {  // a resumed run keeps its recipe, model and environment
+                static const std::set<std::string> allowed = {"--resume", "--epochs", "--threads", "--quiet",
+                                                              "--eval-episodes", "--starts", "--config"};
+                for (const CLI::Option* o : train_cmd->get_options())
+                    if (o->count() > 0 && !allowed.count(o->get_name()))
+                        throw std::invalid_argument("train --resume: " + o->get_name() +
+                                                    " is fixed by the run's checkpoint and cannot change "
+                                                    "(allowed with --resume: --epochs, --threads, --eval-episodes, "
+                                                    "--starts, --quiet)");
+            }
+            tr.epochs_given = train_cmd->count("--epochs") > 0;
             tc.env = tr_env.config();
             tc.env_name = tr_env.preset_name();
             if (tc.model.kind != rl::ModelKind::hetnet) {  // the baselines' published loss, unless told otherwise

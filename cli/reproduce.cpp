@@ -219,6 +219,7 @@ int run_reproduce(const ReproduceOptions& opt) {
                 t.quiet = t.silent = true;
                 if (fs::exists(r.dir + "/checkpoint.safetensors")) {
                     t.resume = r.dir;
+                    t.epochs_given = true;
                 } else {
                     fs::remove_all(r.dir);  // a run that died before its first checkpoint starts again
                     t.out = r.dir;

@@ -96,7 +96,12 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
         if (!fs::exists(ckpt)) throw std::invalid_argument("train: '" + ckpt + "' does not exist: nothing to resume");
         const int epochs = cfg.epochs;
         cfg = rl::TrainConfig::from_metadata(io::load_safetensors(ckpt).metadata);
-        if (epochs > cfg.epochs) cfg.epochs = epochs;  // --epochs may extend a finished run
+        if (opt.epochs_given) {  // --epochs may extend a run, never shorten it
+            if (epochs < cfg.epochs)
+                throw std::invalid_argument("train: --epochs " + std::to_string(epochs) + " is less than the run's " +
+                                            std::to_string(cfg.epochs) + " epochs; give more, or leave --epochs out");
+            cfg.epochs = epochs;
+        }
     } else {
         if (fs::exists(dir) && !(fs::is_directory(dir) && fs::is_empty(dir)))
             throw std::invalid_argument("train: output directory '" + dir +

@@ -14,6 +14,7 @@ struct TrainOptions {
     rl::TrainConfig cfg;
     std::string out;         // run directory (must not exist, or be empty)
     std::string resume;      // continue the run in this directory
+    bool epochs_given = false;  // with resume: --epochs was given (it may extend the run; else the run's own)
     int threads = 0;         // 0 = OpenMP's default
     int eval_episodes = 0;   // 0: 100 of ours, or all of another set
     std::string starts = "ours";  // the final evaluation's start set: ours, published or a CSV file

@@ -145,6 +145,11 @@ TrainConfig TrainConfig::from_metadata(const std::map<std::string, std::string>&
     c.grad_clip = std::stod(need(m, "grad_clip"));
     c.detach_every = std::stoi(need(m, "detach_every"));
     c.checkpoint_every = std::stoi(need(m, "checkpoint_every"));
+    try {
+        c.validate();
+    } catch (const std::invalid_argument& e) {
+        throw std::runtime_error(std::string("checkpoint: ") + e.what());
+    }
     return c;
 }
 
@@ -207,10 +212,31 @@ struct Shard {
     std::vector<double> adv_s1, adv_s2, adv_n;  // per class
 };
 
-Trainer::Trainer(const TrainConfig& cfg, int threads) : cfg_(cfg), model_(cfg.env, cfg.model, cfg.seed) {
-    if (cfg.batch < 1) throw std::invalid_argument("training: batch must be at least 1");
-    if (cfg.detach_every < 1) throw std::invalid_argument("training: detach_every must be at least 1");
-    if (cfg.segment < 0) throw std::invalid_argument("training: segment must be at least 1 step (0: max_steps)");
+void TrainConfig::validate() const {
+    auto need_range = [](const char* name, double v, double lo, double hi) {
+        if (!(v >= lo && v <= hi)) {  // also refuses NaN
+            std::ostringstream os;
+            os << "training: " << name << " = " << v << " is not allowed (" << lo << " .. " << hi << ")";
+            throw std::invalid_argument(os.str());
+        }
+    };
+    need_range("batch", batch, 1, 100000);
+    need_range("epochs", epochs, 1, 1e9);
+    need_range("updates_per_epoch", updates_per_epoch, 1, 1e6);
+    need_range("segment", segment, 0, 100000);
+    need_range("lr", lr, 1e-12, 1e6);
+    need_range("gamma", gamma, 0, 1);
+    need_range("gae_lambda", gae_lambda, 0, 1);
+    need_range("policy_coef", policy_coef, -1e6, 1e6);
+    need_range("value_coef", value_coef, -1e6, 1e6);
+    need_range("entropy_coef", entropy_coef, -1e6, 1e6);
+    need_range("grad_clip", grad_clip, 1e-12, 1e30);
+    need_range("detach_every", detach_every, 1, 1e9);
+    need_range("checkpoint_every", checkpoint_every, 1, 1e9);
+    env.validate();
+}
+
+Trainer::Trainer(const TrainConfig& cfg, int threads) : cfg_(cfg), model_((cfg.validate(), cfg.env), cfg.model, cfg.seed) {
     if (cfg_.segment == 0) cfg_.segment = cfg.env.max_steps;
     const int S = std::max(1, std::min(threads, cfg.batch));
     for (int k = 0; k < S; ++k) {
@@ -644,6 +670,7 @@ void Trainer::load_checkpoint(const std::string& path) {
         rmsprop_.v = v;
     }
     epochs_done_ = std::stoi(need(f.metadata, "epochs_done"));
+    if (epochs_done_ < 0) throw std::runtime_error("checkpoint: epochs_done is negative");
     env_steps_ = std::stol(need(f.metadata, "env_steps_done"));
     if (!f.metadata.count("rng.act.0"))
         throw std::runtime_error("checkpoint: '" + path +

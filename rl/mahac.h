@@ -73,7 +73,9 @@ struct TrainConfig {
     int checkpoint_every = 10;  // epochs
     // Every setting as strings, for config.json and checkpoints, and back.
     std::map<std::string, std::string> to_metadata() const;
-    static TrainConfig from_metadata(const std::map<std::string, std::string>& m);
+    static TrainConfig from_metadata(const std::map<std::string, std::string>& m);  // validated
+    // Throws std::invalid_argument naming the first setting outside its allowed range.
+    void validate() const;
 };
 
 // Wall time of one update's phases (seconds; phases run inside the shards are

@@ -51,5 +51,12 @@ expect_error "has 100 start configurations; 101 were asked for" "$hetnet" eval -
 expect_error "not in {oracle,random,search}" "$hetnet" eval --policy nobody
 expect_error "not in {episodes,segments}" "$hetnet" train --rollout forever --out "$tmp/a"
 expect_error "hetnet-no-comm" "$hetnet" reproduce --out "$tmp/r" --methods nothing
+# settings outside their range, and what a resumed run may not change
+expect_error "lr = nan is not allowed" "$hetnet" train --lr nan --out "$tmp/a"
+"$hetnet" train --env pp --dim 3 --predators 1 --max-steps 10 --hidden 8 --heads 2 --head-dim 4 --batch 2 --updates 1 \
+    --epochs 2 --eval-episodes 5 --quiet --out "$tmp/done" >/dev/null 2>&1
+expect_error "--lr is fixed by the run's checkpoint" "$hetnet" train --resume "$tmp/done" --lr 0.1
+expect_error "--epochs 1 is less than the run's 2 epochs" "$hetnet" train --resume "$tmp/done" --epochs 1
+[ "$(wc -l <"$tmp/done/log.csv")" -eq 3 ] || { echo "FAIL: a refused resume changed the log"; fails=$((fails + 1)); }
 if [ "$fails" -eq 0 ]; then echo "all CLI error checks passed"; fi
 exit "$fails"

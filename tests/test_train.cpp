@@ -272,3 +272,15 @@ TEST_CASE("restart zeroes exactly the recurrent state of the teams that began a 
         }
     }
 }
+
+TEST_CASE("settings outside their range are refused, from the command line or a checkpoint", "[train][errors]") {
+    TrainConfig c = tiny();
+    c.lr = std::nan("");
+    REQUIRE_THROWS_WITH(Trainer(c), Catch::Contains("lr = nan is not allowed"));
+    c = tiny();
+    c.checkpoint_every = 0;
+    REQUIRE_THROWS_WITH(Trainer(c), Catch::Contains("checkpoint_every = 0 is not allowed"));
+    auto m = tiny().to_metadata();
+    m["checkpoint_every"] = "0";  // one flipped bit in "10"
+    REQUIRE_THROWS_WITH(TrainConfig::from_metadata(m), Catch::StartsWith("checkpoint: training: checkpoint_every = 0"));
+}
