@@ -271,6 +271,7 @@ int main(int argc, char** argv) {
     repro_cmd->add_option("--methods", rp.methods, "methods, comma-separated (default: all)")
         ->delimiter(',')
         ->check(CLI::IsMember(method_keys));
+    repro_cmd->add_flag("--table-only", rp.table_only, "train nothing: write the table from the runs already finished");
     repro_cmd->add_option("--jobs", rp.jobs, "runs trained at the same time")->capture_default_str()->check(CLI::Range(1, 256));
     repro_cmd->add_option("--threads", rp.threads, "threads of each run")->capture_default_str()->check(CLI::Range(1, 256));
     bind_recipe(repro_cmd, rp.base);

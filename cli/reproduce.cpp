@@ -255,7 +255,8 @@ int run_reproduce(const ReproduceOptions& opt) {
         }
     };
     std::vector<std::thread> pool;
-    for (int j = 0; j < std::min<int>(opt.jobs, int(runs.size())); ++j) pool.emplace_back(worker);
+    if (!opt.table_only)
+        for (int j = 0; j < std::min<int>(opt.jobs, int(runs.size())); ++j) pool.emplace_back(worker);
     for (std::thread& t : pool) t.join();
 
     // ---- the table, per start set, in the paper's layout
@@ -315,7 +316,8 @@ int run_reproduce(const ReproduceOptions& opt) {
     }
     int failed = 0;
     for (const Run& r : runs) failed += !r.ok;
-    if (failed) md << failed << " run(s) failed; their cells leave them out.\n";
+    if (failed) md << failed << " of " << runs.size() << " run(s) " << (opt.table_only ? "not finished" : "failed")
+                   << "; their cells leave them out.\n";
     // every run, machine-readable
     std::vector<std::string> rows;
     std::string csv = "env,method,seed,starts,episodes,avg_steps,se_steps,success_rate,avg_reward,se_reward,seconds\n";
@@ -368,7 +370,7 @@ int run_reproduce(const ReproduceOptions& opt) {
         io::write_file_atomic(opt.out + "/curves_" + e + ".svg", chart.svg(900, 480));
     }
     std::printf("%s\nwrote %s/table.md, results.json, runs.csv and curves_*.svg\n", md.str().c_str(), opt.out.c_str());
-    if (failed) {
+    if (failed && !opt.table_only) {
         std::fprintf(stderr, "reproduce: %d run(s) failed; run the same command again to retry them\n", failed);
         return 1;
     }

@@ -34,6 +34,21 @@ std::string csv_row(const rl::EpochStats& e) {
     return b;
 }
 
+// Rewrites a CSV of ours keeping the header and the rows whose first column (the epoch) is <= last.
+void keep_rows_up_to(const std::string& path, int last) {
+    std::ifstream f(path);
+    if (!f) return;
+    std::string line, kept;
+    bool header = true, dropped = false;
+    while (std::getline(f, line)) {
+        if (header || std::atoi(line.c_str()) <= last) kept += line + "\n";
+        else dropped = true;
+        header = false;
+    }
+    f.close();
+    if (dropped) io::write_file_atomic(path, kept);
+}
+
 std::string duration(double s) {
     char b[32];
     if (s >= 3600) std::snprintf(b, sizeof b, "%dh%02dm", int(s / 3600), int(std::fmod(s, 3600) / 60));
@@ -110,7 +125,12 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
         write_config_json(dir, cfg, threads, opt.starts);
     }
     rl::Trainer trainer(cfg, threads);
-    if (resuming) trainer.load_checkpoint(ckpt);
+    if (resuming) {
+        trainer.load_checkpoint(ckpt);
+        // rows written after the last checkpoint (a run killed between two) are played again: drop them
+        for (const char* name : {"/log.csv", "/timing.csv", "/eval_curve.csv"})
+            keep_rows_up_to(dir + name, trainer.epochs_done());
+    }
     const std::string log_path = dir + "/log.csv", timing_path = dir + "/timing.csv";
     const std::string curve_path = dir + "/eval_curve.csv";
     if (!resuming || !fs::exists(log_path)) {

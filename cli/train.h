@@ -46,6 +46,7 @@ struct ReproduceOptions {
     std::vector<std::string> methods;  // empty: all (see kMethods in cli/reproduce.cpp)
     int seeds = 3;
     int jobs = 1;
+    bool table_only = false;  // write the table from the finished runs; train nothing
     int threads = 1;
     int eval_episodes = 100;
     rl::TrainConfig base;  // the recipe of every run (env, model and seed are set per run)

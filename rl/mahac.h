@@ -56,10 +56,10 @@ struct TrainConfig {
     uint64_t seed = 1;
     int batch = 32;             // worlds per update, played together
     RolloutKind rollout = RolloutKind::segments;
-    int segment = 40;           // steps per world per update (segments rollouts); 0 = env.max_steps
+    int segment = 0;            // steps per world per update (segments rollouts); 0 = env.max_steps
     bool lr_decay = true;       // linear decay of lr to 0 over epochs x updates_per_epoch
     bool entropy_decay = true;  // the entropy weight decays the same way (a sharper policy at the end)
-    int epochs = 800;
+    int epochs = 400;
     int updates_per_epoch = 10;
     OptimizerKind optimizer = OptimizerKind::adam;
     double lr = 1e-3;

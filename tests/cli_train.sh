@@ -12,6 +12,10 @@ done
 [ "$(wc -l <"$tmp/run/log.csv")" -eq 3 ] || { echo "log.csv should have a header and 2 rows"; exit 1; }
 "$hetnet" train --resume "$tmp/run" --epochs 3 --quiet >/dev/null
 [ "$(wc -l <"$tmp/run/log.csv")" -eq 4 ] || { echo "resume should add one row"; exit 1; }
+# a row written after the last checkpoint (the run was killed before the next one) is dropped on resume
+echo "4,0,0,0,0,0,0,0,0,0" >>"$tmp/run/log.csv"
+"$hetnet" train --resume "$tmp/run" --epochs 4 --quiet >/dev/null
+[ "$(grep -c '^4,' "$tmp/run/log.csv")" -eq 1 ] || { echo "resume should replace the rows after the checkpoint"; exit 1; }
 "$hetnet" eval --checkpoint "$tmp/run/checkpoint.safetensors" --episodes 10 --json | grep -q '"avg_steps"'
 grep -q '"policy": "hetnet (per-class critic)"' "$tmp/run/eval.json"
 # the same settings and seed give the same log

@@ -1,0 +1,215 @@
+#!/usr/bin/python3
+"""Side by side with PyTorch: the HetNet training step, per env-step.
+
+The same policy as `hetnet train --env pcp` (vision 0, per-class critic):
+per class Linear(29, 64) -> ReLU -> LSTMCell(64, 64); two HetGAT layers over
+the team graph (P, A and two state nodes per team; relations p2p, p2a, a2p,
+p2s, a2s; 4 heads x 16 concatenated, then 4 heads averaged to 5 / 6 / 8
+outputs); log-softmax per class; a per-class critic on relu(h_S). One update
+= 40 steps of 32 teams (the LSTM state carried, detached every 5 steps), the
+MAHAC loss (policy gradient with given advantages, value MSE, entropy),
+backward, gradient-norm clipping, Adam. Written in plain PyTorch as its users
+would write it (index_select / index_add_ message passing, torch.nn.LSTMCell,
+torch.optim.Adam), at its best: jemalloc preloaded with memory retained
+(MALLOC_CONF dirty_decay_ms:-1, muzzy_decay_ms:-1: no page faults from
+returning temporaries to the kernel every step), OpenBLAS, the same thread count.
+
+Ours: `hetnet-bench train --filter pcp_v0_hetnet_per_class_segments_fresh`,
+run by this script in the same session: the whole update, which also steps
+the worlds and samples actions (PyTorch's side does neither: its figure is
+the policy's share alone, so the ratio favours PyTorch).
+Usage: bench/compare_torch_train.sh [--threads 1,2] [--json FILE]
+"""
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+JEMALLOC = "/usr/lib/x86_64-linux-gnu/libjemalloc.so.2"
+RETAIN = "dirty_decay_ms:-1,muzzy_decay_ms:-1"
+
+if os.path.exists(JEMALLOC) and JEMALLOC not in os.environ.get("LD_PRELOAD", ""):
+    os.environ["LD_PRELOAD"] = JEMALLOC
+    os.environ["MALLOC_CONF"] = RETAIN
+    os.execv(sys.executable, [sys.executable] + sys.argv)
+
+import warnings  # noqa: E402
+
+import torch  # noqa: E402
+import torch.nn.functional as F  # noqa: E402
+
+warnings.filterwarnings("ignore", message="scatter_reduce")
+
+B, T, H, K, FH, OBS = 32, 40, 64, 4, 16, 29
+N_P, N_A = 2, 1
+OUT = {"P": 5, "A": 6, "S": 8}
+
+
+def team_relations():
+    """(name, src type, dst type, src ids, dst ids) for B teams; S has 2 nodes per team (fed by P, by A)."""
+    rel = {k: ([], []) for k in ("p2p", "p2a", "a2p", "p2s", "a2s")}
+    for b in range(B):
+        ps, a = [N_P * b + j for j in range(N_P)], b
+        for u in ps:
+            for v in ps:
+                if u != v:
+                    rel["p2p"][0].append(u), rel["p2p"][1].append(v)
+            rel["p2a"][0].append(u), rel["p2a"][1].append(a)
+            rel["a2p"][0].append(a), rel["a2p"][1].append(u)
+            rel["p2s"][0].append(u), rel["p2s"][1].append(2 * b)
+        rel["a2s"][0].append(a), rel["a2s"][1].append(2 * b + 1)
+    types = {"p2p": ("P", "P"), "p2a": ("P", "A"), "a2p": ("A", "P"), "p2s": ("P", "S"), "a2s": ("A", "S")}
+    return [(k, *types[k], torch.tensor(s), torch.tensor(d)) for k, (s, d) in rel.items()]
+
+
+class HetGAT(torch.nn.Module):
+    def __init__(self, in_dim, out_dim, rels, counts, last):
+        super().__init__()
+        self.rels, self.counts, self.last = rels, counts, last
+        self.out_dim = out_dim
+        self.self_w = torch.nn.ModuleDict({t: torch.nn.Linear(in_dim[t], K * out_dim[t]) for t in counts})
+        self.rel_w = torch.nn.ModuleDict({r[0]: torch.nn.Linear(in_dim[r[1]], K * out_dim[r[2]]) for r in rels})
+        self.a_src = torch.nn.ParameterDict({r[0]: torch.nn.Parameter(torch.randn(1, K, out_dim[r[2]]) * 0.1) for r in rels})
+        self.a_dst = torch.nn.ParameterDict({r[0]: torch.nn.Parameter(torch.randn(1, K, out_dim[r[2]]) * 0.1) for r in rels})
+
+    def forward(self, h):
+        out = {}
+        for t, n in self.counts.items():
+            fo = self.out_dim[t]
+            self_t = self.self_w[t](h[t])
+            z = self_t
+            for name, s, d_t, src, dst in self.rels:
+                if d_t != t:
+                    continue
+                wh = self.rel_w[name](h[s])
+                el = (wh.view(-1, K, fo) * self.a_src[name]).sum(-1)
+                er = (self_t.view(-1, K, fo) * self.a_dst[name]).sum(-1)
+                e = F.leaky_relu(el.index_select(0, src) + er.index_select(0, dst), 0.2)
+                idx = dst.unsqueeze(1).expand(-1, K)
+                m = torch.zeros(n, K).scatter_reduce(0, idx, e, reduce="amax", include_self=False).detach()
+                ex = (e - m.index_select(0, dst)).exp()
+                den = torch.zeros(n, K).index_add_(0, dst, ex)
+                alpha = ex / den.index_select(0, dst)
+                msg = wh.index_select(0, src).view(-1, K, fo) * alpha.unsqueeze(-1)
+                z = z + torch.zeros(n, K * fo).index_add_(0, dst, msg.reshape(-1, K * fo))
+            out[t] = z.view(-1, K, fo).mean(1) if self.last else torch.relu(z)
+        return out
+
+
+class HetNetPolicy(torch.nn.Module):
+    def __init__(self):
+        super().__init__()
+        rels = team_relations()
+        counts = {"P": B * N_P, "A": B * N_A, "S": 2 * B}
+        self.enc = torch.nn.ModuleDict({c: torch.nn.Linear(OBS, H) for c in ("P", "A")})
+        self.lstm = torch.nn.ModuleDict({c: torch.nn.LSTMCell(H, H) for c in ("P", "A")})
+        self.gat1 = HetGAT({"P": H, "A": H, "S": 4}, {"P": FH, "A": FH, "S": FH}, rels, counts, last=False)
+        self.gat2 = HetGAT({"P": K * FH, "A": K * FH, "S": K * FH}, OUT, rels, counts, last=True)
+        self.critic = torch.nn.ModuleDict({c: torch.nn.Linear(OUT["S"], 1) for c in ("P", "A")})
+        self.state_in = torch.tensor([[N_P, N_A, 5.0, 0.0]]).repeat(2 * B, 1)
+
+    def step(self, obs, mem):
+        h = {}
+        new = {}
+        for c in ("P", "A"):
+            x = torch.relu(self.enc[c](obs[c]))
+            hc, cc = self.lstm[c](x, mem[c])
+            new[c] = (hc, cc)
+            h[c] = hc
+        h["S"] = self.state_in
+        out = self.gat2(self.gat1(h))
+        logp = {c: F.log_softmax(out[c], dim=1) for c in ("P", "A")}
+        hs = torch.relu(out["S"])
+        values = {"P": self.critic["P"](hs[0::2]), "A": self.critic["A"](hs[1::2])}
+        return logp, values, new
+
+
+def make_update(policy, opt, gen):
+    # fixed inputs: one-hot cell positions (vision 0), actions, advantages and returns
+    def onehot(rows, blind):
+        o = torch.zeros(rows, OBS)
+        o[torch.arange(rows), torch.randint(0, 25, (rows,), generator=gen)] = 1.0
+        if blind:
+            o[:, 25:] = -1.0
+        return o
+    obs = [{"P": onehot(B * N_P, False), "A": onehot(B * N_A, True)} for _ in range(T)]
+    acts = [{"P": torch.randint(0, 5, (B * N_P, 1), generator=gen), "A": torch.randint(0, 6, (B * N_A, 1), generator=gen)}
+            for _ in range(T)]
+    adv = [{c: torch.randn(B * (N_P if c == "P" else N_A), 1, generator=gen) for c in ("P", "A")} for _ in range(T)]
+    ret = [{c: torch.randn(B, 1, generator=gen) for c in ("P", "A")} for _ in range(T)]
+
+    def update():
+        opt.zero_grad(set_to_none=True)
+        mem = {c: (torch.zeros(B * n, H), torch.zeros(B * n, H)) for c, n in (("P", N_P), ("A", N_A))}
+        loss = 0.0
+        for t in range(T):
+            if t > 0 and t % 5 == 0:
+                mem = {c: (hc.detach(), cc.detach()) for c, (hc, cc) in mem.items()}
+            logp, values, mem = policy.step(obs[t], mem)
+            for c in ("P", "A"):
+                lp = logp[c]
+                loss = loss - (lp.gather(1, acts[t][c]) * adv[t][c]).mean() - 0.01 * -(lp.exp() * lp).sum(1).mean()
+                loss = loss + 0.5 * ((values[c] - ret[t][c]) ** 2).mean()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(policy.parameters(), 0.75)
+        opt.step()
+    return update
+
+
+def time_runs(fn, min_runs=8, min_seconds=1.5):
+    fn()  # cold
+    warm = []
+    while len(warm) < min_runs or sum(warm) < min_seconds:
+        t0 = time.perf_counter()
+        fn()
+        warm.append(time.perf_counter() - t0)
+    return statistics.median(warm), len(warm)
+
+
+def main():
+    here = os.path.dirname(os.path.abspath(__file__))
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--bench", default=os.path.join(here, "..", "build", "hetnet-bench"), help="hetnet-bench binary")
+    ap.add_argument("--threads", default="1,2", help="thread counts, comma-separated (default 1,2)")
+    ap.add_argument("--json", help="write the comparison to this file")
+    args = ap.parse_args()
+    threads = [int(x) for x in args.threads.split(",")]
+    case = "pcp_v0_hetnet_per_class_segments_fresh"
+    with tempfile.TemporaryDirectory() as tmp:
+        ours_json = os.path.join(tmp, "ours.json")
+        subprocess.run([args.bench, "train", "--threads", args.threads, "--filter", case, "--json", ours_json],
+                       check=True, stdout=subprocess.DEVNULL)
+        with open(ours_json) as f:
+            ours = {int(r["threads"]): r for r in json.load(f)["results"] if r["suite"] == "train" and r["case"] == case}
+    rows = []
+    for th in threads:
+        torch.set_num_threads(th)
+        torch.manual_seed(3)
+        gen = torch.Generator().manual_seed(5)
+        policy = HetNetPolicy()
+        opt = torch.optim.Adam(policy.parameters(), lr=1e-3)
+        med, runs = time_runs(make_update(policy, opt, gen))
+        torch_sps = B * T / med
+        ours_sps = ours[th]["env_steps_per_s"]
+        rows.append({"threads": th, "torch_ms_per_update": med * 1e3, "torch_env_steps_per_s": torch_sps,
+                     "ours_ms_per_update": ours[th]["ms_per_update"] * B * T / (32 * 40),
+                     "ours_env_steps_per_s": ours_sps, "speedup": ours_sps / torch_sps, "torch_runs": runs})
+    print(f"HetNet training step (PCP, vision 0, per-class critic; {B} teams x {T} steps per update), median update")
+    print(f"torch {torch.__version__}, LD_PRELOAD={os.environ.get('LD_PRELOAD', '')}, MALLOC_CONF={os.environ.get('MALLOC_CONF', '')}")
+    print(f"{'threads':>7} {'torch ms':>9} {'torch steps/s':>14} {'ours steps/s':>13} {'speedup':>8}")
+    for r in rows:
+        print(f"{r['threads']:>7} {r['torch_ms_per_update']:>9.1f} {r['torch_env_steps_per_s']:>14.0f} "
+              f"{r['ours_env_steps_per_s']:>13.0f} {r['speedup']:>7.1f}x")
+    if args.json:
+        tmp = args.json + ".tmp"
+        with open(tmp, "w") as f:
+            json.dump({"torch": torch.__version__, "malloc_conf": RETAIN, "results": rows}, f, indent=2)
+        os.replace(tmp, args.json)
+
+
+if __name__ == "__main__":
+    main()
