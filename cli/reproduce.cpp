@@ -278,10 +278,12 @@ int run_reproduce(const ReproduceOptions& opt) {
             if (r.ok && r.method == m && r.env == e) v.push_back(steps ? r.eval.at(set).avg_steps : r.eval.at(set).avg_reward);
         if (v.empty()) return std::string("(not run)");
         const Summary s = summarise(v);
-        char b[96];
+        char b[128];
         if (steps) std::snprintf(b, sizeof b, "%.2f +- %.2f (se %.2f)", s.mean, s.sd, s.se);
         else std::snprintf(b, sizeof b, "%.2f +- %.2f", s.mean, s.sd);
-        return std::string(b);
+        std::string text(b);
+        if (s.n < opt.seeds) text += " [" + std::to_string(s.n) + " of " + std::to_string(opt.seeds) + " seeds]";
+        return text;
     };
     std::ostringstream md;
     md << "# Reproduction of the paper's Table 1 (5x5 grid, vision 0, max 80 steps)\n\n"

@@ -185,7 +185,11 @@ TEST_CASE("sharded updates: each world plays the same episodes at any thread cou
         // the same parameters before the first update: the same actions, episodes and losses
         REQUIRE(a.env_steps == b.env_steps);
         REQUIRE(a.avg_steps == b.avg_steps);
-        REQUIRE(a.policy_loss == Approx(b.policy_loss).epsilon(1e-5));
+        // float sums in another order: the entropy (all terms positive) to relative 1e-5; the
+        // policy loss sums O(1) terms of both signs (advantages are normalised) to about 5e-4, so
+        // its rounding error is absolute: ~1e-6 for ~1e4 float terms of size ~1
+        REQUIRE(a.entropy == Approx(b.entropy).epsilon(1e-5));
+        REQUIRE(a.policy_loss == Approx(b.policy_loss).margin(1e-5));
         REQUIRE(a.grad_norm == Approx(b.grad_norm).epsilon(1e-4));
         // the same thread count: bit for bit
         REQUIRE(b.policy_loss == c.policy_loss);
