@@ -16,11 +16,9 @@ index_add_ for the edge softmax, index_add_ for the weighted sum.
 import argparse
 import json
 import os
-import statistics
 import subprocess
 import sys
 import tempfile
-import time
 
 JEMALLOC = "/usr/lib/x86_64-linux-gnu/libjemalloc.so.2"
 
@@ -31,6 +29,7 @@ if os.path.exists(JEMALLOC) and JEMALLOC not in os.environ.get("LD_PRELOAD", "")
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 import torch.nn.functional as F  # noqa: E402
+from torch_bench import time_runs, write_json  # noqa: E402
 
 
 def load_case(path):
@@ -106,18 +105,6 @@ def aggregate(rels, counts, X, w):
     return outs
 
 
-def time_runs(fn, min_runs=5, min_seconds=0.3):
-    t0 = time.perf_counter()
-    fn()
-    cold = time.perf_counter() - t0
-    warm = []
-    while len(warm) < min_runs or sum(warm) < min_seconds:
-        t0 = time.perf_counter()
-        fn()
-        warm.append(time.perf_counter() - t0)
-    return cold, statistics.median(warm), len(warm)
-
-
 def main():
     here = os.path.dirname(os.path.abspath(__file__))
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -166,10 +153,7 @@ def main():
         print(f"{r['case']:<20} {r['threads']:>3} {r['ours_fwd_bwd_ms']:>9.2f} {r['torch_fwd_bwd_ms']:>9.2f} "
               f"{r['layer_speedup']:>7.1f}x   {r['ours_agg_ms']:>9.3f} {r['torch_agg_ms']:>9.3f} {r['agg_speedup']:>7.1f}x")
     if args.json:
-        tmp = args.json + ".tmp"
-        with open(tmp, "w") as f:
-            json.dump({"torch": torch.__version__, "threads": threads, "results": rows}, f, indent=2)
-        os.replace(tmp, args.json)
+        write_json(args.json, {"torch": torch.__version__, "threads": threads, "results": rows})
 
 
 if __name__ == "__main__":

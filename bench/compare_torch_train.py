@@ -23,11 +23,9 @@ Usage: bench/compare_torch_train.sh [--threads 1,2] [--json FILE]
 import argparse
 import json
 import os
-import statistics
 import subprocess
 import sys
 import tempfile
-import time
 
 JEMALLOC = "/usr/lib/x86_64-linux-gnu/libjemalloc.so.2"
 RETAIN = "dirty_decay_ms:-1,muzzy_decay_ms:-1"
@@ -41,6 +39,7 @@ import warnings  # noqa: E402
 
 import torch  # noqa: E402
 import torch.nn.functional as F  # noqa: E402
+from torch_bench import time_runs, write_json  # noqa: E402
 
 warnings.filterwarnings("ignore", message="scatter_reduce")
 
@@ -160,16 +159,6 @@ def make_update(policy, opt, gen):
     return update
 
 
-def time_runs(fn, min_runs=8, min_seconds=1.5):
-    fn()  # cold
-    warm = []
-    while len(warm) < min_runs or sum(warm) < min_seconds:
-        t0 = time.perf_counter()
-        fn()
-        warm.append(time.perf_counter() - t0)
-    return statistics.median(warm), len(warm)
-
-
 def main():
     here = os.path.dirname(os.path.abspath(__file__))
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -192,11 +181,11 @@ def main():
         gen = torch.Generator().manual_seed(5)
         policy = HetNetPolicy()
         opt = torch.optim.Adam(policy.parameters(), lr=1e-3)
-        med, runs = time_runs(make_update(policy, opt, gen))
+        _, med, runs = time_runs(make_update(policy, opt, gen), min_runs=8, min_seconds=1.5)
         torch_sps = B * T / med
         ours_sps = ours[th]["env_steps_per_s"]
         rows.append({"threads": th, "torch_ms_per_update": med * 1e3, "torch_env_steps_per_s": torch_sps,
-                     "ours_ms_per_update": ours[th]["ms_per_update"] * B * T / (32 * 40),
+                     "ours_ms_per_same_steps": B * T / ours_sps * 1e3,  # ours, for as many env-steps
                      "ours_env_steps_per_s": ours_sps, "speedup": ours_sps / torch_sps, "torch_runs": runs})
     print(f"HetNet training step (PCP, vision 0, per-class critic; {B} teams x {T} steps per update), median update")
     print(f"torch {torch.__version__}, LD_PRELOAD={os.environ.get('LD_PRELOAD', '')}, MALLOC_CONF={os.environ.get('MALLOC_CONF', '')}")
@@ -205,10 +194,7 @@ def main():
         print(f"{r['threads']:>7} {r['torch_ms_per_update']:>9.1f} {r['torch_env_steps_per_s']:>14.0f} "
               f"{r['ours_env_steps_per_s']:>13.0f} {r['speedup']:>7.1f}x")
     if args.json:
-        tmp = args.json + ".tmp"
-        with open(tmp, "w") as f:
-            json.dump({"torch": torch.__version__, "malloc_conf": RETAIN, "results": rows}, f, indent=2)
-        os.replace(tmp, args.json)
+        write_json(args.json, {"torch": torch.__version__, "malloc_conf": RETAIN, "results": rows})
 
 
 if __name__ == "__main__":

@@ -130,7 +130,7 @@ TrainConfig TrainConfig::from_metadata(const std::map<std::string, std::string>&
     if (ro != "segments" && ro != "episodes")
         throw std::runtime_error("checkpoint: unknown rollout '" + ro + "' (known: segments, episodes)");
     c.rollout = ro == "segments" ? RolloutKind::segments : RolloutKind::episodes;
-    c.segment = std::stoi(opt("segment", "80"));
+    c.segment = std::stoi(opt("segment", "0"));
     c.lr_decay = opt("lr_decay", "none") == "linear";
     c.entropy_decay = opt("entropy_decay", "none") == "linear";
     c.epochs = std::stoi(need(m, "epochs"));
