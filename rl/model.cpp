@@ -96,10 +96,8 @@ void Model::restart(Tape<float>& tape, layers::PolicyMemory& memory, const std::
     };
     std::vector<Matf> keep;
     for (const auto& s : memory.lstm) keep.push_back(Matf::Ones(s.h.rows(), 1));
-    bool any = false;
     for (int b = 0; b < B; ++b) {
         if (!restarted[size_t(b)]) continue;
-        any = true;
         for (int c = 0; c < C; ++c)
             for (int j = 0; j < env_.count(c); ++j) {
                 const int row = row_of(c, b, j);
@@ -107,7 +105,10 @@ void Model::restart(Tape<float>& tape, layers::PolicyMemory& memory, const std::
                 if (!memory.gates.empty()) memory.gates[size_t(row)] = 1.0f;
             }
     }
-    if (!any) return;
+    // the masks go on the tape even when no world restarted (a product with ones is exact): the
+    // tape then records the same op sequence every update, so each reused node finds a buffer of
+    // its shape; an op inserted at varying steps would shift every later node onto a buffer of
+    // another shape, and the update would spend a third of its time in malloc, free and page faults
     for (size_t k = 0; k < memory.lstm.size(); ++k) {
         if (memory.lstm[k].h.rows() == 0) continue;
         Var<float> m = tape.constant(keep[k]);
