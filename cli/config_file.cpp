@@ -1,7 +1,9 @@
 #include "cli/config_file.h"
 
-#include <fstream>
+#include "io/file.h"
+
 #include <set>
+#include <sstream>
 #include <stdexcept>
 
 namespace hn::cli {
@@ -10,6 +12,16 @@ namespace {
 std::string trim(const std::string& s) {
     const size_t a = s.find_first_not_of(" \t\r"), b = s.find_last_not_of(" \t\r");
     return a == std::string::npos ? "" : s.substr(a, b - a + 1);
+}
+
+constexpr std::uintmax_t kMaxConfigBytes = 1 << 20;  // a config file is a few hundred bytes
+
+// a line quoted in an error message: at most 80 characters, control bytes shown as '?'
+std::string shorten(const std::string& s) {
+    std::string out = s.size() > 80 ? s.substr(0, 77) + "..." : s;
+    for (char& c : out)
+        if (static_cast<unsigned char>(c) < 32 || static_cast<unsigned char>(c) == 127) c = '?';
+    return out;
 }
 
 }  // namespace
@@ -30,8 +42,13 @@ std::vector<std::string> expand_config(int argc, char** argv, const std::string&
             out.push_back(a);
             continue;
         }
-        std::ifstream f(path);
-        if (!f) throw std::runtime_error("--config: cannot read '" + path + "'");
+        std::string text;
+        try {
+            text = io::read_file(path, kMaxConfigBytes);
+        } catch (const std::exception& e) {
+            throw std::runtime_error(std::string("--config: ") + e.what());
+        }
+        std::istringstream f(text);
         std::string line;
         for (int n = 1; std::getline(f, line); ++n) {
             line = trim(line.substr(0, line.find('#')));
@@ -39,7 +56,7 @@ std::vector<std::string> expand_config(int argc, char** argv, const std::string&
             const size_t eq = line.find('=');
             if (eq == std::string::npos)
                 throw std::runtime_error("--config: " + path + ":" + std::to_string(n) + ": expected 'name = value', got '" +
-                                         line + "'");
+                                         shorten(line) + "'");
             const std::string key = "--" + trim(line.substr(0, eq));
             std::string value = trim(line.substr(eq + 1));
             if (value.size() >= 2 && (value.front() == '"' || value.front() == '\'') && value.back() == value.front())

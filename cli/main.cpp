@@ -15,7 +15,9 @@
 
 #include <malloc.h>
 
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <exception>
 #include <iostream>
 #include <memory>
@@ -95,6 +97,11 @@ ChosenPolicy choose_policy(const std::string& checkpoint, bool greedy, uint64_t 
 
 int run_eval(const EvalOptions& opt) {
     set_threads(opt.threads);
+    if (!opt.json_path.empty()) {  // refuse before the work, not after it
+        io::check_replaceable(opt.json_path);
+        if (!opt.checkpoint.empty()) io::check_distinct(opt.json_path, "--json-out", opt.checkpoint, "--checkpoint");
+        io::check_distinct(opt.json_path, "--json-out", opt.starts, "--starts");
+    }
     ChosenPolicy c = choose_policy(opt.checkpoint, opt.greedy, opt.seed, opt.env, opt.policy);
     const auto starts = env::load_starts(opt.starts, c.env, opt.episodes);
     const rl::EvalResult r = rl::evaluate(c.env, *c.policy, starts, opt.seed, c.env_name, opt.starts);
@@ -137,9 +144,10 @@ struct EvalSetOptions {
 int run_eval_set(const EvalSetOptions& opt) {
     const env::EnvConfig cfg = opt.env.config();
     const std::string csv = env::eval_set_csv(cfg, env::eval_starts(cfg, opt.episodes));
-    if (opt.out.empty())
-        std::fputs(csv.c_str(), stdout);
-    else
+    if (opt.out.empty()) {
+        if (std::fputs(csv.c_str(), stdout) < 0 || std::fflush(stdout) != 0)
+            throw std::runtime_error(std::string("eval-set: cannot write to standard output: ") + std::strerror(errno));
+    } else
         io::write_file_atomic(opt.out, csv);
     return 0;
 }

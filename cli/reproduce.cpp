@@ -162,16 +162,24 @@ int run_reproduce(const ReproduceOptions& opt) {
                             "value_coef 0.01");
     const std::string recipe_text = recipe.str() + "\n";
     const std::string recipe_path = opt.out + "/reproduce.json";
-    if (fs::exists(opt.out) && !(fs::is_directory(opt.out) && fs::is_empty(opt.out))) {
-        std::ifstream f(recipe_path);
-        std::stringstream old;
-        old << f.rdbuf();
-        if (!f || old.str() != recipe_text)
+    if (fs::exists(opt.out) && !fs::is_directory(opt.out))
+        throw std::invalid_argument("reproduce: '" + opt.out + "' exists and is not a directory; choose another --out");
+    fs::create_directories(opt.out);
+    io::DirLock lock(opt.out);  // one reproduction per directory at a time
+    io::remove_stale_temps(opt.out);
+    bool used = false;
+    for (const auto& e : fs::directory_iterator(opt.out)) used = used || e.path().filename() != io::DirLock::kName;
+    if (used) {
+        std::string old;
+        try {
+            old = io::read_file(recipe_path, 1 << 20);
+        } catch (const std::exception&) {
+        }
+        if (old != recipe_text)
             throw std::invalid_argument("reproduce: '" + opt.out +
                                         "' holds another reproduction (its reproduce.json differs from these "
                                         "settings, or is missing); choose another --out, or repeat its settings");
     }
-    fs::create_directories(opt.out);
     io::write_file_atomic(recipe_path, recipe_text);
 
     std::vector<Run> runs;

@@ -15,6 +15,7 @@
 #include <cstdlib>
 #include <cstdio>
 #include <filesystem>
+#include <memory>
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
@@ -107,7 +108,14 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
     const std::string dir = resuming ? opt.resume : opt.out;
     if (dir.empty()) throw std::invalid_argument("train: give --out DIR for a new run, or --resume DIR");
     const std::string ckpt = dir + "/checkpoint.safetensors";
+    if (!resuming) {  // refused before the run directory exists
+        cfg.validate(threads);
+    }
+    std::unique_ptr<io::DirLock> lock;  // one writer per run directory, for the whole run
     if (resuming) {
+        if (!fs::is_directory(dir)) throw std::invalid_argument("train: '" + dir + "' is not a run directory: nothing to resume");
+        lock = std::make_unique<io::DirLock>(dir);
+        io::remove_stale_temps(dir);  // a write killed half-way; with the lock held no one else is writing
         if (!fs::exists(ckpt)) throw std::invalid_argument("train: '" + ckpt + "' does not exist: nothing to resume");
         const int epochs = cfg.epochs;
         cfg = rl::TrainConfig::from_metadata(io::load_safetensors(ckpt).metadata);
@@ -118,10 +126,21 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
             cfg.epochs = epochs;
         }
     } else {
-        if (fs::exists(dir) && !(fs::is_directory(dir) && fs::is_empty(dir)))
+        // empty, or holding only the lock file of a run refused before it wrote anything
+        auto unused = [&] {
+            for (const auto& e : fs::directory_iterator(dir))
+                if (e.path().filename() != io::DirLock::kName) return false;
+            return true;
+        };
+        if (fs::exists(dir) && !(fs::is_directory(dir) && unused()))
             throw std::invalid_argument("train: output directory '" + dir +
                                         "' already exists and is not empty; choose another --out, or --resume it");
         fs::create_directories(dir);
+        lock = std::make_unique<io::DirLock>(dir);
+        // a second `train --out` on the same new directory may have passed the check above first
+        if (!unused())
+            throw std::invalid_argument("train: output directory '" + dir +
+                                        "' was filled by another process meanwhile; choose another --out");
         write_config_json(dir, cfg, threads, opt.starts);
     }
     rl::Trainer trainer(cfg, threads);

@@ -1,5 +1,7 @@
 #include "env/eval_set.h"
 
+#include "io/file.h"
+
 #include <cerrno>
 #include <cstdlib>
 #include <fstream>
@@ -121,15 +123,12 @@ std::vector<StartConfig> load_starts(const std::string& spec, const EnvConfig& c
         name = pcp ? "published starts (PCP)" : "published starts (PP)";
         all = parse_starts_csv(published_starts_csv(pcp), cfg, name);
     } else {
-        constexpr std::streamoff kMaxBytes = 16 << 20;
-        std::ifstream f(spec, std::ios::binary);
-        if (!f) throw std::invalid_argument("--starts: cannot read '" + spec + "' (allowed: ours, published, or a CSV file)");
         std::string text;
-        char buf[65536];
-        while (f.read(buf, sizeof buf) || f.gcount() > 0) {
-            text.append(buf, size_t(f.gcount()));
-            if (std::streamoff(text.size()) > kMaxBytes)
-                throw std::invalid_argument(spec + ": larger than 16 MiB; not a start-set file");
+        try {
+            text = io::read_file(spec, 16 << 20);
+        } catch (const std::exception& e) {
+            throw std::invalid_argument(std::string("--starts: ") + e.what() +
+                                        " (allowed: ours, published, or a CSV file of at most 16 MiB)");
         }
         all = parse_starts_csv(text, cfg, spec);
     }

@@ -1,17 +1,49 @@
 #include "io/file.h"
 
+#include <fcntl.h>
+#include <sys/file.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
-#include <fstream>
-#include <sstream>
+#include <filesystem>
 #include <stdexcept>
 
 namespace hn::io {
 
+namespace {
+
+const char* kind_of(mode_t m) {
+    if (S_ISLNK(m)) return "a symbolic link";
+    if (S_ISDIR(m)) return "a directory";
+    if (S_ISFIFO(m)) return "a FIFO";
+    if (S_ISCHR(m)) return "a character device";
+    if (S_ISBLK(m)) return "a block device";
+    if (S_ISSOCK(m)) return "a socket";
+    return "not a regular file";
+}
+
+}  // namespace
+
+void check_replaceable(const std::string& path) {
+    struct stat st {};
+    if (::lstat(path.c_str(), &st) != 0) return;  // nothing there yet
+    if (!S_ISREG(st.st_mode))
+        throw std::invalid_argument("refusing to replace '" + path + "': it is " + kind_of(st.st_mode) +
+                                    "; only regular files are written");
+}
+
+void check_distinct(const std::string& out, const char* what, const std::string& in, const char* in_what) {
+    std::error_code ec;
+    if (std::filesystem::equivalent(out, in, ec))
+        throw std::invalid_argument(std::string(what) + " '" + out + "' is the same file as " + in_what + " '" + in +
+                                    "'; writing it would destroy the input");
+}
+
 void write_file_atomic(const std::string& path, const std::string& content) {
+    check_replaceable(path);
     const std::string tmp = path + ".tmp-" + std::to_string(::getpid());
     std::FILE* f = std::fopen(tmp.c_str(), "wb");
     if (!f) throw std::runtime_error("cannot write '" + path + "': " + std::strerror(errno));
@@ -29,12 +61,83 @@ void write_file_atomic(const std::string& path, const std::string& content) {
     }
 }
 
-std::string read_file(const std::string& path) {
-    std::ifstream f(path, std::ios::binary);
-    if (!f) throw std::runtime_error("cannot read '" + path + "': " + std::strerror(errno));
-    std::ostringstream os;
-    os << f.rdbuf();
-    return os.str();
+std::string read_file(const std::string& path, std::uintmax_t max_bytes) {
+    // O_NONBLOCK: opening a FIFO must not wait for a writer; fstat then refuses it
+    const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+    if (fd < 0) throw std::runtime_error("cannot read '" + path + "': " + std::strerror(errno));
+    struct Closer {
+        int fd;
+        ~Closer() { ::close(fd); }
+    } closer{fd};
+    struct stat st {};
+    if (::fstat(fd, &st) != 0) throw std::runtime_error("cannot read '" + path + "': " + std::strerror(errno));
+    if (!S_ISREG(st.st_mode))
+        throw std::runtime_error("cannot read '" + path + "': it is " + std::string(kind_of(st.st_mode)) +
+                                 ", not a regular file");
+    if (std::uintmax_t(st.st_size) > max_bytes)
+        throw std::runtime_error("cannot read '" + path + "': " + std::to_string(st.st_size) + " bytes, more than the " +
+                                 std::to_string(max_bytes) + " allowed for this file");
+    ::fcntl(fd, F_SETFL, ::fcntl(fd, F_GETFL) & ~O_NONBLOCK);
+    std::string out;
+    out.reserve(size_t(st.st_size));
+    char buf[1 << 16];
+    for (;;) {
+        const ssize_t n = ::read(fd, buf, sizeof buf);
+        if (n < 0) {
+            if (errno == EINTR) continue;
+            throw std::runtime_error("cannot read '" + path + "': " + std::strerror(errno));
+        }
+        if (n == 0) break;
+        out.append(buf, size_t(n));
+        if (out.size() > max_bytes)  // a file that grows while it is read
+            throw std::runtime_error("cannot read '" + path + "': it grew past the " + std::to_string(max_bytes) +
+                                     " bytes allowed while being read");
+    }
+    return out;
+}
+
+DirLock::DirLock(const std::string& dir) {
+    const std::string path = dir + "/" + kName;
+    check_replaceable(path);
+    fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC | O_NOFOLLOW, 0644);
+    if (fd_ < 0) throw std::runtime_error("cannot lock '" + dir + "': " + path + ": " + std::strerror(errno));
+    if (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
+        const int e = errno;
+        char pid[32] = {0};
+        const ssize_t n = ::pread(fd_, pid, sizeof pid - 1, 0);
+        ::close(fd_);
+        fd_ = -1;
+        if (e == EWOULDBLOCK) {
+            std::string holder = n > 0 ? std::string(pid, size_t(n)) : "unknown";
+            while (!holder.empty() && (holder.back() == '\n' || holder.back() == ' ')) holder.pop_back();
+            throw std::runtime_error("'" + dir + "' is in use by another hetnet process (pid " + holder +
+                                     "); wait for it to finish, or choose another directory");
+        }
+        throw std::runtime_error("cannot lock '" + dir + "': " + std::strerror(e));
+    }
+    const std::string me = std::to_string(::getpid()) + "\n";
+    if (::ftruncate(fd_, 0) != 0 || ::pwrite(fd_, me.data(), me.size(), 0) != ssize_t(me.size())) {
+        // the lock holds without the pid; only the message of a refused second writer is poorer
+    }
+}
+
+DirLock::~DirLock() {
+    if (fd_ >= 0) ::close(fd_);  // closing releases the flock
+}
+
+int remove_stale_temps(const std::string& dir) {
+    namespace fs = std::filesystem;
+    int removed = 0;
+    std::error_code ec;
+    for (const auto& e : fs::directory_iterator(dir, ec)) {
+        const std::string name = e.path().filename().string();
+        const size_t at = name.rfind(".tmp-");
+        if (at == std::string::npos || at + 5 == name.size()) continue;
+        if (name.find_first_not_of("0123456789", at + 5) != std::string::npos) continue;
+        if (!e.is_regular_file(ec) || e.is_symlink(ec)) continue;
+        if (fs::remove(e.path(), ec)) ++removed;
+    }
+    return removed;
 }
 
 }  // namespace hn::io

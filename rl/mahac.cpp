@@ -4,10 +4,13 @@
 #include "graph/message_passing.h"
 #include "io/safetensors.h"
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <array>
 #include <chrono>
 #include <cmath>
+#include <iomanip>
 #include <sstream>
 #include <stdexcept>
 
@@ -212,7 +215,14 @@ struct Shard {
     std::vector<double> adv_s1, adv_s2, adv_n;  // per class
 };
 
-void TrainConfig::validate() const {
+namespace {
+double physical_memory_bytes() {
+    const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGE_SIZE);
+    return pages > 0 && page > 0 ? double(pages) * double(page) : 0.0;
+}
+}  // namespace
+
+void TrainConfig::validate(int threads) const {
     auto need_range = [](const char* name, double v, double lo, double hi) {
         if (!(v >= lo && v <= hi)) {  // also refuses NaN
             std::ostringstream os;
@@ -233,10 +243,42 @@ void TrainConfig::validate() const {
     need_range("grad_clip", grad_clip, 1e-12, 1e30);
     need_range("detach_every", detach_every, 1, 1e9);
     need_range("checkpoint_every", checkpoint_every, 1, 1e9);
+    need_range("comm_range", model.hetnet.comm_range, -1e9, 1e9);
     env.validate();
+    const double need = memory_estimate(threads), limit = 0.5 * physical_memory_bytes();
+    if (limit > 0 && need > limit) {
+        std::ostringstream os;
+        os << std::fixed << std::setprecision(1) << "training: this run would need about " << need / double(1 << 30) << " GiB (model, batch of "
+           << batch << " worlds and one update's tape), more than half of this machine's "
+           << 2 * limit / double(1 << 30) << " GiB; give a smaller --batch, --segment, model or grid";
+        throw std::invalid_argument(os.str());
+    }
 }
 
-Trainer::Trainer(const TrainConfig& cfg, int threads) : cfg_(cfg), model_((cfg.validate(), cfg.env), cfg.model, cfg.seed) {
+double TrainConfig::memory_estimate(int threads) const {
+    const double C = env.n_classes(), n = env.n_agents(), W = std::max(env.obs_width(0), env.obs_width(1));
+    const int T = segment > 0 && rollout == RolloutKind::segments ? segment : env.max_steps;
+    double params = 0, per_agent_step = 0;  // floats
+    if (model.kind == ModelKind::hetnet) {
+        const double H = model.hetnet.encoder_hidden, KF = double(model.hetnet.heads) * model.hetnet.head_dim;
+        const double L = model.hetnet.layers, wide = std::max(H, KF);
+        params = C * (W * H + 8 * H * H) + L * (C + 1) * wide * KF * 2;
+        // the observation copy, encoder and LSTM activations, and per layer the projections,
+        // attention scores of about n edges per agent and messages
+        per_agent_step = W + 24 * H + L * (8 * KF + 4 * model.hetnet.heads * n);
+    } else {
+        const double H = model.commnet.hidden;
+        params = W * H + 12 * H * H;
+        per_agent_step = W + 30 * H;
+    }
+    const double shards = std::max(1, std::min(threads, batch));
+    const double param_bytes = 4.0 * params * (4 + 2 * shards);  // value, grad, two moments; a replica per shard
+    const double env_bytes = 4.0 * double(batch) * n * W * 2;
+    const double tape_bytes = 4.0 * 2 * double(T + 1) * double(batch) * n * per_agent_step;  // values and gradients
+    return param_bytes + env_bytes + tape_bytes;
+}
+
+Trainer::Trainer(const TrainConfig& cfg, int threads) : cfg_(cfg), model_((cfg.validate(threads), cfg.env), cfg.model, cfg.seed) {
     if (cfg_.segment == 0) cfg_.segment = cfg.env.max_steps;
     const int S = std::max(1, std::min(threads, cfg.batch));
     for (int k = 0; k < S; ++k) {

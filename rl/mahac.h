@@ -74,8 +74,13 @@ struct TrainConfig {
     // Every setting as strings, for config.json and checkpoints, and back.
     std::map<std::string, std::string> to_metadata() const;
     static TrainConfig from_metadata(const std::map<std::string, std::string>& m);  // validated
-    // Throws std::invalid_argument naming the first setting outside its allowed range.
-    void validate() const;
+    // Throws std::invalid_argument naming the first setting outside its allowed range, or when
+    // memory_estimate() is more than half of the machine's physical memory.
+    void validate(int threads = 1) const;
+    // A generous estimate of the bytes a training run holds at its peak: parameters with their
+    // gradients and optimizer state (and one replica per thread), the batch of worlds, and one
+    // update's tape of activations and gradients. Used to refuse a run before it allocates.
+    double memory_estimate(int threads = 1) const;
 };
 
 // Wall time of one update's phases (seconds; phases run inside the shards are

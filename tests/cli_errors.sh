@@ -3,25 +3,7 @@
 # non-zero exit, and never overwrites a run directory. Usage: cli_errors.sh HETNET
 set -u
 hetnet="$1"
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
-fails=0
-# expect_error "what it must say" command...
-expect_error() {
-    local want="$1"
-    shift
-    "$@" >"$tmp/out" 2>"$tmp/err"
-    local rc=$?
-    local lines
-    lines=$(grep -c . "$tmp/err")
-    if [ "$rc" -eq 0 ] || ! grep -q -- "$want" "$tmp/err"; then
-        echo "FAIL: '$*' exited $rc, stderr: $(cat "$tmp/err")"
-        fails=$((fails + 1))
-    elif [ "$lines" -gt 2 ]; then  # CLI11 adds "Run with --help" after its own line
-        echo "FAIL: '$*' printed $lines lines on stderr"
-        fails=$((fails + 1))
-    fi
-}
+source "$(dirname "$0")/cli_lib.sh"
 expect_error "not in {commnet,hetnet,ic3net}" "$hetnet" train --model foo --out "$tmp/a"
 expect_error "not in {centralized,per-agent,per-class}" "$hetnet" train --critic none --out "$tmp/a"
 expect_error "not in {pcp,pp}" "$hetnet" eval --env xyz

@@ -1,0 +1,74 @@
+#!/usr/bin/env bash
+# Files in and out: only regular files are read or replaced, an output never
+# overwrites an input, sizes are bounded, one process per run directory, and a
+# killed run resumes with its lock released, its temp files cleaned and one log
+# row per epoch. Usage: cli_files.sh HETNET
+set -u
+hetnet="$1"
+source "$(dirname "$0")/cli_lib.sh"
+tiny=(--env pp --dim 3 --predators 1 --max-steps 10 --hidden 8 --heads 2 --head-dim 4 --batch 2 --updates 1
+      --eval-episodes 5 --quiet)
+
+# inputs that are not regular files: refused at once, never read forever
+mkfifo "$tmp/fifo"
+expect_error "is a FIFO, not a regular file" timeout 20 "$hetnet" train --config "$tmp/fifo" --out "$tmp/a"
+expect_error "is a character device, not a regular file" "$hetnet" train --config /dev/zero --out "$tmp/a"
+expect_error "is a character device, not a regular file" "$hetnet" eval --checkpoint /dev/zero
+expect_error "is a FIFO, not a regular file" timeout 20 "$hetnet" eval --env pcp --starts "$tmp/fifo"
+[ -e "$tmp/a" ] && fail "a refused config left the run directory $tmp/a"
+head -c 2000000 /dev/zero | tr '\0' 'x' >"$tmp/big.conf"
+expect_error "more than the 1048576 allowed" "$hetnet" train --config "$tmp/big.conf" --out "$tmp/a"
+printf 'epochs = 3\n%s\n' "$(head -c 5000 /dev/zero | tr '\0' 'y')" >"$tmp/long.conf"
+expect_error "expected 'name = value', got 'yyy" "$hetnet" train --config "$tmp/long.conf" --out "$tmp/a"
+[ "$(wc -c <"$tmp/err")" -lt 400 ] || fail "a 5000-byte config line was echoed whole"
+
+# a run too big for the machine is refused before its directory exists
+expect_error "would need about" "$hetnet" train --batch 100000 --out "$tmp/big"
+expect_error "would need about" "$hetnet" train --dim 64 --vision 16 --out "$tmp/big"
+[ -e "$tmp/big" ] && fail "a refused run left its directory"
+
+"$hetnet" train "${tiny[@]}" --epochs 2 --out "$tmp/run" >/dev/null 2>&1 || fail "the tiny run did not train"
+ckpt="$tmp/run/checkpoint.safetensors"
+cp "$ckpt" "$tmp/ckpt.copy"
+
+# outputs: never an input, never anything but a regular file
+expect_error "is the same file as --checkpoint" "$hetnet" eval --checkpoint "$ckpt" --json-out "$ckpt"
+ln -s "$ckpt" "$tmp/link.json"
+expect_error "is a symbolic link" "$hetnet" eval --checkpoint "$ckpt" --json-out "$tmp/link.json"
+cmp -s "$ckpt" "$tmp/ckpt.copy" || fail "eval overwrote its checkpoint"
+[ -L "$tmp/link.json" ] || fail "the symlink given as --json-out was replaced"
+expect_error "is a FIFO; only regular files are written" "$hetnet" eval-set --env pcp --out "$tmp/fifo"
+[ -p "$tmp/fifo" ] || fail "the FIFO given as --out was replaced"
+expect_error "is a character device" "$hetnet" eval-set --env pcp --out /dev/null
+[ -c /dev/null ] || fail "/dev/null is no longer a device"
+if [ -w /dev/full ]; then
+    expect_error "cannot write to standard output" sh -c "\"$hetnet\" eval-set --env pcp >/dev/full"
+fi
+
+# one writer per run directory: a second one is refused, naming the first's pid
+"$hetnet" train --resume "$tmp/run" --epochs 400 --quiet >/dev/null 2>&1 &
+bg=$!
+for _ in $(seq 100); do
+    [ "$(cat "$tmp/run/.lock" 2>/dev/null)" = "$bg" ] && break
+    sleep 0.1
+done
+expect_error "is in use by another hetnet process (pid $bg)" "$hetnet" train --resume "$tmp/run"
+# kill it past its first checkpoint (epoch 10), which records the new target of 400 epochs
+for _ in $(seq 300); do
+    [ "$(wc -l <"$tmp/run/log.csv")" -gt 16 ] && break
+    sleep 0.05
+done
+kill -9 "$bg" 2>/dev/null
+wait "$bg" 2>/dev/null
+[ "$(wc -l <"$tmp/run/log.csv")" -le 400 ] || fail "the run ended before it could be killed: the kill is not tested"
+# killed mid-run: the lock died with it; stale temp files go; one log row per epoch after resume
+: >"$tmp/run/checkpoint.safetensors.tmp-999999"
+target=400
+"$hetnet" train --resume "$tmp/run" --quiet >/dev/null 2>"$tmp/err" || fail "resume after SIGKILL: $(cat "$tmp/err")"
+[ -e "$tmp/run/checkpoint.safetensors.tmp-999999" ] && fail "a stale temp file was not removed"
+epochs=$(tail -n +2 "$tmp/run/log.csv" | cut -d, -f1 | tr '\n' ' ')
+want=$(seq -s ' ' 1 "$target")
+[ "$epochs" = "$want " ] || fail "log epochs after kill and resume: '$epochs', expected '$want '"
+
+if [ "$fails" -eq 0 ]; then echo "all file checks passed"; fi
+exit "$fails"
