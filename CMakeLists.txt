@@ -61,6 +61,7 @@ add_library(hetnetcore
   env/render.cpp
   io/json.cpp
   io/file.cpp
+  io/metadata.cpp
   io/safetensors.cpp
   io/svg.cpp
   rl/evaluate.cpp

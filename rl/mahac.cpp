@@ -2,6 +2,7 @@
 
 #include "autograd/ops.h"
 #include "graph/message_passing.h"
+#include "io/metadata.h"
 #include "io/safetensors.h"
 
 #include <unistd.h>
@@ -11,6 +12,7 @@
 #include <chrono>
 #include <cmath>
 #include <iomanip>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 
@@ -42,9 +44,7 @@ void set_hex_state(Rng& r, const std::string& text) {
 }
 
 const std::string& need(const std::map<std::string, std::string>& m, const std::string& k) {
-    auto it = m.find(k);
-    if (it == m.end()) throw std::runtime_error("checkpoint: metadata has no '" + k + "'");
-    return it->second;
+    return io::meta_string(m, k);
 }
 
 }  // namespace
@@ -75,16 +75,16 @@ std::map<std::string, std::string> env_metadata(const env::EnvConfig& e) {
 
 env::EnvConfig env_from_metadata(const std::map<std::string, std::string>& m) {
     env::EnvConfig e;
-    e.dim = std::stoi(need(m, "env.dim"));
-    e.vision = std::stoi(need(m, "env.vision"));
-    e.n_predators = std::stoi(need(m, "env.predators"));
-    e.n_capture = std::stoi(need(m, "env.capture"));
-    e.max_steps = std::stoi(need(m, "env.max_steps"));
+    e.dim = int(io::meta_int(m, "env.dim", 1, 100000));
+    e.vision = int(io::meta_int(m, "env.vision", 0, 100000));
+    e.n_predators = int(io::meta_int(m, "env.predators", 0, 100000));
+    e.n_capture = int(io::meta_int(m, "env.capture", 0, 100000));
+    e.max_steps = int(io::meta_int(m, "env.max_steps", 1, 100000000));
     const std::string r = need(m, "env.reward");
     e.reward = r == "cooperative" ? env::RewardMode::cooperative
              : r == "competitive" ? env::RewardMode::competitive
                                   : env::RewardMode::mixed;
-    e.capture_vision = std::stoi(need(m, "env.capture_vision"));
+    e.capture_vision = int(io::meta_int(m, "env.capture_vision", -1, 100000));
     e.validate();
     return e;
 }
@@ -125,29 +125,29 @@ TrainConfig TrainConfig::from_metadata(const std::map<std::string, std::string>&
     c.model = ModelConfig::from_metadata(m);
     c.env = env_from_metadata(m);
     c.env_name = need(m, "env");
-    c.seed = std::stoull(need(m, "seed"));
-    c.batch = std::stoi(need(m, "batch"));
+    c.seed = io::meta_u64(m, "seed");
+    c.batch = int(io::meta_int(m, "batch", 1, 100000));
     // written since the segment rollouts; a checkpoint without them played whole episodes
     auto opt = [&](const char* k, const char* dflt) { return m.count(k) ? m.at(k) : std::string(dflt); };
     const std::string ro = opt("rollout", "episodes");
     if (ro != "segments" && ro != "episodes")
         throw std::runtime_error("checkpoint: unknown rollout '" + ro + "' (known: segments, episodes)");
     c.rollout = ro == "segments" ? RolloutKind::segments : RolloutKind::episodes;
-    c.segment = std::stoi(opt("segment", "0"));
+    c.segment = int(io::meta_int(m, "segment", 0, 100000, 0));
     c.lr_decay = opt("lr_decay", "none") == "linear";
     c.entropy_decay = opt("entropy_decay", "none") == "linear";
-    c.epochs = std::stoi(need(m, "epochs"));
-    c.updates_per_epoch = std::stoi(need(m, "updates_per_epoch"));
+    c.epochs = int(io::meta_int(m, "epochs", 1, 1000000000));
+    c.updates_per_epoch = int(io::meta_int(m, "updates_per_epoch", 1, 100000));
     c.optimizer = need(m, "optimizer") == "rmsprop" ? OptimizerKind::rmsprop : OptimizerKind::adam;
-    c.lr = std::stod(need(m, "lr"));
-    c.gamma = std::stod(need(m, "gamma"));
-    c.gae_lambda = std::stod(need(m, "gae_lambda"));
-    c.policy_coef = std::stod(need(m, "policy_coef"));
-    c.value_coef = std::stod(need(m, "value_coef"));
-    c.entropy_coef = std::stod(need(m, "entropy_coef"));
-    c.grad_clip = std::stod(need(m, "grad_clip"));
-    c.detach_every = std::stoi(need(m, "detach_every"));
-    c.checkpoint_every = std::stoi(need(m, "checkpoint_every"));
+    c.lr = io::meta_double(m, "lr", 1e-12, 1e6);
+    c.gamma = io::meta_double(m, "gamma", 0, 1);
+    c.gae_lambda = io::meta_double(m, "gae_lambda", 0, 1);
+    c.policy_coef = io::meta_double(m, "policy_coef", -1e6, 1e6);
+    c.value_coef = io::meta_double(m, "value_coef", -1e6, 1e6);
+    c.entropy_coef = io::meta_double(m, "entropy_coef", -1e6, 1e6);
+    c.grad_clip = io::meta_double(m, "grad_clip", 1e-12, 1e30);
+    c.detach_every = int(io::meta_int(m, "detach_every", 1, 1000000000));
+    c.checkpoint_every = int(io::meta_int(m, "checkpoint_every", 1, 1000000000));
     try {
         c.validate();
     } catch (const std::invalid_argument& e) {
@@ -232,7 +232,7 @@ void TrainConfig::validate(int threads) const {
     };
     need_range("batch", batch, 1, 100000);
     need_range("epochs", epochs, 1, 1e9);
-    need_range("updates_per_epoch", updates_per_epoch, 1, 1e6);
+    need_range("updates_per_epoch", updates_per_epoch, 1, 100000);
     need_range("segment", segment, 0, 100000);
     need_range("lr", lr, 1e-12, 1e6);
     need_range("gamma", gamma, 0, 1);
@@ -707,19 +707,17 @@ void Trainer::load_checkpoint(const std::string& path) {
     if (adam) {
         adam_.m = m;
         adam_.v = v;
-        adam_.t = std::stoll(need(f.metadata, "adam_t"));
+        adam_.t = io::meta_int(f.metadata, "adam_t", 0, std::numeric_limits<long long>::max());
     } else {
         rmsprop_.v = v;
     }
-    epochs_done_ = std::stoi(need(f.metadata, "epochs_done"));
-    if (epochs_done_ < 0) throw std::runtime_error("checkpoint: epochs_done is negative");
-    env_steps_ = std::stol(need(f.metadata, "env_steps_done"));
+    epochs_done_ = int(io::meta_int(f.metadata, "epochs_done", 0, 1000000000));
+    env_steps_ = io::meta_int(f.metadata, "env_steps_done", 0, std::numeric_limits<long long>::max());
     if (!f.metadata.count("rng.act.0"))
         throw std::runtime_error("checkpoint: '" + path +
                                  "' was written by an older version (one shared action generator); it can be "
                                  "evaluated and rendered, but not resumed");
-    updates_done_ = std::stol(need(f.metadata, "updates_done"));
-    if (updates_done_ < 0) throw std::runtime_error("checkpoint: updates_done is negative");
+    updates_done_ = io::meta_int(f.metadata, "updates_done", 0, std::numeric_limits<long long>::max());
     for (const auto& sh : shards_) {
         for (int b = 0; b < sh->venv.batch(); ++b) {
             const std::string w = std::to_string(sh->first + b);

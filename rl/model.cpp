@@ -1,6 +1,7 @@
 #include "rl/model.h"
 
 #include "autograd/ops.h"
+#include "io/metadata.h"
 
 #include <stdexcept>
 
@@ -46,15 +47,15 @@ ModelConfig ModelConfig::from_metadata(const std::map<std::string, std::string>&
     else if (critic == "per-class") c.hetnet.critic = layers::CriticKind::per_class;
     else if (critic == "per-agent") c.hetnet.critic = layers::CriticKind::per_agent;
     else throw std::runtime_error("checkpoint: unknown critic '" + critic + "'");
-    c.hetnet.encoder_hidden = std::stoi(get("encoder_hidden"));
-    c.hetnet.layers = std::stoi(get("layers"));
-    c.hetnet.heads = std::stoi(get("heads"));
-    c.hetnet.head_dim = std::stoi(get("head_dim"));
-    c.hetnet.state_out = std::stoi(get("state_out"));
-    c.hetnet.comm_range = std::stod(get("comm_range"));
+    c.hetnet.encoder_hidden = int(io::meta_int(m, "encoder_hidden", 1, 4096));
+    c.hetnet.layers = int(io::meta_int(m, "layers", 2, 3));
+    c.hetnet.heads = int(io::meta_int(m, "heads", 1, 64));
+    c.hetnet.head_dim = int(io::meta_int(m, "head_dim", 1, 1024));
+    c.hetnet.state_out = int(io::meta_int(m, "state_out", 1, 1024));
+    c.hetnet.comm_range = io::meta_double(m, "comm_range", -1e9, 1e9);
     c.hetnet.comm = !m.count("comm") || m.at("comm") != "0";  // written since the ablation; before it, always on
-    c.commnet.hidden = std::stoi(get("commnet_hidden"));
-    c.commnet.comm_coef = std::stod(get("comm_coef"));
+    c.commnet.hidden = int(io::meta_int(m, "commnet_hidden", 1, 4096));
+    c.commnet.comm_coef = io::meta_double(m, "comm_coef", -1e6, 1e6);
     c.commnet.gated = c.kind == ModelKind::ic3net;
     return c;
 }

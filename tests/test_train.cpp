@@ -286,5 +286,46 @@ TEST_CASE("settings outside their range are refused, from the command line or a 
     REQUIRE_THROWS_WITH(Trainer(c), Catch::Contains("checkpoint_every = 0 is not allowed"));
     auto m = tiny().to_metadata();
     m["checkpoint_every"] = "0";  // one flipped bit in "10"
-    REQUIRE_THROWS_WITH(TrainConfig::from_metadata(m), Catch::StartsWith("checkpoint: training: checkpoint_every = 0"));
+    REQUIRE_THROWS_WITH(TrainConfig::from_metadata(m),
+                        Catch::StartsWith("checkpoint: metadata 'checkpoint_every' = '0' is outside 1 .. "));
+}
+
+TEST_CASE("edited checkpoint metadata is refused by key, before anything is allocated", "[train][errors]") {
+    struct Edit {
+        const char* key;
+        const char* value;
+        const char* says;
+    };
+    const Edit edits[] = {
+        {"batch", "5x", "metadata 'batch' = '5x' is not a whole number"},
+        {"epochs", "1e3", "metadata 'epochs' = '1e3' is not a whole number"},
+        {"epochs", "", "metadata 'epochs' = '' is not a whole number"},
+        {"epochs", " 3", "metadata 'epochs' = ' 3' is not a whole number"},
+        {"epochs", "99999999999999999999", "is not a whole number"},
+        {"updates_per_epoch", "1000000000", "metadata 'updates_per_epoch' = '1000000000' is outside 1 .. 100000"},
+        {"head_dim", "100000", "metadata 'head_dim' = '100000' is outside 1 .. 1024"},
+        {"encoder_hidden", "abc", "metadata 'encoder_hidden' = 'abc' is not a whole number"},
+        {"seed", "-1", "metadata 'seed' = '-1' is not a whole number from 0"},
+        {"seed", "18446744073709551616", "metadata 'seed' = '18446744073709551616' is not a whole number from 0"},
+        {"lr", "nan", "metadata 'lr' = 'nan' is not finite"},
+        {"lr", "0.1x", "metadata 'lr' = '0.1x' is not a number"},
+        {"gamma", "2", "metadata 'gamma' = '2' is outside 0 .. 1"},
+        {"comm_range", "inf", "metadata 'comm_range' = 'inf' is not finite"},
+        {"env.dim", "5.5", "metadata 'env.dim' = '5.5' is not a whole number"},
+        {"segment", "-3", "metadata 'segment' = '-3' is outside 0 .. 100000"},
+    };
+    for (const Edit& e : edits) {
+        auto m = tiny().to_metadata();
+        m[e.key] = e.value;
+        INFO(e.key << " = '" << e.value << "'");
+        REQUIRE_THROWS_WITH(TrainConfig::from_metadata(m), Catch::StartsWith("checkpoint: ") && Catch::Contains(e.says));
+    }
+    auto m = tiny().to_metadata();
+    m.erase("lr");
+    REQUIRE_THROWS_WITH(TrainConfig::from_metadata(m), "checkpoint: metadata has no 'lr'");
+    // a whole run too big for this machine is refused by its estimate, with the estimate
+    m = tiny().to_metadata();
+    m["batch"] = "100000";
+    m["env.dim"] = "40";
+    REQUIRE_THROWS_WITH(TrainConfig::from_metadata(m), Catch::Contains("this run would need about"));
 }

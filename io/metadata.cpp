@@ -1,0 +1,64 @@
+#include "io/metadata.h"
+
+#include <cerrno>
+#include <cmath>
+#include <cstdlib>
+#include <sstream>
+#include <stdexcept>
+
+namespace hn::io {
+
+namespace {
+
+[[noreturn]] void bad(const std::string& key, const std::string& value, const std::string& why) {
+    std::string shown = value.size() > 40 ? value.substr(0, 37) + "..." : value;
+    throw std::runtime_error("checkpoint: metadata '" + key + "' = '" + shown + "' " + why);
+}
+
+}  // namespace
+
+const std::string& meta_string(const Metadata& m, const std::string& key) {
+    auto it = m.find(key);
+    if (it == m.end()) throw std::runtime_error("checkpoint: metadata has no '" + key + "'");
+    return it->second;
+}
+
+long long meta_int(const Metadata& m, const std::string& key, long long lo, long long hi) {
+    const std::string& v = meta_string(m, key);
+    char* end = nullptr;
+    errno = 0;
+    const long long x = v.empty() || std::isspace(static_cast<unsigned char>(v[0])) ? 0 : std::strtoll(v.c_str(), &end, 10);
+    if (v.empty() || end == nullptr || *end != '\0' || errno == ERANGE) bad(key, v, "is not a whole number");
+    if (x < lo || x > hi) bad(key, v, "is outside " + std::to_string(lo) + " .. " + std::to_string(hi));
+    return x;
+}
+
+long long meta_int(const Metadata& m, const std::string& key, long long lo, long long hi, long long dflt) {
+    return m.count(key) ? meta_int(m, key, lo, hi) : dflt;
+}
+
+uint64_t meta_u64(const Metadata& m, const std::string& key) {
+    const std::string& v = meta_string(m, key);
+    char* end = nullptr;
+    errno = 0;
+    const bool digits = !v.empty() && v.find_first_not_of("0123456789") == std::string::npos;
+    const unsigned long long x = digits ? std::strtoull(v.c_str(), &end, 10) : 0;
+    if (!digits || errno == ERANGE) bad(key, v, "is not a whole number from 0 to 18446744073709551615");
+    return x;
+}
+
+double meta_double(const Metadata& m, const std::string& key, double lo, double hi) {
+    const std::string& v = meta_string(m, key);
+    char* end = nullptr;
+    const double x = v.empty() || std::isspace(static_cast<unsigned char>(v[0])) ? 0 : std::strtod(v.c_str(), &end);
+    if (v.empty() || end == nullptr || *end != '\0') bad(key, v, "is not a number");
+    if (!std::isfinite(x)) bad(key, v, "is not finite");
+    if (!(x >= lo && x <= hi)) {
+        std::ostringstream os;
+        os << "is outside " << lo << " .. " << hi;
+        bad(key, v, os.str());
+    }
+    return x;
+}
+
+}  // namespace hn::io
