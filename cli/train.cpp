@@ -58,13 +58,17 @@ std::string duration(double s) {
     return b;
 }
 
-void write_config_json(const std::string& dir, const rl::TrainConfig& cfg, int threads, const std::string& starts) {
+// The run's settings; a resume rewrites it with what may change (epochs, threads, starts)
+// and the epoch it resumed from.
+void write_config_json(const std::string& dir, const rl::TrainConfig& cfg, int threads, const std::string& starts,
+                       int resumed_from = -1) {
     io::JsonObject o;
     for (auto& [k, v] : cfg.to_metadata()) o.add(k, v);
     o.add("threads", threads);
     const char* wait = std::getenv("OMP_WAIT_POLICY");
     o.add("omp_wait_policy", wait ? wait : "(default)");
     o.add("eval_starts", starts);
+    if (resumed_from >= 0) o.add("resumed_from_epoch", resumed_from);
     o.add("version", HETNET_VERSION);
     o.add("build", std::string(HETNET_BUILD_TYPE) + ", native=" + HETNET_NATIVE_STR + ", " + __VERSION__);
     io::write_file_atomic(dir + "/config.json", o.str() + "\n");
@@ -149,6 +153,7 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
         // rows written after the last checkpoint (a run killed between two) are played again: drop them
         for (const char* name : {"/log.csv", "/timing.csv", "/eval_curve.csv"})
             keep_rows_up_to(dir + name, trainer.epochs_done());
+        write_config_json(dir, cfg, threads, opt.starts, trainer.epochs_done());
     }
     const std::string log_path = dir + "/log.csv", timing_path = dir + "/timing.csv";
     const std::string curve_path = dir + "/eval_curve.csv";

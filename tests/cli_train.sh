@@ -12,6 +12,8 @@ done
 [ "$(wc -l <"$tmp/run/log.csv")" -eq 3 ] || { echo "log.csv should have a header and 2 rows"; exit 1; }
 "$hetnet" train --resume "$tmp/run" --epochs 3 --quiet >/dev/null
 [ "$(wc -l <"$tmp/run/log.csv")" -eq 4 ] || { echo "resume should add one row"; exit 1; }
+grep -q '"epochs": "3"' "$tmp/run/config.json" || { echo "config.json should record the extended target"; exit 1; }
+grep -q '"resumed_from_epoch": 2' "$tmp/run/config.json" || { echo "config.json should record the resume"; exit 1; }
 # a row written after the last checkpoint (the run was killed before the next one) is dropped on resume
 echo "4,0,0,0,0,0,0,0,0,0" >>"$tmp/run/log.csv"
 "$hetnet" train --resume "$tmp/run" --epochs 4 --quiet >/dev/null
