@@ -181,7 +181,15 @@ void bind_recipe(CLI::App* app, rl::TrainConfig& cfg) {
         ->capture_default_str()->check(CLI::Range(1, 100000));
     app->add_option("--checkpoint-every", cfg.checkpoint_every, "epochs between checkpoints")->capture_default_str()->check(CLI::Range(1, 1000000));
     app->add_option("--layers", cfg.model.hetnet.layers, "HetGAT layers: 2 or 3")->capture_default_str()->check(CLI::Range(2, 3));
-    app->add_option("--hidden", cfg.model.hetnet.encoder_hidden, "encoder / LSTM width (HetNet)")->capture_default_str()->check(CLI::Range(1, 4096));
+    app->add_option_function<int>(
+           "--hidden",
+           [&cfg](int h) {
+               cfg.model.hetnet.encoder_hidden = h;  // one width for every model: the baselines get the same care
+               cfg.model.commnet.hidden = h;
+           },
+           "encoder / LSTM width (HetNet's per class; CommNet's and IC3Net's shared)")
+        ->default_str(std::to_string(cfg.model.hetnet.encoder_hidden))
+        ->check(CLI::Range(1, 4096));
     app->add_option("--heads", cfg.model.hetnet.heads, "attention heads")->capture_default_str()->check(CLI::Range(1, 64));
     app->add_option("--head-dim", cfg.model.hetnet.head_dim, "width of one head in hidden layers")->capture_default_str()->check(CLI::Range(1, 1024));
 }

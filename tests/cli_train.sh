@@ -45,6 +45,9 @@ grep -q "training stopped in epoch" "$tmp/nan.err"
 "$hetnet" train --env pcp --hidden 8 --heads 2 --head-dim 4 --batch 2 --updates 1 --eval-episodes 5 --quiet --epochs 1 --no-comm --out "$tmp/nocomm" >/dev/null
 grep -q '"comm": "0"' "$tmp/nocomm/config.json"
 grep -q 'no communication' "$tmp/nocomm/eval.json"
+# --hidden sizes the baselines too
+"$hetnet" train --env pcp --model commnet --hidden 16 --batch 2 --updates 1 --eval-episodes 5 --quiet --epochs 1 --out "$tmp/cn" >/dev/null
+grep -q '"commnet_hidden": "16"' "$tmp/cn/config.json"
 # reproduce: two runs at once, a table on both start sets; a re-run skips the finished runs
 tiny=(--envs pcp --methods hetnet-per-class,hetnet-no-comm --seeds 1 --epochs 1 --updates 1 --batch 2 --hidden 8 --heads 2 --head-dim 4 --eval-episodes 5)
 "$hetnet" reproduce "${tiny[@]}" --jobs 2 --out "$tmp/repro" >/dev/null 2>"$tmp/repro.err"
