@@ -611,6 +611,10 @@ UpdateStats Trainer::update() {
     adam_.lr = rmsprop_.lr = lr;
     if (cfg_.optimizer == OptimizerKind::adam) adam_.step(ps);
     else rmsprop_.step(ps);
+    for (size_t i = 0; i < ps.size(); ++i)  // thrown before any checkpoint holds it
+        if (!ps[i].value.allFinite())
+            throw std::runtime_error("training: parameter '" + ps[i].name +
+                                     "' became non-finite after the optimizer step (is --lr too large?)");
     for (auto& sh : shards_)
         for (size_t i = 0; i < ps.size(); ++i) sh->model.params()[i].value = ps[i].value;
     ++updates_done_;
