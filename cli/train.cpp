@@ -95,8 +95,16 @@ io::Series read_curve(const std::string& path, const std::string& name, int xcol
     return s;
 }
 
+io::SafetensorsFile read_checkpoint(const std::string& path) {
+    io::SafetensorsFile f = io::load_safetensors(path);
+    if (!f.checksum_verified)
+        std::fprintf(stderr, "note: '%s' has no data checksum (written by an older version): its tensors load unverified\n",
+                     path.c_str());
+    return f;
+}
+
 LoadedModel load_model(const std::string& checkpoint) {
-    io::SafetensorsFile f = io::load_safetensors(checkpoint);
+    io::SafetensorsFile f = read_checkpoint(checkpoint);
     LoadedModel m;
     m.cfg = rl::TrainConfig::from_metadata(f.metadata);
     m.model = std::make_unique<rl::Model>(m.cfg.env, m.cfg.model, m.cfg.seed);
@@ -122,7 +130,7 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
         io::remove_stale_temps(dir);  // a write killed half-way; with the lock held no one else is writing
         if (!fs::exists(ckpt)) throw std::invalid_argument("train: '" + ckpt + "' does not exist: nothing to resume");
         const int epochs = cfg.epochs;
-        cfg = rl::TrainConfig::from_metadata(io::load_safetensors(ckpt).metadata);
+        cfg = rl::TrainConfig::from_metadata(read_checkpoint(ckpt).metadata);
         if (opt.epochs_given) {  // --epochs may extend a run, never shorten it
             if (epochs < cfg.epochs)
                 throw std::invalid_argument("train: --epochs " + std::to_string(epochs) + " is less than the run's " +

@@ -2,6 +2,7 @@
 // evaluation: options structs and their run functions.
 #pragma once
 
+#include "io/safetensors.h"
 #include "io/svg.h"
 #include "rl/evaluate.h"
 #include "rl/mahac.h"
@@ -35,6 +36,8 @@ struct LoadedModel {
     std::unique_ptr<rl::Model> model;
 };
 LoadedModel load_model(const std::string& checkpoint);
+// load_safetensors, with a note on stderr when the file has no data checksum (an older one).
+io::SafetensorsFile read_checkpoint(const std::string& path);
 
 // `reproduce`: every method x env x seed, `jobs` runs at a time (each on
 // `threads` threads), into OUT/ENV/METHOD/seedK; a re-run skips finished runs

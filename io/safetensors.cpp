@@ -4,8 +4,11 @@
 
 #include <nlohmann/json.hpp>
 
+#include <array>
 #include <cstdint>
+#include <cstdio>
 #include <cstring>
+#include <set>
 #include <stdexcept>
 
 namespace hn::io {
@@ -13,6 +16,28 @@ namespace {
 
 [[noreturn]] void bad(const std::string& path, const std::string& what) {
     throw std::runtime_error("checkpoint '" + path + "': " + what);
+}
+
+// CRC-32 (the zlib / PNG polynomial, reflected 0xEDB88320) of the tensor data
+uint32_t crc32(const char* data, size_t n) {
+    static const auto table = [] {
+        std::array<uint32_t, 256> t{};
+        for (uint32_t i = 0; i < 256; ++i) {
+            uint32_t c = i;
+            for (int k = 0; k < 8; ++k) c = c & 1 ? 0xEDB88320u ^ (c >> 1) : c >> 1;
+            t[i] = c;
+        }
+        return t;
+    }();
+    uint32_t c = 0xFFFFFFFFu;
+    for (size_t i = 0; i < n; ++i) c = table[(c ^ static_cast<unsigned char>(data[i])) & 0xFF] ^ (c >> 8);
+    return c ^ 0xFFFFFFFFu;
+}
+
+std::string hex8(uint32_t v) {
+    char b[9];
+    std::snprintf(b, sizeof b, "%08x", v);
+    return b;
 }
 
 }  // namespace
@@ -28,16 +53,20 @@ void save_safetensors(const std::string& path, const std::vector<NamedTensor>& t
                           {"data_offsets", {offset, offset + bytes}}};
         offset += bytes;
     }
-    if (!metadata.empty()) header["__metadata__"] = metadata;
+    std::string data;
+    data.reserve(offset);
+    for (const NamedTensor& t : tensors)  // row-major Mat: data() is already C order; x86 is little-endian
+        data.append(reinterpret_cast<const char*>(t.value.data()), static_cast<size_t>(t.value.size()) * sizeof(float));
+    std::map<std::string, std::string> meta = metadata;
+    meta[kDataChecksumKey] = hex8(crc32(data.data(), data.size()));
+    header["__metadata__"] = meta;
     std::string json = header.dump();
     while ((8 + json.size()) % 8 != 0) json += ' ';  // align the data to 8 bytes, as the reference writer does
     std::string out(8, '\0');
     uint64_t n = json.size();
     for (int i = 0; i < 8; ++i) out[static_cast<size_t>(i)] = static_cast<char>((n >> (8 * i)) & 0xff);
     out += json;
-    out.reserve(out.size() + offset);
-    for (const NamedTensor& t : tensors)  // row-major Mat: data() is already C order; x86 is little-endian
-        out.append(reinterpret_cast<const char*>(t.value.data()), static_cast<size_t>(t.value.size()) * sizeof(float));
+    out += data;
     write_file_atomic(path, out);
 }
 
@@ -54,11 +83,22 @@ SafetensorsFile load_safetensors(const std::string& path) {
     for (int i = 0; i < 8; ++i) n |= static_cast<uint64_t>(static_cast<unsigned char>(raw[static_cast<size_t>(i)])) << (8 * i);
     if (n > raw.size() - 8) bad(path, "header length " + std::to_string(n) + " runs past the end of the file (truncated?)");
     nlohmann::ordered_json header;
+    std::vector<std::set<std::string>> keys;  // the keys seen in each open object: a repeated one is refused
+    std::string repeated;
+    auto no_repeats = [&](int, nlohmann::ordered_json::parse_event_t ev, nlohmann::ordered_json& parsed) {
+        using E = nlohmann::ordered_json::parse_event_t;
+        if (ev == E::object_start) keys.emplace_back();
+        else if (ev == E::object_end && !keys.empty()) keys.pop_back();
+        else if (ev == E::key && !keys.empty() && !keys.back().insert(parsed.get<std::string>()).second && repeated.empty())
+            repeated = parsed.get<std::string>();
+        return true;
+    };
     try {
-        header = nlohmann::ordered_json::parse(raw.begin() + 8, raw.begin() + 8 + static_cast<std::ptrdiff_t>(n));
+        header = nlohmann::ordered_json::parse(raw.begin() + 8, raw.begin() + 8 + static_cast<std::ptrdiff_t>(n), no_repeats);
     } catch (const std::exception& e) {
         bad(path, std::string("header is not valid JSON (") + e.what() + ")");
     }
+    if (!repeated.empty()) bad(path, "header names '" + repeated + "' twice");
     if (!header.is_object()) bad(path, "header is not a JSON object");
     const size_t data_start = 8 + static_cast<size_t>(n);
     const size_t data_size = raw.size() - data_start;
@@ -82,6 +122,10 @@ SafetensorsFile load_safetensors(const std::string& path) {
             const auto& off = v.at("data_offsets");
             if (!shape.is_array() || shape.size() > 2 || !off.is_array() || off.size() != 2)
                 bad(path, "tensor '" + name + "' needs a shape of at most 2 sizes and 2 data offsets");
+            for (const auto& x : shape)
+                if (!x.is_number_integer()) bad(path, "tensor '" + name + "' has a shape entry that is not a whole number");
+            for (const auto& x : off)
+                if (!x.is_number_unsigned()) bad(path, "tensor '" + name + "' has a data offset that is not a whole number");
             int64_t rows = 1, cols = 1;
             if (shape.size() == 2) {
                 rows = shape[0].get<int64_t>();
@@ -109,6 +153,15 @@ SafetensorsFile load_safetensors(const std::string& path) {
     }
     if (expected_begin != data_size)
         bad(path, std::to_string(data_size - expected_begin) + " bytes after the last tensor belong to none");
+    auto sum = file.metadata.find(kDataChecksumKey);
+    if (sum != file.metadata.end()) {
+        const std::string got = hex8(crc32(raw.data() + data_start, data_size));
+        if (got != sum->second)
+            bad(path, "its tensor data does not match the checksum in its metadata (crc32 " + got + ", recorded " +
+                          sum->second + "): the file is damaged");
+        file.checksum_verified = true;
+        file.metadata.erase(sum);  // a property of the file, not of what it holds
+    }
     return file;
 }
 

@@ -9,7 +9,8 @@
 // and saved atomically (temp file, then rename). Loading checks everything:
 // header length and JSON, dtypes, that offsets lie inside the file, do not
 // overlap and match the shapes; any fault is an std::runtime_error naming
-// the file and what is wrong, never a crash.
+// the file and what is wrong, never a crash. A CRC-32 of the data block in
+// the metadata (data_crc32) catches flipped bytes inside the tensors.
 #pragma once
 
 #include "autograd/nn.h"
@@ -28,9 +29,14 @@ struct NamedTensor {
 void save_safetensors(const std::string& path, const std::vector<NamedTensor>& tensors,
                       const std::map<std::string, std::string>& metadata = {});
 
+// The metadata key of the CRC-32 of the whole data block (8 hex digits), written by
+// save_safetensors and verified by load_safetensors when present.
+inline constexpr const char* kDataChecksumKey = "data_crc32";
+
 struct SafetensorsFile {
     std::vector<NamedTensor> tensors;  // in file order
-    std::map<std::string, std::string> metadata;
+    std::map<std::string, std::string> metadata;  // without the checksum key
+    bool checksum_verified = false;               // false: an older file without a checksum
     const NamedTensor* find(const std::string& name) const;
 };
 

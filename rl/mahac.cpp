@@ -705,6 +705,10 @@ void Trainer::load_checkpoint(const std::string& path) {
             v.clear();
             break;
         }
+        for (const io::NamedTensor* t : {tv, adam ? tm : tv})  // refused now, not an epoch later
+            if (t->value.rows() != p.value.rows() || t->value.cols() != p.value.cols())
+                throw std::runtime_error("checkpoint '" + path + "': optimizer state '" + t->name + "' is " +
+                                         shape_str(t->value) + " but its parameter is " + shape_str(p.value));
         v.push_back(tv->value);
         if (adam) m.push_back(tm->value);
     }

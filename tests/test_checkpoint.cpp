@@ -97,3 +97,63 @@ TEST_CASE("safetensors: truncated and corrupted files are errors, never crashes"
     REQUIRE(error_of([&] { io::load_params(tmp_path("does-not-exist"), a); }).find("cannot read") != std::string::npos);
     std::remove(path.c_str());
 }
+
+namespace {
+
+// `good` with its JSON header replaced (the length prefix rewritten to match)
+std::string with_header(const std::string& good, const std::function<std::string(std::string)>& edit) {
+    uint64_t n = 0;
+    for (int i = 0; i < 8; ++i) n |= uint64_t(static_cast<unsigned char>(good[size_t(i)])) << (8 * i);
+    const std::string json = edit(good.substr(8, n));
+    std::string out(8, '\0');
+    for (int i = 0; i < 8; ++i) out[size_t(i)] = char((json.size() >> (8 * i)) & 0xff);
+    return out + json + good.substr(8 + n);
+}
+
+std::string replace_once(std::string s, const std::string& from, const std::string& to) {
+    const size_t at = s.find(from);
+    REQUIRE(at != std::string::npos);
+    return s.replace(at, from.size(), to);
+}
+
+}  // namespace
+
+TEST_CASE("safetensors: a checksum catches flipped data bytes; repeated keys and fractional shapes are refused",
+          "[checkpoint][errors]") {
+    ParamStore<float> a;
+    make_model(a, 1);
+    const std::string path = tmp_path("sum.safetensors");
+    io::save_params(path, a, {{"seed", "1"}});
+    const std::string good = io::read_file(path);
+    io::SafetensorsFile f = io::load_safetensors(path);
+    REQUIRE(f.checksum_verified);
+    REQUIRE(f.metadata.count(io::kDataChecksumKey) == 0);  // the checksum is the file's, not the model's
+    auto with = [&](const std::string& content) {
+        io::write_file_atomic(path, content);
+        return error_of([&] { io::load_params(path, a); });
+    };
+    // one flipped byte anywhere in the data: every position, every tensor
+    for (size_t at = good.size() - 1; at > good.size() - 1 - size_t(a[0].value.size() + a[1].value.size()) * 4; at -= 13) {
+        std::string flipped = good;
+        flipped[at] = char(flipped[at] ^ 0x10);
+        REQUIRE(with(flipped).find("does not match the checksum in its metadata") != std::string::npos);
+    }
+    // a file without a checksum (an older one, or another writer's) still loads, and says so
+    const std::string unsummed = with_header(good, [](std::string j) {
+        size_t at = j.find("\"data_crc32\":\""), len = std::string("\"data_crc32\":\"12345678\"").size();
+        REQUIRE(at != std::string::npos);
+        if (j[at + len] == ',') ++len;  // the entry and one of its commas
+        else --at, ++len;
+        return j.replace(at, len, "");
+    });
+    io::write_file_atomic(path, unsummed);
+    REQUIRE_FALSE(io::load_safetensors(path).checksum_verified);
+    REQUIRE(with(unsummed) == "no error");
+    REQUIRE(with(with_header(good, [](std::string j) { return replace_once(j, "\"enc.b\"", "\"enc.W\""); }))
+                .find("header names 'enc.W' twice") != std::string::npos);
+    REQUIRE(with(with_header(good, [](std::string j) { return replace_once(j, "\"seed\":\"1\"", "\"seed\":\"1\",\"seed\":\"2\""); }))
+                .find("header names 'seed' twice") != std::string::npos);
+    REQUIRE(with(with_header(good, [](std::string j) { return replace_once(j, "\"shape\":[4,5]", "\"shape\":[4.0,5]"); }))
+                .find("shape entry that is not a whole number") != std::string::npos);
+    std::remove(path.c_str());
+}
