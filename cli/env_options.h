@@ -38,6 +38,14 @@ struct EnvOptions {
                       "capture agents' vision radius; -1 = blind (default)");
     }
 
+    static constexpr const char* kNames[] = {"--env", "--dim", "--vision", "--predators",
+                                             "--capture", "--max-steps", "--reward", "--capture-vision"};
+
+    // The environment comes with a checkpoint: env options given beside it are refused, not ignored.
+    void exclude_with(CLI::Option* checkpoint) const {
+        for (const char* n : kNames) checkpoint->excludes(n);
+    }
+
     std::string preset_name() const { return preset == Preset::pp ? "pp" : "pcp"; }
 
     env::EnvConfig config() const {

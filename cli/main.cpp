@@ -16,7 +16,9 @@
 #include <malloc.h>
 
 #include <cerrno>
+#include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <exception>
 #include <iostream>
@@ -152,6 +154,15 @@ int run_eval_set(const EvalSetOptions& opt) {
     return 0;
 }
 
+// > 0, said in a few words (CLI::PositiveNumber prints the largest double in full)
+const CLI::Validator kPositive(
+    [](std::string& v) {
+        char* end = nullptr;
+        const double x = std::strtod(v.c_str(), &end);
+        return !v.empty() && *end == '\0' && std::isfinite(x) && x > 0 ? std::string() : "'" + v + "' is not a positive number";
+    },
+    "POSITIVE", "POSITIVE");
+
 // The training recipe's options, shared by train and reproduce.
 void bind_recipe(CLI::App* app, rl::TrainConfig& cfg) {
     static const std::map<std::string, rl::OptimizerKind> optims = {{"adam", rl::OptimizerKind::adam},
@@ -169,14 +180,14 @@ void bind_recipe(CLI::App* app, rl::TrainConfig& cfg) {
                   "decay the entropy weight linearly to 0 over the run (default), or keep it constant");
     app->add_flag("--lr-decay,!--no-lr-decay", cfg.lr_decay, "decay the learning rate linearly to 0 over the run (default), or keep it constant");
     cli::add_enum(app, "--optimizer", cfg.optimizer, optims, "adam or rmsprop (alpha 0.97, eps 1e-6)");
-    app->add_option("--lr", cfg.lr, "learning rate")->capture_default_str()->check(CLI::PositiveNumber);
+    app->add_option("--lr", cfg.lr, "learning rate")->capture_default_str()->check(kPositive);
     app->add_option("--gamma", cfg.gamma, "discount")->capture_default_str()->check(CLI::Range(0.0, 1.0));
     app->add_option("--lambda", cfg.gae_lambda, "GAE lambda (1 = Monte-Carlo returns; CommNet and IC3Net default to 1, their published loss)")
         ->capture_default_str()->check(CLI::Range(0.0, 1.0));
     app->add_option("--policy-coef", cfg.policy_coef, "weight of the policy loss")->capture_default_str();
     app->add_option("--value-coef", cfg.value_coef, "weight of the value loss (CommNet and IC3Net default to 0.01, their published loss)")->capture_default_str();
     app->add_option("--entropy-coef", cfg.entropy_coef, "weight of the entropy bonus")->capture_default_str();
-    app->add_option("--grad-clip", cfg.grad_clip, "global gradient-norm clip")->capture_default_str()->check(CLI::PositiveNumber);
+    app->add_option("--grad-clip", cfg.grad_clip, "global gradient-norm clip")->capture_default_str()->check(kPositive);
     app->add_option("--detach-every", cfg.detach_every, "truncate backprop through the LSTMs every k steps")
         ->capture_default_str()->check(CLI::Range(1, 100000));
     app->add_option("--checkpoint-every", cfg.checkpoint_every, "epochs between checkpoints")->capture_default_str()->check(CLI::Range(1, 1000000));
@@ -195,6 +206,27 @@ void bind_recipe(CLI::App* app, rl::TrainConfig& cfg) {
 }
 
 }  // namespace
+
+// Every option that takes a value refuses an empty one (CLI11 would read '' as 0), and every
+// --seed a number that does not fit 64 bits (CLI11 would saturate it).
+void strict_values(CLI::App& app) {
+    const CLI::Validator not_empty(
+        [](std::string& v) { return v.empty() ? std::string("an empty value is not allowed") : std::string(); }, "", "");
+    const CLI::Validator seed(
+        [](std::string& v) {
+            errno = 0;
+            const bool digits = !v.empty() && v.find_first_not_of("0123456789") == std::string::npos;
+            if (digits) std::strtoull(v.c_str(), nullptr, 10);
+            return digits && errno != ERANGE ? std::string() : "'" + v + "' is not a whole number from 0 to 18446744073709551615";
+        },
+        "", "");
+    for (CLI::App* sub : app.get_subcommands({}))
+        for (CLI::Option* o : sub->get_options()) {
+            if (o->get_type_size() == 0) continue;  // a flag
+            o->check(not_empty);
+            if (o->get_name() == "--seed") o->check(seed);
+        }
+}
 
 int main(int argc, char** argv) {
     // Keep freed memory in the process: training frees and reallocates the same buffers every
@@ -217,6 +249,7 @@ int main(int argc, char** argv) {
                       ->check(CLI::ExistingFile);
     eval_cmd->add_flag("--greedy", ev.greedy, "take each agent's most likely action instead of sampling");
     ev_ck->excludes("--policy");
+    ev.env.exclude_with(ev_ck);
     eval_cmd->add_option("--episodes", ev.episodes, "evaluation episodes (default: 100 of ours, or all of another set)")
         ->check(CLI::Range(1, 1000000));
     eval_cmd->add_option("--starts", ev.starts, "start set: ours, published (the official code's 100 5x5 starts) or a CSV file "
@@ -230,7 +263,9 @@ int main(int argc, char** argv) {
     auto* render_cmd = app.add_subcommand("render", "play one evaluation episode and draw it in the terminal");
     rd.env.bind(render_cmd);
     cli::add_enum(render_cmd, "--policy", rd.policy, kPolicies, "reference policy: oracle (knows the prey's cell), search (perfect communication, simple plan) or random");
-    render_cmd->add_option("--checkpoint", rd.checkpoint, "play this trained model")->check(CLI::ExistingFile)->excludes("--policy");
+    auto* rd_ck = render_cmd->add_option("--checkpoint", rd.checkpoint, "play this trained model (its env is in the file)")
+                      ->check(CLI::ExistingFile)->excludes("--policy");
+    rd.env.exclude_with(rd_ck);
     render_cmd->add_flag("--greedy", rd.greedy, "take each agent's most likely action instead of sampling");
     render_cmd->add_option("--episode", rd.episode, "which episode of the start set (from 0)")->capture_default_str()
         ->check(CLI::Range(0, 1000000));
@@ -292,6 +327,8 @@ int main(int argc, char** argv) {
     repro_cmd->add_option("--threads", rp.threads, "threads of each run")->capture_default_str()->check(CLI::Range(1, 256));
     bind_recipe(repro_cmd, rp.base);
     repro_cmd->add_option("--eval-episodes", rp.eval_episodes, "evaluation episodes per run on our set (the published set: all 100)")->capture_default_str()->check(CLI::Range(1, env::kEvalSetSize));
+
+    strict_values(app);
 
     std::vector<std::string> args;
     try {

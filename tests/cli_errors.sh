@@ -34,11 +34,20 @@ expect_error "not in {oracle,random,search}" "$hetnet" eval --policy nobody
 expect_error "not in {episodes,segments}" "$hetnet" train --rollout forever --out "$tmp/a"
 expect_error "hetnet-no-comm" "$hetnet" reproduce --out "$tmp/r" --methods nothing
 # settings outside their range, and what a resumed run may not change
-expect_error "lr = nan is not allowed" "$hetnet" train --lr nan --out "$tmp/a"
+expect_error "--lr: 'nan' is not a positive number" "$hetnet" train --lr nan --out "$tmp/a"
+expect_error "--lr: '0' is not a positive number" "$hetnet" train --lr 0 --out "$tmp/a"
+[ "$(head -1 "$tmp/err" | wc -c)" -lt 100 ] || fail "--lr 0 printed a long bound: $(head -1 "$tmp/err")"
+expect_error "--seed: an empty value is not allowed" "$hetnet" train --seed '' --out "$tmp/a"
+expect_error "--capture-vision: an empty value is not allowed" "$hetnet" train --capture-vision '' --out "$tmp/a"
+expect_error "is not a whole number from 0 to 18446744073709551615" "$hetnet" train --seed 18446744073709551616 --out "$tmp/a"
+expect_error "comm_range = nan is not allowed" "$hetnet" train --comm-range nan --out "$tmp/a"
+[ -e "$tmp/a" ] && fail "a refused run left its directory"
 "$hetnet" train --env pp --dim 3 --predators 1 --max-steps 10 --hidden 8 --heads 2 --head-dim 4 --batch 2 --updates 1 \
     --epochs 2 --eval-episodes 5 --quiet --out "$tmp/done" >/dev/null 2>&1
 expect_error "--lr is fixed by the run's checkpoint" "$hetnet" train --resume "$tmp/done" --lr 0.1
 expect_error "--epochs 1 is less than the run's 2 epochs" "$hetnet" train --resume "$tmp/done" --epochs 1
+expect_error "--dim excludes --checkpoint" "$hetnet" eval --checkpoint "$tmp/done/checkpoint.safetensors" --dim 4
+expect_error "--env excludes --checkpoint" "$hetnet" render --checkpoint "$tmp/done/checkpoint.safetensors" --env pcp
 [ "$(wc -l <"$tmp/done/log.csv")" -eq 3 ] || { echo "FAIL: a refused resume changed the log"; fails=$((fails + 1)); }
 if [ "$fails" -eq 0 ]; then echo "all CLI error checks passed"; fi
 exit "$fails"

@@ -130,10 +130,21 @@ TEST_CASE("a checkpoint whose random-generator state is malformed is refused", "
     const std::string path = (std::filesystem::temp_directory_path() / "hetnet-test-badrng.safetensors").string();
     t.save_checkpoint(path);
     io::SafetensorsFile f = io::load_safetensors(path);
-    f.metadata["rng.act.3"] = "12:34:zz";
-    io::save_safetensors(path, f.tensors, f.metadata);
-    Trainer u(cfg);
-    REQUIRE_THROWS_WITH(u.load_checkpoint(path), Catch::Contains("malformed random-generator state"));
+    const std::string good = f.metadata.at("rng.act.3");
+    {  // the good state loads, and the edits below are refused one by one
+        Trainer u(cfg);
+        REQUIRE_NOTHROW(u.load_checkpoint(path));
+    }
+    const std::string spare = good.substr(good.rfind(':') + 1);
+    for (const std::string& bad : std::vector<std::string>{"12:34:zz", "1:2:3:4:1:nan", "1:2:3:4:1:inf", "0:0:0:0:0:" + spare,
+                                  "-1:2:3:4:0:" + spare, "1:2:3:4:2:" + spare, "1:2:3:4:0:", "1:2:3:4:0:" + spare + ":5",
+                                  "11111111111111111:2:3:4:0:" + spare, "1:2:3:4:0:" + spare + "x", ":2:3:4:0:" + spare}) {
+        INFO(bad);
+        f.metadata["rng.act.3"] = bad;
+        io::save_safetensors(path, f.tensors, f.metadata);
+        Trainer u(cfg);
+        REQUIRE_THROWS_WITH(u.load_checkpoint(path), Catch::Contains("malformed random-generator state"));
+    }
     std::remove(path.c_str());
 }
 
