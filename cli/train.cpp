@@ -197,15 +197,29 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
                              trainer.epochs_done() + 1, ex.what());
             return 1;
         }
+        // a failed write (a full disk) stops the run: the rows after the last checkpoint are
+        // derived state, trimmed and played again on resume
+        auto stop = [&](const std::string& what) {
+            std::fprintf(stderr, "\ntraining stopped in epoch %d: %s; %s\n", e.epoch, what.c_str(),
+                         fs::exists(ckpt) ? ("the last good checkpoint is kept: " + ckpt).c_str()
+                                          : "no checkpoint had been written yet");
+            return 1;
+        };
         log << csv_row(e) << "\n" << std::flush;
         const rl::PhaseTimes& pt = e.mean.time;
         timing << e.epoch << "," << e.seconds << "," << double(e.mean.env_steps) / e.seconds << "," << pt.act << ","
                << pt.env << "," << pt.loss << "," << pt.backward << "," << pt.optim << "\n" << std::flush;
+        if (!log || !timing) return stop("cannot append to " + log_path + " or " + timing_path + " (disk full?)");
         if (e.epoch % cfg.checkpoint_every == 0 || e.epoch == cfg.epochs) {
-            trainer.save_checkpoint(ckpt);
+            try {
+                trainer.save_checkpoint(ckpt);
+            } catch (const std::exception& ex) {
+                return stop(ex.what());
+            }
             const rl::EvalResult r = evaluate_now();
             curve << e.epoch << "," << e.env_steps << "," << r.avg_steps << "," << r.se_steps << "," << r.success_rate
                   << "\n" << std::flush;
+            if (!curve) return stop("cannot append to " + curve_path + " (disk full?)");
         }
         const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
         const double eta = elapsed / double(e.epoch - first) * double(cfg.epochs - e.epoch);

@@ -70,5 +70,26 @@ epochs=$(tail -n +2 "$tmp/run/log.csv" | cut -d, -f1 | tr '\n' ' ')
 want=$(seq -s ' ' 1 "$target")
 [ "$epochs" = "$want " ] || fail "log epochs after kill and resume: '$epochs', expected '$want '"
 
+# a full disk (a 200 KiB tmpfs; needs root): the run stops with one line, the checkpoint stays
+# good, a resume on the still-full disk changes nothing, and with room again the run finishes
+# with exactly one row per epoch
+mkdir -p "$tmp/small"
+if [ "$(id -u)" = 0 ] && mount -t tmpfs -o size=200k tmpfs "$tmp/small" 2>/dev/null; then
+    expect_error "No space left on device; the last good checkpoint is kept" \
+        "$hetnet" train "${tiny[@]}" --epochs 450 --checkpoint-every 1 --out "$tmp/small/run"
+    "$hetnet" eval --checkpoint "$tmp/small/run/checkpoint.safetensors" --episodes 5 >/dev/null 2>&1 ||
+        fail "the checkpoint left by a full disk does not load"
+    rows=$(wc -l <"$tmp/small/run/log.csv")
+    "$hetnet" train --resume "$tmp/small/run" --quiet >/dev/null 2>&1 && fail "a resume on a full disk succeeded"
+    [ "$(wc -l <"$tmp/small/run/log.csv")" -le "$rows" ] || fail "a failed resume on a full disk added log rows"
+    mount -o remount,size=4m "$tmp/small"
+    "$hetnet" train --resume "$tmp/small/run" --quiet >/dev/null 2>"$tmp/err" || fail "resume with room: $(cat "$tmp/err")"
+    epochs=$(tail -n +2 "$tmp/small/run/log.csv" | cut -d, -f1 | tr '\n' ' ')
+    [ "$epochs" = "$(seq -s ' ' 1 450) " ] || fail "log epochs after a full disk: '$epochs'"
+    umount "$tmp/small"
+else
+    echo "skipped the full-disk case: it needs root to mount a small tmpfs"
+fi
+
 if [ "$fails" -eq 0 ]; then echo "all file checks passed"; fi
 exit "$fails"
