@@ -41,6 +41,7 @@ void Tape<T>::clear() {
     if (profiling_) fold_profile();
     size_ = 0;
     folded_ = 0;
+    ++gen_;
 }
 
 template <class T>
@@ -91,8 +92,9 @@ Node<T>& Tape<T>::next_node() {
 template <class T>
 void Tape<T>::check_owned(const Var<T>& v, const char* op) const {
     if (!v.valid()) throw ShapeError(std::string(op) + ": input is an empty handle");
-    if (&v.tape() != this || static_cast<size_t>(v.id()) >= size_)
-        throw ShapeError(std::string(op) + ": input belongs to another tape or was cleared");
+    if (v.tape_unchecked() != this) throw ShapeError(std::string(op) + ": input belongs to another tape");
+    if (v.generation_unchecked() != gen_ || static_cast<size_t>(v.id()) >= size_)
+        throw ShapeError(std::string(op) + ": input was recorded before tape.clear() (a stale handle)");
 }
 
 template <class T>
@@ -106,7 +108,7 @@ Var<T> Tape<T>::leaf(const Eigen::Ref<const Mat<T>>& m, bool requires_grad) {
     n.op = requires_grad ? "leaf" : "constant";
     n.value = m;
     n.requires_grad = requires_grad;
-    return Var<T>(this, static_cast<int>(size_ - 1));
+    return Var<T>(this, static_cast<int>(size_ - 1), gen_);
 }
 
 template <class T>
@@ -118,7 +120,7 @@ Var<T> Tape<T>::param(Parameter<T>& p) {
     n.ext_value = &p.value;
     n.ext_grad = &p.grad;
     n.requires_grad = true;
-    return Var<T>(this, static_cast<int>(size_ - 1));
+    return Var<T>(this, static_cast<int>(size_ - 1), gen_);
 }
 
 template <class T>
@@ -126,7 +128,7 @@ Var<T> Tape<T>::borrow(const Mat<T>& m) {
     Node<T>& n = next_node();
     n.op = "borrow";
     n.ext_value = &m;
-    return Var<T>(this, static_cast<int>(size_ - 1));
+    return Var<T>(this, static_cast<int>(size_ - 1), gen_);
 }
 
 template <class T>
@@ -150,14 +152,14 @@ Var<T> Tape<T>::push(const char* op, BackwardFn<T> backward, std::initializer_li
     Node<T>& n = append_op(op, backward, inputs.begin(), inputs.end());
     int k = 0;
     for (const Var<T>& v : inputs) n.in[k++] = v.id();
-    return Var<T>(this, static_cast<int>(size_ - 1));
+    return Var<T>(this, static_cast<int>(size_ - 1), gen_);
 }
 
 template <class T>
 Var<T> Tape<T>::push_n(const char* op, BackwardFn<T> backward, const std::vector<Var<T>>& inputs) {
     Node<T>& n = append_op(op, backward, inputs.begin(), inputs.end());
     for (const Var<T>& v : inputs) n.idx.push_back(v.id());
-    return Var<T>(this, static_cast<int>(size_ - 1));
+    return Var<T>(this, static_cast<int>(size_ - 1), gen_);
 }
 
 template <class T>

@@ -79,7 +79,8 @@ template <class T>
 class Var {
 public:
     Var() = default;
-    Var(Tape<T>* tape, int id) : tape_(tape), id_(id) {}
+    // gen: the tape's generation when the node was recorded (see Tape::generation)
+    Var(Tape<T>* tape, int id, uint32_t gen) : tape_(tape), id_(id), gen_(gen) {}
 
     bool valid() const { return tape_ != nullptr && id_ >= 0; }
     Tape<T>& tape() const;
@@ -90,10 +91,14 @@ public:
     Eigen::Index rows() const { return value().rows(); }
     Eigen::Index cols() const { return value().cols(); }
     bool requires_grad() const;
+    // For the tape's own checks: the handle's parts, without checking them.
+    const Tape<T>* tape_unchecked() const { return tape_; }
+    uint32_t generation_unchecked() const { return gen_; }
 
 private:
     Tape<T>* tape_ = nullptr;
     int id_ = -1;
+    uint32_t gen_ = 0;
 };
 
 template <class T>
@@ -138,9 +143,11 @@ public:
     void backward(const Var<T>& root);
     void backward(const Var<T>& root, const Eigen::Ref<const Mat<T>>& seed);
 
-    // Rewind: all Vars become invalid, node buffers are kept for reuse.
+    // Rewind: all Vars become invalid (using one throws), node buffers are kept for reuse.
     void clear();
     size_t size() const { return size_; }
+    // Bumped by every clear(): a Var remembers the generation it was made in.
+    uint32_t generation() const { return gen_; }
 
     // Profiling (off by default; costs one clock read per op when on): time
     // per op name, forward (from one push to the next) and backward,
@@ -164,6 +171,7 @@ private:
     Node<T>& append_op(const char* op, BackwardFn<T> backward, It first, It last);
     std::deque<Node<T>> nodes_;  // deque: node references stay valid while the tape grows
     size_t size_ = 0;
+    uint32_t gen_ = 1;
     bool profiling_ = false;
     std::vector<double> stamp_;     // (size_): clock at each push, when profiling
     std::vector<double> bwd_time_;  // (size_): seconds in each node's backward, when profiling
@@ -174,6 +182,8 @@ private:
 template <class T>
 Tape<T>& Var<T>::tape() const {
     if (!valid()) throw ShapeError("Var: use of an empty handle");
+    if (gen_ != tape_->generation())
+        throw ShapeError("Var: use of a handle recorded before tape.clear() (a stale handle; its node is gone)");
     return *tape_;
 }
 
@@ -190,6 +200,11 @@ bool Var<T>::requires_grad() const {
 template <class T>
 template <class Expr>
 void Tape<T>::accumulate(int id, const Expr& expr) {
+    const Mat<T>& v = node(id).val();
+    if (expr.rows() != v.rows() || expr.cols() != v.cols())
+        throw ShapeError("backward: a gradient of " + std::to_string(expr.rows()) + "x" + std::to_string(expr.cols()) +
+                         " for the " + std::to_string(v.rows()) + "x" + std::to_string(v.cols()) + " value of a '" +
+                         node(id).op + "' node (a bug in the backward of an op that uses it)");
     bool fresh;
     Mat<T>& g = grad_slot(id, fresh);
     if constexpr (std::is_base_of_v<Eigen::ArrayBase<Expr>, Expr>) {

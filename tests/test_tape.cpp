@@ -75,10 +75,31 @@ TEST_CASE("inputs from another tape, cleared handles and empty handles are refus
     Tape<float> t1, t2;
     auto a = t1.constant(Matf::Ones(2, 2));
     auto b = t2.constant(Matf::Ones(2, 2));
-    REQUIRE_THROWS_WITH(add(a, b), "add: input belongs to another tape or was cleared");
+    REQUIRE_THROWS_WITH(add(a, b), "add: input belongs to another tape");
     t1.clear();
     REQUIRE_THROWS_AS(relu(a), ShapeError);
     REQUIRE_THROWS_WITH(Var<float>().value(), "Var: use of an empty handle");
+    // a handle kept across clear() is refused even once the tape has regrown past its id
+    // (it would otherwise read whatever node now sits there)
+    auto again = t1.constant(Matf::Constant(2, 2, 7.0f));
+    REQUIRE(again.id() == a.id());
+    REQUIRE_THROWS_WITH(relu(a), Catch::Contains("recorded before tape.clear()") && Catch::Contains("stale handle"));
+    REQUIRE_THROWS_WITH(t1.backward(a), "backward: input was recorded before tape.clear() (a stale handle)");
+    REQUIRE_THROWS_WITH(a.value(), Catch::StartsWith("Var: use of a handle recorded before tape.clear()"));
+    REQUIRE(again.value()(0, 0) == 7.0f);
+}
+
+TEST_CASE("a backward that accumulates a gradient of the wrong shape is refused", "[tape][errors]") {
+    Tape<float> t;
+    Parameter<float> p("p", Matf::Ones(2, 3));
+    Var<float> x = t.param(p);
+    Var<float> y = t.push("bad_op", [](Tape<float>& tape, Node<float>& n) {
+        tape.accumulate(n.in[0], Matf::Ones(3, 2));  // transposed: a bug in the op
+    }, {x});
+    t.node(y.id()).value = Matf::Ones(2, 3);
+    REQUIRE_THROWS_WITH(t.backward(y, Matf::Ones(2, 3)),
+                        "backward: a gradient of 3x2 for the 2x3 value of a 'param' node (a bug in the backward of "
+                        "an op that uses it)");
 }
 
 TEST_CASE("backward with a seed of the wrong shape is refused", "[tape][errors]") {
