@@ -81,6 +81,7 @@ Node<T>& Tape<T>::next_node() {
     n.idx.clear();
     n.aux.clear();
     n.ctx = nullptr;
+    n.keep.reset();
     n.s0 = n.s1 = T(0);
     n.n0 = 0;
     n.backward = nullptr;

@@ -29,6 +29,7 @@
 #include <deque>
 #include <initializer_list>
 #include <map>
+#include <memory>
 #include <string>
 #include <type_traits>
 #include <vector>
@@ -64,7 +65,8 @@ struct Node {
     int in[3] = {-1, -1, -1};           // input node ids (-1 = unused)
     std::vector<int> idx;               // integer payload: row indices, or input ids of concat
     std::vector<int> aux;               // second integer payload (relation ids of graph ops, ...)
-    const void* ctx = nullptr;          // borrowed context (a graph); must outlive backward()
+    const void* ctx = nullptr;          // context of the op (a graph), owned by `keep`
+    std::shared_ptr<const void> keep;   // keeps ctx alive until the node is reused
     T s0 = 0, s1 = 0;                   // scalar payload: scale factor, slope, ...
     Eigen::Index n0 = 0;                // integer payload: output rows, column offset, ...
     BackwardFn<T> backward = nullptr;

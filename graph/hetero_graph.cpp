@@ -32,10 +32,28 @@ void index_relation(Relation& r, const std::vector<int>& src, const std::vector<
 
 }  // namespace
 
+void HeteroGraph::require_built(const char* who) const {
+    if (!d_)
+        throw std::invalid_argument(std::string(who) +
+                                    ": the graph is empty (default-constructed or moved-from); build it from a "
+                                    "schema, node counts and edge lists");
+}
+
+std::shared_ptr<const HeteroGraph> HeteroGraph::share() const {
+    require_built("HeteroGraph::share");
+    return std::make_shared<const HeteroGraph>(*this);
+}
+
 HeteroGraph::HeteroGraph(std::shared_ptr<const Schema> schema, std::vector<int> num_nodes, std::vector<EdgeList> edges)
-    : schema_(std::move(schema)), num_nodes_(std::move(num_nodes)) {
-    if (!schema_) throw std::invalid_argument("graph: no schema");
-    const Schema& s = *schema_;
+    : d_(std::make_shared<Data>()) {
+    Data& d = *d_;
+    d.schema = std::move(schema);
+    d.num_nodes = std::move(num_nodes);
+    if (!d.schema) throw std::invalid_argument("graph: no schema");
+    auto& num_nodes_ = d.num_nodes;
+    auto& relations_ = d.relations;
+    auto& into_ = d.into;
+    const Schema& s = *d.schema;
     if (static_cast<int>(num_nodes_.size()) != s.num_node_types())
         throw std::invalid_argument("graph: got " + std::to_string(num_nodes_.size()) + " node counts for " +
                                     std::to_string(s.num_node_types()) + " node types");
@@ -98,16 +116,18 @@ HeteroGraph::HeteroGraph(std::shared_ptr<const Schema> schema, std::vector<int> 
                 }
             }
     }
-    offsets_ = {std::vector<int>(num_nodes_.size(), 0), num_nodes_};
+    d.offsets = {std::vector<int>(num_nodes_.size(), 0), num_nodes_};
 }
 
 long long HeteroGraph::total_edges() const {
     long long n = 0;
-    for (const Relation& r : relations_) n += r.num_edges();
+    for (const Relation& r : data().relations) n += r.num_edges();
     return n;
 }
 
 HeteroGraph batch(const std::vector<const HeteroGraph*>& graphs) {
+    for (const HeteroGraph* g : graphs)
+        if (g) g->require_built("graph batch");
     if (graphs.empty() || !graphs[0]) throw std::invalid_argument(graphs.empty() ? "graph batch: no graphs" : "graph batch: a null graph");
     const auto& schema = graphs[0]->schema_ptr();
     const size_t T = static_cast<size_t>(schema->num_node_types());
@@ -135,7 +155,7 @@ HeteroGraph batch(const std::vector<const HeteroGraph*>& graphs) {
         }
     }
     HeteroGraph out(schema, offsets.back(), std::move(edges));
-    out.offsets_ = std::move(offsets);
+    out.d_->offsets = std::move(offsets);
     return out;
 }
 

@@ -51,35 +51,52 @@ struct DstIndex {
     std::vector<int> src;   // (E_t): its source node
 };
 
+// A HeteroGraph is a cheap handle: its indexes live in one immutable block
+// shared by every copy, so copying a graph (as an op does to keep it for its
+// backward) costs two reference counts, not the edges. A default-constructed
+// or moved-from graph is empty: every accessor refuses it with a clear error.
 class HeteroGraph {
 public:
     HeteroGraph() = default;
     // num_nodes: one count per node type of the schema. Relations not listed are empty.
     HeteroGraph(std::shared_ptr<const Schema> schema, std::vector<int> num_nodes, std::vector<EdgeList> edges);
 
-    const Schema& schema() const { return *schema_; }
-    const std::shared_ptr<const Schema>& schema_ptr() const { return schema_; }
-    int num_nodes(int type) const { return num_nodes_.at(static_cast<size_t>(type)); }
-    const std::vector<int>& num_nodes() const { return num_nodes_; }
-    const Relation& relation(int r) const { return relations_.at(static_cast<size_t>(r)); }
+    bool empty() const { return d_ == nullptr; }
+    // Throws std::invalid_argument naming `who` when the graph is empty.
+    void require_built(const char* who) const;
+    const Schema& schema() const { return *data().schema; }
+    const std::shared_ptr<const Schema>& schema_ptr() const { return data().schema; }
+    int num_nodes(int type) const { return data().num_nodes.at(static_cast<size_t>(type)); }
+    const std::vector<int>& num_nodes() const { return data().num_nodes; }
+    const Relation& relation(int r) const { return data().relations.at(static_cast<size_t>(r)); }
     int num_edges(int r) const { return relation(r).num_edges(); }
     long long total_edges() const;
-    const DstIndex& into(int type) const { return into_.at(static_cast<size_t>(type)); }
+    const DstIndex& into(int type) const { return data().into.at(static_cast<size_t>(type)); }
 
     // Batching: graphs[i]'s node n of type t becomes node node_offset(i, t) + n.
     // Only set on a graph made by batch(); a plain graph is one graph of itself.
-    int num_graphs() const { return static_cast<int>(offsets_.size()) - 1; }
+    int num_graphs() const { return static_cast<int>(data().offsets.size()) - 1; }
     int node_offset(int graph, int type) const {
-        return offsets_.at(static_cast<size_t>(graph)).at(static_cast<size_t>(type));
+        return data().offsets.at(static_cast<size_t>(graph)).at(static_cast<size_t>(type));
     }
+
+    // A shared copy of this handle, for a tape node that needs the graph in its backward.
+    std::shared_ptr<const HeteroGraph> share() const;
 
 private:
     friend HeteroGraph batch(const std::vector<const HeteroGraph*>& graphs);
-    std::shared_ptr<const Schema> schema_;
-    std::vector<int> num_nodes_;         // (num node types)
-    std::vector<Relation> relations_;    // (num edge types)
-    std::vector<DstIndex> into_;         // (num node types)
-    std::vector<std::vector<int>> offsets_;  // (num_graphs + 1) x (num node types)
+    struct Data {
+        std::shared_ptr<const Schema> schema;
+        std::vector<int> num_nodes;              // (num node types)
+        std::vector<Relation> relations;         // (num edge types)
+        std::vector<DstIndex> into;              // (num node types)
+        std::vector<std::vector<int>> offsets;   // (num_graphs + 1) x (num node types)
+    };
+    const Data& data() const {
+        if (!d_) require_built("HeteroGraph");
+        return *d_;
+    }
+    std::shared_ptr<Data> d_;  // null: empty; never changed once built
 };
 
 // One graph holding all of `graphs` (same schema): node ids shifted per type,

@@ -22,6 +22,7 @@ const HeteroGraph& graph_of(const Node<T>& n) {
 
 
 void check_rel(const char* op, const HeteroGraph& g, int r) {
+    g.require_built(op);
     if (r < 0 || r >= g.schema().num_edge_types())
         fail(op, "edge type id " + std::to_string(r) + " is outside [0, " + std::to_string(g.schema().num_edge_types()) + ")");
 }
@@ -144,7 +145,8 @@ hn::parallel_for(N, long(rel.num_edges()) * K, [&](int j) {
         }
     }, {el, er});
     Node<T>& n = t.node(out.id());
-    n.ctx = &g;
+    n.keep = g.share();  // the node owns the graph: it may be gone before backward()
+    n.ctx = n.keep.get();
     n.aux = {r};
     const Eigen::Index K = el.cols();
     const T* L = el.value().data();
@@ -190,7 +192,8 @@ hn::parallel_for(N, long(rel.num_edges()) * K, [&](int j) {
         });
     }, {scores});
     Node<T>& n = t.node(out.id());
-    n.ctx = &g;
+    n.keep = g.share();  // the node owns the graph: it may be gone before backward()
+    n.ctx = n.keep.get();
     n.aux = {r};
     const Mat<T>& Sm = scores.value();
     const Eigen::Index K = Sm.cols();
@@ -232,6 +235,7 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
     if (X.size() != rels.size() || a.size() != rels.size())
         fail(op, std::to_string(rels.size()) + " relations but " + std::to_string(X.size()) + " feature and " +
                      std::to_string(a.size()) + " weight tensors");
+    g.require_built(op);
     for (int r : rels) check_rel(op, g, r);
     const int dst_type = g.relation(rels[0]).dst_type;
     const Eigen::Index K = a[0].cols(), width = X[0].cols();
@@ -293,7 +297,8 @@ hn::parallel_for(E, long(E) * W, [&](int e) {
         }
     }, inputs);
     Node<T>& n = t.node(out.id());
-    n.ctx = &g;
+    n.keep = g.share();  // the node owns the graph: it may be gone before backward()
+    n.ctx = n.keep.get();
     n.aux = rels;
     n.n0 = K;
     const int N = g.num_nodes(dst_type);
@@ -391,7 +396,8 @@ hn::parallel_for_dynamic(N, long(rel.num_edges()) * d.cols(), [&](int u) {
     }
     Var<T> out = t.push(op, bw, {X});
     Node<T>& n = t.node(out.id());
-    n.ctx = &g;
+    n.keep = g.share();  // the node owns the graph: it may be gone before backward()
+    n.ctx = n.keep.get();
     n.aux = {r};
     n.n0 = how == Reduce::mean ? 1 : 0;
     const Mat<T>& Xv = X.value();

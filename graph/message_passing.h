@@ -19,7 +19,8 @@
 // E x K x F messages. Destinations without incoming edges get 0, never NaN.
 // graph/reference.h holds the naive version of each, composed from
 // gather_rows / scatter_add_rows; the tests hold the two to each other.
-// The graph must outlive the tape's backward() (ops keep a pointer to it).
+// Each op keeps a shared handle to the graph it ran on, so the graph may be freed
+// before the tape's backward(); an empty (default-constructed or moved-from) graph is refused.
 #pragma once
 
 #include "autograd/tape.h"

@@ -58,10 +58,6 @@ HetNetPolicy::HetNetPolicy(ParamStore<float>& store, const env::EnvConfig& env, 
 }
 
 PolicyMemory HetNetPolicy::initial_memory(Tape<float>& tape, int batch) {
-    if (cfg_.comm_range >= 0) {
-        graphs_.clear();
-        graphs_no_state_.clear();
-    }
     PolicyMemory m;
     for (int c = 0; c < env_.n_classes(); ++c) m.lstm.push_back(lstm_[size_t(c)].zero_state(tape, batch * env_.count(c)));
     return m;
@@ -90,21 +86,16 @@ const graph::HeteroGraph& HetNetPolicy::graph_for(const env::VecEnv& env, bool w
         if (cfg_.comm_range >= 0)
             for (int b = 0; b < B; ++b)
                 for (int i = 0; i < env_.n_agents(); ++i) pos.push_back(env.position(b, i));
-        if (cfg_.comm_range < 0) {  // one graph serves every step
-            graphs_.clear();
-            graphs_no_state_.clear();
-        }
         const int S = schema_->node_type("S");
         graph::HeteroGraph full = graph::team_graphs(schema_, layout_, B, pos, cfg_.comm_range);
         // the ablation keeps only the agent -> S edges
-        const graph::HeteroGraph& g =
-            cfg_.comm ? graphs_.emplace_back(std::move(full))
-                      : graphs_.emplace_back(subgraph(schema_, full, [&](const graph::EdgeType& e) { return e.dst != S; }));
+        graph_ = cfg_.comm ? std::move(full)
+                           : subgraph(schema_, full, [&](const graph::EdgeType& e) { return e.dst != S; });
         // the same graph without S: no S nodes, no edges into S
-        graphs_no_state_.emplace_back(subgraph(schema_, g, [&](const graph::EdgeType& e) { return e.dst == S; }, S));
+        graph_no_state_ = subgraph(schema_, graph_, [&](const graph::EdgeType& e) { return e.dst == S; }, S);
         graph_batch_ = B;
     }
-    return with_state_node ? graphs_.back() : graphs_no_state_.back();
+    return with_state_node ? graph_ : graph_no_state_;
 }
 
 PolicyOutput HetNetPolicy::forward(Tape<float>& tape, const env::VecEnv& env, PolicyMemory& memory,

@@ -23,7 +23,6 @@
 #include "graph/team_graph.h"
 #include "layers/hetgat.h"
 
-#include <deque>
 #include <memory>
 #include <string>
 #include <vector>
@@ -84,10 +83,9 @@ private:
     std::vector<LSTMCell<float>> lstm_;    // per class
     std::vector<HetGATLayer<float>> gat_;
     std::vector<Linear<float>> critic_;    // 1 (centralized) or one per class
-    // The communication graph, rebuilt when the batch changes, or every step with a range.
-    // Ops on the tape point at the graph they ran on, so with a range every step's graph
-    // is kept (in a deque: addresses stay put) until the next initial_memory().
-    std::deque<graph::HeteroGraph> graphs_, graphs_no_state_;
+    // The communication graph, rebuilt when the batch changes, or every step with a range
+    // (the ops on the tape keep the graphs they ran on alive themselves).
+    graph::HeteroGraph graph_, graph_no_state_;
     int graph_batch_ = -1;
     Matf state_input_;  // (S nodes, 4)
 };

@@ -308,3 +308,30 @@ TEST_CASE("message passing refuses mismatched shapes naming the relation", "[gra
                         "u_mul_e_sum: features (4x6) do not split into 4 heads");
     REQUIRE_THROWS_AS(edge_softmax(g, 7, XA), ShapeError);
 }
+
+TEST_CASE("ops own the graphs they ran on: a graph freed before backward is fine; an empty graph is refused",
+          "[graph][mp][errors]") {
+    Parameter<float> x("x", Matf::Random(4, 6));
+    Tape<float> t;
+    Var<float> out;
+    Matf want;
+    {
+        HeteroGraph g = random_graph(4, 5, 2, 12, 5);
+        out = copy_u_sum(g, 0, t.param(x));  // (A, ab, B): 5 rows
+        want = out.value();
+    }  // g is gone; the tape's node keeps what backward needs
+    x.grad.setZero();
+    t.backward(out, Matf::Ones(out.rows(), out.cols()));
+    // each A node's gradient row is its out-degree in (A, ab, B)
+    HeteroGraph same = random_graph(4, 5, 2, 12, 5);
+    for (int u = 0; u < 4; ++u) {
+        const Relation& rel = same.relation(0);
+        REQUIRE(x.grad(u, 0) == float(rel.out_ptr[size_t(u) + 1] - rel.out_ptr[size_t(u)]));
+    }
+    HeteroGraph empty;
+    REQUIRE(empty.empty());
+    REQUIRE_THROWS_WITH(copy_u_sum(empty, 0, t.param(x)), Catch::StartsWith("copy_u_sum: the graph is empty"));
+    HeteroGraph moved = random_graph(4, 5, 2, 12, 5), to = std::move(moved);
+    REQUIRE_THROWS_WITH(moved.num_nodes(0), Catch::Contains("the graph is empty (default-constructed or moved-from)"));
+    REQUIRE(to.num_nodes(0) == 4);
+}
