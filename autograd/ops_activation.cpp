@@ -49,7 +49,8 @@ Var<T> relu(const Var<T>& a) {
     Var<T> out = t.push("relu", [](Tape<T>& t, Node<T>& n) {
         accumulate_map(t, n, [](T g, T x, T) { return x > T(0) ? g : T(0); });
     }, {a});
-    map_into(value_of(out), a.value(), [](T x) { return x > T(0) ? x : T(0); });
+    // NaN in, NaN out (x != x only for NaN): a fault upstream must not be hidden as 0
+    map_into(value_of(out), a.value(), [](T x) { return x > T(0) || x != x ? x : T(0); });
     return out;
 }
 

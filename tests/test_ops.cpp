@@ -4,6 +4,10 @@
 
 #include <catch2/catch.hpp>
 
+#include <cmath>
+#include <functional>
+#include <limits>
+
 using namespace hn;
 
 namespace {
@@ -286,4 +290,52 @@ TEST_CASE("shape mismatches throw ShapeError naming the op and both shapes", "[o
     REQUIRE(msg([&] { scatter_add_rows(a, {0, 1}, 4); }).find("scatter_add_rows: got 2 indices") == 0);
     REQUIRE(msg([&] { scatter_add_rows(a, {0, 1, 9}, 4); }).find("outside [0, 4)") != std::string::npos);
     REQUIRE(msg([&] { pick_cols(a, {0, 1, 4}); }).find("pick_cols: index 4") == 0);
+}
+
+TEST_CASE("NaN propagates through every elementwise and row op", "[ops][nan]") {
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    using Op = std::function<Var<float>(const Var<float>&)>;
+    // elementwise: the NaN's own cell is NaN
+    const std::vector<std::pair<const char*, Op>> cellwise = {
+        {"relu", [](const Var<float>& x) { return relu(x); }},
+        {"leaky_relu", [](const Var<float>& x) { return leaky_relu(x); }},
+        {"elu", [](const Var<float>& x) { return elu(x); }},
+        {"tanh", [](const Var<float>& x) { return hn::tanh(x); }},
+        {"sigmoid", [](const Var<float>& x) { return sigmoid(x); }},
+        {"exp", [](const Var<float>& x) { return hn::exp(x); }},
+        {"log", [](const Var<float>& x) { return hn::log(x); }},
+        {"scale", [](const Var<float>& x) { return scale(x, 2.0f); }},
+        {"add_scalar", [](const Var<float>& x) { return add_scalar(x, 1.0f); }},
+        {"mul", [](const Var<float>& x) { return mul(x, x); }},
+        {"lstm_c", [](const Var<float>& x) { return lstm_c(concat_cols<float>({x, x, x, x}), x); }},
+        {"lstm_h", [](const Var<float>& x) { return lstm_h(concat_cols<float>({x, x, x, x}), x); }},
+    };
+    // row ops: the NaN's row is NaN; reductions: NaN
+    const std::vector<std::pair<const char*, Op>> rowwise = {
+        {"softmax_rows", [](const Var<float>& x) { return softmax_rows(x); }},
+        {"log_softmax_rows", [](const Var<float>& x) { return log_softmax_rows(x); }},
+        {"sum_rows", [](const Var<float>& x) { return sum_rows(x); }},
+        {"mean_rows", [](const Var<float>& x) { return mean_rows(x); }},
+    };
+    for (const float where : {-1.0f, 1.0f}) {  // the NaN among negatives or among positives
+        Matf m = Matf::Constant(3, 4, where * 0.5f);
+        m(1, 2) = nan;
+        for (const auto& [name, op] : cellwise) {
+            INFO(name << ", other inputs " << where * 0.5f);
+            Tape<float> t;
+            Parameter<float> p("p", m);
+            Var<float> y = op(t.param(p));
+            REQUIRE(std::isnan(y.value()(1, 2)));
+            if (where > 0) REQUIRE_FALSE(std::isnan(y.value()(0, 0)));  // and only there
+        }
+        for (const auto& [name, op] : rowwise) {
+            INFO(name);
+            Tape<float> t;
+            Var<float> y = op(t.constant(m));
+            REQUIRE(std::isnan(y.value()(1, 0)));
+        }
+        Tape<float> t;
+        REQUIRE(std::isnan(sum(t.constant(m)).value()(0, 0)));
+        REQUIRE(std::isnan(mean(t.constant(m)).value()(0, 0)));
+    }
 }
