@@ -7,6 +7,7 @@
 #include "env/eval_set.h"
 #include "rl/learned_policy.h"
 
+#include <nlohmann/json.hpp>
 #include <omp.h>
 #include <unistd.h>
 
@@ -56,6 +57,20 @@ std::string duration(double s) {
     else if (s >= 60) std::snprintf(b, sizeof b, "%dm%02ds", int(s / 60), int(std::fmod(s, 60)));
     else std::snprintf(b, sizeof b, "%.0fs", s);
     return b;
+}
+
+// The recipe recorded in a run's config.json (every setting is a string there, as in a
+// checkpoint's metadata), validated like a checkpoint's.
+rl::TrainConfig recipe_of_config_json(const std::string& path) {
+    std::map<std::string, std::string> m;
+    try {
+        const nlohmann::json j = nlohmann::json::parse(io::read_file(path, 1 << 20));
+        for (auto it = j.begin(); it != j.end(); ++it)
+            if (it.value().is_string()) m[it.key()] = it.value().get<std::string>();
+    } catch (const nlohmann::json::exception& e) {
+        throw std::runtime_error(path + " is not valid JSON (" + e.what() + "); nothing to resume");
+    }
+    return rl::TrainConfig::from_metadata(m);
 }
 
 // The run's settings; a resume rewrites it with what may change (epochs, threads, starts)
@@ -124,13 +139,22 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
         cfg.validate(threads);
     }
     std::unique_ptr<io::DirLock> lock;  // one writer per run directory, for the whole run
+    bool fresh_start = false;           // resuming a run that never reached a checkpoint
     if (resuming) {
         if (!fs::is_directory(dir)) throw std::invalid_argument("train: '" + dir + "' is not a run directory: nothing to resume");
         lock = std::make_unique<io::DirLock>(dir);
         io::remove_stale_temps(dir);  // a write killed half-way; with the lock held no one else is writing
-        if (!fs::exists(ckpt)) throw std::invalid_argument("train: '" + ckpt + "' does not exist: nothing to resume");
         const int epochs = cfg.epochs;
-        cfg = rl::TrainConfig::from_metadata(read_checkpoint(ckpt).metadata);
+        if (fs::exists(ckpt)) {
+            cfg = rl::TrainConfig::from_metadata(read_checkpoint(ckpt).metadata);
+        } else if (fs::exists(dir + "/config.json")) {  // killed before its first checkpoint: start it over
+            cfg = recipe_of_config_json(dir + "/config.json");
+            fresh_start = true;
+            if (!opt.silent)
+                std::fprintf(stderr, "%s has no checkpoint yet: starting the run over from its config.json\n", dir.c_str());
+        } else {
+            throw std::invalid_argument("train: '" + ckpt + "' does not exist: nothing to resume");
+        }
         if (opt.epochs_given) {  // --epochs may extend a run, never shorten it
             if (epochs < cfg.epochs)
                 throw std::invalid_argument("train: --epochs " + std::to_string(epochs) + " is less than the run's " +
@@ -157,7 +181,7 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
     }
     rl::Trainer trainer(cfg, threads);
     if (resuming) {
-        trainer.load_checkpoint(ckpt);
+        if (!fresh_start) trainer.load_checkpoint(ckpt);
         // rows written after the last checkpoint (a run killed between two) are played again: drop them
         for (const char* name : {"/log.csv", "/timing.csv", "/eval_curve.csv"})
             keep_rows_up_to(dir + name, trainer.epochs_done());

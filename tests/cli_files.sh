@@ -70,6 +70,16 @@ epochs=$(tail -n +2 "$tmp/run/log.csv" | cut -d, -f1 | tr '\n' ' ')
 want=$(seq -s ' ' 1 "$target")
 [ "$epochs" = "$want " ] || fail "log epochs after kill and resume: '$epochs', expected '$want '"
 
+# killed before its first checkpoint: --resume starts it over from its config.json
+"$hetnet" train "${tiny[@]}" --epochs 3 --out "$tmp/early" >/dev/null 2>&1 || fail "the early run did not train"
+cp "$tmp/early/log.csv" "$tmp/early.log"
+rm "$tmp/early/checkpoint.safetensors" "$tmp/early/eval.json"
+"$hetnet" train --resume "$tmp/early" --quiet >/dev/null 2>"$tmp/err" || fail "resume without a checkpoint: $(cat "$tmp/err")"
+grep -q "no checkpoint yet: starting the run over" "$tmp/err" || fail "the start-over was not said"
+[ "$(tail -n +2 "$tmp/early/log.csv" | cut -d, -f1 | tr '\n' ' ')" = "1 2 3 " ] || fail "start-over log: $(cat "$tmp/early/log.csv")"
+[ -s "$tmp/early/eval.json" ] || fail "the started-over run wrote no eval.json"
+cmp -s "$tmp/early/log.csv" "$tmp/early.log" || fail "the started-over run differs from the first one (same seed)"
+
 # a full disk (a 200 KiB tmpfs; needs root): the run stops with one line, the checkpoint stays
 # good, a resume on the still-full disk changes nothing, and with room again the run finishes
 # with exactly one row per epoch
