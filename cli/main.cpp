@@ -353,6 +353,7 @@ int main(int argc, char** argv) {
                                                     "--starts, --quiet)");
             }
             tr.epochs_given = train_cmd->count("--epochs") > 0;
+            tr.eval_given = train_cmd->count("--starts") + train_cmd->count("--eval-episodes") > 0;
             tc.env = tr_env.config();
             tc.env_name = tr_env.preset_name();
             if (tc.model.kind != rl::ModelKind::hetnet) {  // the baselines' published loss, unless told otherwise

@@ -224,6 +224,7 @@ int run_reproduce(const ReproduceOptions& opt) {
                 }
                 t.threads = opt.threads;
                 t.eval_episodes = opt.eval_episodes;
+                t.eval_given = true;
                 t.quiet = t.silent = true;
                 if (fs::exists(r.dir + "/checkpoint.safetensors")) {
                     t.resume = r.dir;

@@ -76,13 +76,14 @@ rl::TrainConfig recipe_of_config_json(const std::string& path) {
 // The run's settings; a resume rewrites it with what may change (epochs, threads, starts)
 // and the epoch it resumed from.
 void write_config_json(const std::string& dir, const rl::TrainConfig& cfg, int threads, const std::string& starts,
-                       int resumed_from = -1) {
+                       int eval_episodes, int resumed_from = -1) {
     io::JsonObject o;
     for (auto& [k, v] : cfg.to_metadata()) o.add(k, v);
     o.add("threads", threads);
     const char* wait = std::getenv("OMP_WAIT_POLICY");
     o.add("omp_wait_policy", wait ? wait : "(default)");
     o.add("eval_starts", starts);
+    o.add("eval_episodes", eval_episodes);
     if (resumed_from >= 0) o.add("resumed_from_epoch", resumed_from);
     o.add("version", HETNET_VERSION);
     o.add("build", std::string(HETNET_BUILD_TYPE) + ", native=" + HETNET_NATIVE_STR + ", " + __VERSION__);
@@ -140,6 +141,17 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
     }
     std::unique_ptr<io::DirLock> lock;  // one writer per run directory, for the whole run
     bool fresh_start = false;           // resuming a run that never reached a checkpoint
+    std::string starts_spec = opt.starts;  // the evaluation: a resume keeps the run's own unless told
+    int eval_episodes = opt.eval_episodes;
+    if (resuming && !opt.eval_given && fs::exists(dir + "/config.json")) {
+        try {
+            const nlohmann::json j = nlohmann::json::parse(io::read_file(dir + "/config.json", 1 << 20));
+            if (j.contains("eval_starts") && j["eval_starts"].is_string()) starts_spec = j["eval_starts"].get<std::string>();
+            if (j.contains("eval_episodes") && j["eval_episodes"].is_number_integer())
+                eval_episodes = j["eval_episodes"].get<int>();
+        } catch (const nlohmann::json::exception&) {
+        }  // an unreadable config.json: the defaults
+    }
     if (resuming) {
         if (!fs::is_directory(dir)) throw std::invalid_argument("train: '" + dir + "' is not a run directory: nothing to resume");
         lock = std::make_unique<io::DirLock>(dir);
@@ -177,7 +189,7 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
         if (!unused())
             throw std::invalid_argument("train: output directory '" + dir +
                                         "' was filled by another process meanwhile; choose another --out");
-        write_config_json(dir, cfg, threads, opt.starts);
+        write_config_json(dir, cfg, threads, starts_spec, eval_episodes);
     }
     rl::Trainer trainer(cfg, threads);
     if (resuming) {
@@ -185,7 +197,7 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
         // rows written after the last checkpoint (a run killed between two) are played again: drop them
         for (const char* name : {"/log.csv", "/timing.csv", "/eval_curve.csv"})
             keep_rows_up_to(dir + name, trainer.epochs_done());
-        write_config_json(dir, cfg, threads, opt.starts, trainer.epochs_done());
+        write_config_json(dir, cfg, threads, starts_spec, eval_episodes, trainer.epochs_done());
     }
     const std::string log_path = dir + "/log.csv", timing_path = dir + "/timing.csv";
     const std::string curve_path = dir + "/eval_curve.csv";
@@ -196,10 +208,10 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
     if (!fs::exists(curve_path)) io::write_file_atomic(curve_path, "epoch,env_steps,avg_steps,se_steps,success_rate\n");
     std::ofstream log(log_path, std::ios::app), timing(timing_path, std::ios::app), curve(curve_path, std::ios::app);
     // the learning curve: the policy on the evaluation starts at every checkpoint
-    const auto starts = env::load_starts(opt.starts, cfg.env, opt.eval_episodes);
+    const auto starts = env::load_starts(starts_spec, cfg.env, eval_episodes);
     auto evaluate_now = [&]() {
         rl::LearnedPolicy p(trainer.model(), cfg.seed);
-        return rl::evaluate(cfg.env, p, starts, cfg.seed, cfg.env_name, opt.starts);
+        return rl::evaluate(cfg.env, p, starts, cfg.seed, cfg.env_name, starts_spec);
     };
     const bool tty = isatty(STDERR_FILENO) && !opt.quiet;
     if (!opt.silent)
@@ -257,12 +269,12 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
     // the learning curve and the evaluation on the fixed episodes
     io::LineChart chart{cfg.env_name + ": " + trainer.model().name(), "env-steps", "avg steps per episode", {}, {}};
     chart.series.push_back(read_curve(log_path, "training episodes", 1, 3));
-    chart.series.push_back(read_curve(curve_path, "evaluation starts (" + opt.starts + ")", 1, 2));
+    chart.series.push_back(read_curve(curve_path, "evaluation starts (" + starts_spec + ")", 1, 2));
     rl::EvalResult r = evaluate_now();
     env::OraclePolicy oracle;
     env::SearchPolicy search;
-    chart.hlines.push_back({"oracle", rl::evaluate(cfg.env, oracle, starts, 1, cfg.env_name, opt.starts).avg_steps});
-    chart.hlines.push_back({"search team", rl::evaluate(cfg.env, search, starts, 1, cfg.env_name, opt.starts).avg_steps});
+    chart.hlines.push_back({"oracle", rl::evaluate(cfg.env, oracle, starts, 1, cfg.env_name, starts_spec).avg_steps});
+    chart.hlines.push_back({"search team", rl::evaluate(cfg.env, search, starts, 1, cfg.env_name, starts_spec).avg_steps});
     chart.hlines.push_back({"eval", r.avg_steps});
     io::write_file_atomic(dir + "/curve.svg", chart.svg());
     io::write_file_atomic(dir + "/eval.json", r.to_json() + "\n");

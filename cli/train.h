@@ -19,6 +19,7 @@ struct TrainOptions {
     int threads = 0;         // 0 = OpenMP's default
     int eval_episodes = 0;   // 0: 100 of ours, or all of another set
     std::string starts = "ours";  // the final evaluation's start set: ours, published or a CSV file
+    bool eval_given = false;  // with resume: --starts or --eval-episodes given (else the run's own, from config.json)
     bool quiet = false;      // no progress line
     bool silent = false;     // nothing on the terminal at all (reproduce's parallel runs)
 };

@@ -14,6 +14,7 @@ done
 [ "$(wc -l <"$tmp/run/log.csv")" -eq 4 ] || { echo "resume should add one row"; exit 1; }
 grep -q '"epochs": "3"' "$tmp/run/config.json" || { echo "config.json should record the extended target"; exit 1; }
 grep -q '"resumed_from_epoch": 2' "$tmp/run/config.json" || { echo "config.json should record the resume"; exit 1; }
+grep -q '"episodes": 10' "$tmp/run/eval.json" || { echo "a resume should keep the run's --eval-episodes"; exit 1; }
 # a row written after the last checkpoint (the run was killed before the next one) is dropped on resume
 echo "4,0,0,0,0,0,0,0,0,0" >>"$tmp/run/log.csv"
 "$hetnet" train --resume "$tmp/run" --epochs 4 --quiet >/dev/null
