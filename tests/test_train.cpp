@@ -148,6 +148,28 @@ TEST_CASE("a checkpoint whose random-generator state is malformed is refused", "
     std::remove(path.c_str());
 }
 
+TEST_CASE("a checkpoint whose optimizer state has the wrong shape is refused at load, not an epoch later",
+          "[train][checkpoint][errors]") {
+    const TrainConfig cfg = tiny();
+    Trainer t(cfg);
+    t.epoch();
+    const std::string path = (std::filesystem::temp_directory_path() / "hetnet-test-badoptim.safetensors").string();
+    t.save_checkpoint(path);
+    io::SafetensorsFile f = io::load_safetensors(path);
+    bool edited = false;
+    for (io::NamedTensor& x : f.tensors)
+        if (x.name.rfind("optim.m.", 0) == 0 && !edited) {
+            x.value = Matf::Zero(x.value.rows() + 1, x.value.cols());
+            edited = true;
+        }
+    REQUIRE(edited);
+    io::save_safetensors(path, f.tensors, f.metadata);
+    Trainer u(cfg);
+    REQUIRE_THROWS_WITH(u.load_checkpoint(path), Catch::Contains("optimizer state 'optim.m.") &&
+                                                     Catch::Contains("but its parameter is"));
+    std::remove(path.c_str());
+}
+
 TEST_CASE("a checkpoint from before per-world action generators can be evaluated but not resumed",
           "[train][checkpoint][errors]") {
     const TrainConfig cfg = tiny();
