@@ -85,6 +85,7 @@ cmp -s "$tmp/early/log.csv" "$tmp/early.log" || fail "the started-over run diffe
 # with exactly one row per epoch
 mkdir -p "$tmp/small"
 if [ "$(id -u)" = 0 ] && mount -t tmpfs -o size=200k tmpfs "$tmp/small" 2>/dev/null; then
+    trap 'umount "$tmp/small" 2>/dev/null; rm -rf "$tmp"' EXIT  # never leave the mount behind
     expect_error "No space left on device; the last good checkpoint is kept" \
         "$hetnet" train "${tiny[@]}" --epochs 450 --checkpoint-every 1 --out "$tmp/small/run"
     "$hetnet" eval --checkpoint "$tmp/small/run/checkpoint.safetensors" --episodes 5 >/dev/null 2>&1 ||
