@@ -16,7 +16,8 @@ build "$HETNET_ROOT/build" -DCMAKE_BUILD_TYPE=Release
 hetnet="$HETNET_ROOT/build/hetnet"
 mkdir -p "$(dirname "$out")"
 say "training HetNet (per-class critic) on PCP, vision 0 -> $out"
-"$hetnet" train --env pcp --model hetnet --critic per-class --seed 1 --out "$out" "$@"
+# the recipe of docs/results/pcp_h128: a 128-wide LSTM, backprop through 20 steps
+"$hetnet" train --env pcp --model hetnet --critic per-class --seed 1 --hidden 128 --detach-every 20 --out "$out" "$@"
 for starts in ours published; do
     say "evaluation on the $starts start set (100 episodes, sampled actions), beside the reference teams"
     "$hetnet" eval --checkpoint "$out/checkpoint.safetensors" --starts "$starts"
