@@ -167,9 +167,7 @@ int run_reproduce(const ReproduceOptions& opt) {
     fs::create_directories(opt.out);
     io::DirLock lock(opt.out);  // one reproduction per directory at a time
     io::remove_stale_temps(opt.out);
-    bool used = false;
-    for (const auto& e : fs::directory_iterator(opt.out)) used = used || e.path().filename() != io::DirLock::kName;
-    if (used) {
+    if (!io::holds_nothing_but_lock(opt.out)) {
         std::string old;
         try {
             old = io::read_file(recipe_path, 1 << 20);

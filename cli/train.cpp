@@ -59,17 +59,23 @@ std::string duration(double s) {
     return b;
 }
 
-// The recipe recorded in a run's config.json (every setting is a string there, as in a
-// checkpoint's metadata), validated like a checkpoint's.
-rl::TrainConfig recipe_of_config_json(const std::string& path) {
-    std::map<std::string, std::string> m;
+// A run's config.json, parsed; an empty object when there is none or it is not valid JSON.
+nlohmann::json read_config_json(const std::string& path) {
+    if (!fs::exists(path)) return nlohmann::json::object();
     try {
-        const nlohmann::json j = nlohmann::json::parse(io::read_file(path, 1 << 20));
-        for (auto it = j.begin(); it != j.end(); ++it)
-            if (it.value().is_string()) m[it.key()] = it.value().get<std::string>();
-    } catch (const nlohmann::json::exception& e) {
-        throw std::runtime_error(path + " is not valid JSON (" + e.what() + "); nothing to resume");
+        nlohmann::json j = nlohmann::json::parse(io::read_file(path, 1 << 20));
+        return j.is_object() ? j : nlohmann::json::object();
+    } catch (const nlohmann::json::exception&) {
+        return nlohmann::json::object();
     }
+}
+
+// The recipe recorded in a config.json (every setting is a string there, as in a
+// checkpoint's metadata), validated like a checkpoint's.
+rl::TrainConfig recipe_of(const nlohmann::json& config) {
+    std::map<std::string, std::string> m;
+    for (auto it = config.begin(); it != config.end(); ++it)
+        if (it.value().is_string()) m[it.key()] = it.value().get<std::string>();
     return rl::TrainConfig::from_metadata(m);
 }
 
@@ -143,24 +149,22 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
     bool fresh_start = false;           // resuming a run that never reached a checkpoint
     std::string starts_spec = opt.starts;  // the evaluation: a resume keeps the run's own unless told
     int eval_episodes = opt.eval_episodes;
-    if (resuming && !opt.eval_given && fs::exists(dir + "/config.json")) {
-        try {
-            const nlohmann::json j = nlohmann::json::parse(io::read_file(dir + "/config.json", 1 << 20));
-            if (j.contains("eval_starts") && j["eval_starts"].is_string()) starts_spec = j["eval_starts"].get<std::string>();
-            if (j.contains("eval_episodes") && j["eval_episodes"].is_number_integer())
-                eval_episodes = j["eval_episodes"].get<int>();
-        } catch (const nlohmann::json::exception&) {
-        }  // an unreadable config.json: the defaults
-    }
     if (resuming) {
         if (!fs::is_directory(dir)) throw std::invalid_argument("train: '" + dir + "' is not a run directory: nothing to resume");
         lock = std::make_unique<io::DirLock>(dir);
         io::remove_stale_temps(dir);  // a write killed half-way; with the lock held no one else is writing
+        const nlohmann::json config = read_config_json(dir + "/config.json");
+        if (!opt.eval_given) {
+            if (config.contains("eval_starts") && config["eval_starts"].is_string())
+                starts_spec = config["eval_starts"].get<std::string>();
+            if (config.contains("eval_episodes") && config["eval_episodes"].is_number_integer())
+                eval_episodes = config["eval_episodes"].get<int>();
+        }
         const int epochs = cfg.epochs;
         if (fs::exists(ckpt)) {
             cfg = rl::TrainConfig::from_metadata(read_checkpoint(ckpt).metadata);
-        } else if (fs::exists(dir + "/config.json")) {  // killed before its first checkpoint: start it over
-            cfg = recipe_of_config_json(dir + "/config.json");
+        } else if (!config.empty()) {  // killed before its first checkpoint: start it over
+            cfg = recipe_of(config);
             fresh_start = true;
             if (!opt.silent)
                 std::fprintf(stderr, "%s has no checkpoint yet: starting the run over from its config.json\n", dir.c_str());
@@ -174,19 +178,13 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
             cfg.epochs = epochs;
         }
     } else {
-        // empty, or holding only the lock file of a run refused before it wrote anything
-        auto unused = [&] {
-            for (const auto& e : fs::directory_iterator(dir))
-                if (e.path().filename() != io::DirLock::kName) return false;
-            return true;
-        };
-        if (fs::exists(dir) && !(fs::is_directory(dir) && unused()))
+        if (fs::exists(dir) && !(fs::is_directory(dir) && io::holds_nothing_but_lock(dir)))
             throw std::invalid_argument("train: output directory '" + dir +
                                         "' already exists and is not empty; choose another --out, or --resume it");
         fs::create_directories(dir);
         lock = std::make_unique<io::DirLock>(dir);
         // a second `train --out` on the same new directory may have passed the check above first
-        if (!unused())
+        if (!io::holds_nothing_but_lock(dir))
             throw std::invalid_argument("train: output directory '" + dir +
                                         "' was filled by another process meanwhile; choose another --out");
         write_config_json(dir, cfg, threads, starts_spec, eval_episodes);

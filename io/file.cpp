@@ -125,6 +125,12 @@ DirLock::~DirLock() {
     if (fd_ >= 0) ::close(fd_);  // closing releases the flock
 }
 
+bool holds_nothing_but_lock(const std::string& dir) {
+    for (const auto& e : std::filesystem::directory_iterator(dir))
+        if (e.path().filename() != DirLock::kName) return false;
+    return true;
+}
+
 int remove_stale_temps(const std::string& dir) {
     namespace fs = std::filesystem;
     int removed = 0;

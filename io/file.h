@@ -42,6 +42,10 @@ private:
     int fd_ = -1;
 };
 
+// True when `dir` holds nothing but, at most, its DirLock file (a run refused before it
+// wrote anything leaves only that).
+bool holds_nothing_but_lock(const std::string& dir);
+
 // Removes the "*.tmp-PID" files a killed write left in `dir` (call with the
 // directory's lock held: no other writer can be mid-write). Returns how many.
 int remove_stale_temps(const std::string& dir);
