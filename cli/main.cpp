@@ -8,6 +8,7 @@
 #include "env/eval_set.h"
 #include "env/render.h"
 #include "io/file.h"
+#include "io/metadata.h"
 #include "rl/evaluate.h"
 
 #include <CLI/CLI.hpp>
@@ -214,10 +215,8 @@ void strict_values(CLI::App& app) {
         [](std::string& v) { return v.empty() ? std::string("an empty value is not allowed") : std::string(); }, "", "");
     const CLI::Validator seed(
         [](std::string& v) {
-            errno = 0;
-            const bool digits = !v.empty() && v.find_first_not_of("0123456789") == std::string::npos;
-            if (digits) std::strtoull(v.c_str(), nullptr, 10);
-            return digits && errno != ERANGE ? std::string() : "'" + v + "' is not a whole number from 0 to 18446744073709551615";
+            uint64_t x = 0;
+            return io::parse_u64(v, x) ? std::string() : "'" + v + "' is not a whole number from 0 to 18446744073709551615";
         },
         "", "");
     for (CLI::App* sub : app.get_subcommands({}))

@@ -37,13 +37,19 @@ long long meta_int(const Metadata& m, const std::string& key, long long lo, long
     return m.count(key) ? meta_int(m, key, lo, hi) : dflt;
 }
 
+bool parse_u64(const std::string& s, uint64_t& out) {
+    if (s.empty() || s.find_first_not_of("0123456789") != std::string::npos) return false;
+    errno = 0;
+    const unsigned long long x = std::strtoull(s.c_str(), nullptr, 10);
+    if (errno == ERANGE) return false;
+    out = x;
+    return true;
+}
+
 uint64_t meta_u64(const Metadata& m, const std::string& key) {
     const std::string& v = meta_string(m, key);
-    char* end = nullptr;
-    errno = 0;
-    const bool digits = !v.empty() && v.find_first_not_of("0123456789") == std::string::npos;
-    const unsigned long long x = digits ? std::strtoull(v.c_str(), &end, 10) : 0;
-    if (!digits || errno == ERANGE) bad(key, v, "is not a whole number from 0 to 18446744073709551615");
+    uint64_t x = 0;
+    if (!parse_u64(v, x)) bad(key, v, "is not a whole number from 0 to 18446744073709551615");
     return x;
 }
 

@@ -14,6 +14,10 @@ namespace hn::io {
 
 using Metadata = std::map<std::string, std::string>;
 
+// Whole-string decimal 0 .. 2^64-1 (digits only: no sign, space or exponent); false otherwise.
+// The one reader of seeds, for the command line and for checkpoints alike.
+bool parse_u64(const std::string& s, uint64_t& out);
+
 // The value of `key`; throws std::runtime_error when it is missing.
 const std::string& meta_string(const Metadata& m, const std::string& key);
 // Whole-string integer in [lo, hi]. With a default, a missing key reads as it.

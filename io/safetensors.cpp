@@ -10,6 +10,7 @@
 #include <cstring>
 #include <set>
 #include <stdexcept>
+#include <utility>
 
 namespace hn::io {
 namespace {
@@ -18,8 +19,9 @@ namespace {
     throw std::runtime_error("checkpoint '" + path + "': " + what);
 }
 
-// CRC-32 (the zlib / PNG polynomial, reflected 0xEDB88320) of the tensor data
-uint32_t crc32(const char* data, size_t n) {
+// CRC-32 (the zlib / PNG polynomial, reflected 0xEDB88320) of the tensor data, continued
+// from `crc` (the CRC of what came before; 0 to start), so the tensors can be summed in place
+uint32_t crc32(const char* data, size_t n, uint32_t crc = 0) {
     static const auto table = [] {
         std::array<uint32_t, 256> t{};
         for (uint32_t i = 0; i < 256; ++i) {
@@ -29,7 +31,7 @@ uint32_t crc32(const char* data, size_t n) {
         }
         return t;
     }();
-    uint32_t c = 0xFFFFFFFFu;
+    uint32_t c = crc ^ 0xFFFFFFFFu;
     for (size_t i = 0; i < n; ++i) c = table[(c ^ static_cast<unsigned char>(data[i])) & 0xFF] ^ (c >> 8);
     return c ^ 0xFFFFFFFFu;
 }
@@ -53,12 +55,16 @@ void save_safetensors(const std::string& path, const std::vector<NamedTensor>& t
                           {"data_offsets", {offset, offset + bytes}}};
         offset += bytes;
     }
-    std::string data;
-    data.reserve(offset);
-    for (const NamedTensor& t : tensors)  // row-major Mat: data() is already C order; x86 is little-endian
-        data.append(reinterpret_cast<const char*>(t.value.data()), static_cast<size_t>(t.value.size()) * sizeof(float));
+    auto bytes_of = [](const NamedTensor& t) {  // row-major Mat: data() is already C order; x86 is little-endian
+        return std::pair{reinterpret_cast<const char*>(t.value.data()), static_cast<size_t>(t.value.size()) * sizeof(float)};
+    };
+    uint32_t crc = 0;
+    for (const NamedTensor& t : tensors) {
+        const auto [p, n] = bytes_of(t);
+        crc = crc32(p, n, crc);
+    }
     std::map<std::string, std::string> meta = metadata;
-    meta[kDataChecksumKey] = hex8(crc32(data.data(), data.size()));
+    meta[kDataChecksumKey] = hex8(crc);
     header["__metadata__"] = meta;
     std::string json = header.dump();
     while ((8 + json.size()) % 8 != 0) json += ' ';  // align the data to 8 bytes, as the reference writer does
@@ -66,7 +72,11 @@ void save_safetensors(const std::string& path, const std::vector<NamedTensor>& t
     uint64_t n = json.size();
     for (int i = 0; i < 8; ++i) out[static_cast<size_t>(i)] = static_cast<char>((n >> (8 * i)) & 0xff);
     out += json;
-    out += data;
+    out.reserve(out.size() + offset);
+    for (const NamedTensor& t : tensors) {
+        const auto [p, n] = bytes_of(t);
+        out.append(p, n);
+    }
     write_file_atomic(path, out);
 }
 
