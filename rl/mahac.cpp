@@ -56,10 +56,6 @@ void set_hex_state(Rng& r, const std::string& text) {
     r.set_state(s);
 }
 
-const std::string& need(const std::map<std::string, std::string>& m, const std::string& k) {
-    return io::meta_string(m, k);
-}
-
 }  // namespace
 
 int sample_action(const Matf& lp, Eigen::Index row, Rng& rng, bool greedy) {
@@ -93,7 +89,7 @@ env::EnvConfig env_from_metadata(const std::map<std::string, std::string>& m) {
     e.n_predators = int(io::meta_int(m, "env.predators", 0, 100000));
     e.n_capture = int(io::meta_int(m, "env.capture", 0, 100000));
     e.max_steps = int(io::meta_int(m, "env.max_steps", 1, 100000000));
-    const std::string r = need(m, "env.reward");
+    const std::string r = io::meta_string(m, "env.reward");
     e.reward = r == "cooperative" ? env::RewardMode::cooperative
              : r == "competitive" ? env::RewardMode::competitive
                                   : env::RewardMode::mixed;
@@ -137,7 +133,7 @@ TrainConfig TrainConfig::from_metadata(const std::map<std::string, std::string>&
     TrainConfig c;
     c.model = ModelConfig::from_metadata(m);
     c.env = env_from_metadata(m);
-    c.env_name = need(m, "env");
+    c.env_name = io::meta_string(m, "env");
     c.seed = io::meta_u64(m, "seed");
     c.batch = int(io::meta_int(m, "batch", 1, 100000));
     // written since the segment rollouts; a checkpoint without them played whole episodes
@@ -151,7 +147,7 @@ TrainConfig TrainConfig::from_metadata(const std::map<std::string, std::string>&
     c.entropy_decay = opt("entropy_decay", "none") == "linear";
     c.epochs = int(io::meta_int(m, "epochs", 1, 1000000000));
     c.updates_per_epoch = int(io::meta_int(m, "updates_per_epoch", 1, 100000));
-    c.optimizer = need(m, "optimizer") == "rmsprop" ? OptimizerKind::rmsprop : OptimizerKind::adam;
+    c.optimizer = io::meta_string(m, "optimizer") == "rmsprop" ? OptimizerKind::rmsprop : OptimizerKind::adam;
     c.lr = io::meta_double(m, "lr", 1e-12, 1e6);
     c.gamma = io::meta_double(m, "gamma", 0, 1);
     c.gae_lambda = io::meta_double(m, "gae_lambda", 0, 1);
@@ -742,8 +738,8 @@ void Trainer::load_checkpoint(const std::string& path) {
     for (const auto& sh : shards_) {
         for (int b = 0; b < sh->venv.batch(); ++b) {
             const std::string w = std::to_string(sh->first + b);
-            set_hex_state(sh->venv.rng(b), need(f.metadata, "rng.env." + w));
-            set_hex_state(sh->act_rng[size_t(b)], need(f.metadata, "rng.act." + w));
+            set_hex_state(sh->venv.rng(b), io::meta_string(f.metadata, "rng.env." + w));
+            set_hex_state(sh->act_rng[size_t(b)], io::meta_string(f.metadata, "rng.act." + w));
         }
         for (size_t i = 0; i < ps.size(); ++i) sh->model.params()[i].value = ps[i].value;
     }
