@@ -50,15 +50,12 @@ HeteroGraph::HeteroGraph(std::shared_ptr<const Schema> schema, std::vector<int> 
     d.schema = std::move(schema);
     d.num_nodes = std::move(num_nodes);
     if (!d.schema) throw std::invalid_argument("graph: no schema");
-    auto& num_nodes_ = d.num_nodes;
-    auto& relations_ = d.relations;
-    auto& into_ = d.into;
     const Schema& s = *d.schema;
-    if (static_cast<int>(num_nodes_.size()) != s.num_node_types())
-        throw std::invalid_argument("graph: got " + std::to_string(num_nodes_.size()) + " node counts for " +
+    if (static_cast<int>(d.num_nodes.size()) != s.num_node_types())
+        throw std::invalid_argument("graph: got " + std::to_string(d.num_nodes.size()) + " node counts for " +
                                     std::to_string(s.num_node_types()) + " node types");
     for (int t = 0; t < s.num_node_types(); ++t)
-        if (num_nodes_[static_cast<size_t>(t)] < 0)
+        if (d.num_nodes[static_cast<size_t>(t)] < 0)
             throw std::invalid_argument("graph: negative node count for type " + s.node_type_name(t));
     std::vector<const EdgeList*> given(static_cast<size_t>(s.num_edge_types()), nullptr);
     for (const EdgeList& el : edges) {
@@ -74,11 +71,11 @@ HeteroGraph::HeteroGraph(std::shared_ptr<const Schema> schema, std::vector<int> 
         given[static_cast<size_t>(el.edge_type)] = &el;
     }
     static const EdgeList kEmpty;
-    relations_.resize(static_cast<size_t>(s.num_edge_types()));
+    d.relations.resize(static_cast<size_t>(s.num_edge_types()));
     for (int r = 0; r < s.num_edge_types(); ++r) {
         const EdgeType& et = s.edge_type(r);
         const EdgeList& el = given[static_cast<size_t>(r)] ? *given[static_cast<size_t>(r)] : kEmpty;
-        const int ns = num_nodes_[static_cast<size_t>(et.src)], nd = num_nodes_[static_cast<size_t>(et.dst)];
+        const int ns = d.num_nodes[static_cast<size_t>(et.src)], nd = d.num_nodes[static_cast<size_t>(et.dst)];
         for (size_t e = 0; e < el.src.size(); ++e) {
             auto check = [&](int id, int n, const char* end, int type) {
                 if (id < 0 || id >= n)
@@ -89,26 +86,26 @@ HeteroGraph::HeteroGraph(std::shared_ptr<const Schema> schema, std::vector<int> 
             check(el.src[e], ns, "source", et.src);
             check(el.dst[e], nd, "destination", et.dst);
         }
-        Relation& rel = relations_[static_cast<size_t>(r)];
+        Relation& rel = d.relations[static_cast<size_t>(r)];
         rel.src_type = et.src;
         rel.dst_type = et.dst;
         index_relation(rel, el.src, el.dst, ns, nd);
     }
-    into_.resize(num_nodes_.size());
+    d.into.resize(d.num_nodes.size());
     for (int t = 0; t < s.num_node_types(); ++t) {
-        DstIndex& ix = into_[static_cast<size_t>(t)];
+        DstIndex& ix = d.into[static_cast<size_t>(t)];
         const std::vector<int>& rels = s.edge_types_into(t);
-        const int n = num_nodes_[static_cast<size_t>(t)];
+        const int n = d.num_nodes[static_cast<size_t>(t)];
         ix.ptr.assign(static_cast<size_t>(n) + 1, 0);
         for (int j = 0; j < n; ++j) {
             int deg = 0;
-            for (int r : rels) deg += relations_[static_cast<size_t>(r)].in_degree(j);
+            for (int r : rels) deg += d.relations[static_cast<size_t>(r)].in_degree(j);
             ix.ptr[static_cast<size_t>(j) + 1] = ix.ptr[static_cast<size_t>(j)] + deg;
         }
         ix.slot.reserve(static_cast<size_t>(ix.ptr.back()));
         for (int j = 0; j < n; ++j)
             for (size_t k = 0; k < rels.size(); ++k) {
-                const Relation& rel = relations_[static_cast<size_t>(rels[k])];
+                const Relation& rel = d.relations[static_cast<size_t>(rels[k])];
                 for (int e = rel.in_ptr[static_cast<size_t>(j)]; e < rel.in_ptr[static_cast<size_t>(j) + 1]; ++e) {
                     ix.slot.push_back(static_cast<int>(k));
                     ix.eid.push_back(e);
@@ -116,7 +113,7 @@ HeteroGraph::HeteroGraph(std::shared_ptr<const Schema> schema, std::vector<int> 
                 }
             }
     }
-    d.offsets = {std::vector<int>(num_nodes_.size(), 0), num_nodes_};
+    d.offsets = {std::vector<int>(d.num_nodes.size(), 0), d.num_nodes};
 }
 
 long long HeteroGraph::total_edges() const {
