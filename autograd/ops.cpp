@@ -397,6 +397,55 @@ Var<T> pick_cols(const Var<T>& a, const std::vector<int>& col) {
     return out;
 }
 
+// ---------------------------------------------------------------- head_dot
+template <class T>
+Var<T> head_dot(const Var<T>& x, const Var<T>& w, Eigen::Index heads) {
+    Tape<T>& t = x.tape();
+    if (heads < 1 || x.cols() % heads != 0 || w.rows() != 1 || w.cols() != x.cols())
+        fail("head_dot", shape_str(x.value()) + " and " + shape_str(w.value()) + " with " + std::to_string(heads) +
+                             " heads: need x (N, K*F), w (1, K*F), K >= 1");
+    Var<T> out = t.push("head_dot", [](Tape<T>& t, Node<T>& n) {
+        // one pass over the rows for both: dx(n, kF+f) = g(n, k) w(kF+f), dw(kF+f) += g(n, k) x(n, kF+f)
+        const Mat<T>& X = t.value(n.in[0]);
+        const T* w = t.value(n.in[1]).data();
+        const Eigen::Index K = n.grad.cols(), W = X.cols(), F = W / K, N = X.rows();
+        const bool need_x = t.needs_grad(n.in[0]), need_w = t.needs_grad(n.in[1]);
+        bool fresh = false;
+        T* dx = need_x ? t.grad_slot(n.in[0], fresh).data() : nullptr;
+        T* dw = need_w ? t.grad_of(n.in[1]).data() : nullptr;
+        for (Eigen::Index r = 0; r < N; ++r) {
+            const T* g = n.grad.data() + r * K;
+            const T* xr = X.data() + r * W;
+            for (Eigen::Index k = 0; k < K; ++k) {
+                const T gk = g[k];
+                const Eigen::Index o = k * F;
+                if (need_x) {
+                    T* d = dx + r * W + o;
+                    if (fresh) {
+#pragma omp simd
+                        for (Eigen::Index f = 0; f < F; ++f) d[f] = gk * w[o + f];
+                    } else {
+#pragma omp simd
+                        for (Eigen::Index f = 0; f < F; ++f) d[f] += gk * w[o + f];
+                    }
+                }
+                if (need_w) {
+#pragma omp simd
+                    for (Eigen::Index f = 0; f < F; ++f) dw[o + f] += gk * xr[o + f];
+                }
+            }
+        }
+    }, {x, w});
+    const Mat<T>& X = x.value();
+    const Mat<T>& Wv = w.value();
+    const Eigen::Index F = X.cols() / heads;
+    Mat<T>& y = value_of(out);
+    y.resize(X.rows(), heads);
+    for (Eigen::Index k = 0; k < heads; ++k)  // one matrix-vector product per head
+        y.col(k).noalias() = X.middleCols(k * F, F) * Wv.middleCols(k * F, F).transpose();
+    return out;
+}
+
 // ---------------------------------------------------------------- detach
 template <class T>
 Var<T> detach(const Var<T>& a) {
@@ -417,6 +466,7 @@ Var<T> detach(const Var<T>& a) {
     template Var<T> sub(const Var<T>&, const Var<T>&);                                            \
     template Var<T> mul(const Var<T>&, const Var<T>&);                                            \
     template Var<T> scale(const Var<T>&, T);                                                      \
+    template Var<T> head_dot(const Var<T>&, const Var<T>&, Eigen::Index);                         \
     template Var<T> add_scalar(const Var<T>&, T);                                                 \
     template Var<T> sum(const Var<T>&);                                                           \
     template Var<T> mean(const Var<T>&);                                                          \

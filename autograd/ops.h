@@ -26,6 +26,10 @@ template <class T> Var<T> add(const Var<T>& a, const Var<T>& b);     // (N,F) + 
 template <class T> Var<T> sub(const Var<T>& a, const Var<T>& b);     // (N,F) - b, b broadcasts
 template <class T> Var<T> mul(const Var<T>& a, const Var<T>& b);     // (N,F) .* b, b broadcasts
 template <class T> Var<T> scale(const Var<T>& a, T s);               // s * a
+// Per-head dot products with one weight row (a GAT layer's attention scores):
+// x (N, K*F), w (1, K*F) -> (N, K), out(n, k) = sum_f x(n, kF+f) w(kF+f).
+// One node; its reference in the tests is matmul(mul(x, w), head-sum matrix).
+template <class T> Var<T> head_dot(const Var<T>& x, const Var<T>& w, Eigen::Index heads);
 template <class T> Var<T> add_scalar(const Var<T>& a, T s);          // a + s
 
 // ---- activations (elementwise, shape-preserving) ----

@@ -28,6 +28,8 @@ void index_relation(Relation& r, const std::vector<int>& src, const std::vector<
     r.out_eid.resize(E);
     std::vector<int> ofill(r.out_ptr.begin(), r.out_ptr.end() - 1);
     for (size_t e = 0; e < E; ++e) r.out_eid[static_cast<size_t>(ofill[static_cast<size_t>(r.src[e])]++)] = static_cast<int>(e);
+    r.out_dst.resize(E);
+    for (size_t p = 0; p < E; ++p) r.out_dst[p] = r.dst[static_cast<size_t>(r.out_eid[p])];
 }
 
 }  // namespace

@@ -10,7 +10,9 @@
 // position the edge had in the list it was built from. Built once:
 //   CSR by destination:  in_ptr (N_dst+1): edges into j are [in_ptr[j], in_ptr[j+1])
 //   CSR by source:       out_ptr (N_src+1), out_eid (E_r): edges out of u are
-//                        out_eid[out_ptr[u] .. out_ptr[u+1]) (for backward passes)
+//                        out_eid[out_ptr[u] .. out_ptr[u+1]) (for backward passes);
+//                        out_dst (E_r) holds their destinations in the same order,
+//                        so a source-ordered walk reads one array, not two in a chain
 // Empty relations and nodes without incoming edges are ordinary cases.
 // Construction validates every edge: an id outside its type's node count
 // throws std::invalid_argument naming the relation, the edge and the bound.
@@ -36,6 +38,7 @@ struct Relation {
     std::vector<int> in_ptr;         // (N_dst + 1)
     std::vector<int> out_ptr;        // (N_src + 1)
     std::vector<int> out_eid;        // (E_r)
+    std::vector<int> out_dst;        // (E_r): dst[out_eid[p]]
     int num_edges() const { return static_cast<int>(src.size()); }
     int in_degree(int j) const { return in_ptr[static_cast<size_t>(j) + 1] - in_ptr[static_cast<size_t>(j)]; }
 };

@@ -130,15 +130,18 @@ Var<T> u_add_v(const HeteroGraph& g, int r, const Var<T>& el, const Var<T>& er) 
         if (t.needs_grad(n.in[0])) {  // d el[u] = sum over edges out of u: source-parallel
             T* D = t.grad_of(n.in[0]).data();
             const int N = g_rows(t, n.in[0]);
-hn::parallel_for(N, long(rel.num_edges()) * K, [&](int u) {
-                for (int p = rel.out_ptr[size_t(u)]; p < rel.out_ptr[size_t(u) + 1]; ++p)
+            const int E = rel.num_edges();
+            hn::parallel_for(N, long(E) * K, [&](int u) {
+                for (int p = rel.out_ptr[size_t(u)]; p < rel.out_ptr[size_t(u) + 1]; ++p) {
+                    if (p + kPrefetch < E) __builtin_prefetch(G + Eigen::Index(rel.out_eid[size_t(p + kPrefetch)]) * K);
                     axpy(D + Eigen::Index(u) * K, T(1), G + Eigen::Index(rel.out_eid[size_t(p)]) * K, K);
+                }
             });
         }
         if (t.needs_grad(n.in[1])) {  // d er[j] = sum over edges into j: a contiguous block
             T* D = t.grad_of(n.in[1]).data();
             const int N = g_rows(t, n.in[1]);
-hn::parallel_for(N, long(rel.num_edges()) * K, [&](int j) {
+            hn::parallel_for(N, long(rel.num_edges()) * K, [&](int j) {
                 for (int e = rel.in_ptr[size_t(j)]; e < rel.in_ptr[size_t(j) + 1]; ++e)
                     axpy(D + Eigen::Index(j) * K, T(1), G + Eigen::Index(e) * K, K);
             });
@@ -154,7 +157,7 @@ hn::parallel_for(N, long(rel.num_edges()) * K, [&](int j) {
     n.value.resize(rel.num_edges(), K);
     T* S = n.value.data();
     const int E = rel.num_edges();
-hn::parallel_for(E, long(E) * K, [&](int e) {
+    hn::parallel_for(E, long(E) * K, [&](int e) {
         const T* l = L + Eigen::Index(rel.src[size_t(e)]) * K;
         const T* rr = R + Eigen::Index(rel.dst[size_t(e)]) * K;
         for (Eigen::Index k = 0; k < K; ++k) S[Eigen::Index(e) * K + k] = l[k] + rr[k];
@@ -178,7 +181,7 @@ Var<T> edge_softmax(const HeteroGraph& g, int r, const Var<T>& scores) {
         const T* G = n.grad.data();
         const Eigen::Index K = n.value.cols();
         const int N = static_cast<int>(rel.in_ptr.size()) - 1;
-hn::parallel_for(N, long(rel.num_edges()) * K, [&](int j) {
+        hn::parallel_for(N, long(rel.num_edges()) * K, [&](int j) {
             const int lo = rel.in_ptr[size_t(j)], hi = rel.in_ptr[size_t(j) + 1];
             for (Eigen::Index k = 0; k < K; ++k) {
                 T dotk = 0;
@@ -203,7 +206,7 @@ hn::parallel_for(N, long(rel.num_edges()) * K, [&](int j) {
     const int N = static_cast<int>(rel.in_ptr.size()) - 1;
     const long work = long(Sm.size());
     // pass 1: subtract each destination's max (per head), so exp never overflows
-hn::parallel_for(N, work, [&](int j) {
+    hn::parallel_for(N, work, [&](int j) {
         const int lo = rel.in_ptr[size_t(j)], hi = rel.in_ptr[size_t(j) + 1];
         for (Eigen::Index k = 0; k < K; ++k) {
             T m = -std::numeric_limits<T>::infinity();
@@ -214,7 +217,7 @@ hn::parallel_for(N, work, [&](int j) {
     // pass 2: one vectorised exp over the whole (E, K) block
     n.value.array() = n.value.array().exp();
     // pass 3: normalise per destination and head
-hn::parallel_for(N, work, [&](int j) {
+    hn::parallel_for(N, work, [&](int j) {
         const int lo = rel.in_ptr[size_t(j)], hi = rel.in_ptr[size_t(j) + 1];
         for (Eigen::Index k = 0; k < K; ++k) {
             T sum = 0;
@@ -263,35 +266,37 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
         for (size_t i = 0; i < R; ++i) {
             const Relation& rel = g.relation(n.aux[i]);
             const int xid = n.idx[i], aid = n.idx[R + i];
-            const Mat<T>& Xv = t.value(xid);
-            const Mat<T>& Av = t.value(aid);
             const Eigen::Index W = K * F;
             const T* G = n.grad.data();
+            const int E = rel.num_edges();
             if (t.needs_grad(xid)) {  // dX[u] = sum over edges out of u of a[e,k] * g[dst e]: source-parallel
                 bool fresh;
-                Mat<T>& d = t.grad_slot(xid, fresh);
-                const int N = static_cast<int>(d.rows());
-                T* D = d.data();
-                const T* A = Av.data();
-hn::parallel_for_dynamic(N, long(rel.num_edges()) * W, [&](int u) {
+                T* D = t.grad_slot(xid, fresh).data();
+                const T* A = t.value(aid).data();
+                const int* out_eid = rel.out_eid.data();
+                const int* out_dst = rel.out_dst.data();
+                hn::parallel_for_dynamic(g_rows(t, xid), long(E) * W, [&](int u) {
                     T* row = D + Eigen::Index(u) * W;
                     if (fresh) std::fill(row, row + W, T(0));
-                    for (int p = rel.out_ptr[size_t(u)]; p < rel.out_ptr[size_t(u) + 1]; ++p) {
-                        const int e = rel.out_eid[size_t(p)];
-                        add_message(row, A + Eigen::Index(e) * K, G + Eigen::Index(rel.dst[size_t(e)]) * W, K, F);
+                    const int hi = rel.out_ptr[size_t(u) + 1];
+                    for (int p = rel.out_ptr[size_t(u)]; p < hi; ++p) {
+                        if (p + kPrefetch < E) {
+                            prefetch_row(G + Eigen::Index(out_dst[p + kPrefetch]) * W, W);
+                            __builtin_prefetch(A + Eigen::Index(out_eid[p + kPrefetch]) * K);
+                        }
+                        add_message(row, A + Eigen::Index(out_eid[p]) * K, G + Eigen::Index(out_dst[p]) * W, K, F);
                     }
                 });
             }
-            if (t.needs_grad(aid)) {  // da[e,k] = <X[src e], g[dst e]> per head: edge-parallel
+            if (t.needs_grad(aid)) {  // da[e,k] = <X[src e], g[dst e]> per head: edge-parallel, g[j] reused
                 bool fresh;
-                Mat<T>& d = t.grad_slot(aid, fresh);
-                const int E = rel.num_edges();
-                T* D = d.data();
-                const T* X = Xv.data();
-hn::parallel_for(E, long(E) * W, [&](int e) {
-                    const T* xu = X + Eigen::Index(rel.src[size_t(e)]) * W;
-                    const T* gj = G + Eigen::Index(rel.dst[size_t(e)]) * W;
-                    head_dots(D + Eigen::Index(e) * K, xu, gj, K, F, fresh);
+                T* D = t.grad_slot(aid, fresh).data();
+                const T* X = t.value(xid).data();
+                const int* src = rel.src.data();
+                hn::parallel_for(E, long(E) * W, [&](int e) {
+                    if (e + kPrefetch < E) prefetch_row(X + Eigen::Index(src[e + kPrefetch]) * W, W);
+                    head_dots(D + Eigen::Index(e) * K, X + Eigen::Index(src[e]) * W,
+                              G + Eigen::Index(rel.dst[size_t(e)]) * W, K, F, fresh);
                 });
             }
         }
@@ -328,7 +333,7 @@ hn::parallel_for(E, long(E) * W, [&](int e) {
         // every relation into the type: one merged list per destination, whatever R is
         const DstIndex& ix = g.into(dst_type);
         const int n_entries = ix.ptr.back();
-hn::parallel_for_dynamic(N, E_total * width, [&](int j) {
+        hn::parallel_for_dynamic(N, E_total * width, [&](int j) {
             T* y = Y + Eigen::Index(j) * width;
             for (int p = ix.ptr[size_t(j)]; p < ix.ptr[size_t(j) + 1]; ++p) {
                 // source rows are random reads: ask for the one kPrefetch entries ahead now, so
@@ -340,7 +345,7 @@ hn::parallel_for_dynamic(N, E_total * width, [&](int j) {
             }
         });
     } else {
-hn::parallel_for_dynamic(N, E_total * width, [&](int j) {
+        hn::parallel_for_dynamic(N, E_total * width, [&](int j) {
             T* y = Y + Eigen::Index(j) * width;
             for (const View& v : views) {
                 const int hi = v.in_ptr[j + 1], last = v.in_ptr[N];
@@ -383,7 +388,7 @@ Var<T> copy_u(const char* op, Reduce how, const HeteroGraph& g, int r, const Var
             bool fresh;
             Mat<T>& d = t.grad_slot(n.in[0], fresh);
             const int N = static_cast<int>(d.rows());
-hn::parallel_for_dynamic(N, long(rel.num_edges()) * d.cols(), [&](int u) {
+            hn::parallel_for_dynamic(N, long(rel.num_edges()) * d.cols(), [&](int u) {
                 auto row = d.row(u);
                 if (fresh) row.setZero();
                 for (int p = rel.out_ptr[size_t(u)]; p < rel.out_ptr[size_t(u) + 1]; ++p) {
@@ -405,7 +410,7 @@ hn::parallel_for_dynamic(N, long(rel.num_edges()) * d.cols(), [&](int u) {
     const Eigen::Index F = Xv.cols();
     n.value.setZero(N, F);
     if (how == Reduce::max) n.idx.assign(size_t(N) * size_t(F), -1);
-hn::parallel_for_dynamic(N, long(rel.num_edges()) * F, [&](int j) {
+    hn::parallel_for_dynamic(N, long(rel.num_edges()) * F, [&](int j) {
         auto y = n.value.row(j);
         const int lo = rel.in_ptr[size_t(j)], hi = rel.in_ptr[size_t(j) + 1];
         if (how == Reduce::max) {

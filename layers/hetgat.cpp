@@ -20,18 +20,6 @@ Var<T> activate(Activation a, const Var<T>& x) {
     return x;
 }
 
-namespace {
-
-// (K*F, K) 0/1 matrix summing each head's F columns: X (N, K*F) * S -> (N, K).
-template <class T>
-Mat<T> head_sum_matrix(Eigen::Index K, Eigen::Index F) {
-    Mat<T> S = Mat<T>::Zero(K * F, K);
-    for (Eigen::Index k = 0; k < K; ++k) S.block(k * F, k, F, 1).setOnes();
-    return S;
-}
-
-}  // namespace
-
 template <class T>
 HetGATLayer<T>::HetGATLayer(ParamStore<T>& store, const std::string& name, const graph::Schema& schema,
                             const HetGATConfig& cfg, Rng& rng)
@@ -88,15 +76,14 @@ std::vector<Var<T>> HetGATLayer<T>::forward(Tape<T>& tape, const graph::HeteroGr
         Var<T> self = self_[size_t(t)].forward(tape, h[size_t(t)]);  // (N_t, K*F)
         Var<T> z = self;
         if (!into_[size_t(t)].empty()) {
-            Var<T> S = tape.constant(head_sum_matrix<T>(K, F));     // (K*F, K)
             std::vector<int> rels;
             std::vector<Var<T>> msgs, alphas;
             for (const Rel& rel : into_[size_t(t)]) {
                 if (g.num_edges(rel.r) == 0) continue;  // contributes nothing: skip its transform too
                 const int s = g.schema().edge_type(rel.r).src;
                 Var<T> Wh = rel.W.forward(tape, h[size_t(s)]);                               // (N_s, K*F)
-                Var<T> el = matmul(mul(Wh, tape.param(*rel.a_src)), S);                      // (N_s, K)
-                Var<T> er = matmul(mul(self, tape.param(*rel.a_dst)), S);                    // (N_t, K)
+                Var<T> el = head_dot(Wh, tape.param(*rel.a_src), K);                         // (N_s, K)
+                Var<T> er = head_dot(self, tape.param(*rel.a_dst), K);                       // (N_t, K)
                 Var<T> score = leaky_relu(graph::u_add_v(g, rel.r, el, er), slope);         // (E_r, K)
                 rels.push_back(rel.r);
                 msgs.push_back(Wh);

@@ -113,6 +113,11 @@ TEST_CASE("graph: edges sorted by destination, stable, with both CSR indexes", "
     REQUIRE(r.in_degree(2) == 0);
     REQUIRE(r.out_ptr == std::vector<int>{0, 2, 3, 4});
     REQUIRE(r.out_eid == std::vector<int>{0, 1, 2, 3});
+    REQUIRE(r.out_dst == std::vector<int>{0, 1, 1, 3});
+    // a relation whose source order differs from its destination order
+    HeteroGraph g2(s, {3, 4, 1}, {EdgeList{0, {1, 0, 1}, {0, 2, 3}}});
+    REQUIRE(g2.relation(0).out_eid == std::vector<int>{1, 0, 2});
+    REQUIRE(g2.relation(0).out_dst == std::vector<int>{2, 0, 3});
     REQUIRE(g.num_edges(3) == 0);  // not given: empty
     REQUIRE(g.relation(3).in_ptr == std::vector<int>(5, 0));
     REQUIRE(g.total_edges() == 4);

@@ -67,6 +67,30 @@ TEST_CASE("gradcheck: affine, and it equals its composed reference add(matmul(x,
                         "affine: (5x3) * (3x4) + (5x3): need x (N,K), W (K,M), b (1,M)");
 }
 
+TEST_CASE("gradcheck: head_dot, and it equals its composed reference matmul(mul(x, w), head-sum matrix)", "[ops][grad]") {
+    const Eigen::Index K = 3, F = 2;
+    auto x = rand_param("x", 4, K * F, 1), w = rand_param("w", 1, K * F, 2);
+    REQUIRE_GRADCHECK([&](Tape<double>& t) { return head_dot(t.param(x), t.param(w), K); }, &x, &w);
+    Matd S = Matd::Zero(K * F, K);  // sums each head's F columns
+    for (Eigen::Index k = 0; k < K; ++k) S.block(k * F, k, F, 1).setOnes();
+    Tape<double> t;
+    Matd R = Matd::Random(4, K);
+    for (auto* p : {&x, &w}) p->grad.setZero();
+    auto fused = head_dot(t.param(x), t.param(w), K);
+    t.backward(fused, R);
+    const Matd y_fused = fused.value();
+    std::vector<Matd> g_fused = {x.grad, w.grad};
+    for (auto* p : {&x, &w}) p->grad.setZero();
+    t.clear();
+    auto ref = matmul(mul(t.param(x), t.param(w)), t.constant(S));
+    t.backward(ref, R);
+    REQUIRE(y_fused.isApprox(ref.value()));
+    REQUIRE(g_fused[0].isApprox(x.grad));
+    REQUIRE(g_fused[1].isApprox(w.grad));
+    REQUIRE_THROWS_WITH(head_dot(t.param(x), t.param(w), 4),
+                        "head_dot: (4x6) and (1x6) with 4 heads: need x (N, K*F), w (1, K*F), K >= 1");
+}
+
 TEST_CASE("sparse_affine equals affine on a mostly-zero input, and passes gradcheck", "[ops][grad]") {
     auto x = rand_param("x", 6, 9, 31), W = rand_param("W", 9, 4, 32), b = rand_param("b", 1, 4, 33);
     for (Eigen::Index i = 0; i < x.value.size(); ++i)
@@ -316,6 +340,7 @@ TEST_CASE("NaN propagates through every elementwise and row op", "[ops][nan]") {
         {"log_softmax_rows", [](const Var<float>& x) { return log_softmax_rows(x); }},
         {"sum_rows", [](const Var<float>& x) { return sum_rows(x); }},
         {"mean_rows", [](const Var<float>& x) { return mean_rows(x); }},
+        {"head_dot", [](const Var<float>& x) { return head_dot(x, x.tape().constant(Matf::Ones(1, 4)), 2); }},
     };
     for (const float where : {-1.0f, 1.0f}) {  // the NaN among negatives or among positives
         Matf m = Matf::Constant(3, 4, where * 0.5f);
@@ -332,7 +357,8 @@ TEST_CASE("NaN propagates through every elementwise and row op", "[ops][nan]") {
             INFO(name);
             Tape<float> t;
             Var<float> y = op(t.constant(m));
-            REQUIRE(std::isnan(y.value()(1, 0)));
+            REQUIRE(y.value().row(1).hasNaN());
+            if (where > 0) REQUIRE_FALSE(y.value().row(0).hasNaN());
         }
         Tape<float> t;
         REQUIRE(std::isnan(sum(t.constant(m)).value()(0, 0)));
