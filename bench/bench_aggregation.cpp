@@ -8,6 +8,11 @@
 // per edge (K = 1). out[j] = sum_r sum_{e in r into j} a_r[e] X[src e].
 // Minimum bytes moved: per edge 4d (the source row) + 8 (its index and
 // weight), plus 4d per destination row written.
+// The reference for graphs in DRAM is random_gather: the same number of
+// random source rows of the same width read from a table of the same size
+// (huge pages, 12 rows prefetched ahead, as the kernel does) and summed ten at
+// a time into sequential output rows: the bandwidth a random row stream gets
+// from this machine, which bounds any gather kernel (STREAM reads sequentially).
 // Every case is first checked against the reference: the composed
 // graph::reference version where it fits in memory, else 256 sampled
 // destination rows summed straight from the edge lists.
@@ -19,27 +24,46 @@
 #include <omp.h>
 
 #include <cmath>
+#include <map>
 #include <stdexcept>
 
 namespace hn::bench {
 namespace {
 
-double stream_triad_gbs(int threads) {
+// GB/s of summing E = 10 N random rows of X (N, d) into N output rows, ten
+// each: bytes = E (4d + 4) + 4 N d (rows and indices read, outputs written).
+double random_gather_gbs(int N, int d, int threads, const TimingOptions& timing) {
     set_threads(threads);
-    const long n = 1L << 25;  // 3 x 128 MiB: far beyond any cache
-    std::vector<float> a(static_cast<size_t>(n)), b(static_cast<size_t>(n), 1.0f), c(static_cast<size_t>(n), 2.0f);
-#pragma omp parallel for schedule(static)
-    for (long i = 0; i < n; ++i) a[size_t(i)] = 0.0f;  // first touch by the thread that will use it
-    const float s = 3.0f;
-    TimingOptions opt;
-    opt.min_runs = 5;
-    opt.min_seconds = 0.2;
+    const long E = 10L * N;
+    Matf X(N, d), out(N, d);
+    advise_huge_pages(X);
+    Rng rng(5);
+    for (Eigen::Index i = 0; i < X.size(); ++i) X.data()[i] = float(rng.uniform(-1, 1));
+    std::vector<int> idx(static_cast<size_t>(E));
+    for (int& v : idx) v = int(rng.below(uint64_t(N)));
+    const int ahead = 12;
     Timing t = time_runs([&] {
 #pragma omp parallel for schedule(static)
-        for (long i = 0; i < n; ++i) a[size_t(i)] = b[size_t(i)] + s * c[size_t(i)];
-    }, opt);
-    if (a[size_t(n / 2)] != 7.0f) throw std::runtime_error("stream triad: wrong result");
-    return 3.0 * 4.0 * double(n) / t.median_s / 1e9;
+        for (int j = 0; j < N; ++j) {
+            float* y = out.data() + Eigen::Index(j) * d;
+            for (int f = 0; f < d; ++f) y[f] = 0;
+            for (long e = 10L * j; e < 10L * j + 10; ++e) {
+                if (e + ahead < E) {
+                    const char* p = reinterpret_cast<const char*>(X.data() + Eigen::Index(idx[size_t(e + ahead)]) * d);
+                    for (int b = 0; b < d * 4; b += 64) __builtin_prefetch(p + b);
+                }
+                const float* x = X.data() + Eigen::Index(idx[size_t(e)]) * d;
+#pragma omp simd
+                for (int f = 0; f < d; ++f) y[f] += x[f];
+            }
+        }
+    }, timing);
+    // a check that the loop ran: row 0 is the sum of its ten rows
+    Eigen::RowVectorXf r0 = Eigen::RowVectorXf::Zero(d);
+    for (int e = 0; e < 10; ++e) r0 += X.row(idx[size_t(e)]);
+    if ((r0 - out.row(0)).cwiseAbs().maxCoeff() > 1e-4f * (1.0f + r0.cwiseAbs().maxCoeff()))
+        throw std::runtime_error("random gather: wrong sum");
+    return (double(E) * (4.0 * d + 4.0) + 4.0 * double(N) * d) / t.median_s / 1e9;
 }
 
 struct Case {
@@ -135,6 +159,7 @@ void run_aggregation_suite(Report& report, const BenchOptions& opt) {
         report.add({"aggregation", "stream_triad", {{"threads", std::to_string(opt.threads[i])}},
                     {{"GB_per_s", stream[i]}}});
     }
+    std::map<std::pair<int, int>, double> gather;  // (d, threads) -> random-gather GB/s at N = 1M
     for (int N : sizes)
         for (int R : relcounts)
             for (int d : dims) {
@@ -142,6 +167,7 @@ void run_aggregation_suite(Report& report, const BenchOptions& opt) {
                                          std::to_string(d);
                 if (!opt.selected(name)) continue;
                 Case c = make_case(N, R, d, uint64_t(N) * 31 + uint64_t(R));
+                const bool dram = N >= 1000000;  // beyond the caches: the random-gather reference applies
                 const double E = double(c.g.total_edges());
                 const double bytes = E * (4.0 * d + 8.0) + double(N) * 4.0 * d;
                 for (size_t ti = 0; ti < opt.threads.size(); ++ti) {
@@ -153,14 +179,26 @@ void run_aggregation_suite(Report& report, const BenchOptions& opt) {
                         fused(tape, c);
                     }, opt.timing);
                     const double gbs = bytes / t.median_s / 1e9;
-                    report.add({"aggregation", name,
-                                {{"N", std::to_string(N)}, {"R", std::to_string(R)}, {"d", std::to_string(d)},
-                                 {"threads", std::to_string(opt.threads[ti])}},
-                                {{"median_ms", t.median_s * 1e3},
-                                 {"cold_ms", t.cold_s * 1e3},
-                                 {"Medges_per_s", E / t.median_s / 1e6},
-                                 {"GB_per_s", gbs},
-                                 {"of_stream", gbs / stream[ti]}}});
+                    Row row{"aggregation", name,
+                            {{"N", std::to_string(N)}, {"R", std::to_string(R)}, {"d", std::to_string(d)},
+                             {"threads", std::to_string(opt.threads[ti])}},
+                            {{"median_ms", t.median_s * 1e3},
+                             {"cold_ms", t.cold_s * 1e3},
+                             {"Medges_per_s", E / t.median_s / 1e6},
+                             {"GB_per_s", gbs},
+                             {"of_stream", gbs / stream[ti]}}};
+                    if (dram) {
+                        auto key = std::pair{d, opt.threads[ti]};
+                        if (!gather.count(key)) {
+                            gather[key] = random_gather_gbs(N, d, opt.threads[ti], opt.timing);
+                            report.add({"aggregation", "random_gather_N" + std::to_string(N) + "_d" + std::to_string(d),
+                                        {{"N", std::to_string(N)}, {"d", std::to_string(d)},
+                                         {"threads", std::to_string(opt.threads[ti])}},
+                                        {{"GB_per_s", gather[key]}, {"of_stream", gather[key] / stream[ti]}}});
+                        }
+                        row.values.push_back({"of_random_gather", gbs / gather[key]});
+                    }
+                    report.add(std::move(row));
                 }
             }
     // the RL case: 500 batched team graphs, everything that flows into the predators

@@ -20,6 +20,7 @@
 #include "layers/hetgat.h"
 
 #include <functional>
+#include <map>
 
 #include <stdexcept>
 
@@ -121,6 +122,43 @@ void dump(const LayerCase& c, const std::string& dir) {
     io::write_file_atomic(dir + "/" + c.name + ".json", top.str() + "\n");
 }
 
+// What an ideal implementation of one layer step (forward + backward) must do,
+// the roofline's two inputs:
+//   GEMM FLOPs: every Linear (the self transform per type, W_r per relation),
+//     forward, dX and dW: 3 x 2 N d (K F) each;
+//   compulsory bytes: each tensor the step must produce or consume, touched
+//     once (4 bytes an element, 4 an index): the inputs h (read; dh written),
+//     per type self and output z (written, read back; dz read), per relation
+//     W_r h (written, read by the aggregation, its gradient written), the edge
+//     indices (src, dst: read in forward and backward) and the attention
+//     weights (written, read back). Random row gathers are counted as if every
+//     source row came from cache, which favours the ideal.
+struct Ideal {
+    double gflop = 0, mbytes = 0;
+    double ms(double gemm_gflops, double stream_gbs) const { return gflop / gemm_gflops * 1e3 + mbytes / stream_gbs; }
+};
+
+Ideal ideal_step(const LayerCase& c) {
+    const graph::Schema& s = c.g.schema();
+    const double d = c.d_in, K = c.heads, KF = double(c.heads) * c.head_dim;
+    double flop = 0, elems = 0;
+    for (int t = 0; t < s.num_node_types(); ++t) {
+        const double N = c.g.num_nodes(t);
+        flop += 3 * 2 * N * d * KF;
+        elems += 2 * N * d;   // h read, dh written
+        elems += 5 * N * KF;  // self written and read, z written, dz read, dself written
+    }
+    for (int r = 0; r < s.num_edge_types(); ++r) {
+        const double E = c.g.num_edges(r), Ns = c.g.num_nodes(s.edge_type(r).src);
+        if (E == 0) continue;
+        flop += 3 * 2 * Ns * d * KF;
+        elems += 3 * Ns * KF;  // W_r h written, read, its gradient written
+        elems += 4 * E;        // src and dst, forward and backward
+        elems += 2 * E * K;    // attention written, read back
+    }
+    return {flop * 1e-9, elems * 4.0 * 1e-6};
+}
+
 // Runs a few profiled steps, adds one layer_profile row per op, and returns the
 // share of the time spent in graph (message-passing) ops.
 double graph_share(Report& report, const std::string& name, int threads, Tape<float>& tape,
@@ -184,8 +222,19 @@ void run_layer_suite(Report& report, const BenchOptions& opt) {
     std::vector<LayerCase> cases;
     cases.push_back(three_types(opt.quick ? 2000 : 20000, 3));
     cases.push_back(pcp_teams(500));
+    std::map<int, std::pair<double, double>> peaks;  // threads -> (GEMM GFLOP/s, STREAM GB/s)
+    for (const LayerCase& c : cases)
+        if (opt.selected(c.name)) {
+            for (int threads : opt.threads) {
+                peaks[threads] = {gemm_peak_gflops(threads, opt.quick ? 128 : 512), stream_triad_gbs(threads)};
+                report.add({"layer_peaks", "machine", {{"threads", std::to_string(threads)}},
+                            {{"gemm_gflops", peaks[threads].first}, {"stream_GB_per_s", peaks[threads].second}}});
+            }
+            break;
+        }
     for (LayerCase& c : cases) {
         if (!opt.selected(c.name)) continue;
+        const Ideal ideal = ideal_step(c);
         if (!opt.dump_dir.empty()) dump(c, opt.dump_dir);
         LayerRun<float> run(c, 11);
         {  // oracle: the float forward agrees with the same layer in double
@@ -229,6 +278,13 @@ void run_layer_suite(Report& report, const BenchOptions& opt) {
             Timing fwd = time_runs([&] { run.forward(c.g); }, opt.timing);
             Timing step = time_runs([&] { run.step(c.g); }, opt.timing);
             const double share = graph_share(report, c.name, threads, run.tape, [&] { run.step(c.g); });
+            const double ideal_ms = ideal.ms(peaks[threads].first, peaks[threads].second);
+            report.add({"layer_roofline", c.name, {{"threads", std::to_string(threads)}},
+                        {{"ideal_gflop", ideal.gflop},
+                         {"ideal_MB", ideal.mbytes},
+                         {"ideal_ms", ideal_ms},
+                         {"fwd_bwd_ms", step.median_s * 1e3},
+                         {"of_roofline", ideal_ms / (step.median_s * 1e3)}}});
             report.add({"layer", c.name,
                         {{"edges", std::to_string(c.g.total_edges())}, {"threads", std::to_string(threads)}},
                         {{"fwd_ms", fwd.median_s * 1e3},

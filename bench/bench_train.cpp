@@ -73,16 +73,6 @@ double gemm_flops_per_env_step(const rl::TrainConfig& cfg, int steps) {
     return (fwd + bwd) / (double(cfg.batch) * steps);
 }
 
-// GFLOP/s of an Eigen float GEMM (n x n) * (n x n) at the current thread count.
-double gemm_peak_gflops(int n) {
-    Matf a = Matf::Random(n, n), b = Matf::Random(n, n), c(n, n);
-    TimingOptions t;
-    t.min_runs = 5;
-    t.min_seconds = 0.2;
-    const Timing tm = time_runs([&] { c.noalias() = a * b; }, t);
-    return 2.0 * double(n) * n * n / tm.median_s * 1e-9;
-}
-
 double median(std::vector<double> v) {
     std::sort(v.begin(), v.end());
     return v.empty() ? 0.0 : v[v.size() / 2];
@@ -94,7 +84,7 @@ void run_train_suite(Report& report, const BenchOptions& opt) {
     std::map<int, double> peak;
     for (int threads : opt.threads) {
         set_threads(threads);
-        peak[threads] = gemm_peak_gflops(opt.quick ? 128 : 512);
+        peak[threads] = gemm_peak_gflops(threads, opt.quick ? 128 : 512);
         report.add({"train_profile", "gemm_peak", {{"threads", std::to_string(threads)}},
                     {{"gflops", peak[threads]}}});
     }

@@ -2,13 +2,14 @@
 #include "io/file.h"
 #include "io/json.h"
 
-#include <Eigen/Core>
+#include <Eigen/Dense>
 #include <omp.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <stdexcept>
+#include <vector>
 
 namespace hn::bench {
 
@@ -110,6 +111,36 @@ void Report::write_json(const std::string& path, const std::map<std::string, std
 void set_threads(int n) {
     omp_set_num_threads(n);
     Eigen::setNbThreads(n);
+}
+
+double stream_triad_gbs(int threads) {
+    set_threads(threads);
+    const long n = 1L << 25;  // 3 x 128 MiB: far beyond any cache
+    std::vector<float> a(static_cast<size_t>(n)), b(static_cast<size_t>(n), 1.0f), c(static_cast<size_t>(n), 2.0f);
+#pragma omp parallel for schedule(static)
+    for (long i = 0; i < n; ++i) a[size_t(i)] = 0.0f;  // first touch by the thread that will use it
+    const float s = 3.0f;
+    TimingOptions opt;
+    opt.min_runs = 5;
+    opt.min_seconds = 0.2;
+    Timing t = time_runs([&] {
+#pragma omp parallel for schedule(static)
+        for (long i = 0; i < n; ++i) a[size_t(i)] = b[size_t(i)] + s * c[size_t(i)];
+    }, opt);
+    if (a[size_t(n / 2)] != 7.0f) throw std::runtime_error("stream triad: wrong result");
+    return 3.0 * 4.0 * double(n) / t.median_s / 1e9;
+}
+
+double gemm_peak_gflops(int threads, int n) {
+    set_threads(threads);
+    Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> a(n, n), b(n, n), c(n, n);
+    a.setRandom();
+    b.setRandom();
+    TimingOptions t;
+    t.min_runs = 5;
+    t.min_seconds = 0.2;
+    const Timing tm = time_runs([&] { c.noalias() = a * b; }, t);
+    return 2.0 * double(n) * n * n / tm.median_s * 1e-9;
 }
 
 }  // namespace hn::bench

@@ -52,4 +52,10 @@ private:
 // Sets OpenMP's and Eigen's thread count.
 void set_threads(int n);
 
+// The machine's peaks, measured at `threads` threads, for the roofline columns:
+// STREAM triad (a = b + s c over 3 x 128 MiB) in GB/s, and an Eigen float GEMM
+// (n x n) * (n x n) in GFLOP/s.
+double stream_triad_gbs(int threads);
+double gemm_peak_gflops(int threads, int n = 512);
+
 }  // namespace hn::bench

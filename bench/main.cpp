@@ -1,6 +1,7 @@
 // hetnet-bench: the benchmark suites. `hetnet-bench --help` lists them.
 #include "bench/suites.h"
 
+#include <algorithm>
 #include <CLI/CLI.hpp>
 
 #include <malloc.h>
@@ -61,9 +62,14 @@ int main(int argc, char** argv) {
         Report report;
         for (const Suite* s : chosen) {
             std::fprintf(stderr, "running suite %s ...\n", s->name);
+            const size_t before = report.rows().size();
             s->run(report, opt);
-            report.print_table(s->name);
-            report.print_table(std::string(s->name) + "_profile");
+            std::vector<std::string> tables{s->name};  // the suite's tables: NAME, then the others (NAME_profile, ...)
+            for (size_t i = before; i < report.rows().size(); ++i) {
+                const std::string& t = report.rows()[i].suite;
+                if (std::find(tables.begin(), tables.end(), t) == tables.end()) tables.push_back(t);
+            }
+            for (const std::string& t : tables) report.print_table(t);
         }
         if (!json_path.empty()) {
             std::string threads;

@@ -308,7 +308,7 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
     n.n0 = K;
     const int N = g.num_nodes(dst_type);
     const Eigen::Index F = width / K;
-    n.value.setZero(N, width);
+    n.value.resize(N, width);  // each row is zeroed by the thread that sums into it: no separate pass
     std::vector<const Mat<T>*> Xs, As;
     long E_total = 0;
     for (size_t i = 0; i < rels.size(); ++i) {
@@ -329,12 +329,13 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
         views.push_back({rel.in_ptr.data(), rel.src.data(), Xs[i]->data(), As[i]->data()});
     }
     T* Y = n.value.data();
-    if (rels == g.schema().edge_types_into(dst_type)) {
+    if (rels.size() > 1 && rels == g.schema().edge_types_into(dst_type)) {
         // every relation into the type: one merged list per destination, whatever R is
         const DstIndex& ix = g.into(dst_type);
         const int n_entries = ix.ptr.back();
         hn::parallel_for_dynamic(N, E_total * width, [&](int j) {
             T* y = Y + Eigen::Index(j) * width;
+            std::fill(y, y + width, T(0));
             for (int p = ix.ptr[size_t(j)]; p < ix.ptr[size_t(j) + 1]; ++p) {
                 // source rows are random reads: ask for the one kPrefetch entries ahead now, so
                 // several DRAM requests are in flight instead of one
@@ -347,6 +348,7 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
     } else {
         hn::parallel_for_dynamic(N, E_total * width, [&](int j) {
             T* y = Y + Eigen::Index(j) * width;
+            std::fill(y, y + width, T(0));
             for (const View& v : views) {
                 const int hi = v.in_ptr[j + 1], last = v.in_ptr[N];
                 for (int e = v.in_ptr[j]; e < hi; ++e) {
