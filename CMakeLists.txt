@@ -39,8 +39,18 @@ file(READ env/eval_sets/published_pp_5x5.csv HETNET_PUBLISHED_PP)
 configure_file(env/published_starts.cpp.in published_starts.cpp @ONLY)
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS
   env/eval_sets/published_pcp_5x5.csv env/eval_sets/published_pp_5x5.csv)
+if(HETNET_NATIVE)
+  # -march=native for this build's own libraries, programs and tests only: the installed
+  # package's interface carries no CPU flags, so a consumer compiles for its own target.
+  add_compile_options(-march=native)
+endif()
 set(HETNET_HEADER_DIRS autograd graph layers rl env io)
-add_library(hetnetcore
+# Two libraries, the second on top of the first:
+#   HetNet::graph  the generic framework: autograd, the heterogeneous graph store and its
+#                  message passing, generic layers (HetGAT), file formats (safetensors, JSON, SVG)
+#   HetNet::marl   the multi-agent part: environments, team graphs, the HetNet / CommNet /
+#                  IC3Net policies, MAHAC training and evaluation
+add_library(hetnetgraph
   autograd/tape.cpp
   autograd/ops.cpp
   autograd/ops_activation.cpp
@@ -48,44 +58,57 @@ add_library(hetnetcore
   autograd/optim.cpp
   graph/schema.cpp
   graph/hetero_graph.cpp
-  graph/team_graph.cpp
   graph/message_passing.cpp
   graph/reference.cpp
   layers/hetgat.cpp
-  layers/hetnet.cpp
-  layers/commnet.cpp
-  env/grid_world.cpp
-  env/vec_env.cpp
-  env/policies.cpp
-  env/eval_set.cpp
-  env/render.cpp
   io/json.cpp
   io/file.cpp
   io/metadata.cpp
   io/safetensors.cpp
   io/svg.cpp
+)
+add_library(hetnetmarl
+  env/grid_world.cpp
+  env/vec_env.cpp
+  env/policies.cpp
+  env/eval_set.cpp
+  env/render.cpp
+  rl/team_graph.cpp
+  rl/hetnet.cpp
+  rl/commnet.cpp
   rl/evaluate.cpp
   rl/model.cpp
   rl/mahac.cpp
   rl/learned_policy.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/published_starts.cpp
 )
+add_library(HetNet::graph ALIAS hetnetgraph)
+add_library(HetNet::marl ALIAS hetnetmarl)
+foreach(lib hetnetgraph hetnetmarl)
+  target_include_directories(${lib} PUBLIC
+    $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
+    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/hetnet>)
+  target_compile_options(${lib} PRIVATE ${HETNET_WARNINGS})
+  set_target_properties(${lib} PROPERTIES POSITION_INDEPENDENT_CODE ON)
+endforeach()
+target_link_libraries(hetnetgraph PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX
+                                  PRIVATE $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
+target_link_libraries(hetnetmarl PUBLIC hetnetgraph PRIVATE $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
+set_target_properties(hetnetgraph PROPERTIES OUTPUT_NAME hetnet_graph EXPORT_NAME graph)
+set_target_properties(hetnetmarl PROPERTIES OUTPUT_NAME hetnet_marl EXPORT_NAME marl)
+# HetNet::core: both, for projects written against the single library of 0.1.
+add_library(hetnetcore INTERFACE)
+target_link_libraries(hetnetcore INTERFACE hetnetmarl)
+set_target_properties(hetnetcore PROPERTIES EXPORT_NAME core)
 add_library(HetNet::core ALIAS hetnetcore)
-target_include_directories(hetnetcore PUBLIC
-  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
-  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/hetnet>)
-target_link_libraries(hetnetcore PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX
-                                 PRIVATE $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
-target_compile_options(hetnetcore PRIVATE ${HETNET_WARNINGS})
-if(HETNET_NATIVE)
-  # PUBLIC: Eigen's vector alignment must agree between the library and its users.
-  target_compile_options(hetnetcore PUBLIC -march=native)
-endif()
-set_target_properties(hetnetcore PROPERTIES OUTPUT_NAME hetnet POSITION_INDEPENDENT_CODE ON)
+# Eigen's alignment is part of the interface (a dynamic matrix's data is assumed aligned to
+# EIGEN_MAX_ALIGN_BYTES, fixed-size members to EIGEN_MAX_STATIC_ALIGN_BYTES): fixed at 64 for
+# the libraries and every user, whatever CPU flags each side compiles with.
+target_compile_definitions(hetnetgraph PUBLIC EIGEN_MAX_ALIGN_BYTES=64 EIGEN_MAX_STATIC_ALIGN_BYTES=64)
 
 # ---------------------------------------------------------------- programs
 add_executable(hetnet cli/main.cpp cli/train.cpp cli/reproduce.cpp cli/config_file.cpp)
-target_link_libraries(hetnet PRIVATE hetnetcore CLI11::CLI11)
+target_link_libraries(hetnet PRIVATE hetnetmarl CLI11::CLI11)
 target_compile_options(hetnet PRIVATE ${HETNET_WARNINGS})
 target_compile_definitions(hetnet PRIVATE HETNET_VERSION="${PROJECT_VERSION}"
   HETNET_BUILD_TYPE="${CMAKE_BUILD_TYPE}" HETNET_NATIVE_STR="$<IF:$<BOOL:${HETNET_NATIVE}>,on,off>")
@@ -100,7 +123,7 @@ if(HETNET_BENCH)
     bench/bench_layer.cpp
     bench/bench_train.cpp
   )
-  target_link_libraries(hetnet-bench PRIVATE hetnetcore CLI11::CLI11)
+  target_link_libraries(hetnet-bench PRIVATE hetnetmarl CLI11::CLI11)
   target_compile_options(hetnet-bench PRIVATE ${HETNET_WARNINGS})
   if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
     # the same GCC 12 false positive ("__m512 __Y = __Y" in avx512fintrin.h) in its -Wuninitialized form
@@ -110,7 +133,7 @@ endif()
 
 # ---------------------------------------------------------------- examples (templates for users)
 add_executable(example-node-classification examples/node_classification.cpp)
-target_link_libraries(example-node-classification PRIVATE hetnetcore)
+target_link_libraries(example-node-classification PRIVATE hetnetgraph)
 target_compile_options(example-node-classification PRIVATE ${HETNET_WARNINGS})
 
 # ---------------------------------------------------------------- tests
@@ -121,7 +144,7 @@ endif()
 
 # ---------------------------------------------------------------- install + package config
 include(CMakePackageConfigHelpers)
-install(TARGETS hetnetcore EXPORT HetNetTargets
+install(TARGETS hetnetgraph hetnetmarl hetnetcore EXPORT HetNetTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(TARGETS hetnet RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
@@ -130,7 +153,6 @@ foreach(dir ${HETNET_HEADER_DIRS})
           FILES_MATCHING PATTERN "*.h")
 endforeach()
 install(EXPORT HetNetTargets NAMESPACE HetNet:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/HetNet)
-set_target_properties(hetnetcore PROPERTIES EXPORT_NAME core)
 configure_package_config_file(cmake/HetNetConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/HetNetConfig.cmake
                               INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/HetNet)
 write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/HetNetConfigVersion.cmake

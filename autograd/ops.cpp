@@ -100,8 +100,9 @@ Var<T> affine(const Var<T>& x, const Var<T>& W, const Var<T>& b) {
         if (t.needs_grad(n.in[2])) t.accumulate(n.in[2], n.grad.colwise().sum());
     }, {x, W, b});
     Mat<T>& y = value_of(out);
-    y.noalias() = x.value() * W.value();
-    y.rowwise() += b.value().row(0);
+    y.resize(x.rows(), W.cols());
+    y.rowwise() = b.value().row(0);    // the bias first: the product then accumulates onto it,
+    y.noalias() += x.value() * W.value();  // with no zeroing pass and no second pass for the bias
     return out;
 }
 

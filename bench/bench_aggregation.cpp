@@ -16,10 +16,10 @@
 // Every case is first checked against the reference: the composed
 // graph::reference version where it fits in memory, else 256 sampled
 // destination rows summed straight from the edge lists.
+#include "autograd/random.h"
 #include "bench/suites.h"
 #include "graph/reference.h"
-#include "graph/team_graph.h"
-#include "autograd/random.h"
+#include "rl/team_graph.h"
 
 #include <omp.h>
 
@@ -206,9 +206,9 @@ void run_aggregation_suite(Report& report, const BenchOptions& opt) {
         const int B = 500, d = 64;
         const std::string name = "team_B500_agents" + std::to_string(nP + nA) + "_d64";
         if (!opt.selected(name)) continue;
-        graph::TeamLayout L{{"P", "A"}, {nP, nA}, false, false};
-        auto schema = graph::team_schema(L);
-        graph::HeteroGraph g = graph::team_graphs(schema, L, B);
+        rl::TeamLayout L{{"P", "A"}, {nP, nA}, false, false};
+        auto schema = rl::team_schema(L);
+        graph::HeteroGraph g = rl::team_graphs(schema, L, B);
         Rng rng(9);
         auto rnd = [&](Eigen::Index r, Eigen::Index c) {
             Matf m(r, c);

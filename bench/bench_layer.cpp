@@ -13,11 +13,12 @@
 #include "autograd/ops.h"
 #include "bench/suites.h"
 #include "graph/message_passing.h"
-#include "graph/team_graph.h"
 #include "io/file.h"
 #include "io/json.h"
-#include "layers/commnet.h"
 #include "layers/hetgat.h"
+#include "rl/commnet.h"
+#include "rl/hetnet.h"
+#include "rl/team_graph.h"
 
 #include <functional>
 #include <map>
@@ -57,8 +58,8 @@ LayerCase three_types(int n, uint64_t seed) {
 }
 
 LayerCase pcp_teams(int B) {
-    graph::TeamLayout L{{"P", "A"}, {2, 1}, true, false};
-    return {"hetgat_pcp_B" + std::to_string(B), graph::team_graphs(graph::team_schema(L), L, B)};
+    rl::TeamLayout L{{"P", "A"}, {2, 1}, true, false};
+    return {"hetgat_pcp_B" + std::to_string(B), rl::team_graphs(rl::team_schema(L), L, B)};
 }
 
 template <class T>
@@ -189,8 +190,8 @@ template <class Policy>
 void policy_step(Policy& pol, ParamStore<float>& params, Tape<float>& tape, const env::VecEnv& venv) {
     tape.clear();
     params.zero_grad();
-    layers::PolicyMemory mem = pol.initial_memory(tape, venv.batch());
-    layers::PolicyOutput out = pol.forward(tape, venv, mem);
+    rl::PolicyMemory mem = pol.initial_memory(tape, venv.batch());
+    rl::PolicyOutput out = pol.forward(tape, venv, mem);
     std::vector<Var<float>> terms;
     for (auto& v : out.log_probs) terms.push_back(sum(v));
     for (auto& v : out.values) terms.push_back(sum(v));
@@ -202,7 +203,7 @@ void run_policy_case(Report& report, const BenchOptions& opt, const std::string&
                      ParamStore<float>& params, const env::VecEnv& venv) {
     Tape<float> tape;
     {  // sanity before timing: every class's action distribution is a distribution
-        layers::PolicyMemory mem = pol.initial_memory(tape, venv.batch());
+        rl::PolicyMemory mem = pol.initial_memory(tape, venv.batch());
         for (auto& lp : pol.forward(tape, venv, mem).log_probs)
             if (lp.rows() > 0 && !lp.value().array().exp().rowwise().sum().isApprox(Eigen::ArrayXf::Ones(lp.rows()), 1e-4f))
                 throw std::runtime_error("layer bench: " + name + " produced rows that are not distributions");
@@ -300,7 +301,7 @@ void run_layer_suite(Report& report, const BenchOptions& opt) {
     if (opt.selected("hetnet_policy_pcp_B500")) {
         ParamStore<float> params;
         Rng rng(1);
-        layers::HetNetPolicy pol(params, venv.config(), layers::HetNetConfig{}, rng);
+        rl::HetNetPolicy pol(params, venv.config(), rl::HetNetConfig{}, rng);
         run_policy_case(report, opt, "hetnet_policy_pcp_B500", pol, params, venv);
     }
     for (bool gated : {false, true}) {
@@ -308,9 +309,9 @@ void run_layer_suite(Report& report, const BenchOptions& opt) {
         if (!opt.selected(name)) continue;
         ParamStore<float> params;
         Rng rng(1);
-        layers::CommNetConfig cfg;
+        rl::CommNetConfig cfg;
         cfg.gated = gated;
-        layers::CommNetPolicy pol(params, venv.config(), cfg, rng);
+        rl::CommNetPolicy pol(params, venv.config(), cfg, rng);
         run_policy_case(report, opt, name, pol, params, venv);
     }
 }

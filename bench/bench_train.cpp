@@ -32,15 +32,15 @@ namespace {
 struct ModelCase {
     const char* name;
     rl::ModelKind kind;
-    layers::CriticKind critic;
+    rl::CriticKind critic;
 };
 
 const ModelCase kModels[] = {
-    {"hetnet_centralized", rl::ModelKind::hetnet, layers::CriticKind::centralized},
-    {"hetnet_per_class", rl::ModelKind::hetnet, layers::CriticKind::per_class},
-    {"hetnet_per_agent", rl::ModelKind::hetnet, layers::CriticKind::per_agent},
-    {"commnet", rl::ModelKind::commnet, layers::CriticKind::per_class},
-    {"ic3net", rl::ModelKind::ic3net, layers::CriticKind::per_class},
+    {"hetnet_centralized", rl::ModelKind::hetnet, rl::CriticKind::centralized},
+    {"hetnet_per_class", rl::ModelKind::hetnet, rl::CriticKind::per_class},
+    {"hetnet_per_agent", rl::ModelKind::hetnet, rl::CriticKind::per_agent},
+    {"commnet", rl::ModelKind::commnet, rl::CriticKind::per_class},
+    {"ic3net", rl::ModelKind::ic3net, rl::CriticKind::per_class},
 };
 
 // Dense GEMM FLOPs of one rollout of `steps` steps (forward, and the backward
@@ -49,7 +49,7 @@ double gemm_flops_per_env_step(const rl::TrainConfig& cfg, int steps) {
     rl::Model model(cfg.env, cfg.model, cfg.seed);
     env::VecEnv venv(cfg.env, cfg.batch, 1, true);
     Tape<float> tape;
-    layers::PolicyMemory mem = model.initial_memory(tape, cfg.batch);
+    rl::PolicyMemory mem = model.initial_memory(tape, cfg.batch);
     std::vector<int> stay(size_t(cfg.batch * cfg.env.n_agents()), env::STAY);
     for (int t = 0; t < steps; ++t) {
         model.forward(tape, venv, mem);
@@ -101,7 +101,7 @@ void run_train_suite(Report& report, const BenchOptions& opt) {
     }
     for (const Variant& v : variants)
         for (const ModelCase& m : kModels) {
-            if (v.pretrain_epochs > 0 && m.critic != layers::CriticKind::per_class) continue;
+            if (v.pretrain_epochs > 0 && m.critic != rl::CriticKind::per_class) continue;
             if (v.pretrain_epochs > 0 && m.kind != rl::ModelKind::hetnet) continue;
             const std::string name = std::string("pcp_v") + std::to_string(v.vision) + "_" + m.name + "_" +
                                      rl::to_string(v.rollout) + (v.pretrain_epochs > 0 ? "_trained" : "_fresh");

@@ -287,9 +287,9 @@ int main(int argc, char** argv) {
     tr_env.bind(train_cmd);
     static const std::map<std::string, rl::ModelKind> models = {
         {"hetnet", rl::ModelKind::hetnet}, {"commnet", rl::ModelKind::commnet}, {"ic3net", rl::ModelKind::ic3net}};
-    static const std::map<std::string, layers::CriticKind> critics = {{"centralized", layers::CriticKind::centralized},
-                                                                      {"per-class", layers::CriticKind::per_class},
-                                                                      {"per-agent", layers::CriticKind::per_agent}};
+    static const std::map<std::string, rl::CriticKind> critics = {{"centralized", rl::CriticKind::centralized},
+                                                                      {"per-class", rl::CriticKind::per_class},
+                                                                      {"per-agent", rl::CriticKind::per_agent}};
     rl::TrainConfig& tc = tr.cfg;
     cli::add_enum(train_cmd, "--model", tc.model.kind, models, "hetnet, commnet or ic3net");
     cli::add_enum(train_cmd, "--critic", tc.model.hetnet.critic, critics, "HetNet's critic: centralized, per-class or per-agent");

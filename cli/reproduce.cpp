@@ -37,18 +37,18 @@ namespace {
 struct Method {
     std::string key, name;
     rl::ModelKind kind;
-    layers::CriticKind critic;
+    rl::CriticKind critic;
     bool comm;
 };
 
 const std::vector<Method> kMethods = {
-    {"commnet", "CommNet", rl::ModelKind::commnet, layers::CriticKind::per_class, true},
-    {"ic3net", "IC3Net", rl::ModelKind::ic3net, layers::CriticKind::per_class, true},
-    {"hetnet-centralized", "HetNet, centralized critic", rl::ModelKind::hetnet, layers::CriticKind::centralized, true},
-    {"hetnet-per-class", "HetNet, per-class critic", rl::ModelKind::hetnet, layers::CriticKind::per_class, true},
-    {"hetnet-per-agent", "HetNet, per-agent critic", rl::ModelKind::hetnet, layers::CriticKind::per_agent, true},
+    {"commnet", "CommNet", rl::ModelKind::commnet, rl::CriticKind::per_class, true},
+    {"ic3net", "IC3Net", rl::ModelKind::ic3net, rl::CriticKind::per_class, true},
+    {"hetnet-centralized", "HetNet, centralized critic", rl::ModelKind::hetnet, rl::CriticKind::centralized, true},
+    {"hetnet-per-class", "HetNet, per-class critic", rl::ModelKind::hetnet, rl::CriticKind::per_class, true},
+    {"hetnet-per-agent", "HetNet, per-agent critic", rl::ModelKind::hetnet, rl::CriticKind::per_agent, true},
     {"hetnet-no-comm", "HetNet without communication (ablation, per-class critic)", rl::ModelKind::hetnet,
-     layers::CriticKind::per_class, false},
+     rl::CriticKind::per_class, false},
 };
 
 const std::vector<std::string> kSets = {"ours", "published"};

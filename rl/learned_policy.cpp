@@ -6,7 +6,7 @@ namespace hn::rl {
 
 void LearnedPolicy::begin_episodes(const env::VecEnv& env) {
     tape_.clear();
-    layers::PolicyMemory m = model_.initial_memory(tape_, env.batch());
+    rl::PolicyMemory m = model_.initial_memory(tape_, env.batch());
     memory_values(m, h_, c_);
     gates_ = m.gates;
 }
@@ -15,8 +15,8 @@ void LearnedPolicy::act(env::VecEnv& env, std::vector<int>& actions) {
     const env::EnvConfig& ec = env.config();
     const int B = env.batch(), n = ec.n_agents();
     tape_.clear();
-    layers::PolicyMemory mem = carry_memory(tape_, h_, c_, gates_);
-    layers::PolicyOutput out = model_.forward(tape_, env, mem);
+    rl::PolicyMemory mem = carry_memory(tape_, h_, c_, gates_);
+    rl::PolicyOutput out = model_.forward(tape_, env, mem);
     actions.assign(size_t(B * n), int(env::STAY));
     for (int c = 0; c < ec.n_classes(); ++c) {
         const Matf& lp = out.log_probs[size_t(c)].value();

@@ -314,7 +314,7 @@ void rollout(Shard& sh, const TrainConfig& cfg, PhaseTimes& tm) {
     sh.st = UpdateStats{};
     sh.steps_sum = sh.success_sum = sh.reward_sum = 0;
     model.params().zero_grad();
-    layers::PolicyMemory mem = model.initial_memory(sh.tape, B);
+    rl::PolicyMemory mem = model.initial_memory(sh.tape, B);
     std::vector<int> actions(static_cast<size_t>(B * n));
     std::vector<unsigned char> first_over(size_t(B), 0);
     for (int t = 0; segments ? t < cfg.segment : !venv.all_over(); ++t) {
@@ -325,7 +325,7 @@ void rollout(Shard& sh, const TrainConfig& cfg, PhaseTimes& tm) {
         for (int b = 0; b < B; ++b)
             for (int i = 0; i < n; ++i) s.acting.push_back(!venv.over(b) && !venv.world(b).done[size_t(i)]);
         auto t0 = Clock::now();
-        layers::PolicyOutput out = model.forward(sh.tape, venv, mem);
+        rl::PolicyOutput out = model.forward(sh.tape, venv, mem);
         for (int c = 0; c < C; ++c) {
             s.entropy.push_back(
                 scale(sum_rows(mul(exp(out.log_probs[size_t(c)]), out.log_probs[size_t(c)])), -1.0f));
@@ -386,7 +386,7 @@ void rollout(Shard& sh, const TrainConfig& cfg, PhaseTimes& tm) {
     sh.bootstrap.clear();
     auto t0 = Clock::now();
     if (segments) {
-        layers::PolicyOutput last = model.forward(sh.tape, venv, mem);
+        rl::PolicyOutput last = model.forward(sh.tape, venv, mem);
         for (const auto& v : last.values) sh.bootstrap.push_back(v.value());
     } else {
         for (const auto& v : sh.steps[0].values) sh.bootstrap.push_back(Matf::Zero(v.rows(), 1));

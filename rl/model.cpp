@@ -18,7 +18,7 @@ const char* to_string(ModelKind k) {
 
 std::map<std::string, std::string> ModelConfig::to_metadata() const {
     return {{"model", to_string(kind)},
-            {"critic", layers::to_string(hetnet.critic)},
+            {"critic", rl::to_string(hetnet.critic)},
             {"encoder_hidden", std::to_string(hetnet.encoder_hidden)},
             {"layers", std::to_string(hetnet.layers)},
             {"heads", std::to_string(hetnet.heads)},
@@ -43,9 +43,9 @@ ModelConfig ModelConfig::from_metadata(const std::map<std::string, std::string>&
     else if (kind == "ic3net") c.kind = ModelKind::ic3net;
     else throw std::runtime_error("checkpoint: unknown model '" + kind + "' (known: hetnet, commnet, ic3net)");
     const std::string critic = get("critic");
-    if (critic == "centralized") c.hetnet.critic = layers::CriticKind::centralized;
-    else if (critic == "per-class") c.hetnet.critic = layers::CriticKind::per_class;
-    else if (critic == "per-agent") c.hetnet.critic = layers::CriticKind::per_agent;
+    if (critic == "centralized") c.hetnet.critic = rl::CriticKind::centralized;
+    else if (critic == "per-class") c.hetnet.critic = rl::CriticKind::per_class;
+    else if (critic == "per-agent") c.hetnet.critic = rl::CriticKind::per_agent;
     else throw std::runtime_error("checkpoint: unknown critic '" + critic + "'");
     c.hetnet.encoder_hidden = int(io::meta_int(m, "encoder_hidden", 1, 4096));
     c.hetnet.layers = int(io::meta_int(m, "layers", 2, 3));
@@ -63,29 +63,29 @@ ModelConfig ModelConfig::from_metadata(const std::map<std::string, std::string>&
 Model::Model(const env::EnvConfig& env, const ModelConfig& cfg, uint64_t seed) : env_(env), cfg_(cfg) {
     Rng rng(seed);
     if (cfg.kind == ModelKind::hetnet) {
-        hetnet_ = std::make_unique<layers::HetNetPolicy>(params_, env, cfg.hetnet, rng);
+        hetnet_ = std::make_unique<rl::HetNetPolicy>(params_, env, cfg.hetnet, rng);
     } else {
         cfg_.commnet.gated = cfg.kind == ModelKind::ic3net;
-        commnet_ = std::make_unique<layers::CommNetPolicy>(params_, env, cfg_.commnet, rng);
+        commnet_ = std::make_unique<rl::CommNetPolicy>(params_, env, cfg_.commnet, rng);
     }
 }
 
 std::string Model::name() const {
     if (cfg_.kind == ModelKind::hetnet)
-        return std::string("hetnet (") + layers::to_string(cfg_.hetnet.critic) + " critic" +
+        return std::string("hetnet (") + rl::to_string(cfg_.hetnet.critic) + " critic" +
                (cfg_.hetnet.comm ? ")" : ", no communication)");
     return to_string(cfg_.kind);
 }
 
-layers::PolicyMemory Model::initial_memory(Tape<float>& tape, int batch) {
+rl::PolicyMemory Model::initial_memory(Tape<float>& tape, int batch) {
     return hetnet_ ? hetnet_->initial_memory(tape, batch) : commnet_->initial_memory(tape, batch);
 }
 
-layers::PolicyOutput Model::forward(Tape<float>& tape, const env::VecEnv& env, layers::PolicyMemory& memory) {
+rl::PolicyOutput Model::forward(Tape<float>& tape, const env::VecEnv& env, rl::PolicyMemory& memory) {
     return hetnet_ ? hetnet_->forward(tape, env, memory) : commnet_->forward(tape, env, memory);
 }
 
-void Model::restart(Tape<float>& tape, layers::PolicyMemory& memory, const std::vector<unsigned char>& restarted) const {
+void Model::restart(Tape<float>& tape, rl::PolicyMemory& memory, const std::vector<unsigned char>& restarted) const {
     const int B = int(restarted.size()), C = env_.n_classes();
     // rows of the state matrices: HetNet one per class (team-major), CommNet / IC3Net one over
     // all agents, class-major; the gates follow CommNet's rows
@@ -124,28 +124,28 @@ ValueTarget Model::value_target() const {
         case ModelKind::hetnet: break;
     }
     switch (cfg_.hetnet.critic) {
-        case layers::CriticKind::centralized: return ValueTarget::team_mean;
-        case layers::CriticKind::per_class: return ValueTarget::class_mean;
-        case layers::CriticKind::per_agent: return ValueTarget::own;
+        case rl::CriticKind::centralized: return ValueTarget::team_mean;
+        case rl::CriticKind::per_class: return ValueTarget::class_mean;
+        case rl::CriticKind::per_agent: return ValueTarget::own;
     }
     return ValueTarget::own;
 }
 
 std::pair<int, int> Model::value_of(int b, int cls, int j) const {
-    if (hetnet_ && cfg_.hetnet.critic == layers::CriticKind::centralized) return {0, b};
-    if (hetnet_ && cfg_.hetnet.critic == layers::CriticKind::per_class) return {cls, b};
+    if (hetnet_ && cfg_.hetnet.critic == rl::CriticKind::centralized) return {0, b};
+    if (hetnet_ && cfg_.hetnet.critic == rl::CriticKind::per_class) return {cls, b};
     return {cls, b * env_.count(cls) + j};  // one value per agent
 }
 
-layers::PolicyMemory carry_memory(Tape<float>& tape, const std::vector<Matf>& h, const std::vector<Matf>& c,
+rl::PolicyMemory carry_memory(Tape<float>& tape, const std::vector<Matf>& h, const std::vector<Matf>& c,
                                   const std::vector<float>& gates) {
-    layers::PolicyMemory m;
+    rl::PolicyMemory m;
     for (size_t i = 0; i < h.size(); ++i) m.lstm.push_back({tape.constant(h[i]), tape.constant(c[i])});
     m.gates = gates;
     return m;
 }
 
-void memory_values(const layers::PolicyMemory& m, std::vector<Matf>& h, std::vector<Matf>& c) {
+void memory_values(const rl::PolicyMemory& m, std::vector<Matf>& h, std::vector<Matf>& c) {
     h.clear();
     c.clear();
     for (const auto& s : m.lstm) {

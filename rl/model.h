@@ -4,8 +4,8 @@
 // agent and the return each value regresses to).
 #pragma once
 
-#include "layers/commnet.h"
-#include "layers/hetnet.h"
+#include "rl/commnet.h"
+#include "rl/hetnet.h"
 
 #include <map>
 #include <memory>
@@ -18,8 +18,8 @@ const char* to_string(ModelKind k);
 
 struct ModelConfig {
     ModelKind kind = ModelKind::hetnet;
-    layers::HetNetConfig hetnet;
-    layers::CommNetConfig commnet;
+    rl::HetNetConfig hetnet;
+    rl::CommNetConfig commnet;
     // Every setting as strings (stored in checkpoints) and back.
     std::map<std::string, std::string> to_metadata() const;
     static ModelConfig from_metadata(const std::map<std::string, std::string>& m);
@@ -35,11 +35,11 @@ class Model {
 public:
     Model(const env::EnvConfig& env, const ModelConfig& cfg, uint64_t seed);
 
-    layers::PolicyMemory initial_memory(Tape<float>& tape, int batch);
-    layers::PolicyOutput forward(Tape<float>& tape, const env::VecEnv& env, layers::PolicyMemory& memory);
+    rl::PolicyMemory initial_memory(Tape<float>& tape, int batch);
+    rl::PolicyOutput forward(Tape<float>& tape, const env::VecEnv& env, rl::PolicyMemory& memory);
     // Zeroes the recurrent state (and opens IC3Net's gates) of every team b
     // with restarted[b] != 0: its world began a new episode.
-    void restart(Tape<float>& tape, layers::PolicyMemory& memory, const std::vector<unsigned char>& restarted) const;
+    void restart(Tape<float>& tape, rl::PolicyMemory& memory, const std::vector<unsigned char>& restarted) const;
 
     // For agent j of class c in team b: which entry of PolicyOutput::values
     // and which row of it is its baseline.
@@ -57,14 +57,14 @@ private:
     env::EnvConfig env_;
     ModelConfig cfg_;
     ParamStore<float> params_;
-    std::unique_ptr<layers::HetNetPolicy> hetnet_;
-    std::unique_ptr<layers::CommNetPolicy> commnet_;
+    std::unique_ptr<rl::HetNetPolicy> hetnet_;
+    std::unique_ptr<rl::CommNetPolicy> commnet_;
 };
 
 // Copies memory's values onto `tape` as constants (after tape.clear()):
 // carries the recurrent state across steps without keeping their graph.
-layers::PolicyMemory carry_memory(Tape<float>& tape, const std::vector<Matf>& h, const std::vector<Matf>& c,
+rl::PolicyMemory carry_memory(Tape<float>& tape, const std::vector<Matf>& h, const std::vector<Matf>& c,
                                   const std::vector<float>& gates);
-void memory_values(const layers::PolicyMemory& m, std::vector<Matf>& h, std::vector<Matf>& c);
+void memory_values(const rl::PolicyMemory& m, std::vector<Matf>& h, std::vector<Matf>& c);
 
 }  // namespace hn::rl

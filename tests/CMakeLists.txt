@@ -21,7 +21,7 @@ add_executable(hetnet-tests
   test_fuzz.cpp
   ${PROJECT_SOURCE_DIR}/cli/config_file.cpp  # the config-file reader, fuzzed in-process
 )
-target_link_libraries(hetnet-tests PRIVATE hetnet_catch_main hetnetcore Catch2::Catch2)
+target_link_libraries(hetnet-tests PRIVATE hetnet_catch_main hetnetmarl Catch2::Catch2)
 target_compile_definitions(hetnet-tests PRIVATE HETNET_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_compile_options(hetnet-tests PRIVATE ${HETNET_WARNINGS})
 catch_discover_tests(hetnet-tests)

@@ -1,11 +1,11 @@
 // CommNet and IC3Net baselines.
 #include "autograd/ops.h"
-#include "layers/commnet.h"
+#include "rl/commnet.h"
 
 #include <catch2/catch.hpp>
 
 using namespace hn;
-using namespace hn::layers;
+using namespace hn::rl;
 
 namespace {
 

@@ -1,10 +1,9 @@
-// Graph store, batching, team builders, and the fused message-passing
+// Graph store, batching, and the fused message-passing
 // kernels against their naive references (values and gradients) and against
 // central differences.
 #include "autograd/gradcheck.h"
 #include "autograd/ops.h"
 #include "graph/reference.h"
-#include "graph/team_graph.h"
 
 #include <catch2/catch.hpp>
 
@@ -163,48 +162,6 @@ TEST_CASE("batching shifts node ids per type and message passing on the batch eq
     REQUIRE_THROWS_WITH(batch({&g1, nullptr}), "graph batch: a null graph");
     HeteroGraph other(abc_schema(), {1, 1, 1}, {});
     REQUIRE_THROWS_WITH(batch({&g1, &other}), "graph batch: the graphs have different schemas");
-}
-
-// ---------------------------------------------------------------- team graphs
-TEST_CASE("team graphs: fully connected between distinct agents, one-way into the state node", "[graph][team]") {
-    TeamLayout L{{"P", "A"}, {2, 1}, true, false};
-    auto s = team_schema(L);
-    REQUIRE(s->num_node_types() == 3);
-    REQUIRE(s->edge_type_str(s->edge_type_between(0, 1)) == "(P, p2a, A)");
-    REQUIRE(s->edge_types_into(s->node_type("P")).size() == 2);  // S never sends
-    HeteroGraph g = team_graphs(s, L, 4);
-    REQUIRE(g.num_nodes(0) == 8);
-    REQUIRE(g.num_nodes(1) == 4);
-    REQUIRE(g.num_nodes(2) == 4);
-    REQUIRE(g.num_edges(s->edge_type("P", "p2p", "P")) == 4 * 2);  // 2 ordered pairs per team, no self edges
-    REQUIRE(g.num_edges(s->edge_type("P", "p2a", "A")) == 4 * 2);
-    REQUIRE(g.num_edges(s->edge_type("A", "a2p", "P")) == 4 * 2);
-    REQUIRE(g.num_edges(s->edge_type("A", "a2a", "A")) == 0);      // a single capture agent talks to no other A
-    REQUIRE(g.num_edges(s->edge_type("P", "p2s", "S")) == 4 * 2);
-    const Relation& p2p = g.relation(s->edge_type("P", "p2p", "P"));
-    for (int e = 0; e < p2p.num_edges(); ++e) {
-        REQUIRE(p2p.src[size_t(e)] != p2p.dst[size_t(e)]);
-        REQUIRE(p2p.src[size_t(e)] / 2 == p2p.dst[size_t(e)] / 2);  // same team
-    }
-    // one state node per class: P feeds S 2b, A feeds S 2b+1
-    TeamLayout L2{{"P", "A"}, {2, 1}, true, true};
-    HeteroGraph g2 = team_graphs(team_schema(L2), L2, 3);
-    REQUIRE(g2.num_nodes(2) == 6);
-    REQUIRE(g2.relation(g2.schema().edge_type("A", "a2s", "S")).dst == std::vector<int>{1, 3, 5});
-}
-
-TEST_CASE("team graphs by communication range keep only agents within reach", "[graph][team]") {
-    TeamLayout L{{"P", "A"}, {2, 1}, false, false};
-    auto s = team_schema(L);
-    // team 0: P0 (0,0), P1 (0,1), A0 (4,4); team 1: all within 1
-    std::vector<std::array<int, 2>> pos = {{0, 0}, {0, 1}, {4, 4}, {2, 2}, {2, 3}, {3, 2}};
-    HeteroGraph g = team_graphs(s, L, 2, pos, 1.0);
-    REQUIRE(g.num_edges(s->edge_type("P", "p2p", "P")) == 4);  // both teams' P pairs are adjacent
-    const Relation& p2a = g.relation(s->edge_type("P", "p2a", "A"));
-    REQUIRE(p2a.num_edges() == 1);  // team 1: P0 (2,2) -> A (3,2) only; (2,3)-(3,2) is sqrt(2) away
-    REQUIRE(p2a.src[0] == 2);
-    REQUIRE(p2a.dst[0] == 1);
-    REQUIRE_THROWS_WITH(team_graphs(s, L, 2, {}, 1.0), "team graph: need 6 agent positions for range edges, got 0");
 }
 
 // ---------------------------------------------------------------- fused vs reference

@@ -1,7 +1,7 @@
 // HetGAT against a naive per-edge implementation written from the equations.
 #include "autograd/gradcheck.h"
-#include "graph/team_graph.h"
 #include "layers/hetgat.h"
+#include "rl/team_graph.h"
 
 #include <catch2/catch.hpp>
 
@@ -15,12 +15,12 @@ namespace {
 
 // Three agent classes X, Y, Z plus S; random partial connectivity so some nodes have no incoming edges.
 HeteroGraph three_class_graph(uint64_t seed) {
-    TeamLayout L{{"X", "Y", "Z"}, {3, 2, 1}, true, false};
-    auto s = team_schema(L);
+    rl::TeamLayout L{{"X", "Y", "Z"}, {3, 2, 1}, true, false};
+    auto s = rl::team_schema(L);
     std::vector<std::array<int, 2>> pos;
     Rng rng(seed);
     for (int i = 0; i < 2 * 6; ++i) pos.push_back({int(rng.below(4)), int(rng.below(4))});
-    return team_graphs(s, L, 2, pos, 1.0);
+    return rl::team_graphs(s, L, 2, pos, 1.0);
 }
 
 Matd row_block(const Matd& m, Eigen::Index r, Eigen::Index c0, Eigen::Index w) { return m.block(r, c0, 1, w); }

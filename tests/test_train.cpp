@@ -117,7 +117,7 @@ TEST_CASE("the training configuration round-trips through checkpoint metadata", 
     TrainConfig c = tiny(ModelKind::commnet);
     c.lr = 1.234e-4;
     c.entropy_coef = 0.0;
-    c.model.hetnet.critic = layers::CriticKind::per_agent;
+    c.model.hetnet.critic = rl::CriticKind::per_agent;
     TrainConfig d = TrainConfig::from_metadata(c.to_metadata());
     REQUIRE(d.to_metadata() == c.to_metadata());
     REQUIRE(d.lr == c.lr);
@@ -281,7 +281,7 @@ TEST_CASE("restart zeroes exactly the recurrent state of the teams that began a 
         Model model(cfg.env, cfg.model, 1);
         env::VecEnv venv(cfg.env, 3, 1);
         Tape<float> tape;
-        layers::PolicyMemory mem = model.initial_memory(tape, 3);
+        rl::PolicyMemory mem = model.initial_memory(tape, 3);
         model.forward(tape, venv, mem);
         model.forward(tape, venv, mem);
         for (float& g : mem.gates) g = 0.0f;

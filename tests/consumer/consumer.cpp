@@ -1,7 +1,10 @@
-// Fits y = 3x with one Linear layer through the installed package.
+// Fits y = 3x with one Linear layer through the installed package, then runs
+// one message-passing op on a two-type graph: HetNet::graph alone.
 #include <autograd/ops.h>
 #include <autograd/nn.h>
 #include <autograd/optim.h>
+#include <graph/hetero_graph.h>
+#include <graph/message_passing.h>
 
 #include <cstdio>
 
@@ -26,5 +29,15 @@ int main() {
         loss = l.value()(0, 0);
     }
     std::printf("final loss %g, weight %g\n", loss, lin.weight().value(0, 0));
-    return loss < 1e-3f ? 0 : 1;
+    // users -> items: item 0 hears users 0 and 1, item 1 hears user 1
+    auto schema = std::make_shared<hn::graph::Schema>();
+    schema->add_node_type("user");
+    schema->add_node_type("item");
+    const int r = schema->add_edge_type("user", "rates", "item");
+    hn::graph::HeteroGraph g(schema, {2, 2}, {hn::graph::EdgeList{r, {0, 1, 1}, {0, 0, 1}}});
+    hn::Matf feats(2, 1);
+    feats << 10, 1;
+    const hn::Matf sums = hn::graph::copy_u_sum(g, r, tape.constant(feats)).value();
+    std::printf("item sums %g %g\n", sums(0, 0), sums(1, 0));
+    return loss < 1e-3f && sums(0, 0) == 11 && sums(1, 0) == 1 ? 0 : 1;
 }

@@ -1,4 +1,4 @@
-// layers/hetnet.h — the HetNet policy and its critics (paper section 5).
+// rl/hetnet.h — the HetNet policy and its critics (paper section 5).
 //
 // Per class c (P, A, ...): encoder Linear -> ReLU -> LSTMCell on the class's
 // observation rows. A simpler equivalent of the published code's two streams
@@ -20,14 +20,15 @@
 #pragma once
 
 #include "env/vec_env.h"
-#include "graph/team_graph.h"
 #include "layers/hetgat.h"
+#include "rl/policy.h"
+#include "rl/team_graph.h"
 
 #include <memory>
 #include <string>
 #include <vector>
 
-namespace hn::layers {
+namespace hn::rl {
 
 enum class CriticKind { centralized, per_class, per_agent };
 const char* to_string(CriticKind c);
@@ -42,20 +43,6 @@ struct HetNetConfig {
     double comm_range = -1;   // < 0: fully connected teams; else edges between agents within this distance
     bool comm = true;         // false: no agent-to-agent edges (the ablation: each agent hears only
                               // itself; S still hears every agent, for the critic)
-};
-
-// Recurrent state, as Vars on the step's tape. HetNet: one LSTMState per
-// class, (B*n_c, H). CommNet / IC3Net: one shared LSTMState over all agents
-// (class-major rows) in lstm[0], and IC3Net's last gate actions in gates.
-struct PolicyMemory {
-    std::vector<LSTMState<float>> lstm;
-    std::vector<float> gates;  // IC3Net: (sum_c B*n_c), 1 = the agent communicates
-};
-
-struct PolicyOutput {
-    std::vector<Var<float>> log_probs;  // per class: (B*n_c, n_actions_c)
-    std::vector<Var<float>> values;     // HetNet: see the critic table above; CommNet: per class (B*n_c, 1)
-    Var<float> gate_log_probs;          // IC3Net only: (sum_c B*n_c, 2), class-major rows
 };
 
 class HetNetPolicy {
@@ -77,11 +64,11 @@ private:
     const graph::HeteroGraph& graph_for(const env::VecEnv& env, bool with_state_node);
     env::EnvConfig env_;
     HetNetConfig cfg_;
-    graph::TeamLayout layout_;
+    rl::TeamLayout layout_;
     std::shared_ptr<graph::Schema> schema_;
     std::vector<Linear<float>> encoder_;   // per class
     std::vector<LSTMCell<float>> lstm_;    // per class
-    std::vector<HetGATLayer<float>> gat_;
+    std::vector<layers::HetGATLayer<float>> gat_;
     std::vector<Linear<float>> critic_;    // 1 (centralized) or one per class
     // The communication graph, rebuilt when the batch changes, or every step with a range
     // (the ops on the tape keep the graphs they ran on alive themselves).
@@ -90,4 +77,4 @@ private:
     Matf state_input_;  // (S nodes, 4)
 };
 
-}  // namespace hn::layers
+}  // namespace hn::rl

@@ -1,4 +1,4 @@
-#include "layers/commnet.h"
+#include "rl/commnet.h"
 
 #include "autograd/ops.h"
 #include "graph/message_passing.h"
@@ -6,7 +6,7 @@
 #include <algorithm>
 #include <stdexcept>
 
-namespace hn::layers {
+namespace hn::rl {
 
 CommNetPolicy::CommNetPolicy(ParamStore<float>& store, const env::EnvConfig& env, const CommNetConfig& cfg, Rng& rng)
     : env_(env), cfg_(cfg) {
@@ -106,4 +106,4 @@ PolicyOutput CommNetPolicy::forward(Tape<float>& tape, const env::VecEnv& env, P
     return out;
 }
 
-}  // namespace hn::layers
+}  // namespace hn::rl

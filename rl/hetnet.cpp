@@ -1,10 +1,10 @@
-#include "layers/hetnet.h"
+#include "rl/hetnet.h"
 
 #include "autograd/ops.h"
 
 #include <stdexcept>
 
-namespace hn::layers {
+namespace hn::rl {
 
 const char* to_string(CriticKind c) {
     switch (c) {
@@ -27,7 +27,7 @@ HetNetPolicy::HetNetPolicy(ParamStore<float>& store, const env::EnvConfig& env, 
     }
     layout_.state_node = true;
     layout_.state_per_class = cfg.critic == CriticKind::per_class;
-    schema_ = graph::team_schema(layout_);
+    schema_ = rl::team_schema(layout_);
     const int S = schema_->node_type("S");
     const int H = cfg.encoder_hidden, KF = cfg.heads * cfg.head_dim;
     for (int c = 0; c < C; ++c) {
@@ -37,14 +37,14 @@ HetNetPolicy::HetNetPolicy(ParamStore<float>& store, const env::EnvConfig& env, 
     }
     for (int l = 0; l < cfg.layers; ++l) {
         const bool last = l + 1 == cfg.layers;
-        HetGATConfig g;
+        layers::HetGATConfig g;
         g.heads = cfg.heads;
         for (int t = 0; t < schema_->num_node_types(); ++t) {
             g.in_dim.push_back(l == 0 ? (t == S ? 4 : H) : KF);
             g.out_dim.push_back(!last ? cfg.head_dim : (t == S ? cfg.state_out : env_.n_actions(t)));
         }
-        g.merge = last ? HeadMerge::mean : HeadMerge::concat;
-        g.activation = last ? Activation::none : Activation::relu;
+        g.merge = last ? layers::HeadMerge::mean : layers::HeadMerge::concat;
+        g.activation = last ? layers::Activation::none : layers::Activation::relu;
         gat_.emplace_back(store, "hetnet.gat" + std::to_string(l), *schema_, g, rng);
     }
     if (cfg.critic == CriticKind::centralized) {
@@ -87,7 +87,7 @@ const graph::HeteroGraph& HetNetPolicy::graph_for(const env::VecEnv& env, bool w
             for (int b = 0; b < B; ++b)
                 for (int i = 0; i < env_.n_agents(); ++i) pos.push_back(env.position(b, i));
         const int S = schema_->node_type("S");
-        graph::HeteroGraph full = graph::team_graphs(schema_, layout_, B, pos, cfg_.comm_range);
+        graph::HeteroGraph full = rl::team_graphs(schema_, layout_, B, pos, cfg_.comm_range);
         // the ablation keeps only the agent -> S edges
         graph_ = cfg_.comm ? std::move(full)
                            : subgraph(schema_, full, [&](const graph::EdgeType& e) { return e.dst != S; });
@@ -121,7 +121,7 @@ PolicyOutput HetNetPolicy::forward(Tape<float>& tape, const env::VecEnv& env, Po
             float(env.time_step(b)) / float(env_.max_steps);
     }
     h[size_t(S)] = tape.constant(desc);
-    for (HetGATLayer<float>& layer : gat_) h = layer.forward(tape, g, h);
+    for (layers::HetGATLayer<float>& layer : gat_) h = layer.forward(tape, g, h);
 
     PolicyOutput out;
     for (int c = 0; c < C; ++c) out.log_probs.push_back(log_softmax_rows(h[size_t(c)]));
@@ -149,4 +149,4 @@ PolicyOutput HetNetPolicy::forward(Tape<float>& tape, const env::VecEnv& env, Po
     return out;
 }
 
-}  // namespace hn::layers
+}  // namespace hn::rl

@@ -1,9 +1,9 @@
-#include "graph/team_graph.h"
+#include "rl/team_graph.h"
 
 #include <cctype>
 #include <stdexcept>
 
-namespace hn::graph {
+namespace hn::rl {
 namespace {
 std::string lower(std::string s) {
     for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
@@ -23,10 +23,10 @@ int TeamLayout::first_agent(int cls) const {
     return n;
 }
 
-std::shared_ptr<Schema> team_schema(const TeamLayout& layout) {
+std::shared_ptr<graph::Schema> team_schema(const TeamLayout& layout) {
     if (layout.classes.empty() || layout.classes.size() != layout.agents_per_class.size())
         throw std::invalid_argument("team graph: need one agent count per class");
-    auto s = std::make_shared<Schema>();
+    auto s = std::make_shared<graph::Schema>();
     for (const std::string& c : layout.classes) s->add_node_type(c);
     for (const std::string& a : layout.classes)
         for (const std::string& b : layout.classes) s->add_edge_type(a, lower(a) + "2" + lower(b), b);
@@ -37,7 +37,7 @@ std::shared_ptr<Schema> team_schema(const TeamLayout& layout) {
     return s;
 }
 
-HeteroGraph team_graphs(const std::shared_ptr<const Schema>& schema, const TeamLayout& layout, int B,
+graph::HeteroGraph team_graphs(const std::shared_ptr<const graph::Schema>& schema, const TeamLayout& layout, int B,
                         const std::vector<std::array<int, 2>>& positions, double comm_range) {
     const int C = static_cast<int>(layout.classes.size());
     const int n = layout.n_agents();
@@ -54,11 +54,11 @@ HeteroGraph team_graphs(const std::shared_ptr<const Schema>& schema, const TeamL
     for (int c = 0; c < C; ++c) num_nodes[static_cast<size_t>(type[static_cast<size_t>(c)])] = B * layout.agents_per_class[static_cast<size_t>(c)];
     if (S >= 0) num_nodes[static_cast<size_t>(S)] = layout.state_per_class ? B * C : B;
 
-    std::vector<EdgeList> edges;
+    std::vector<graph::EdgeList> edges;
     const double r2 = comm_range * comm_range;
     for (int ca = 0; ca < C; ++ca)
         for (int cb = 0; cb < C; ++cb) {
-            EdgeList el;
+            graph::EdgeList el;
             el.edge_type = schema->edge_type_between(type[static_cast<size_t>(ca)], type[static_cast<size_t>(cb)]);
             const int na = layout.agents_per_class[static_cast<size_t>(ca)], nb = layout.agents_per_class[static_cast<size_t>(cb)];
             for (int b = 0; b < B; ++b)
@@ -78,7 +78,7 @@ HeteroGraph team_graphs(const std::shared_ptr<const Schema>& schema, const TeamL
         }
     if (S >= 0)
         for (int c = 0; c < C; ++c) {
-            EdgeList el;
+            graph::EdgeList el;
             el.edge_type = schema->edge_type_between(type[static_cast<size_t>(c)], S);
             const int nc = layout.agents_per_class[static_cast<size_t>(c)];
             for (int b = 0; b < B; ++b)
@@ -88,7 +88,7 @@ HeteroGraph team_graphs(const std::shared_ptr<const Schema>& schema, const TeamL
                 }
             edges.push_back(std::move(el));
         }
-    return HeteroGraph(schema, std::move(num_nodes), std::move(edges));
+    return graph::HeteroGraph(schema, std::move(num_nodes), std::move(edges));
 }
 
-}  // namespace hn::graph
+}  // namespace hn::rl

@@ -1,4 +1,4 @@
-// layers/commnet.h — the CommNet and IC3Net baselines, in the same framework.
+// rl/commnet.h — the CommNet and IC3Net baselines, in the same framework.
 //
 // One network shared by every agent of every class (as the paper ran the
 // baselines on heterogeneous teams), on agents stacked class-major
@@ -15,9 +15,14 @@
 // The message passing is graph::u_mul_e_sum over a one-type team graph.
 #pragma once
 
-#include "layers/hetnet.h"
+#include "autograd/nn.h"
+#include "env/vec_env.h"
+#include "graph/hetero_graph.h"
+#include "rl/policy.h"
 
-namespace hn::layers {
+#include <memory>
+
+namespace hn::rl {
 
 struct CommNetConfig {
     int hidden = 64;
@@ -45,4 +50,4 @@ private:
     int graph_batch_ = -1;
 };
 
-}  // namespace hn::layers
+}  // namespace hn::rl

@@ -1,4 +1,4 @@
-// graph/team_graph.h — communication graphs of agent teams, batched.
+// rl/team_graph.h — communication graphs of agent teams, batched.
 //
 // A team has agent classes c = 0..C-1 (node type = the class name) and,
 // optionally, state summary nodes (node type "S"). Edge types:
@@ -20,7 +20,7 @@
 #include <string>
 #include <vector>
 
-namespace hn::graph {
+namespace hn::rl {
 
 struct TeamLayout {
     std::vector<std::string> classes;   // node type names, e.g. {"P", "A"}
@@ -31,11 +31,11 @@ struct TeamLayout {
     int first_agent(int cls) const;     // team-local index of the class's first agent
 };
 
-std::shared_ptr<Schema> team_schema(const TeamLayout& layout);
+std::shared_ptr<graph::Schema> team_schema(const TeamLayout& layout);
 
 // positions: (B * n_agents) cells, team-major, agents in class order; may be
 // empty when comm_range < 0.
-HeteroGraph team_graphs(const std::shared_ptr<const Schema>& schema, const TeamLayout& layout, int B,
+graph::HeteroGraph team_graphs(const std::shared_ptr<const graph::Schema>& schema, const TeamLayout& layout, int B,
                         const std::vector<std::array<int, 2>>& positions = {}, double comm_range = -1.0);
 
-}  // namespace hn::graph
+}  // namespace hn::rl
