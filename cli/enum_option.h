@@ -4,6 +4,8 @@
 //   --policy: foo not in {oracle,random}
 #pragma once
 
+#include "io/enum_names.h"
+
 #include <CLI/CLI.hpp>
 
 #include <map>
@@ -26,6 +28,14 @@ CLI::Option* add_enum(CLI::App* app, const std::string& flag, E& target, const s
             flag, [&target, names](const std::string& s) { target = names.at(CLI::detail::to_lower(s)); }, help)
         ->check(CLI::IsMember(keys, CLI::ignore_case))
         ->default_str(current);
+}
+
+// The same from the enum's one name table.
+template <class E, size_t N>
+CLI::Option* add_enum(CLI::App* app, const std::string& flag, E& target, const io::EnumNames<E, N>& names,
+                      const std::string& help) {
+    static const std::map<std::string, E> m = names.map();  // one table per enum type: built once
+    return add_enum(app, flag, target, m, help);
 }
 
 }  // namespace hn::cli

@@ -24,16 +24,13 @@ struct EnvOptions {
     void bind(CLI::App* a) {
         app = a;
         static const std::map<std::string, Preset> presets = {{"pp", Preset::pp}, {"pcp", Preset::pcp}};
-        static const std::map<std::string, env::RewardMode> modes = {{"mixed", env::RewardMode::mixed},
-                                                                     {"cooperative", env::RewardMode::cooperative},
-                                                                     {"competitive", env::RewardMode::competitive}};
         add_enum(a, "--env", preset, presets, "environment preset: pp (3 predators) or pcp (2 predators + 1 capture agent)");
         a->add_option("--dim", overrides.dim, "grid side (default 5)");
         a->add_option("--vision", overrides.vision, "predators' vision radius (default 0, the paper's; 2 is the easy variant: a predator sees nearly all of 5x5)");
         a->add_option("--predators", overrides.n_predators, "number of predators (class P)");
         a->add_option("--capture", overrides.n_capture, "number of capture agents (class A)");
         a->add_option("--max-steps", overrides.max_steps, "episode length limit (default 80)");
-        add_enum(a, "--reward", overrides.reward, modes, "reward mode: mixed, cooperative or competitive");
+        add_enum(a, "--reward", overrides.reward, env::kRewardNames, "reward mode: mixed, cooperative or competitive");
         a->add_option("--capture-vision", overrides.capture_vision,
                       "capture agents' vision radius; -1 = blind (default)");
     }

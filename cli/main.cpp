@@ -166,21 +166,17 @@ const CLI::Validator kPositive(
 
 // The training recipe's options, shared by train and reproduce.
 void bind_recipe(CLI::App* app, rl::TrainConfig& cfg) {
-    static const std::map<std::string, rl::OptimizerKind> optims = {{"adam", rl::OptimizerKind::adam},
-                                                                    {"rmsprop", rl::OptimizerKind::rmsprop}};
     app->add_option("--epochs", cfg.epochs, "epochs (each --updates updates)")->capture_default_str()->check(CLI::Range(1, 1000000));
     app->add_option("--updates", cfg.updates_per_epoch, "updates per epoch")->capture_default_str()->check(CLI::Range(1, 100000));
     app->add_option("--batch", cfg.batch, "worlds per update, played together")->capture_default_str()->check(CLI::Range(1, 100000));
-    static const std::map<std::string, rl::RolloutKind> rollouts = {{"segments", rl::RolloutKind::segments},
-                                                                    {"episodes", rl::RolloutKind::episodes}};
-    cli::add_enum(app, "--rollout", cfg.rollout, rollouts,
+    cli::add_enum(app, "--rollout", cfg.rollout, rl::kRolloutNames,
                   "segments (--segment steps per world, finished worlds restart at once) or episodes (one whole "
                   "episode per world; the batch waits for its longest)");
     app->add_option("--segment", cfg.segment, "steps per world per update (segments rollouts; 0 = the episode limit, which makes every update hold each world's whole first episode)")->capture_default_str()->check(CLI::Range(0, 100000));
     app->add_flag("--entropy-decay,!--no-entropy-decay", cfg.entropy_decay,
                   "decay the entropy weight linearly to 0 over the run (default), or keep it constant");
     app->add_flag("--lr-decay,!--no-lr-decay", cfg.lr_decay, "decay the learning rate linearly to 0 over the run (default), or keep it constant");
-    cli::add_enum(app, "--optimizer", cfg.optimizer, optims, "adam or rmsprop (alpha 0.97, eps 1e-6)");
+    cli::add_enum(app, "--optimizer", cfg.optimizer, rl::kOptimizerNames, "adam or rmsprop (alpha 0.97, eps 1e-6)");
     app->add_option("--lr", cfg.lr, "learning rate")->capture_default_str()->check(kPositive);
     app->add_option("--gamma", cfg.gamma, "discount")->capture_default_str()->check(CLI::Range(0.0, 1.0));
     app->add_option("--lambda", cfg.gae_lambda, "GAE lambda (1 = Monte-Carlo returns; CommNet and IC3Net default to 1, their published loss)")
@@ -285,14 +281,9 @@ int main(int argc, char** argv) {
     train_cmd->add_option("--config", config_file,
                           "read options from this file: 'name = value' lines with the long names; the command line wins");
     tr_env.bind(train_cmd);
-    static const std::map<std::string, rl::ModelKind> models = {
-        {"hetnet", rl::ModelKind::hetnet}, {"commnet", rl::ModelKind::commnet}, {"ic3net", rl::ModelKind::ic3net}};
-    static const std::map<std::string, rl::CriticKind> critics = {{"centralized", rl::CriticKind::centralized},
-                                                                      {"per-class", rl::CriticKind::per_class},
-                                                                      {"per-agent", rl::CriticKind::per_agent}};
     rl::TrainConfig& tc = tr.cfg;
-    cli::add_enum(train_cmd, "--model", tc.model.kind, models, "hetnet, commnet or ic3net");
-    cli::add_enum(train_cmd, "--critic", tc.model.hetnet.critic, critics, "HetNet's critic: centralized, per-class or per-agent");
+    cli::add_enum(train_cmd, "--model", tc.model.kind, rl::kModelNames, "hetnet, commnet or ic3net");
+    cli::add_enum(train_cmd, "--critic", tc.model.hetnet.critic, rl::kCriticNames, "HetNet's critic: centralized, per-class or per-agent");
     train_cmd->add_option("--seed", tc.seed, "seed of everything random in the run")->capture_default_str();
     train_cmd->add_option("--out", tr.out, "run directory (must not exist or be empty)");
     train_cmd->add_option("--resume", tr.resume, "continue the run in this directory from its last checkpoint")

@@ -6,15 +6,6 @@
 
 namespace hn::env {
 
-const char* to_string(RewardMode m) {
-    switch (m) {
-        case RewardMode::mixed: return "mixed";
-        case RewardMode::cooperative: return "cooperative";
-        case RewardMode::competitive: return "competitive";
-    }
-    return "?";
-}
-
 namespace {
 void require(bool ok, const std::string& field, int value, const std::string& allowed) {
     if (!ok)

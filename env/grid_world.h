@@ -29,6 +29,8 @@
 // predators' view through a shared grid, is not reproduced).
 #pragma once
 
+#include "io/enum_names.h"
+
 #include "autograd/random.h"
 
 #include <array>
@@ -38,7 +40,10 @@
 namespace hn::env {
 
 enum class RewardMode { mixed, cooperative, competitive };
-const char* to_string(RewardMode m);
+inline constexpr io::EnumNames<RewardMode, 3> kRewardNames{
+    "reward", {{{RewardMode::mixed, "mixed"}, {RewardMode::cooperative, "cooperative"}, {RewardMode::competitive, "competitive"}}}};
+static_assert(kRewardNames.size() == size_t(RewardMode::competitive) + 1, "every reward mode has a name");
+inline const char* to_string(RewardMode m) { return kRewardNames.name(m); }
 
 enum Action : int { UP = 0, RIGHT = 1, DOWN = 2, LEFT = 3, STAY = 4, CAPTURE = 5 };
 

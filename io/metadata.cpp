@@ -8,14 +8,17 @@
 
 namespace hn::io {
 
-namespace {
-
-[[noreturn]] void bad(const std::string& key, const std::string& value, const std::string& why) {
+[[noreturn]] void bad_metadata(const std::string& key, const std::string& value, const std::string& why) {
     std::string shown = value.size() > 40 ? value.substr(0, 37) + "..." : value;
     throw std::runtime_error("checkpoint: metadata '" + key + "' = '" + shown + "' " + why);
 }
 
-}  // namespace
+std::string format_double(double v) {
+    std::ostringstream os;
+    os.precision(17);
+    os << v;
+    return os.str();
+}
 
 const std::string& meta_string(const Metadata& m, const std::string& key) {
     auto it = m.find(key);
@@ -28,8 +31,8 @@ long long meta_int(const Metadata& m, const std::string& key, long long lo, long
     char* end = nullptr;
     errno = 0;
     const long long x = v.empty() || std::isspace(static_cast<unsigned char>(v[0])) ? 0 : std::strtoll(v.c_str(), &end, 10);
-    if (v.empty() || end == nullptr || *end != '\0' || errno == ERANGE) bad(key, v, "is not a whole number");
-    if (x < lo || x > hi) bad(key, v, "is outside " + std::to_string(lo) + " .. " + std::to_string(hi));
+    if (v.empty() || end == nullptr || *end != '\0' || errno == ERANGE) bad_metadata(key, v, "is not a whole number");
+    if (x < lo || x > hi) bad_metadata(key, v, "is outside " + std::to_string(lo) + " .. " + std::to_string(hi));
     return x;
 }
 
@@ -49,7 +52,7 @@ bool parse_u64(const std::string& s, uint64_t& out) {
 uint64_t meta_u64(const Metadata& m, const std::string& key) {
     const std::string& v = meta_string(m, key);
     uint64_t x = 0;
-    if (!parse_u64(v, x)) bad(key, v, "is not a whole number from 0 to 18446744073709551615");
+    if (!parse_u64(v, x)) bad_metadata(key, v, "is not a whole number from 0 to 18446744073709551615");
     return x;
 }
 
@@ -57,12 +60,12 @@ double meta_double(const Metadata& m, const std::string& key, double lo, double 
     const std::string& v = meta_string(m, key);
     char* end = nullptr;
     const double x = v.empty() || std::isspace(static_cast<unsigned char>(v[0])) ? 0 : std::strtod(v.c_str(), &end);
-    if (v.empty() || end == nullptr || *end != '\0') bad(key, v, "is not a number");
-    if (!std::isfinite(x)) bad(key, v, "is not finite");
+    if (v.empty() || end == nullptr || *end != '\0') bad_metadata(key, v, "is not a number");
+    if (!std::isfinite(x)) bad_metadata(key, v, "is not finite");
     if (!(x >= lo && x <= hi)) {
         std::ostringstream os;
         os << "is outside " << lo << " .. " << hi;
-        bad(key, v, os.str());
+        bad_metadata(key, v, os.str());
     }
     return x;
 }

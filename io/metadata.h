@@ -6,6 +6,8 @@
 //   checkpoint: metadata 'head_dim' = 100000 is outside 1 .. 1024
 #pragma once
 
+#include "io/enum_names.h"
+
 #include <cstdint>
 #include <map>
 #include <string>
@@ -26,5 +28,26 @@ long long meta_int(const Metadata& m, const std::string& key, long long lo, long
 uint64_t meta_u64(const Metadata& m, const std::string& key);
 // Whole-string finite number in [lo, hi].
 double meta_double(const Metadata& m, const std::string& key, double lo, double hi);
+
+// Throws "checkpoint: metadata 'KEY' = 'VALUE' WHY".
+[[noreturn]] void bad_metadata(const std::string& key, const std::string& value, const std::string& why);
+
+// One of the enum's names (no fallback: an unknown one is refused with the known ones).
+// With a default, a missing key reads as it.
+template <class E, size_t N>
+E meta_enum(const Metadata& m, const std::string& key, const EnumNames<E, N>& names) {
+    const std::string& v = meta_string(m, key);
+    for (const auto& e : names.entries)
+        if (v == e.name) return e.value;
+    bad_metadata(key, v, "is not a known " + std::string(names.what) + " (known: " + names.list() + ")");
+}
+template <class E, size_t N>
+E meta_enum(const Metadata& m, const std::string& key, const EnumNames<E, N>& names, E dflt) {
+    return m.count(key) ? meta_enum(m, key, names) : dflt;
+}
+
+// The one way numbers are written into metadata: 17 significant digits, so a
+// double reads back exactly.
+std::string format_double(double v);
 
 }  // namespace hn::io

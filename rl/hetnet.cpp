@@ -6,15 +6,6 @@
 
 namespace hn::rl {
 
-const char* to_string(CriticKind c) {
-    switch (c) {
-        case CriticKind::centralized: return "centralized";
-        case CriticKind::per_class: return "per-class";
-        case CriticKind::per_agent: return "per-agent";
-    }
-    return "?";
-}
-
 HetNetPolicy::HetNetPolicy(ParamStore<float>& store, const env::EnvConfig& env, const HetNetConfig& cfg, Rng& rng)
     : env_(env), cfg_(cfg) {
     env_.validate();

@@ -20,6 +20,7 @@
 #pragma once
 
 #include "env/vec_env.h"
+#include "io/enum_names.h"
 #include "layers/hetgat.h"
 #include "rl/policy.h"
 #include "rl/team_graph.h"
@@ -31,7 +32,10 @@
 namespace hn::rl {
 
 enum class CriticKind { centralized, per_class, per_agent };
-const char* to_string(CriticKind c);
+inline constexpr io::EnumNames<CriticKind, 3> kCriticNames{
+    "critic", {{{CriticKind::centralized, "centralized"}, {CriticKind::per_class, "per-class"}, {CriticKind::per_agent, "per-agent"}}}};
+static_assert(kCriticNames.size() == size_t(CriticKind::per_agent) + 1, "every critic has a name");
+inline const char* to_string(CriticKind c) { return kCriticNames.name(c); }
 
 struct HetNetConfig {
     int encoder_hidden = 64;  // encoder Linear width = LSTMCell hidden size, per class

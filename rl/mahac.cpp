@@ -89,22 +89,17 @@ env::EnvConfig env_from_metadata(const std::map<std::string, std::string>& m) {
     e.n_predators = int(io::meta_int(m, "env.predators", 0, 100000));
     e.n_capture = int(io::meta_int(m, "env.capture", 0, 100000));
     e.max_steps = int(io::meta_int(m, "env.max_steps", 1, 100000000));
-    const std::string r = io::meta_string(m, "env.reward");
-    e.reward = r == "cooperative" ? env::RewardMode::cooperative
-             : r == "competitive" ? env::RewardMode::competitive
-                                  : env::RewardMode::mixed;
+    e.reward = io::meta_enum(m, "env.reward", env::kRewardNames);
     e.capture_vision = int(io::meta_int(m, "env.capture_vision", -1, 100000));
     e.validate();
     return e;
 }
 
+// A schedule decays linearly to 0 ("linear", true) or stays constant ("none", false).
+constexpr io::EnumNames<bool, 2> kDecayNames{"schedule", {{{true, "linear"}, {false, "none"}}}};
+
 std::map<std::string, std::string> TrainConfig::to_metadata() const {
-    auto num = [](double v) {
-        std::ostringstream os;
-        os.precision(17);
-        os << v;
-        return os.str();
-    };
+    auto num = io::format_double;
     std::map<std::string, std::string> m = model.to_metadata();
     for (auto& [k, v] : env_metadata(env)) m[k] = v;
     m["env"] = env_name;
@@ -112,11 +107,11 @@ std::map<std::string, std::string> TrainConfig::to_metadata() const {
     m["batch"] = std::to_string(batch);
     m["rollout"] = to_string(rollout);
     m["segment"] = std::to_string(segment);
-    m["lr_decay"] = lr_decay ? "linear" : "none";
-    m["entropy_decay"] = entropy_decay ? "linear" : "none";
+    m["lr_decay"] = kDecayNames.name(lr_decay);
+    m["entropy_decay"] = kDecayNames.name(entropy_decay);
     m["epochs"] = std::to_string(epochs);
     m["updates_per_epoch"] = std::to_string(updates_per_epoch);
-    m["optimizer"] = optimizer == OptimizerKind::adam ? "adam" : "rmsprop";
+    m["optimizer"] = to_string(optimizer);
     m["lr"] = num(lr);
     m["gamma"] = num(gamma);
     m["gae_lambda"] = num(gae_lambda);
@@ -129,7 +124,16 @@ std::map<std::string, std::string> TrainConfig::to_metadata() const {
     return m;
 }
 
+void check_checkpoint_format(const std::map<std::string, std::string>& m) {
+    const long long format = io::meta_int(m, "format_version", 1, 1000000, 1);
+    if (format > kCheckpointFormat)
+        throw std::runtime_error("checkpoint: format version " + std::to_string(format) +
+                                 " is newer than this build reads (1 .. " + std::to_string(kCheckpointFormat) +
+                                 "): it was written by a later hetnet");
+}
+
 TrainConfig TrainConfig::from_metadata(const std::map<std::string, std::string>& m) {
+    check_checkpoint_format(m);
     TrainConfig c;
     c.model = ModelConfig::from_metadata(m);
     c.env = env_from_metadata(m);
@@ -137,17 +141,13 @@ TrainConfig TrainConfig::from_metadata(const std::map<std::string, std::string>&
     c.seed = io::meta_u64(m, "seed");
     c.batch = int(io::meta_int(m, "batch", 1, 100000));
     // written since the segment rollouts; a checkpoint without them played whole episodes
-    auto opt = [&](const char* k, const char* dflt) { return m.count(k) ? m.at(k) : std::string(dflt); };
-    const std::string ro = opt("rollout", "episodes");
-    if (ro != "segments" && ro != "episodes")
-        throw std::runtime_error("checkpoint: unknown rollout '" + ro + "' (known: segments, episodes)");
-    c.rollout = ro == "segments" ? RolloutKind::segments : RolloutKind::episodes;
+    c.rollout = io::meta_enum(m, "rollout", kRolloutNames, RolloutKind::episodes);
     c.segment = int(io::meta_int(m, "segment", 0, 100000, 0));
-    c.lr_decay = opt("lr_decay", "none") == "linear";
-    c.entropy_decay = opt("entropy_decay", "none") == "linear";
+    c.lr_decay = io::meta_enum(m, "lr_decay", kDecayNames, false);
+    c.entropy_decay = io::meta_enum(m, "entropy_decay", kDecayNames, false);
     c.epochs = int(io::meta_int(m, "epochs", 1, 1000000000));
     c.updates_per_epoch = int(io::meta_int(m, "updates_per_epoch", 1, 100000));
-    c.optimizer = io::meta_string(m, "optimizer") == "rmsprop" ? OptimizerKind::rmsprop : OptimizerKind::adam;
+    c.optimizer = io::meta_enum(m, "optimizer", kOptimizerNames);
     c.lr = io::meta_double(m, "lr", 1e-12, 1e6);
     c.gamma = io::meta_double(m, "gamma", 0, 1);
     c.gae_lambda = io::meta_double(m, "gae_lambda", 0, 1);
@@ -165,7 +165,6 @@ TrainConfig TrainConfig::from_metadata(const std::map<std::string, std::string>&
     return c;
 }
 
-const char* to_string(RolloutKind k) { return k == RolloutKind::segments ? "segments" : "episodes"; }
 
 PhaseTimes& PhaseTimes::operator+=(const PhaseTimes& o) {
     act += o.act;
@@ -687,6 +686,7 @@ void Trainer::save_checkpoint(const std::string& path) const {
         if (!adam && i < rmsprop_.v.size()) ts.push_back({"optim.v." + ps[i].name, rmsprop_.v[i]});
     }
     std::map<std::string, std::string> meta = cfg_.to_metadata();
+    meta["format_version"] = std::to_string(kCheckpointFormat);
     meta["epochs_done"] = std::to_string(epochs_done_);
     meta["env_steps_done"] = std::to_string(env_steps_);
     meta["adam_t"] = std::to_string(adam_.t);
@@ -702,6 +702,7 @@ void Trainer::save_checkpoint(const std::string& path) const {
 
 void Trainer::load_checkpoint(const std::string& path) {
     io::SafetensorsFile f = io::load_safetensors(path);
+    check_checkpoint_format(f.metadata);
     ParamStore<float>& ps = model_.params();
     io::load_params(f, path, ps, "optim.");
     const bool adam = cfg_.optimizer == OptimizerKind::adam;

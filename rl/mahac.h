@@ -46,8 +46,23 @@
 namespace hn::rl {
 
 enum class OptimizerKind { adam, rmsprop };
+inline constexpr io::EnumNames<OptimizerKind, 2> kOptimizerNames{
+    "optimizer", {{{OptimizerKind::adam, "adam"}, {OptimizerKind::rmsprop, "rmsprop"}}}};
+static_assert(kOptimizerNames.size() == size_t(OptimizerKind::rmsprop) + 1, "every optimizer has a name");
+inline const char* to_string(OptimizerKind k) { return kOptimizerNames.name(k); }
+
 enum class RolloutKind { segments, episodes };
-const char* to_string(RolloutKind k);
+inline constexpr io::EnumNames<RolloutKind, 2> kRolloutNames{
+    "rollout", {{{RolloutKind::segments, "segments"}, {RolloutKind::episodes, "episodes"}}}};
+static_assert(kRolloutNames.size() == size_t(RolloutKind::episodes) + 1, "every rollout kind has a name");
+inline const char* to_string(RolloutKind k) { return kRolloutNames.name(k); }
+
+// The checkpoint format this build writes, in every checkpoint's metadata as
+// "format_version". 1: the files before the key existed (they load as before);
+// 2: the key itself. A newer format is refused with a message, not misread.
+inline constexpr int kCheckpointFormat = 2;
+// Throws when the metadata's format_version is newer than kCheckpointFormat (or malformed).
+void check_checkpoint_format(const std::map<std::string, std::string>& metadata);
 
 struct TrainConfig {
     std::string env_name = "pcp";  // recorded only; the rules are in `env`

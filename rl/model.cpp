@@ -7,15 +7,6 @@
 
 namespace hn::rl {
 
-const char* to_string(ModelKind k) {
-    switch (k) {
-        case ModelKind::hetnet: return "hetnet";
-        case ModelKind::commnet: return "commnet";
-        case ModelKind::ic3net: return "ic3net";
-    }
-    return "?";
-}
-
 std::map<std::string, std::string> ModelConfig::to_metadata() const {
     return {{"model", to_string(kind)},
             {"critic", rl::to_string(hetnet.critic)},
@@ -24,36 +15,23 @@ std::map<std::string, std::string> ModelConfig::to_metadata() const {
             {"heads", std::to_string(hetnet.heads)},
             {"head_dim", std::to_string(hetnet.head_dim)},
             {"state_out", std::to_string(hetnet.state_out)},
-            {"comm_range", std::to_string(hetnet.comm_range)},
+            {"comm_range", io::format_double(hetnet.comm_range)},
             {"comm", hetnet.comm ? "1" : "0"},
             {"commnet_hidden", std::to_string(commnet.hidden)},
-            {"comm_coef", std::to_string(commnet.comm_coef)}};
+            {"comm_coef", io::format_double(commnet.comm_coef)}};
 }
 
 ModelConfig ModelConfig::from_metadata(const std::map<std::string, std::string>& m) {
-    auto get = [&](const char* k) {
-        auto it = m.find(k);
-        if (it == m.end()) throw std::runtime_error(std::string("checkpoint: metadata has no '") + k + "'");
-        return it->second;
-    };
     ModelConfig c;
-    const std::string kind = get("model");
-    if (kind == "hetnet") c.kind = ModelKind::hetnet;
-    else if (kind == "commnet") c.kind = ModelKind::commnet;
-    else if (kind == "ic3net") c.kind = ModelKind::ic3net;
-    else throw std::runtime_error("checkpoint: unknown model '" + kind + "' (known: hetnet, commnet, ic3net)");
-    const std::string critic = get("critic");
-    if (critic == "centralized") c.hetnet.critic = rl::CriticKind::centralized;
-    else if (critic == "per-class") c.hetnet.critic = rl::CriticKind::per_class;
-    else if (critic == "per-agent") c.hetnet.critic = rl::CriticKind::per_agent;
-    else throw std::runtime_error("checkpoint: unknown critic '" + critic + "'");
+    c.kind = io::meta_enum(m, "model", kModelNames);
+    c.hetnet.critic = io::meta_enum(m, "critic", kCriticNames);
     c.hetnet.encoder_hidden = int(io::meta_int(m, "encoder_hidden", 1, 4096));
     c.hetnet.layers = int(io::meta_int(m, "layers", 2, 3));
     c.hetnet.heads = int(io::meta_int(m, "heads", 1, 64));
     c.hetnet.head_dim = int(io::meta_int(m, "head_dim", 1, 1024));
     c.hetnet.state_out = int(io::meta_int(m, "state_out", 1, 1024));
     c.hetnet.comm_range = io::meta_double(m, "comm_range", -1e9, 1e9);
-    c.hetnet.comm = !m.count("comm") || m.at("comm") != "0";  // written since the ablation; before it, always on
+    c.hetnet.comm = io::meta_int(m, "comm", 0, 1, 1) == 1;  // written since the ablation; before it, always on
     c.commnet.hidden = int(io::meta_int(m, "commnet_hidden", 1, 4096));
     c.commnet.comm_coef = io::meta_double(m, "comm_coef", -1e6, 1e6);
     c.commnet.gated = c.kind == ModelKind::ic3net;

@@ -14,7 +14,10 @@
 namespace hn::rl {
 
 enum class ModelKind { hetnet, commnet, ic3net };
-const char* to_string(ModelKind k);
+inline constexpr io::EnumNames<ModelKind, 3> kModelNames{
+    "model", {{{ModelKind::hetnet, "hetnet"}, {ModelKind::commnet, "commnet"}, {ModelKind::ic3net, "ic3net"}}}};
+static_assert(kModelNames.size() == size_t(ModelKind::ic3net) + 1, "every model has a name");
+inline const char* to_string(ModelKind k) { return kModelNames.name(k); }
 
 struct ModelConfig {
     ModelKind kind = ModelKind::hetnet;

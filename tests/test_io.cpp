@@ -1,7 +1,11 @@
 // JSON writing, atomic files and SVG charts.
+#include "env/grid_world.h"
 #include "io/file.h"
 #include "io/json.h"
+#include "io/metadata.h"
 #include "io/svg.h"
+#include "rl/mahac.h"
+#include "rl/model.h"
 
 #include <catch2/catch.hpp>
 
@@ -41,4 +45,32 @@ TEST_CASE("an SVG line chart holds every series, escapes text and survives empty
     REQUIRE(svg.find("oracle 1") != std::string::npos);
     LineChart empty{"none", "x", "y", {}, {}};
     REQUIRE(empty.svg().find("</svg>") != std::string::npos);
+}
+
+namespace {
+template <class E, size_t N>
+void require_round_trip(const EnumNames<E, N>& t) {
+    INFO(t.what);
+    for (const auto& e : t.entries) REQUIRE(t.parse(t.name(e.value)) == e.value);
+    REQUIRE(t.map().size() == N);  // the names are distinct
+}
+}  // namespace
+
+TEST_CASE("every enum has one name table: each value named once, names read back, unknown names refused", "[io][enum]") {
+    require_round_trip(hn::env::kRewardNames);
+    require_round_trip(hn::rl::kCriticNames);
+    require_round_trip(hn::rl::kModelNames);
+    require_round_trip(hn::rl::kOptimizerNames);
+    require_round_trip(hn::rl::kRolloutNames);
+    REQUIRE(std::string(hn::rl::to_string(hn::rl::CriticKind::per_class)) == "per-class");
+    REQUIRE_THROWS_WITH(hn::rl::kOptimizerNames.parse("Adam"), "unknown optimizer 'Adam' (known: adam or rmsprop)");
+    REQUIRE_THROWS_WITH(hn::env::kRewardNames.parse(""), "unknown reward '' (known: mixed, cooperative or competitive)");
+}
+
+TEST_CASE("metadata numbers are written with 17 digits and read back exactly", "[io][metadata]") {
+    for (double v : {0.1, 1e-4, -1.0, 0.95, 1.0 / 3.0, 123456.789e10}) {
+        const Metadata m = {{"x", format_double(v)}};
+        REQUIRE(meta_double(m, "x", -1e300, 1e300) == v);
+    }
+    REQUIRE(format_double(-1.0) == "-1");
 }

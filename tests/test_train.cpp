@@ -124,6 +124,29 @@ TEST_CASE("the training configuration round-trips through checkpoint metadata", 
     REQUIRE(d.env.dim == 3);
 }
 
+TEST_CASE("checkpoints carry their format version; a newer format is refused for evaluation and for resume",
+          "[train][checkpoint][errors]") {
+    const TrainConfig cfg = tiny();
+    Trainer t(cfg);
+    const std::string path = (std::filesystem::temp_directory_path() / "hetnet-test-format.safetensors").string();
+    t.save_checkpoint(path);
+    io::SafetensorsFile f = io::load_safetensors(path);
+    REQUIRE(f.metadata.at("format_version") == std::to_string(kCheckpointFormat));
+    f.metadata.erase("format_version");  // a file of the first format still loads
+    io::save_safetensors(path, f.tensors, f.metadata);
+    {
+        Trainer u(cfg);
+        REQUIRE_NOTHROW(u.load_checkpoint(path));
+    }
+    f.metadata["format_version"] = "99";
+    io::save_safetensors(path, f.tensors, f.metadata);
+    Trainer u(cfg);
+    REQUIRE_THROWS_WITH(u.load_checkpoint(path), Catch::StartsWith("checkpoint: format version 99 is newer"));
+    REQUIRE_THROWS_WITH(TrainConfig::from_metadata(io::load_safetensors(path).metadata),
+                        Catch::StartsWith("checkpoint: format version 99 is newer"));
+    std::remove(path.c_str());
+}
+
 TEST_CASE("a checkpoint whose random-generator state is malformed is refused", "[train][checkpoint][errors]") {
     const TrainConfig cfg = tiny();
     Trainer t(cfg);
@@ -346,6 +369,14 @@ TEST_CASE("edited checkpoint metadata is refused by key, before anything is allo
         {"comm_range", "inf", "metadata 'comm_range' = 'inf' is not finite"},
         {"env.dim", "5.5", "metadata 'env.dim' = '5.5' is not a whole number"},
         {"segment", "-3", "metadata 'segment' = '-3' is outside 0 .. 100000"},
+        // enum values: refused with the known names, never read as a default
+        {"env.reward", "friendly", "metadata 'env.reward' = 'friendly' is not a known reward (known: mixed, cooperative or competitive)"},
+        {"optimizer", "sgd", "metadata 'optimizer' = 'sgd' is not a known optimizer (known: adam or rmsprop)"},
+        {"rollout", "Segments", "metadata 'rollout' = 'Segments' is not a known rollout (known: segments or episodes)"},
+        {"lr_decay", "cosine", "metadata 'lr_decay' = 'cosine' is not a known schedule (known: linear or none)"},
+        {"model", "gpt", "metadata 'model' = 'gpt' is not a known model (known: hetnet, commnet or ic3net)"},
+        {"critic", "per_class", "metadata 'critic' = 'per_class' is not a known critic (known: centralized, per-class or per-agent)"},
+        {"comm", "yes", "metadata 'comm' = 'yes' is not a whole number"},
     };
     for (const Edit& e : edits) {
         auto m = tiny().to_metadata();
@@ -353,7 +384,18 @@ TEST_CASE("edited checkpoint metadata is refused by key, before anything is allo
         INFO(e.key << " = '" << e.value << "'");
         REQUIRE_THROWS_WITH(TrainConfig::from_metadata(m), Catch::StartsWith("checkpoint: ") && Catch::Contains(e.says));
     }
+    // the format version: a missing one is the first format; a newer one is refused
     auto m = tiny().to_metadata();
+    REQUIRE_FALSE(m.count("format_version"));  // written by the checkpoint, not the config
+    REQUIRE_NOTHROW(TrainConfig::from_metadata(m));
+    m["format_version"] = std::to_string(kCheckpointFormat);
+    REQUIRE_NOTHROW(TrainConfig::from_metadata(m));
+    m["format_version"] = std::to_string(kCheckpointFormat + 1);
+    REQUIRE_THROWS_WITH(TrainConfig::from_metadata(m), "checkpoint: format version " + std::to_string(kCheckpointFormat + 1) +
+                                                           " is newer than this build reads (1 .. 2): it was written by a later hetnet");
+    m["format_version"] = "0";
+    REQUIRE_THROWS_WITH(TrainConfig::from_metadata(m), Catch::Contains("metadata 'format_version' = '0' is outside 1 .. 1000000"));
+    m = tiny().to_metadata();
     m.erase("lr");
     REQUIRE_THROWS_WITH(TrainConfig::from_metadata(m), "checkpoint: metadata has no 'lr'");
     // a whole run too big for this machine is refused by its estimate, with the estimate
