@@ -53,6 +53,7 @@ HeteroGraph::HeteroGraph(std::shared_ptr<const Schema> schema, std::vector<int> 
     d.num_nodes = std::move(num_nodes);
     if (!d.schema) throw std::invalid_argument("graph: no schema");
     const Schema& s = *d.schema;
+    s.freeze();  // the indexes below are shaped by it
     if (static_cast<int>(d.num_nodes.size()) != s.num_node_types())
         throw std::invalid_argument("graph: got " + std::to_string(d.num_nodes.size()) + " node counts for " +
                                     std::to_string(s.num_node_types()) + " node types");

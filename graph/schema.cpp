@@ -10,7 +10,31 @@ int Schema::find_node_type(const std::string& name) const {
     return -1;
 }
 
+void Schema::require_open(const std::string& what) const {
+    if (frozen_)
+        throw std::invalid_argument("schema: cannot add " + what +
+                                    ": a graph or layer is already built on this schema (build a new schema instead)");
+}
+
+bool Schema::operator==(const Schema& o) const {
+    if (node_types_ != o.node_types_ || edge_types_.size() != o.edge_types_.size()) return false;
+    for (size_t r = 0; r < edge_types_.size(); ++r)
+        if (edge_types_[r].src != o.edge_types_[r].src || edge_types_[r].dst != o.edge_types_[r].dst ||
+            edge_types_[r].name != o.edge_types_[r].name)
+            return false;
+    return true;
+}
+
+std::string Schema::str() const {
+    std::string s = "node types ";
+    for (size_t t = 0; t < node_types_.size(); ++t) s += (t ? ", " : "") + node_types_[t];
+    s += "; edge types ";
+    for (int r = 0; r < num_edge_types(); ++r) s += (r ? ", " : "") + edge_type_str(r);
+    return s;
+}
+
 int Schema::add_node_type(const std::string& name) {
+    require_open("node type '" + name + "'");
     if (name.empty()) throw std::invalid_argument("schema: a node type needs a name");
     if (find_node_type(name) >= 0) throw std::invalid_argument("schema: node type '" + name + "' already exists");
     node_types_.push_back(name);
@@ -28,6 +52,7 @@ int Schema::node_type(const std::string& name) const {
 }
 
 int Schema::add_edge_type(const std::string& src, const std::string& relation, const std::string& dst) {
+    require_open("edge type (" + src + ", " + relation + ", " + dst + ")");
     const int s = node_type(src), d = node_type(dst);
     if (relation.empty()) throw std::invalid_argument("schema: an edge type needs a relation name");
     for (const EdgeType& e : edge_types_)

@@ -5,6 +5,8 @@
 // built; hot paths use the integer ids. The same relation name may connect
 // different type pairs ("comm" for P->A and for A->P are two edge types).
 // Lookups of unknown names throw std::invalid_argument listing the known ones.
+// A schema is frozen once a graph or a layer is built on it (their indexes and
+// parameters are shaped by it): adding a type afterwards throws.
 #pragma once
 
 #include <string>
@@ -39,7 +41,17 @@ public:
     // Edge types whose destination is node type t, in id order.
     const std::vector<int>& edge_types_into(int t) const { return into_.at(static_cast<size_t>(t)); }
 
+    // Called by what is built on the schema (HeteroGraph, layers); from then on add_* throws.
+    void freeze() const { frozen_ = true; }
+    bool frozen() const { return frozen_; }
+    // Same node types and edge types, in the same order (ids mean the same in both).
+    bool operator==(const Schema& o) const;
+    // "node types P, A, S; edge types (P, p2p, P), (P, p2a, A)"
+    std::string str() const;
+
 private:
+    void require_open(const std::string& what) const;
+    mutable bool frozen_ = false;
     std::vector<std::string> node_types_;
     std::vector<EdgeType> edge_types_;
     std::vector<std::vector<int>> into_;

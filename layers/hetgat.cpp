@@ -23,7 +23,8 @@ Var<T> activate(Activation a, const Var<T>& x) {
 template <class T>
 HetGATLayer<T>::HetGATLayer(ParamStore<T>& store, const std::string& name, const graph::Schema& schema,
                             const HetGATConfig& cfg, Rng& rng)
-    : cfg_(cfg) {
+    : cfg_(cfg), name_(name), schema_(std::make_shared<const graph::Schema>(schema)) {
+    schema.freeze();  // the parameters below are shaped by it
     const int NT = schema.num_node_types();
     if (static_cast<int>(cfg.in_dim.size()) != NT || static_cast<int>(cfg.out_dim.size()) != NT)
         throw std::invalid_argument("HetGAT '" + name + "': need in_dim and out_dim for each of the " +
@@ -62,6 +63,11 @@ int HetGATLayer<T>::out_width(int t) const {
 template <class T>
 std::vector<Var<T>> HetGATLayer<T>::forward(Tape<T>& tape, const graph::HeteroGraph& g,
                                             const std::vector<Var<T>>& h) const {
+    if (!schema_) throw std::invalid_argument("HetGAT: a default-constructed layer (build it from a schema first)");
+    g.require_built("HetGAT");
+    if (&g.schema() != schema_.get() && !(g.schema() == *schema_))
+        throw std::invalid_argument("HetGAT '" + name_ + "': the graph's schema (" + g.schema().str() +
+                                    ") is not the one the layer was built for (" + schema_->str() + ")");
     const int NT = g.schema().num_node_types();
     if (static_cast<int>(h.size()) != NT)
         throw std::invalid_argument("HetGAT: got inputs for " + std::to_string(h.size()) + " node types, the graph has " +

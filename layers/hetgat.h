@@ -21,6 +21,7 @@
 #include "autograd/nn.h"
 #include "graph/hetero_graph.h"
 
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -65,6 +66,8 @@ private:
         Parameter<T>* a_dst = nullptr;  // (1, K*F_dst)
     };
     HetGATConfig cfg_;
+    std::string name_;
+    std::shared_ptr<const graph::Schema> schema_;  // a copy of the one it was built for
     std::vector<Linear<T>> self_;           // per node type (unused for in_dim 0)
     std::vector<std::vector<Rel>> into_;    // per destination type: its relations
 };

@@ -127,6 +127,21 @@ TEST_CASE("graph: edges sorted by destination, stable, with both CSR indexes", "
     REQUIRE(ix.slot == std::vector<int>(4, 0));
 }
 
+TEST_CASE("schema: frozen once a graph is built on it; equality is by names and order", "[graph][schema]") {
+    auto s = abc_schema();
+    auto copy = std::make_shared<Schema>(*s);
+    REQUIRE(*copy == *s);
+    HeteroGraph g(s, {3, 4, 1}, {});
+    REQUIRE(s->frozen());
+    REQUIRE_THROWS_WITH(s->add_edge_type("A", "late", "B"),
+                        "schema: cannot add edge type (A, late, B): a graph or layer is already built on this schema "
+                        "(build a new schema instead)");
+    REQUIRE_THROWS_WITH(s->add_node_type("D"), Catch::StartsWith("schema: cannot add node type 'D'"));
+    copy->add_edge_type("A", "late", "B");  // the copy was never built on: still open
+    REQUIRE_FALSE(*copy == *s);
+    REQUIRE(s->str().rfind("node types A, B, C; edge types (A, ab, B)", 0) == 0);
+}
+
 TEST_CASE("graph: bad edges and counts are refused naming the relation and the bound", "[graph][store][errors]") {
     auto s = abc_schema();
     REQUIRE_THROWS_WITH(HeteroGraph(s, {3, 4, 1}, {EdgeList{0, {0, 3}, {0, 0}}}),

@@ -117,6 +117,26 @@ TEST_CASE("HetGAT equals a naive per-edge implementation on a three-class schema
     }
 }
 
+TEST_CASE("HetGAT refuses a graph of another schema, naming both; a graph of an equal schema is fine", "[hetgat][errors]") {
+    HeteroGraph g = three_class_graph(3);
+    HetGATConfig cfg;
+    cfg.in_dim = {5, 4, 3, 2};
+    cfg.out_dim = {3, 2, 4, 2};
+    ParamStore<double> ps;
+    Rng rng(1);
+    HetGATLayer<double> layer(ps, "gat", g.schema(), cfg, rng);
+    Tape<double> t;
+    std::vector<Var<double>> h;
+    for (int ty = 0; ty < 4; ++ty) h.push_back(t.constant(Matd::Ones(g.num_nodes(ty), cfg.in_dim[size_t(ty)])));
+    REQUIRE_NOTHROW(layer.forward(t, three_class_graph(4), h));  // a new graph on an equal (rebuilt) schema
+    rl::TeamLayout L{{"X", "Y"}, {3, 2}, true, false};  // another schema
+    HeteroGraph other = rl::team_graphs(rl::team_schema(L), L, 2);
+    REQUIRE_THROWS_WITH(layer.forward(t, other, h),
+                        Catch::StartsWith("HetGAT 'gat': the graph's schema (node types X, Y, S;") &&
+                            Catch::Contains("is not the one the layer was built for (node types X, Y, Z, S;"));
+    REQUIRE_THROWS_WITH(layer.forward(t, HeteroGraph(), h), Catch::Contains("the graph is empty"));
+}
+
 TEST_CASE("HetGAT passes gradcheck for every parameter and input", "[hetgat][grad]") {
     HeteroGraph g = three_class_graph(5);
     HetGATConfig cfg;
