@@ -56,6 +56,7 @@ add_library(hetnetgraph
   autograd/ops_activation.cpp
   autograd/nn.cpp
   autograd/optim.cpp
+  autograd/random.cpp
   graph/schema.cpp
   graph/hetero_graph.cpp
   graph/message_passing.cpp
@@ -79,6 +80,8 @@ add_library(hetnetmarl
   rl/evaluate.cpp
   rl/model.cpp
   rl/mahac.cpp
+  rl/train_config.cpp
+  rl/checkpoint.cpp
   rl/learned_policy.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/published_starts.cpp
 )

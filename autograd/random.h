@@ -9,6 +9,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <string>
 
 namespace hn {
 
@@ -62,7 +63,8 @@ public:
         return r * std::cos(6.283185307179586 * u2);
     }
 
-    // The whole state, for checkpoints (resume continues the same stream).
+    // The whole state, for checkpoints (resume continues the same stream);
+    // as text with state_text / set_state_text below.
     struct State {
         uint64_t s[4];
         double spare;
@@ -87,5 +89,11 @@ private:
     double spare_ = 0.0;
     bool has_spare_ = false;
 };
+
+// The state as one line of text, "s0:s1:s2:s3:spare_flag:spare" (hex words, a
+// hexfloat), exact both ways; set_state_text refuses anything else (all-zero
+// words, a non-finite spare, extra fields) with std::invalid_argument.
+std::string state_text(const Rng& r);
+void set_state_text(Rng& r, const std::string& text);
 
 }  // namespace hn

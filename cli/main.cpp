@@ -76,7 +76,7 @@ struct EvalOptions {
 // The policy a subcommand plays: a trained model from its checkpoint (its
 // environment comes with it), or a reference policy on the chosen environment.
 struct ChosenPolicy {
-    cli::LoadedModel model;
+    rl::LoadedModel model;
     std::unique_ptr<env::Policy> policy;
     env::EnvConfig env;
     std::string env_name;
@@ -86,7 +86,7 @@ ChosenPolicy choose_policy(const std::string& checkpoint, bool greedy, uint64_t 
                            RefPolicy ref) {
     ChosenPolicy c;
     if (!checkpoint.empty()) {
-        c.model = cli::load_model(checkpoint);
+        c.model = rl::load_model(checkpoint);
         c.env = c.model.cfg.env;
         c.env_name = c.model.cfg.env_name;
         c.policy = std::make_unique<rl::LearnedPolicy>(*c.model.model, seed, greedy);

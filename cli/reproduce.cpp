@@ -239,7 +239,7 @@ int run_reproduce(const ReproduceOptions& opt) {
                 rl::EvalResult ours;
                 if (run_train(t, &ours) != 0) throw std::runtime_error("training failed (see " + r.dir + ")");
                 r.eval["ours"] = ours;
-                LoadedModel lm = load_model(r.dir + "/checkpoint.safetensors");
+                rl::LoadedModel lm = rl::load_model(r.dir + "/checkpoint.safetensors");
                 rl::LearnedPolicy policy(*lm.model, lm.cfg.seed);
                 r.eval["published"] = rl::evaluate(lm.cfg.env, policy, env::load_starts("published", lm.cfg.env),
                                                    lm.cfg.seed, r.env, "published");

@@ -117,23 +117,6 @@ io::Series read_curve(const std::string& path, const std::string& name, int xcol
     return s;
 }
 
-io::SafetensorsFile read_checkpoint(const std::string& path) {
-    io::SafetensorsFile f = io::load_safetensors(path);
-    if (!f.checksum_verified)
-        std::fprintf(stderr, "note: '%s' has no data checksum (written by an older version): its tensors load unverified\n",
-                     path.c_str());
-    return f;
-}
-
-LoadedModel load_model(const std::string& checkpoint) {
-    io::SafetensorsFile f = read_checkpoint(checkpoint);
-    LoadedModel m;
-    m.cfg = rl::TrainConfig::from_metadata(f.metadata);
-    m.model = std::make_unique<rl::Model>(m.cfg.env, m.cfg.model, m.cfg.seed);
-    io::load_params(f, checkpoint, m.model->params(), "optim.");
-    return m;
-}
-
 int run_train(const TrainOptions& opt, rl::EvalResult* result) {
     if (opt.threads > 0) omp_set_num_threads(opt.threads);
     const int threads = omp_get_max_threads();
@@ -147,6 +130,7 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
     }
     std::unique_ptr<io::DirLock> lock;  // one writer per run directory, for the whole run
     bool fresh_start = false;           // resuming a run that never reached a checkpoint
+    io::SafetensorsFile checkpoint;     // the run's last checkpoint, when resuming one
     std::string starts_spec = opt.starts;  // the evaluation: a resume keeps the run's own unless told
     int eval_episodes = opt.eval_episodes;
     if (resuming) {
@@ -162,7 +146,8 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
         }
         const int epochs = cfg.epochs;
         if (fs::exists(ckpt)) {
-            cfg = rl::TrainConfig::from_metadata(read_checkpoint(ckpt).metadata);
+            checkpoint = rl::read_checkpoint(ckpt);  // read once: the configuration now, the state below
+            cfg = rl::TrainConfig::from_metadata(checkpoint.metadata);
         } else if (!config.empty()) {  // killed before its first checkpoint: start it over
             cfg = recipe_of(config);
             fresh_start = true;
@@ -191,7 +176,7 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
     }
     rl::Trainer trainer(cfg, threads);
     if (resuming) {
-        if (!fresh_start) trainer.load_checkpoint(ckpt);
+        if (!fresh_start) trainer.load_checkpoint(checkpoint, ckpt);
         // rows written after the last checkpoint (a run killed between two) are played again: drop them
         for (const char* name : {"/log.csv", "/timing.csv", "/eval_curve.csv"})
             keep_rows_up_to(dir + name, trainer.epochs_done());

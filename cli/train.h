@@ -31,14 +31,6 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result = nullptr);
 // Columns `xcol` and `ycol` of a CSV written by us (a header line, then numbers).
 io::Series read_curve(const std::string& path, const std::string& name, int xcol, int ycol);
 
-// A model restored from a checkpoint file (its configuration is in the file).
-struct LoadedModel {
-    rl::TrainConfig cfg;
-    std::unique_ptr<rl::Model> model;
-};
-LoadedModel load_model(const std::string& checkpoint);
-// load_safetensors, with a note on stderr when the file has no data checksum (an older one).
-io::SafetensorsFile read_checkpoint(const std::string& path);
 
 // `reproduce`: every method x env x seed, `jobs` runs at a time (each on
 // `threads` threads), into OUT/ENV/METHOD/seedK; a re-run skips finished runs

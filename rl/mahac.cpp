@@ -2,10 +2,7 @@
 
 #include "autograd/ops.h"
 #include "graph/message_passing.h"
-#include "io/metadata.h"
-#include "io/safetensors.h"
-
-#include <unistd.h>
+#include "rl/shard.h"
 
 #include <algorithm>
 #include <array>
@@ -17,46 +14,6 @@
 #include <stdexcept>
 
 namespace hn::rl {
-namespace {
-
-std::string hex_state(const Rng& r) {
-    const Rng::State s = r.state();
-    std::ostringstream os;
-    os << std::hex << s.s[0] << ":" << s.s[1] << ":" << s.s[2] << ":" << s.s[3] << ":" << (s.has_spare ? 1 : 0) << ":"
-       << std::hexfloat << s.spare;
-    return os.str();
-}
-
-// The inverse of hex_state: four 64-bit words in hex (not all zero: the generator would be
-// stuck), the spare flag 0 or 1, and the spare normal as a finite hexfloat.
-void set_hex_state(Rng& r, const std::string& text) {
-    auto bad = [&]() -> void {
-        throw std::runtime_error("checkpoint: malformed random-generator state '" + text.substr(0, 120) + "'");
-    };
-    std::vector<std::string> f;
-    for (size_t at = 0;;) {
-        const size_t next = text.find(':', at);
-        f.push_back(text.substr(at, next == std::string::npos ? std::string::npos : next - at));
-        if (next == std::string::npos) break;
-        at = next + 1;
-    }
-    if (f.size() != 6) bad();
-    Rng::State s{};
-    for (int k = 0; k < 4; ++k) {
-        const std::string& w = f[size_t(k)];
-        if (w.empty() || w.size() > 16 || w.find_first_not_of("0123456789abcdef") != std::string::npos) bad();
-        s.s[k] = std::strtoull(w.c_str(), nullptr, 16);
-    }
-    if ((s.s[0] | s.s[1] | s.s[2] | s.s[3]) == 0) bad();
-    if (f[4] != "0" && f[4] != "1") bad();
-    char* end = nullptr;
-    s.spare = std::strtod(f[5].c_str(), &end);
-    if (f[5].empty() || *end != '\0' || !std::isfinite(s.spare)) bad();
-    s.has_spare = f[4] == "1";
-    r.set_state(s);
-}
-
-}  // namespace
 
 int sample_action(const Matf& lp, Eigen::Index row, Rng& rng, bool greedy) {
     Eigen::Index best = 0;
@@ -72,100 +29,6 @@ int sample_action(const Matf& lp, Eigen::Index row, Rng& rng, bool greedy) {
     return int(lp.cols() - 1);  // rounding: the last action
 }
 
-std::map<std::string, std::string> env_metadata(const env::EnvConfig& e) {
-    return {{"env.dim", std::to_string(e.dim)},
-            {"env.vision", std::to_string(e.vision)},
-            {"env.predators", std::to_string(e.n_predators)},
-            {"env.capture", std::to_string(e.n_capture)},
-            {"env.max_steps", std::to_string(e.max_steps)},
-            {"env.reward", env::to_string(e.reward)},
-            {"env.capture_vision", std::to_string(e.capture_vision)}};
-}
-
-env::EnvConfig env_from_metadata(const std::map<std::string, std::string>& m) {
-    env::EnvConfig e;
-    e.dim = int(io::meta_int(m, "env.dim", 1, 100000));
-    e.vision = int(io::meta_int(m, "env.vision", 0, 100000));
-    e.n_predators = int(io::meta_int(m, "env.predators", 0, 100000));
-    e.n_capture = int(io::meta_int(m, "env.capture", 0, 100000));
-    e.max_steps = int(io::meta_int(m, "env.max_steps", 1, 100000000));
-    e.reward = io::meta_enum(m, "env.reward", env::kRewardNames);
-    e.capture_vision = int(io::meta_int(m, "env.capture_vision", -1, 100000));
-    e.validate();
-    return e;
-}
-
-// A schedule decays linearly to 0 ("linear", true) or stays constant ("none", false).
-constexpr io::EnumNames<bool, 2> kDecayNames{"schedule", {{{true, "linear"}, {false, "none"}}}};
-
-std::map<std::string, std::string> TrainConfig::to_metadata() const {
-    auto num = io::format_double;
-    std::map<std::string, std::string> m = model.to_metadata();
-    for (auto& [k, v] : env_metadata(env)) m[k] = v;
-    m["env"] = env_name;
-    m["seed"] = std::to_string(seed);
-    m["batch"] = std::to_string(batch);
-    m["rollout"] = to_string(rollout);
-    m["segment"] = std::to_string(segment);
-    m["lr_decay"] = kDecayNames.name(lr_decay);
-    m["entropy_decay"] = kDecayNames.name(entropy_decay);
-    m["epochs"] = std::to_string(epochs);
-    m["updates_per_epoch"] = std::to_string(updates_per_epoch);
-    m["optimizer"] = to_string(optimizer);
-    m["lr"] = num(lr);
-    m["gamma"] = num(gamma);
-    m["gae_lambda"] = num(gae_lambda);
-    m["policy_coef"] = num(policy_coef);
-    m["value_coef"] = num(value_coef);
-    m["entropy_coef"] = num(entropy_coef);
-    m["grad_clip"] = num(grad_clip);
-    m["detach_every"] = std::to_string(detach_every);
-    m["checkpoint_every"] = std::to_string(checkpoint_every);
-    return m;
-}
-
-void check_checkpoint_format(const std::map<std::string, std::string>& m) {
-    const long long format = io::meta_int(m, "format_version", 1, 1000000, 1);
-    if (format > kCheckpointFormat)
-        throw std::runtime_error("checkpoint: format version " + std::to_string(format) +
-                                 " is newer than this build reads (1 .. " + std::to_string(kCheckpointFormat) +
-                                 "): it was written by a later hetnet");
-}
-
-TrainConfig TrainConfig::from_metadata(const std::map<std::string, std::string>& m) {
-    check_checkpoint_format(m);
-    TrainConfig c;
-    c.model = ModelConfig::from_metadata(m);
-    c.env = env_from_metadata(m);
-    c.env_name = io::meta_string(m, "env");
-    c.seed = io::meta_u64(m, "seed");
-    c.batch = int(io::meta_int(m, "batch", 1, 100000));
-    // written since the segment rollouts; a checkpoint without them played whole episodes
-    c.rollout = io::meta_enum(m, "rollout", kRolloutNames, RolloutKind::episodes);
-    c.segment = int(io::meta_int(m, "segment", 0, 100000, 0));
-    c.lr_decay = io::meta_enum(m, "lr_decay", kDecayNames, false);
-    c.entropy_decay = io::meta_enum(m, "entropy_decay", kDecayNames, false);
-    c.epochs = int(io::meta_int(m, "epochs", 1, 1000000000));
-    c.updates_per_epoch = int(io::meta_int(m, "updates_per_epoch", 1, 100000));
-    c.optimizer = io::meta_enum(m, "optimizer", kOptimizerNames);
-    c.lr = io::meta_double(m, "lr", 1e-12, 1e6);
-    c.gamma = io::meta_double(m, "gamma", 0, 1);
-    c.gae_lambda = io::meta_double(m, "gae_lambda", 0, 1);
-    c.policy_coef = io::meta_double(m, "policy_coef", -1e6, 1e6);
-    c.value_coef = io::meta_double(m, "value_coef", -1e6, 1e6);
-    c.entropy_coef = io::meta_double(m, "entropy_coef", -1e6, 1e6);
-    c.grad_clip = io::meta_double(m, "grad_clip", 1e-12, 1e30);
-    c.detach_every = int(io::meta_int(m, "detach_every", 1, 1000000000));
-    c.checkpoint_every = int(io::meta_int(m, "checkpoint_every", 1, 1000000000));
-    try {
-        c.validate();
-    } catch (const std::invalid_argument& e) {
-        throw std::runtime_error(std::string("checkpoint: ") + e.what());
-    }
-    return c;
-}
-
-
 PhaseTimes& PhaseTimes::operator+=(const PhaseTimes& o) {
     act += o.act;
     env += o.env;
@@ -174,116 +37,6 @@ PhaseTimes& PhaseTimes::operator+=(const PhaseTimes& o) {
     optim += o.optim;
     total += o.total;
     return *this;
-}
-
-namespace {
-
-using Clock = std::chrono::steady_clock;
-double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
-
-// Seeds of world w's two generators (starts: inside VecEnv; actions: here).
-uint64_t action_seed(uint64_t seed, int w) { return seed * 0x2545F4914F6CDD1DULL + 17 + 0x9E3779B97F4A7C15ULL * uint64_t(w); }
-
-}  // namespace
-
-// One slice of the batch: worlds [first, first + count), a replica of the
-// model, a tape, and what the rollout recorded.
-struct Shard {
-    struct Step {
-        std::vector<Var<float>> logp;       // per class: (B*n_c, 1), the taken actions
-        std::vector<Var<float>> entropy;    // per class: (B*n_c, 1)
-        Var<float> gate_logp;               // IC3Net: (N, 1)
-        std::vector<Var<float>> values;
-        std::vector<unsigned char> acting;  // (B*n), env-major: the agent's action mattered
-        std::vector<unsigned char> running; // (B): the world was in an episode at this step
-        std::vector<unsigned char> ended;   // (B): its episode ended with this step
-        Matf rewards;                       // (B, n)
-    };
-
-    Shard(const TrainConfig& cfg, int first, int count)
-        : first(first), model(cfg.env, cfg.model, cfg.seed),
-          venv(cfg.env, count, cfg.seed ^ 0xE57E5EEDULL, cfg.rollout == RolloutKind::segments, first) {
-        for (int b = 0; b < count; ++b) act_rng.emplace_back(action_seed(cfg.seed, first + b));
-    }
-
-    int first;
-    Model model;
-    env::VecEnv venv;
-    std::vector<Rng> act_rng;  // per world: action sampling
-    Tape<float> tape;
-    std::vector<Step> steps;
-    std::vector<Matf> bootstrap;  // per value entry: (rows, 1), the value after the last step
-    // per value entry q: (rows, T) of values, returns, advantages; owner of each row
-    std::vector<Matf> V, R, A;
-    std::vector<std::vector<std::array<int, 3>>> owner;
-    std::vector<Matf> adv;  // per class: (B*n_c, T), the acting agents' advantages
-    UpdateStats st;
-    double steps_sum = 0, success_sum = 0, reward_sum = 0;
-    double n_act = 0, n_val = 0;
-    std::vector<double> adv_s1, adv_s2, adv_n;  // per class
-};
-
-namespace {
-double physical_memory_bytes() {
-    const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGE_SIZE);
-    return pages > 0 && page > 0 ? double(pages) * double(page) : 0.0;
-}
-}  // namespace
-
-void TrainConfig::validate(int threads) const {
-    auto need_range = [](const char* name, double v, double lo, double hi) {
-        if (!(v >= lo && v <= hi)) {  // also refuses NaN
-            std::ostringstream os;
-            os << "training: " << name << " = " << v << " is not allowed (" << lo << " .. " << hi << ")";
-            throw std::invalid_argument(os.str());
-        }
-    };
-    need_range("batch", batch, 1, 100000);
-    need_range("epochs", epochs, 1, 1e9);
-    need_range("updates_per_epoch", updates_per_epoch, 1, 100000);
-    need_range("segment", segment, 0, 100000);
-    need_range("lr", lr, 1e-12, 1e6);
-    need_range("gamma", gamma, 0, 1);
-    need_range("gae_lambda", gae_lambda, 0, 1);
-    need_range("policy_coef", policy_coef, -1e6, 1e6);
-    need_range("value_coef", value_coef, -1e6, 1e6);
-    need_range("entropy_coef", entropy_coef, -1e6, 1e6);
-    need_range("grad_clip", grad_clip, 1e-12, 1e30);
-    need_range("detach_every", detach_every, 1, 1e9);
-    need_range("checkpoint_every", checkpoint_every, 1, 1e9);
-    need_range("comm_range", model.hetnet.comm_range, -1e9, 1e9);
-    env.validate();
-    const double need = memory_estimate(threads), limit = 0.5 * physical_memory_bytes();
-    if (limit > 0 && need > limit) {
-        std::ostringstream os;
-        os << std::fixed << std::setprecision(1) << "training: this run would need about " << need / double(1 << 30) << " GiB (model, batch of "
-           << batch << " worlds and one update's tape), more than half of this machine's "
-           << 2 * limit / double(1 << 30) << " GiB; give a smaller --batch, --segment, model or grid";
-        throw std::invalid_argument(os.str());
-    }
-}
-
-double TrainConfig::memory_estimate(int threads) const {
-    const double C = env.n_classes(), n = env.n_agents(), W = std::max(env.obs_width(0), env.obs_width(1));
-    const int T = segment > 0 && rollout == RolloutKind::segments ? segment : env.max_steps;
-    double params = 0, per_agent_step = 0;  // floats
-    if (model.kind == ModelKind::hetnet) {
-        const double H = model.hetnet.encoder_hidden, KF = double(model.hetnet.heads) * model.hetnet.head_dim;
-        const double L = model.hetnet.layers, wide = std::max(H, KF);
-        params = C * (W * H + 8 * H * H) + L * (C + 1) * wide * KF * 2;
-        // the observation copy, encoder and LSTM activations, and per layer the projections,
-        // attention scores of about n edges per agent and messages
-        per_agent_step = W + 24 * H + L * (8 * KF + 4 * model.hetnet.heads * n);
-    } else {
-        const double H = model.commnet.hidden;
-        params = W * H + 12 * H * H;
-        per_agent_step = W + 30 * H;
-    }
-    const double shards = std::max(1, std::min(threads, batch));
-    const double param_bytes = 4.0 * params * (4 + 2 * shards);  // value, grad, two moments; a replica per shard
-    const double env_bytes = 4.0 * double(batch) * n * W * 2;
-    const double tape_bytes = 4.0 * 2 * double(T + 1) * double(batch) * n * per_agent_step;  // values and gradients
-    return param_bytes + env_bytes + tape_bytes;
 }
 
 Trainer::Trainer(const TrainConfig& cfg, int threads) : cfg_(cfg), model_((cfg.validate(threads), cfg.env), cfg.model, cfg.seed) {
@@ -299,6 +52,9 @@ Trainer::Trainer(const TrainConfig& cfg, int threads) : cfg_(cfg), model_((cfg.v
 Trainer::~Trainer() = default;
 
 namespace {
+
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
 // Step 2: one rollout of the shard's worlds, on its tape.
 void rollout(Shard& sh, const TrainConfig& cfg, PhaseTimes& tm) {
@@ -671,79 +427,6 @@ EpochStats Trainer::epoch() {
     e.env_steps = env_steps_;
     e.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return e;
-}
-
-void Trainer::save_checkpoint(const std::string& path) const {
-    std::vector<io::NamedTensor> ts;
-    const ParamStore<float>& ps = model_.params();
-    for (const Parameter<float>& p : ps) ts.push_back({p.name, p.value});
-    const bool adam = cfg_.optimizer == OptimizerKind::adam;
-    for (size_t i = 0; i < ps.size(); ++i) {
-        if (adam && i < adam_.m.size()) {
-            ts.push_back({"optim.m." + ps[i].name, adam_.m[i]});
-            ts.push_back({"optim.v." + ps[i].name, adam_.v[i]});
-        }
-        if (!adam && i < rmsprop_.v.size()) ts.push_back({"optim.v." + ps[i].name, rmsprop_.v[i]});
-    }
-    std::map<std::string, std::string> meta = cfg_.to_metadata();
-    meta["format_version"] = std::to_string(kCheckpointFormat);
-    meta["epochs_done"] = std::to_string(epochs_done_);
-    meta["env_steps_done"] = std::to_string(env_steps_);
-    meta["adam_t"] = std::to_string(adam_.t);
-    meta["updates_done"] = std::to_string(updates_done_);
-    for (const auto& sh : shards_)
-        for (int b = 0; b < sh->venv.batch(); ++b) {
-            const std::string w = std::to_string(sh->first + b);
-            meta["rng.env." + w] = hex_state(sh->venv.rng(b));
-            meta["rng.act." + w] = hex_state(sh->act_rng[size_t(b)]);
-        }
-    io::save_safetensors(path, ts, meta);
-}
-
-void Trainer::load_checkpoint(const std::string& path) {
-    io::SafetensorsFile f = io::load_safetensors(path);
-    check_checkpoint_format(f.metadata);
-    ParamStore<float>& ps = model_.params();
-    io::load_params(f, path, ps, "optim.");
-    const bool adam = cfg_.optimizer == OptimizerKind::adam;
-    std::vector<Matf> m, v;
-    for (const Parameter<float>& p : ps) {
-        const io::NamedTensor* tv = f.find("optim.v." + p.name);
-        const io::NamedTensor* tm = f.find("optim.m." + p.name);
-        if (!tv || (adam && !tm)) {  // no optimizer state yet (saved before the first step)
-            m.clear();
-            v.clear();
-            break;
-        }
-        for (const io::NamedTensor* t : {tv, adam ? tm : tv})  // refused now, not an epoch later
-            if (t->value.rows() != p.value.rows() || t->value.cols() != p.value.cols())
-                throw std::runtime_error("checkpoint '" + path + "': optimizer state '" + t->name + "' is " +
-                                         shape_str(t->value) + " but its parameter is " + shape_str(p.value));
-        v.push_back(tv->value);
-        if (adam) m.push_back(tm->value);
-    }
-    if (adam) {
-        adam_.m = m;
-        adam_.v = v;
-        adam_.t = io::meta_int(f.metadata, "adam_t", 0, std::numeric_limits<long long>::max());
-    } else {
-        rmsprop_.v = v;
-    }
-    epochs_done_ = int(io::meta_int(f.metadata, "epochs_done", 0, 1000000000));
-    env_steps_ = io::meta_int(f.metadata, "env_steps_done", 0, std::numeric_limits<long long>::max());
-    if (!f.metadata.count("rng.act.0"))
-        throw std::runtime_error("checkpoint: '" + path +
-                                 "' was written by an older version (one shared action generator); it can be "
-                                 "evaluated and rendered, but not resumed");
-    updates_done_ = io::meta_int(f.metadata, "updates_done", 0, std::numeric_limits<long long>::max());
-    for (const auto& sh : shards_) {
-        for (int b = 0; b < sh->venv.batch(); ++b) {
-            const std::string w = std::to_string(sh->first + b);
-            set_hex_state(sh->venv.rng(b), io::meta_string(f.metadata, "rng.env." + w));
-            set_hex_state(sh->act_rng[size_t(b)], io::meta_string(f.metadata, "rng.act." + w));
-        }
-        for (size_t i = 0; i < ps.size(); ++i) sh->model.params()[i].value = ps[i].value;
-    }
 }
 
 }  // namespace hn::rl

@@ -37,6 +37,7 @@
 #pragma once
 
 #include "autograd/optim.h"
+#include "io/safetensors.h"
 #include "rl/model.h"
 
 #include <map>
@@ -142,8 +143,10 @@ public:
 
     // Parameters, optimizer state and every Rng, atomically written.
     void save_checkpoint(const std::string& path) const;
-    // Restores a checkpoint written by save_checkpoint for the same configuration.
+    // Restores a checkpoint written by save_checkpoint for the same configuration
+    // (from its path, or from the file already read by read_checkpoint).
     void load_checkpoint(const std::string& path);
+    void load_checkpoint(const io::SafetensorsFile& file, const std::string& path);
 
 private:
     TrainConfig cfg_;
@@ -161,5 +164,17 @@ int sample_action(const Matf& log_probs, Eigen::Index row, Rng& rng, bool greedy
 
 std::map<std::string, std::string> env_metadata(const env::EnvConfig& e);
 env::EnvConfig env_from_metadata(const std::map<std::string, std::string>& m);
+
+// The one reader of checkpoint files (rl/checkpoint.cpp): the file whole, its data
+// checksum verified (a note on stderr when an older file has none) and its format
+// version checked. Everything that restores a model goes through it.
+io::SafetensorsFile read_checkpoint(const std::string& path);
+
+// A model restored from a checkpoint for evaluation (its configuration is in the file).
+struct LoadedModel {
+    TrainConfig cfg;
+    std::unique_ptr<Model> model;
+};
+LoadedModel load_model(const std::string& path);
 
 }  // namespace hn::rl

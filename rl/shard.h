@@ -1,0 +1,55 @@
+// rl/shard.h — one slice of a Trainer's batch (internal to rl/: mahac.cpp
+// plays and learns on it, checkpoint.cpp saves and restores its generators).
+#pragma once
+
+#include "autograd/tape.h"
+#include "env/vec_env.h"
+#include "rl/mahac.h"
+#include "rl/model.h"
+
+#include <array>
+#include <vector>
+
+namespace hn::rl {
+
+// Seeds of world w's two generators (starts: inside VecEnv; actions: here).
+inline uint64_t action_seed(uint64_t seed, int w) { return seed * 0x2545F4914F6CDD1DULL + 17 + 0x9E3779B97F4A7C15ULL * uint64_t(w); }
+
+// One slice of the batch: worlds [first, first + count), a replica of the
+// model, a tape, and what the rollout recorded.
+struct Shard {
+    struct Step {
+        std::vector<Var<float>> logp;       // per class: (B*n_c, 1), the taken actions
+        std::vector<Var<float>> entropy;    // per class: (B*n_c, 1)
+        Var<float> gate_logp;               // IC3Net: (N, 1)
+        std::vector<Var<float>> values;
+        std::vector<unsigned char> acting;  // (B*n), env-major: the agent's action mattered
+        std::vector<unsigned char> running; // (B): the world was in an episode at this step
+        std::vector<unsigned char> ended;   // (B): its episode ended with this step
+        Matf rewards;                       // (B, n)
+    };
+
+    Shard(const TrainConfig& cfg, int first, int count)
+        : first(first), model(cfg.env, cfg.model, cfg.seed),
+          venv(cfg.env, count, cfg.seed ^ 0xE57E5EEDULL, cfg.rollout == RolloutKind::segments, first) {
+        for (int b = 0; b < count; ++b) act_rng.emplace_back(action_seed(cfg.seed, first + b));
+    }
+
+    int first;
+    Model model;
+    env::VecEnv venv;
+    std::vector<Rng> act_rng;  // per world: action sampling
+    Tape<float> tape;
+    std::vector<Step> steps;
+    std::vector<Matf> bootstrap;  // per value entry: (rows, 1), the value after the last step
+    // per value entry q: (rows, T) of values, returns, advantages; owner of each row
+    std::vector<Matf> V, R, A;
+    std::vector<std::vector<std::array<int, 3>>> owner;
+    std::vector<Matf> adv;  // per class: (B*n_c, T), the acting agents' advantages
+    UpdateStats st;
+    double steps_sum = 0, success_sum = 0, reward_sum = 0;
+    double n_act = 0, n_val = 0;
+    std::vector<double> adv_s1, adv_s2, adv_n;  // per class
+};
+
+}  // namespace hn::rl
