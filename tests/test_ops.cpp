@@ -38,6 +38,31 @@ Parameter<double> away_from_zero(const char* name, Eigen::Index r, Eigen::Index 
         REQUIRE(res_.ok);                                 \
     } while (0)
 
+// The fused op and its composed reference give the same value and the same
+// gradient to every parameter, for one random seed gradient of the output's shape.
+using Build = std::function<Var<double>(Tape<double>&)>;
+void require_equal_to_reference(const Build& fused, const Build& reference, const std::vector<Parameter<double>*>& params) {
+    Tape<double> t;
+    std::vector<Matd> grads[2];
+    Matd value[2], R;
+    int k = 0;
+    for (const Build* f : {&fused, &reference}) {
+        for (auto* p : params) p->grad.setZero();
+        t.clear();
+        Var<double> y = (*f)(t);
+        if (R.size() == 0) R = Matd::Random(y.rows(), y.cols());
+        t.backward(y, R);
+        value[k] = y.value();
+        for (auto* p : params) grads[k].push_back(p->grad);
+        ++k;
+    }
+    REQUIRE(value[0].isApprox(value[1]));
+    for (size_t i = 0; i < params.size(); ++i) {
+        INFO(params[i]->name);
+        REQUIRE(grads[0][i].isApprox(grads[1][i]));
+    }
+}
+
 }  // namespace
 
 TEST_CASE("gradcheck: matmul", "[ops][grad]") {
@@ -48,21 +73,10 @@ TEST_CASE("gradcheck: matmul", "[ops][grad]") {
 TEST_CASE("gradcheck: affine, and it equals its composed reference add(matmul(x, W), b)", "[ops][grad]") {
     auto x = rand_param("x", 5, 3, 1), W = rand_param("W", 3, 4, 2), b = rand_param("b", 1, 4, 3);
     REQUIRE_GRADCHECK([&](Tape<double>& t) { return affine(t.param(x), t.param(W), t.param(b)); }, &x, &W, &b);
+    require_equal_to_reference([&](Tape<double>& t) { return affine(t.param(x), t.param(W), t.param(b)); },
+                               [&](Tape<double>& t) { return add(matmul(t.param(x), t.param(W)), t.param(b)); },
+                               {&x, &W, &b});
     Tape<double> t;
-    Matd R = Matd::Random(5, 4);
-    for (auto* p : {&x, &W, &b}) p->grad.setZero();
-    auto fused = affine(t.param(x), t.param(W), t.param(b));
-    t.backward(fused, R);
-    const Matd y_fused = fused.value();
-    std::vector<Matd> g_fused = {x.grad, W.grad, b.grad};
-    for (auto* p : {&x, &W, &b}) p->grad.setZero();
-    t.clear();
-    auto ref = add(matmul(t.param(x), t.param(W)), t.param(b));
-    t.backward(ref, R);
-    REQUIRE(y_fused.isApprox(ref.value()));
-    REQUIRE(g_fused[0].isApprox(x.grad));
-    REQUIRE(g_fused[1].isApprox(W.grad));
-    REQUIRE(g_fused[2].isApprox(b.grad));
     REQUIRE_THROWS_WITH(affine(t.param(x), t.param(W), t.param(x)),
                         "affine: (5x3) * (3x4) + (5x3): need x (N,K), W (K,M), b (1,M)");
 }
@@ -73,20 +87,10 @@ TEST_CASE("gradcheck: head_dot, and it equals its composed reference matmul(mul(
     REQUIRE_GRADCHECK([&](Tape<double>& t) { return head_dot(t.param(x), t.param(w), K); }, &x, &w);
     Matd S = Matd::Zero(K * F, K);  // sums each head's F columns
     for (Eigen::Index k = 0; k < K; ++k) S.block(k * F, k, F, 1).setOnes();
+    require_equal_to_reference([&](Tape<double>& t) { return head_dot(t.param(x), t.param(w), K); },
+                               [&](Tape<double>& t) { return matmul(mul(t.param(x), t.param(w)), t.constant(S)); },
+                               {&x, &w});
     Tape<double> t;
-    Matd R = Matd::Random(4, K);
-    for (auto* p : {&x, &w}) p->grad.setZero();
-    auto fused = head_dot(t.param(x), t.param(w), K);
-    t.backward(fused, R);
-    const Matd y_fused = fused.value();
-    std::vector<Matd> g_fused = {x.grad, w.grad};
-    for (auto* p : {&x, &w}) p->grad.setZero();
-    t.clear();
-    auto ref = matmul(mul(t.param(x), t.param(w)), t.constant(S));
-    t.backward(ref, R);
-    REQUIRE(y_fused.isApprox(ref.value()));
-    REQUIRE(g_fused[0].isApprox(x.grad));
-    REQUIRE(g_fused[1].isApprox(w.grad));
     REQUIRE_THROWS_WITH(head_dot(t.param(x), t.param(w), 4),
                         "head_dot: (4x6) and (1x6) with 4 heads: need x (N, K*F), w (1, K*F), K >= 1");
 }
