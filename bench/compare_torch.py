@@ -176,6 +176,44 @@ def worker(args):
                           "malloc_conf": os.environ.get("MALLOC_CONF", ""), "rows": rows})
 
 
+def summarize(cases, threads, ours, torch_rows):
+    """Ours against PyTorch at its best: for ours at T threads, the fastest PyTorch figure at any
+    thread count up to T, any allocator setting and any formulation (a user picks the fastest).
+    ours: (case, threads) -> (layer ms, aggregation ms, edges)."""
+    summary = []
+    for c in cases:
+        for th in threads:
+            o_layer, o_agg, edges = ours[(c, th)]
+            mine = [r for r in torch_rows if r["case"] == c and r["threads"] <= th]
+            best = min(mine, key=lambda r: r["fwd_bwd_ms"])
+            best_agg = min(mine, key=lambda r: r["agg_ms"])
+            default = min((r for r in mine if r["setting"] == "default"), key=lambda r: r["fwd_bwd_ms"])
+            summary.append({
+                "case": c, "threads": th, "edges": edges,
+                "ours_fwd_bwd_ms": o_layer, "ours_agg_ms": o_agg,
+                "torch_best_fwd_bwd_ms": best["fwd_bwd_ms"],
+                "torch_best_formulation": f"{best['setting']}, {best['gather']}, {best['scatter']}, {best['threads']} thr",
+                "torch_default_alloc_fwd_bwd_ms": default["fwd_bwd_ms"],
+                "layer_speedup": best["fwd_bwd_ms"] / o_layer,
+                "layer_speedup_vs_default_alloc": default["fwd_bwd_ms"] / o_layer,
+                "torch_best_agg_ms": best_agg["agg_ms"],
+                "torch_best_agg_formulation": f"{best_agg['setting']}, {best_agg['gather']}, {best_agg['scatter']}, "
+                                              f"{best_agg['threads']} thr",
+                "agg_speedup": best_agg["agg_ms"] / o_agg,
+            })
+    return summary
+
+
+def print_summary(summary):
+    print("\nours against PyTorch at its best (the fastest of the rows above at no more threads than ours)")
+    print(f"{'case':<20} {'thr':>3} {'ours ms':>9} {'torch ms':>9} {'speedup':>8}   {'agg ours':>9} {'agg torch':>9} "
+          f"{'speedup':>8}   best PyTorch layer formulation")
+    for s in summary:
+        print(f"{s['case']:<20} {s['threads']:>3} {s['ours_fwd_bwd_ms']:>9.2f} {s['torch_best_fwd_bwd_ms']:>9.2f} "
+              f"{s['layer_speedup']:>7.1f}x   {s['ours_agg_ms']:>9.3f} {s['torch_best_agg_ms']:>9.3f} "
+              f"{s['agg_speedup']:>7.1f}x   {s['torch_best_formulation']}")
+
+
 # ---------------------------------------------------------------- driver
 def main():
     here = os.path.dirname(os.path.abspath(__file__))
@@ -229,26 +267,8 @@ def main():
                 r["setting"] = setting
                 torch_rows.append(r)
 
-    summary = []
-    for c in cases:
-        for th in threads:
-            o = ours[(c, th)]
-            mine = [r for r in torch_rows if r["case"] == c and r["threads"] == th]
-            best = min(mine, key=lambda r: r["fwd_bwd_ms"])
-            best_agg = min(mine, key=lambda r: r["agg_ms"])
-            default = min((r for r in mine if r["setting"] == "default"), key=lambda r: r["fwd_bwd_ms"])
-            summary.append({
-                "case": c, "threads": th, "edges": int(o["edges"]),
-                "ours_fwd_bwd_ms": o["fwd_bwd_ms"], "ours_agg_ms": o["agg_fwd_ms"],
-                "torch_best_fwd_bwd_ms": best["fwd_bwd_ms"],
-                "torch_best_formulation": f"{best['setting']}, {best['gather']}, {best['scatter']}",
-                "torch_default_alloc_fwd_bwd_ms": default["fwd_bwd_ms"],
-                "layer_speedup": best["fwd_bwd_ms"] / o["fwd_bwd_ms"],
-                "layer_speedup_vs_default_alloc": default["fwd_bwd_ms"] / o["fwd_bwd_ms"],
-                "torch_best_agg_ms": best_agg["agg_ms"],
-                "torch_best_agg_formulation": f"{best_agg['setting']}, {best_agg['gather']}, {best_agg['scatter']}",
-                "agg_speedup": best_agg["agg_ms"] / o["agg_fwd_ms"],
-            })
+    summary = summarize(cases, threads, {k: (v["fwd_bwd_ms"], v["agg_fwd_ms"], int(v["edges"])) for k, v in ours.items()},
+                        torch_rows)
 
     print(f"\ntorch {torch_version}, jemalloc preloaded; page fault on this machine: {fault_us:.2f} us per 4 KiB page")
     print("every PyTorch figure (median ms of warm runs): HetGAT layer forward+backward / weighted aggregation (d=64)")
@@ -256,13 +276,7 @@ def main():
     for r in torch_rows:
         print(f"{r['case']:<20} {r['threads']:>3} {r['setting']:<9} {r['gather']:>12} {r['scatter']:>12} "
               f"{r['fwd_bwd_ms']:>10.2f} {r['agg_ms']:>9.3f}")
-    print("\nours against PyTorch at its best (the fastest of the rows above)")
-    print(f"{'case':<20} {'thr':>3} {'ours ms':>9} {'torch ms':>9} {'speedup':>8}   {'agg ours':>9} {'agg torch':>9} "
-          f"{'speedup':>8}   best PyTorch layer formulation")
-    for s in summary:
-        print(f"{s['case']:<20} {s['threads']:>3} {s['ours_fwd_bwd_ms']:>9.2f} {s['torch_best_fwd_bwd_ms']:>9.2f} "
-              f"{s['layer_speedup']:>7.1f}x   {s['ours_agg_ms']:>9.3f} {s['torch_best_agg_ms']:>9.3f} "
-              f"{s['agg_speedup']:>7.1f}x   {s['torch_best_formulation']}")
+    print_summary(summary)
     if args.json:
         sys.path.insert(0, here)
         from torch_bench import write_json
