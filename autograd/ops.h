@@ -38,6 +38,12 @@ template <class T> Var<T> leaky_relu(const Var<T>& a, T slope = T(0.01));
 template <class T> Var<T> elu(const Var<T>& a, T alpha = T(1));
 template <class T> Var<T> tanh(const Var<T>& a);
 template <class T> Var<T> sigmoid(const Var<T>& a);
+// log(1 + e^x), computed as max(x, 0) + log1p(e^-|x|): no overflow for large |x|.
+template <class T> Var<T> softplus(const Var<T>& a);
+// Binary cross-entropy of logits x against targets y (same shape), elementwise:
+// -y log sigmoid(x) - (1 - y) log(1 - sigmoid(x)) = max(x, 0) - x y + log1p(e^-|x|),
+// stable for any x; reduce it with sum or mean. d/dx = sigmoid(x) - y, d/dy = -x.
+template <class T> Var<T> bce_with_logits(const Var<T>& x, const Var<T>& y);
 // The LSTM cell's state update, fused (PyTorch gate order i, f, g, o in the
 // column blocks of z, (N, 4H)): lstm_c = sigmoid(z_f) * c_prev + sigmoid(z_i) * tanh(z_g),
 // lstm_h = sigmoid(z_o) * tanh(c). Each stores only its (N, H) output; the

@@ -103,6 +103,33 @@ Var<T> sigmoid(const Var<T>& a) {
     return out;
 }
 
+template <class T>
+Var<T> softplus(const Var<T>& a) {
+    Tape<T>& t = a.tape();
+    Var<T> out = t.push("softplus", [](Tape<T>& t, Node<T>& n) {  // d/dx = sigmoid(x)
+        t.accumulate(n.in[0], n.grad.array() * (T(1) + (-t.value(n.in[0]).array()).exp()).inverse());
+    }, {a});
+    const auto x = a.value().array();
+    value_of(out) = x.max(T(0)) + (-x.abs()).exp().log1p();
+    return out;
+}
+
+template <class T>
+Var<T> bce_with_logits(const Var<T>& x, const Var<T>& y) {
+    Tape<T>& t = x.tape();
+    if (x.rows() != y.rows() || x.cols() != y.cols())
+        fail("bce_with_logits", "logits " + shape_str(x.value()) + " and targets " + shape_str(y.value()) + " differ in shape");
+    Var<T> out = t.push("bce_with_logits", [](Tape<T>& t, Node<T>& n) {
+        const auto X = t.value(n.in[0]).array();
+        if (t.needs_grad(n.in[0]))  // sigmoid(x) - y
+            t.accumulate(n.in[0], n.grad.array() * ((T(1) + (-X).exp()).inverse() - t.value(n.in[1]).array()));
+        if (t.needs_grad(n.in[1])) t.accumulate(n.in[1], -n.grad.array() * X);
+    }, {x, y});
+    const auto X = x.value().array();
+    value_of(out) = X.max(T(0)) - X * y.value().array() + (-X.abs()).exp().log1p();
+    return out;
+}
+
 namespace {
 
 template <class Expr>
@@ -227,6 +254,8 @@ Var<T> log_softmax_rows(const Var<T>& a) {
     template Var<T> elu(const Var<T>&, T); \
     template Var<T> tanh(const Var<T>&); \
     template Var<T> sigmoid(const Var<T>&); \
+    template Var<T> softplus(const Var<T>&); \
+    template Var<T> bce_with_logits(const Var<T>&, const Var<T>&); \
     template Var<T> lstm_c(const Var<T>&, const Var<T>&); \
     template Var<T> lstm_h(const Var<T>&, const Var<T>&); \
     template Var<T> exp(const Var<T>&); \

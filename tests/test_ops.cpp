@@ -150,6 +150,34 @@ TEST_CASE("gradcheck: activations", "[ops][grad]") {
     REQUIRE_GRADCHECK([&](Tape<double>& t) { return log(t.param(pos)); }, &pos);
 }
 
+TEST_CASE("gradcheck: softplus and bce_with_logits, which equal their definitions and stay finite for large logits",
+          "[ops][grad]") {
+    auto a = rand_param("a", 4, 5, 41, -4.0, 4.0), y = rand_param("y", 4, 5, 42, 0.0, 1.0);
+    REQUIRE_GRADCHECK([&](Tape<double>& t) { return softplus(t.param(a)); }, &a);
+    REQUIRE_GRADCHECK([&](Tape<double>& t) { return bce_with_logits(t.param(a), t.param(y)); }, &a, &y);
+    Tape<double> t;
+    Matd sp_ref(4, 5), bce_ref(4, 5);  // the definitions, element by element
+    for (Eigen::Index i = 0; i < sp_ref.size(); ++i) {
+        const double x = a.value.data()[i], yy = y.value.data()[i], sig = 1.0 / (1.0 + std::exp(-x));
+        sp_ref.data()[i] = std::log(1.0 + std::exp(x));
+        bce_ref.data()[i] = -(yy * std::log(sig) + (1.0 - yy) * std::log(1.0 - sig));
+    }
+    REQUIRE(softplus(t.param(a)).value().isApprox(sp_ref, 1e-12));
+    REQUIRE(bce_with_logits(t.param(a), t.param(y)).value().isApprox(bce_ref, 1e-12));
+    Matd big(1, 4);
+    big << -800, -30, 30, 800;  // e^800 overflows: the stable forms must not
+    Matd ones = Matd::Ones(1, 4);
+    const Matd sp = softplus(t.constant(big)).value(), l = bce_with_logits(t.constant(big), t.constant(ones)).value();
+    REQUIRE(sp.allFinite());
+    REQUIRE(sp(0, 3) == 800.0);
+    REQUIRE(sp(0, 0) == Approx(0.0).margin(1e-300));
+    REQUIRE(l.allFinite());
+    REQUIRE(l(0, 0) == Approx(800.0));  // a confident wrong logit costs |x|
+    REQUIRE(l(0, 3) == Approx(0.0).margin(1e-300));
+    REQUIRE_THROWS_WITH(bce_with_logits(t.constant(big), t.constant(Matd::Ones(2, 4))),
+                        "bce_with_logits: logits (1x4) and targets (2x4) differ in shape");
+}
+
 TEST_CASE("gradcheck: the fused LSTM state ops, and they equal their composition", "[ops][grad]") {
     const Eigen::Index N = 3, H = 4;
     auto z = rand_param("z", N, 4 * H, 31, -2.0, 2.0), c = rand_param("c", N, H, 32);
@@ -330,6 +358,8 @@ TEST_CASE("NaN propagates through every elementwise and row op", "[ops][nan]") {
         {"elu", [](const Var<float>& x) { return elu(x); }},
         {"tanh", [](const Var<float>& x) { return hn::tanh(x); }},
         {"sigmoid", [](const Var<float>& x) { return sigmoid(x); }},
+        {"softplus", [](const Var<float>& x) { return softplus(x); }},
+        {"bce_with_logits", [](const Var<float>& x) { return bce_with_logits(x, x); }},
         {"exp", [](const Var<float>& x) { return hn::exp(x); }},
         {"log", [](const Var<float>& x) { return hn::log(x); }},
         {"scale", [](const Var<float>& x) { return scale(x, 2.0f); }},
