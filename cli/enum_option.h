@@ -34,8 +34,7 @@ CLI::Option* add_enum(CLI::App* app, const std::string& flag, E& target, const s
 template <class E, size_t N>
 CLI::Option* add_enum(CLI::App* app, const std::string& flag, E& target, const io::EnumNames<E, N>& names,
                       const std::string& help) {
-    static const std::map<std::string, E> m = names.map();  // one table per enum type: built once
-    return add_enum(app, flag, target, m, help);
+    return add_enum(app, flag, target, names.map(), help);
 }
 
 }  // namespace hn::cli

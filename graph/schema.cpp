@@ -17,12 +17,7 @@ void Schema::require_open(const std::string& what) const {
 }
 
 bool Schema::operator==(const Schema& o) const {
-    if (node_types_ != o.node_types_ || edge_types_.size() != o.edge_types_.size()) return false;
-    for (size_t r = 0; r < edge_types_.size(); ++r)
-        if (edge_types_[r].src != o.edge_types_[r].src || edge_types_[r].dst != o.edge_types_[r].dst ||
-            edge_types_[r].name != o.edge_types_[r].name)
-            return false;
-    return true;
+    return node_types_ == o.node_types_ && edge_types_ == o.edge_types_;
 }
 
 std::string Schema::str() const {

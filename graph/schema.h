@@ -18,6 +18,7 @@ struct EdgeType {
     int src = -1;      // source node type id
     std::string name;  // relation name
     int dst = -1;      // destination node type id
+    bool operator==(const EdgeType&) const = default;
 };
 
 class Schema {

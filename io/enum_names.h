@@ -44,9 +44,15 @@ struct EnumNames {
         return s;
     }
 
-    E parse(std::string_view s) const {
+    // The value named s, or nullptr: the one lookup behind parse and io::meta_enum.
+    const E* find(std::string_view s) const {
         for (const auto& e : entries)
-            if (s == e.name) return e.value;
+            if (s == e.name) return &e.value;
+        return nullptr;
+    }
+
+    E parse(std::string_view s) const {
+        if (const E* v = find(s)) return *v;
         throw std::invalid_argument("unknown " + std::string(what) + " '" + std::string(s) + "' (known: " + list() + ")");
     }
 

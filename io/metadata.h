@@ -37,8 +37,7 @@ double meta_double(const Metadata& m, const std::string& key, double lo, double 
 template <class E, size_t N>
 E meta_enum(const Metadata& m, const std::string& key, const EnumNames<E, N>& names) {
     const std::string& v = meta_string(m, key);
-    for (const auto& e : names.entries)
-        if (v == e.name) return e.value;
+    if (const E* e = names.find(v)) return *e;
     bad_metadata(key, v, "is not a known " + std::string(names.what) + " (known: " + names.list() + ")");
 }
 template <class E, size_t N>
