@@ -52,6 +52,7 @@ set(HETNET_HEADER_DIRS autograd graph layers rl env io)
 #                  IC3Net policies, MAHAC training and evaluation
 add_library(hetnetgraph
   autograd/tape.cpp
+  autograd/tensor.cpp
   autograd/ops.cpp
   autograd/ops_activation.cpp
   autograd/nn.cpp

@@ -106,6 +106,11 @@ Var<T> affine(const Var<T>& x, const Var<T>& W, const Var<T>& b) {
     return out;
 }
 
+// x's non-zeros, found by the forward: row i's column indices are cols[ptr[i] .. ptr[i+1])
+struct SparseRows {
+    std::vector<int> ptr, cols;
+};
+
 template <class T>
 Var<T> sparse_affine(const Var<T>& x, const Var<T>& W, const Var<T>& b) {
     Tape<T>& t = x.tape();
@@ -113,7 +118,7 @@ Var<T> sparse_affine(const Var<T>& x, const Var<T>& W, const Var<T>& b) {
         fail("sparse_affine", shape_str(x.value()) + " * " + shape_str(W.value()) + " + " + shape_str(b.value()) +
                                   ": need x (N,K), W (K,M), b (1,M)");
     Var<T> out = t.push("sparse_affine", [](Tape<T>& t, Node<T>& n) {
-        // x's non-zeros: row i's column indices are idx[aux[i] .. aux[i+1])
+        const SparseRows& nz = n.template saved<SparseRows>();
         const Mat<T>& X = t.value(n.in[0]);
         if (t.needs_grad(n.in[0])) t.accumulate(n.in[0], n.grad * t.value(n.in[1]).transpose());
         if (t.needs_grad(n.in[1])) {
@@ -121,8 +126,8 @@ Var<T> sparse_affine(const Var<T>& x, const Var<T>& W, const Var<T>& b) {
             const Eigen::Index M = dW.cols();
             for (Eigen::Index i = 0; i < X.rows(); ++i) {
                 const T* gi = n.grad.row(i).data();
-                for (int p = n.aux[size_t(i)]; p < n.aux[size_t(i) + 1]; ++p) {
-                    const int k = n.idx[size_t(p)];
+                for (int p = nz.ptr[size_t(i)]; p < nz.ptr[size_t(i) + 1]; ++p) {
+                    const int k = nz.cols[size_t(p)];
                     const T v = X(i, k);
                     T* dk = dW.row(k).data();
 #pragma omp simd
@@ -139,19 +144,21 @@ Var<T> sparse_affine(const Var<T>& x, const Var<T>& W, const Var<T>& b) {
     Mat<T>& y = n.value;
     y.resize(X.rows(), M);
     y.rowwise() = b.value().row(0);
-    n.aux.assign(size_t(X.rows()) + 1, 0);
+    SparseRows& nz = n.template save<SparseRows>();
+    nz.ptr.assign(size_t(X.rows()) + 1, 0);
+    nz.cols.clear();
     for (Eigen::Index i = 0; i < X.rows(); ++i) {  // one pass: find row i's non-zeros and add their W rows
         const T* xi = X.row(i).data();
         T* yi = y.row(i).data();
         for (Eigen::Index k = 0; k < X.cols(); ++k) {
             const T v = xi[k];
             if (v == T(0)) continue;
-            n.idx.push_back(int(k));
+            nz.cols.push_back(int(k));
             const T* wk = Wv.row(k).data();
 #pragma omp simd
             for (Eigen::Index m = 0; m < M; ++m) yi[m] += v * wk[m];
         }
-        n.aux[size_t(i) + 1] = int(n.idx.size());
+        nz.ptr[size_t(i) + 1] = int(nz.cols.size());
     }
     return out;
 }
@@ -201,10 +208,17 @@ Var<T> mul(const Var<T>& a, const Var<T>& b) {
 }
 
 template <class T>
+struct ScaleState {
+    T factor;
+};
+
+template <class T>
 Var<T> scale(const Var<T>& a, T s) {
     Tape<T>& t = a.tape();
-    Var<T> out = t.push("scale", [](Tape<T>& t, Node<T>& n) { t.accumulate(n.in[0], n.s0 * n.grad); }, {a});
-    t.node(out.id()).s0 = s;
+    Var<T> out = t.push("scale", [](Tape<T>& t, Node<T>& n) {
+        t.accumulate(n.in[0], n.template saved<ScaleState<T>>().factor * n.grad);
+    }, {a});
+    t.node(out.id()).template save<ScaleState<T>>().factor = s;
     value_of(out) = s * a.value();
     return out;
 }
@@ -285,7 +299,7 @@ Var<T> concat(const std::vector<Var<T>>& parts, bool by_rows) {
     }
     BackwardFn<T> bw = by_rows ? BackwardFn<T>([](Tape<T>& t, Node<T>& n) {
         Eigen::Index off = 0;
-        for (int id : n.idx) {
+        for (int id : n.in_list) {
             const Eigen::Index h = t.value(id).rows();
             if (t.needs_grad(id)) t.accumulate(id, n.grad.middleRows(off, h));
             off += h;
@@ -293,7 +307,7 @@ Var<T> concat(const std::vector<Var<T>>& parts, bool by_rows) {
     })
                                : BackwardFn<T>([](Tape<T>& t, Node<T>& n) {
         Eigen::Index off = 0;
-        for (int id : n.idx) {
+        for (int id : n.in_list) {
             const Eigen::Index w = t.value(id).cols();
             if (t.needs_grad(id)) t.accumulate(id, n.grad.middleCols(off, w));
             off += w;
@@ -329,25 +343,34 @@ Var<T> slice_cols(const Var<T>& a, Eigen::Index start, Eigen::Index width) {
     if (start < 0 || width < 0 || start + width > a.cols())
         fail("slice_cols", "columns [" + std::to_string(start) + ", " + std::to_string(start + width) +
                                ") do not fit in " + shape_str(a.value()));
+    struct Columns {
+        Eigen::Index start;
+    };
     Var<T> out = t.push("slice_cols", [](Tape<T>& t, Node<T>& n) {
-        t.grad_of(n.in[0]).middleCols(n.n0, n.grad.cols()) += n.grad;
+        t.grad_of(n.in[0]).middleCols(n.template saved<Columns>().start, n.grad.cols()) += n.grad;
     }, {a});
-    t.node(out.id()).n0 = start;
+    t.node(out.id()).template save<Columns>().start = start;
     value_of(out) = a.value().middleCols(start, width);
     return out;
 }
 
 // ---------------------------------------------------------------- row indexing
+// The index list an indexing op was given (rows for gather / scatter, one column per row for pick).
+struct IndexList {
+    std::vector<int> idx;
+};
+
 template <class T>
 Var<T> gather_rows(const Var<T>& x, const std::vector<int>& idx) {
     Tape<T>& t = x.tape();
     check_indices("gather_rows", idx, x.rows(), [&] { return "of the source " + shape_str(x.value()); });
     Var<T> out = t.push("gather_rows", [](Tape<T>& t, Node<T>& n) {
+        const std::vector<int>& rows = n.template saved<IndexList>().idx;
         Mat<T>& gx = t.grad_of(n.in[0]);
-        for (size_t e = 0; e < n.idx.size(); ++e) gx.row(n.idx[e]) += n.grad.row(static_cast<Eigen::Index>(e));
+        for (size_t e = 0; e < rows.size(); ++e) gx.row(rows[e]) += n.grad.row(static_cast<Eigen::Index>(e));
     }, {x});
     Node<T>& n = t.node(out.id());
-    n.idx = idx;
+    n.template save<IndexList>().idx = idx;
     const Mat<T>& X = x.value();
     n.value.resize(static_cast<Eigen::Index>(idx.size()), X.cols());
     for (size_t e = 0; e < idx.size(); ++e) n.value.row(static_cast<Eigen::Index>(e)) = X.row(idx[e]);
@@ -363,16 +386,17 @@ Var<T> scatter_add_rows(const Var<T>& m, const std::vector<int>& idx, Eigen::Ind
     if (rows < 0) fail("scatter_add_rows", "negative output row count " + std::to_string(rows));
     check_indices("scatter_add_rows", idx, rows, [] { return std::string("of the output rows"); });
     Var<T> out = t.push("scatter_add_rows", [](Tape<T>& t, Node<T>& n) {
+        const std::vector<int>& rows = n.template saved<IndexList>().idx;
         bool fresh;  // every row of the messages' gradient is written exactly once
         Mat<T>& gm = t.grad_slot(n.in[0], fresh);
-        for (size_t e = 0; e < n.idx.size(); ++e) {
+        for (size_t e = 0; e < rows.size(); ++e) {
             auto row = gm.row(static_cast<Eigen::Index>(e));
-            if (fresh) row = n.grad.row(n.idx[e]);
-            else row += n.grad.row(n.idx[e]);
+            if (fresh) row = n.grad.row(rows[e]);
+            else row += n.grad.row(rows[e]);
         }
     }, {m});
     Node<T>& n = t.node(out.id());
-    n.idx = idx;
+    n.template save<IndexList>().idx = idx;
     const Mat<T>& M = m.value();
     n.value.setZero(rows, M.cols());
     for (size_t e = 0; e < idx.size(); ++e) n.value.row(idx[e]) += M.row(static_cast<Eigen::Index>(e));
@@ -387,11 +411,12 @@ Var<T> pick_cols(const Var<T>& a, const std::vector<int>& col) {
                               "; need one per row");
     check_indices("pick_cols", col, a.cols(), [&] { return "of the columns of " + shape_str(a.value()); });
     Var<T> out = t.push("pick_cols", [](Tape<T>& t, Node<T>& n) {
+        const std::vector<int>& cols = n.template saved<IndexList>().idx;
         Mat<T>& g = t.grad_of(n.in[0]);
-        for (size_t i = 0; i < n.idx.size(); ++i) g(static_cast<Eigen::Index>(i), n.idx[i]) += n.grad(static_cast<Eigen::Index>(i), 0);
+        for (size_t i = 0; i < cols.size(); ++i) g(static_cast<Eigen::Index>(i), cols[i]) += n.grad(static_cast<Eigen::Index>(i), 0);
     }, {a});
     Node<T>& n = t.node(out.id());
-    n.idx = col;
+    n.template save<IndexList>().idx = col;
     n.value.resize(a.rows(), 1);
     for (size_t i = 0; i < col.size(); ++i)
         n.value(static_cast<Eigen::Index>(i), 0) = a.value()(static_cast<Eigen::Index>(i), col[i]);

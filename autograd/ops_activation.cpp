@@ -54,14 +54,20 @@ Var<T> relu(const Var<T>& a) {
     return out;
 }
 
+// The one constant of a parametrised activation (leaky_relu's slope, elu's alpha).
+template <class T>
+struct Coefficient {
+    T value;
+};
+
 template <class T>
 Var<T> leaky_relu(const Var<T>& a, T slope) {
     Tape<T>& t = a.tape();
     Var<T> out = t.push("leaky_relu", [](Tape<T>& t, Node<T>& n) {
-        const T s = n.s0;
+        const T s = n.template saved<Coefficient<T>>().value;
         accumulate_map(t, n, [s](T g, T x, T) { return x > T(0) ? g : s * g; });
     }, {a});
-    t.node(out.id()).s0 = slope;
+    t.node(out.id()).template save<Coefficient<T>>().value = slope;
     map_into(value_of(out), a.value(), [slope](T x) { return x > T(0) ? x : slope * x; });
     return out;
 }
@@ -71,10 +77,10 @@ Var<T> elu(const Var<T>& a, T alpha) {
     Tape<T>& t = a.tape();
     Var<T> out = t.push("elu", [](Tape<T>& t, Node<T>& n) {
         // d/dx = 1 for x > 0, alpha * e^x = y + alpha otherwise
-        const T al = n.s0;
+        const T al = n.template saved<Coefficient<T>>().value;
         accumulate_map(t, n, [al](T g, T x, T y) { return x > T(0) ? g : g * (y + al); });
     }, {a});
-    t.node(out.id()).s0 = alpha;
+    t.node(out.id()).template save<Coefficient<T>>().value = alpha;
     value_of(out) = a.value().array().exp();  // vectorised exp, then the select in a plain loop
     Mat<T>& y = value_of(out);
     const T* x = a.value().data();

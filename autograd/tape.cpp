@@ -1,24 +1,9 @@
 #include "autograd/tape.h"
 
-#include <sys/mman.h>
-
 #include <chrono>
 #include <cstdint>
 
 namespace hn {
-
-bool advise_huge_pages(void* data, size_t bytes) {
-#ifdef MADV_HUGEPAGE
-    const uintptr_t page = 4096, begin = (reinterpret_cast<uintptr_t>(data) + page - 1) & ~(page - 1);
-    const uintptr_t end = (reinterpret_cast<uintptr_t>(data) + bytes) & ~(page - 1);
-    if (end <= begin) return false;
-    return madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE) == 0;
-#else
-    (void)data;
-    (void)bytes;
-    return false;
-#endif
-}
 
 template <class T>
 const Mat<T>& Var<T>::grad() const {
@@ -78,12 +63,7 @@ Node<T>& Tape<T>::next_node() {
     n.ext_value = nullptr;
     n.ext_grad = nullptr;
     n.in[0] = n.in[1] = n.in[2] = -1;
-    n.idx.clear();
-    n.aux.clear();
-    n.ctx = nullptr;
-    n.keep.reset();
-    n.s0 = n.s1 = T(0);
-    n.n0 = 0;
+    n.in_list.clear();  // n.state is kept: the next op's save() reuses or replaces it
     n.backward = nullptr;
     n.requires_grad = false;
     n.grad_ready = false;
@@ -159,7 +139,7 @@ Var<T> Tape<T>::push(const char* op, BackwardFn<T> backward, std::initializer_li
 template <class T>
 Var<T> Tape<T>::push_n(const char* op, BackwardFn<T> backward, const std::vector<Var<T>>& inputs) {
     Node<T>& n = append_op(op, backward, inputs.begin(), inputs.end());
-    for (const Var<T>& v : inputs) n.idx.push_back(v.id());
+    for (const Var<T>& v : inputs) n.in_list.push_back(v.id());
     return Var<T>(this, static_cast<int>(size_ - 1), gen_);
 }
 

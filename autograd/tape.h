@@ -24,6 +24,7 @@
 // thread-safe: use one tape per thread.
 #pragma once
 
+#include "autograd/op_state.h"
 #include "autograd/tensor.h"
 
 #include <deque>
@@ -62,18 +63,20 @@ struct Node {
     Mat<T> grad;                        // same shape as val() once grad_ready
     const Mat<T>* ext_value = nullptr;  // parameter leaf: the parameter's value, read in place
     Mat<T>* ext_grad = nullptr;         // parameter leaf: gradient accumulates here
-    int in[3] = {-1, -1, -1};           // input node ids (-1 = unused)
-    std::vector<int> idx;               // integer payload: row indices, or input ids of concat
-    std::vector<int> aux;               // second integer payload (relation ids of graph ops, ...)
-    const void* ctx = nullptr;          // context of the op (a graph), owned by `keep`
-    std::shared_ptr<const void> keep;   // keeps ctx alive until the node is reused
-    T s0 = 0, s1 = 0;                   // scalar payload: scale factor, slope, ...
-    Eigen::Index n0 = 0;                // integer payload: output rows, column offset, ...
+    int in[3] = {-1, -1, -1};           // input node ids of push (-1 = unused)
+    std::vector<int> in_list;           // input node ids of push_n, in order
+    OpState state;                      // what the op saved for backward (see op_state.h)
     BackwardFn<T> backward = nullptr;
     bool requires_grad = false;
     bool grad_ready = false;
 
     const Mat<T>& val() const { return ext_value ? *ext_value : value; }
+    // Forward: the op's state struct S (fields hold last step's values: set them all).
+    template <class S>
+    S& save() { return state.template save<S>(); }
+    // Backward: the state the forward saved.
+    template <class S>
+    const S& saved() const { return state.template saved<S>(op); }
 };
 
 // A handle to one node of one tape: cheap to copy, valid until tape.clear().
@@ -120,7 +123,7 @@ public:
     // node(result.id()).value (and any payload). requires_grad is true when any
     // input requires it. Throws if an input is invalid or from another tape.
     Var<T> push(const char* op, BackwardFn<T> backward, std::initializer_list<Var<T>> inputs);
-    // Same, for a variable number of inputs (their ids are stored in node.idx).
+    // Same, for a variable number of inputs (their ids are stored in node.in_list).
     Var<T> push_n(const char* op, BackwardFn<T> backward, const std::vector<Var<T>>& inputs);
 
     Node<T>& node(int id) { return nodes_[static_cast<size_t>(id)]; }

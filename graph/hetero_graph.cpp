@@ -41,11 +41,6 @@ void HeteroGraph::require_built(const char* who) const {
                                     "schema, node counts and edge lists");
 }
 
-std::shared_ptr<const HeteroGraph> HeteroGraph::share() const {
-    require_built("HeteroGraph::share");
-    return std::make_shared<const HeteroGraph>(*this);
-}
-
 HeteroGraph::HeteroGraph(std::shared_ptr<const Schema> schema, std::vector<int> num_nodes, std::vector<EdgeList> edges)
     : d_(std::make_shared<Data>()) {
     Data& d = *d_;

@@ -83,9 +83,6 @@ public:
         return data().offsets.at(static_cast<size_t>(graph)).at(static_cast<size_t>(type));
     }
 
-    // A shared copy of this handle, for a tape node that needs the graph in its backward.
-    std::shared_ptr<const HeteroGraph> share() const;
-
 private:
     friend HeteroGraph batch(const std::vector<const HeteroGraph*>& graphs);
     struct Data {

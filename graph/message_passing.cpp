@@ -15,10 +15,13 @@ using detail::fail;
 namespace {
 
 
-template <class T>
-const HeteroGraph& graph_of(const Node<T>& n) {
-    return *static_cast<const HeteroGraph*>(n.ctx);
-}
+// What a one-relation op saves: the graph (a shared handle: it may be freed by
+// its owner before backward()) and the relation.
+struct OnRelation {
+    HeteroGraph graph;
+    int rel = -1;
+    const Relation& relation() const { return graph.relation(rel); }
+};
 
 
 void check_rel(const char* op, const HeteroGraph& g, int r) {
@@ -124,7 +127,7 @@ Var<T> u_add_v(const HeteroGraph& g, int r, const Var<T>& el, const Var<T>& er) 
     if (el.cols() != er.cols()) fail("u_add_v", shape_str(el.value()) + " and " + shape_str(er.value()) + ": head counts differ");
     Tape<T>& t = el.tape();
     Var<T> out = t.push("u_add_v", [](Tape<T>& t, Node<T>& n) {
-        const Relation& rel = graph_of(n).relation(n.aux[0]);
+        const Relation& rel = n.template saved<OnRelation>().relation();
         const Eigen::Index K = n.grad.cols();
         const T* G = n.grad.data();
         if (t.needs_grad(n.in[0])) {  // d el[u] = sum over edges out of u: source-parallel
@@ -148,9 +151,7 @@ Var<T> u_add_v(const HeteroGraph& g, int r, const Var<T>& el, const Var<T>& er) 
         }
     }, {el, er});
     Node<T>& n = t.node(out.id());
-    n.keep = g.share();  // the node owns the graph: it may be gone before backward()
-    n.ctx = n.keep.get();
-    n.aux = {r};
+    n.template save<OnRelation>() = {g, r};
     const Eigen::Index K = el.cols();
     const T* L = el.value().data();
     const T* R = er.value().data();
@@ -174,7 +175,7 @@ Var<T> edge_softmax(const HeteroGraph& g, int r, const Var<T>& scores) {
     Tape<T>& t = scores.tape();
     Var<T> out = t.push("edge_softmax", [](Tape<T>& t, Node<T>& n) {
         // per destination j and head k: ds[e] = a[e] (g[e] - sum_{e' into j} g[e'] a[e'])
-        const Relation& rel = graph_of(n).relation(n.aux[0]);
+        const Relation& rel = n.template saved<OnRelation>().relation();
         bool fresh;
         T* D = t.grad_slot(n.in[0], fresh).data();
         const T* A = n.value.data();
@@ -195,9 +196,7 @@ Var<T> edge_softmax(const HeteroGraph& g, int r, const Var<T>& scores) {
         });
     }, {scores});
     Node<T>& n = t.node(out.id());
-    n.keep = g.share();  // the node owns the graph: it may be gone before backward()
-    n.ctx = n.keep.get();
-    n.aux = {r};
+    n.template save<OnRelation>() = {g, r};
     const Mat<T>& Sm = scores.value();
     const Eigen::Index K = Sm.cols();
     n.value.resize(Sm.rows(), K);
@@ -230,6 +229,15 @@ Var<T> edge_softmax(const HeteroGraph& g, int r, const Var<T>& scores) {
 }
 
 // ---------------------------------------------------------------- u_mul_e_sum
+namespace {
+// Inputs (in_list): X[0..R), then a[0..R).
+struct OnRelations {
+    HeteroGraph graph;
+    std::vector<int> rels;
+    Eigen::Index heads = 0;
+};
+}  // namespace
+
 template <class T>
 Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std::vector<Var<T>>& X,
                    const std::vector<Var<T>>& a) {
@@ -260,12 +268,12 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
     inputs.insert(inputs.end(), a.begin(), a.end());
     Tape<T>& t = X[0].tape();
     Var<T> out = t.push_n(op, [](Tape<T>& t, Node<T>& n) {
-        const HeteroGraph& g = graph_of(n);
-        const size_t R = n.aux.size();
-        const Eigen::Index K = n.n0, F = n.grad.cols() / K;
+        const OnRelations& st = n.template saved<OnRelations>();
+        const size_t R = st.rels.size();
+        const Eigen::Index K = st.heads, F = n.grad.cols() / K;
         for (size_t i = 0; i < R; ++i) {
-            const Relation& rel = g.relation(n.aux[i]);
-            const int xid = n.idx[i], aid = n.idx[R + i];
+            const Relation& rel = st.graph.relation(st.rels[i]);
+            const int xid = n.in_list[i], aid = n.in_list[R + i];
             const Eigen::Index W = K * F;
             const T* G = n.grad.data();
             const int E = rel.num_edges();
@@ -302,10 +310,10 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
         }
     }, inputs);
     Node<T>& n = t.node(out.id());
-    n.keep = g.share();  // the node owns the graph: it may be gone before backward()
-    n.ctx = n.keep.get();
-    n.aux = rels;
-    n.n0 = K;
+    OnRelations& st = n.template save<OnRelations>();
+    st.graph = g;
+    st.rels = rels;
+    st.heads = K;
     const int N = g.num_nodes(dst_type);
     const Eigen::Index F = width / K;
     n.value.resize(N, width);  // each row is zeroed by the thread that sums into it: no separate pass
@@ -366,6 +374,12 @@ namespace {
 
 enum class Reduce { sum, mean, max };
 
+struct CopyState {
+    OnRelation on;
+    bool mean = false;
+    std::vector<int> argmax;  // max: (N_dst * F) the source that won each output entry, -1 if none
+};
+
 template <class T>
 Var<T> copy_u(const char* op, Reduce how, const HeteroGraph& g, int r, const Var<T>& X) {
     check_rel(op, g, r);
@@ -379,14 +393,15 @@ Var<T> copy_u(const char* op, Reduce how, const HeteroGraph& g, int r, const Var
             const Eigen::Index F = n.grad.cols();
             for (Eigen::Index j = 0; j < n.grad.rows(); ++j)
                 for (Eigen::Index f = 0; f < F; ++f) {
-                    const int u = n.idx[size_t(j * F + f)];
+                    const int u = n.template saved<CopyState>().argmax[size_t(j * F + f)];
                     if (u >= 0) d(u, f) += n.grad(j, f);
                 }
         };
     } else {
         bw = [](Tape<T>& t, Node<T>& n) {  // dX[u] = sum over edges out of u of g[dst e] (/ deg for mean)
-            const Relation& rel = graph_of(n).relation(n.aux[0]);
-            const bool mean = n.n0 == 1;
+            const CopyState& st = n.template saved<CopyState>();
+            const Relation& rel = st.on.relation();
+            const bool mean = st.mean;
             bool fresh;
             Mat<T>& d = t.grad_slot(n.in[0], fresh);
             const int N = static_cast<int>(d.rows());
@@ -403,15 +418,15 @@ Var<T> copy_u(const char* op, Reduce how, const HeteroGraph& g, int r, const Var
     }
     Var<T> out = t.push(op, bw, {X});
     Node<T>& n = t.node(out.id());
-    n.keep = g.share();  // the node owns the graph: it may be gone before backward()
-    n.ctx = n.keep.get();
-    n.aux = {r};
-    n.n0 = how == Reduce::mean ? 1 : 0;
+    CopyState& st = n.template save<CopyState>();
+    st.on = {g, r};
+    st.mean = how == Reduce::mean;
     const Mat<T>& Xv = X.value();
     const int N = g.num_nodes(rel.dst_type);
     const Eigen::Index F = Xv.cols();
     n.value.setZero(N, F);
-    if (how == Reduce::max) n.idx.assign(size_t(N) * size_t(F), -1);
+    if (how == Reduce::max) st.argmax.assign(size_t(N) * size_t(F), -1);
+    else st.argmax.clear();
     hn::parallel_for_dynamic(N, long(rel.num_edges()) * F, [&](int j) {
         auto y = n.value.row(j);
         const int lo = rel.in_ptr[size_t(j)], hi = rel.in_ptr[size_t(j) + 1];
@@ -419,7 +434,7 @@ Var<T> copy_u(const char* op, Reduce how, const HeteroGraph& g, int r, const Var
             for (int e = lo; e < hi; ++e) {
                 const int u = rel.src[size_t(e)];
                 for (Eigen::Index f = 0; f < F; ++f) {
-                    int& am = n.idx[size_t(j * F + f)];
+                    int& am = st.argmax[size_t(j * F + f)];
                     if (am < 0 || Xv(u, f) > y(f)) {
                         y(f) = Xv(u, f);
                         am = u;
@@ -458,7 +473,7 @@ Var<T> add_n(const std::vector<Var<T>>& parts) {
         if (p.rows() != parts[0].rows() || p.cols() != parts[0].cols())
             fail("add_n", "input " + shape_str(p.value()) + " differs from the first " + shape_str(parts[0].value()));
     Var<T> out = t.push_n("add_n", [](Tape<T>& t, Node<T>& n) {
-        for (int id : n.idx)
+        for (int id : n.in_list)
             if (t.needs_grad(id)) t.accumulate(id, n.grad);
     }, parts);
     Mat<T>& y = t.node(out.id()).value;

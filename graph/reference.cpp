@@ -65,12 +65,16 @@ Var<T> copy_u_mean(const HeteroGraph& g, int r, const Var<T>& X) {
 template <class T>
 Var<T> copy_u_max(const HeteroGraph& g, int r, const Var<T>& X) {
     Tape<T>& t = X.tape();
+    struct Argmax {
+        std::vector<int> src;  // (N_dst * F): the source that won each output entry, -1 if none
+    };
     Var<T> out = t.push("copy_u_max_ref", [](Tape<T>& t, Node<T>& n) {
+        const std::vector<int>& am = n.template saved<Argmax>().src;
         Mat<T>& d = t.grad_of(n.in[0]);
         const Eigen::Index F = n.grad.cols();
         for (Eigen::Index j = 0; j < n.grad.rows(); ++j)
             for (Eigen::Index f = 0; f < F; ++f)
-                if (n.idx[size_t(j * F + f)] >= 0) d(n.idx[size_t(j * F + f)], f) += n.grad(j, f);
+                if (am[size_t(j * F + f)] >= 0) d(am[size_t(j * F + f)], f) += n.grad(j, f);
     }, {X});
     const Relation& rel = g.relation(r);
     Node<T>& n = t.node(out.id());
@@ -78,11 +82,12 @@ Var<T> copy_u_max(const HeteroGraph& g, int r, const Var<T>& X) {
     const int N = g.num_nodes(rel.dst_type);
     const Eigen::Index F = Xv.cols();
     n.value.setZero(N, F);
-    n.idx.assign(size_t(N) * size_t(F), -1);
+    std::vector<int>& winner = n.template save<Argmax>().src;
+    winner.assign(size_t(N) * size_t(F), -1);
     for (int e = 0; e < rel.num_edges(); ++e) {
         const int j = rel.dst[size_t(e)], u = rel.src[size_t(e)];
         for (Eigen::Index f = 0; f < F; ++f) {
-            int& am = n.idx[size_t(j * F + f)];
+            int& am = winner[size_t(j * F + f)];
             if (am < 0 || Xv(u, f) > n.value(j, f)) {
                 n.value(j, f) = Xv(u, f);
                 am = u;

@@ -134,3 +134,68 @@ TEST_CASE("profiling counts every op per step, forward and backward", "[tape]") 
     t.reset_profile();
     REQUIRE(t.profile().empty());
 }
+
+namespace {
+// An op state that counts its constructions and destructions.
+struct Counted {
+    static inline int alive = 0, made = 0;
+    std::vector<int> rows;
+    Counted() { ++alive, ++made; }
+    ~Counted() { --alive; }
+};
+struct Other {
+    double x = 0;
+};
+}  // namespace
+
+TEST_CASE("op state: saved by the forward, read by the backward, reused across clear()", "[tape]") {
+    Tape<float> t;
+    Parameter<float> p("p", Matf::Ones(3, 1));
+    Counted::alive = Counted::made = 0;
+    // an op that gathers rows by a list kept in its own state
+    auto pick = [&](const std::vector<int>& rows) {
+        Var<float> y = t.push("pick", [](Tape<float>& tape, Node<float>& n) {
+            const std::vector<int>& r = n.saved<Counted>().rows;
+            Matf& g = tape.grad_of(n.in[0]);
+            for (size_t i = 0; i < r.size(); ++i) g(r[i], 0) += n.grad(static_cast<Eigen::Index>(i), 0);
+        }, {t.param(p)});
+        Node<float>& n = t.node(y.id());
+        n.save<Counted>().rows = rows;
+        n.value.resize(static_cast<Eigen::Index>(rows.size()), 1);
+        for (size_t i = 0; i < rows.size(); ++i) n.value(static_cast<Eigen::Index>(i), 0) = p.value(rows[i], 0);
+        return y;
+    };
+    t.backward(sum(pick({2, 2, 0, 2})));
+    REQUIRE(p.grad(0, 0) == 1.0f);
+    REQUIRE(p.grad(1, 0) == 0.0f);
+    REQUIRE(p.grad(2, 0) == 3.0f);
+    const int* buffer = t.node(1).saved<Counted>().rows.data();
+    t.clear();
+    p.grad.setZero();
+    t.backward(sum(pick({1, 1, 1})));  // same op at the same position: the same object, its buffer reused
+    REQUIRE(Counted::made == 1);
+    REQUIRE(t.node(1).saved<Counted>().rows.data() == buffer);
+    REQUIRE(p.grad(1, 0) == 3.0f);
+    REQUIRE(p.grad(2, 0) == 0.0f);
+    // another state type at that position replaces (destroys) the old one
+    t.clear();
+    Var<float> z = t.push("other", nullptr, {t.param(p)});
+    t.node(z.id()).save<Other>().x = 2.5;
+    REQUIRE(Counted::alive == 0);
+    REQUIRE(t.node(1).saved<Other>().x == 2.5);
+    // reading a state of the wrong type is a bug in an op: refused, not reinterpreted
+    REQUIRE_THROWS_AS(t.node(1).saved<Counted>(), std::logic_error);
+    REQUIRE_THROWS_WITH(t.node(0).saved<Other>(), "param: backward reads a state its forward did not save");
+}
+
+TEST_CASE("op states are destroyed with their tape", "[tape]") {
+    Counted::alive = 0;
+    {
+        Tape<float> t;
+        Var<float> x = t.constant(Matf::Ones(1, 1));
+        Var<float> y = t.push("keep", nullptr, {x});
+        t.node(y.id()).save<Counted>().rows.assign(100, 1);
+        REQUIRE(Counted::alive == 1);
+    }
+    REQUIRE(Counted::alive == 0);
+}
