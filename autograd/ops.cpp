@@ -472,6 +472,24 @@ Var<T> head_dot(const Var<T>& x, const Var<T>& w, Eigen::Index heads) {
     return out;
 }
 
+// ---------------------------------------------------------------- add_n
+template <class T>
+Var<T> add_n(const std::vector<Var<T>>& parts) {
+    if (parts.empty()) fail("add_n", "needs at least one input");
+    Tape<T>& t = parts[0].tape();
+    for (const Var<T>& p : parts)
+        if (p.rows() != parts[0].rows() || p.cols() != parts[0].cols())
+            fail("add_n", "input " + shape_str(p.value()) + " differs from the first " + shape_str(parts[0].value()));
+    Var<T> out = t.push_n("add_n", [](Tape<T>& t, Node<T>& n) {
+        for (int id : n.in_list)
+            if (t.needs_grad(id)) t.accumulate(id, n.grad);
+    }, parts);
+    Mat<T>& y = t.node(out.id()).value;
+    y = parts[0].value();
+    for (size_t i = 1; i < parts.size(); ++i) y += parts[i].value();
+    return out;
+}
+
 // ---------------------------------------------------------------- detach
 template <class T>
 Var<T> detach(const Var<T>& a) {
@@ -504,6 +522,7 @@ Var<T> detach(const Var<T>& a) {
     template Var<T> gather_rows(const Var<T>&, const std::vector<int>&);                          \
     template Var<T> scatter_add_rows(const Var<T>&, const std::vector<int>&, Eigen::Index);       \
     template Var<T> pick_cols(const Var<T>&, const std::vector<int>&);                            \
+    template Var<T> add_n(const std::vector<Var<T>>&);                                            \
     template Var<T> detach(const Var<T>&);
 
 HN_INSTANTIATE_OPS(float)

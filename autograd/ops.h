@@ -66,6 +66,9 @@ template <class T> Var<T> mean_rows(const Var<T>& a);  // (N,F) -> (N,1): each r
 // ---- column blocks (heads, gates, streams) ----
 template <class T> Var<T> concat_cols(const std::vector<Var<T>>& parts);  // same N -> (N, sum F_i)
 template <class T> Var<T> concat_rows(const std::vector<Var<T>>& parts);  // same F -> (sum N_i, F)
+// The sum of several same-shape tensors in one node (e.g. the results of the
+// relations into one node type, plus a self term): all (N,F) -> (N,F)
+template <class T> Var<T> add_n(const std::vector<Var<T>>& parts);
 template <class T> Var<T> slice_cols(const Var<T>& a, Eigen::Index start, Eigen::Index width);  // (N,F) -> (N,width)
 
 // ---- row indexing: an adjoint pair, the primitives of message passing ----

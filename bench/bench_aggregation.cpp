@@ -92,6 +92,7 @@ Case make_case(int N, int R, int d, uint64_t seed) {
             edges[size_t(r)].src[size_t(e)] = int(rng.below(uint64_t(N)));
             edges[size_t(r)].dst[size_t(e)] = int(rng.below(uint64_t(N)));
         }
+        graph::sort_by_destination(edges[size_t(r)]);  // the internal order: per-edge weights need no permutation
     }
     c.g = graph::HeteroGraph(c.schema, {N, N}, std::move(edges));
     c.X.resize(N, d);

@@ -1,5 +1,6 @@
 #include "graph/hetero_graph.h"
 
+#include <algorithm>
 #include <stdexcept>
 #include <string>
 
@@ -22,6 +23,12 @@ void index_relation(Relation& r, const std::vector<int>& src, const std::vector<
         r.dst[static_cast<size_t>(pos)] = dst[e];
         r.input_order[static_cast<size_t>(pos)] = static_cast<int>(e);
     }
+    r.position.resize(E);
+    r.given_sorted = true;
+    for (size_t e = 0; e < E; ++e) {
+        r.position[static_cast<size_t>(r.input_order[e])] = static_cast<int>(e);
+        if (r.input_order[e] != static_cast<int>(e)) r.given_sorted = false;
+    }
     r.out_ptr.assign(static_cast<size_t>(n_src) + 1, 0);
     for (int u : r.src) ++r.out_ptr[static_cast<size_t>(u) + 1];
     for (size_t u = 0; u < static_cast<size_t>(n_src); ++u) r.out_ptr[u + 1] += r.out_ptr[u];
@@ -33,6 +40,28 @@ void index_relation(Relation& r, const std::vector<int>& src, const std::vector<
 }
 
 }  // namespace
+
+void sort_by_destination(EdgeList& el) {
+    if (el.src.size() != el.dst.size())
+        throw std::invalid_argument("sort_by_destination: " + std::to_string(el.src.size()) + " sources but " +
+                                    std::to_string(el.dst.size()) + " destinations");
+    int n = 0;
+    for (int j : el.dst) {
+        if (j < 0) throw std::invalid_argument("sort_by_destination: negative destination " + std::to_string(j));
+        n = std::max(n, j + 1);
+    }
+    std::vector<int> ptr(static_cast<size_t>(n) + 1, 0);
+    for (int j : el.dst) ++ptr[static_cast<size_t>(j) + 1];
+    for (size_t j = 0; j < static_cast<size_t>(n); ++j) ptr[j + 1] += ptr[j];
+    std::vector<int> src(el.src.size()), dst(el.dst.size());
+    for (size_t e = 0; e < el.src.size(); ++e) {  // counting sort: stable
+        const size_t pos = static_cast<size_t>(ptr[static_cast<size_t>(el.dst[e])]++);
+        src[pos] = el.src[e];
+        dst[pos] = el.dst[e];
+    }
+    el.src = std::move(src);
+    el.dst = std::move(dst);
+}
 
 void HeteroGraph::require_built(const char* who) const {
     if (!d_)
@@ -143,9 +172,10 @@ HeteroGraph batch(const std::vector<const HeteroGraph*>& graphs) {
         for (size_t i = 0; i < graphs.size(); ++i) {
             const Relation& rel = graphs[i]->relation(r);
             const int so = offsets[i][static_cast<size_t>(et.src)], d_o = offsets[i][static_cast<size_t>(et.dst)];
-            for (int e = 0; e < rel.num_edges(); ++e) {
-                el.src.push_back(rel.src[static_cast<size_t>(e)] + so);
-                el.dst.push_back(rel.dst[static_cast<size_t>(e)] + d_o);
+            for (int i = 0; i < rel.num_edges(); ++i) {  // in the order graph i was given
+                const size_t e = static_cast<size_t>(rel.position[static_cast<size_t>(i)]);
+                el.src.push_back(rel.src[e] + so);
+                el.dst.push_back(rel.dst[e] + d_o);
             }
         }
     }

@@ -5,9 +5,12 @@
 // type t. Node ids are per type, 0..N_t-1.
 //
 // Each relation stores its edges sorted by destination (stable, so among one
-// destination the input order is kept). Edge ids, and so the rows of every
-// per-edge tensor (E_r, K), follow that order; input_order[e] maps back to the
-// position the edge had in the list it was built from. Built once:
+// destination the input order is kept): that is the internal edge id e.
+// input_order[e] is the position the edge had in the list it was built from,
+// position[i] the internal id of the i-th edge given. Per-edge tensors at the
+// message-passing API are in the order the edges were given (see
+// message_passing.h); edges given already sorted by destination
+// (sort_by_destination) make the two orders equal and cost no permutation. Built once:
 //   CSR by destination:  in_ptr (N_dst+1): edges into j are [in_ptr[j], in_ptr[j+1])
 //   CSR by source:       out_ptr (N_src+1), out_eid (E_r): edges out of u are
 //                        out_eid[out_ptr[u] .. out_ptr[u+1]) (for backward passes);
@@ -31,10 +34,16 @@ struct EdgeList {
     std::vector<int> src, dst;  // (E) each
 };
 
+// Reorders el's edges by destination (stable: among one destination the order
+// is kept), the graph's internal order, so per-edge tensors need no permutation.
+void sort_by_destination(EdgeList& el);
+
 struct Relation {
     int src_type = -1, dst_type = -1;
     std::vector<int> src, dst;       // (E_r), sorted by dst
     std::vector<int> input_order;    // (E_r): position of edge e in the list it was built from
+    std::vector<int> position;       // (E_r): internal id of the i-th edge given (input_order's inverse)
+    bool given_sorted = true;        // input_order is the identity: the given order is the internal one
     std::vector<int> in_ptr;         // (N_dst + 1)
     std::vector<int> out_ptr;        // (N_src + 1)
     std::vector<int> out_eid;        // (E_r)
@@ -100,7 +109,8 @@ private:
 };
 
 // One graph holding all of `graphs` (same schema): node ids shifted per type,
-// edges re-indexed. Empty input is an error.
+// edges re-indexed; per relation, graph i's edges follow graph i-1's, each
+// graph's in the order it was given. Empty input is an error.
 HeteroGraph batch(const std::vector<const HeteroGraph*>& graphs);
 
 }  // namespace hn::graph

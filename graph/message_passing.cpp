@@ -116,6 +116,11 @@ inline void head_dots(T* d, const T* x, const T* g, Eigen::Index K, Eigen::Index
 
 }  // namespace
 
+// The kernels below work on per-edge tensors in each relation's internal
+// (destination-sorted) order: the graph::sorted API. The given-order API
+// (the public one) wraps them at the end of the file.
+namespace sorted {
+
 // ---------------------------------------------------------------- u_add_v
 template <class T>
 Var<T> u_add_v(const HeteroGraph& g, int r, const Var<T>& el, const Var<T>& er) {
@@ -369,6 +374,8 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
     return out;
 }
 
+}  // namespace sorted
+
 // ---------------------------------------------------------------- copy_u_sum / mean / max
 namespace {
 
@@ -464,33 +471,63 @@ Var<T> copy_u_max(const HeteroGraph& g, int r, const Var<T>& X) {
     return copy_u("copy_u_max", Reduce::max, g, r, X);
 }
 
-// ---------------------------------------------------------------- add_n
+// ---------------------------------------------------------------- the given edge order
+namespace {
+
+// A per-edge tensor of relation r from the order its edges were given to the
+// internal one, and back: row permutations (gathers, so the gradient flows),
+// skipped when the two orders are equal.
 template <class T>
-Var<T> add_n(const std::vector<Var<T>>& parts) {
-    if (parts.empty()) fail("add_n", "needs at least one input");
-    Tape<T>& t = parts[0].tape();
-    for (const Var<T>& p : parts)
-        if (p.rows() != parts[0].rows() || p.cols() != parts[0].cols())
-            fail("add_n", "input " + shape_str(p.value()) + " differs from the first " + shape_str(parts[0].value()));
-    Var<T> out = t.push_n("add_n", [](Tape<T>& t, Node<T>& n) {
-        for (int id : n.in_list)
-            if (t.needs_grad(id)) t.accumulate(id, n.grad);
-    }, parts);
-    Mat<T>& y = t.node(out.id()).value;
-    y = parts[0].value();
-    for (size_t i = 1; i < parts.size(); ++i) y += parts[i].value();
-    return out;
+Var<T> given_to_sorted(const char* op, const HeteroGraph& g, int r, const Var<T>& v, const char* what) {
+    check_rel(op, g, r);
+    const Relation& rel = g.relation(r);
+    check_rows(op, v, rel.num_edges(), std::string(what) + " of " + g.schema().edge_type_str(r));
+    return rel.given_sorted ? v : gather_rows(v, rel.input_order);
 }
 
-#define HN_INSTANTIATE_MP(T)                                                                                     \
+template <class T>
+Var<T> sorted_to_given(const HeteroGraph& g, int r, const Var<T>& v) {
+    const Relation& rel = g.relation(r);
+    return rel.given_sorted ? v : gather_rows(v, rel.position);
+}
+
+}  // namespace
+
+template <class T>
+Var<T> u_add_v(const HeteroGraph& g, int r, const Var<T>& el, const Var<T>& er) {
+    return sorted_to_given(g, r, sorted::u_add_v(g, r, el, er));
+}
+
+template <class T>
+Var<T> edge_softmax(const HeteroGraph& g, int r, const Var<T>& scores) {
+    return sorted_to_given(g, r, sorted::edge_softmax(g, r, given_to_sorted("edge_softmax", g, r, scores, "scores")));
+}
+
+template <class T>
+Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std::vector<Var<T>>& X,
+                   const std::vector<Var<T>>& a) {
+    if (a.size() != rels.size()) return sorted::u_mul_e_sum(g, rels, X, a);  // it names the mismatch
+    std::vector<Var<T>> as;
+    for (size_t i = 0; i < rels.size(); ++i) as.push_back(given_to_sorted("u_mul_e_sum", g, rels[i], a[i], "edge weights"));
+    return sorted::u_mul_e_sum(g, rels, X, as);
+}
+
+#define HN_INSTANTIATE_EDGE_OPS(T)                                                                               \
     template Var<T> u_add_v(const HeteroGraph&, int, const Var<T>&, const Var<T>&);                              \
     template Var<T> edge_softmax(const HeteroGraph&, int, const Var<T>&);                                        \
     template Var<T> u_mul_e_sum(const HeteroGraph&, const std::vector<int>&, const std::vector<Var<T>>&,         \
-                                const std::vector<Var<T>>&);                                                     \
+                                const std::vector<Var<T>>&);
+
+namespace sorted {
+HN_INSTANTIATE_EDGE_OPS(float)
+HN_INSTANTIATE_EDGE_OPS(double)
+}  // namespace sorted
+
+#define HN_INSTANTIATE_MP(T)                                                                                     \
+    HN_INSTANTIATE_EDGE_OPS(T)                                                                                   \
     template Var<T> copy_u_sum(const HeteroGraph&, int, const Var<T>&);                                          \
     template Var<T> copy_u_mean(const HeteroGraph&, int, const Var<T>&);                                         \
-    template Var<T> copy_u_max(const HeteroGraph&, int, const Var<T>&);                                          \
-    template Var<T> add_n(const std::vector<Var<T>>&);
+    template Var<T> copy_u_max(const HeteroGraph&, int, const Var<T>&);
 
 HN_INSTANTIATE_MP(float)
 HN_INSTANTIATE_MP(double)

@@ -3,8 +3,15 @@
 // Vocabulary (as DGL and PyG name it): a relation r carries messages from its
 // source nodes u to its destination nodes j. Legend: E_r edges, K heads,
 // F features per head; X_r (N_src, K*F) source features (head k = columns
-// [kF, (k+1)F)), a_r (E_r, K) per-edge weights, rows in the relation's edge
-// order (sorted by destination, see hetero_graph.h).
+// [kF, (k+1)F)), a_r (E_r, K) per-edge weights. Per-edge tensors (inputs and
+// outputs) have one row per edge in the order the relation's edges were given
+// to the graph: row i is the i-th edge of the EdgeList. Inside, the kernels
+// work in the graph's destination-sorted order (hetero_graph.h); a relation
+// whose edges were not given in that order costs one row permutation per
+// per-edge tensor in and out (graph::sort_by_destination avoids it). Layers
+// that chain edge ops and never show their edge tensors to a user (HetGAT's
+// attention) call the same ops in graph::sorted, which take and return
+// per-edge tensors in the internal order and never permute.
 //
 //   u_add_v(g, r, el, er)      s[e] = el[src e] + er[dst e]          (N_src,K),(N_dst,K) -> (E_r,K)
 //   edge_softmax(g, r, s)      softmax of s over the edges into each destination, per head  -> (E_r,K)
@@ -23,6 +30,7 @@
 // before the tape's backward(); an empty (default-constructed or moved-from) graph is refused.
 #pragma once
 
+#include "autograd/ops.h"
 #include "autograd/tape.h"
 #include "graph/hetero_graph.h"
 
@@ -41,6 +49,18 @@ template <class T>
 Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std::vector<Var<T>>& X,
                    const std::vector<Var<T>>& a);
 
+// The same three ops on per-edge tensors in the internal order (row e = the
+// relation's e-th edge by destination: Relation::src[e], dst[e]).
+namespace sorted {
+template <class T>
+Var<T> u_add_v(const HeteroGraph& g, int r, const Var<T>& el, const Var<T>& er);
+template <class T>
+Var<T> edge_softmax(const HeteroGraph& g, int r, const Var<T>& scores);
+template <class T>
+Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std::vector<Var<T>>& X,
+                   const std::vector<Var<T>>& a);
+}  // namespace sorted
+
 template <class T>
 Var<T> copy_u_sum(const HeteroGraph& g, int r, const Var<T>& X);
 template <class T>
@@ -48,9 +68,8 @@ Var<T> copy_u_mean(const HeteroGraph& g, int r, const Var<T>& X);
 template <class T>
 Var<T> copy_u_max(const HeteroGraph& g, int r, const Var<T>& X);
 
-// The sum of several same-shape tensors (the results of the relations that
-// end at one node type, plus a self term) in one node.
-template <class T>
-Var<T> add_n(const std::vector<Var<T>>& parts);
+// add_n (the sum of the relations' results into one node type, plus a self
+// term) is a plain autograd op: hn::add_n in autograd/ops.h, also reachable by this name.
+using hn::add_n;
 
 }  // namespace hn::graph

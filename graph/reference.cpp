@@ -5,22 +5,36 @@
 #include <limits>
 
 namespace hn::graph::reference {
+namespace {
+// A relation's edge ends in the order its edges were given (the order of
+// per-edge tensors at the API), straight from the lists, not via the kernels' helpers.
+struct GivenEdges {
+    std::vector<int> src, dst;
+    explicit GivenEdges(const Relation& rel) : src(rel.src.size()), dst(rel.dst.size()) {
+        for (size_t e = 0; e < rel.src.size(); ++e) {
+            src[size_t(rel.input_order[e])] = rel.src[e];
+            dst[size_t(rel.input_order[e])] = rel.dst[e];
+        }
+    }
+};
+}  // namespace
 
 template <class T>
 Var<T> u_add_v(const HeteroGraph& g, int r, const Var<T>& el, const Var<T>& er) {
-    const Relation& rel = g.relation(r);
+    const GivenEdges rel(g.relation(r));
     return add(gather_rows(el, rel.src), gather_rows(er, rel.dst));
 }
 
 template <class T>
 Var<T> edge_softmax(const HeteroGraph& g, int r, const Var<T>& scores) {
-    const Relation& rel = g.relation(r);
+    const GivenEdges rel(g.relation(r));
     Tape<T>& t = scores.tape();
     const Mat<T>& S = scores.value();
-    const int N = g.num_nodes(rel.dst_type);
+    const int N = g.num_nodes(g.relation(r).dst_type);
     // a per-destination constant shift (the max) changes neither the softmax nor its gradient
     Mat<T> m = Mat<T>::Constant(N, S.cols(), -std::numeric_limits<T>::infinity());
-    for (int e = 0; e < rel.num_edges(); ++e) m.row(rel.dst[size_t(e)]) = m.row(rel.dst[size_t(e)]).cwiseMax(S.row(e));
+    for (size_t e = 0; e < rel.dst.size(); ++e)
+        m.row(rel.dst[e]) = m.row(rel.dst[e]).cwiseMax(S.row(Eigen::Index(e)));
     m = m.array().isFinite().select(m, T(0));
     Var<T> ex = exp(sub(scores, gather_rows(t.constant(m), rel.dst)));                 // (E, K)
     Var<T> denom = gather_rows(scatter_add_rows(ex, rel.dst, N), rel.dst);             // (E, K)
@@ -37,9 +51,9 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
     Var<T> ex = t.constant(expand);
     std::vector<Var<T>> parts;
     for (size_t i = 0; i < rels.size(); ++i) {
-        const Relation& rel = g.relation(rels[i]);
+        const GivenEdges rel(g.relation(rels[i]));
         Var<T> msgs = mul(gather_rows(X[i], rel.src), matmul(a[i], ex));  // (E, K*F): materialised
-        parts.push_back(scatter_add_rows(msgs, rel.dst, g.num_nodes(rel.dst_type)));
+        parts.push_back(scatter_add_rows(msgs, rel.dst, g.num_nodes(g.relation(rels[i]).dst_type)));
     }
     Var<T> total = parts[0];
     for (size_t i = 1; i < parts.size(); ++i) total = add(total, parts[i]);

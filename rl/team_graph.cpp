@@ -61,9 +61,9 @@ graph::HeteroGraph team_graphs(const std::shared_ptr<const graph::Schema>& schem
             graph::EdgeList el;
             el.edge_type = schema->edge_type_between(type[static_cast<size_t>(ca)], type[static_cast<size_t>(cb)]);
             const int na = layout.agents_per_class[static_cast<size_t>(ca)], nb = layout.agents_per_class[static_cast<size_t>(cb)];
-            for (int b = 0; b < B; ++b)
-                for (int i = 0; i < na; ++i)
-                    for (int j = 0; j < nb; ++j) {
+            for (int b = 0; b < B; ++b)  // destination-major: the graph's internal order, no permutation
+                for (int j = 0; j < nb; ++j)
+                    for (int i = 0; i < na; ++i) {
                         if (ca == cb && i == j) continue;  // no self edges
                         if (by_range) {
                             const auto& p = positions[static_cast<size_t>(b * n + layout.first_agent(ca) + i)];

@@ -108,6 +108,8 @@ TEST_CASE("graph: edges sorted by destination, stable, with both CSR indexes", "
     REQUIRE(r.dst == std::vector<int>{0, 1, 1, 3});
     REQUIRE(r.src == std::vector<int>{0, 0, 1, 2});  // the two edges into 1 keep their input order
     REQUIRE(r.input_order == std::vector<int>{3, 1, 2, 0});
+    REQUIRE(r.position == std::vector<int>{3, 1, 2, 0});
+    REQUIRE_FALSE(r.given_sorted);
     REQUIRE(r.in_ptr == std::vector<int>{0, 1, 3, 3, 4});
     REQUIRE(r.in_degree(2) == 0);
     REQUIRE(r.out_ptr == std::vector<int>{0, 2, 3, 4});
@@ -173,6 +175,17 @@ TEST_CASE("batching shifts node ids per type and message passing on the batch eq
         const HeteroGraph& g = *parts[size_t(gi)];
         Matd part = copy_u_sum(g, 0, t.constant(XA.middleRows(b.node_offset(gi, 0), g.num_nodes(0)))).value();
         REQUIRE(whole.middleRows(b.node_offset(gi, 1), g.num_nodes(1)).isApprox(part));
+    }
+    // per-edge tensors of the batch: graph i's edges after graph i-1's, each in its given order
+    Matd XB = Matd::Random(b.num_nodes(1), 2), XA2 = Matd::Random(b.num_nodes(0), 2);
+    Matd scores = u_add_v(b, 0, t.constant(XA2), t.constant(XB)).value();
+    Eigen::Index row = 0;
+    for (int gi = 0; gi < 3; ++gi) {
+        const HeteroGraph& g = *parts[size_t(gi)];
+        Matd part = u_add_v(g, 0, t.constant(XA2.middleRows(b.node_offset(gi, 0), g.num_nodes(0))),
+                            t.constant(XB.middleRows(b.node_offset(gi, 1), g.num_nodes(1)))).value();
+        REQUIRE(scores.middleRows(row, g.num_edges(0)) == part);
+        row += g.num_edges(0);
     }
     REQUIRE_THROWS_WITH(batch({&g1, nullptr}), "graph batch: a null graph");
     HeteroGraph other(abc_schema(), {1, 1, 1}, {});
@@ -257,7 +270,7 @@ TEST_CASE("edge softmax: each destination's incoming weights sum to 1 per head, 
     HeteroGraph g = random_graph(4, 5, 2, 12, 5);
     Matd s = Matd::Random(g.num_edges(0), 3) * 1000.0;  // huge scores
     Tape<double> t;
-    Matd a = edge_softmax(g, 0, t.constant(s)).value();
+    Matd a = sorted::edge_softmax(g, 0, t.constant(s)).value();  // internal order: in_ptr's blocks
     REQUIRE(a.allFinite());
     const Relation& rel = g.relation(0);
     for (int j = 0; j < g.num_nodes(1); ++j) {
@@ -267,9 +280,67 @@ TEST_CASE("edge softmax: each destination's incoming weights sum to 1 per head, 
     }
     // the destination with no incoming edge receives exactly zero from u_mul_e_sum
     Matd X = Matd::Random(4, 6);
-    Matd out = u_mul_e_sum<double>(g, {0}, {t.constant(X)}, {t.constant(a)}).value();
+    Matd out = sorted::u_mul_e_sum<double>(g, {0}, {t.constant(X)}, {t.constant(a)}).value();
     REQUIRE(out.row(g.num_nodes(1) - 1).isZero());
     REQUIRE(out.allFinite());
+}
+
+TEST_CASE("per-edge tensors follow the order the edges were given; graph::sorted uses the internal order",
+          "[graph][mp]") {
+    auto s = abc_schema();
+    // two edges into B given destination-last-first: edge 0 is 0 -> 1, edge 1 is 1 -> 0
+    HeteroGraph g(s, {2, 2, 1}, {EdgeList{0, {0, 1}, {1, 0}}});
+    REQUIRE_FALSE(g.relation(0).given_sorted);
+    REQUIRE(g.relation(0).position == std::vector<int>{1, 0});
+    Tape<double> t;
+    Matd X(2, 1);
+    X << 1, 1;
+    Matd w(2, 1);
+    w << 1000, 1;  // edge 0's weight, then edge 1's
+    Matd y = u_mul_e_sum<double>(g, {0}, {t.constant(X)}, {t.constant(w)}).value();
+    REQUIRE(y(1, 0) == 1000.0);  // edge 0 (into node 1) carries 1000
+    REQUIRE(y(0, 0) == 1.0);
+    // u_add_v's rows are the given edges: el[src] + er[dst]
+    Matd el(2, 1), er(2, 1);
+    el << 10, 20;
+    er << 1, 2;
+    Matd sc = u_add_v(g, 0, t.constant(el), t.constant(er)).value();
+    REQUIRE(sc(0, 0) == 12.0);  // edge 0: 0 -> 1
+    REQUIRE(sc(1, 0) == 21.0);  // edge 1: 1 -> 0
+    // graph::sorted takes and returns the internal order (row e = Relation::src[e] -> dst[e])
+    Matd ss = sorted::u_add_v(g, 0, t.constant(el), t.constant(er)).value();
+    REQUIRE(ss(0, 0) == 21.0);
+    REQUIRE(ss(1, 0) == 12.0);
+    Matd ws(2, 1);
+    ws << 1, 1000;
+    REQUIRE(sorted::u_mul_e_sum<double>(g, {0}, {t.constant(X)}, {t.constant(ws)}).value() == y);
+    // on a larger unsorted graph: each given-order op is its sorted twin, permuted
+    HeteroGraph r = random_graph(4, 5, 2, 12, 7);
+    const Relation& rel = r.relation(0);
+    REQUIRE_FALSE(rel.given_sorted);
+    Matd A = Matd::Random(4, 2), B = Matd::Random(5, 2), S = Matd::Random(rel.num_edges(), 2);
+    Matd given = u_add_v(r, 0, t.constant(A), t.constant(B)).value();
+    Matd internal = sorted::u_add_v(r, 0, t.constant(A), t.constant(B)).value();
+    Matd soft_given = edge_softmax(r, 0, t.constant(S)).value();
+    Matd S_internal(S.rows(), S.cols());
+    for (int e = 0; e < rel.num_edges(); ++e) S_internal.row(e) = S.row(rel.input_order[size_t(e)]);
+    Matd soft_internal = sorted::edge_softmax(r, 0, t.constant(S_internal)).value();
+    for (int e = 0; e < rel.num_edges(); ++e) {
+        REQUIRE(internal.row(e) == given.row(rel.input_order[size_t(e)]));
+        REQUIRE(soft_internal.row(e) == soft_given.row(rel.input_order[size_t(e)]));
+    }
+}
+
+TEST_CASE("sort_by_destination gives the internal order, so the graph needs no permutation", "[graph][store]") {
+    auto s = abc_schema();
+    EdgeList el{0, {2, 0, 1, 0}, {3, 1, 1, 0}};
+    sort_by_destination(el);
+    REQUIRE(el.dst == std::vector<int>{0, 1, 1, 3});
+    REQUIRE(el.src == std::vector<int>{0, 0, 1, 2});  // stable: the two edges into 1 keep their order
+    HeteroGraph g(s, {3, 4, 1}, {el});
+    REQUIRE(g.relation(0).given_sorted);
+    EdgeList bad{0, {1, 2}, {0}};
+    REQUIRE_THROWS_WITH(sort_by_destination(bad), "sort_by_destination: 2 sources but 1 destinations");
 }
 
 TEST_CASE("message passing refuses mismatched shapes naming the relation", "[graph][mp][errors]") {
