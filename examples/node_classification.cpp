@@ -71,8 +71,9 @@ int main() {
 
     Tape<float> tape;
     auto predict = [&] {
-        auto h = gat1.forward(tape, g, {tape.borrow(paper_x), tape.borrow(author_x)});
-        return log_softmax_rows(gat2.forward(tape, g, h)[size_t(paper)]);  // (P, topics)
+        // inputs and outputs named by node type: checked against the schema and the node counts
+        graph::NodeData<float> h = gat1.forward(tape, g, {{"paper", tape.borrow(paper_x)}, {"author", tape.borrow(author_x)}});
+        return log_softmax_rows(gat2.forward(tape, g, h).at("paper"));  // (P, topics)
     };
     auto accuracy = [&](const Matf& lp, const std::vector<int>& idx) {
         int ok = 0;

@@ -23,7 +23,14 @@ Var<T> activate(Activation a, const Var<T>& x) {
 template <class T>
 HetGATLayer<T>::HetGATLayer(ParamStore<T>& store, const std::string& name, const graph::Schema& schema,
                             const HetGATConfig& cfg, Rng& rng)
-    : cfg_(cfg), name_(name), schema_(std::make_shared<const graph::Schema>(schema)) {
+    : HetGATLayer(store, name, std::make_shared<const graph::Schema>((schema.freeze(), schema)), cfg, rng) {}
+
+template <class T>
+HetGATLayer<T>::HetGATLayer(ParamStore<T>& store, const std::string& name, std::shared_ptr<const graph::Schema> sp,
+                            const HetGATConfig& cfg, Rng& rng)
+    : cfg_(cfg), name_(name), schema_(std::move(sp)) {
+    if (!schema_) throw std::invalid_argument("HetGAT '" + name + "': no schema");
+    const graph::Schema& schema = *schema_;
     schema.freeze();  // the parameters below are shaped by it
     const int NT = schema.num_node_types();
     if (static_cast<int>(cfg.in_dim.size()) != NT || static_cast<int>(cfg.out_dim.size()) != NT)
@@ -65,13 +72,23 @@ std::vector<Var<T>> HetGATLayer<T>::forward(Tape<T>& tape, const graph::HeteroGr
                                             const std::vector<Var<T>>& h) const {
     if (!schema_) throw std::invalid_argument("HetGAT: a default-constructed layer (build it from a schema first)");
     g.require_built("HetGAT");
-    if (&g.schema() != schema_.get() && !(g.schema() == *schema_))
+    if (g.schema_ptr() != schema_ && !(g.schema() == *schema_))
         throw std::invalid_argument("HetGAT '" + name_ + "': the graph's schema (" + g.schema().str() +
                                     ") is not the one the layer was built for (" + schema_->str() + ")");
     const int NT = g.schema().num_node_types();
     if (static_cast<int>(h.size()) != NT)
         throw std::invalid_argument("HetGAT: got inputs for " + std::to_string(h.size()) + " node types, the graph has " +
                                     std::to_string(NT));
+    for (int t = 0; t < NT; ++t) {
+        if (cfg_.in_dim[size_t(t)] <= 0) continue;
+        const Var<T>& x = h[size_t(t)];
+        const std::string what = "HetGAT '" + name_ + "': the input of node type '" + g.schema().node_type_name(t) + "'";
+        if (!x.valid()) throw std::invalid_argument(what + " is missing (it has in_dim " + std::to_string(cfg_.in_dim[size_t(t)]) + ")");
+        if (x.rows() != g.num_nodes(t) || x.cols() != cfg_.in_dim[size_t(t)])
+            throw std::invalid_argument(what + " is " + shape_str(x.value()) + ", need " +
+                                        shape_str(g.num_nodes(t), cfg_.in_dim[size_t(t)]) + " (the graph's " +
+                                        std::to_string(g.num_nodes(t)) + " nodes x in_dim)");
+    }
     const Eigen::Index K = cfg_.heads;
     const T slope = static_cast<T>(cfg_.negative_slope);
     // W_r h_u per relation and the self terms, computed once each
@@ -105,6 +122,12 @@ std::vector<Var<T>> HetGATLayer<T>::forward(Tape<T>& tape, const graph::HeteroGr
         out[size_t(t)] = activate(cfg_.activation, z);
     }
     return out;
+}
+
+template <class T>
+graph::NodeData<T> HetGATLayer<T>::forward(Tape<T>& tape, const graph::HeteroGraph& g, const graph::NodeData<T>& h) const {
+    const std::string who = "HetGAT '" + name_ + "'";
+    return graph::by_name(g.schema(), forward(tape, g, graph::by_type(g, h, who)));
 }
 
 template Var<float> activate(Activation, const Var<float>&);

@@ -20,6 +20,7 @@
 
 #include "autograd/nn.h"
 #include "graph/hetero_graph.h"
+#include "graph/node_data.h"
 
 #include <memory>
 #include <string>
@@ -46,13 +47,21 @@ template <class T>
 class HetGATLayer {
 public:
     HetGATLayer() = default;
+    // Built for the schema the graphs will share: the layer holds it, and a
+    // graph on the same schema object is recognised by one pointer compare.
+    HetGATLayer(ParamStore<T>& store, const std::string& name, std::shared_ptr<const graph::Schema> schema,
+                const HetGATConfig& cfg, Rng& rng);
+    // The same for a schema held elsewhere: the layer keeps a copy, and checks
+    // each graph's schema against it by names.
     HetGATLayer(ParamStore<T>& store, const std::string& name, const graph::Schema& schema, const HetGATConfig& cfg,
                 Rng& rng);
 
-    // h[t]: (N_t, in_dim[t]) per node type (ignored for in_dim 0). Returns
-    // one tensor per node type, (N_t, K*F_t) or (N_t, F_t); invalid Vars for
-    // types with in_dim 0.
+    // h[t]: (N_t, in_dim[t]) per node type t (ignored for in_dim 0), rows
+    // checked against the graph's node counts. Returns one tensor per node
+    // type, (N_t, K*F_t) or (N_t, F_t); invalid Vars for types with in_dim 0.
     std::vector<Var<T>> forward(Tape<T>& tape, const graph::HeteroGraph& g, const std::vector<Var<T>>& h) const;
+    // The same with the inputs and outputs named by node type (graph/node_data.h).
+    graph::NodeData<T> forward(Tape<T>& tape, const graph::HeteroGraph& g, const graph::NodeData<T>& h) const;
 
     // The width of type t's output row.
     int out_width(int t) const;

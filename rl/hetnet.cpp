@@ -36,7 +36,7 @@ HetNetPolicy::HetNetPolicy(ParamStore<float>& store, const env::EnvConfig& env, 
         }
         g.merge = last ? layers::HeadMerge::mean : layers::HeadMerge::concat;
         g.activation = last ? layers::Activation::none : layers::Activation::relu;
-        gat_.emplace_back(store, "hetnet.gat" + std::to_string(l), *schema_, g, rng);
+        gat_.emplace_back(store, "hetnet.gat" + std::to_string(l), schema_, g, rng);
     }
     if (cfg.critic == CriticKind::centralized) {
         critic_.emplace_back(store, "hetnet.critic", cfg.state_out, 1, rng);

@@ -168,3 +168,46 @@ TEST_CASE("HetGAT passes gradcheck for every parameter and input", "[hetgat][gra
     INFO(r.message);
     REQUIRE(r.ok);
 }
+
+TEST_CASE("HetGAT inputs by node-type name: unknown names, missing types and wrong row counts are refused",
+          "[hetgat][errors]") {
+    HeteroGraph g = three_class_graph(3);
+    HetGATConfig cfg;
+    cfg.in_dim = {5, 4, 3, 2};
+    cfg.out_dim = {3, 2, 4, 2};
+    ParamStore<double> ps;
+    Rng rng(1);
+    HetGATLayer<double> layer(ps, "gat", g.schema_ptr(), cfg, rng);
+    const Schema& s = g.schema();
+    Tape<double> t;
+    graph::NodeData<double> h;
+    std::vector<Var<double>> hv;
+    for (int ty = 0; ty < 4; ++ty) {
+        hv.push_back(t.constant(Matd::Random(g.num_nodes(ty), cfg.in_dim[size_t(ty)])));
+        h[s.node_type_name(ty)] = hv.back();
+    }
+    // by name = by position, output keyed by type name
+    graph::NodeData<double> named = layer.forward(t, g, h);
+    std::vector<Var<double>> positional = layer.forward(t, g, hv);
+    REQUIRE(named.size() == 4);
+    for (int ty = 0; ty < 4; ++ty) REQUIRE(named.at(s.node_type_name(ty)).value() == positional[size_t(ty)].value());
+    // two types swapped: by position it has the wrong shape (caught); by name it cannot happen
+    std::vector<Var<double>> swapped = hv;
+    std::swap(swapped[0], swapped[1]);
+    REQUIRE_THROWS_WITH(layer.forward(t, g, swapped),
+                        Catch::StartsWith("HetGAT 'gat': the input of node type '" + s.node_type_name(0) + "' is (") &&
+                            Catch::Contains("the graph's"));
+    graph::NodeData<double> unknown = h;
+    unknown["Q"] = hv[0];
+    REQUIRE_THROWS_WITH(layer.forward(t, g, unknown), Catch::StartsWith("schema: unknown node type 'Q' (known: "));
+    graph::NodeData<double> missing = h;
+    missing.erase(s.node_type_name(2));
+    REQUIRE_THROWS_WITH(layer.forward(t, g, missing),
+                        "HetGAT 'gat': the input of node type '" + s.node_type_name(2) + "' is missing (it has in_dim 3)");
+    graph::NodeData<double> short_rows = h;
+    short_rows[s.node_type_name(1)] = t.constant(Matd::Random(g.num_nodes(1) + 1, 4));
+    REQUIRE_THROWS_WITH(layer.forward(t, g, short_rows),
+                        "HetGAT 'gat': the tensor for node type '" + s.node_type_name(1) + "' has " +
+                            std::to_string(g.num_nodes(1) + 1) + " rows, the graph has " +
+                            std::to_string(g.num_nodes(1)) + " nodes of that type");
+}
