@@ -10,7 +10,9 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
 
-option(HETNET_NATIVE   "Compile for this machine's CPU (-march=native); turn off for portable binaries" ON)
+# Portable by default (an installed package runs on any x86-64); the project's scripts
+# (run.sh, test.sh, bench/*.sh) build with ON: this machine's vector units, 2-4x faster kernels.
+option(HETNET_NATIVE   "Compile for this machine's CPU (-march=native) instead of portable code" OFF)
 option(HETNET_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
 option(HETNET_TESTS    "Build the Catch2 test suite" ON)
 option(HETNET_BENCH    "Build hetnet-bench" ON)
@@ -40,9 +42,12 @@ configure_file(env/published_starts.cpp.in published_starts.cpp @ONLY)
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS
   env/eval_sets/published_pcp_5x5.csv env/eval_sets/published_pp_5x5.csv)
 if(HETNET_NATIVE)
-  # -march=native for this build's own libraries, programs and tests only: the installed
-  # package's interface carries no CPU flags, so a consumer compiles for its own target.
+  # -march=native for this build's libraries, programs and tests: the installed package's
+  # interface carries no CPU flags (a consumer compiles for its own target), but libraries
+  # built this way run only on CPUs like this one (HetNetConfig.cmake records HetNet_NATIVE).
   add_compile_options(-march=native)
+else()
+  message(STATUS "HetNet: portable build (no -march=native); -DHETNET_NATIVE=ON for this CPU's vector units")
 endif()
 set(HETNET_HEADER_DIRS autograd graph layers rl env io)
 # Two libraries, the second on top of the first:

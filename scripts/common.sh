@@ -23,12 +23,13 @@ ensure_packages() {
     DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}"
 }
 
-# build DIR [cmake args...]: configure (once) and build everything in DIR.
+# build DIR [cmake args...]: configure (once) and build everything in DIR, for this
+# machine's CPU (-DHETNET_NATIVE=ON) unless the arguments say otherwise.
 build() {
     local dir="$1"
     shift
     say "configuring and building in $dir"
-    cmake -S "$HETNET_ROOT" -B "$dir" -G Ninja "$@" >"$dir.configure.log" 2>&1 || {
+    cmake -S "$HETNET_ROOT" -B "$dir" -G Ninja -DHETNET_NATIVE=ON "$@" >"$dir.configure.log" 2>&1 || {
         cat "$dir.configure.log" >&2
         return 1
     }
