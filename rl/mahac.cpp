@@ -238,7 +238,9 @@ void advantages(Shard& sh, const TrainConfig& cfg) {
 
 // Steps 3-4: normalise with the batch's statistics, build the shard's share of
 // the loss, run backward (gradients land in the replica's parameters).
-// Returns the shard's share of the loss, and adds its parts to st.
+// The loss is built once, from its three parts on the tape (policy, entropy,
+// value, each already divided by its count); their values are the statistics.
+// Returns the shard's share of the loss, and stores its parts in sh.st.
 float loss_and_backward(Shard& sh, const TrainConfig& cfg, double entropy_coef, const std::vector<double>& mean,
                         const std::vector<double>& sd, double n_act, double n_val, PhaseTimes& tm) {
     auto t0 = Clock::now();
@@ -249,8 +251,7 @@ float loss_and_backward(Shard& sh, const TrainConfig& cfg, double entropy_coef, 
     for (int c = 0; c < C; ++c)
         if (sd[size_t(c)] >= 0) sh.adv[size_t(c)].array() = (sh.adv[size_t(c)].array() - float(mean[size_t(c)])) / float(sd[size_t(c)] + 1e-8);
     const size_t Q = sh.V.size();
-    double pl = 0, vl = 0, ent = 0;
-    std::vector<Var<float>> terms;
+    std::vector<Var<float>> policy_terms, entropy_terms, value_terms;
     for (int t = 0; t < T; ++t) {
         const Shard::Step& s = sh.steps[size_t(t)];
         Matf gate_w;
@@ -264,18 +265,16 @@ float loss_and_backward(Shard& sh, const TrainConfig& cfg, double entropy_coef, 
                     const int row = b * ec.count(c) + j;
                     if (!s.acting[size_t(b * n + ec.first_agent(c) + j)]) continue;
                     const double a = sh.adv[size_t(c)](row, t);
-                    wp(row, 0) = float(-cfg.policy_coef * a / n_act);
-                    we(row, 0) = float(-entropy_coef / n_act);
+                    wp(row, 0) = float(-a / n_act);
+                    we(row, 0) = float(1.0 / n_act);
                     if (model.gated()) gate_w(gate_row + row, 0) = wp(row, 0);
-                    pl += -s.logp[size_t(c)].value()(row, 0) * a / n_act;
-                    ent += s.entropy[size_t(c)].value()(row, 0) / n_act;
                 }
             gate_row += rows;
             if (rows == 0) continue;
-            terms.push_back(sum(mul(s.logp[size_t(c)], tape.constant(wp))));
-            if (entropy_coef != 0) terms.push_back(sum(mul(s.entropy[size_t(c)], tape.constant(we))));
+            policy_terms.push_back(sum(mul(s.logp[size_t(c)], tape.constant(wp))));
+            entropy_terms.push_back(sum(mul(s.entropy[size_t(c)], tape.constant(we))));
         }
-        if (model.gated()) terms.push_back(sum(mul(s.gate_logp, tape.constant(gate_w))));
+        if (model.gated()) policy_terms.push_back(sum(mul(s.gate_logp, tape.constant(gate_w))));
         for (size_t q = 0; q < Q; ++q) {
             const Eigen::Index rows = sh.V[q].rows();
             if (rows == 0) continue;
@@ -283,24 +282,28 @@ float loss_and_backward(Shard& sh, const TrainConfig& cfg, double entropy_coef, 
             for (Eigen::Index row = 0; row < rows; ++row) {
                 target_r(row, 0) = sh.R[q](row, t);
                 const int b = sh.owner[q][size_t(row)][0];
-                if (b >= 0 && s.running[size_t(b)]) {
-                    wv(row, 0) = float(cfg.value_coef / n_val);
-                    vl += std::pow(sh.V[q](row, t) - sh.R[q](row, t), 2) / n_val;
-                }
+                if (b >= 0 && s.running[size_t(b)]) wv(row, 0) = float(1.0 / n_val);
             }
             Var<float> d = sub(s.values[q], tape.constant(target_r));
-            terms.push_back(sum(mul(mul(d, d), tape.constant(wv))));
+            value_terms.push_back(sum(mul(mul(d, d), tape.constant(wv))));
         }
     }
-    Var<float> loss = sum(concat_cols(terms));
+    // each part: the sum of its terms, or a constant 0 when it has none
+    auto total = [&](const std::vector<Var<float>>& parts) {
+        return parts.empty() ? tape.constant(Matf::Zero(1, 1)) : sum(concat_cols(parts));
+    };
+    const Var<float> policy = total(policy_terms), entropy = total(entropy_terms), value = total(value_terms);
+    std::vector<Var<float>> weighted = {scale(policy, float(cfg.policy_coef)), scale(value, float(cfg.value_coef))};
+    if (entropy_coef != 0) weighted.push_back(scale(entropy, float(-entropy_coef)));  // else no gradient to send
+    Var<float> loss = add_n(weighted);
     const float lv = loss.value()(0, 0);
     tm.loss += since(t0);
     t0 = Clock::now();
     if (std::isfinite(lv)) tape.backward(loss);
     tm.backward += since(t0);
-    sh.st.policy_loss = pl;
-    sh.st.value_loss = vl;
-    sh.st.entropy = ent;
+    sh.st.policy_loss = policy.value()(0, 0);
+    sh.st.value_loss = value.value()(0, 0);
+    sh.st.entropy = entropy.value()(0, 0);
     return lv;
 }
 
