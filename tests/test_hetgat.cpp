@@ -117,11 +117,17 @@ TEST_CASE("HetGAT equals a naive per-edge implementation on a three-class schema
     }
 }
 
-TEST_CASE("HetGAT refuses a graph of another schema, naming both; a graph of an equal schema is fine", "[hetgat][errors]") {
-    HeteroGraph g = three_class_graph(3);
+// The four node types of three_class_graph, each with its own input and head width.
+static HetGATConfig four_type_config() {
     HetGATConfig cfg;
     cfg.in_dim = {5, 4, 3, 2};
     cfg.out_dim = {3, 2, 4, 2};
+    return cfg;
+}
+
+TEST_CASE("HetGAT refuses a graph of another schema, naming both; a graph of an equal schema is fine", "[hetgat][errors]") {
+    HeteroGraph g = three_class_graph(3);
+    const HetGATConfig cfg = four_type_config();
     ParamStore<double> ps;
     Rng rng(1);
     HetGATLayer<double> layer(ps, "gat", g.schema(), cfg, rng);
@@ -172,9 +178,7 @@ TEST_CASE("HetGAT passes gradcheck for every parameter and input", "[hetgat][gra
 TEST_CASE("HetGAT inputs by node-type name: unknown names, missing types and wrong row counts are refused",
           "[hetgat][errors]") {
     HeteroGraph g = three_class_graph(3);
-    HetGATConfig cfg;
-    cfg.in_dim = {5, 4, 3, 2};
-    cfg.out_dim = {3, 2, 4, 2};
+    const HetGATConfig cfg = four_type_config();
     ParamStore<double> ps;
     Rng rng(1);
     HetGATLayer<double> layer(ps, "gat", g.schema_ptr(), cfg, rng);
