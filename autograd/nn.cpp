@@ -58,12 +58,19 @@ Mat<T> xavier_normal(Eigen::Index rows, Eigen::Index cols, Eigen::Index fan_in, 
 
 // ---------------------------------------------------------------- Linear
 template <class T>
-Linear<T>::Linear(ParamStore<T>& store, const std::string& name, Eigen::Index in, Eigen::Index out, Rng& rng) {
+Linear<T>::Linear(ParamStore<T>& store, const std::string& name, Eigen::Index in, Eigen::Index out, Rng& rng,
+                  bool bias) {
     if (in <= 0 || out <= 0)
         throw std::invalid_argument("Linear '" + name + "': sizes must be positive, got in=" + std::to_string(in) +
                                     " out=" + std::to_string(out));
     W_ = &store.add(name + ".W", xavier_uniform<T>(in, out, rng));
-    b_ = &store.add(name + ".b", Mat<T>::Zero(1, out));
+    if (bias) b_ = &store.add(name + ".b", Mat<T>::Zero(1, out));
+}
+
+template <class T>
+Parameter<T>& Linear<T>::bias() const {
+    if (!b_) throw std::logic_error("Linear '" + W_->name + "': built without a bias");
+    return *b_;
 }
 
 template <class T>
@@ -71,6 +78,7 @@ Var<T> Linear<T>::forward(Tape<T>& tape, const Var<T>& x) const {
     if (x.cols() != W_->value.rows())
         throw ShapeError("Linear '" + W_->name + "': input " + shape_str(x.value()) + " but the layer takes " +
                          std::to_string(W_->value.rows()) + " features");
+    if (!b_) return matmul(x, tape.param(*W_));
     return affine(x, tape.param(*W_), tape.param(*b_));
 }
 
@@ -79,7 +87,42 @@ Var<T> Linear<T>::forward_sparse(Tape<T>& tape, const Var<T>& x) const {
     if (x.cols() != W_->value.rows())
         throw ShapeError("Linear '" + W_->name + "': input " + shape_str(x.value()) + " but the layer takes " +
                          std::to_string(W_->value.rows()) + " features");
+    if (!b_)  // sparse_affine with a zero bias (a (1, out) constant): the cost stays in x's non-zeros
+        return sparse_affine(x, tape.param(*W_), tape.constant(Mat<T>::Zero(1, W_->value.cols())));
     return sparse_affine(x, tape.param(*W_), tape.param(*b_));
+}
+
+// ---------------------------------------------------------------- LayerNorm, Embedding
+template <class T>
+LayerNorm<T>::LayerNorm(ParamStore<T>& store, const std::string& name, Eigen::Index features, double eps)
+    : eps_(static_cast<T>(eps)) {
+    if (features <= 0) throw std::invalid_argument("LayerNorm '" + name + "': features must be positive");
+    if (!(eps > 0)) throw std::invalid_argument("LayerNorm '" + name + "': eps must be positive");
+    gamma_ = &store.add(name + ".gamma", Mat<T>::Ones(1, features));
+    beta_ = &store.add(name + ".beta", Mat<T>::Zero(1, features));
+}
+
+template <class T>
+Var<T> LayerNorm<T>::forward(Tape<T>& tape, const Var<T>& x) const {
+    if (x.cols() != gamma_->value.cols())
+        throw ShapeError("LayerNorm '" + gamma_->name + "': input " + shape_str(x.value()) + " but the layer has " +
+                         std::to_string(gamma_->value.cols()) + " features");
+    return add(mul(layer_norm_rows(x, eps_), tape.param(*gamma_)), tape.param(*beta_));
+}
+
+template <class T>
+Embedding<T>::Embedding(ParamStore<T>& store, const std::string& name, Eigen::Index num, Eigen::Index dim, Rng& rng) {
+    if (num <= 0 || dim <= 0)
+        throw std::invalid_argument("Embedding '" + name + "': sizes must be positive, got num=" + std::to_string(num) +
+                                    " dim=" + std::to_string(dim));
+    Mat<T> w(num, dim);
+    for (Eigen::Index i = 0; i < w.size(); ++i) w.data()[i] = static_cast<T>(rng.normal());
+    table_ = &store.add(name + ".table", std::move(w));
+}
+
+template <class T>
+Var<T> Embedding<T>::forward(Tape<T>& tape, const std::vector<int>& ids) const {
+    return gather_rows(tape.param(*table_), ids);  // its backward adds into the looked-up rows only
 }
 
 // ---------------------------------------------------------------- LSTMCell
@@ -120,6 +163,10 @@ template class Linear<float>;
 template class Linear<double>;
 template class LSTMCell<float>;
 template class LSTMCell<double>;
+template class LayerNorm<float>;
+template class LayerNorm<double>;
+template class Embedding<float>;
+template class Embedding<double>;
 template Mat<float> uniform_init<float>(Eigen::Index, Eigen::Index, double, Rng&);
 template Mat<double> uniform_init<double>(Eigen::Index, Eigen::Index, double, Rng&);
 template Mat<float> xavier_uniform<float>(Eigen::Index, Eigen::Index, Rng&, double);

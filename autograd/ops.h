@@ -8,6 +8,7 @@
 // shapes; none relies on Eigen's (Release-disabled) assertions.
 #pragma once
 
+#include "autograd/random.h"
 #include "autograd/tape.h"
 
 #include <vector>
@@ -56,6 +57,15 @@ template <class T> Var<T> log(const Var<T>& a);  // natural log; non-positive in
 // ---- row-wise normalisation: each row of (N,F) independently ----
 template <class T> Var<T> softmax_rows(const Var<T>& a);      // (N,F) -> (N,F), rows sum to 1
 template <class T> Var<T> log_softmax_rows(const Var<T>& a);  // (N,F) -> (N,F)
+// Each row to mean 0 and variance 1: (x - mean) / sqrt(var + eps), var biased (as
+// PyTorch's LayerNorm without its affine part; LayerNorm in nn.h adds it). (N,F) -> (N,F)
+template <class T> Var<T> layer_norm_rows(const Var<T>& a, T eps = T(1e-5));
+
+// ---- regularisation ----
+// Training: each entry zeroed with probability p, the rest scaled by 1 / (1 - p)
+// (the mask drawn from rng, saved for backward). Evaluation (training = false)
+// or p = 0: returns a itself, records nothing. p outside [0, 1) is refused.
+template <class T> Var<T> dropout(const Var<T>& a, double p, Rng& rng, bool training = true);
 
 // ---- reductions ----
 template <class T> Var<T> sum(const Var<T>& a);        // (N,F) -> (1,1)

@@ -4,6 +4,8 @@
 #include "autograd/ops_detail.h"
 
 #include <cmath>
+#include <string>
+#include <vector>
 
 namespace hn {
 using detail::fail;
@@ -253,8 +255,70 @@ Var<T> log_softmax_rows(const Var<T>& a) {
     return out;
 }
 
+// ---------------------------------------------------------------- layer norm
+template <class T>
+struct RowScale {
+    std::vector<T> inv_std;  // (N): 1 / sqrt(var_row + eps)
+};
+
+template <class T>
+Var<T> layer_norm_rows(const Var<T>& a, T eps) {
+    if (a.cols() == 0) fail("layer_norm_rows", "input " + shape_str(a.value()) + " has no columns to normalise");
+    if (!(eps > T(0))) fail("layer_norm_rows", "eps must be positive");
+    Tape<T>& t = a.tape();
+    Var<T> out = t.push("layer_norm_rows", [](Tape<T>& t, Node<T>& n) {
+        // per row, with y = (x - mean) * s: dx = s * (g - mean(g) - y * mean(g .* y))
+        const std::vector<T>& s = n.template saved<RowScale<T>>().inv_std;
+        const Mat<T>& y = n.value;
+        const T F = T(y.cols());
+        Mat<T>& d = t.grad_of(n.in[0]);
+        for (Eigen::Index r = 0; r < y.rows(); ++r) {
+            const auto g = n.grad.row(r).array();
+            const T mg = g.sum() / F, mgy = (g * y.row(r).array()).sum() / F;
+            d.row(r).array() += s[size_t(r)] * (g - mg - y.row(r).array() * mgy);
+        }
+    }, {a});
+    Node<T>& n = t.node(out.id());
+    std::vector<T>& s = n.template save<RowScale<T>>().inv_std;
+    const Mat<T>& x = a.value();
+    s.resize(size_t(x.rows()));
+    n.value.resize(x.rows(), x.cols());
+    for (Eigen::Index r = 0; r < x.rows(); ++r) {
+        const T mu = x.row(r).mean();
+        const T var = (x.row(r).array() - mu).square().mean();  // biased, as PyTorch's LayerNorm
+        s[size_t(r)] = T(1) / std::sqrt(var + eps);
+        n.value.row(r) = (x.row(r).array() - mu) * s[size_t(r)];
+    }
+    return out;
+}
+
+// ---------------------------------------------------------------- dropout
+template <class T>
+struct DropMask {
+    Mat<T> keep;  // (N, F): 0 for a dropped entry, 1 / (1 - p) for a kept one
+};
+
+template <class T>
+Var<T> dropout(const Var<T>& a, double p, Rng& rng, bool training) {
+    if (!(p >= 0.0 && p < 1.0)) fail("dropout", "p = " + std::to_string(p) + " is outside [0, 1)");
+    Tape<T>& t = a.tape();
+    t.check_owned(a, "dropout");
+    if (!training || p == 0.0) return a;  // evaluation: the identity, nothing recorded
+    Var<T> out = t.push("dropout", [](Tape<T>& t, Node<T>& n) {
+        t.accumulate(n.in[0], n.grad.cwiseProduct(n.template saved<DropMask<T>>().keep));
+    }, {a});
+    Node<T>& n = t.node(out.id());
+    Mat<T>& keep = n.template save<DropMask<T>>().keep;
+    keep.resize(a.rows(), a.cols());
+    const T scale = T(1.0 / (1.0 - p));
+    for (Eigen::Index i = 0; i < keep.size(); ++i) keep.data()[i] = rng.uniform() < p ? T(0) : scale;
+    n.value = a.value().cwiseProduct(keep);
+    return out;
+}
 
 #define HN_INSTANTIATE_ACTIVATIONS(T) \
+    template Var<T> layer_norm_rows(const Var<T>&, T); \
+    template Var<T> dropout(const Var<T>&, double, Rng&, bool); \
     template Var<T> relu(const Var<T>&); \
     template Var<T> leaky_relu(const Var<T>&, T); \
     template Var<T> elu(const Var<T>&, T); \

@@ -37,6 +37,7 @@ void Adam<T>::step(ParamStore<T>& params) {
     for (size_t i = 0; i < params.size(); ++i) {
         Parameter<T>& p = params[i];
         auto g = p.grad.array();
+        if (weight_decay != 0) p.value *= static_cast<T>(1.0 - lr * weight_decay);
         m[i].array() = b1 * m[i].array() + (T(1) - b1) * g;
         v[i].array() = b2 * v[i].array() + (T(1) - b2) * g.square();
         p.value.array() -= step_size * m[i].array() / (v[i].array().sqrt() * inv_sqrt_bc2 + e);

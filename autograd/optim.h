@@ -15,13 +15,22 @@
 
 namespace hn {
 
+// weight_decay > 0 makes it AdamW (decoupled decay, PyTorch's torch.optim.AdamW):
+// p *= 1 - lr * weight_decay before each update, not added to the gradient.
 template <class T>
 struct Adam {
     double lr = 1e-3, beta1 = 0.9, beta2 = 0.999, eps = 1e-8;
+    double weight_decay = 0;  // 0: plain Adam
     long long t = 0;          // steps taken
     std::vector<Mat<T>> m;    // first moments, one per parameter
     std::vector<Mat<T>> v;    // second moments, one per parameter
     void step(ParamStore<T>& params);
+};
+
+// AdamW: Adam with decoupled weight decay (PyTorch's default 0.01).
+template <class T>
+struct AdamW : Adam<T> {
+    AdamW() { this->weight_decay = 0.01; }
 };
 
 template <class T>

@@ -88,7 +88,7 @@ Var<T> Tape<T>::leaf(const Eigen::Ref<const Mat<T>>& m, bool requires_grad) {
     Node<T>& n = next_node();
     n.op = requires_grad ? "leaf" : "constant";
     n.value = m;
-    n.requires_grad = requires_grad;
+    n.requires_grad = requires_grad && grad_enabled_;
     return Var<T>(this, static_cast<int>(size_ - 1), gen_);
 }
 
@@ -99,8 +99,8 @@ Var<T> Tape<T>::param(Parameter<T>& p) {
     Node<T>& n = next_node();
     n.op = "param";
     n.ext_value = &p.value;
-    n.ext_grad = &p.grad;
-    n.requires_grad = true;
+    n.ext_grad = grad_enabled_ ? &p.grad : nullptr;
+    n.requires_grad = grad_enabled_;
     return Var<T>(this, static_cast<int>(size_ - 1), gen_);
 }
 
@@ -123,7 +123,7 @@ Node<T>& Tape<T>::append_op(const char* op, BackwardFn<T> backward, It first, It
     Node<T>& n = next_node();
     n.op = op;
     n.backward = backward;
-    n.requires_grad = rg;
+    n.requires_grad = rg && grad_enabled_;
     return n;
 }
 

@@ -148,6 +148,12 @@ public:
     void backward(const Var<T>& root);
     void backward(const Var<T>& root, const Eigen::Ref<const Mat<T>>& seed);
 
+    // Inference mode: while off, parameters enter as plain values and no op
+    // requires a gradient, so the nodes hold values only (no backward runs,
+    // backward() sends nothing, parameter gradients stay untouched). Use NoGrad.
+    void set_grad_enabled(bool on) { grad_enabled_ = on; }
+    bool grad_enabled() const { return grad_enabled_; }
+
     // Rewind: all Vars become invalid (using one throws), node buffers are kept for reuse.
     void clear();
     size_t size() const { return size_; }
@@ -177,11 +183,27 @@ private:
     std::deque<Node<T>> nodes_;  // deque: node references stay valid while the tape grows
     size_t size_ = 0;
     uint32_t gen_ = 1;
+    bool grad_enabled_ = true;
     bool profiling_ = false;
     std::vector<double> stamp_;     // (size_): clock at each push, when profiling
     std::vector<double> bwd_time_;  // (size_): seconds in each node's backward, when profiling
     size_t folded_ = 0;             // nodes of this step already in profile_
     std::map<std::string, OpTime> profile_;
+};
+
+// Turns gradients off on a tape for its scope (inference), and back to what they were:
+//   { hn::NoGrad<float> no_grad(tape); auto y = model.forward(tape, x); }
+template <class T>
+class NoGrad {
+public:
+    explicit NoGrad(Tape<T>& t) : t_(t), was_(t.grad_enabled()) { t.set_grad_enabled(false); }
+    ~NoGrad() { t_.set_grad_enabled(was_); }
+    NoGrad(const NoGrad&) = delete;
+    NoGrad& operator=(const NoGrad&) = delete;
+
+private:
+    Tape<T>& t_;
+    bool was_;
 };
 
 template <class T>

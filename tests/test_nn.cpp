@@ -105,3 +105,120 @@ TEST_CASE("LSTMCell refuses mismatched state", "[nn][errors]") {
     REQUIRE_NOTHROW(cell.forward(t, t.constant(Matf::Zero(2, 3)), st));
     REQUIRE_THROWS_AS(cell.forward(t, t.constant(Matf::Zero(5, 3)), st), ShapeError);
 }
+
+TEST_CASE("Linear without bias is x W: no bias parameter, gradcheck, sparse form equal", "[nn][grad]") {
+    ParamStore<double> s;
+    Rng rng(4);
+    Linear<double> lin(s, "lin", 3, 2, rng, false);
+    REQUIRE(s.size() == 1);
+    REQUIRE_FALSE(lin.has_bias());
+    REQUIRE_THROWS_WITH(lin.bias(), "Linear 'lin.W': built without a bias");
+    Matd x(2, 3);
+    x << 1, 0, 3, 0, 0, 1;
+    Tape<double> t;
+    REQUIRE(lin.forward(t, t.constant(x)).value().isApprox(x * lin.weight().value));
+    REQUIRE(lin.forward_sparse(t, t.constant(x)).value().isApprox(x * lin.weight().value));
+    Parameter<double> xp("x", x);
+    auto r = gradcheck([&](Tape<double>& tp) { return lin.forward(tp, tp.param(xp)); }, {&xp, &s[0]});
+    INFO(r.message);
+    REQUIRE(r.ok);
+}
+
+TEST_CASE("LayerNorm: rows to mean 0 and variance 1, then gamma and beta; gradcheck", "[nn][grad]") {
+    ParamStore<double> s;
+    LayerNorm<double> ln(s, "ln", 4);
+    Matd x(3, 4);
+    x << 1, 2, 3, 4, -5, 0, 5, 10, 7, 7, 7, 8;
+    Tape<double> t;
+    Matd y = layer_norm_rows(t.constant(x), 1e-5).value();
+    for (Eigen::Index r = 0; r < 3; ++r) {
+        REQUIRE(std::abs(y.row(r).mean()) < 1e-12);
+        REQUIRE(y.row(r).array().square().mean() == Approx(1.0).epsilon(1e-4));  // var / (var + eps)
+    }
+    // row 0 by hand: mean 2.5, var 1.25
+    REQUIRE(y(0, 0) == Approx(-1.5 / std::sqrt(1.25 + 1e-5)).epsilon(1e-12));
+    s[0].value << 1, 2, 3, 4;  // gamma
+    s[1].value << 0, 0, 1, -1;  // beta
+    Matd z = ln.forward(t, t.constant(x)).value();
+    REQUIRE(z(0, 3) == Approx(y(0, 3) * 4 - 1).epsilon(1e-12));
+    Parameter<double> xp("x", x);
+    auto r = gradcheck([&](Tape<double>& tp) { return ln.forward(tp, tp.param(xp)); }, {&xp, &s[0], &s[1]});
+    INFO(r.message);
+    REQUIRE(r.ok);
+    REQUIRE_THROWS_WITH(ln.forward(t, t.constant(Matd::Ones(2, 3))),
+                        "LayerNorm 'ln.gamma': input (2x3) but the layer has 4 features");
+    REQUIRE_THROWS_WITH(layer_norm_rows(t.constant(Matd(2, 0)), 1e-5),
+                        "layer_norm_rows: input (2x0) has no columns to normalise");
+}
+
+TEST_CASE("dropout: a seeded mask scaled by 1/(1-p) in training, the identity in evaluation", "[ops][grad]") {
+    Tape<double> t;
+    Matd x = Matd::Constant(200, 50, 2.0);
+    Rng rng(11);
+    Var<double> y = dropout(t.constant(x), 0.3, rng, true);
+    const Matd& v = y.value();
+    const double dropped = double((v.array() == 0.0).count()) / double(v.size());
+    REQUIRE(dropped > 0.27);  // 10000 draws: 0.3 +- 0.005 (one sd)
+    REQUIRE(dropped < 0.33);
+    REQUIRE(((v.array() == 0.0) || (v.array() - 2.0 / 0.7).abs() < 1e-12).all());  // kept entries scaled
+    Var<double> ev = dropout(t.constant(x), 0.3, rng, false);
+    REQUIRE(ev.value() == x);
+    Rng a(5), b(5);  // the same seed, the same mask
+    REQUIRE(dropout(t.constant(x), 0.5, a).value() == dropout(t.constant(x), 0.5, b).value());
+    // the gradient is the mask: gradcheck with the mask fixed by reseeding in every evaluation
+    Parameter<double> xp("x", Matd::Random(4, 5));
+    auto r = gradcheck([&](Tape<double>& tp) {
+        Rng fixed(3);
+        return dropout(tp.param(xp), 0.4, fixed);
+    }, {&xp});
+    INFO(r.message);
+    REQUIRE(r.ok);
+    REQUIRE_THROWS_WITH(dropout(t.constant(x), 1.0, rng), "dropout: p = 1.000000 is outside [0, 1)");
+    REQUIRE_THROWS_AS(dropout(t.constant(x), -0.1, rng), ShapeError);
+}
+
+TEST_CASE("Embedding looks rows up; its gradient touches only the rows looked up", "[nn][grad]") {
+    ParamStore<double> s;
+    Rng rng(2);
+    Embedding<double> emb(s, "emb", 6, 3, rng);
+    const Matd table = emb.table().value;
+    Tape<double> t;
+    Var<double> y = emb.forward(t, {4, 1, 4});
+    REQUIRE(y.value().row(0) == table.row(4));
+    REQUIRE(y.value().row(1) == table.row(1));
+    s.zero_grad();
+    t.backward(sum(y));
+    const Matd& g = emb.table().grad;
+    REQUIRE(g.row(4) == Matd::Constant(1, 3, 2.0));  // looked up twice
+    REQUIRE(g.row(1) == Matd::Constant(1, 3, 1.0));
+    REQUIRE(g.row(0).isZero());
+    REQUIRE_THROWS_AS(emb.forward(t, {6}), ShapeError);
+    auto r = gradcheck([&](Tape<double>& tp) { return emb.forward(tp, {0, 5, 5, 2}); }, {&s[0]});
+    INFO(r.message);
+    REQUIRE(r.ok);
+}
+
+TEST_CASE("NoGrad: parameters and ops record values only, backward sends nothing", "[tape]") {
+    ParamStore<double> s;
+    Rng rng(1);
+    Linear<double> lin(s, "lin", 3, 2, rng);
+    Tape<double> t;
+    Matd x = Matd::Random(4, 3);
+    Matd with_grad = lin.forward(t, t.constant(x)).value();
+    t.clear();
+    s.zero_grad();
+    {
+        NoGrad<double> no_grad(t);
+        REQUIRE_FALSE(t.grad_enabled());
+        Var<double> y = sum(lin.forward(t, t.leaf(x)));
+        REQUIRE(lin.forward(t, t.constant(x)).value() == with_grad);  // same values
+        REQUIRE_FALSE(y.requires_grad());
+        t.backward(y);  // nothing on the path requires a gradient
+        for (size_t i = 0; i < t.size(); ++i) REQUIRE_FALSE(t.node(static_cast<int>(i)).grad_ready);
+    }
+    REQUIRE(t.grad_enabled());  // restored at the end of the scope
+    REQUIRE(s[0].grad.isZero());
+    REQUIRE(s[1].grad.isZero());
+    t.backward(sum(lin.forward(t, t.constant(x))));  // and gradients flow again
+    REQUIRE_FALSE(s[0].grad.isZero());
+}

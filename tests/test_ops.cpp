@@ -367,6 +367,10 @@ TEST_CASE("NaN propagates through every elementwise and row op", "[ops][nan]") {
         {"mul", [](const Var<float>& x) { return mul(x, x); }},
         {"lstm_c", [](const Var<float>& x) { return lstm_c(concat_cols<float>({x, x, x, x}), x); }},
         {"lstm_h", [](const Var<float>& x) { return lstm_h(concat_cols<float>({x, x, x, x}), x); }},
+        {"dropout", [](const Var<float>& x) {  // a dropped NaN stays NaN (NaN * 0)
+            static Rng rng(1);
+            return dropout(x, 0.5, rng);
+        }},
     };
     // row ops: the NaN's row is NaN; reductions: NaN
     const std::vector<std::pair<const char*, Op>> rowwise = {
@@ -375,6 +379,7 @@ TEST_CASE("NaN propagates through every elementwise and row op", "[ops][nan]") {
         {"sum_rows", [](const Var<float>& x) { return sum_rows(x); }},
         {"mean_rows", [](const Var<float>& x) { return mean_rows(x); }},
         {"head_dot", [](const Var<float>& x) { return head_dot(x, x.tape().constant(Matf::Ones(1, 4)), 2); }},
+        {"layer_norm_rows", [](const Var<float>& x) { return layer_norm_rows(x); }},
     };
     for (const float where : {-1.0f, 1.0f}) {  // the NaN among negatives or among positives
         Matf m = Matf::Constant(3, 4, where * 0.5f);

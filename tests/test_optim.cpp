@@ -72,3 +72,24 @@ TEST_CASE("an optimizer refuses a model whose parameters changed shape", "[optim
     s[0].grad = Matd::Zero(2, 2);
     REQUIRE_THROWS_AS(opt.step(s), ShapeError);
 }
+
+TEST_CASE("AdamW decays the weights before the Adam step (decoupled), as torch.optim.AdamW", "[optim]") {
+    ParamStore<double> s;
+    one_param(s, 2.0);
+    AdamW<double> opt;
+    REQUIRE(opt.weight_decay == 0.01);
+    opt.lr = 0.1;
+    s[0].grad(0, 0) = 0.5;
+    opt.step(s);
+    // p = 2 * (1 - 0.1 * 0.01) = 1.998, then the plain Adam step of 0.1 * 0.5 / (0.5 + 1e-8)
+    REQUIRE(s[0].value(0, 0) == Approx(2.0 * (1 - 0.001) - 0.1 * 0.5 / (0.5 + 1e-8)).epsilon(1e-12));
+    // with a zero gradient only the decay moves the weight (m and v are not zero: the first step's moments)
+    ParamStore<double> z;
+    one_param(z, 3.0);
+    AdamW<double> still;
+    still.lr = 0.5;
+    still.weight_decay = 0.2;
+    z[0].grad(0, 0) = 0.0;
+    still.step(z);
+    REQUIRE(z[0].value(0, 0) == Approx(3.0 * (1 - 0.1)).epsilon(1e-12));
+}
