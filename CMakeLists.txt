@@ -67,6 +67,7 @@ add_library(hetnetgraph
   graph/hetero_graph.cpp
   graph/message_passing.cpp
   graph/reference.cpp
+  graph/graph_file.cpp
   layers/hetgat.cpp
   io/json.cpp
   io/file.cpp

@@ -3,10 +3,13 @@
 // central differences.
 #include "autograd/gradcheck.h"
 #include "autograd/ops.h"
+#include "graph/graph_file.h"
 #include "graph/reference.h"
+#include "io/file.h"
 
 #include <catch2/catch.hpp>
 
+#include <filesystem>
 #include <functional>
 
 using namespace hn;
@@ -382,4 +385,78 @@ TEST_CASE("ops own the graphs they ran on: a graph freed before backward is fine
     HeteroGraph moved = random_graph(4, 5, 2, 12, 5), to = std::move(moved);
     REQUIRE_THROWS_WITH(moved.num_nodes(0), Catch::Contains("the graph is empty (default-constructed or moved-from)"));
     REQUIRE(to.num_nodes(0) == 4);
+}
+
+// ---------------------------------------------------------------- graph files
+namespace {
+std::string graph_path(const char* name) {
+    const auto dir = std::filesystem::temp_directory_path() / "hetnet-test-graph-files";
+    std::filesystem::create_directories(dir);
+    return (dir / name).string();
+}
+// The message of load_graph on a file holding `text`.
+std::string load_error(const std::string& text) {
+    const std::string p = graph_path("bad.graph");
+    io::write_file_atomic(p, text);
+    try {
+        load_graph(p);
+    } catch (const std::runtime_error& e) {
+        return std::string(e.what()).substr(p.size());  // drop the path: ":LINE: what"
+    }
+    return "(loaded)";
+}
+}  // namespace
+
+TEST_CASE("graph files: a saved graph loads back equal, edges in their given order", "[graph][files]") {
+    HeteroGraph g = random_graph(4, 5, 2, 12, 9);  // unsorted edges, an empty relation (C has 2 nodes)
+    const std::string p = graph_path("g.graph");
+    save_graph(p, g);
+    HeteroGraph h = load_graph(p);
+    REQUIRE(h.schema() == g.schema());
+    REQUIRE(h.num_nodes() == g.num_nodes());
+    for (int r = 0; r < g.schema().num_edge_types(); ++r) {
+        INFO(g.schema().edge_type_str(r));
+        REQUIRE(h.relation(r).src == g.relation(r).src);
+        REQUIRE(h.relation(r).dst == g.relation(r).dst);
+        REQUIRE(h.relation(r).input_order == g.relation(r).input_order);
+    }
+    // per-edge results equal (given order)
+    Tape<double> t;
+    Matd A = Matd::Random(4, 2), B = Matd::Random(5, 2);
+    REQUIRE(u_add_v(h, 0, t.constant(A), t.constant(B)).value() == u_add_v(g, 0, t.constant(A), t.constant(B)).value());
+    // a hand-written file with comments and blank lines
+    io::write_file_atomic(p, "hetnet-graph 1\n# papers and authors\nnode paper 3\n\nnode author 2\n"
+                             "edge author writes paper 3\n0 2\n1 0\n1 1\nedge paper cites paper 0\n");
+    HeteroGraph w = load_graph(p);
+    REQUIRE(w.schema().str() == "node types paper, author; edge types (author, writes, paper), (paper, cites, paper)");
+    REQUIRE(w.num_edges(0) == 3);
+    REQUIRE(w.relation(0).input_order == std::vector<int>{1, 2, 0});
+}
+
+TEST_CASE("graph files: every fault is refused naming the line", "[graph][files][errors]") {
+    const std::string head = "hetnet-graph 1\nnode A 2\nnode B 3\n";
+    REQUIRE(load_error("") == ":0: not a graph file: the first line must be 'hetnet-graph 1'");
+    REQUIRE(load_error("hetnet-graph 7\n") == ":1: graph file version 7, this program reads version 1");
+    REQUIRE(load_error(head + "node A 4\n") == ":4: node type 'A' is declared twice");
+    REQUIRE(load_error(head + "node C -1\n") == ":4: the node count of 'C' -1 is outside [0, 2147483647)");
+    REQUIRE(load_error(head + "node C 2x\n") == ":4: the node count of 'C' '2x' is not a whole number");
+    REQUIRE(load_error(head + "edge A r Z 1\n0 0\n") == ":4: edge type (A, r, Z): no node type 'Z' above it");
+    REQUIRE(load_error(head + "edge A r B 2\n0 1\n") == ":5: (A, r, B) declares 2 edges, the file has 1");
+    REQUIRE(load_error(head + "edge A r B 1\n0 1\n1 1\n") == ":6: (A, r, B) declares 1 edges, the file has more");
+    REQUIRE(load_error(head + "edge A r B 1\n2 0\n") == ":5: source A 2 is outside [0, 2)");
+    REQUIRE(load_error(head + "edge A r B 1\n0 3\n") == ":5: destination B 3 is outside [0, 3)");
+    REQUIRE(load_error(head + "edge A r B 1\n0\n") == ":5: an edge is 'SOURCE DESTINATION', got 1 fields");
+    REQUIRE(load_error(head + "edge A r B 0\nedge A r B 0\n") == ":5: schema: edge type (A, r, B) already exists");
+    REQUIRE(load_error(head + "edge A r B 0\nnode C 1\n") == ":5: node type 'C' is declared after the first edge type");
+    REQUIRE(load_error(head + "vertex C 1\n") ==
+            ":4: unknown line 'vertex' (allowed: node, edge, and edge lines after an edge)");
+    // a name that cannot be written is refused at save, and the old file stays
+    const std::string p = graph_path("keep.graph");
+    save_graph(p, random_graph(2, 3, 2, 3, 1));
+    const std::string before = io::read_file(p);
+    auto s = std::make_shared<Schema>();
+    s->add_node_type("a b");
+    REQUIRE_THROWS_WITH(save_graph(p, HeteroGraph(s, {1}, {})),
+                        Catch::Contains("node type name 'a b' cannot be written"));
+    REQUIRE(io::read_file(p) == before);
 }
