@@ -145,6 +145,9 @@ endif()
 add_executable(example-node-classification examples/node_classification.cpp)
 target_link_libraries(example-node-classification PRIVATE hetnetgraph)
 target_compile_options(example-node-classification PRIVATE ${HETNET_WARNINGS})
+add_executable(example-debian-sections examples/debian_sections.cpp examples/debian_archive.cpp)
+target_link_libraries(example-debian-sections PRIVATE hetnetgraph)
+target_compile_options(example-debian-sections PRIVATE ${HETNET_WARNINGS})
 
 # ---------------------------------------------------------------- tests
 if(HETNET_TESTS)

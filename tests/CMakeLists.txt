@@ -19,7 +19,9 @@ add_executable(hetnet-tests
   test_train.cpp
   test_io.cpp
   test_fuzz.cpp
+  test_debian.cpp
   ${PROJECT_SOURCE_DIR}/cli/config_file.cpp  # the config-file reader, fuzzed in-process
+  ${PROJECT_SOURCE_DIR}/examples/debian_archive.cpp  # the Debian archive reader of the example
 )
 target_link_libraries(hetnet-tests PRIVATE hetnet_catch_main hetnetmarl Catch2::Catch2)
 target_compile_definitions(hetnet-tests PRIVATE HETNET_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
@@ -37,6 +39,11 @@ add_test(NAME cli_train_resume_eval COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli
 
 # The reuse example trains to its accuracy threshold.
 add_test(NAME example_node_classification COMMAND example-node-classification)
+# The Debian example on the committed sample of `apt-cache dumpavail` (the real format).
+add_test(NAME example_debian_sections
+         COMMAND example-debian-sections ${PROJECT_SOURCE_DIR}/examples/data/dumpavail_sample.txt --epochs 30)
+set_tests_properties(example_debian_sections PROPERTIES
+                     PASS_REGULAR_EXPRESSION "HetGAT on the graph +[0-9.]+ +[0-9.]+")
 
 # Reuse: install the package into a scratch prefix and build a consumer against it.
 if(NOT HETNET_SANITIZE)
