@@ -3,7 +3,7 @@
 // python, games, ... ) from the package archive's graph.
 //
 //   apt-cache dumpavail > archive.txt
-//   build/example-debian-sections archive.txt [--epochs N] [--seed S] [--threads T] [--min-gain X]
+//   build/example-debian-sections archive.txt [--epochs N] [--mlp-epochs M] [--seed S] [--threads T] [--min-gain X]
 //
 // The graph (examples/debian_archive.h): packages, maintainers and debtags;
 // depends / recommends / suggests / maintained-by / tagged and their reverses.
@@ -15,7 +15,9 @@
 //   HetGAT     two HetGAT layers over the whole graph: the package features,
 //              and a learned 16-wide embedding per maintainer and per tag
 // Both networks: Adam (lr 0.01), full-batch, the test score at the epoch of
-// the best validation accuracy. --min-gain X exits 1 unless HetGAT's test
+// the best validation accuracy; HetGAT for --epochs (default 100), the MLP,
+// whose epoch costs a twentieth of HetGAT's and which learns slower, for
+// --mlp-epochs (default 1000), so that both reach their plateau. --min-gain X exits 1 unless HetGAT's test
 // accuracy beats the MLP's by X or more (the tests run a small sample with 0).
 #include "autograd/ops.h"
 #include "autograd/optim.h"
@@ -95,7 +97,7 @@ Score train(const char* name, ParamStore<float>& params, const std::function<Var
             best_val = v.accuracy;
             at_best = score(pred, label, te, classes);
         }
-        if (epoch % 10 == 0 || epoch == epochs) {
+        if (epoch % std::max(10, epochs / 10) == 0 || epoch == epochs) {
             const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
             std::printf("  %-7s epoch %3d  loss %.3f  val acc %.3f  (%.1f s)\n", name, epoch, loss.value()(0, 0),
                         v.accuracy, s);
@@ -106,7 +108,7 @@ Score train(const char* name, ParamStore<float>& params, const std::function<Var
 }
 
 [[noreturn]] void usage(const char* why) {
-    std::fprintf(stderr, "example-debian-sections: %s\nusage: example-debian-sections ARCHIVE [--epochs N] [--seed S] [--threads T] [--min-gain X]\n"
+    std::fprintf(stderr, "example-debian-sections: %s\nusage: example-debian-sections ARCHIVE [--epochs N] [--mlp-epochs M] [--seed S] [--threads T] [--min-gain X]\n"
                          "  ARCHIVE: the output of `apt-cache dumpavail`\n", why);
     std::exit(2);
 }
@@ -115,7 +117,7 @@ Score train(const char* name, ParamStore<float>& params, const std::function<Var
 
 int main(int argc, char** argv) {
     std::string path;
-    int epochs = 60;
+    int epochs = 100, mlp_epochs = 1000;
     uint64_t seed = 1;
     double min_gain = -1.0;
     int threads = 1;
@@ -126,6 +128,7 @@ int main(int argc, char** argv) {
         };
         try {
             if (!std::strcmp(argv[i], "--epochs")) epochs = std::stoi(value("--epochs"));
+            else if (!std::strcmp(argv[i], "--mlp-epochs")) mlp_epochs = std::stoi(value("--mlp-epochs"));
             else if (!std::strcmp(argv[i], "--seed")) seed = std::stoull(value("--seed"));
             else if (!std::strcmp(argv[i], "--min-gain")) min_gain = std::stod(value("--min-gain"));
             else if (!std::strcmp(argv[i], "--threads")) threads = std::stoi(value("--threads"));
@@ -137,7 +140,7 @@ int main(int argc, char** argv) {
         }
     }
     if (path.empty()) usage("no archive file given");
-    if (epochs < 1) usage("--epochs must be at least 1");
+    if (epochs < 1 || mlp_epochs < 1) usage("--epochs and --mlp-epochs must be at least 1");
     if (threads < 1) usage("--threads must be at least 1");
     omp_set_num_threads(threads);
     debian::Archive a;
@@ -177,7 +180,7 @@ int main(int argc, char** argv) {
     Linear<float> fc1(mlp_params, "mlp.fc1", debian::kFeatures, 64, rng), fc2(mlp_params, "mlp.fc2", 64, C, rng);
     const Score mlp = train("MLP", mlp_params, [&](Tape<float>& t) {
         return fc2.forward(t, elu(fc1.forward(t, t.borrow(a.package_x))));
-    }, a.section, tr, va, te, C, epochs);
+    }, a.section, tr, va, te, C, mlp_epochs);
     // ---- HetGAT over the graph
     ParamStore<float> gat_params;
     Embedding<float> maint_emb(gat_params, "emb.maintainer", std::max(1, a.maintainers), 16, rng);
@@ -201,8 +204,8 @@ int main(int argc, char** argv) {
                                     {"tag", tag_emb.forward(t, all_t)}};
         return gat2.forward(t, g, gat1.forward(t, g, h)).at("package");
     }, a.section, tr, va, te, C, epochs);
-    std::printf("\ntest packages: %zu (train %zu, validation %zu), %d epochs, seed %llu\n", te.size(), tr.size(),
-                va.size(), epochs, static_cast<unsigned long long>(seed));
+    std::printf("\ntest packages: %zu (train %zu, validation %zu), HetGAT %d epochs, MLP %d, seed %llu\n", te.size(),
+                tr.size(), va.size(), epochs, mlp_epochs, static_cast<unsigned long long>(seed));
     std::printf("%-28s %9s %9s\n", "predictor", "accuracy", "macro-F1");
     std::printf("%-28s %9.3f %9.3f\n", ("majority (" + a.sections[size_t(major)] + ")").c_str(), maj.accuracy, maj.macro_f1);
     std::printf("%-28s %9.3f %9.3f\n", "MLP on package features", mlp.accuracy, mlp.macro_f1);

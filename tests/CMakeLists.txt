@@ -41,7 +41,7 @@ add_test(NAME cli_train_resume_eval COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli
 add_test(NAME example_node_classification COMMAND example-node-classification)
 # The Debian example on the committed sample of `apt-cache dumpavail` (the real format).
 add_test(NAME example_debian_sections
-         COMMAND example-debian-sections ${PROJECT_SOURCE_DIR}/examples/data/dumpavail_sample.txt --epochs 30)
+         COMMAND example-debian-sections ${PROJECT_SOURCE_DIR}/examples/data/dumpavail_sample.txt --epochs 30 --mlp-epochs 100)
 set_tests_properties(example_debian_sections PROPERTIES
                      PASS_REGULAR_EXPRESSION "HetGAT on the graph +[0-9.]+ +[0-9.]+")
 
