@@ -69,6 +69,7 @@ add_library(hetnetgraph
   graph/reference.cpp
   graph/graph_file.cpp
   layers/hetgat.cpp
+  layers/rgcn.cpp
   io/json.cpp
   io/file.cpp
   io/metadata.cpp

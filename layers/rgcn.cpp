@@ -1,0 +1,103 @@
+#include "layers/rgcn.h"
+
+#include "autograd/ops.h"
+#include "graph/message_passing.h"
+
+#include <cmath>
+#include <stdexcept>
+
+namespace hn::layers {
+
+template <class T>
+RGCNLayer<T>::RGCNLayer(ParamStore<T>& store, const std::string& name, std::shared_ptr<const graph::Schema> schema,
+                        const RGCNConfig& cfg, Rng& rng)
+    : cfg_(cfg), name_(name), schema_(std::move(schema)) {
+    if (!schema_) throw std::invalid_argument("R-GCN '" + name + "': no schema");
+    if (cfg.in_dim <= 0 || cfg.out_dim <= 0)
+        throw std::invalid_argument("R-GCN '" + name + "': in_dim and out_dim must be positive");
+    if (cfg.num_bases < 0) throw std::invalid_argument("R-GCN '" + name + "': num_bases must be 0 (none) or more");
+    schema_->freeze();
+    const int R = schema_->num_edge_types();
+    if (cfg.num_bases == 0) {
+        for (int r = 0; r < R; ++r)
+            W_.push_back(&store.add(name + ".W." + schema_->node_type_name(schema_->edge_type(r).src) + "-" +
+                                        schema_->edge_type(r).name + "-" +
+                                        schema_->node_type_name(schema_->edge_type(r).dst),
+                                    xavier_uniform<T>(cfg.in_dim, cfg.out_dim, rng)));
+    } else {
+        for (int b = 0; b < cfg.num_bases; ++b)
+            V_.push_back(&store.add(name + ".V" + std::to_string(b), xavier_uniform<T>(cfg.in_dim, cfg.out_dim, rng)));
+        coef_ = &store.add(name + ".coef", xavier_uniform<T>(R, cfg.num_bases, rng));
+    }
+    if (cfg.self_loop)
+        for (int t = 0; t < schema_->num_node_types(); ++t)
+            self_.emplace_back(store, name + ".self." + schema_->node_type_name(t), cfg.in_dim, cfg.out_dim, rng);
+}
+
+template <class T>
+Mat<T> RGCNLayer<T>::relation_weight(int r) const {
+    if (cfg_.num_bases == 0) return W_.at(size_t(r))->value;
+    Mat<T> w = Mat<T>::Zero(cfg_.in_dim, cfg_.out_dim);
+    for (int b = 0; b < cfg_.num_bases; ++b) w += coef_->value(r, b) * V_[size_t(b)]->value;
+    return w;
+}
+
+template <class T>
+std::vector<Var<T>> RGCNLayer<T>::forward(Tape<T>& tape, const graph::HeteroGraph& g, const std::vector<Var<T>>& h) const {
+    if (!schema_) throw std::invalid_argument("R-GCN: a default-constructed layer (build it from a schema first)");
+    g.require_built("R-GCN");
+    if (g.schema_ptr() != schema_ && !(g.schema() == *schema_))
+        throw std::invalid_argument("R-GCN '" + name_ + "': the graph's schema (" + g.schema().str() +
+                                    ") is not the one the layer was built for (" + schema_->str() + ")");
+    const int NT = g.schema().num_node_types(), R = g.schema().num_edge_types();
+    if (static_cast<int>(h.size()) != NT)
+        throw std::invalid_argument("R-GCN '" + name_ + "': got inputs for " + std::to_string(h.size()) +
+                                    " node types, the graph has " + std::to_string(NT));
+    for (int t = 0; t < NT; ++t)
+        if (!h[size_t(t)].valid() || h[size_t(t)].rows() != g.num_nodes(t) || h[size_t(t)].cols() != cfg_.in_dim)
+            throw std::invalid_argument("R-GCN '" + name_ + "': the input of node type '" + g.schema().node_type_name(t) +
+                                        "' is " + (h[size_t(t)].valid() ? shape_str(h[size_t(t)].value()) : "missing") +
+                                        ", need " + shape_str(g.num_nodes(t), cfg_.in_dim));
+    // the source-side products, once per source type: h_s W_r, or h_s V_b per basis
+    std::vector<std::vector<Var<T>>> basis(static_cast<size_t>(NT));  // [s][b] = h_s V_b
+    std::vector<Var<T>> coef_row(static_cast<size_t>(R));
+    if (cfg_.num_bases > 0) {
+        Var<T> coef = tape.param(*coef_);
+        for (int r = 0; r < R; ++r) coef_row[size_t(r)] = gather_rows(coef, {r});  // (1, B)
+    }
+    std::vector<std::vector<Var<T>>> into(static_cast<size_t>(NT));  // per destination type: the relations' means
+    for (int r = 0; r < R; ++r) {
+        if (g.num_edges(r) == 0) continue;
+        const int s = g.schema().edge_type(r).src, t = g.schema().edge_type(r).dst;
+        Var<T> hw;  // (N_s, out) = h_s W_r
+        if (cfg_.num_bases == 0) {
+            hw = matmul(h[size_t(s)], tape.param(*W_[size_t(r)]));
+        } else {
+            if (basis[size_t(s)].empty())
+                for (int b = 0; b < cfg_.num_bases; ++b) basis[size_t(s)].push_back(matmul(h[size_t(s)], tape.param(*V_[size_t(b)])));
+            std::vector<Var<T>> parts;
+            for (int b = 0; b < cfg_.num_bases; ++b)
+                parts.push_back(mul(basis[size_t(s)][size_t(b)], slice_cols(coef_row[size_t(r)], b, 1)));  // a_{r,b} (h_s V_b)
+            hw = add_n(parts);
+        }
+        into[size_t(t)].push_back(graph::copy_u_mean(g, r, hw));
+    }
+    std::vector<Var<T>> out(static_cast<size_t>(NT));
+    for (int t = 0; t < NT; ++t) {
+        std::vector<Var<T>> terms = into[size_t(t)];
+        if (cfg_.self_loop) terms.push_back(self_[size_t(t)].forward(tape, h[size_t(t)]));
+        Var<T> z = terms.empty() ? tape.constant(Mat<T>::Zero(g.num_nodes(t), cfg_.out_dim)) : add_n(terms);
+        out[size_t(t)] = activate(cfg_.activation, z);
+    }
+    return out;
+}
+
+template <class T>
+graph::NodeData<T> RGCNLayer<T>::forward(Tape<T>& tape, const graph::HeteroGraph& g, const graph::NodeData<T>& h) const {
+    return graph::by_name(g.schema(), forward(tape, g, graph::by_type(g, h, "R-GCN '" + name_ + "'")));
+}
+
+template class RGCNLayer<float>;
+template class RGCNLayer<double>;
+
+}  // namespace hn::layers

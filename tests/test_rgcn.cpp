@@ -1,0 +1,132 @@
+// R-GCN: against a per-edge loop written from the paper's equation, and by gradcheck.
+#include "autograd/gradcheck.h"
+#include "autograd/ops.h"
+#include "layers/rgcn.h"
+
+#include <catch2/catch.hpp>
+
+using namespace hn;
+using namespace hn::graph;
+using namespace hn::layers;
+
+namespace {
+// Two node types and three relations (one empty into nothing), edges in random order.
+HeteroGraph two_type_graph(uint64_t seed) {
+    static const std::shared_ptr<Schema> s = [] {
+        auto sc = std::make_shared<Schema>();
+        sc->add_node_type("user");
+        sc->add_node_type("item");
+        sc->add_edge_type("user", "buys", "item");
+        sc->add_edge_type("item", "bought_by", "user");
+        sc->add_edge_type("item", "similar", "item");
+        return sc;
+    }();
+    Rng rng(seed);
+    const int U = 5, I = 4;
+    std::vector<EdgeList> edges;
+    EdgeList buys{0, {}, {}}, by{1, {}, {}}, sim{2, {}, {}};
+    for (int e = 0; e < 9; ++e) {
+        const int u = int(rng.below(U)), i = int(rng.below(I - 1));  // the last item gets no buyer
+        buys.src.push_back(u), buys.dst.push_back(i);
+        by.src.push_back(i), by.dst.push_back(u);
+    }
+    for (int e = 0; e < 5; ++e) sim.src.push_back(int(rng.below(I))), sim.dst.push_back(int(rng.below(I)));
+    return HeteroGraph(s, {U, I}, {buys, by, sim});
+}
+
+// h'_j = relu(h_j W0 + b + sum_r mean_{u -> j in r} h_u W_r), edge by edge.
+std::vector<Matd> naive_rgcn(const RGCNLayer<double>& layer, ParamStore<double>& ps, const HeteroGraph& g,
+                             const std::vector<Matd>& h) {
+    const Schema& s = g.schema();
+    const int out = layer.config().out_dim;
+    std::vector<Matd> z;
+    for (int t = 0; t < s.num_node_types(); ++t) {
+        const std::string tn = s.node_type_name(t);
+        Matd W0 = ps.find("rgcn.self." + tn + ".W")->value, b = ps.find("rgcn.self." + tn + ".b")->value;
+        Matd zt = h[size_t(t)] * W0;
+        zt.rowwise() += b.row(0);
+        z.push_back(zt);
+    }
+    for (int r = 0; r < s.num_edge_types(); ++r) {
+        const Relation& rel = g.relation(r);
+        const Matd W = layer.relation_weight(r);
+        for (int j = 0; j < g.num_nodes(rel.dst_type); ++j) {
+            Matd acc = Matd::Zero(1, out);
+            int deg = 0;
+            for (int e = 0; e < rel.num_edges(); ++e)
+                if (rel.dst[size_t(e)] == j) acc += h[size_t(rel.src_type)].row(rel.src[size_t(e)]) * W, ++deg;
+            if (deg > 0) z[size_t(rel.dst_type)].row(j) += acc / double(deg);
+        }
+    }
+    for (Matd& m : z) m = m.cwiseMax(0.0);
+    return z;
+}
+}  // namespace
+
+TEST_CASE("R-GCN equals the paper's equation edge by edge, with and without bases", "[rgcn]") {
+    HeteroGraph g = two_type_graph(3);
+    for (int bases : {0, 2}) {
+        INFO("num_bases " << bases);
+        RGCNConfig cfg;
+        cfg.in_dim = 3;
+        cfg.out_dim = 4;
+        cfg.num_bases = bases;
+        ParamStore<double> ps;
+        Rng rng(1);
+        RGCNLayer<double> layer(ps, "rgcn", g.schema_ptr(), cfg, rng);
+        // parameters: 3 W_r, or 2 bases and the (3 x 2) coefficients; then W and b of a self Linear per type
+        REQUIRE(ps.size() == 7u);
+        REQUIRE((ps.find("rgcn.coef") != nullptr) == (bases > 0));
+        std::vector<Matd> h = {Matd::Random(5, 3), Matd::Random(4, 3)};
+        Tape<double> t;
+        auto out = layer.forward(t, g, std::vector<Var<double>>{t.constant(h[0]), t.constant(h[1])});
+        auto expect = naive_rgcn(layer, ps, g, h);
+        for (int ty = 0; ty < 2; ++ty) REQUIRE(out[size_t(ty)].value().isApprox(expect[size_t(ty)], 1e-12));
+        if (bases > 0) {  // W_r really is the coefficients' mix of the bases
+            Matd w = ps.find("rgcn.coef")->value(1, 0) * ps.find("rgcn.V0")->value +
+                     ps.find("rgcn.coef")->value(1, 1) * ps.find("rgcn.V1")->value;
+            REQUIRE(layer.relation_weight(1).isApprox(w));
+        }
+    }
+}
+
+TEST_CASE("R-GCN passes gradcheck for bases, coefficients, self loops and inputs", "[rgcn][grad]") {
+    HeteroGraph g = two_type_graph(5);
+    RGCNConfig cfg;
+    cfg.in_dim = 2;
+    cfg.out_dim = 3;
+    cfg.num_bases = 2;
+    cfg.activation = Activation::tanh;
+    ParamStore<double> ps;
+    Rng rng(2);
+    RGCNLayer<double> layer(ps, "rgcn", g.schema_ptr(), cfg, rng);
+    Parameter<double> hu("hu", Matd::Random(5, 2)), hi("hi", Matd::Random(4, 2));
+    std::vector<Parameter<double>*> probe = {&hu, &hi};
+    for (auto& p : ps) probe.push_back(&p);
+    auto r = gradcheck([&](Tape<double>& t) {
+        auto out = layer.forward(t, g, NodeData<double>{{"user", t.param(hu)}, {"item", t.param(hi)}});
+        return concat_rows<double>({out.at("user"), out.at("item")});
+    }, probe);
+    INFO(r.message);
+    REQUIRE(r.ok);
+}
+
+TEST_CASE("R-GCN refuses inputs of the wrong width and graphs of another schema", "[rgcn][errors]") {
+    HeteroGraph g = two_type_graph(1);
+    RGCNConfig cfg;
+    cfg.in_dim = 3;
+    cfg.out_dim = 2;
+    ParamStore<float> ps;
+    Rng rng(1);
+    RGCNLayer<float> layer(ps, "rgcn", g.schema_ptr(), cfg, rng);
+    Tape<float> t;
+    REQUIRE_THROWS_WITH(layer.forward(t, g, std::vector<Var<float>>{t.constant(Matf::Ones(5, 2)), t.constant(Matf::Ones(4, 3))}),
+                        "R-GCN 'rgcn': the input of node type 'user' is (5x2), need (5x3)");
+    auto other = std::make_shared<Schema>();
+    other->add_node_type("user");
+    other->add_node_type("item");
+    REQUIRE_THROWS_WITH(layer.forward(t, HeteroGraph(other, {5, 4}, {}), std::vector<Var<float>>{t.constant(Matf::Ones(5, 3)), t.constant(Matf::Ones(4, 3))}),
+                        Catch::StartsWith("R-GCN 'rgcn': the graph's schema (node types user, item; edge types ) is not the one"));
+    REQUIRE_THROWS_AS(RGCNLayer<float>(ps, "bad", g.schema_ptr(), RGCNConfig{3, 2, -1, true, Activation::relu}, rng),
+                      std::invalid_argument);
+}
