@@ -398,9 +398,10 @@ Var<T> copy_u(const char* op, Reduce how, const HeteroGraph& g, int r, const Var
         bw = [](Tape<T>& t, Node<T>& n) {  // to the argmax source of each (j, f); ties went to the first edge
             Mat<T>& d = t.grad_of(n.in[0]);
             const Eigen::Index F = n.grad.cols();
+            const std::vector<int>& argmax = n.template saved<CopyState>().argmax;
             for (Eigen::Index j = 0; j < n.grad.rows(); ++j)
                 for (Eigen::Index f = 0; f < F; ++f) {
-                    const int u = n.template saved<CopyState>().argmax[size_t(j * F + f)];
+                    const int u = argmax[size_t(j * F + f)];
                     if (u >= 0) d(u, f) += n.grad(j, f);
                 }
         };

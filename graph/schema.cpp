@@ -23,8 +23,10 @@ bool Schema::operator==(const Schema& o) const {
 std::string Schema::str() const {
     std::string s = "node types ";
     for (size_t t = 0; t < node_types_.size(); ++t) s += (t ? ", " : "") + node_types_[t];
+    if (node_types_.empty()) s += "none";
     s += "; edge types ";
     for (int r = 0; r < num_edge_types(); ++r) s += (r ? ", " : "") + edge_type_str(r);
+    if (edge_types_.empty()) s += "none";
     return s;
 }
 

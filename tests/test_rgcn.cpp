@@ -126,7 +126,7 @@ TEST_CASE("R-GCN refuses inputs of the wrong width and graphs of another schema"
     other->add_node_type("user");
     other->add_node_type("item");
     REQUIRE_THROWS_WITH(layer.forward(t, HeteroGraph(other, {5, 4}, {}), std::vector<Var<float>>{t.constant(Matf::Ones(5, 3)), t.constant(Matf::Ones(4, 3))}),
-                        Catch::StartsWith("R-GCN 'rgcn': the graph's schema (node types user, item; edge types ) is not the one"));
+                        Catch::StartsWith("R-GCN 'rgcn': the graph's schema (node types user, item; edge types none) is not the one"));
     REQUIRE_THROWS_AS(RGCNLayer<float>(ps, "bad", g.schema_ptr(), RGCNConfig{3, 2, -1, true, Activation::relu}, rng),
                       std::invalid_argument);
 }
