@@ -68,6 +68,7 @@ add_library(hetnetgraph
   graph/message_passing.cpp
   graph/reference.cpp
   graph/graph_file.cpp
+  graph/sampling.cpp
   layers/hetgat.cpp
   layers/rgcn.cpp
   io/json.cpp
@@ -133,6 +134,7 @@ if(HETNET_BENCH)
     bench/bench_aggregation.cpp
     bench/bench_layer.cpp
     bench/bench_train.cpp
+    bench/bench_sampling.cpp
   )
   target_link_libraries(hetnet-bench PRIVATE hetnetmarl CLI11::CLI11)
   target_compile_options(hetnet-bench PRIVATE ${HETNET_WARNINGS})

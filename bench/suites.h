@@ -30,6 +30,7 @@ void run_env_suite(Report& report, const BenchOptions& opt);
 void run_aggregation_suite(Report& report, const BenchOptions& opt);
 void run_layer_suite(Report& report, const BenchOptions& opt);
 void run_train_suite(Report& report, const BenchOptions& opt);
+void run_sampling_suite(Report& report, const BenchOptions& opt);
 
 inline const std::vector<Suite>& all_suites() {
     static const std::vector<Suite> suites = {
@@ -41,6 +42,9 @@ inline const std::vector<Suite>& all_suites() {
         {"train", "the whole training update (learning included), per phase, every model, vision 0 and 2, "
                   "both rollout kinds; GEMM FLOPs per env-step against a measured GEMM peak",
          run_train_suite},
+        {"sampling", "the neighbour sampler: 1024 seeds, 2 hops, fanouts 10 then 5, on a 1 M-node, 10 M-edge typed graph: "
+                     "sampled edges/s",
+         run_sampling_suite},
     };
     return suites;
 }

@@ -5,6 +5,7 @@
 #include "autograd/ops.h"
 #include "graph/graph_file.h"
 #include "graph/reference.h"
+#include "graph/sampling.h"
 #include "io/file.h"
 
 #include <catch2/catch.hpp>
@@ -459,4 +460,83 @@ TEST_CASE("graph files: every fault is refused naming the line", "[graph][files]
     REQUIRE_THROWS_WITH(save_graph(p, HeteroGraph(s, {1}, {})),
                         Catch::Contains("node type name 'a b' cannot be written"));
     REQUIRE(io::read_file(p) == before);
+}
+
+// ---------------------------------------------------------------- neighbour sampling
+TEST_CASE("sample_neighbors: seeds first, at most fanout in-edges per node and relation, all real edges",
+          "[graph][sampling]") {
+    HeteroGraph g = random_graph(30, 40, 10, 300, 4);
+    const Schema& s = g.schema();
+    const std::vector<int> fanout = {3, 2, -1, 0, 4};  // (A,ab,B) 3, r1 2, r2 all, r3 none, r4 4
+    Rng rng(1);
+    Sample sm = sample_neighbors(g, {{"B", {7, 3, 11}}}, fanout, 2, rng);
+    REQUIRE(sm.num_seeds == std::vector<int>{0, 3, 0});
+    REQUIRE(std::vector<int>(sm.node_ids[1].begin(), sm.node_ids[1].begin() + 3) == std::vector<int>{7, 3, 11});
+    for (int r = 0; r < s.num_edge_types(); ++r) {
+        INFO(s.edge_type_str(r));
+        const Relation& sub = sm.graph.relation(r);
+        const Relation& full = g.relation(r);
+        std::map<int, int> per_dst;
+        for (int e = 0; e < sub.num_edges(); ++e) {
+            const int u = sm.node_ids[size_t(sub.src_type)][size_t(sub.src[size_t(e)])];
+            const int j = sm.node_ids[size_t(sub.dst_type)][size_t(sub.dst[size_t(e)])];
+            ++per_dst[j];
+            int in_full = 0;  // the edge exists in the full graph
+            for (int f = full.in_ptr[size_t(j)]; f < full.in_ptr[size_t(j) + 1]; ++f) in_full += full.src[size_t(f)] == u;
+            REQUIRE(in_full > 0);
+        }
+        for (auto [j, k] : per_dst) {
+            const int cap = fanout[size_t(r)] < 0 ? full.in_degree(j) : std::min(fanout[size_t(r)], full.in_degree(j));
+            REQUIRE(k == cap);  // every expanded node keeps exactly min(fanout, degree)
+        }
+        if (fanout[size_t(r)] == 0) REQUIRE(sub.num_edges() == 0);
+    }
+    // the seeds' in-edges of (A, ab, B): each seed keeps min(3, degree)
+    for (int lj = 0; lj < 3; ++lj) REQUIRE(sm.graph.relation(0).in_degree(lj) == std::min(3, g.relation(0).in_degree(sm.node_ids[1][size_t(lj)])));
+    // deterministic for a seed; another seed samples other edges
+    Rng a(5), b(5), c(6);
+    Sample s1 = sample_neighbors(g, {{"B", {1, 2}}}, fanout, 2, a), s2 = sample_neighbors(g, {{"B", {1, 2}}}, fanout, 2, b);
+    REQUIRE(s1.node_ids == s2.node_ids);
+    REQUIRE(s1.graph.relation(0).src == s2.graph.relation(0).src);
+    // a fanout per hop: 1 edge per relation for the seeds, then none
+    Rng d(2);
+    Sample per_hop = sample_neighbors(g, {{"B", {1, 2}}}, {std::vector<int>(5, 1), std::vector<int>(5, 0)}, d);
+    for (int r = 0; r < 5; ++r)
+        for (int j = 0; j < per_hop.graph.num_nodes(per_hop.graph.relation(r).dst_type); ++j)
+            REQUIRE(per_hop.graph.relation(r).in_degree(j) <= 1);
+    for (int r = 0; r < 5; ++r) {  // only the two seeds (local ids 0, 1 of B) were expanded
+        const Relation& rel = per_hop.graph.relation(r);
+        for (int e = 0; e < rel.num_edges(); ++e) {
+            REQUIRE(rel.dst_type == 1);
+            REQUIRE(rel.dst[size_t(e)] < 2);
+        }
+    }
+    REQUIRE(per_hop.graph.total_edges() > 0);
+    // zero hops: the seeds alone, no edges
+    Sample none = sample_neighbors(g, {{"A", {0}}, {"B", {0}}}, fanout, 0, c);
+    REQUIRE(none.graph.total_edges() == 0);
+    REQUIRE(none.graph.num_nodes() == std::vector<int>{1, 1, 0});
+}
+
+TEST_CASE("sample_neighbors: a call after a refused one samples as if it were the first", "[graph][sampling]") {
+    HeteroGraph g = random_graph(30, 40, 10, 300, 4);
+    const std::vector<int> f(5, 3);
+    Rng a(9), b(9), junk(1);
+    Sample first = sample_neighbors(g, {{"B", {5, 6}}}, f, 2, a);
+    REQUIRE_THROWS(sample_neighbors(g, {{"B", {5, 6, 6}}}, f, 2, junk));  // fails midway through the seeds
+    sample_neighbors(g, {{"A", {1, 2, 3}}}, f, 2, junk);                   // a success in between
+    Sample again = sample_neighbors(g, {{"B", {5, 6}}}, f, 2, b);
+    REQUIRE(again.node_ids == first.node_ids);
+}
+
+TEST_CASE("sample_neighbors refuses bad seeds, fanouts and hops", "[graph][sampling][errors]") {
+    HeteroGraph g = random_graph(3, 4, 2, 5, 1);
+    Rng rng(1);
+    const std::vector<int> f(5, 2);
+    REQUIRE_THROWS_WITH(sample_neighbors(g, {{"B", {4}}}, f, 1, rng), "sample_neighbors: seed 4 is not a node of type B (it has 4)");
+    REQUIRE_THROWS_WITH(sample_neighbors(g, {{"B", {1, 1}}}, f, 1, rng), "sample_neighbors: seed 1 of type B given twice");
+    REQUIRE_THROWS_WITH(sample_neighbors(g, {{"B", {1}}}, {2, 2}, 1, rng),
+                        "sample_neighbors: 2 fanouts at hop 0 for 5 edge types (one per edge type, in schema order)");
+    REQUIRE_THROWS_WITH(sample_neighbors(g, {{"B", {1}}}, f, -1, rng), "sample_neighbors: negative hop count -1");
+    REQUIRE_THROWS_WITH(sample_neighbors(g, {{"Q", {1}}}, f, 1, rng), Catch::StartsWith("schema: unknown node type 'Q'"));
 }

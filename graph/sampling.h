@@ -1,0 +1,46 @@
+// graph/sampling.h — neighbour sampling: the subgraph a mini-batch needs.
+//
+// A GNN of L layers computes a node's output from its L-hop in-neighbourhood.
+// For a mini-batch of seed nodes, sample_neighbors walks L hops back from the
+// seeds: at each hop, every node of the frontier keeps at most fanout[r] of its
+// incoming edges of each relation r (uniformly, without replacement; all of
+// them when it has fewer, or when fanout[r] < 0), and their sources form the
+// next frontier. The result is a HeteroGraph on the same schema over just the
+// nodes reached, with every sampled edge, and the maps back to the full graph:
+//
+//   graph::Sample s = graph::sample_neighbors(g, {{"paper", batch_ids}}, {{10, 10, 5}, {5, 5, 5}}, rng);
+//   Var<float> x = gather_rows(tape.borrow(paper_x), s.node_ids[paper]);   // features of the sampled papers
+//   auto h = model.forward(tape, s.graph, ...);                           // rows 0..seeds-1 are the seeds
+//
+// Per node type, the seeds are the first local ids, in the order given (so a
+// model reads the seeds' outputs as the leading rows), then the nodes in the
+// order they were reached. Deterministic for a given Rng state. Seed ids out
+// of range, a repeated seed, a fanout list of the wrong length or a negative
+// hop count are refused (std::invalid_argument naming them).
+#pragma once
+
+#include "autograd/random.h"
+#include "graph/hetero_graph.h"
+
+#include <map>
+#include <string>
+#include <vector>
+
+namespace hn::graph {
+
+struct Sample {
+    HeteroGraph graph;                       // the sampled subgraph (same schema)
+    std::vector<std::vector<int>> node_ids;  // per type: local id -> id in the full graph
+    std::vector<int> num_seeds;              // per type: the first num_seeds[t] local ids are the seeds
+};
+
+// seeds: per node type name, ids in the full graph. fanout: one per edge type
+// (schema order), the same at every hop; < 0 keeps every edge.
+Sample sample_neighbors(const HeteroGraph& g, const std::map<std::string, std::vector<int>>& seeds,
+                        const std::vector<int>& fanout, int hops, Rng& rng);
+// The same with a fanout list per hop (hop 0 expands the seeds): fanouts.size() hops,
+// e.g. {{10, 10, 10}, {5, 5, 5}} for two layers sampled 10 then 5 per relation.
+Sample sample_neighbors(const HeteroGraph& g, const std::map<std::string, std::vector<int>>& seeds,
+                        const std::vector<std::vector<int>>& fanouts, Rng& rng);
+
+}  // namespace hn::graph
