@@ -6,6 +6,7 @@
 #include "graph/graph_file.h"
 #include "graph/reference.h"
 #include "graph/sampling.h"
+#include "graph/transform.h"
 #include "io/file.h"
 
 #include <catch2/catch.hpp>
@@ -539,4 +540,62 @@ TEST_CASE("sample_neighbors refuses bad seeds, fanouts and hops", "[graph][sampl
                         "sample_neighbors: 2 fanouts at hop 0 for 5 edge types (one per edge type, in schema order)");
     REQUIRE_THROWS_WITH(sample_neighbors(g, {{"B", {1}}}, f, -1, rng), "sample_neighbors: negative hop count -1");
     REQUIRE_THROWS_WITH(sample_neighbors(g, {{"Q", {1}}}, f, 1, rng), Catch::StartsWith("schema: unknown node type 'Q'"));
+}
+
+// ---------------------------------------------------------------- transforms, negatives, splits
+TEST_CASE("add_reverse_relations and add_self_loops build new graphs, edges in their given order", "[graph][transform]") {
+    auto s = abc_schema();
+    HeteroGraph g(s, {3, 4, 1}, {EdgeList{0, {2, 0, 1}, {3, 1, 1}}, EdgeList{2, {1, 0}, {0, 1}}});
+    HeteroGraph rev = add_reverse_relations(g);
+    REQUIRE(rev.schema().num_edge_types() == 2 * s->num_edge_types());
+    const int back = rev.schema().edge_type("B", "rev_ab", "A");
+    REQUIRE(rev.num_edges(back) == 3);
+    Tape<double> t;  // reversed edges: rev_ab's given edge i is ab's edge i, ends swapped
+    Matd xb(4, 1), xa(3, 1);
+    xb << 0, 10, 20, 30;
+    xa << 100, 200, 300;
+    Matd sc = u_add_v(rev, back, t.constant(xb), t.constant(xa)).value();  // xb[src] + xa[dst]
+    REQUIRE(sc(0, 0) == 30 + 300);  // ab's edge 0 was 2 -> 3
+    REQUIRE(sc(2, 0) == 10 + 200);  // ab's edge 2 was 1 -> 1
+    REQUIRE(rev.relation(0).src == g.relation(0).src);  // the old relations are kept as they were
+    // self loops: only relations within one type, (B, bb, B) here; a node that has one keeps just it
+    const int bb = s->edge_type("B", "bb", "B");
+    HeteroGraph loops = add_self_loops(g);
+    REQUIRE(loops.num_edges(bb) == 2 + 4);  // 1 -> 0, 0 -> 1, then 0 -> 0 ... 3 -> 3
+    REQUIRE(loops.num_edges(0) == 3);       // A -> B is not within a type
+    REQUIRE(add_self_loops(loops).num_edges(bb) == 6);
+}
+
+TEST_CASE("negative_edges draws uniform non-edges; split_ids cuts a seeded shuffle", "[graph][transform]") {
+    HeteroGraph g = random_graph(6, 7, 2, 20, 3);
+    Rng rng(4);
+    EdgePairs neg = negative_edges(g, 0, 500, rng);
+    REQUIRE(neg.src.size() == 500);
+    const Relation& rel = g.relation(0);
+    std::vector<int> hits(7, 0);
+    for (size_t k = 0; k < neg.src.size(); ++k) {
+        REQUIRE(neg.src[k] >= 0);
+        REQUIRE(neg.src[k] < 6);
+        ++hits[size_t(neg.dst[k])];
+        bool edge = false;
+        for (int e = rel.in_ptr[size_t(neg.dst[k])]; e < rel.in_ptr[size_t(neg.dst[k]) + 1]; ++e) edge |= rel.src[size_t(e)] == neg.src[k];
+        REQUIRE_FALSE(edge);
+    }
+    for (int j = 0; j < 7; ++j) REQUIRE(hits[size_t(j)] > 5);  // every destination drawn (500 draws over 7)
+    REQUIRE_THROWS_WITH(negative_edges(g, 9, 1, rng), "negative_edges: edge type id 9 is outside [0, 5)");
+    auto s2 = abc_schema();
+    HeteroGraph full(s2, {1, 1, 1}, {EdgeList{0, {0}, {0}}});
+    REQUIRE_THROWS_WITH(negative_edges(full, 0, 1, rng), Catch::Contains("100 draws in a row were edges of (A, ab, B)"));
+    Rng a(1), b(1);
+    Split sa = split_ids(10, 0.6, 0.2, a), sb = split_ids(10, 0.6, 0.2, b);
+    REQUIRE(sa.train.size() == 6);
+    REQUIRE(sa.validation.size() == 2);
+    REQUIRE(sa.test.size() == 2);
+    REQUIRE(sa.train == sb.train);
+    std::vector<int> all = sa.train;
+    all.insert(all.end(), sa.validation.begin(), sa.validation.end());
+    all.insert(all.end(), sa.test.begin(), sa.test.end());
+    std::sort(all.begin(), all.end());
+    for (int i = 0; i < 10; ++i) REQUIRE(all[size_t(i)] == i);
+    REQUIRE_THROWS_WITH(split_ids(10, 0.8, 0.3, a), Catch::Contains("must be in [0, 1] and sum to at most 1"));
 }

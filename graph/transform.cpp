@@ -1,0 +1,109 @@
+#include "graph/transform.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+namespace hn::graph {
+namespace {
+// The edges of every relation in their given order, as lists to build a new graph from.
+std::vector<EdgeList> given_edges(const HeteroGraph& g) {
+    std::vector<EdgeList> out;
+    for (int r = 0; r < g.schema().num_edge_types(); ++r) {
+        const Relation& rel = g.relation(r);
+        EdgeList el{r, {}, {}};
+        for (int i = 0; i < rel.num_edges(); ++i) {
+            const size_t e = static_cast<size_t>(rel.position[static_cast<size_t>(i)]);
+            el.src.push_back(rel.src[e]);
+            el.dst.push_back(rel.dst[e]);
+        }
+        out.push_back(std::move(el));
+    }
+    return out;
+}
+}  // namespace
+
+HeteroGraph add_reverse_relations(const HeteroGraph& g) {
+    g.require_built("add_reverse_relations");
+    const Schema& s = g.schema();
+    auto ns = std::make_shared<Schema>();
+    for (int t = 0; t < s.num_node_types(); ++t) ns->add_node_type(s.node_type_name(t));
+    const int R = s.num_edge_types();
+    for (int r = 0; r < R; ++r)
+        ns->add_edge_type(s.node_type_name(s.edge_type(r).src), s.edge_type(r).name, s.node_type_name(s.edge_type(r).dst));
+    std::vector<EdgeList> edges = given_edges(g);
+    for (int r = 0; r < R; ++r) {
+        const EdgeType& et = s.edge_type(r);
+        const int rev = ns->add_edge_type(s.node_type_name(et.dst), "rev_" + et.name, s.node_type_name(et.src));
+        edges.push_back(EdgeList{rev, edges[size_t(r)].dst, edges[size_t(r)].src});
+    }
+    return HeteroGraph(ns, g.num_nodes(), std::move(edges));
+}
+
+HeteroGraph add_self_loops(const HeteroGraph& g) {
+    g.require_built("add_self_loops");
+    std::vector<EdgeList> edges = given_edges(g);
+    for (int r = 0; r < g.schema().num_edge_types(); ++r) {
+        const Relation& rel = g.relation(r);
+        if (rel.src_type != rel.dst_type) continue;
+        for (int j = 0; j < g.num_nodes(rel.dst_type); ++j) {
+            bool has = false;
+            for (int e = rel.in_ptr[size_t(j)]; e < rel.in_ptr[size_t(j) + 1] && !has; ++e) has = rel.src[size_t(e)] == j;
+            if (!has) {
+                edges[size_t(r)].src.push_back(j);
+                edges[size_t(r)].dst.push_back(j);
+            }
+        }
+    }
+    return HeteroGraph(g.schema_ptr(), g.num_nodes(), std::move(edges));
+}
+
+EdgePairs negative_edges(const HeteroGraph& g, int r, int count, Rng& rng, bool exclude_edges) {
+    g.require_built("negative_edges");
+    if (r < 0 || r >= g.schema().num_edge_types())
+        throw std::invalid_argument("negative_edges: edge type id " + std::to_string(r) + " is outside [0, " +
+                                    std::to_string(g.schema().num_edge_types()) + ")");
+    if (count < 0) throw std::invalid_argument("negative_edges: negative count " + std::to_string(count));
+    const Relation& rel = g.relation(r);
+    const int ns = g.num_nodes(rel.src_type), nd = g.num_nodes(rel.dst_type);
+    if (count > 0 && (ns == 0 || nd == 0))
+        throw std::invalid_argument("negative_edges: " + g.schema().edge_type_str(r) + " has an empty end type");
+    auto is_edge = [&](int u, int j) {
+        for (int e = rel.in_ptr[size_t(j)]; e < rel.in_ptr[size_t(j) + 1]; ++e)
+            if (rel.src[size_t(e)] == u) return true;
+        return false;
+    };
+    EdgePairs out;
+    for (int k = 0; k < count; ++k) {
+        int u = 0, j = 0, tries = 0;
+        do {
+            if (++tries > 100)
+                throw std::runtime_error("negative_edges: 100 draws in a row were edges of " + g.schema().edge_type_str(r) +
+                                         " (is it nearly complete?)");
+            u = static_cast<int>(rng.below(uint64_t(ns)));
+            j = static_cast<int>(rng.below(uint64_t(nd)));
+        } while (exclude_edges && is_edge(u, j));
+        out.src.push_back(u);
+        out.dst.push_back(j);
+    }
+    return out;
+}
+
+Split split_ids(int n, double train, double validation, Rng& rng) {
+    if (n < 0) throw std::invalid_argument("split_ids: negative count " + std::to_string(n));
+    if (!(train >= 0 && validation >= 0 && train + validation <= 1.0 + 1e-12))
+        throw std::invalid_argument("split_ids: fractions " + std::to_string(train) + " and " + std::to_string(validation) +
+                                    " must be in [0, 1] and sum to at most 1");
+    std::vector<int> ids(static_cast<size_t>(n));
+    for (int i = 0; i < n; ++i) ids[size_t(i)] = i;
+    for (size_t i = ids.size(); i > 1; --i) std::swap(ids[i - 1], ids[size_t(rng.below(i))]);
+    const size_t n_tr = static_cast<size_t>(std::floor(train * n)), n_va = static_cast<size_t>(std::floor(validation * n));
+    Split s;
+    s.train.assign(ids.begin(), ids.begin() + long(n_tr));
+    s.validation.assign(ids.begin() + long(n_tr), ids.begin() + long(n_tr + n_va));
+    s.test.assign(ids.begin() + long(n_tr + n_va), ids.end());
+    return s;
+}
+
+}  // namespace hn::graph
