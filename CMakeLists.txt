@@ -152,6 +152,9 @@ target_compile_options(example-node-classification PRIVATE ${HETNET_WARNINGS})
 add_executable(example-debian-sections examples/debian_sections.cpp examples/debian_archive.cpp)
 target_link_libraries(example-debian-sections PRIVATE hetnetgraph)
 target_compile_options(example-debian-sections PRIVATE ${HETNET_WARNINGS})
+add_executable(example-debian-links examples/debian_links.cpp examples/debian_archive.cpp)
+target_link_libraries(example-debian-links PRIVATE hetnetgraph)
+target_compile_options(example-debian-links PRIVATE ${HETNET_WARNINGS})
 
 # ---------------------------------------------------------------- tests
 if(HETNET_TESTS)

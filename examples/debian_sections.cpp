@@ -25,6 +25,7 @@
 #include "io/file.h"
 #include "layers/hetgat.h"
 
+#include <malloc.h>
 #include <omp.h>
 
 #include <algorithm>
@@ -143,6 +144,10 @@ int main(int argc, char** argv) {
     if (epochs < 1 || mlp_epochs < 1) usage("--epochs and --mlp-epochs must be at least 1");
     if (threads < 1) usage("--threads must be at least 1");
     omp_set_num_threads(threads);
+    // keep freed memory in the process: a step's buffers change size from batch to batch, and
+    // fresh pages from the kernel cost a page fault each (as the hetnet programs do)
+    mallopt(M_TRIM_THRESHOLD, 1 << 30);
+    mallopt(M_MMAP_THRESHOLD, 1 << 30);
     debian::Archive a;
     try {
         a = debian::parse_archive(io::read_file(path));

@@ -58,29 +58,28 @@ std::vector<Var<T>> RGCNLayer<T>::forward(Tape<T>& tape, const graph::HeteroGrap
             throw std::invalid_argument("R-GCN '" + name_ + "': the input of node type '" + g.schema().node_type_name(t) +
                                         "' is " + (h[size_t(t)].valid() ? shape_str(h[size_t(t)].value()) : "missing") +
                                         ", need " + shape_str(g.num_nodes(t), cfg_.in_dim));
-    // the source-side products, once per source type: h_s W_r, or h_s V_b per basis
-    std::vector<std::vector<Var<T>>> basis(static_cast<size_t>(NT));  // [s][b] = h_s V_b
-    std::vector<Var<T>> coef_row(static_cast<size_t>(R));
+    // W_r on the tape: the relation's own, or sum_b a_{r,b} V_b (small (in, out) products:
+    // cheaper than mixing the (N_s, out) products h_s V_b per relation)
+    std::vector<Var<T>> bases;
+    Var<T> coef;
     if (cfg_.num_bases > 0) {
-        Var<T> coef = tape.param(*coef_);
-        for (int r = 0; r < R; ++r) coef_row[size_t(r)] = gather_rows(coef, {r});  // (1, B)
+        coef = tape.param(*coef_);
+        for (int b = 0; b < cfg_.num_bases; ++b) bases.push_back(tape.param(*V_[size_t(b)]));
     }
     std::vector<std::vector<Var<T>>> into(static_cast<size_t>(NT));  // per destination type: the relations' means
     for (int r = 0; r < R; ++r) {
         if (g.num_edges(r) == 0) continue;
         const int s = g.schema().edge_type(r).src, t = g.schema().edge_type(r).dst;
-        Var<T> hw;  // (N_s, out) = h_s W_r
+        Var<T> W;
         if (cfg_.num_bases == 0) {
-            hw = matmul(h[size_t(s)], tape.param(*W_[size_t(r)]));
+            W = tape.param(*W_[size_t(r)]);
         } else {
-            if (basis[size_t(s)].empty())
-                for (int b = 0; b < cfg_.num_bases; ++b) basis[size_t(s)].push_back(matmul(h[size_t(s)], tape.param(*V_[size_t(b)])));
+            const Var<T> row = gather_rows(coef, {r});  // (1, B)
             std::vector<Var<T>> parts;
-            for (int b = 0; b < cfg_.num_bases; ++b)
-                parts.push_back(mul(basis[size_t(s)][size_t(b)], slice_cols(coef_row[size_t(r)], b, 1)));  // a_{r,b} (h_s V_b)
-            hw = add_n(parts);
+            for (int b = 0; b < cfg_.num_bases; ++b) parts.push_back(mul(bases[size_t(b)], slice_cols(row, b, 1)));
+            W = add_n(parts);  // (in, out)
         }
-        into[size_t(t)].push_back(graph::copy_u_mean(g, r, hw));
+        into[size_t(t)].push_back(graph::copy_u_mean(g, r, matmul(h[size_t(s)], W)));
     }
     std::vector<Var<T>> out(static_cast<size_t>(NT));
     for (int t = 0; t < NT; ++t) {

@@ -12,8 +12,8 @@
 // which is what keeps the parameter count small on graphs with many
 // relations; num_bases = 0 gives each relation its own W_r. Every node type
 // has the same input and output width (project them first when they differ).
-// The products h_s V_b are computed once per source type and basis, then each
-// relation combines them: sum_b a_{r,b} (h_s V_b) = h_s W_r.
+// Each W_r is formed on the tape (B small (in, out) products), then one GEMM
+// per relation: cheaper than mixing the (N_s, out) products h_s V_b.
 #pragma once
 
 #include "autograd/nn.h"

@@ -1,0 +1,268 @@
+// examples/debian_links.cpp — link prediction with neighbour sampling and
+// negatives on the Debian package archive: which packages does a package
+// depend on?
+//
+//   apt-cache dumpavail > archive.txt
+//   build/example-debian-links archive.txt [--steps N] [--batch B] [--seed S] [--threads T]
+//
+// The graph (examples/debian_archive.h) with 10% of the `depends` edges held
+// out for validation and 10% for test; those edges and their reverses
+// (`depended_by`) are removed from the graph the models see. Training: each
+// step takes B training edges (u depends on v) and B negatives (u, v') with v'
+// uniform among the packages (not an edge), samples the 2-hop neighbourhood
+// of their end points (fanouts 10 then 5 per relation, graph::sample_neighbors)
+// and scores a pair by DistMult, <h_u, r, h_v> with a learned relation vector
+// r, under binary cross-entropy with logits. Evaluation: every test edge (u, v)
+// ranks v among v and 100 uniform non-edges (u, v'); MRR and Hits@10 over the
+// test edges, with the encoder run once over the whole graph in NoGrad mode.
+//   R-GCN   the encoder: a 64-wide input per type (a Linear of the package
+//           features; an embedding per maintainer and per tag), then two R-GCN
+//           layers (4 bases)
+//   MLP     the baseline: the same Linear of the package features and one more
+//           layer, no graph; the same decoder, batches, steps and negatives
+#include "autograd/ops.h"
+#include "autograd/optim.h"
+#include "examples/debian_archive.h"
+#include "graph/sampling.h"
+#include "graph/transform.h"
+#include "io/file.h"
+#include "layers/rgcn.h"
+
+#include <malloc.h>
+#include <omp.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <functional>
+#include <set>
+#include <string>
+#include <unordered_map>
+
+using namespace hn;
+
+namespace {
+
+constexpr int kWidth = 64;
+
+struct Pairs {
+    std::vector<int> u, v;
+};
+
+// Scores of (u, v) pairs from node embeddings H (rows = package ids): <H[u], r, H[v]>.
+Var<float> distmult(const Var<float>& H, const std::vector<int>& u, const std::vector<int>& v, const Var<float>& r) {
+    return sum_rows(mul(mul(gather_rows(H, u), gather_rows(H, v)), r));  // (B, 1)
+}
+
+// An encoder maps (tape, graph, the package ids whose rows it must return first) to embeddings.
+struct Encoder {
+    std::function<Var<float>(Tape<float>&, const graph::HeteroGraph&, const std::vector<std::vector<int>>&)> forward;
+    ParamStore<float>* params;
+    bool uses_graph;
+};
+
+struct Ranking {
+    double mrr = 0, hits10 = 0;
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    std::string path;
+    int steps = 300, batch = 512, threads = 1;
+    uint64_t seed = 1;
+    for (int i = 1; i < argc; ++i) {
+        auto value = [&](const char* opt) -> std::string {
+            if (i + 1 >= argc) {
+                std::fprintf(stderr, "example-debian-links: %s needs a value\n", opt);
+                std::exit(2);
+            }
+            return argv[++i];
+        };
+        try {
+            if (!std::strcmp(argv[i], "--steps")) steps = std::stoi(value("--steps"));
+            else if (!std::strcmp(argv[i], "--batch")) batch = std::stoi(value("--batch"));
+            else if (!std::strcmp(argv[i], "--seed")) seed = std::stoull(value("--seed"));
+            else if (!std::strcmp(argv[i], "--threads")) threads = std::stoi(value("--threads"));
+            else if (argv[i][0] == '-') {
+                std::fprintf(stderr, "usage: example-debian-links ARCHIVE [--steps N] [--batch B] [--seed S] [--threads T]\n");
+                return std::strcmp(argv[i], "-h") && std::strcmp(argv[i], "--help") ? 2 : 0;
+            } else path = argv[i];
+        } catch (const std::logic_error&) {
+            std::fprintf(stderr, "example-debian-links: bad value for %s\n", argv[i - 1]);
+            return 2;
+        }
+    }
+    if (path.empty() || steps < 1 || batch < 1 || threads < 1) {
+        std::fprintf(stderr, "example-debian-links: need an archive file, and --steps, --batch, --threads >= 1\n");
+        return 2;
+    }
+    omp_set_num_threads(threads);
+    // keep freed memory in the process: a step's buffers change size from batch to batch, and
+    // fresh pages from the kernel cost a page fault each (as the hetnet programs do)
+    mallopt(M_TRIM_THRESHOLD, 1 << 30);
+    mallopt(M_MMAP_THRESHOLD, 1 << 30);
+    debian::Archive a;
+    try {
+        a = debian::parse_archive(io::read_file(path));
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "example-debian-links: %s\n", e.what());
+        return 1;
+    }
+    const graph::HeteroGraph& full = a.graph;
+    const graph::Schema& s = full.schema();
+    const int P = full.num_nodes(0);
+    const int depends = s.edge_type("package", "depends", "package");
+    const int depended_by = s.edge_type("package", "depended_by", "package");
+    Rng rng(seed);
+    // ---- split the depends edges; the graph the models see lacks the held-out ones and their reverses
+    const graph::Relation& dep = full.relation(depends);
+    const graph::Split split = graph::split_ids(dep.num_edges(), 0.8, 0.1, rng);
+    auto pairs_of = [&](const std::vector<int>& ids) {
+        Pairs p;
+        for (int e : ids) p.u.push_back(dep.src[size_t(e)]), p.v.push_back(dep.dst[size_t(e)]);
+        return p;
+    };
+    const Pairs train = pairs_of(split.train), valid = pairs_of(split.validation), test = pairs_of(split.test);
+    std::set<std::pair<int, int>> held;
+    for (const Pairs* p : {&valid, &test})
+        for (size_t k = 0; k < p->u.size(); ++k) held.insert({p->u[k], p->v[k]});
+    std::vector<graph::EdgeList> edges;
+    for (int r = 0; r < s.num_edge_types(); ++r) {
+        const graph::Relation& rel = full.relation(r);
+        graph::EdgeList el{r, {}, {}};
+        for (int e = 0; e < rel.num_edges(); ++e) {
+            const int u = rel.src[size_t(e)], v = rel.dst[size_t(e)];
+            if ((r == depends && held.count({u, v})) || (r == depended_by && held.count({v, u}))) continue;
+            el.src.push_back(u), el.dst.push_back(v);
+        }
+        edges.push_back(std::move(el));
+    }
+    const graph::HeteroGraph g(full.schema_ptr(), full.num_nodes(), std::move(edges));
+    std::printf("archive %s: %d packages, %lld edges; depends: %zu train, %zu validation, %zu test edges\n",
+                path.c_str(), P, g.total_edges(), train.u.size(), valid.u.size(), test.u.size());
+    if (train.u.empty() || test.u.empty()) {
+        std::fprintf(stderr, "example-debian-links: too few depends edges\n");
+        return 1;
+    }
+    // ---- the two encoders
+    ParamStore<float> rg_params, mlp_params;
+    Linear<float> rg_in(rg_params, "rgcn.in.package", debian::kFeatures, kWidth, rng);
+    Embedding<float> rg_maint(rg_params, "rgcn.in.maintainer", std::max(1, a.maintainers), kWidth, rng);
+    Embedding<float> rg_tag(rg_params, "rgcn.in.tag", std::max(1, a.tags), kWidth, rng);
+    layers::RGCNConfig rc{kWidth, kWidth, 4, true, layers::Activation::relu};
+    layers::RGCNLayer<float> rg1(rg_params, "rgcn1", g.schema_ptr(), rc, rng);
+    rc.activation = layers::Activation::none;
+    layers::RGCNLayer<float> rg2(rg_params, "rgcn2", g.schema_ptr(), rc, rng);
+    Parameter<float>& rg_rel = rg_params.add("rgcn.decoder.r", Matf::Ones(1, kWidth));
+    Linear<float> mlp1(mlp_params, "mlp.fc1", debian::kFeatures, kWidth, rng), mlp2(mlp_params, "mlp.fc2", kWidth, kWidth, rng);
+    Parameter<float>& mlp_rel = mlp_params.add("mlp.decoder.r", Matf::Ones(1, kWidth));
+    // node_ids[t]: the full-graph ids of the graph's nodes of type t (identity for the whole graph)
+    auto rgcn = [&](Tape<float>& t, const graph::HeteroGraph& sub, const std::vector<std::vector<int>>& node_ids) {
+        graph::NodeData<float> h = {{"package", rg_in.forward(t, gather_rows(t.borrow(a.package_x), node_ids[0]))},
+                                    {"maintainer", rg_maint.forward(t, node_ids[1])},
+                                    {"tag", rg_tag.forward(t, node_ids[2])}};
+        return rg2.forward(t, sub, rg1.forward(t, sub, h)).at("package");
+    };
+    auto mlp = [&](Tape<float>& t, const graph::HeteroGraph&, const std::vector<std::vector<int>>& node_ids) {
+        return mlp2.forward(t, relu(mlp1.forward(t, gather_rows(t.borrow(a.package_x), node_ids[0]))));
+    };
+    std::vector<std::vector<int>> all_ids(3);
+    for (int t = 0; t < 3; ++t)
+        for (int i = 0; i < g.num_nodes(t); ++i) all_ids[size_t(t)].push_back(i);
+    auto is_edge = [&](int u, int v) {
+        const graph::Relation& r = full.relation(depends);
+        for (int e = r.in_ptr[size_t(v)]; e < r.in_ptr[size_t(v) + 1]; ++e)
+            if (r.src[size_t(e)] == u) return true;
+        return false;
+    };
+    // ---- ranking: each (u, v) against 100 non-edges (u, v'), on embeddings of the whole graph
+    auto rank = [&](const std::function<Var<float>(Tape<float>&, const graph::HeteroGraph&, const std::vector<std::vector<int>>&)>& enc,
+                    Parameter<float>& rel, const Pairs& eval, uint64_t eval_seed) {
+        Tape<float> t;
+        NoGrad<float> no_grad(t);
+        const Matf H = enc(t, g, all_ids).value();
+        Rng er(eval_seed);
+        Ranking out;
+        for (size_t k = 0; k < eval.u.size(); ++k) {
+            const int u = eval.u[k];
+            const float pos = (H.row(u).array() * rel.value.row(0).array() * H.row(eval.v[k]).array()).sum();
+            int better = 0;
+            for (int n = 0; n < 100; ++n) {
+                int v2;
+                do v2 = int(er.below(uint64_t(P)));
+                while (is_edge(u, v2));
+                better += (H.row(u).array() * rel.value.row(0).array() * H.row(v2).array()).sum() >= pos;
+            }
+            out.mrr += 1.0 / (1 + better);
+            out.hits10 += better < 10;
+        }
+        out.mrr /= double(eval.u.size());
+        out.hits10 /= double(eval.u.size());
+        return out;
+    };
+    // ---- training: the same batches and negatives for both models (one generator each, same seed)
+    auto fit = [&](const char* name, ParamStore<float>& params, Parameter<float>& rel, bool sampled,
+                   const std::function<Var<float>(Tape<float>&, const graph::HeteroGraph&, const std::vector<std::vector<int>>&)>& enc) {
+        Adam<float> opt;
+        opt.lr = 0.005;
+        Tape<float> t;
+        Rng br(seed + 100);
+        const auto t0 = std::chrono::steady_clock::now();
+        long sampled_edges = 0;
+        for (int step = 1; step <= steps; ++step) {
+            std::vector<int> u, v;
+            std::vector<float> label;
+            for (int k = 0; k < batch; ++k) {
+                const size_t e = size_t(br.below(train.u.size()));
+                u.push_back(train.u[e]), v.push_back(train.v[e]), label.push_back(1.0f);
+                int v2;
+                do v2 = int(br.below(uint64_t(P)));
+                while (is_edge(train.u[e], v2));
+                u.push_back(train.u[e]), v.push_back(v2), label.push_back(0.0f);
+            }
+            // the end points, each once: the seeds of the sample (its first local ids)
+            std::vector<int> seeds;
+            std::unordered_map<int, int> local;
+            for (const std::vector<int>* ends : {&u, &v})
+                for (int id : *ends)
+                    if (local.try_emplace(id, int(seeds.size())).second) seeds.push_back(id);
+            std::vector<int> lu, lv;
+            for (size_t k = 0; k < u.size(); ++k) lu.push_back(local[u[k]]), lv.push_back(local[v[k]]);
+            t.clear();
+            params.zero_grad();
+            Var<float> H;
+            if (sampled) {
+                graph::Sample smp = graph::sample_neighbors(g, {{"package", seeds}},
+                                                            {std::vector<int>(size_t(s.num_edge_types()), 10),
+                                                             std::vector<int>(size_t(s.num_edge_types()), 5)}, br);
+                sampled_edges += smp.graph.total_edges();
+                H = enc(t, smp.graph, smp.node_ids);
+            } else {
+                H = enc(t, g, {seeds, {}, {}});
+            }
+            Var<float> logits = distmult(H, lu, lv, t.param(rel));
+            Var<float> loss = mean(bce_with_logits(logits, t.constant(Eigen::Map<const Matf>(label.data(), Eigen::Index(label.size()), 1))));
+            t.backward(loss);
+            opt.step(params);
+            if (step % std::max(1, steps / 5) == 0 || step == steps) {
+                const double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+                std::printf("  %-6s step %4d  loss %.3f  (%.1f s, %.0f ms/step%s)\n", name, step, loss.value()(0, 0), sec,
+                            1e3 * sec / step, sampled ? (", " + std::to_string(sampled_edges / step) + " sampled edges/step").c_str() : "");
+                std::fflush(stdout);
+            }
+        }
+    };
+    fit("MLP", mlp_params, mlp_rel, false, mlp);
+    fit("R-GCN", rg_params, rg_rel, true, rgcn);
+    const Ranking rm = rank(mlp, mlp_rel, test, seed + 7), rr = rank(rgcn, rg_rel, test, seed + 7);
+    const Ranking vm = rank(mlp, mlp_rel, valid, seed + 8), vr = rank(rgcn, rg_rel, valid, seed + 8);
+    std::printf("\n%zu test edges, each ranked against 100 non-edges; %d steps of %d positives + %d negatives, seed %llu\n",
+                test.u.size(), steps, batch, batch, static_cast<unsigned long long>(seed));
+    std::printf("%-34s %8s %8s   %8s %8s\n", "encoder", "MRR", "Hits@10", "val MRR", "val H@10");
+    std::printf("%-34s %8.3f %8.3f   %8.3f %8.3f\n", "MLP on package features", rm.mrr, rm.hits10, vm.mrr, vm.hits10);
+    std::printf("%-34s %8.3f %8.3f   %8.3f %8.3f\n", "R-GCN on sampled neighbourhoods", rr.mrr, rr.hits10, vr.mrr, vr.hits10);
+    std::printf("(chance: MRR %.3f, Hits@10 %.3f)\n", [] { double m = 0; for (int k = 1; k <= 101; ++k) m += 1.0 / k; return m / 101; }(), 10.0 / 101);
+    return 0;
+}
