@@ -1,6 +1,13 @@
 #include "examples/debian_archive.h"
 
+#include "io/file.h"
+
+#include <malloc.h>
+#include <omp.h>
+
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <cstdint>
 #include <map>
 #include <stdexcept>
@@ -188,6 +195,18 @@ Archive parse_archive(const std::string& text) {
     for (hn::graph::EdgeList& el : e) hn::graph::sort_by_destination(el);  // the internal order: no permutations
     a.graph = hn::graph::HeteroGraph(schema, {P, a.maintainers, a.tags}, std::move(e));
     return a;
+}
+
+Archive start_example(const char* program, const std::string& path, int threads) {
+    omp_set_num_threads(threads);
+    mallopt(M_TRIM_THRESHOLD, 1 << 30);
+    mallopt(M_MMAP_THRESHOLD, 1 << 30);
+    try {
+        return parse_archive(hn::io::read_file(path));
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "%s: %s\n", program, e.what());
+        std::exit(1);
+    }
 }
 
 }  // namespace debian

@@ -51,4 +51,10 @@ inline constexpr int kFeatures = kNameBuckets + 1 + 5;
 // "Field:", a continuation line before any field).
 Archive parse_archive(const std::string& text);
 
+// What both examples do first: run on `threads` OpenMP threads, keep freed memory in the
+// process (a step's buffers change size from batch to batch, and fresh pages from the kernel
+// cost a page fault each, as the hetnet programs know), and read the archive at `path`.
+// A fault prints "program: what" to stderr and exits with status 1.
+Archive start_example(const char* program, const std::string& path, int threads);
+
 }  // namespace debian

@@ -25,11 +25,7 @@
 #include "examples/debian_archive.h"
 #include "graph/sampling.h"
 #include "graph/transform.h"
-#include "io/file.h"
 #include "layers/rgcn.h"
-
-#include <malloc.h>
-#include <omp.h>
 
 #include <algorithm>
 #include <chrono>
@@ -98,18 +94,7 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "example-debian-links: need an archive file, and --steps, --batch, --threads >= 1\n");
         return 2;
     }
-    omp_set_num_threads(threads);
-    // keep freed memory in the process: a step's buffers change size from batch to batch, and
-    // fresh pages from the kernel cost a page fault each (as the hetnet programs do)
-    mallopt(M_TRIM_THRESHOLD, 1 << 30);
-    mallopt(M_MMAP_THRESHOLD, 1 << 30);
-    debian::Archive a;
-    try {
-        a = debian::parse_archive(io::read_file(path));
-    } catch (const std::exception& e) {
-        std::fprintf(stderr, "example-debian-links: %s\n", e.what());
-        return 1;
-    }
+    const debian::Archive a = debian::start_example("example-debian-links", path, threads);
     const graph::HeteroGraph& full = a.graph;
     const graph::Schema& s = full.schema();
     const int P = full.num_nodes(0);

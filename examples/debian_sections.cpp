@@ -22,11 +22,7 @@
 #include "autograd/ops.h"
 #include "autograd/optim.h"
 #include "examples/debian_archive.h"
-#include "io/file.h"
 #include "layers/hetgat.h"
-
-#include <malloc.h>
-#include <omp.h>
 
 #include <algorithm>
 #include <chrono>
@@ -143,18 +139,7 @@ int main(int argc, char** argv) {
     if (path.empty()) usage("no archive file given");
     if (epochs < 1 || mlp_epochs < 1) usage("--epochs and --mlp-epochs must be at least 1");
     if (threads < 1) usage("--threads must be at least 1");
-    omp_set_num_threads(threads);
-    // keep freed memory in the process: a step's buffers change size from batch to batch, and
-    // fresh pages from the kernel cost a page fault each (as the hetnet programs do)
-    mallopt(M_TRIM_THRESHOLD, 1 << 30);
-    mallopt(M_MMAP_THRESHOLD, 1 << 30);
-    debian::Archive a;
-    try {
-        a = debian::parse_archive(io::read_file(path));
-    } catch (const std::exception& e) {
-        std::fprintf(stderr, "example-debian-sections: %s\n", e.what());
-        return 1;
-    }
+    const debian::Archive a = debian::start_example("example-debian-sections", path, threads);
     const graph::HeteroGraph& g = a.graph;
     const int P = g.num_nodes(0), C = static_cast<int>(a.sections.size());
     std::printf("archive %s: %d packages, %d maintainers, %d tags, %lld edges in %d relations, %d sections "
