@@ -40,6 +40,7 @@ add_test(NAME cli_train_resume_eval COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli
 
 # The reuse example trains to its accuracy threshold.
 add_test(NAME example_node_classification COMMAND example-node-classification)
+add_test(NAME example_your_own_gnn COMMAND example-your-own-gnn)
 # The Debian example on the committed sample of `apt-cache dumpavail` (the real format).
 add_test(NAME example_debian_sections
          COMMAND example-debian-sections ${PROJECT_SOURCE_DIR}/examples/data/dumpavail_sample.txt --epochs 30 --mlp-epochs 100)
