@@ -72,6 +72,7 @@ add_library(hetnetgraph
   graph/transform.cpp
   layers/hetgat.cpp
   layers/rgcn.cpp
+  layers/hetero_conv.cpp
   io/json.cpp
   io/file.cpp
   io/metadata.cpp

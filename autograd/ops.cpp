@@ -490,6 +490,46 @@ Var<T> add_n(const std::vector<Var<T>>& parts) {
     return out;
 }
 
+// ---------------------------------------------------------------- max_n
+// Which input won each output entry (ties: the first), for the backward.
+struct Winners {
+    std::vector<unsigned char> input;
+};
+
+template <class T>
+Var<T> max_n(const std::vector<Var<T>>& parts) {
+    if (parts.empty()) fail("max_n", "needs at least one input");
+    if (parts.size() > 255) fail("max_n", "takes at most 255 inputs, got " + std::to_string(parts.size()));
+    Tape<T>& t = parts[0].tape();
+    for (const Var<T>& p : parts)
+        if (p.rows() != parts[0].rows() || p.cols() != parts[0].cols())
+            fail("max_n", "input " + shape_str(p.value()) + " differs from the first " + shape_str(parts[0].value()));
+    Var<T> out = t.push_n("max_n", [](Tape<T>& t, Node<T>& n) {
+        const std::vector<unsigned char>& win = n.template saved<Winners>().input;
+        for (size_t k = 0; k < n.in_list.size(); ++k) {
+            const int id = n.in_list[k];
+            if (!t.needs_grad(id)) continue;
+            Mat<T>& g = t.grad_of(id);
+            for (Eigen::Index i = 0; i < g.size(); ++i)
+                if (win[size_t(i)] == k) g.data()[i] += n.grad.data()[i];
+        }
+    }, parts);
+    Node<T>& n = t.node(out.id());
+    std::vector<unsigned char>& win = n.template save<Winners>().input;
+    n.value = parts[0].value();
+    win.assign(size_t(n.value.size()), 0);
+    for (size_t k = 1; k < parts.size(); ++k) {
+        const T* x = parts[k].value().data();
+        T* y = n.value.data();
+        for (Eigen::Index i = 0; i < n.value.size(); ++i)
+            if (x[i] > y[i] || (x[i] != x[i] && y[i] == y[i])) {  // NaN wins: a fault is not hidden
+                y[i] = x[i];
+                win[size_t(i)] = static_cast<unsigned char>(k);
+            }
+    }
+    return out;
+}
+
 // ---------------------------------------------------------------- detach
 template <class T>
 Var<T> detach(const Var<T>& a) {
@@ -523,6 +563,7 @@ Var<T> detach(const Var<T>& a) {
     template Var<T> scatter_add_rows(const Var<T>&, const std::vector<int>&, Eigen::Index);       \
     template Var<T> pick_cols(const Var<T>&, const std::vector<int>&);                            \
     template Var<T> add_n(const std::vector<Var<T>>&);                                            \
+    template Var<T> max_n(const std::vector<Var<T>>&);                                            \
     template Var<T> detach(const Var<T>&);
 
 HN_INSTANTIATE_OPS(float)

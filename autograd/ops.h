@@ -79,6 +79,9 @@ template <class T> Var<T> concat_rows(const std::vector<Var<T>>& parts);  // sam
 // The sum of several same-shape tensors in one node (e.g. the results of the
 // relations into one node type, plus a self term): all (N,F) -> (N,F)
 template <class T> Var<T> add_n(const std::vector<Var<T>>& parts);
+// The elementwise maximum of several same-shape tensors; the gradient goes to the input that
+// won each entry (the first on ties; a NaN wins, so it propagates): all (N,F) -> (N,F)
+template <class T> Var<T> max_n(const std::vector<Var<T>>& parts);
 template <class T> Var<T> slice_cols(const Var<T>& a, Eigen::Index start, Eigen::Index width);  // (N,F) -> (N,width)
 
 // ---- row indexing: an adjoint pair, the primitives of message passing ----

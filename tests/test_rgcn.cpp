@@ -1,7 +1,12 @@
-// R-GCN: against a per-edge loop written from the paper's equation, and by gradcheck.
+// R-GCN (against a per-edge loop written from the paper's equation), HeteroConv with its
+// relation layers (against the layers run alone), and gradchecks.
 #include "autograd/gradcheck.h"
 #include "autograd/ops.h"
+#include "layers/hetero_conv.h"
 #include "layers/rgcn.h"
+
+#include <cmath>
+#include <limits>
 
 #include <catch2/catch.hpp>
 
@@ -129,4 +134,79 @@ TEST_CASE("R-GCN refuses inputs of the wrong width and graphs of another schema"
                         Catch::StartsWith("R-GCN 'rgcn': the graph's schema (node types user, item; edge types none) is not the one"));
     REQUIRE_THROWS_AS(RGCNLayer<float>(ps, "bad", g.schema_ptr(), RGCNConfig{3, 2, -1, true, Activation::relu}, rng),
                       std::invalid_argument);
+}
+
+// ---------------------------------------------------------------- HeteroConv and its relation layers
+
+TEST_CASE("max_n: the elementwise maximum, its gradient to the winner, NaN wins", "[ops][grad]") {
+    Tape<double> t;
+    Matd a(1, 3), b(1, 3), c(1, 3);
+    a << 1, 5, 2;
+    b << 3, 5, 0;
+    c << 2, 4, 9;
+    Var<double> y = max_n<double>({t.constant(a), t.constant(b), t.constant(c)});
+    REQUIRE(y.value() == (Matd(1, 3) << 3, 5, 9).finished());  // the tie at 5 goes to the first
+    Parameter<double> pa("a", Matd::Random(3, 4)), pb("b", Matd::Random(3, 4));
+    auto r = gradcheck([&](Tape<double>& tp) { return max_n<double>({tp.param(pa), tp.param(pb)}); }, {&pa, &pb});
+    INFO(r.message);
+    REQUIRE(r.ok);
+    Matd n = a;
+    n(0, 0) = std::numeric_limits<double>::quiet_NaN();
+    REQUIRE(std::isnan(max_n<double>({t.constant(a), t.constant(n)}).value()(0, 0)));
+    REQUIRE_THROWS_WITH(max_n<double>({t.constant(a), t.constant(Matd::Ones(2, 3))}),
+                        "max_n: input (2x3) differs from the first (1x3)");
+}
+
+TEST_CASE("HeteroConv: SAGE and GAT relation layers, aggregated by sum, mean or max; gradcheck", "[hetero_conv][grad]") {
+    HeteroGraph g = two_type_graph(7);  // user -buys-> item, item -bought_by-> user, item -similar-> item
+    for (Aggregate how : {Aggregate::sum, Aggregate::mean, Aggregate::max}) {
+        ParamStore<double> ps;
+        Rng rng(3);
+        HeteroConv<double> conv(g.schema_ptr(), how);
+        auto buys = std::make_shared<SAGEConv<double>>(ps, "buys", 3, 2, 4, rng);
+        auto similar = std::make_shared<GATConv<double>>(ps, "similar", 2, 2, 2, 2, rng);
+        auto by = std::make_shared<SAGEConv<double>>(ps, "by", 2, 3, 4, rng);
+        conv.add("user", "buys", "item", buys);
+        conv.add("item", "similar", "item", similar);
+        conv.add("item", "bought_by", "user", by);
+        Parameter<double> hu("hu", Matd::Random(5, 3)), hi("hi", Matd::Random(4, 2));
+        Tape<double> t;
+        NodeData<double> out = conv.forward(t, g, NodeData<double>{{"user", t.constant(hu.value)}, {"item", t.constant(hi.value)}});
+        // the item output is the aggregate of its two relations' layers, computed alone
+        Matd a = buys->forward(t, g, 0, t.constant(hu.value), t.constant(hi.value)).value();
+        Matd b = similar->forward(t, g, 2, t.constant(hi.value), t.constant(hi.value)).value();
+        Matd expect = how == Aggregate::sum ? Matd(a + b) : how == Aggregate::mean ? Matd((a + b) / 2.0) : Matd(a.cwiseMax(b));
+        REQUIRE(out.at("item").value().isApprox(expect, 1e-12));
+        REQUIRE(out.at("user").value().isApprox(by->forward(t, g, 1, t.constant(hi.value), t.constant(hu.value)).value()));
+        std::vector<Parameter<double>*> probe = {&hu, &hi};
+        for (auto& p : ps) probe.push_back(&p);
+        auto r = gradcheck([&](Tape<double>& tp) {
+            NodeData<double> o = conv.forward(tp, g, NodeData<double>{{"user", tp.param(hu)}, {"item", tp.param(hi)}});
+            return concat_rows<double>({o.at("user"), o.at("item")});
+        }, probe);
+        INFO(r.message);
+        REQUIRE(r.ok);
+    }
+}
+
+TEST_CASE("HeteroConv refuses a relation twice, an unknown relation, unequal widths and a missing input",
+          "[hetero_conv][errors]") {
+    HeteroGraph g = two_type_graph(2);
+    ParamStore<float> ps;
+    Rng rng(1);
+    HeteroConv<float> conv(g.schema_ptr(), Aggregate::sum);
+    auto sage = std::make_shared<SAGEConv<float>>(ps, "s", 3, 2, 4, rng);
+    conv.add("user", "buys", "item", sage);
+    REQUIRE_THROWS_WITH(conv.add("user", "buys", "item", sage), "HeteroConv: (user, buys, item) has a layer already");
+    REQUIRE_THROWS_WITH(conv.add("user", "likes", "item", sage), Catch::StartsWith("schema: unknown edge type"));
+    conv.add("item", "similar", "item", std::make_shared<SAGEConv<float>>(ps, "w", 2, 2, 5, rng));
+    Tape<float> t;
+    REQUIRE_THROWS_WITH(conv.forward(t, g, NodeData<float>{{"user", t.constant(Matf::Ones(5, 3))}, {"item", t.constant(Matf::Ones(4, 2))}}),
+                        "HeteroConv: the relations into 'item' give different widths (4 and 5)");
+    HeteroConv<float> one(g.schema_ptr(), Aggregate::max);
+    one.add("user", "buys", "item", sage);
+    REQUIRE_THROWS_WITH(one.forward(t, g, NodeData<float>{{"item", t.constant(Matf::Ones(4, 2))}}),
+                        "HeteroConv: (user, buys, item) needs the input of node type 'user'");
+    NodeData<float> only_item = one.forward(t, g, NodeData<float>{{"user", t.constant(Matf::Ones(5, 3))}, {"item", t.constant(Matf::Ones(4, 2))}});
+    REQUIRE(only_item.size() == 1);  // no relation into user has a layer
 }

@@ -1,0 +1,103 @@
+#include "layers/hetero_conv.h"
+
+#include "autograd/ops.h"
+#include "graph/message_passing.h"
+
+#include <cmath>
+#include <stdexcept>
+
+namespace hn::layers {
+
+// ---------------------------------------------------------------- SAGEConv
+template <class T>
+SAGEConv<T>::SAGEConv(ParamStore<T>& store, const std::string& name, int in_src, int in_dst, int out, Rng& rng)
+    : self_(store, name + ".self", in_dst, out, rng), neigh_(store, name + ".neigh", in_src, out, rng, false) {}
+
+template <class T>
+Var<T> SAGEConv<T>::forward(Tape<T>& tape, const graph::HeteroGraph& g, int r, const Var<T>& h_src,
+                            const Var<T>& h_dst) const {
+    return add(self_.forward(tape, h_dst), graph::copy_u_mean(g, r, neigh_.forward(tape, h_src)));
+}
+
+// ---------------------------------------------------------------- GATConv
+template <class T>
+GATConv<T>::GATConv(ParamStore<T>& store, const std::string& name, int in_src, int in_dst, int heads, int head_dim,
+                    Rng& rng, double negative_slope)
+    : src_(store, name + ".src", in_src, heads * head_dim, rng, false),
+      dst_(store, name + ".dst", in_dst, heads * head_dim, rng, false),
+      heads_(heads),
+      slope_(static_cast<T>(negative_slope)) {
+    if (heads < 1 || head_dim < 1) throw std::invalid_argument("GATConv '" + name + "': heads and head_dim must be positive");
+    const int KF = heads * head_dim;
+    a_src_ = &store.add(name + ".a_src", xavier_normal<T>(1, KF, KF, head_dim, rng, std::sqrt(2.0)));
+    a_dst_ = &store.add(name + ".a_dst", xavier_normal<T>(1, KF, KF, head_dim, rng, std::sqrt(2.0)));
+    bias_ = &store.add(name + ".b", Mat<T>::Zero(1, KF));
+}
+
+template <class T>
+Var<T> GATConv<T>::forward(Tape<T>& tape, const graph::HeteroGraph& g, int r, const Var<T>& h_src,
+                           const Var<T>& h_dst) const {
+    const Var<T> ws = src_.forward(tape, h_src), wd = dst_.forward(tape, h_dst);  // (N_s, KF), (N_d, KF)
+    const Var<T> el = head_dot(ws, tape.param(*a_src_), heads_), er = head_dot(wd, tape.param(*a_dst_), heads_);
+    const Var<T> alpha = graph::sorted::edge_softmax(g, r, leaky_relu(graph::sorted::u_add_v(g, r, el, er), slope_));
+    return add(graph::sorted::u_mul_e_sum<T>(g, {r}, {ws}, {alpha}), tape.param(*bias_));
+}
+
+// ---------------------------------------------------------------- HeteroConv
+template <class T>
+HeteroConv<T>::HeteroConv(std::shared_ptr<const graph::Schema> schema, Aggregate how)
+    : schema_(std::move(schema)), how_(how) {
+    if (!schema_) throw std::invalid_argument("HeteroConv: no schema");
+    schema_->freeze();
+    layers_.resize(static_cast<size_t>(schema_->num_edge_types()));
+}
+
+template <class T>
+void HeteroConv<T>::add(const std::string& src, const std::string& relation, const std::string& dst,
+                        std::shared_ptr<const RelationLayer<T>> layer) {
+    const int r = schema_->edge_type(src, relation, dst);  // throws naming the known ones
+    if (!layer) throw std::invalid_argument("HeteroConv: no layer given for " + schema_->edge_type_str(r));
+    if (layers_[size_t(r)]) throw std::invalid_argument("HeteroConv: " + schema_->edge_type_str(r) + " has a layer already");
+    layers_[size_t(r)] = std::move(layer);
+}
+
+template <class T>
+graph::NodeData<T> HeteroConv<T>::forward(Tape<T>& tape, const graph::HeteroGraph& g, const graph::NodeData<T>& h) const {
+    g.require_built("HeteroConv");
+    if (g.schema_ptr() != schema_ && !(g.schema() == *schema_))
+        throw std::invalid_argument("HeteroConv: the graph's schema (" + g.schema().str() +
+                                    ") is not the one it was built for (" + schema_->str() + ")");
+    const std::vector<Var<T>> x = graph::by_type(g, h, "HeteroConv");
+    const graph::Schema& s = g.schema();
+    graph::NodeData<T> out;
+    for (int t = 0; t < s.num_node_types(); ++t) {
+        std::vector<Var<T>> parts;
+        for (int r : s.edge_types_into(t)) {
+            if (!layers_[size_t(r)]) continue;
+            const graph::EdgeType& et = s.edge_type(r);
+            for (int end : {et.src, et.dst})
+                if (!x[size_t(end)].valid())
+                    throw std::invalid_argument("HeteroConv: " + s.edge_type_str(r) + " needs the input of node type '" +
+                                                s.node_type_name(end) + "'");
+            parts.push_back(layers_[size_t(r)]->forward(tape, g, r, x[size_t(et.src)], x[size_t(et.dst)]));
+            if (parts.back().cols() != parts[0].cols())
+                throw std::invalid_argument("HeteroConv: the relations into '" + s.node_type_name(t) +
+                                            "' give different widths (" + std::to_string(parts[0].cols()) + " and " +
+                                            std::to_string(parts.back().cols()) + ")");
+        }
+        if (parts.empty()) continue;
+        Var<T> z = parts.size() == 1 ? parts[0] : how_ == Aggregate::max ? max_n(parts) : add_n(parts);
+        if (how_ == Aggregate::mean && parts.size() > 1) z = scale(z, T(1) / T(parts.size()));
+        out[s.node_type_name(t)] = z;
+    }
+    return out;
+}
+
+template class SAGEConv<float>;
+template class SAGEConv<double>;
+template class GATConv<float>;
+template class GATConv<double>;
+template class HeteroConv<float>;
+template class HeteroConv<double>;
+
+}  // namespace hn::layers

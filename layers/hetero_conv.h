@@ -1,0 +1,95 @@
+// layers/hetero_conv.h — any per-relation layer on a typed graph, aggregated
+// across the relations into each node type (DGL's HeteroGraphConv, PyG's HeteroConv).
+//
+//   layers::HeteroConv<float> conv(schema, layers::Aggregate::sum);
+//   conv.add("user", "buys", "item", std::make_shared<layers::SAGEConv<float>>(ps, "buys", 16, 16, 32, rng));
+//   conv.add("item", "bought_by", "user", std::make_shared<layers::GATConv<float>>(ps, "by", 16, 16, 4, 8, rng));
+//   graph::NodeData<float> out = conv.forward(tape, g, {{"user", hu}, {"item", hi}});
+//
+// For each destination type, the results of its relations (each (N_t, out)) are
+// combined by sum, mean or elementwise max; a type that no registered relation
+// ends at gets no output. Relations without a layer are ignored; a relation
+// with no edges in the graph still runs its layer (its messages are zero, so a
+// SAGEConv still contributes its self term). Every relation of one destination
+// type must produce the same width.
+//
+// The relation layers provided:
+//   SAGEConv  out = h_dst W_self + mean_{u -> j} h_u W_neigh + b          (GraphSAGE, mean aggregator)
+//   GATConv   out = concat_k sum_{u -> j} alpha^k_{uj} (h_u W_src)^k + b, alpha = softmax_j of
+//             leaky_relu(<a_src^k, (h_u W_src)^k> + <a_dst^k, (h_j W_dst)^k>)   (GAT on one relation)
+#pragma once
+
+#include "autograd/nn.h"
+#include "graph/hetero_graph.h"
+#include "graph/node_data.h"
+
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace hn::layers {
+
+// One relation's layer: the messages of relation r from its sources to its destinations.
+template <class T>
+class RelationLayer {
+public:
+    virtual ~RelationLayer() = default;
+    // h_src (N_src, in_src), h_dst (N_dst, in_dst) -> (N_dst, out)
+    virtual Var<T> forward(Tape<T>& tape, const graph::HeteroGraph& g, int r, const Var<T>& h_src,
+                           const Var<T>& h_dst) const = 0;
+};
+
+template <class T>
+class SAGEConv : public RelationLayer<T> {
+public:
+    SAGEConv(ParamStore<T>& store, const std::string& name, int in_src, int in_dst, int out, Rng& rng);
+    Var<T> forward(Tape<T>& tape, const graph::HeteroGraph& g, int r, const Var<T>& h_src,
+                   const Var<T>& h_dst) const override;
+
+private:
+    Linear<T> self_;   // in_dst -> out, with the bias
+    Linear<T> neigh_;  // in_src -> out, no bias
+};
+
+template <class T>
+class GATConv : public RelationLayer<T> {
+public:
+    GATConv(ParamStore<T>& store, const std::string& name, int in_src, int in_dst, int heads, int head_dim, Rng& rng,
+            double negative_slope = 0.2);
+    Var<T> forward(Tape<T>& tape, const graph::HeteroGraph& g, int r, const Var<T>& h_src,
+                   const Var<T>& h_dst) const override;
+
+private:
+    Linear<T> src_, dst_;  // in -> heads * head_dim, no bias
+    Parameter<T>* a_src_ = nullptr;
+    Parameter<T>* a_dst_ = nullptr;
+    Parameter<T>* bias_ = nullptr;
+    int heads_ = 1;
+    T slope_ = T(0.2);
+};
+
+enum class Aggregate { sum, mean, max };
+
+template <class T>
+class HeteroConv {
+public:
+    HeteroConv(std::shared_ptr<const graph::Schema> schema, Aggregate how);
+    // The layer of relation (src, relation, dst); the relation must be in the schema, once.
+    void add(const std::string& src, const std::string& relation, const std::string& dst,
+             std::shared_ptr<const RelationLayer<T>> layer);
+    graph::NodeData<T> forward(Tape<T>& tape, const graph::HeteroGraph& g, const graph::NodeData<T>& h) const;
+
+private:
+    std::shared_ptr<const graph::Schema> schema_;
+    Aggregate how_;
+    std::vector<std::shared_ptr<const RelationLayer<T>>> layers_;  // per edge type; null: none
+};
+
+extern template class SAGEConv<float>;
+extern template class SAGEConv<double>;
+extern template class GATConv<float>;
+extern template class GATConv<double>;
+extern template class HeteroConv<float>;
+extern template class HeteroConv<double>;
+
+}  // namespace hn::layers
