@@ -16,8 +16,9 @@ build "$HETNET_ROOT/build" -DCMAKE_BUILD_TYPE=Release
 hetnet="$HETNET_ROOT/build/hetnet"
 mkdir -p "$(dirname "$out")"
 say "training HetNet (per-class critic) on PCP, vision 0 -> $out"
-# the recipe of docs/results/pcp_h128: a 128-wide LSTM, backprop through 20 steps
-"$hetnet" train --env pcp --model hetnet --critic per-class --seed 1 --hidden 128 --detach-every 20 --out "$out" "$@"
+# the default recipe: the paper's budget (1000 epochs, 25.6 M env-steps), backprop through 20 steps,
+# on every core (docs/results/paper_budget)
+"$hetnet" train --env pcp --model hetnet --critic per-class --seed 1 --out "$out" "$@"
 for starts in ours published; do
     say "evaluation on the $starts start set (100 episodes, sampled actions), beside the reference teams"
     "$hetnet" eval --checkpoint "$out/checkpoint.safetensors" --starts "$starts"

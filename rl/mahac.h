@@ -75,7 +75,7 @@ struct TrainConfig {
     int segment = 0;            // steps per world per update (segments rollouts); 0 = env.max_steps
     bool lr_decay = true;       // linear decay of lr to 0 over epochs x updates_per_epoch
     bool entropy_decay = true;  // the entropy weight decays the same way (a sharper policy at the end)
-    int epochs = 400;
+    int epochs = 1000;          // 25.6 M env-steps with the defaults below: the paper's budget
     int updates_per_epoch = 10;
     OptimizerKind optimizer = OptimizerKind::adam;
     double lr = 1e-3;
@@ -85,7 +85,7 @@ struct TrainConfig {
     double value_coef = 0.5;
     double entropy_coef = 0.01;
     double grad_clip = 0.75;
-    int detach_every = 5;
+    int detach_every = 20;      // backprop through 20 LSTM steps (the published code: 5)
     int checkpoint_every = 10;  // epochs
     // Every setting as strings, for config.json and checkpoints, and back.
     std::map<std::string, std::string> to_metadata() const;
