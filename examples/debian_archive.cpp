@@ -65,15 +65,16 @@ std::vector<Stanza> split_stanzas(const std::string& text) {
     return out;
 }
 
-// "a (>= 1) | b:any [amd64], c <!nocheck>" -> {a, b, c}
-std::vector<std::string> dependency_names(std::string_view field) {
+// The non-empty items of `field` between any of the characters in `seps`, trimmed, each cut
+// at the first character of `cut_at` (none: kept whole).
+std::vector<std::string> split(std::string_view field, const char* seps, const char* cut_at = "") {
     std::vector<std::string> out;
     size_t i = 0;
     while (i <= field.size()) {
-        size_t j = field.find_first_of(",|", i);
+        size_t j = field.find_first_of(seps, i);
         if (j == std::string_view::npos) j = field.size();
         std::string_view item = trim(field.substr(i, j - i));
-        const size_t cut = item.find_first_of(" (:[<\t");
+        const size_t cut = *cut_at ? item.find_first_of(cut_at) : std::string_view::npos;
         if (cut != std::string_view::npos) item = item.substr(0, cut);
         if (!item.empty()) out.emplace_back(item);
         i = j + 1;
@@ -81,18 +82,8 @@ std::vector<std::string> dependency_names(std::string_view field) {
     return out;
 }
 
-std::vector<std::string> comma_list(std::string_view field) {
-    std::vector<std::string> out;
-    size_t i = 0;
-    while (i <= field.size()) {
-        size_t j = field.find(',', i);
-        if (j == std::string_view::npos) j = field.size();
-        std::string_view item = trim(field.substr(i, j - i));
-        if (!item.empty()) out.emplace_back(item);
-        i = j + 1;
-    }
-    return out;
-}
+// "a (>= 1) | b:any [amd64], c <!nocheck>" -> {a, b, c}
+std::vector<std::string> dependency_names(std::string_view field) { return split(field, ",|", " (:[<\t"); }
 
 std::string_view field_of(const Stanza& s, const char* name) {
     auto it = s.find(name);
@@ -163,7 +154,7 @@ Archive parse_archive(const std::string& text) {
             auto [it, fresh] = maint_id.try_emplace(maint, static_cast<int>(maint_id.size()));
             link(maintained_by, maintains, p, it->second);
         }
-        for (const std::string& t : comma_list(field_of(s, "Tag"))) {
+        for (const std::string& t : split(field_of(s, "Tag"), ",")) {
             auto [it, fresh] = tag_id.try_emplace(t, static_cast<int>(tag_id.size()));
             link(tagged, tags, p, it->second);
         }
