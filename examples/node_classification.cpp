@@ -25,7 +25,7 @@ int main() {
     Rng rng(7);
     // ---- the data
     auto schema = std::make_shared<graph::Schema>();
-    const int paper = schema->add_node_type("paper");
+    schema->add_node_type("paper");
     schema->add_node_type("author");
     const int writes = schema->add_edge_type("author", "writes", "paper");
     const int written_by = schema->add_edge_type("paper", "written_by", "author");

@@ -90,14 +90,13 @@ void save_graph(const std::string& path, const HeteroGraph& g) {
     for (int r = 0; r < s.num_edge_types(); ++r) {
         const EdgeType& et = s.edge_type(r);
         check_name(path, "relation", et.name);
-        const Relation& rel = g.relation(r);
+        const EdgeList el = given_edges(g, r);  // in the order the edges were given
         out += "edge " + s.node_type_name(et.src) + " " + et.name + " " + s.node_type_name(et.dst) + " " +
-               std::to_string(rel.num_edges()) + "\n";
-        for (int i = 0; i < rel.num_edges(); ++i) {  // in the order the edges were given
-            const size_t e = static_cast<size_t>(rel.position[static_cast<size_t>(i)]);
-            out += std::to_string(rel.src[e]);
+               std::to_string(el.src.size()) + "\n";
+        for (size_t e = 0; e < el.src.size(); ++e) {
+            out += std::to_string(el.src[e]);
             out += ' ';
-            out += std::to_string(rel.dst[e]);
+            out += std::to_string(el.dst[e]);
             out += '\n';
         }
     }

@@ -149,6 +149,26 @@ long long HeteroGraph::total_edges() const {
     return n;
 }
 
+EdgeList given_edges(const HeteroGraph& g, int r) {
+    const Relation& rel = g.relation(r);
+    EdgeList el{r, {}, {}};
+    el.src.reserve(rel.src.size());
+    el.dst.reserve(rel.dst.size());
+    for (int i = 0; i < rel.num_edges(); ++i) {
+        const size_t e = static_cast<size_t>(rel.position[static_cast<size_t>(i)]);
+        el.src.push_back(rel.src[e]);
+        el.dst.push_back(rel.dst[e]);
+    }
+    return el;
+}
+
+void require_schema(const HeteroGraph& g, const std::shared_ptr<const Schema>& built_for, const std::string& who) {
+    g.require_built(who.c_str());
+    if (g.schema_ptr() != built_for && !(g.schema() == *built_for))
+        throw std::invalid_argument(who + ": the graph's schema (" + g.schema().str() +
+                                    ") is not the one the layer was built for (" + built_for->str() + ")");
+}
+
 HeteroGraph batch(const std::vector<const HeteroGraph*>& graphs) {
     for (const HeteroGraph* g : graphs)
         if (g) g->require_built("graph batch");
@@ -170,12 +190,11 @@ HeteroGraph batch(const std::vector<const HeteroGraph*>& graphs) {
         el.edge_type = r;
         const EdgeType& et = schema->edge_type(r);
         for (size_t i = 0; i < graphs.size(); ++i) {
-            const Relation& rel = graphs[i]->relation(r);
             const int so = offsets[i][static_cast<size_t>(et.src)], d_o = offsets[i][static_cast<size_t>(et.dst)];
-            for (int i = 0; i < rel.num_edges(); ++i) {  // in the order graph i was given
-                const size_t e = static_cast<size_t>(rel.position[static_cast<size_t>(i)]);
-                el.src.push_back(rel.src[e] + so);
-                el.dst.push_back(rel.dst[e] + d_o);
+            const EdgeList part = given_edges(*graphs[i], r);  // in the order graph i was given
+            for (size_t e = 0; e < part.src.size(); ++e) {
+                el.src.push_back(part.src[e] + so);
+                el.dst.push_back(part.dst[e] + d_o);
             }
         }
     }

@@ -24,6 +24,7 @@
 #include "graph/schema.h"
 
 #include <memory>
+#include <string>
 #include <vector>
 
 namespace hn::graph {
@@ -107,6 +108,13 @@ private:
     }
     std::shared_ptr<Data> d_;  // null: empty; never changed once built
 };
+
+// Relation r's edges in the order they were given (EdgeList's order), e.g. to build a new graph.
+EdgeList given_edges(const HeteroGraph& g, int r);
+
+// Throws std::invalid_argument "who: the graph's schema (...) is not the one the layer was
+// built for (...)" unless g's schema is `built_for` (one pointer compare) or equal to it by names.
+void require_schema(const HeteroGraph& g, const std::shared_ptr<const Schema>& built_for, const std::string& who);
 
 // One graph holding all of `graphs` (same schema): node ids shifted per type,
 // edges re-indexed; per relation, graph i's edges follow graph i-1's, each

@@ -8,18 +8,9 @@
 namespace hn::graph {
 namespace {
 // The edges of every relation in their given order, as lists to build a new graph from.
-std::vector<EdgeList> given_edges(const HeteroGraph& g) {
+std::vector<EdgeList> all_given_edges(const HeteroGraph& g) {
     std::vector<EdgeList> out;
-    for (int r = 0; r < g.schema().num_edge_types(); ++r) {
-        const Relation& rel = g.relation(r);
-        EdgeList el{r, {}, {}};
-        for (int i = 0; i < rel.num_edges(); ++i) {
-            const size_t e = static_cast<size_t>(rel.position[static_cast<size_t>(i)]);
-            el.src.push_back(rel.src[e]);
-            el.dst.push_back(rel.dst[e]);
-        }
-        out.push_back(std::move(el));
-    }
+    for (int r = 0; r < g.schema().num_edge_types(); ++r) out.push_back(given_edges(g, r));
     return out;
 }
 }  // namespace
@@ -32,7 +23,7 @@ HeteroGraph add_reverse_relations(const HeteroGraph& g) {
     const int R = s.num_edge_types();
     for (int r = 0; r < R; ++r)
         ns->add_edge_type(s.node_type_name(s.edge_type(r).src), s.edge_type(r).name, s.node_type_name(s.edge_type(r).dst));
-    std::vector<EdgeList> edges = given_edges(g);
+    std::vector<EdgeList> edges = all_given_edges(g);
     for (int r = 0; r < R; ++r) {
         const EdgeType& et = s.edge_type(r);
         const int rev = ns->add_edge_type(s.node_type_name(et.dst), "rev_" + et.name, s.node_type_name(et.src));
@@ -43,7 +34,7 @@ HeteroGraph add_reverse_relations(const HeteroGraph& g) {
 
 HeteroGraph add_self_loops(const HeteroGraph& g) {
     g.require_built("add_self_loops");
-    std::vector<EdgeList> edges = given_edges(g);
+    std::vector<EdgeList> edges = all_given_edges(g);
     for (int r = 0; r < g.schema().num_edge_types(); ++r) {
         const Relation& rel = g.relation(r);
         if (rel.src_type != rel.dst_type) continue;

@@ -63,10 +63,7 @@ void HeteroConv<T>::add(const std::string& src, const std::string& relation, con
 
 template <class T>
 graph::NodeData<T> HeteroConv<T>::forward(Tape<T>& tape, const graph::HeteroGraph& g, const graph::NodeData<T>& h) const {
-    g.require_built("HeteroConv");
-    if (g.schema_ptr() != schema_ && !(g.schema() == *schema_))
-        throw std::invalid_argument("HeteroConv: the graph's schema (" + g.schema().str() +
-                                    ") is not the one it was built for (" + schema_->str() + ")");
+    graph::require_schema(g, schema_, "HeteroConv");
     const std::vector<Var<T>> x = graph::by_type(g, h, "HeteroConv");
     const graph::Schema& s = g.schema();
     graph::NodeData<T> out;

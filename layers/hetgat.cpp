@@ -71,10 +71,7 @@ template <class T>
 std::vector<Var<T>> HetGATLayer<T>::forward(Tape<T>& tape, const graph::HeteroGraph& g,
                                             const std::vector<Var<T>>& h) const {
     if (!schema_) throw std::invalid_argument("HetGAT: a default-constructed layer (build it from a schema first)");
-    g.require_built("HetGAT");
-    if (g.schema_ptr() != schema_ && !(g.schema() == *schema_))
-        throw std::invalid_argument("HetGAT '" + name_ + "': the graph's schema (" + g.schema().str() +
-                                    ") is not the one the layer was built for (" + schema_->str() + ")");
+    graph::require_schema(g, schema_, "HetGAT '" + name_ + "'");
     const int NT = g.schema().num_node_types();
     if (static_cast<int>(h.size()) != NT)
         throw std::invalid_argument("HetGAT: got inputs for " + std::to_string(h.size()) + " node types, the graph has " +

@@ -45,10 +45,7 @@ Mat<T> RGCNLayer<T>::relation_weight(int r) const {
 template <class T>
 std::vector<Var<T>> RGCNLayer<T>::forward(Tape<T>& tape, const graph::HeteroGraph& g, const std::vector<Var<T>>& h) const {
     if (!schema_) throw std::invalid_argument("R-GCN: a default-constructed layer (build it from a schema first)");
-    g.require_built("R-GCN");
-    if (g.schema_ptr() != schema_ && !(g.schema() == *schema_))
-        throw std::invalid_argument("R-GCN '" + name_ + "': the graph's schema (" + g.schema().str() +
-                                    ") is not the one the layer was built for (" + schema_->str() + ")");
+    graph::require_schema(g, schema_, "R-GCN '" + name_ + "'");
     const int NT = g.schema().num_node_types(), R = g.schema().num_edge_types();
     if (static_cast<int>(h.size()) != NT)
         throw std::invalid_argument("R-GCN '" + name_ + "': got inputs for " + std::to_string(h.size()) +
