@@ -16,8 +16,26 @@ option(HETNET_NATIVE   "Compile for this machine's CPU (-march=native) instead o
 option(HETNET_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
 option(HETNET_TESTS    "Build the Catch2 test suite" ON)
 option(HETNET_BENCH    "Build hetnet-bench" ON)
+# Data-parallel training and sweeps over MPI (`mpirun -np N hetnet train|reproduce`):
+# AUTO builds it in when MPI is found, ON requires it, OFF leaves it out.
+set(HETNET_MPI AUTO CACHE STRING "Build the hetnet program with MPI: AUTO, ON or OFF")
+set_property(CACHE HETNET_MPI PROPERTY STRINGS AUTO ON OFF)
 
 include(GNUInstallDirs)
+if(HETNET_MPI STREQUAL "ON")
+  find_package(MPI REQUIRED COMPONENTS CXX)
+elseif(HETNET_MPI STREQUAL "AUTO")
+  find_package(MPI QUIET COMPONENTS CXX)
+elseif(NOT HETNET_MPI STREQUAL "OFF")
+  message(FATAL_ERROR "HETNET_MPI is '${HETNET_MPI}'; allowed: AUTO, ON, OFF")
+endif()
+if(MPI_CXX_FOUND AND NOT HETNET_MPI STREQUAL "OFF")
+  set(HETNET_WITH_MPI ON)
+  message(STATUS "HetNet: MPI ${MPI_CXX_VERSION} found: mpirun -np N hetnet train|reproduce runs data-parallel")
+else()
+  set(HETNET_WITH_MPI OFF)
+  message(STATUS "HetNet: without MPI (install libopenmpi-dev for data-parallel training over processes)")
+endif()
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(OpenMP REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
@@ -121,8 +139,18 @@ add_library(HetNet::core ALIAS hetnetcore)
 target_compile_definitions(hetnetgraph PUBLIC EIGEN_MAX_ALIGN_BYTES=64 EIGEN_MAX_STATIC_ALIGN_BYTES=64)
 
 # ---------------------------------------------------------------- programs
+# The job's processes (dist/): MPI when built with it, else one process.
+if(HETNET_WITH_MPI)
+  add_library(hetnetdist STATIC dist/mpi_comm.cpp)
+  target_link_libraries(hetnetdist PUBLIC MPI::MPI_CXX)
+else()
+  add_library(hetnetdist STATIC dist/no_mpi.cpp)
+endif()
+target_include_directories(hetnetdist PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_options(hetnetdist PRIVATE ${HETNET_WARNINGS})
+
 add_executable(hetnet cli/main.cpp cli/train.cpp cli/reproduce.cpp cli/config_file.cpp)
-target_link_libraries(hetnet PRIVATE hetnetmarl CLI11::CLI11)
+target_link_libraries(hetnet PRIVATE hetnetmarl hetnetdist CLI11::CLI11)
 target_compile_options(hetnet PRIVATE ${HETNET_WARNINGS})
 target_compile_definitions(hetnet PRIVATE HETNET_VERSION="${PROJECT_VERSION}"
   HETNET_BUILD_TYPE="${CMAKE_BUILD_TYPE}" HETNET_NATIVE_STR="$<IF:$<BOOL:${HETNET_NATIVE}>,on,off>")
@@ -176,6 +204,8 @@ foreach(dir ${HETNET_HEADER_DIRS})
   install(DIRECTORY ${dir}/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/hetnet/${dir}
           FILES_MATCHING PATTERN "*.h")
 endforeach()
+# dist/comm.h is the interface rl/mahac.h trains against; the MPI side stays in the program
+install(FILES dist/comm.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/hetnet/dist)
 install(EXPORT HetNetTargets NAMESPACE HetNet:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/HetNet)
 configure_package_config_file(cmake/HetNetConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/HetNetConfig.cmake
                               INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/HetNet)

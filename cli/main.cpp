@@ -4,6 +4,7 @@
 #include "cli/config_file.h"
 #include "cli/env_options.h"
 #include "cli/train.h"
+#include "dist/mpi_comm.h"
 #include "rl/learned_policy.h"
 #include "env/eval_set.h"
 #include "env/render.h"
@@ -56,6 +57,7 @@ int run_info(const InfoOptions& opt) {
     std::printf("compiler: %s\n", __VERSION__);
     std::printf("build: %s, native=%s\n", HETNET_BUILD_TYPE, HETNET_NATIVE_STR);
     std::printf("threads: %d (hardware: %u)\n", omp_get_max_threads(), std::thread::hardware_concurrency());
+    std::printf("mpi: %s\n", dist::mpi_built() ? "built in (mpirun -np N hetnet train|reproduce)" : "not built in");
     return 0;
 }
 
@@ -296,6 +298,10 @@ int main(int argc, char** argv) {
     train_cmd->add_option("--eval-episodes", tr.eval_episodes, "evaluation episodes at the end (0: 100 of ours, or all of another set)")->capture_default_str()->check(CLI::Range(0, 1000000));
     train_cmd->add_option("--starts", tr.starts, "start set of the evaluation at the end: ours, published or a CSV file")->capture_default_str();
     train_cmd->add_flag("--quiet", tr.quiet, "no progress line");
+    double mpi_timeout = 300;
+    const char* timeout_help = "under mpirun: seconds a process waits for the slowest one before the job is stopped "
+                               "(a dead or hung process is then named)";
+    train_cmd->add_option("--mpi-timeout", mpi_timeout, timeout_help)->capture_default_str()->check(CLI::Range(1.0, 1e6));
 
     cli::ReproduceOptions rp;
     auto* repro_cmd = app.add_subcommand("reproduce", "train CommNet, IC3Net, HetNet (3 critics) and HetNet without "
@@ -316,6 +322,7 @@ int main(int argc, char** argv) {
     repro_cmd->add_option("--jobs", rp.jobs, "runs trained at the same time")->capture_default_str()->check(CLI::Range(1, 256));
     repro_cmd->add_option("--threads", rp.threads, "threads of each run")->capture_default_str()->check(CLI::Range(1, 256));
     bind_recipe(repro_cmd, rp.base);
+    repro_cmd->add_option("--mpi-timeout", mpi_timeout, timeout_help)->capture_default_str()->check(CLI::Range(1.0, 1e6));
     repro_cmd->add_option("--eval-episodes", rp.eval_episodes, "evaluation episodes per run on our set (the published set: all 100)")->capture_default_str()->check(CLI::Range(1, env::kEvalSetSize));
 
     strict_values(app);
@@ -329,18 +336,31 @@ int main(int argc, char** argv) {
     }
     std::vector<char*> cargs;
     for (std::string& a : args) cargs.push_back(a.data());
-    CLI11_PARSE(app, static_cast<int>(cargs.size()), cargs.data());
+    // under mpirun every process parses the same arguments: rank 0 alone says what was wrong
+    const bool first_rank = dist::launcher_rank() <= 0;
     try {
+        app.parse(static_cast<int>(cargs.size()), cargs.data());
+    } catch (const CLI::ParseError& e) {
+        return first_rank ? app.exit(e) : e.get_exit_code();
+    }
+    std::unique_ptr<dist::Comm> comm;  // the job's processes, when mpirun started this one
+    try {
+        if (*train_cmd || *repro_cmd) {
+            comm = dist::launch(mpi_timeout);
+        } else if (dist::launcher_rank() >= 0 && !first_rank) {
+            return 0;  // eval, render, info, eval-set run once: rank 0 does it
+        }
         if (*train_cmd) {
             if (!tr.resume.empty()) {  // a resumed run keeps its recipe, model and environment
                 static const std::set<std::string> allowed = {"--resume", "--epochs", "--threads", "--quiet",
-                                                              "--eval-episodes", "--starts", "--config"};
+                                                              "--eval-episodes", "--starts", "--config",
+                                                              "--mpi-timeout"};
                 for (const CLI::Option* o : train_cmd->get_options())
                     if (o->count() > 0 && !allowed.count(o->get_name()))
                         throw std::invalid_argument("train --resume: " + o->get_name() +
                                                     " is fixed by the run's checkpoint and cannot change "
                                                     "(allowed with --resume: --epochs, --threads, --eval-episodes, "
-                                                    "--starts, --quiet)");
+                                                    "--starts, --quiet, --mpi-timeout)");
             }
             tr.epochs_given = train_cmd->count("--epochs") > 0;
             tr.eval_given = train_cmd->count("--starts") + train_cmd->count("--eval-episodes") > 0;
@@ -350,15 +370,23 @@ int main(int argc, char** argv) {
                 if (train_cmd->count("--lambda") == 0) tc.gae_lambda = 1.0;
                 if (train_cmd->count("--value-coef") == 0) tc.value_coef = 0.01;
             }
+            tr.comm = comm.get();
             return cli::run_train(tr);
         }
-        if (*repro_cmd) return cli::run_reproduce(rp);
+        if (*repro_cmd) {
+            rp.comm = comm.get();
+            return cli::run_reproduce(rp);
+        }
         if (*info_cmd) return run_info(info);
         if (*eval_cmd) return run_eval(ev);
         if (*render_cmd) return run_render(rd);
         if (*set_cmd) return run_eval_set(es);
+    } catch (const dist::JobError& e) {  // raised on every rank alike: said once
+        if (comm ? comm->root() : first_rank) std::fprintf(stderr, "hetnet: %s\n", e.what());
+        return 1;
     } catch (const std::exception& e) {
-        std::fprintf(stderr, "hetnet: %s\n", e.what());
+        if (comm && comm->size() > 1) std::fprintf(stderr, "hetnet: rank %d: %s\n", comm->rank(), e.what());
+        else std::fprintf(stderr, "hetnet: %s\n", e.what());
         return 1;
     }
     return 0;

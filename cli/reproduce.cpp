@@ -9,6 +9,7 @@
 // another recipe is refused.
 #include "cli/train.h"
 
+#include "dist/comm.h"
 #include "env/eval_set.h"
 #include "io/file.h"
 #include "io/json.h"
@@ -24,6 +25,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <sstream>
 #include <stdexcept>
@@ -79,10 +81,9 @@ std::string result_csv(const Run& r) {
     return os.str();
 }
 
-// Reads a result.csv written by result_csv(); false if it is missing or not whole.
-bool read_result(Run& r) {
-    std::ifstream f(r.dir + "/result.csv");
-    if (!f) return false;
+// Parses a result.csv's text (from result_csv()); false if it is not whole.
+bool parse_result(Run& r, const std::string& text) {
+    std::istringstream f(text);
     std::string line;
     std::getline(f, line);
     while (std::getline(f, line)) {
@@ -109,6 +110,19 @@ bool read_result(Run& r) {
     return true;
 }
 
+// Reads the result.csv of a finished run; false if it is missing or not whole.
+bool read_result(Run& r) {
+    std::ifstream f(r.dir + "/result.csv");
+    if (!f) return false;
+    std::stringstream text;
+    text << f.rdbuf();
+    return parse_result(r, text.str());
+}
+
+// The work queue's messages under mpirun: a process asks the root for a run (telling
+// it how its last one went), the root answers with the run's index, or -1: no more.
+constexpr int kAskTag = 11, kGiveTag = 12;
+
 std::string slow(double s) {
     char b[32];
     std::snprintf(b, sizeof b, "%dm%02ds", int(s / 60), int(std::fmod(s, 60)));
@@ -131,11 +145,40 @@ Summary summarise(const std::vector<double>& v) {
     return s;
 }
 
+// The output directory made ready (created, locked, its recipe checked and written);
+// the lock is held for the whole reproduction.
+std::unique_ptr<io::DirLock> prepare_output(const std::string& out, const std::string& recipe_text) {
+    const std::string recipe_path = out + "/reproduce.json";
+    if (fs::exists(out) && !fs::is_directory(out))
+        throw std::invalid_argument("reproduce: '" + out + "' exists and is not a directory; choose another --out");
+    fs::create_directories(out);
+    auto lock = std::make_unique<io::DirLock>(out);
+    io::remove_stale_temps(out);
+    if (!io::holds_nothing_but_lock(out)) {
+        std::string old;
+        try {
+            old = io::read_file(recipe_path, 1 << 20);
+        } catch (const std::exception&) {
+        }
+        if (old != recipe_text)
+            throw std::invalid_argument("reproduce: '" + out +
+                                        "' holds another reproduction (its reproduce.json differs from these "
+                                        "settings, or is missing); choose another --out, or repeat its settings");
+    }
+    io::write_file_atomic(recipe_path, recipe_text);
+    return lock;
+}
+
 }  // namespace
 
 int run_reproduce(const ReproduceOptions& opt) {
-    if (opt.seeds < 1) throw std::invalid_argument("reproduce: seeds must be at least 1");
-    if (opt.jobs < 1) throw std::invalid_argument("reproduce: jobs must be at least 1");
+    dist::Comm& comm = opt.comm ? *opt.comm : dist::single_process();
+    const bool root = comm.root(), job = comm.size() > 1;
+    if (opt.seeds < 1) throw dist::JobError("reproduce: seeds must be at least 1");
+    if (opt.jobs < 1) throw dist::JobError("reproduce: jobs must be at least 1");
+    if (job && opt.jobs != 1)
+        throw dist::JobError("reproduce: under mpirun every process trains one run at a time; give more processes "
+                             "(-np) instead of --jobs " + std::to_string(opt.jobs));
     std::vector<const Method*> methods;
     for (const Method& m : kMethods)
         if (opt.methods.empty() || std::find(opt.methods.begin(), opt.methods.end(), m.key) != opt.methods.end())
@@ -146,11 +189,11 @@ int run_reproduce(const ReproduceOptions& opt) {
         if (!known) {
             std::string allowed;
             for (const Method& m : kMethods) allowed += (allowed.empty() ? "" : ", ") + m.key;
-            throw std::invalid_argument("reproduce: unknown method '" + k + "' (allowed: " + allowed + ")");
+            throw dist::JobError("reproduce: unknown method '" + k + "' (allowed: " + allowed + ")");
         }
     }
     for (const std::string& e : opt.envs)
-        if (e != "pp" && e != "pcp") throw std::invalid_argument("reproduce: unknown env '" + e + "' (allowed: pp, pcp)");
+        if (e != "pp" && e != "pcp") throw dist::JobError("reproduce: unknown env '" + e + "' (allowed: pp, pcp)");
 
     // the recipe, recorded; a re-run must use the same one
     io::JsonObject recipe;
@@ -161,24 +204,15 @@ int run_reproduce(const ReproduceOptions& opt) {
     recipe.add("baselines", "CommNet and IC3Net: their published loss, gae_lambda 1 (Monte-Carlo returns) and "
                             "value_coef 0.01");
     const std::string recipe_text = recipe.str() + "\n";
-    const std::string recipe_path = opt.out + "/reproduce.json";
-    if (fs::exists(opt.out) && !fs::is_directory(opt.out))
-        throw std::invalid_argument("reproduce: '" + opt.out + "' exists and is not a directory; choose another --out");
-    fs::create_directories(opt.out);
-    io::DirLock lock(opt.out);  // one reproduction per directory at a time
-    io::remove_stale_temps(opt.out);
-    if (!io::holds_nothing_but_lock(opt.out)) {
-        std::string old;
-        try {
-            old = io::read_file(recipe_path, 1 << 20);
-        } catch (const std::exception&) {
-        }
-        if (old != recipe_text)
-            throw std::invalid_argument("reproduce: '" + opt.out +
-                                        "' holds another reproduction (its reproduce.json differs from these "
-                                        "settings, or is missing); choose another --out, or repeat its settings");
+    std::unique_ptr<io::DirLock> lock;  // one reproduction per directory at a time
+    std::string setup_error;
+    if (root) try {
+        lock = prepare_output(opt.out, recipe_text);
+    } catch (const std::exception& e) {
+        if (!job) throw;
+        setup_error = e.what();
     }
-    io::write_file_atomic(recipe_path, recipe_text);
+    dist::agree(comm, setup_error, "the reproduction's set-up");
 
     std::vector<Run> runs;
     // seed-major order: an interrupted reproduction has whole seeds of every cell
@@ -194,77 +228,124 @@ int run_reproduce(const ReproduceOptions& opt) {
             }
     std::mutex print;
     int done_before = 0;
-    for (Run& r : runs)
-        if (read_result(r)) r.ok = true, ++done_before;
-    std::fprintf(stderr, "reproduce: %zu runs (%d finished before), %d at a time, %d thread(s) each -> %s\n",
-                 runs.size(), done_before, opt.jobs, opt.threads, opt.out.c_str());
+    if (root)
+        for (Run& r : runs)
+            if (read_result(r)) r.ok = true, ++done_before;
+    if (root)
+        std::fprintf(stderr, "reproduce: %zu runs (%d finished before), %d at a time, %d thread(s) each -> %s\n",
+                     runs.size(), done_before, job ? comm.size() : opt.jobs, opt.threads, opt.out.c_str());
     std::atomic<size_t> next{0};
     std::atomic<int> finished{done_before};
     const auto t_start = std::chrono::steady_clock::now();
-    auto worker = [&]() {
-        omp_set_num_threads(std::max(1, opt.threads));
-        for (size_t i = next++; i < runs.size(); i = next++) {
-            Run& r = runs[i];
-            if (r.ok) continue;
-            const auto t0 = std::chrono::steady_clock::now();
-            try {
-                TrainOptions t;
-                t.cfg = base;
-                t.cfg.env_name = r.env;
-                t.cfg.env = preset(r.env);
-                t.cfg.model.kind = r.method->kind;
-                t.cfg.model.hetnet.critic = r.method->critic;
-                t.cfg.model.hetnet.comm = r.method->comm;
-                t.cfg.seed = uint64_t(r.seed);
-                if (r.method->kind != rl::ModelKind::hetnet) {  // the baselines' published loss
-                    t.cfg.gae_lambda = 1.0;
-                    t.cfg.value_coef = 0.01;
-                }
-                t.threads = opt.threads;
-                t.eval_episodes = opt.eval_episodes;
-                t.eval_given = true;
-                t.quiet = t.silent = true;
-                if (fs::exists(r.dir + "/checkpoint.safetensors")) {
-                    t.resume = r.dir;
-                    t.epochs_given = true;
-                } else {
-                    fs::remove_all(r.dir);  // a run that died before its first checkpoint starts again
-                    t.out = r.dir;
-                }
-                {
-                    std::lock_guard<std::mutex> lock(print);
-                    std::fprintf(stderr, "  start  %s %s seed %d%s\n", r.env.c_str(), r.method->name.c_str(), r.seed,
-                                 t.resume.empty() ? "" : " (resuming)");
-                }
-                rl::EvalResult ours;
-                if (run_train(t, &ours) != 0) throw std::runtime_error("training failed (see " + r.dir + ")");
-                r.eval["ours"] = ours;
-                rl::LoadedModel lm = rl::load_model(r.dir + "/checkpoint.safetensors");
-                rl::LearnedPolicy policy(*lm.model, lm.cfg.seed);
-                r.eval["published"] = rl::evaluate(lm.cfg.env, policy, env::load_starts("published", lm.cfg.env),
-                                                   lm.cfg.seed, r.env, "published");
-                r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-                io::write_file_atomic(r.dir + "/result.csv", result_csv(r));
-                r.ok = true;
-            } catch (const std::exception& e) {
-                r.error = e.what();
+    // one run, start to finish: train, evaluate on both sets, write result.csv last
+    auto run_one = [&](Run& r) {
+        const auto t0 = std::chrono::steady_clock::now();
+        try {
+            TrainOptions t;
+            t.cfg = base;
+            t.cfg.env_name = r.env;
+            t.cfg.env = preset(r.env);
+            t.cfg.model.kind = r.method->kind;
+            t.cfg.model.hetnet.critic = r.method->critic;
+            t.cfg.model.hetnet.comm = r.method->comm;
+            t.cfg.seed = uint64_t(r.seed);
+            if (r.method->kind != rl::ModelKind::hetnet) {  // the baselines' published loss
+                t.cfg.gae_lambda = 1.0;
+                t.cfg.value_coef = 0.01;
             }
-            const int k = ++finished;
-            const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
-            std::lock_guard<std::mutex> lock(print);
-            if (r.ok)
-                std::fprintf(stderr, "  [%d/%zu] %s %s seed %d: %.2f steps (ours), %.2f (published) in %s; %s elapsed\n",
-                             k, runs.size(), r.env.c_str(), r.method->name.c_str(), r.seed, r.eval["ours"].avg_steps,
-                             r.eval["published"].avg_steps, slow(r.seconds).c_str(), slow(el).c_str());
-            else
-                std::fprintf(stderr, "  [%d/%zu] %s %s seed %d FAILED: %s\n", k, runs.size(), r.env.c_str(),
-                             r.method->name.c_str(), r.seed, r.error.c_str());
+            t.threads = opt.threads;
+            t.eval_episodes = opt.eval_episodes;
+            t.eval_given = true;
+            t.quiet = t.silent = true;
+            if (fs::exists(r.dir + "/checkpoint.safetensors")) {
+                t.resume = r.dir;
+                t.epochs_given = true;
+            } else {
+                fs::remove_all(r.dir);  // a run that died before its first checkpoint starts again
+                t.out = r.dir;
+            }
+            rl::EvalResult ours;
+            if (run_train(t, &ours) != 0) throw std::runtime_error("training failed (see " + r.dir + ")");
+            r.eval["ours"] = ours;
+            rl::LoadedModel lm = rl::load_model(r.dir + "/checkpoint.safetensors");
+            rl::LearnedPolicy policy(*lm.model, lm.cfg.seed);
+            r.eval["published"] = rl::evaluate(lm.cfg.env, policy, env::load_starts("published", lm.cfg.env),
+                                               lm.cfg.seed, r.env, "published");
+            r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+            io::write_file_atomic(r.dir + "/result.csv", result_csv(r));
+            r.ok = true;
+        } catch (const std::exception& e) {
+            r.error = e.what();
         }
     };
-    std::vector<std::thread> pool;
-    if (!opt.table_only)
+    auto announce = [&](const Run& r, int rank) {
+        std::lock_guard<std::mutex> lock(print);
+        std::fprintf(stderr, "  start  %s %s seed %d%s%s\n", r.env.c_str(), r.method->name.c_str(), r.seed,
+                     fs::exists(r.dir + "/checkpoint.safetensors") ? " (resuming)" : "",
+                     job ? (" on rank " + std::to_string(rank)).c_str() : "");
+    };
+    auto report = [&](Run& r) {
+        const int k = ++finished;
+        const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+        std::lock_guard<std::mutex> lock(print);
+        if (r.ok)
+            std::fprintf(stderr, "  [%d/%zu] %s %s seed %d: %.2f steps (ours), %.2f (published) in %s; %s elapsed\n",
+                         k, runs.size(), r.env.c_str(), r.method->name.c_str(), r.seed, r.eval["ours"].avg_steps,
+                         r.eval["published"].avg_steps, slow(r.seconds).c_str(), slow(el).c_str());
+        else
+            std::fprintf(stderr, "  [%d/%zu] %s %s seed %d FAILED: %s\n", k, runs.size(), r.env.c_str(),
+                         r.method->name.c_str(), r.seed, r.error.c_str());
+    };
+    // the next unfinished run's index from the shared counter, or runs.size()
+    auto take = [&]() {
+        size_t i = next++;
+        while (i < runs.size() && runs[i].ok) i = next++;
+        return std::min(i, runs.size());
+    };
+    auto worker = [&]() {
+        omp_set_num_threads(std::max(1, opt.threads));
+        for (size_t i = take(); i < runs.size(); i = take()) {
+            announce(runs[i], 0);
+            run_one(runs[i]);
+            report(runs[i]);
+        }
+    };
+    if (opt.table_only) {
+    } else if (!job) {
+        std::vector<std::thread> pool;
         for (int j = 0; j < std::min<int>(opt.jobs, int(runs.size())); ++j) pool.emplace_back(worker);
-    for (std::thread& t : pool) t.join();
+        for (std::thread& t : pool) t.join();
+    } else if (root) {
+        // the queue: the root trains runs on a thread of its own and answers the others' asks
+        std::thread own(worker);
+        for (int left = comm.size() - 1; left > 0;) {
+            auto [from, msg] = comm.receive_any(kAskTag);
+            if (!msg.empty()) {  // "index\n" + the result.csv of its last run, or "index\n!" + the error
+                const size_t nl = msg.find('\n');
+                Run& r = runs.at(std::stoul(msg.substr(0, nl)));
+                const std::string body = msg.substr(nl + 1);
+                if (!body.empty() && body[0] == '!') r.error = body.substr(1);
+                else if (!(r.ok = parse_result(r, body))) r.error = "its result could not be read";
+                report(r);
+            }
+            const size_t i = take();
+            if (i < runs.size()) announce(runs[i], from);
+            else --left;
+            comm.send(from, kGiveTag, i < runs.size() ? std::to_string(i) : "-1");
+        }
+        own.join();
+    } else {
+        omp_set_num_threads(std::max(1, opt.threads));
+        for (std::string msg;;) {
+            comm.send(0, kAskTag, msg);
+            const long i = std::stol(comm.receive(0, kGiveTag));
+            if (i < 0) break;
+            Run& r = runs.at(size_t(i));
+            run_one(r);
+            msg = std::to_string(i) + "\n" + (r.ok ? result_csv(r) : "!" + r.error);
+        }
+    }
+    if (!root) return 0;  // the root writes the table
 
     // ---- the table, per start set, in the paper's layout
     std::map<std::string, std::map<std::string, rl::EvalResult>> refs;  // set -> "env/policy"

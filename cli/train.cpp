@@ -4,6 +4,7 @@
 #include "io/json.h"
 #include "io/safetensors.h"
 #include "io/svg.h"
+#include "dist/comm.h"
 #include "env/eval_set.h"
 #include "rl/learned_policy.h"
 
@@ -81,11 +82,12 @@ rl::TrainConfig recipe_of(const nlohmann::json& config) {
 
 // The run's settings; a resume rewrites it with what may change (epochs, threads, starts)
 // and the epoch it resumed from.
-void write_config_json(const std::string& dir, const rl::TrainConfig& cfg, int threads, const std::string& starts,
-                       int eval_episodes, int resumed_from = -1) {
+void write_config_json(const std::string& dir, const rl::TrainConfig& cfg, int threads, int processes,
+                       const std::string& starts, int eval_episodes, int resumed_from = -1) {
     io::JsonObject o;
     for (auto& [k, v] : cfg.to_metadata()) o.add(k, v);
     o.add("threads", threads);
+    o.add("processes", processes);  // mpirun -np; each with `threads` threads
     const char* wait = std::getenv("OMP_WAIT_POLICY");
     o.add("omp_wait_policy", wait ? wait : "(default)");
     o.add("eval_starts", starts);
@@ -117,136 +119,213 @@ io::Series read_curve(const std::string& path, const std::string& name, int xcol
     return s;
 }
 
+// "key<TAB>value" lines and back: a configuration sent from the job's root to the others.
+std::string metadata_lines(const std::map<std::string, std::string>& m) {
+    std::string out;
+    for (const auto& [k, v] : m) out += k + "\t" + v + "\n";
+    return out;
+}
+
+std::map<std::string, std::string> parse_metadata_lines(const std::string& text) {
+    std::map<std::string, std::string> m;
+    std::istringstream in(text);
+    std::string line;
+    while (std::getline(in, line)) {
+        const size_t tab = line.find('\t');
+        if (tab != std::string::npos) m[line.substr(0, tab)] = line.substr(tab + 1);
+    }
+    return m;
+}
+
 int run_train(const TrainOptions& opt, rl::EvalResult* result) {
+    // Under mpirun the root alone touches the run directory; the others get the
+    // configuration from it and (resuming) read the checkpoint themselves.
+    dist::Comm& comm = opt.comm ? *opt.comm : dist::single_process();
+    const bool root = comm.root(), job = comm.size() > 1;
     if (opt.threads > 0) omp_set_num_threads(opt.threads);
     const int threads = omp_get_max_threads();
     rl::TrainConfig cfg = opt.cfg;
     const bool resuming = !opt.resume.empty();
     const std::string dir = resuming ? opt.resume : opt.out;
-    if (dir.empty()) throw std::invalid_argument("train: give --out DIR for a new run, or --resume DIR");
+    if (dir.empty()) throw dist::JobError("train: give --out DIR for a new run, or --resume DIR");
     const std::string ckpt = dir + "/checkpoint.safetensors";
-    if (!resuming) {  // refused before the run directory exists
-        cfg.validate(threads);
-    }
     std::unique_ptr<io::DirLock> lock;  // one writer per run directory, for the whole run
     bool fresh_start = false;           // resuming a run that never reached a checkpoint
     io::SafetensorsFile checkpoint;     // the run's last checkpoint, when resuming one
     std::string starts_spec = opt.starts;  // the evaluation: a resume keeps the run's own unless told
     int eval_episodes = opt.eval_episodes;
-    if (resuming) {
-        if (!fs::is_directory(dir)) throw std::invalid_argument("train: '" + dir + "' is not a run directory: nothing to resume");
-        lock = std::make_unique<io::DirLock>(dir);
-        io::remove_stale_temps(dir);  // a write killed half-way; with the lock held no one else is writing
-        const nlohmann::json config = read_config_json(dir + "/config.json");
-        if (!opt.eval_given) {
-            if (config.contains("eval_starts") && config["eval_starts"].is_string())
-                starts_spec = config["eval_starts"].get<std::string>();
-            if (config.contains("eval_episodes") && config["eval_episodes"].is_number_integer())
-                eval_episodes = config["eval_episodes"].get<int>();
+    std::vector<env::StartConfig> starts;  // the evaluation's (the root's only)
+    std::string setup_error;
+    if (root) try {
+        auto check_batch = [&]() {  // every process plays at least one world
+            if (cfg.batch < comm.size())
+                throw std::invalid_argument("train: --batch " + std::to_string(cfg.batch) + " is smaller than the job's " +
+                                            std::to_string(comm.size()) + " processes; give every process at least one world");
+        };
+        if (!resuming) {  // refused before the run directory exists
+            cfg.validate(threads);
+            check_batch();
+            starts = env::load_starts(starts_spec, cfg.env, eval_episodes);
         }
-        const int epochs = cfg.epochs;
-        if (fs::exists(ckpt)) {
-            checkpoint = rl::read_checkpoint(ckpt);  // read once: the configuration now, the state below
-            cfg = rl::TrainConfig::from_metadata(checkpoint.metadata);
-        } else if (!config.empty()) {  // killed before its first checkpoint: start it over
-            cfg = recipe_of(config);
-            fresh_start = true;
-            if (!opt.silent)
-                std::fprintf(stderr, "%s has no checkpoint yet: starting the run over from its config.json\n", dir.c_str());
+        if (resuming) {
+            if (!fs::is_directory(dir)) throw std::invalid_argument("train: '" + dir + "' is not a run directory: nothing to resume");
+            lock = std::make_unique<io::DirLock>(dir);
+            io::remove_stale_temps(dir);  // a write killed half-way; with the lock held no one else is writing
+            const nlohmann::json config = read_config_json(dir + "/config.json");
+            if (!opt.eval_given) {
+                if (config.contains("eval_starts") && config["eval_starts"].is_string())
+                    starts_spec = config["eval_starts"].get<std::string>();
+                if (config.contains("eval_episodes") && config["eval_episodes"].is_number_integer())
+                    eval_episodes = config["eval_episodes"].get<int>();
+            }
+            const int epochs = cfg.epochs;
+            if (fs::exists(ckpt)) {
+                checkpoint = rl::read_checkpoint(ckpt);  // read once: the configuration now, the state below
+                cfg = rl::TrainConfig::from_metadata(checkpoint.metadata);
+            } else if (!config.empty()) {  // killed before its first checkpoint: start it over
+                cfg = recipe_of(config);
+                fresh_start = true;
+                if (!opt.silent)
+                    std::fprintf(stderr, "%s has no checkpoint yet: starting the run over from its config.json\n", dir.c_str());
+            } else {
+                throw std::invalid_argument("train: '" + ckpt + "' does not exist: nothing to resume");
+            }
+            if (opt.epochs_given) {  // --epochs may extend a run, never shorten it
+                if (epochs < cfg.epochs)
+                    throw std::invalid_argument("train: --epochs " + std::to_string(epochs) + " is less than the run's " +
+                                                std::to_string(cfg.epochs) + " epochs; give more, or leave --epochs out");
+                cfg.epochs = epochs;
+            }
+            check_batch();
+            starts = env::load_starts(starts_spec, cfg.env, eval_episodes);
         } else {
-            throw std::invalid_argument("train: '" + ckpt + "' does not exist: nothing to resume");
+            if (fs::exists(dir) && !(fs::is_directory(dir) && io::holds_nothing_but_lock(dir)))
+                throw std::invalid_argument("train: output directory '" + dir +
+                                            "' already exists and is not empty; choose another --out, or --resume it");
+            fs::create_directories(dir);
+            lock = std::make_unique<io::DirLock>(dir);
+            // a second `train --out` on the same new directory may have passed the check above first
+            if (!io::holds_nothing_but_lock(dir))
+                throw std::invalid_argument("train: output directory '" + dir +
+                                            "' was filled by another process meanwhile; choose another --out");
+            write_config_json(dir, cfg, threads, comm.size(), starts_spec, eval_episodes);
         }
-        if (opt.epochs_given) {  // --epochs may extend a run, never shorten it
-            if (epochs < cfg.epochs)
-                throw std::invalid_argument("train: --epochs " + std::to_string(epochs) + " is less than the run's " +
-                                            std::to_string(cfg.epochs) + " epochs; give more, or leave --epochs out");
-            cfg.epochs = epochs;
-        }
-    } else {
-        if (fs::exists(dir) && !(fs::is_directory(dir) && io::holds_nothing_but_lock(dir)))
-            throw std::invalid_argument("train: output directory '" + dir +
-                                        "' already exists and is not empty; choose another --out, or --resume it");
-        fs::create_directories(dir);
-        lock = std::make_unique<io::DirLock>(dir);
-        // a second `train --out` on the same new directory may have passed the check above first
-        if (!io::holds_nothing_but_lock(dir))
-            throw std::invalid_argument("train: output directory '" + dir +
-                                        "' was filled by another process meanwhile; choose another --out");
-        write_config_json(dir, cfg, threads, starts_spec, eval_episodes);
+    } catch (const std::exception& e) {
+        if (!job) throw;
+        setup_error = e.what();
     }
-    rl::Trainer trainer(cfg, threads);
+    const bool load = resuming && !fresh_start;
+    if (job) {
+        dist::agree(comm, setup_error, "the run's set-up");
+        std::map<std::string, std::string> m = cfg.to_metadata();
+        m["job.load_checkpoint"] = load ? "1" : "0";
+        m = parse_metadata_lines(comm.broadcast(root ? metadata_lines(m) : "", "the run's configuration"));
+        if (!root) {
+            cfg = rl::TrainConfig::from_metadata(m);
+            if (m["job.load_checkpoint"] == "1") checkpoint = rl::read_checkpoint(ckpt);
+        }
+    }
+    rl::Trainer trainer(cfg, threads, comm);
     if (resuming) {
-        if (!fresh_start) trainer.load_checkpoint(checkpoint, ckpt);
-        // rows written after the last checkpoint (a run killed between two) are played again: drop them
-        for (const char* name : {"/log.csv", "/timing.csv", "/eval_curve.csv"})
-            keep_rows_up_to(dir + name, trainer.epochs_done());
-        write_config_json(dir, cfg, threads, starts_spec, eval_episodes, trainer.epochs_done());
+        if (load) trainer.load_checkpoint(checkpoint, ckpt);
+        if (root) {
+            // rows written after the last checkpoint (a run killed between two) are played again: drop them
+            for (const char* name : {"/log.csv", "/timing.csv", "/eval_curve.csv"})
+                keep_rows_up_to(dir + name, trainer.epochs_done());
+            write_config_json(dir, cfg, threads, comm.size(), starts_spec, eval_episodes, trainer.epochs_done());
+        }
     }
     const std::string log_path = dir + "/log.csv", timing_path = dir + "/timing.csv";
     const std::string curve_path = dir + "/eval_curve.csv";
-    if (!resuming || !fs::exists(log_path)) {
-        io::write_file_atomic(log_path, std::string(kLogHeader) + "\n");
-        io::write_file_atomic(timing_path, "epoch,seconds,env_steps_per_s,act_s,env_s,loss_s,backward_s,optim_s\n");
+    std::ofstream log, timing, curve;
+    if (root) {
+        if (!resuming || !fs::exists(log_path)) {
+            io::write_file_atomic(log_path, std::string(kLogHeader) + "\n");
+            io::write_file_atomic(timing_path, "epoch,seconds,env_steps_per_s,act_s,env_s,loss_s,backward_s,optim_s\n");
+        }
+        if (!fs::exists(curve_path)) io::write_file_atomic(curve_path, "epoch,env_steps,avg_steps,se_steps,success_rate\n");
+        log.open(log_path, std::ios::app);
+        timing.open(timing_path, std::ios::app);
+        curve.open(curve_path, std::ios::app);
     }
-    if (!fs::exists(curve_path)) io::write_file_atomic(curve_path, "epoch,env_steps,avg_steps,se_steps,success_rate\n");
-    std::ofstream log(log_path, std::ios::app), timing(timing_path, std::ios::app), curve(curve_path, std::ios::app);
     // the learning curve: the policy on the evaluation starts at every checkpoint
-    const auto starts = env::load_starts(starts_spec, cfg.env, eval_episodes);
     auto evaluate_now = [&]() {
         rl::LearnedPolicy p(trainer.model(), cfg.seed);
         return rl::evaluate(cfg.env, p, starts, cfg.seed, cfg.env_name, starts_spec);
     };
     const bool tty = isatty(STDERR_FILENO) && !opt.quiet;
-    if (!opt.silent)
-        std::fprintf(stderr, "training %s on %s (vision %d, seed %llu, %d threads) -> %s\n",
+    if (!opt.silent && root) {
+        const int t = trainer.shards();
+        const std::string per = std::to_string(t) + (t == 1 ? " thread" : " threads");
+        const std::string where = job ? std::to_string(comm.size()) + " processes x " + per : per;
+        std::fprintf(stderr, "training %s on %s (vision %d, seed %llu, %s, %zu parameters) -> %s\n",
                      trainer.model().name().c_str(), cfg.env_name.c_str(), cfg.env.vision,
-                     static_cast<unsigned long long>(cfg.seed), trainer.shards(), dir.c_str());
+                     static_cast<unsigned long long>(cfg.seed), where.c_str(), trainer.model().params().num_scalars(),
+                     dir.c_str());
+    }
+    // The root's trouble with its files, made every process's: the job stops together.
+    auto agreed = [&](const std::string& root_error, const char* what) -> std::string {
+        if (!job) return root_error;
+        try {
+            dist::agree(comm, root_error, what);
+        } catch (const dist::JobError& e) {
+            return e.what();
+        }
+        return "";
+    };
     const auto start = std::chrono::steady_clock::now();
     const int first = trainer.epochs_done();
     while (trainer.epochs_done() < cfg.epochs) {
         rl::EpochStats e;
-        try {
-            e = trainer.epoch();
-        } catch (const std::exception& ex) {
-            if (fs::exists(ckpt))
-                std::fprintf(stderr, "\ntraining stopped in epoch %d: %s; the last good checkpoint is kept: %s\n",
-                             trainer.epochs_done() + 1, ex.what(), ckpt.c_str());
-            else
-                std::fprintf(stderr, "\ntraining stopped in epoch %d: %s; no checkpoint had been written yet\n",
-                             trainer.epochs_done() + 1, ex.what());
-            return 1;
-        }
+        const int epoch = trainer.epochs_done() + 1;
         // a failed write (a full disk) stops the run: the rows after the last checkpoint are
         // derived state, trimmed and played again on resume
-        auto stop = [&](const std::string& what) {
-            std::fprintf(stderr, "\ntraining stopped in epoch %d: %s; %s\n", e.epoch, what.c_str(),
-                         fs::exists(ckpt) ? ("the last good checkpoint is kept: " + ckpt).c_str()
-                                          : "no checkpoint had been written yet");
+        auto stop = [&](const std::string& what, bool everywhere) {
+            if (root || !everywhere)
+                std::fprintf(stderr, "\n%straining stopped in epoch %d: %s; %s\n",
+                             root ? "" : ("rank " + std::to_string(comm.rank()) + ": ").c_str(), epoch, what.c_str(),
+                             fs::exists(ckpt) ? ("the last good checkpoint is kept: " + ckpt).c_str()
+                                              : "no checkpoint had been written yet");
             return 1;
         };
-        log << csv_row(e) << "\n" << std::flush;
-        const rl::PhaseTimes& pt = e.mean.time;
-        timing << e.epoch << "," << e.seconds << "," << double(e.mean.env_steps) / e.seconds << "," << pt.act << ","
-               << pt.env << "," << pt.loss << "," << pt.backward << "," << pt.optim << "\n" << std::flush;
-        if (!log || !timing) return stop("cannot append to " + log_path + " or " + timing_path + " (disk full?)");
-        if (e.epoch % cfg.checkpoint_every == 0 || e.epoch == cfg.epochs) {
-            try {
-                trainer.save_checkpoint(ckpt);
-            } catch (const std::exception& ex) {
-                return stop(ex.what());
-            }
-            const rl::EvalResult r = evaluate_now();
-            curve << e.epoch << "," << e.env_steps << "," << r.avg_steps << "," << r.se_steps << "," << r.success_rate
-                  << "\n" << std::flush;
-            if (!curve) return stop("cannot append to " + curve_path + " (disk full?)");
+        try {
+            e = trainer.epoch();
+        } catch (const dist::JobError& ex) {
+            return stop(ex.what(), true);
+        } catch (const std::exception& ex) {
+            return stop(ex.what(), !job);  // in a job: a fault of this process alone (the others time out)
         }
+        std::string error;
+        if (root) {
+            log << csv_row(e) << "\n" << std::flush;
+            const rl::PhaseTimes& pt = e.mean.time;
+            timing << e.epoch << "," << e.seconds << "," << double(e.mean.env_steps) / e.seconds << "," << pt.act << ","
+                   << pt.env << "," << pt.loss << "," << pt.backward << "," << pt.optim << "\n" << std::flush;
+            if (!log || !timing) error = "cannot append to " + log_path + " or " + timing_path + " (disk full?)";
+        }
+        if (e.epoch % cfg.checkpoint_every == 0 || e.epoch == cfg.epochs) {
+            if (!(error = agreed(error, "the epoch's log")).empty()) return stop(error, true);
+            try {
+                trainer.save_checkpoint(ckpt);  // every process: the root gathers the worlds' generators
+            } catch (const std::exception& ex) {
+                return stop(ex.what(), true);
+            }
+            if (root) {
+                const rl::EvalResult r = evaluate_now();
+                curve << e.epoch << "," << e.env_steps << "," << r.avg_steps << "," << r.se_steps << "," << r.success_rate
+                      << "\n" << std::flush;
+                if (!curve) error = "cannot append to " + curve_path + " (disk full?)";
+            }
+        }
+        if (!(error = agreed(error, "the epoch's files")).empty()) return stop(error, true);
         const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
         const double eta = elapsed / double(e.epoch - first) * double(cfg.epochs - e.epoch);
-        if (!opt.quiet)
+        if (!opt.quiet && root)
             std::fprintf(stderr, "%sepoch %d/%d | %.0f env-steps/s | avg steps %.2f | success %.0f%% | ETA %s%s",
                          tty ? "\r\033[K" : "", e.epoch, cfg.epochs, double(e.mean.env_steps) / e.seconds,
                          e.mean.avg_steps, 100 * e.mean.success, duration(eta).c_str(), tty ? "" : "\n");
     }
+    if (!root) return 0;  // the root evaluates and writes the results
     if (tty) std::fprintf(stderr, "\n");
     log.close();
     // the learning curve and the evaluation on the fixed episodes

@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <limits>
 #include <memory>
+#include <sstream>
 #include <stdexcept>
 #include <string>
 
@@ -32,13 +33,30 @@ void Trainer::save_checkpoint(const std::string& path) const {
     meta["env_steps_done"] = std::to_string(env_steps_);
     meta["adam_t"] = std::to_string(adam_.t);
     meta["updates_done"] = std::to_string(updates_done_);
+    // this process's worlds' generators as "key value" lines; the root gathers every process's
+    std::string mine;
     for (const auto& sh : shards_)
         for (int b = 0; b < sh->venv.batch(); ++b) {
             const std::string w = std::to_string(sh->first + b);
-            meta["rng.env." + w] = state_text(sh->venv.rng(b));
-            meta["rng.act." + w] = state_text(sh->act_rng[size_t(b)]);
+            mine += "rng.env." + w + " " + state_text(sh->venv.rng(b)) + "\n";
+            mine += "rng.act." + w + " " + state_text(sh->act_rng[size_t(b)]) + "\n";
         }
-    io::save_safetensors(path, ts, meta);
+    const std::vector<std::string> all = comm_->gather(mine, "the checkpoint's generators");
+    std::string error;
+    if (comm_->root()) {
+        for (const std::string& part : all) {
+            std::istringstream in(part);
+            std::string key, value;
+            while (in >> key && std::getline(in >> std::ws, value)) meta[key] = value;
+        }
+        try {
+            io::save_safetensors(path, ts, meta);
+        } catch (const std::exception& e) {
+            if (comm_->size() == 1) throw;
+            error = e.what();
+        }
+    }
+    dist::agree(*comm_, error, "the checkpoint's write");
 }
 
 io::SafetensorsFile read_checkpoint(const std::string& path) {

@@ -39,11 +39,18 @@ PhaseTimes& PhaseTimes::operator+=(const PhaseTimes& o) {
     return *this;
 }
 
-Trainer::Trainer(const TrainConfig& cfg, int threads) : cfg_(cfg), model_((cfg.validate(threads), cfg.env), cfg.model, cfg.seed) {
+Trainer::Trainer(const TrainConfig& cfg, int threads, dist::Comm& comm)
+    : cfg_(cfg), comm_(&comm), model_((cfg.validate(threads), cfg.env), cfg.model, cfg.seed) {
     if (cfg_.segment == 0) cfg_.segment = cfg.env.max_steps;
-    const int S = std::max(1, std::min(threads, cfg.batch));
+    const int R = comm.size(), r = comm.rank();
+    if (cfg.batch < R)
+        throw dist::JobError("training: --batch " + std::to_string(cfg.batch) + " is smaller than the job's " +
+                             std::to_string(R) + " processes; give every process at least one world");
+    // this process's worlds [lo, hi), then one shard per thread
+    const int lo = cfg.batch * r / R, hi = cfg.batch * (r + 1) / R, L = hi - lo;
+    const int S = std::max(1, std::min(threads, L));
     for (int k = 0; k < S; ++k) {
-        const int first = cfg.batch * k / S, last = cfg.batch * (k + 1) / S;
+        const int first = lo + L * k / S, last = lo + L * (k + 1) / S;
         shards_.push_back(std::make_unique<Shard>(cfg, first, last - first));
     }
     adam_.lr = rmsprop_.lr = cfg.lr;
@@ -326,19 +333,24 @@ UpdateStats Trainer::update() {
 #pragma omp parallel for num_threads(S) schedule(static, 1)
         for (int k = 0; k < S; ++k) phase1(k);
     }
-    // the batch's statistics
-    std::vector<double> s1(size_t(C), 0.0), s2(size_t(C), 0.0), cnt(size_t(C), 0.0), mean(size_t(C), 0.0),
-        sd(size_t(C), -1.0);
-    double n_act = 0, n_val = 0;
+    // the batch's statistics: per class the advantages' sum, sum of squares and count;
+    // the acting agent-steps and the value rows (over the shards, then the processes)
+    std::vector<double> sums(size_t(3 * C + 2), 0.0);
     for (const auto& sh : shards_) {
         for (int c = 0; c < C; ++c) {
-            s1[size_t(c)] += sh->adv_s1[size_t(c)];
-            s2[size_t(c)] += sh->adv_s2[size_t(c)];
-            cnt[size_t(c)] += sh->adv_n[size_t(c)];
+            sums[size_t(c)] += sh->adv_s1[size_t(c)];
+            sums[size_t(C + c)] += sh->adv_s2[size_t(c)];
+            sums[size_t(2 * C + c)] += sh->adv_n[size_t(c)];
         }
-        n_act += sh->n_act;
-        n_val += sh->n_val;
+        sums[size_t(3 * C)] += sh->n_act;
+        sums[size_t(3 * C + 1)] += sh->n_val;
     }
+    if (comm_->size() > 1) comm_->sum(sums.data(), sums.size(), "the advantage statistics");
+    const double* s1 = sums.data();
+    const double* s2 = s1 + C;
+    const double* cnt = s2 + C;
+    double n_act = sums[size_t(3 * C)], n_val = sums[size_t(3 * C + 1)];
+    std::vector<double> mean(size_t(C), 0.0), sd(size_t(C), -1.0);
     for (int c = 0; c < C; ++c)
         if (cnt[size_t(c)] > 1) {
             mean[size_t(c)] = s1[size_t(c)] / cnt[size_t(c)];
@@ -362,14 +374,45 @@ UpdateStats Trainer::update() {
 #pragma omp parallel for num_threads(S) schedule(static, 1)
         for (int k = 0; k < S; ++k) phase2(k);
     }
-    for (float lv : losses)
-        if (!std::isfinite(lv)) throw std::runtime_error("training: the loss became " + std::to_string(lv) + " (not finite)");
-    // phase 3: sum the replicas' gradients into the master, clip, step, copy back
+    // the update's statistics, summed over the shards and the processes (with the
+    // count of non-finite losses, so that every process stops at the same update)
+    enum { kBad, kEnvSteps, kEpisodes, kPolicy, kValue, kEntropy, kSteps, kSuccess, kReward, kStats };
+    std::array<double, kStats> tot{};
+    for (int k = 0; k < S; ++k) {
+        const Shard& sh = *shards_[size_t(k)];
+        tot[kBad] += !std::isfinite(losses[size_t(k)]);
+        tot[kEnvSteps] += double(sh.st.env_steps);
+        tot[kEpisodes] += sh.st.episodes;
+        tot[kPolicy] += sh.st.policy_loss;
+        tot[kValue] += sh.st.value_loss;
+        tot[kEntropy] += sh.st.entropy;
+        tot[kSteps] += sh.steps_sum;
+        tot[kSuccess] += sh.success_sum;
+        tot[kReward] += sh.reward_sum;
+    }
+    if (comm_->size() > 1) comm_->sum(tot.data(), tot.size(), "the update's statistics");
+    if (tot[kBad] > 0) throw dist::JobError("training: the loss became NaN or infinite (not finite)");
+    // phase 3: sum the replicas' gradients into the master (over the processes: one
+    // flat buffer), clip, step, copy back
     auto t0 = Clock::now();
     ParamStore<float>& ps = model_.params();
     for (size_t i = 0; i < ps.size(); ++i) {
         ps[i].grad = shards_[0]->model.params()[i].grad;
         for (int k = 1; k < S; ++k) ps[i].grad += shards_[size_t(k)]->model.params()[i].grad;
+    }
+    if (comm_->size() > 1) {
+        flat_.resize(ps.num_scalars());
+        size_t at = 0;
+        for (const Parameter<float>& p : ps) {
+            std::copy(p.grad.data(), p.grad.data() + p.grad.size(), flat_.data() + at);
+            at += size_t(p.grad.size());
+        }
+        comm_->sum(flat_.data(), flat_.size(), "the gradient sum");
+        at = 0;
+        for (Parameter<float>& p : ps) {
+            std::copy(flat_.data() + at, flat_.data() + at + p.grad.size(), p.grad.data());
+            at += size_t(p.grad.size());
+        }
     }
     UpdateStats st;
     st.grad_norm = clip_grad_norm(ps, cfg_.grad_clip);
@@ -388,25 +431,41 @@ UpdateStats Trainer::update() {
     tm[0].optim += since(t0);
 
     // ---- statistics
-    double steps_sum = 0, success_sum = 0, reward_sum = 0;
-    for (const auto& sh : shards_) {
-        st.env_steps += sh->st.env_steps;
-        st.episodes += sh->st.episodes;
-        st.policy_loss += sh->st.policy_loss;
-        st.value_loss += sh->st.value_loss;
-        st.entropy += sh->st.entropy;
-        steps_sum += sh->steps_sum;
-        success_sum += sh->success_sum;
-        reward_sum += sh->reward_sum;
-        sh->tape.clear();
-    }
-    st.avg_steps = st.episodes ? steps_sum / st.episodes : 0;
-    st.success = st.episodes ? success_sum / st.episodes : 0;
-    st.avg_reward = st.episodes ? reward_sum / st.episodes : 0;
+    for (const auto& sh : shards_) sh->tape.clear();
+    st.env_steps = long(tot[kEnvSteps]);
+    st.episodes = int(tot[kEpisodes]);
+    st.policy_loss = tot[kPolicy];
+    st.value_loss = tot[kValue];
+    st.entropy = tot[kEntropy];
+    st.avg_steps = st.episodes ? tot[kSteps] / st.episodes : 0;
+    st.success = st.episodes ? tot[kSuccess] / st.episodes : 0;
+    st.avg_reward = st.episodes ? tot[kReward] / st.episodes : 0;
     env_steps_ += st.env_steps;
     st.time = tm[0];
     st.time.total = since(t_update);
     return st;
+}
+
+uint64_t Trainer::parameter_hash() const {
+    uint64_t h = 0xcbf29ce484222325ULL;  // FNV-1a over every parameter's bytes, in order
+    for (const Parameter<float>& p : model_.params()) {
+        const auto* b = reinterpret_cast<const unsigned char*>(p.value.data());
+        for (size_t i = 0; i < size_t(p.value.size()) * sizeof(float); ++i) h = (h ^ b[i]) * 0x100000001b3ULL;
+    }
+    return h;
+}
+
+void Trainer::check_same_parameters() {
+    const std::vector<std::string> all = comm_->gather(std::to_string(parameter_hash()), "the parameter check");
+    std::string verdict;
+    for (size_t k = 1; k < all.size(); ++k)
+        if (all[k] != all[0]) {
+            verdict = "training: after epoch " + std::to_string(epochs_done_) + " the parameters of rank " +
+                      std::to_string(k) + " (hash " + all[k] + ") differ from rank 0's (hash " + all[0] +
+                      "): the processes no longer train one model; stopping (the last checkpoint is kept)";
+            break;
+        }
+    dist::agree(*comm_, verdict, "the parameter check's verdict");
 }
 
 EpochStats Trainer::epoch() {
@@ -428,6 +487,7 @@ EpochStats Trainer::epoch() {
     }
     e.epoch = ++epochs_done_;
     e.env_steps = env_steps_;
+    if (comm_->size() > 1) check_same_parameters();
     e.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return e;
 }

@@ -34,8 +34,15 @@
 // checkpoint, so the same seed and thread count give the same run, a resumed
 // run continues exactly, and every world plays the same episodes whatever
 // the thread count (the gradients then differ only by float summation order).
+// Processes (dist::Comm, e.g. `mpirun -np N`): the batch is first split into one
+// contiguous slice per process, then each slice into shards; the statistics and
+// the gradients are summed over the processes (one sum of a flat buffer per
+// update), and each process steps its own identical copy of the parameters. N
+// processes of T threads play exactly the worlds and shards of one process of
+// N x T threads, and sum the same numbers in the same order: the same run.
 #pragma once
 
+#include "dist/comm.h"
 #include "autograd/optim.h"
 #include "io/safetensors.h"
 #include "rl/model.h"
@@ -130,8 +137,12 @@ struct Shard;
 
 class Trainer {
 public:
-    // threads: how many shards the batch is split into (at most batch; 1 = serial)
-    explicit Trainer(const TrainConfig& cfg, int threads = 1);
+    // threads: how many shards this process's part of the batch is split into (at most
+    // its worlds; 1 = serial). comm: the job's processes; each plays a contiguous slice of
+    // the batch (world w is seeded as in a one-process run), gradients and statistics are
+    // summed over them, and every process keeps identical parameters (compared by hash
+    // after every epoch). The default is a one-process job.
+    explicit Trainer(const TrainConfig& cfg, int threads = 1, dist::Comm& comm = dist::single_process());
     ~Trainer();
     UpdateStats update();
     EpochStats epoch();
@@ -141,15 +152,22 @@ public:
     const TrainConfig& config() const { return cfg_; }
     int shards() const { return int(shards_.size()); }
 
-    // Parameters, optimizer state and every Rng, atomically written.
+    // Parameters, optimizer state and every world's generators, atomically written by the
+    // job's root (a collective: every process calls it; a failed write throws on all).
     void save_checkpoint(const std::string& path) const;
     // Restores a checkpoint written by save_checkpoint for the same configuration
     // (from its path, or from the file already read by read_checkpoint).
     void load_checkpoint(const std::string& path);
     void load_checkpoint(const io::SafetensorsFile& file, const std::string& path);
 
+    // FNV-1a hash of the master parameters' bytes (equal on every process of a job).
+    uint64_t parameter_hash() const;
+
 private:
+    // Compares every process's parameter hash; throws dist::JobError on all when they differ.
+    void check_same_parameters();
     TrainConfig cfg_;
+    dist::Comm* comm_;
     Model model_;  // the master parameters; the shards hold replicas
     std::vector<std::unique_ptr<Shard>> shards_;
     Adam<float> adam_;
@@ -157,6 +175,7 @@ private:
     long updates_done_ = 0;
     int epochs_done_ = 0;
     long env_steps_ = 0;
+    std::vector<float> flat_;  // (every parameter's scalars): the gradient sum over processes
 };
 
 // Samples a row's action from its log-probabilities (greedy: the most likely).

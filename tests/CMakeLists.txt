@@ -61,3 +61,14 @@ if(NOT HETNET_SANITIZE)
                    -DNATIVE=${HETNET_NATIVE}
                    -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run.cmake)
 endif()
+
+# Data-parallel training and sweeps over MPI (mpirun -np 2), or a skip saying why.
+if(HETNET_WITH_MPI)
+  add_test(NAME cli_mpi COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_mpi.sh $<TARGET_FILE:hetnet>)
+  # Open MPI's own allocations at exit are not ours to answer for
+  set_tests_properties(cli_mpi PROPERTIES ENVIRONMENT "ASAN_OPTIONS=detect_leaks=0" TIMEOUT 600)
+else()
+  add_test(NAME cli_mpi COMMAND ${CMAKE_COMMAND} -E echo
+           "skipped: built without MPI (apt-get install libopenmpi-dev openmpi-bin, then -DHETNET_MPI=ON)")
+  set_tests_properties(cli_mpi PROPERTIES SKIP_REGULAR_EXPRESSION "skipped:")
+endif()
