@@ -21,6 +21,7 @@ add_executable(hetnet-tests
   test_fuzz.cpp
   test_debian.cpp
   test_rgcn.cpp
+  test_dist.cpp
   ${PROJECT_SOURCE_DIR}/cli/config_file.cpp  # the config-file reader, fuzzed in-process
   ${PROJECT_SOURCE_DIR}/examples/debian_archive.cpp  # the Debian archive reader of the example
 )
