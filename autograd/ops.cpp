@@ -354,6 +354,24 @@ Var<T> slice_cols(const Var<T>& a, Eigen::Index start, Eigen::Index width) {
     return out;
 }
 
+template <class T>
+Var<T> slice_rows(const Var<T>& a, Eigen::Index start, Eigen::Index count) {
+    Tape<T>& t = a.tape();
+    if (start < 0 || count < 0 || start + count > a.rows())
+        fail("slice_rows", "rows [" + std::to_string(start) + ", " + std::to_string(start + count) +
+                               ") do not fit in " + shape_str(a.value()));
+    if (start == 0 && count == a.rows()) return a;  // all of it: nothing to record
+    struct Rows {
+        Eigen::Index start;
+    };
+    Var<T> out = t.push("slice_rows", [](Tape<T>& t, Node<T>& n) {
+        t.grad_of(n.in[0]).middleRows(n.template saved<Rows>().start, n.grad.rows()) += n.grad;
+    }, {a});
+    t.node(out.id()).template save<Rows>().start = start;
+    value_of(out) = a.value().middleRows(start, count);
+    return out;
+}
+
 // ---------------------------------------------------------------- row indexing
 // The index list an indexing op was given (rows for gather / scatter, one column per row for pick).
 struct IndexList {
@@ -559,6 +577,7 @@ Var<T> detach(const Var<T>& a) {
     template Var<T> concat_cols(const std::vector<Var<T>>&);                                      \
     template Var<T> concat_rows(const std::vector<Var<T>>&);                                      \
     template Var<T> slice_cols(const Var<T>&, Eigen::Index, Eigen::Index);                        \
+    template Var<T> slice_rows(const Var<T>&, Eigen::Index, Eigen::Index);                        \
     template Var<T> gather_rows(const Var<T>&, const std::vector<int>&);                          \
     template Var<T> scatter_add_rows(const Var<T>&, const std::vector<int>&, Eigen::Index);       \
     template Var<T> pick_cols(const Var<T>&, const std::vector<int>&);                            \

@@ -83,6 +83,7 @@ template <class T> Var<T> add_n(const std::vector<Var<T>>& parts);
 // won each entry (the first on ties; a NaN wins, so it propagates): all (N,F) -> (N,F)
 template <class T> Var<T> max_n(const std::vector<Var<T>>& parts);
 template <class T> Var<T> slice_cols(const Var<T>& a, Eigen::Index start, Eigen::Index width);  // (N,F) -> (N,width)
+template <class T> Var<T> slice_rows(const Var<T>& a, Eigen::Index start, Eigen::Index count);  // (N,F) -> (count,F); all rows: a itself
 
 // ---- row indexing: an adjoint pair, the primitives of message passing ----
 // out[e] = X[idx[e]]: (N,F), idx of length E in [0,N) -> (E,F)

@@ -80,7 +80,7 @@ private:
 }  // namespace
 
 void save_graph(const std::string& path, const HeteroGraph& g) {
-    g.require_built("save_graph");
+    require_graph(g, "save_graph");
     const Schema& s = g.schema();
     std::string out = std::string(kMagic) + " " + std::to_string(kVersion) + "\n";
     for (int t = 0; t < s.num_node_types(); ++t) {

@@ -71,19 +71,41 @@ void HeteroGraph::require_built(const char* who) const {
 }
 
 HeteroGraph::HeteroGraph(std::shared_ptr<const Schema> schema, std::vector<int> num_nodes, std::vector<EdgeList> edges)
+    : HeteroGraph(std::move(schema), num_nodes, num_nodes, std::move(edges)) {}
+
+HeteroGraph HeteroGraph::block(std::shared_ptr<const Schema> schema, std::vector<int> num_src, std::vector<int> num_dst,
+                               std::vector<EdgeList> edges) {
+    HeteroGraph g(std::move(schema), std::move(num_src), std::move(num_dst), std::move(edges));
+    g.d_->is_block = true;
+    return g;
+}
+
+HeteroGraph::HeteroGraph(std::shared_ptr<const Schema> schema, std::vector<int> num_nodes, std::vector<int> num_dst,
+                         std::vector<EdgeList> edges)
     : d_(std::make_shared<Data>()) {
     Data& d = *d_;
     d.schema = std::move(schema);
     d.num_nodes = std::move(num_nodes);
+    d.num_dst = std::move(num_dst);
     if (!d.schema) throw std::invalid_argument("graph: no schema");
     const Schema& s = *d.schema;
     s.freeze();  // the indexes below are shaped by it
     if (static_cast<int>(d.num_nodes.size()) != s.num_node_types())
         throw std::invalid_argument("graph: got " + std::to_string(d.num_nodes.size()) + " node counts for " +
                                     std::to_string(s.num_node_types()) + " node types");
-    for (int t = 0; t < s.num_node_types(); ++t)
+    if (d.num_dst.size() != d.num_nodes.size())
+        throw std::invalid_argument("block: got " + std::to_string(d.num_dst.size()) + " destination counts for " +
+                                    std::to_string(s.num_node_types()) + " node types");
+    for (int t = 0; t < s.num_node_types(); ++t) {
         if (d.num_nodes[static_cast<size_t>(t)] < 0)
             throw std::invalid_argument("graph: negative node count for type " + s.node_type_name(t));
+        if (d.num_dst[static_cast<size_t>(t)] < 0 || d.num_dst[static_cast<size_t>(t)] > d.num_nodes[static_cast<size_t>(t)])
+            throw std::invalid_argument("block: type " + s.node_type_name(t) + " has " +
+                                        std::to_string(d.num_dst[static_cast<size_t>(t)]) +
+                                        " destination nodes; allowed: 0 to its " +
+                                        std::to_string(d.num_nodes[static_cast<size_t>(t)]) +
+                                        " source nodes (the destinations are a prefix of the sources)");
+    }
     std::vector<const EdgeList*> given(static_cast<size_t>(s.num_edge_types()), nullptr);
     for (const EdgeList& el : edges) {
         if (el.edge_type < 0 || el.edge_type >= s.num_edge_types())
@@ -102,7 +124,7 @@ HeteroGraph::HeteroGraph(std::shared_ptr<const Schema> schema, std::vector<int> 
     for (int r = 0; r < s.num_edge_types(); ++r) {
         const EdgeType& et = s.edge_type(r);
         const EdgeList& el = given[static_cast<size_t>(r)] ? *given[static_cast<size_t>(r)] : kEmpty;
-        const int ns = d.num_nodes[static_cast<size_t>(et.src)], nd = d.num_nodes[static_cast<size_t>(et.dst)];
+        const int ns = d.num_nodes[static_cast<size_t>(et.src)], nd = d.num_dst[static_cast<size_t>(et.dst)];
         for (size_t e = 0; e < el.src.size(); ++e) {
             auto check = [&](int id, int n, const char* end, int type) {
                 if (id < 0 || id >= n)
@@ -111,7 +133,7 @@ HeteroGraph::HeteroGraph(std::shared_ptr<const Schema> schema, std::vector<int> 
                                                 s.node_type_name(type) + " (it has " + std::to_string(n) + ")");
             };
             check(el.src[e], ns, "source", et.src);
-            check(el.dst[e], nd, "destination", et.dst);
+            check(el.dst[e], nd, d.num_dst == d.num_nodes ? "destination" : "destination (of the block's)", et.dst);
         }
         Relation& rel = d.relations[static_cast<size_t>(r)];
         rel.src_type = et.src;
@@ -122,7 +144,7 @@ HeteroGraph::HeteroGraph(std::shared_ptr<const Schema> schema, std::vector<int> 
     for (int t = 0; t < s.num_node_types(); ++t) {
         DstIndex& ix = d.into[static_cast<size_t>(t)];
         const std::vector<int>& rels = s.edge_types_into(t);
-        const int n = d.num_nodes[static_cast<size_t>(t)];
+        const int n = d.num_dst[static_cast<size_t>(t)];
         ix.ptr.assign(static_cast<size_t>(n) + 1, 0);
         for (int j = 0; j < n; ++j) {
             int deg = 0;
@@ -169,9 +191,17 @@ void require_schema(const HeteroGraph& g, const std::shared_ptr<const Schema>& b
                                     ") is not the one the layer was built for (" + built_for->str() + ")");
 }
 
+void require_graph(const HeteroGraph& g, const char* who) {
+    g.require_built(who);
+    if (g.is_block())
+        throw std::invalid_argument(std::string(who) +
+                                    ": needs a whole graph, not a block (a block's destination nodes are not all "
+                                    "its nodes); give the graph the block was sampled from");
+}
+
 HeteroGraph batch(const std::vector<const HeteroGraph*>& graphs) {
     for (const HeteroGraph* g : graphs)
-        if (g) g->require_built("graph batch");
+        if (g) require_graph(*g, "graph batch");
     if (graphs.empty() || !graphs[0]) throw std::invalid_argument(graphs.empty() ? "graph batch: no graphs" : "graph batch: a null graph");
     const auto& schema = graphs[0]->schema_ptr();
     const size_t T = static_cast<size_t>(schema->num_node_types());

@@ -19,6 +19,15 @@
 // Empty relations and nodes without incoming edges are ordinary cases.
 // Construction validates every edge: an id outside its type's node count
 // throws std::invalid_argument naming the relation, the edge and the bound.
+//
+// A block (HeteroGraph::block) is the bipartite graph one layer of a sampled
+// mini-batch computes on: per type N_t source nodes, of which the first D_t
+// are its destination nodes (D_t <= N_t), and edges from sources into
+// destinations only. Message passing reads source-side tensors of N_t rows and
+// writes destination-side tensors of D_t rows (num_dst_nodes), so a layer
+// computes just the rows the next layer needs. A whole graph is the block
+// with D_t = N_t for every type; operations that need a whole graph
+// (batching, saving, the transforms) refuse a block.
 #pragma once
 
 #include "graph/schema.h"
@@ -45,7 +54,7 @@ struct Relation {
     std::vector<int> input_order;    // (E_r): position of edge e in the list it was built from
     std::vector<int> position;       // (E_r): internal id of the i-th edge given (input_order's inverse)
     bool given_sorted = true;        // input_order is the identity: the given order is the internal one
-    std::vector<int> in_ptr;         // (N_dst + 1)
+    std::vector<int> in_ptr;         // (D_dst + 1): the destination type's destination nodes
     std::vector<int> out_ptr;        // (N_src + 1)
     std::vector<int> out_eid;        // (E_r)
     std::vector<int> out_dst;        // (E_r): dst[out_eid[p]]
@@ -58,7 +67,7 @@ struct Relation {
 // are the edges into node j, grouped by relation. Lets a kernel that sums
 // over relations walk one list per destination, whatever the relation count.
 struct DstIndex {
-    std::vector<int> ptr;   // (N_t + 1)
+    std::vector<int> ptr;   // (D_t + 1)
     std::vector<int> slot;  // (E_t): position of the edge's relation in edge_types_into(t)
     std::vector<int> eid;   // (E_t): the edge's id within its relation
     std::vector<int> src;   // (E_t): its source node
@@ -73,6 +82,10 @@ public:
     HeteroGraph() = default;
     // num_nodes: one count per node type of the schema. Relations not listed are empty.
     HeteroGraph(std::shared_ptr<const Schema> schema, std::vector<int> num_nodes, std::vector<EdgeList> edges);
+    // A block: per type num_src nodes, the first num_dst of them destinations; every
+    // edge's destination must be one of them.
+    static HeteroGraph block(std::shared_ptr<const Schema> schema, std::vector<int> num_src, std::vector<int> num_dst,
+                             std::vector<EdgeList> edges);
 
     bool empty() const { return d_ == nullptr; }
     // Throws std::invalid_argument naming `who` when the graph is empty.
@@ -81,6 +94,10 @@ public:
     const std::shared_ptr<const Schema>& schema_ptr() const { return data().schema; }
     int num_nodes(int type) const { return data().num_nodes.at(static_cast<size_t>(type)); }
     const std::vector<int>& num_nodes() const { return data().num_nodes; }
+    // Destination nodes of type t (rows of destination-side tensors): num_nodes(t) but in a block.
+    int num_dst_nodes(int type) const { return data().num_dst.at(static_cast<size_t>(type)); }
+    const std::vector<int>& num_dst_nodes() const { return data().num_dst; }
+    bool is_block() const { return data().is_block; }
     const Relation& relation(int r) const { return data().relations.at(static_cast<size_t>(r)); }
     int num_edges(int r) const { return relation(r).num_edges(); }
     long long total_edges() const;
@@ -95,9 +112,13 @@ public:
 
 private:
     friend HeteroGraph batch(const std::vector<const HeteroGraph*>& graphs);
+    HeteroGraph(std::shared_ptr<const Schema> schema, std::vector<int> num_nodes, std::vector<int> num_dst,
+                std::vector<EdgeList> edges);
     struct Data {
         std::shared_ptr<const Schema> schema;
-        std::vector<int> num_nodes;              // (num node types)
+        std::vector<int> num_nodes;              // (num node types): source-side rows
+        std::vector<int> num_dst;                // (num node types): destination-side rows (= num_nodes but in a block)
+        bool is_block = false;
         std::vector<Relation> relations;         // (num edge types)
         std::vector<DstIndex> into;              // (num node types)
         std::vector<std::vector<int>> offsets;   // (num_graphs + 1) x (num node types)
@@ -108,6 +129,9 @@ private:
     }
     std::shared_ptr<Data> d_;  // null: empty; never changed once built
 };
+
+// Throws std::invalid_argument naming `who` unless g is a built, whole graph (not a block).
+void require_graph(const HeteroGraph& g, const char* who);
 
 // Relation r's edges in the order they were given (EdgeList's order), e.g. to build a new graph.
 EdgeList given_edges(const HeteroGraph& g, int r);

@@ -128,7 +128,7 @@ Var<T> u_add_v(const HeteroGraph& g, int r, const Var<T>& el, const Var<T>& er) 
     const Relation& rel = g.relation(r);
     const std::string rs = g.schema().edge_type_str(r);
     check_rows("u_add_v", el, g.num_nodes(rel.src_type), "source term of " + rs);
-    check_rows("u_add_v", er, g.num_nodes(rel.dst_type), "destination term of " + rs);
+    check_rows("u_add_v", er, g.num_dst_nodes(rel.dst_type), "destination term of " + rs);
     if (el.cols() != er.cols()) fail("u_add_v", shape_str(el.value()) + " and " + shape_str(er.value()) + ": head counts differ");
     Tape<T>& t = el.tape();
     Var<T> out = t.push("u_add_v", [](Tape<T>& t, Node<T>& n) {
@@ -319,7 +319,7 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
     st.graph = g;
     st.rels = rels;
     st.heads = K;
-    const int N = g.num_nodes(dst_type);
+    const int N = g.num_dst_nodes(dst_type);
     const Eigen::Index F = width / K;
     n.value.resize(N, width);  // each row is zeroed by the thread that sums into it: no separate pass
     std::vector<const Mat<T>*> Xs, As;
@@ -430,7 +430,7 @@ Var<T> copy_u(const char* op, Reduce how, const HeteroGraph& g, int r, const Var
     st.on = {g, r};
     st.mean = how == Reduce::mean;
     const Mat<T>& Xv = X.value();
-    const int N = g.num_nodes(rel.dst_type);
+    const int N = g.num_dst_nodes(rel.dst_type);
     const Eigen::Index F = Xv.cols();
     n.value.setZero(N, F);
     if (how == Reduce::max) st.argmax.assign(size_t(N) * size_t(F), -1);

@@ -30,7 +30,7 @@ Var<T> edge_softmax(const HeteroGraph& g, int r, const Var<T>& scores) {
     const GivenEdges rel(g.relation(r));
     Tape<T>& t = scores.tape();
     const Mat<T>& S = scores.value();
-    const int N = g.num_nodes(g.relation(r).dst_type);
+    const int N = g.num_dst_nodes(g.relation(r).dst_type);
     // a per-destination constant shift (the max) changes neither the softmax nor its gradient
     Mat<T> m = Mat<T>::Constant(N, S.cols(), -std::numeric_limits<T>::infinity());
     for (size_t e = 0; e < rel.dst.size(); ++e)
@@ -53,7 +53,7 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
     for (size_t i = 0; i < rels.size(); ++i) {
         const GivenEdges rel(g.relation(rels[i]));
         Var<T> msgs = mul(gather_rows(X[i], rel.src), matmul(a[i], ex));  // (E, K*F): materialised
-        parts.push_back(scatter_add_rows(msgs, rel.dst, g.num_nodes(g.relation(rels[i]).dst_type)));
+        parts.push_back(scatter_add_rows(msgs, rel.dst, g.num_dst_nodes(g.relation(rels[i]).dst_type)));
     }
     Var<T> total = parts[0];
     for (size_t i = 1; i < parts.size(); ++i) total = add(total, parts[i]);
@@ -63,13 +63,13 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
 template <class T>
 Var<T> copy_u_sum(const HeteroGraph& g, int r, const Var<T>& X) {
     const Relation& rel = g.relation(r);
-    return scatter_add_rows(gather_rows(X, rel.src), rel.dst, g.num_nodes(rel.dst_type));
+    return scatter_add_rows(gather_rows(X, rel.src), rel.dst, g.num_dst_nodes(rel.dst_type));
 }
 
 template <class T>
 Var<T> copy_u_mean(const HeteroGraph& g, int r, const Var<T>& X) {
     const Relation& rel = g.relation(r);
-    const int N = g.num_nodes(rel.dst_type);
+    const int N = g.num_dst_nodes(rel.dst_type);
     Mat<T> inv = Mat<T>::Zero(N, 1);
     for (int j = 0; j < N; ++j)
         if (rel.in_degree(j) > 0) inv(j, 0) = T(1) / T(rel.in_degree(j));
@@ -93,7 +93,7 @@ Var<T> copy_u_max(const HeteroGraph& g, int r, const Var<T>& X) {
     const Relation& rel = g.relation(r);
     Node<T>& n = t.node(out.id());
     const Mat<T>& Xv = X.value();
-    const int N = g.num_nodes(rel.dst_type);
+    const int N = g.num_dst_nodes(rel.dst_type);
     const Eigen::Index F = Xv.cols();
     n.value.setZero(N, F);
     std::vector<int>& winner = n.template save<Argmax>().src;

@@ -1,8 +1,101 @@
 #include "graph/sampling.h"
 
+#include <algorithm>
 #include <stdexcept>
 
 namespace hn::graph {
+namespace {
+
+// Full-graph id -> local id, per node type, over a per-thread scratch kept between
+// calls (no allocation and no page faults per mini-batch); every id it sets goes
+// back to -1 on reset() or when it is destroyed (also when a refusal throws).
+class LocalIds {
+public:
+    explicit LocalIds(const HeteroGraph& g) : map_(scratch()) {
+        const size_t NT = static_cast<size_t>(g.schema().num_node_types());
+        if (map_.size() < NT) map_.resize(NT);
+        for (size_t t = 0; t < NT; ++t)
+            if (map_[t].size() < static_cast<size_t>(g.num_nodes(int(t)))) map_[t].assign(size_t(g.num_nodes(int(t))), -1);
+    }
+    ~LocalIds() { reset(); }
+    LocalIds(const LocalIds&) = delete;
+    LocalIds& operator=(const LocalIds&) = delete;
+
+    // id's local index among ids[t], appended there when new: {local, fresh}
+    std::pair<int, bool> reach(int t, int id, std::vector<std::vector<int>>& ids) {
+        int& l = map_[size_t(t)][size_t(id)];
+        if (l >= 0) return {l, false};
+        l = static_cast<int>(ids[size_t(t)].size());
+        ids[size_t(t)].push_back(id);
+        set_.push_back({t, id});
+        return {l, true};
+    }
+    void reset() {
+        for (auto [t, id] : set_) map_[size_t(t)][size_t(id)] = -1;
+        set_.clear();
+    }
+
+private:
+    static std::vector<std::vector<int>>& scratch() {
+        thread_local std::vector<std::vector<int>> s;
+        return s;
+    }
+    std::vector<std::vector<int>>& map_;
+    std::vector<std::pair<int, int>> set_;  // (type, id) set since the last reset
+};
+
+void check_fanouts(const char* who, const std::vector<std::vector<int>>& fanouts, int R) {
+    for (size_t h = 0; h < fanouts.size(); ++h)
+        if (static_cast<int>(fanouts[h].size()) != R)
+            throw std::invalid_argument(std::string(who) + ": " + std::to_string(fanouts[h].size()) + " fanouts at hop " +
+                                        std::to_string(h) + " for " + std::to_string(R) +
+                                        " edge types (one per edge type, in schema order)");
+}
+
+// The seeds reached in `ids` (per type, in the order given), checked: known type
+// names, ids in range, none twice. Returns the seed count per type.
+std::vector<int> reach_seeds(const char* who, const HeteroGraph& g, const std::map<std::string, std::vector<int>>& seeds,
+                             LocalIds& local, std::vector<std::vector<int>>& ids) {
+    const Schema& s = g.schema();
+    std::vector<int> count(size_t(s.num_node_types()), 0);
+    for (const auto& [name, list] : seeds) {
+        const int t = s.node_type(name);  // throws naming the known types
+        for (int id : list) {
+            if (id < 0 || id >= g.num_nodes(t))
+                throw std::invalid_argument(std::string(who) + ": seed " + std::to_string(id) + " is not a node of type " +
+                                            name + " (it has " + std::to_string(g.num_nodes(t)) + ")");
+            if (!local.reach(t, id, ids).second)
+                throw std::invalid_argument(std::string(who) + ": seed " + std::to_string(id) + " of type " + name +
+                                            " given twice");
+        }
+        count[size_t(t)] = static_cast<int>(list.size());
+    }
+    return count;
+}
+
+// Up to `fanout` (all when < 0 or when fewer) distinct in-edges of node j in
+// relation rel, uniformly: a partial Fisher-Yates shuffle of its in-edge ids;
+// calls take(edge id) for each.
+template <class Take>
+void pick_in_edges(const Relation& rel, int j, int fanout, Rng& rng, std::vector<int>& pick, Take&& take) {
+    const int lo = rel.in_ptr[size_t(j)], deg = rel.in_degree(j);
+    const int k = fanout < 0 ? deg : std::min(deg, fanout);
+    pick.resize(size_t(deg));
+    for (int e = 0; e < deg; ++e) pick[size_t(e)] = lo + e;
+    for (int e = 0; e < k; ++e) {
+        const int other = e + static_cast<int>(rng.below(uint64_t(deg - e)));
+        std::swap(pick[size_t(e)], pick[size_t(other)]);
+        take(pick[size_t(e)]);
+    }
+}
+
+std::vector<int> sizes(const std::vector<std::vector<int>>& ids) {
+    std::vector<int> n;
+    for (const auto& v : ids) n.push_back(static_cast<int>(v.size()));
+    return n;
+}
+
+}  // namespace
 
 Sample sample_neighbors(const HeteroGraph& g, const std::map<std::string, std::vector<int>>& seeds,
                         const std::vector<int>& fanout, int hops, Rng& rng) {
@@ -12,92 +105,77 @@ Sample sample_neighbors(const HeteroGraph& g, const std::map<std::string, std::v
 
 Sample sample_neighbors(const HeteroGraph& g, const std::map<std::string, std::vector<int>>& seeds,
                         const std::vector<std::vector<int>>& fanouts, Rng& rng) {
-    g.require_built("sample_neighbors");
+    require_graph(g, "sample_neighbors");
     const Schema& s = g.schema();
     const int NT = s.num_node_types(), R = s.num_edge_types();
-    const int hops = static_cast<int>(fanouts.size());
-    for (size_t h = 0; h < fanouts.size(); ++h)
-        if (static_cast<int>(fanouts[h].size()) != R)
-            throw std::invalid_argument("sample_neighbors: " + std::to_string(fanouts[h].size()) + " fanouts at hop " +
-                                        std::to_string(h) + " for " + std::to_string(R) +
-                                        " edge types (one per edge type, in schema order)");
+    check_fanouts("sample_neighbors", fanouts, R);
     Sample out;
     out.node_ids.resize(size_t(NT));
-    out.num_seeds.assign(size_t(NT), 0);
-    // per type: full id -> local id (-1: not reached), a per-thread scratch kept between
-    // calls (no allocation, no page faults per batch) and reset for the ids reached
-    thread_local std::vector<std::vector<int>> local;
-    if (local.size() < static_cast<size_t>(NT)) local.resize(static_cast<size_t>(NT));
-    for (int t = 0; t < NT; ++t)
-        if (local[size_t(t)].size() < static_cast<size_t>(g.num_nodes(t))) local[size_t(t)].assign(size_t(g.num_nodes(t)), -1);
-    struct Reset {  // run() before returning; the destructor covers a throw (out is not moved yet then)
-        std::vector<std::vector<int>>& local;
-        const std::vector<std::vector<int>>& ids;
-        bool done = false;
-        void run() {
-            for (size_t t = 0; t < ids.size(); ++t)
-                for (int id : ids[t]) local[t][size_t(id)] = -1;
-            done = true;
-        }
-        ~Reset() {
-            if (!done) run();
-        }
-    } reset{local, out.node_ids};
+    LocalIds local(g);
+    out.num_seeds = reach_seeds("sample_neighbors", g, seeds, local, out.node_ids);
     std::vector<std::vector<int>> frontier(static_cast<size_t>(NT));  // per type: local ids to expand
-    auto reach = [&](int t, int id) {
-        int& l = local[size_t(t)][size_t(id)];
-        const bool fresh = l < 0;
-        if (fresh) {
-            l = static_cast<int>(out.node_ids[size_t(t)].size());
-            out.node_ids[size_t(t)].push_back(id);
-        }
-        return std::pair{l, fresh};
-    };
-    for (const auto& [name, ids] : seeds) {
-        const int t = s.node_type(name);  // throws naming the known types
-        for (int id : ids) {
-            if (id < 0 || id >= g.num_nodes(t))
-                throw std::invalid_argument("sample_neighbors: seed " + std::to_string(id) + " is not a node of type " +
-                                            name + " (it has " + std::to_string(g.num_nodes(t)) + ")");
-            auto [lid, fresh] = reach(t, id);
-            if (!fresh) throw std::invalid_argument("sample_neighbors: seed " + std::to_string(id) + " of type " + name + " given twice");
-            frontier[size_t(t)].push_back(lid);
-        }
-        out.num_seeds[size_t(t)] = static_cast<int>(ids.size());
-    }
+    for (int t = 0; t < NT; ++t)
+        for (int l = 0; l < out.num_seeds[size_t(t)]; ++l) frontier[size_t(t)].push_back(l);
     std::vector<EdgeList> edges(static_cast<size_t>(R));
     for (int r = 0; r < R; ++r) edges[size_t(r)].edge_type = r;
     std::vector<int> pick;
-    for (int hop = 0; hop < hops; ++hop) {
+    for (const std::vector<int>& fanout : fanouts) {
         std::vector<std::vector<int>> next(static_cast<size_t>(NT));
         for (int t = 0; t < NT; ++t)
             for (int r : s.edge_types_into(t)) {
                 const Relation& rel = g.relation(r);
-                const int st = rel.src_type;
-                for (int lj : frontier[size_t(t)]) {
-                    const int j = out.node_ids[size_t(t)][size_t(lj)];
-                    const int lo = rel.in_ptr[size_t(j)], deg = rel.in_degree(j);
-                    const int f = fanouts[size_t(hop)][size_t(r)];
-                    const int k = f < 0 ? deg : std::min(deg, f);
-                    pick.resize(size_t(deg));
-                    for (int e = 0; e < deg; ++e) pick[size_t(e)] = lo + e;
-                    for (int e = 0; e < k; ++e) {  // a partial Fisher-Yates shuffle: k distinct edges
-                        const int other = e + static_cast<int>(rng.below(uint64_t(deg - e)));
-                        std::swap(pick[size_t(e)], pick[size_t(other)]);
-                        const int u = rel.src[size_t(pick[size_t(e)])];
-                        auto [lu, fresh] = reach(st, u);
-                        if (fresh) next[size_t(st)].push_back(lu);
+                for (int lj : frontier[size_t(t)])
+                    pick_in_edges(rel, out.node_ids[size_t(t)][size_t(lj)], fanout[size_t(r)], rng, pick, [&](int e) {
+                        auto [lu, fresh] = local.reach(rel.src_type, rel.src[size_t(e)], out.node_ids);
+                        if (fresh) next[size_t(rel.src_type)].push_back(lu);
                         edges[size_t(r)].src.push_back(lu);
                         edges[size_t(r)].dst.push_back(lj);
-                    }
-                }
+                    });
             }
         frontier = std::move(next);
     }
-    std::vector<int> counts(static_cast<size_t>(NT));
-    for (int t = 0; t < NT; ++t) counts[size_t(t)] = static_cast<int>(out.node_ids[size_t(t)].size());
-    out.graph = HeteroGraph(g.schema_ptr(), std::move(counts), std::move(edges));
-    reset.run();
+    out.graph = HeteroGraph(g.schema_ptr(), sizes(out.node_ids), std::move(edges));
+    return out;
+}
+
+Blocks sample_blocks(const HeteroGraph& g, const std::map<std::string, std::vector<int>>& seeds,
+                     const std::vector<std::vector<int>>& fanouts, Rng& rng) {
+    require_graph(g, "sample_blocks");
+    const Schema& s = g.schema();
+    const int NT = s.num_node_types(), R = s.num_edge_types();
+    check_fanouts("sample_blocks", fanouts, R);
+    if (fanouts.empty()) throw std::invalid_argument("sample_blocks: no hops (give one fanout list per layer)");
+    Blocks out;
+    LocalIds local(g);
+    std::vector<std::vector<int>> dst(static_cast<size_t>(NT));  // this hop's destinations, full ids
+    reach_seeds("sample_blocks", g, seeds, local, dst);
+    std::vector<int> pick;
+    for (const std::vector<int>& fanout : fanouts) {
+        // the sources: the destinations (already in `local`, at their own positions), then the new ones
+        std::vector<std::vector<int>> src = dst;
+        std::vector<EdgeList> edges(static_cast<size_t>(R));
+        for (int t = 0; t < NT; ++t)
+            for (int r : s.edge_types_into(t)) {
+                const Relation& rel = g.relation(r);
+                EdgeList& el = edges[size_t(r)];
+                el.edge_type = r;
+                for (size_t lj = 0; lj < dst[size_t(t)].size(); ++lj)
+                    pick_in_edges(rel, dst[size_t(t)][lj], fanout[size_t(r)], rng, pick, [&](int e) {
+                        el.src.push_back(local.reach(rel.src_type, rel.src[size_t(e)], src).first);
+                        el.dst.push_back(static_cast<int>(lj));
+                    });
+            }
+        out.blocks.push_back(HeteroGraph::block(g.schema_ptr(), sizes(src), sizes(dst), std::move(edges)));
+        // the next hop's destinations are these sources, at the same local ids
+        local.reset();
+        std::vector<std::vector<int>> next(static_cast<size_t>(NT));
+        for (int t = 0; t < NT; ++t)
+            for (int id : src[size_t(t)]) local.reach(t, id, next);
+        dst = std::move(next);
+        out.src_ids.push_back(std::move(src));
+    }
+    std::reverse(out.blocks.begin(), out.blocks.end());
+    std::reverse(out.src_ids.begin(), out.src_ids.end());
     return out;
 }
 

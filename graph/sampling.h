@@ -43,4 +43,31 @@ Sample sample_neighbors(const HeteroGraph& g, const std::map<std::string, std::v
 Sample sample_neighbors(const HeteroGraph& g, const std::map<std::string, std::vector<int>>& seeds,
                         const std::vector<std::vector<int>>& fanouts, Rng& rng);
 
+// ---------------------------------------------------------------- blocks
+// The same walk as one bipartite block per layer, the form in which every layer
+// computes only the rows the next one reads (DGL's MFGs):
+//
+//   graph::Blocks b = graph::sample_blocks(g, {{"paper", batch_ids}}, {{10, 10, 5}, {5, 5, 5}}, rng);
+//   NodeData<float> h = gather features of b.input_ids();               // the first block's sources
+//   h = layer1.forward(tape, b.blocks[0], h);                           // rows: blocks[0]'s destinations
+//   h = layer2.forward(tape, b.blocks[1], h);                           // rows: the seeds, in order
+//
+// Hop k (fanouts[k]) samples, for each destination of its block, at most fanout[r]
+// in-edges of every relation r (hop 0: the seeds' in-edges). A block's sources are
+// its destinations first (in the same order: a layer's self term reads them as the
+// leading rows), then the sources newly reached. The blocks come in layer order:
+// blocks.back() is hop 0 (its destinations are the seeds, in the order given) and
+// blocks[0] the last hop (its sources need the input features); blocks[i]'s
+// destinations are blocks[i+1]'s sources, in the same order. Deterministic for a
+// given Rng state; bad seeds and fanouts are refused as by sample_neighbors.
+struct Blocks {
+    std::vector<HeteroGraph> blocks;                    // in layer order (see above)
+    std::vector<std::vector<std::vector<int>>> src_ids;  // per block, per type: local source id -> full-graph id
+    // Per type: the full-graph ids of the first block's sources (whose features the first layer reads).
+    const std::vector<std::vector<int>>& input_ids() const { return src_ids.front(); }
+};
+
+Blocks sample_blocks(const HeteroGraph& g, const std::map<std::string, std::vector<int>>& seeds,
+                     const std::vector<std::vector<int>>& fanouts, Rng& rng);
+
 }  // namespace hn::graph

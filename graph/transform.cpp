@@ -16,7 +16,7 @@ std::vector<EdgeList> all_given_edges(const HeteroGraph& g) {
 }  // namespace
 
 HeteroGraph add_reverse_relations(const HeteroGraph& g) {
-    g.require_built("add_reverse_relations");
+    require_graph(g, "add_reverse_relations");
     const Schema& s = g.schema();
     auto ns = std::make_shared<Schema>();
     for (int t = 0; t < s.num_node_types(); ++t) ns->add_node_type(s.node_type_name(t));
@@ -33,7 +33,7 @@ HeteroGraph add_reverse_relations(const HeteroGraph& g) {
 }
 
 HeteroGraph add_self_loops(const HeteroGraph& g) {
-    g.require_built("add_self_loops");
+    require_graph(g, "add_self_loops");
     std::vector<EdgeList> edges = all_given_edges(g);
     for (int r = 0; r < g.schema().num_edge_types(); ++r) {
         const Relation& rel = g.relation(r);
@@ -51,7 +51,7 @@ HeteroGraph add_self_loops(const HeteroGraph& g) {
 }
 
 EdgePairs negative_edges(const HeteroGraph& g, int r, int count, Rng& rng, bool exclude_edges) {
-    g.require_built("negative_edges");
+    require_graph(g, "negative_edges");
     if (r < 0 || r >= g.schema().num_edge_types())
         throw std::invalid_argument("negative_edges: edge type id " + std::to_string(r) + " is outside [0, " +
                                     std::to_string(g.schema().num_edge_types()) + ")");

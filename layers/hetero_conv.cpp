@@ -69,6 +69,7 @@ graph::NodeData<T> HeteroConv<T>::forward(Tape<T>& tape, const graph::HeteroGrap
     graph::NodeData<T> out;
     for (int t = 0; t < s.num_node_types(); ++t) {
         std::vector<Var<T>> parts;
+        Var<T> x_dst;  // the destinations' rows (in a block, the leading rows of the type's input)
         for (int r : s.edge_types_into(t)) {
             if (!layers_[size_t(r)]) continue;
             const graph::EdgeType& et = s.edge_type(r);
@@ -76,7 +77,8 @@ graph::NodeData<T> HeteroConv<T>::forward(Tape<T>& tape, const graph::HeteroGrap
                 if (!x[size_t(end)].valid())
                     throw std::invalid_argument("HeteroConv: " + s.edge_type_str(r) + " needs the input of node type '" +
                                                 s.node_type_name(end) + "'");
-            parts.push_back(layers_[size_t(r)]->forward(tape, g, r, x[size_t(et.src)], x[size_t(et.dst)]));
+            if (!x_dst.valid()) x_dst = slice_rows(x[size_t(t)], 0, g.num_dst_nodes(t));
+            parts.push_back(layers_[size_t(r)]->forward(tape, g, r, x[size_t(et.src)], x_dst));
             if (parts.back().cols() != parts[0].cols())
                 throw std::invalid_argument("HeteroConv: the relations into '" + s.node_type_name(t) +
                                             "' give different widths (" + std::to_string(parts[0].cols()) + " and " +

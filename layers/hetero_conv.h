@@ -6,7 +6,9 @@
 //   conv.add("item", "bought_by", "user", std::make_shared<layers::GATConv<float>>(ps, "by", 16, 16, 4, 8, rng));
 //   graph::NodeData<float> out = conv.forward(tape, g, {{"user", hu}, {"item", hi}});
 //
-// For each destination type, the results of its relations (each (N_t, out)) are
+// For each destination type, the results of its relations (each (D_t, out), D_t =
+// g.num_dst_nodes(t): N_t, or on a block its destinations; h_dst is the leading
+// D_t rows of the type's input) are
 // combined by sum, mean or elementwise max; a type that no registered relation
 // ends at gets no output. Relations without a layer are ignored; a relation
 // with no edges in the graph still runs its layer (its messages are zero, so a

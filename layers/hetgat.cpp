@@ -93,7 +93,7 @@ std::vector<Var<T>> HetGATLayer<T>::forward(Tape<T>& tape, const graph::HeteroGr
     for (int t = 0; t < NT; ++t) {
         if (cfg_.in_dim[size_t(t)] <= 0) continue;
         const Eigen::Index F = cfg_.out_dim[size_t(t)];
-        Var<T> self = self_[size_t(t)].forward(tape, h[size_t(t)]);  // (N_t, K*F)
+        Var<T> self = self_[size_t(t)].forward(tape, slice_rows(h[size_t(t)], 0, g.num_dst_nodes(t)));  // (D_t, K*F)
         Var<T> z = self;
         if (!into_[size_t(t)].empty()) {
             std::vector<int> rels;
@@ -103,13 +103,13 @@ std::vector<Var<T>> HetGATLayer<T>::forward(Tape<T>& tape, const graph::HeteroGr
                 const int s = g.schema().edge_type(rel.r).src;
                 Var<T> Wh = rel.W.forward(tape, h[size_t(s)]);                               // (N_s, K*F)
                 Var<T> el = head_dot(Wh, tape.param(*rel.a_src), K);                         // (N_s, K)
-                Var<T> er = head_dot(self, tape.param(*rel.a_dst), K);                       // (N_t, K)
+                Var<T> er = head_dot(self, tape.param(*rel.a_dst), K);                       // (D_t, K)
                 Var<T> score = leaky_relu(graph::sorted::u_add_v(g, rel.r, el, er), slope);         // (E_r, K)
                 rels.push_back(rel.r);
                 msgs.push_back(Wh);
                 alphas.push_back(graph::sorted::edge_softmax(g, rel.r, score));                      // (E_r, K)
             }
-            if (!rels.empty()) z = add(self, graph::sorted::u_mul_e_sum(g, rels, msgs, alphas));    // (N_t, K*F)
+            if (!rels.empty()) z = add(self, graph::sorted::u_mul_e_sum(g, rels, msgs, alphas));    // (D_t, K*F)
         }
         if (cfg_.merge == HeadMerge::mean && K > 1) {
             Mat<T> avg = Mat<T>::Zero(K * F, F);  // (K*F, F): the mean over heads

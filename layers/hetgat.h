@@ -58,7 +58,9 @@ public:
 
     // h[t]: (N_t, in_dim[t]) per node type t (ignored for in_dim 0), rows
     // checked against the graph's node counts. Returns one tensor per node
-    // type, (N_t, K*F_t) or (N_t, F_t); invalid Vars for types with in_dim 0.
+    // type, (D_t, K*F_t) or (D_t, F_t), D_t = g.num_dst_nodes(t) (N_t but on a
+    // block: only the destinations' rows are computed); invalid Vars for types
+    // with in_dim 0.
     std::vector<Var<T>> forward(Tape<T>& tape, const graph::HeteroGraph& g, const std::vector<Var<T>>& h) const;
     // The same with the inputs and outputs named by node type (graph/node_data.h).
     graph::NodeData<T> forward(Tape<T>& tape, const graph::HeteroGraph& g, const graph::NodeData<T>& h) const;

@@ -81,8 +81,8 @@ std::vector<Var<T>> RGCNLayer<T>::forward(Tape<T>& tape, const graph::HeteroGrap
     std::vector<Var<T>> out(static_cast<size_t>(NT));
     for (int t = 0; t < NT; ++t) {
         std::vector<Var<T>> terms = into[size_t(t)];
-        if (cfg_.self_loop) terms.push_back(self_[size_t(t)].forward(tape, h[size_t(t)]));
-        Var<T> z = terms.empty() ? tape.constant(Mat<T>::Zero(g.num_nodes(t), cfg_.out_dim)) : add_n(terms);
+        if (cfg_.self_loop) terms.push_back(self_[size_t(t)].forward(tape, slice_rows(h[size_t(t)], 0, g.num_dst_nodes(t))));
+        Var<T> z = terms.empty() ? tape.constant(Mat<T>::Zero(g.num_dst_nodes(t), cfg_.out_dim)) : add_n(terms);
         out[size_t(t)] = activate(cfg_.activation, z);
     }
     return out;

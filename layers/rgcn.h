@@ -40,7 +40,8 @@ public:
     RGCNLayer() = default;
     RGCNLayer(ParamStore<T>& store, const std::string& name, std::shared_ptr<const graph::Schema> schema,
               const RGCNConfig& cfg, Rng& rng);
-    // h[t]: (N_t, in_dim) for every node type; returns (N_t, out_dim) per type.
+    // h[t]: (N_t, in_dim) for every node type; returns (D_t, out_dim) per type, D_t =
+    // g.num_dst_nodes(t) (N_t but on a block, where only the destinations are computed).
     std::vector<Var<T>> forward(Tape<T>& tape, const graph::HeteroGraph& g, const std::vector<Var<T>>& h) const;
     graph::NodeData<T> forward(Tape<T>& tape, const graph::HeteroGraph& g, const graph::NodeData<T>& h) const;
     const RGCNConfig& config() const { return cfg_; }

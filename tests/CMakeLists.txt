@@ -22,6 +22,7 @@ add_executable(hetnet-tests
   test_debian.cpp
   test_rgcn.cpp
   test_dist.cpp
+  test_blocks.cpp
   ${PROJECT_SOURCE_DIR}/cli/config_file.cpp  # the config-file reader, fuzzed in-process
   ${PROJECT_SOURCE_DIR}/examples/debian_archive.cpp  # the Debian archive reader of the example
 )

@@ -237,6 +237,16 @@ TEST_CASE("reductions of empty tensors are zero, not NaN", "[ops]") {
     REQUIRE(mean_rows(t.leaf(Matd(2, 0))).value().isZero());
 }
 
+TEST_CASE("gradcheck: slice_rows; the whole range is the input itself", "[ops][grad]") {
+    auto a = rand_param("a", 5, 3, 4);
+    REQUIRE_GRADCHECK([&](Tape<double>& t) { return slice_rows(t.param(a), 1, 3); }, &a);
+    Tape<double> t;
+    Var<double> x = t.param(a);
+    REQUIRE(slice_rows(x, 2, 2).value() == a.value.middleRows(2, 2));
+    REQUIRE(slice_rows(x, 0, 5).id() == x.id());
+    REQUIRE_THROWS_WITH(slice_rows(x, 4, 2), "slice_rows: rows [4, 6) do not fit in (5x3)");
+}
+
 TEST_CASE("gradcheck: concat_cols and slice_cols", "[ops][grad]") {
     auto a = rand_param("a", 3, 2, 9), b = rand_param("b", 3, 5, 10), c = rand_param("c", 3, 1, 11);
     REQUIRE_GRADCHECK([&](Tape<double>& t) { return concat_cols<double>({t.param(a), t.param(b), t.param(c)}); },
