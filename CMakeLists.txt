@@ -165,6 +165,7 @@ if(HETNET_BENCH)
     bench/bench_layer.cpp
     bench/bench_train.cpp
     bench/bench_sampling.cpp
+    bench/bench_minibatch.cpp
   )
   target_link_libraries(hetnet-bench PRIVATE hetnetmarl CLI11::CLI11)
   target_compile_options(hetnet-bench PRIVATE ${HETNET_WARNINGS})

@@ -14,10 +14,7 @@
 
 namespace hn::bench {
 
-void run_sampling_suite(Report& report, const BenchOptions& opt) {
-    const int N = opt.quick ? 20000 : 1000000;
-    const std::string name = "sample_N" + std::to_string(N) + "_seeds1024_fanout10x5";
-    if (!opt.selected(name)) return;
+graph::HeteroGraph sampling_graph(int N) {
     auto schema = std::make_shared<graph::Schema>();
     schema->add_node_type("a");
     schema->add_node_type("b");
@@ -34,17 +31,28 @@ void run_sampling_suite(Report& report, const BenchOptions& opt) {
         graph::sort_by_destination(el);
         edges.push_back(std::move(el));
     }
-    const graph::HeteroGraph g(schema, {N, N}, std::move(edges));
+    return graph::HeteroGraph(schema, {N, N}, std::move(edges));
+}
+
+std::vector<int> random_seeds(int N, int count, Rng& rng) {
+    std::vector<int> seeds;
+    while (int(seeds.size()) < count) {
+        const int id = int(rng.below(uint64_t(N)));
+        if (std::find(seeds.begin(), seeds.end(), id) == seeds.end()) seeds.push_back(id);
+    }
+    return seeds;
+}
+
+void run_sampling_suite(Report& report, const BenchOptions& opt) {
+    const int N = opt.quick ? 20000 : 1000000;
+    const std::string name = "sample_N" + std::to_string(N) + "_seeds1024_fanout10x5";
+    if (!opt.selected(name)) return;
+    const graph::HeteroGraph g = sampling_graph(N);
     const std::vector<std::vector<int>> fanout = {std::vector<int>(4, 10), std::vector<int>(4, 5)};  // per hop
     Rng batch_rng(7);
     long sampled = 0, runs = 0;
     auto one_batch = [&] {
-        std::vector<int> seeds;
-        while (seeds.size() < 1024) {
-            const int id = int(batch_rng.below(uint64_t(N)));
-            if (std::find(seeds.begin(), seeds.end(), id) == seeds.end()) seeds.push_back(id);
-        }
-        graph::Sample s = graph::sample_neighbors(g, {{"b", seeds}}, fanout, batch_rng);
+        graph::Sample s = graph::sample_neighbors(g, {{"b", random_seeds(N, 1024, batch_rng)}}, fanout, batch_rng);
         sampled += s.graph.total_edges();
         ++runs;
         return s;

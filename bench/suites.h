@@ -2,6 +2,8 @@
 #pragma once
 
 #include "bench/harness.h"
+#include "graph/hetero_graph.h"
+#include "autograd/random.h"
 
 #include <string>
 #include <vector>
@@ -31,6 +33,12 @@ void run_aggregation_suite(Report& report, const BenchOptions& opt);
 void run_layer_suite(Report& report, const BenchOptions& opt);
 void run_train_suite(Report& report, const BenchOptions& opt);
 void run_sampling_suite(Report& report, const BenchOptions& opt);
+void run_minibatch_suite(Report& report, const BenchOptions& opt);
+
+// The sampling suites' graph: types a and b of N nodes each, relations a->b, b->a,
+// a->a, b->b with 2.5 N random edges each (10 N in all); and `count` distinct random ids < N.
+graph::HeteroGraph sampling_graph(int N);
+std::vector<int> random_seeds(int N, int count, Rng& rng);
 
 inline const std::vector<Suite>& all_suites() {
     static const std::vector<Suite> suites = {
@@ -45,6 +53,9 @@ inline const std::vector<Suite>& all_suites() {
         {"sampling", "the neighbour sampler: 1024 seeds, 2 hops, fanouts 10 then 5, on a 1 M-node, 10 M-edge typed graph: "
                      "sampled edges/s",
          run_sampling_suite},
+        {"minibatch", "a sampled mini-batch training step (sampling, 2 layers, loss, backward, Adam): R-GCN and "
+                      "HetGAT on blocks and on the sampled subgraph, 1024 seeds, fanouts 10 then 5, 10 M edges",
+         run_minibatch_suite},
     };
     return suites;
 }
