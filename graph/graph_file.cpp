@@ -26,6 +26,40 @@ void check_name(const std::string& path, const std::string& what, const std::str
                                     "' cannot be written (empty, starts with '#' or contains white space)");
 }
 
+// FNV-1a, 64 bits, of a file's bytes: the checksum line save_graph ends a file with.
+uint64_t fnv1a(std::string_view bytes) {
+    uint64_t h = 0xcbf29ce484222325ULL;
+    for (unsigned char c : bytes) h = (h ^ c) * 0x100000001b3ULL;
+    return h;
+}
+
+std::string hex64(uint64_t v) {
+    static const char* digits = "0123456789abcdef";
+    std::string s(16, '0');
+    for (int i = 15; i >= 0; --i, v >>= 4) s[size_t(i)] = digits[v & 15];
+    return s;
+}
+
+constexpr std::string_view kChecksum = "checksum fnv1a64 ";
+
+// When the text's last line is "checksum fnv1a64 HEX", checks it against the bytes
+// before it and drops it; a text without one (written by hand) is returned whole.
+std::string verified(const std::string& path, std::string text) {
+    size_t end = text.size();
+    while (end > 0 && (text[end - 1] == '\n' || text[end - 1] == '\r' || text[end - 1] == ' ')) --end;
+    const size_t start = text.rfind('\n', end == 0 ? 0 : end - 1);
+    const size_t line = start == std::string::npos ? 0 : start + 1;
+    const std::string_view last(text.data() + line, end - line);
+    if (last.substr(0, kChecksum.size()) != kChecksum) return text;
+    const std::string want(last.substr(kChecksum.size()));
+    if (want != hex64(fnv1a(std::string_view(text.data(), line))))
+        throw std::runtime_error(path + ": the checksum line does not match the content above it (fnv1a64 " +
+                                 hex64(fnv1a(std::string_view(text.data(), line))) + ", the line says " +
+                                 want.substr(0, 40) + "): the file was edited or damaged after it was saved");
+    text.resize(line);
+    return text;
+}
+
 // The lines of a file, split into white-space separated fields.
 class Lines {
 public:
@@ -100,11 +134,12 @@ void save_graph(const std::string& path, const HeteroGraph& g) {
             out += '\n';
         }
     }
+    out += std::string(kChecksum) + hex64(fnv1a(out)) + "\n";
     io::write_file_atomic(path, out);
 }
 
 HeteroGraph load_graph(const std::string& path) {
-    Lines in(path, io::read_file(path));
+    Lines in(path, verified(path, io::read_file(path)));
     std::vector<std::string_view> f;
     if (!in.next(f) || f.size() != 2 || f[0] != kMagic)
         in.fail(std::string("not a graph file: the first line must be '") + kMagic + " " + std::to_string(kVersion) + "'");

@@ -16,8 +16,11 @@
 // the file, the line and what was expected (std::runtime_error), never a
 // crash: a wrong header, an unknown keyword or node type, a type declared
 // twice, a count or id that is not a whole number or is out of range, edge
-// lines fewer or more than the header said. Saving is atomic (io/file.h): a
-// failed save leaves the old file in place.
+// lines fewer or more than the header said. save_graph ends the file with
+// "checksum fnv1a64 HEX" over every byte before that line; load_graph verifies
+// it when present (an edited or damaged file is refused, naming both sums) and
+// reads a file without one (written by hand) as it is. Saving is atomic
+// (io/file.h): a failed save leaves the old file in place.
 #pragma once
 
 #include "graph/hetero_graph.h"

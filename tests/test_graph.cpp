@@ -435,6 +435,26 @@ TEST_CASE("graph files: a saved graph loads back equal, edges in their given ord
     REQUIRE(w.relation(0).input_order == std::vector<int>{1, 2, 0});
 }
 
+TEST_CASE("graph files: a saved graph carries a checksum; an edited or truncated one is refused", "[graph][files][errors]") {
+    const std::string p = graph_path("sum.graph");
+    save_graph(p, random_graph(4, 5, 2, 12, 9));
+    const std::string text = io::read_file(p);
+    REQUIRE(text.find("\nchecksum fnv1a64 ") != std::string::npos);
+    // one edge id changed, still in range: only the checksum can tell
+    const size_t at = text.find("edge A ab B");
+    const size_t digit = text.find_first_of("0123456789", text.find('\n', at) + 1);
+    std::string edited = text;
+    edited[digit] = edited[digit] == '0' ? '1' : '0';
+    const std::string why = load_error(edited);
+    REQUIRE(why.find("the checksum line does not match the content above it") != std::string::npos);
+    REQUIRE(why.find("the file was edited or damaged after it was saved") != std::string::npos);
+    // a truncated file (the checksum line lost with the last edges) fails on its declared counts
+    const std::string cut = text.substr(0, text.rfind("\n", text.rfind("checksum") - 2) + 1);
+    REQUIRE(load_error(cut).find("edges, the file has") != std::string::npos);
+    // the untouched file loads
+    REQUIRE(load_error(text) == "(loaded)");
+}
+
 TEST_CASE("graph files: every fault is refused naming the line", "[graph][files][errors]") {
     const std::string head = "hetnet-graph 1\nnode A 2\nnode B 3\n";
     REQUIRE(load_error("") == ":0: not a graph file: the first line must be 'hetnet-graph 1'");
