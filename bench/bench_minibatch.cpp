@@ -8,12 +8,17 @@
 // by side in one run:
 //   blocks    sample_blocks: each layer computes only the rows the next one reads
 //   subgraph  sample_neighbors: both layers compute every sampled node
+//   fixed     one batch of blocks sampled once, trained on every step (no sampling):
+//             the step bench/compare_torch_minibatch.py times in PyTorch (--dump DIR
+//             writes that batch)
 // Models: R-GCN (32 -> 32 -> 8, 2 bases) and HetGAT (32 -> 4 heads x 8 -> 8).
 // Checked first: one output row per seed, a finite loss, a gradient that is not zero.
 #include "bench/suites.h"
 
 #include "autograd/ops.h"
 #include "autograd/optim.h"
+#include "io/file.h"
+#include "io/json.h"
 #include "graph/sampling.h"
 #include "layers/hetgat.h"
 #include "layers/rgcn.h"
@@ -29,11 +34,50 @@ namespace {
 using Layers = std::function<graph::NodeData<float>(Tape<float>&, const graph::HeteroGraph&, const graph::HeteroGraph&,
                                                     const graph::NodeData<float>&)>;
 
+// One batch for the PyTorch reference (bench/compare_torch_minibatch.py): minibatch.json
+// (sizes; per block its source and destination counts and relations with byte offsets)
+// and minibatch.bin: per block and relation int32 src then dst (internal order), then
+// the first block's input features per type (float32, row-major), then the seeds' labels (int32).
+void dump(const graph::Blocks& b, const std::vector<Matf>& inputs, const std::vector<int>& labels, int in, int classes,
+          const std::string& dir) {
+    std::string bin;
+    std::vector<std::string> blocks;
+    for (const graph::HeteroGraph& blk : b.blocks) {
+        std::vector<std::string> rels, src, dst;
+        for (int r = 0; r < blk.schema().num_edge_types(); ++r) {
+            const graph::Relation& rel = blk.relation(r);
+            io::JsonObject o;
+            o.add("src", rel.src_type).add("dst", rel.dst_type).add("edges", rel.num_edges()).add("offset", int(bin.size()));
+            rels.push_back(o.str(0));
+            bin.append(reinterpret_cast<const char*>(rel.src.data()), rel.src.size() * sizeof(int));
+            bin.append(reinterpret_cast<const char*>(rel.dst.data()), rel.dst.size() * sizeof(int));
+        }
+        for (int t = 0; t < blk.schema().num_node_types(); ++t) {
+            src.push_back(std::to_string(blk.num_nodes(t)));
+            dst.push_back(std::to_string(blk.num_dst_nodes(t)));
+        }
+        io::JsonObject o;
+        o.add_raw("num_src", io::json_array(src, 0)).add_raw("num_dst", io::json_array(dst, 0)).add_raw("relations", io::json_array(rels));
+        blocks.push_back(o.str());
+    }
+    const int features_at = int(bin.size());
+    for (const Matf& x : inputs) bin.append(reinterpret_cast<const char*>(x.data()), size_t(x.size()) * sizeof(float));
+    const int labels_at = int(bin.size());
+    bin.append(reinterpret_cast<const char*>(labels.data()), labels.size() * sizeof(int));
+    io::JsonObject top;
+    top.add("in", in).add("classes", classes).add("seeds", int(labels.size())).add("features_offset", features_at)
+        .add("labels_offset", labels_at).add_raw("blocks", io::json_array(blocks));
+    io::write_file_atomic(dir + "/minibatch.bin", bin);
+    io::write_file_atomic(dir + "/minibatch.json", top.str() + "\n");
+}
+
 }  // namespace
 
 void run_minibatch_suite(Report& report, const BenchOptions& opt) {
     const int N = opt.quick ? 20000 : 1000000, kSeeds = 1024, kIn = 32, kClasses = 8;
-    const std::vector<std::string> models = {"rgcn", "hetgat"}, kinds = {"blocks", "subgraph"};
+    // fixed: one batch of blocks sampled once and trained on again and again (no sampling in
+    // the step): what the PyTorch reference times on the same dumped batch
+    const std::vector<std::string> models = {"rgcn", "hetgat"}, kinds = {"blocks", "subgraph", "fixed"};
     bool any = false;
     for (const auto& m : models)
         for (const auto& k : kinds) any = any || opt.selected("minibatch_" + m + "_" + k);
@@ -49,6 +93,20 @@ void run_minibatch_suite(Report& report, const BenchOptions& opt) {
     std::vector<int> label(static_cast<size_t>(N));  // of the b nodes
     for (int& l : label) l = int(data_rng.below(kClasses));
     const std::vector<std::vector<int>> fanouts = {std::vector<int>(4, 10), std::vector<int>(4, 5)};
+    Rng fixed_rng(13);
+    const std::vector<int> fixed_seeds = random_seeds(N, kSeeds, fixed_rng);
+    const graph::Blocks fixed = graph::sample_blocks(g, {{"b", fixed_seeds}}, fanouts, fixed_rng);
+    std::vector<int> fixed_labels;
+    for (int id : fixed_seeds) fixed_labels.push_back(label[size_t(id)]);
+    if (!opt.dump_dir.empty()) {
+        std::vector<Matf> in;
+        for (int t = 0; t < 2; ++t) {
+            Matf m(Eigen::Index(fixed.input_ids()[size_t(t)].size()), kIn);
+            for (size_t i = 0; i < fixed.input_ids()[size_t(t)].size(); ++i) m.row(Eigen::Index(i)) = x[size_t(t)].row(fixed.input_ids()[size_t(t)][i]);
+            in.push_back(std::move(m));
+        }
+        dump(fixed, in, fixed_labels, kIn, kClasses, opt.dump_dir);
+    }
 
     for (const std::string& model : models) {
         ParamStore<float> ps;
@@ -84,7 +142,7 @@ void run_minibatch_suite(Report& report, const BenchOptions& opt) {
                 long sampled = 0, steps = 0;
                 float last_loss = 0;
                 auto step = [&] {
-                    const std::vector<int> seeds = random_seeds(N, kSeeds, rng);
+                    const std::vector<int> seeds = kind == "fixed" ? fixed_seeds : random_seeds(N, kSeeds, rng);
                     tape.clear();
                     ps.zero_grad();
                     auto inputs = [&](const std::vector<std::vector<int>>& ids) {
@@ -92,8 +150,8 @@ void run_minibatch_suite(Report& report, const BenchOptions& opt) {
                                                       {"b", gather_rows(tape.borrow(x[1]), ids[1])}};
                     };
                     Var<float> out;  // (1024, 8): the seeds' logits
-                    if (kind == "blocks") {
-                        const graph::Blocks b = graph::sample_blocks(g, {{"b", seeds}}, fanouts, rng);
+                    if (kind == "blocks" || kind == "fixed") {
+                        const graph::Blocks b = kind == "fixed" ? fixed : graph::sample_blocks(g, {{"b", seeds}}, fanouts, rng);
                         sampled += b.blocks[0].total_edges() + b.blocks[1].total_edges();
                         out = layers(tape, b.blocks[0], b.blocks[1], inputs(b.input_ids())).at("b");
                     } else {
@@ -125,7 +183,8 @@ void run_minibatch_suite(Report& report, const BenchOptions& opt) {
                     {"sampled_edges_per_step", double(sampled) / double(std::max(1L, steps))},
                     {"runs", double(tm.runs)}};
                 if (kind == "blocks") blocks_ms[threads] = ms;
-                else if (blocks_ms.count(threads)) metrics.push_back({"slower_than_blocks", ms / blocks_ms[threads]});
+                else if (kind == "subgraph" && blocks_ms.count(threads))
+                    metrics.push_back({"slower_than_blocks", ms / blocks_ms[threads]});
                 report.add({"minibatch", name, {{"threads", std::to_string(threads)}, {"seeds", "1024"}, {"fanouts", "10,5"}},
                             metrics});
             }

@@ -1,0 +1,206 @@
+#!/usr/bin/python3
+"""Side by side with PyTorch: a sampled mini-batch training step on blocks.
+
+`hetnet-bench minibatch --dump DIR` samples one batch of blocks (1024 seeds,
+fanouts 10 then 5, on the 10 M-edge two-type graph), writes it with its input
+features and labels, and times our step three ways (see bench_minibatch.cpp):
+on a fresh sample every step (sampling included), on the sampled subgraph,
+and on the dumped batch again and again ("fixed"). This script then trains the
+same two models on the same dumped batch in plain PyTorch, as its users would
+write them (index_select gathers, index_add_ scatters, torch.optim.Adam), at
+its best: jemalloc preloaded with memory retained (MALLOC_CONF
+dirty_decay_ms:-1,muzzy_decay_ms:-1), OpenBLAS with its pool sized to the
+same thread count (OPENBLAS_NUM_THREADS: torch.set_num_threads does not size
+it, and an oversized pool on a busy machine made PyTorch 20-40x slower here).
+
+  R-GCN   32 -> 32 (relu) -> 8, two bases: W_r = sum_b a_rb V_b, mean over
+          each relation's in-edges, a self term h_j W_0 + b
+  HetGAT  32 -> 4 heads x 8 (concat, elu) -> 1 head x 8: per relation W_r,
+          a_src, a_dst, softmax over each destination's in-edges; a self term
+
+One step: forward on the two blocks, cross-entropy on the seeds, backward,
+Adam. PyTorch's step has no sampling; the headline compares it with our
+"fixed" step (the same work); our step with sampling is shown beside it.
+Usage: bench/compare_torch.sh --minibatch [--threads 1,2] [--json FILE]
+"""
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+
+JEMALLOC = "/usr/lib/x86_64-linux-gnu/libjemalloc.so.2"
+RETAIN = "dirty_decay_ms:-1,muzzy_decay_ms:-1"
+
+if os.path.exists(JEMALLOC) and JEMALLOC not in os.environ.get("LD_PRELOAD", ""):
+    os.environ["LD_PRELOAD"] = JEMALLOC
+    os.environ["MALLOC_CONF"] = RETAIN
+    os.execv(sys.executable, [sys.executable] + sys.argv)
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+import torch.nn.functional as F  # noqa: E402
+from torch_bench import time_runs, write_json  # noqa: E402
+
+
+def load(dir_):
+    with open(os.path.join(dir_, "minibatch.json")) as f:
+        meta = json.load(f)
+    raw = np.fromfile(os.path.join(dir_, "minibatch.bin"), dtype=np.uint8)
+    blocks = []
+    for b in meta["blocks"]:
+        rels = []
+        for r in b["relations"]:
+            e, off = r["edges"], r["offset"]
+            ids = raw[off:off + 8 * e].view(np.int32).astype(np.int64)
+            rels.append((r["src"], r["dst"], torch.from_numpy(ids[:e].copy()), torch.from_numpy(ids[e:].copy())))
+        blocks.append({"num_src": b["num_src"], "num_dst": b["num_dst"], "rels": rels})
+    at, x = meta["features_offset"], []
+    for n in blocks[0]["num_src"]:
+        x.append(torch.from_numpy(raw[at:at + 4 * n * meta["in"]].view(np.float32).reshape(n, meta["in"]).copy()))
+        at += 4 * n * meta["in"]
+    lo = meta["labels_offset"]
+    y = torch.from_numpy(raw[lo:lo + 4 * meta["seeds"]].view(np.int32).astype(np.int64))
+    return meta, blocks, x, y
+
+
+class RGCN(torch.nn.Module):
+    def __init__(self, n_types, n_rels, d_in, d_out, bases, act):
+        super().__init__()
+        self.coef = torch.nn.Parameter(torch.randn(n_rels, bases) / bases)
+        self.V = torch.nn.Parameter(torch.randn(bases, d_in, d_out) / d_in ** 0.5)
+        self.self_w = torch.nn.ModuleList([torch.nn.Linear(d_in, d_out) for _ in range(n_types)])
+        self.act = act
+
+    def forward(self, block, h):
+        W = torch.einsum("rb,bio->rio", self.coef, self.V)
+        out = [self.self_w[t](h[t][:d]) for t, d in enumerate(block["num_dst"])]
+        for r, (s, t, src, dst) in enumerate(block["rels"]):
+            d = block["num_dst"][t]
+            deg = torch.zeros(d).index_add_(0, dst, torch.ones(len(dst))).clamp_(min=1)
+            msg = (h[s] @ W[r]).index_select(0, src)
+            out[t] = out[t] + torch.zeros(d, msg.shape[1]).index_add_(0, dst, msg) / deg.unsqueeze(1)
+        return [self.act(o) for o in out]
+
+
+class HetGAT(torch.nn.Module):
+    def __init__(self, n_types, rel_types, d_in, heads, head_dim, act):
+        super().__init__()
+        kf = heads * head_dim
+        self.K, self.F, self.act = heads, head_dim, act
+        self.self_w = torch.nn.ModuleList([torch.nn.Linear(d_in, kf) for _ in range(n_types)])
+        self.rel_w = torch.nn.ModuleList([torch.nn.Linear(d_in, kf) for _ in rel_types])
+        self.a_src = torch.nn.Parameter(torch.randn(len(rel_types), heads, head_dim) * 0.3)
+        self.a_dst = torch.nn.Parameter(torch.randn(len(rel_types), heads, head_dim) * 0.3)
+
+    def forward(self, block, h):
+        K, Fh = self.K, self.F
+        selfs = [self.self_w[t](h[t][:d]) for t, d in enumerate(block["num_dst"])]
+        out = list(selfs)
+        for r, (s, t, src, dst) in enumerate(block["rels"]):
+            d = block["num_dst"][t]
+            wh = self.rel_w[r](h[s])
+            el = (wh.view(-1, K, Fh) * self.a_src[r]).sum(-1)
+            er = (selfs[t].view(-1, K, Fh) * self.a_dst[r]).sum(-1)
+            e = F.leaky_relu(el.index_select(0, src) + er.index_select(0, dst), 0.2)
+            m = torch.zeros(d, K).scatter_reduce(0, dst.unsqueeze(1).expand(-1, K), e, reduce="amax",
+                                                 include_self=False).detach()
+            ex = (e - m.index_select(0, dst)).exp()
+            alpha = ex / torch.zeros(d, K).index_add_(0, dst, ex).index_select(0, dst)
+            msg = (wh.index_select(0, src).view(-1, K, Fh) * alpha.unsqueeze(-1)).view(-1, K * Fh)
+            out[t] = out[t] + torch.zeros(d, K * Fh).index_add_(0, dst, msg)
+        return [self.act(o) for o in out]
+
+
+def torch_rows(meta, blocks, x, y, threads, min_runs):
+    import warnings
+    warnings.filterwarnings("ignore", message="scatter_reduce")
+    rows = []
+    n_types, rel_types = len(blocks[0]["num_src"]), [(s, t) for s, t, _, _ in blocks[0]["rels"]]
+    for th in threads:
+        torch.set_num_threads(th)
+        for name in ("rgcn", "hetgat"):
+            torch.manual_seed(5)
+            if name == "rgcn":
+                layers = [RGCN(n_types, len(rel_types), meta["in"], 32, 2, torch.relu),
+                          RGCN(n_types, len(rel_types), 32, meta["classes"], 2, lambda v: v)]
+            else:
+                layers = [HetGAT(n_types, rel_types, meta["in"], 4, 8, F.elu),
+                          HetGAT(n_types, rel_types, 32, 1, meta["classes"], lambda v: v)]
+            params = [p for layer in layers for p in layer.parameters()]
+            opt = torch.optim.Adam(params, lr=1e-3)
+
+            def step():
+                opt.zero_grad(set_to_none=True)
+                h = layers[1](blocks[1], layers[0](blocks[0], x))
+                loss = F.cross_entropy(h[1], y)
+                loss.backward()
+                opt.step()
+            cold, med, runs = time_runs(step, min_runs=min_runs)
+            rows.append({"model": name, "threads": th, "ms_per_step": med * 1e3, "cold_ms": cold * 1e3, "runs": runs})
+            print(f"  pytorch {name:<7} {th} threads: {med * 1e3:8.2f} ms per step", file=sys.stderr, flush=True)
+    return rows
+
+
+def main():
+    here = os.path.dirname(os.path.abspath(__file__))
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--bench", default=os.path.join(here, "..", "build", "hetnet-bench"), help="hetnet-bench binary")
+    ap.add_argument("--threads", default="1,2", help="thread counts, comma-separated (default 1,2)")
+    ap.add_argument("--min-runs", type=int, default=10, help="warm runs per figure, at least (default 10)")
+    ap.add_argument("--json", help="write the comparison to this file")
+    ap.add_argument("--worker", help=argparse.SUPPRESS)  # internal: the dumped batch's folder
+    ap.add_argument("--out", help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.worker:  # one thread count, in a process whose OpenBLAS pool has that many threads
+        meta, blocks, x, y = load(args.worker)
+        write_json(args.out, torch_rows(meta, blocks, x, y, [int(args.threads)], args.min_runs))
+        return
+    try:
+        threads = [int(t) for t in args.threads.split(",")]
+        assert threads and all(1 <= t <= 256 for t in threads)
+    except (ValueError, AssertionError):
+        sys.exit(f"compare_torch_minibatch.py: --threads '{args.threads}' is not a list of counts from 1 to 256")
+    if not os.access(args.bench, os.X_OK):
+        sys.exit(f"compare_torch_minibatch.py: {args.bench} not found; build first (bench/compare_torch.sh does)")
+    with tempfile.TemporaryDirectory() as tmp:
+        ours_json = os.path.join(tmp, "ours.json")
+        subprocess.run([args.bench, "minibatch", "--threads", args.threads, "--dump", tmp, "--json", ours_json,
+                        "--min-runs", str(args.min_runs)], check=True, stdout=sys.stderr)
+        with open(ours_json) as f:
+            ours = json.load(f)["results"]
+        meta, blocks, x, y = load(tmp)
+        theirs = []
+        for th in threads:  # OpenBLAS keeps its own thread pool: sized per process (a busy
+            # machine makes a pool larger than the thread count 10-50x slower)
+            out = os.path.join(tmp, f"torch{th}.json")
+            env = dict(os.environ, OPENBLAS_NUM_THREADS=str(th), OMP_NUM_THREADS=str(th))
+            subprocess.run([sys.executable, os.path.abspath(__file__), "--worker", tmp, "--threads", str(th),
+                            "--min-runs", str(args.min_runs), "--out", out], check=True, env=env)
+            with open(out) as f:
+                theirs += json.load(f)
+
+    def our_ms(model, kind, th):
+        for r in ours:
+            if r["case"] == f"minibatch_{model}_{kind}" and r["threads"] == str(th):
+                return r["ms_per_step"]
+        return None
+    table = []
+    print(f"\nPyTorch {torch.__version__} (jemalloc, memory retained) vs ours, one sampled batch of 1024 seeds "
+          f"({sum(r[2].numel() for b in blocks for r in b['rels'])} edges in its two blocks):")
+    print("| model | threads | PyTorch ms | ours, same batch ms | speed-up | ours with sampling ms |")
+    print("|---|---|---|---|---|---|")
+    for r in theirs:
+        fixed, sampled = our_ms(r["model"], "fixed", r["threads"]), our_ms(r["model"], "blocks", r["threads"])
+        ratio = r["ms_per_step"] / fixed if fixed else float("nan")
+        table.append(dict(r, ours_fixed_ms=fixed, ours_with_sampling_ms=sampled, speedup=ratio))
+        print(f"| {r['model']} | {r['threads']} | {r['ms_per_step']:.2f} | {fixed:.2f} | {ratio:.2f}x | {sampled:.2f} |")
+    if args.json:
+        write_json(args.json, {"torch": torch.__version__, "malloc_conf": os.environ.get("MALLOC_CONF", ""),
+                               "rows": table, "ours": ours})
+        print(f"wrote {args.json}")
+
+
+if __name__ == "__main__":
+    main()
