@@ -30,18 +30,13 @@ import subprocess
 import sys
 import tempfile
 
-JEMALLOC = "/usr/lib/x86_64-linux-gnu/libjemalloc.so.2"
-RETAIN = "dirty_decay_ms:-1,muzzy_decay_ms:-1"
+from torch_bench import bench_arguments, preload_jemalloc_retained, time_runs, write_json  # noqa: E402
 
-if os.path.exists(JEMALLOC) and JEMALLOC not in os.environ.get("LD_PRELOAD", ""):
-    os.environ["LD_PRELOAD"] = JEMALLOC
-    os.environ["MALLOC_CONF"] = RETAIN
-    os.execv(sys.executable, [sys.executable] + sys.argv)
+preload_jemalloc_retained()
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 import torch.nn.functional as F  # noqa: E402
-from torch_bench import time_runs, write_json  # noqa: E402
 
 
 def load(dir_):
@@ -144,12 +139,8 @@ def torch_rows(meta, blocks, x, y, threads, min_runs):
 
 
 def main():
-    here = os.path.dirname(os.path.abspath(__file__))
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--bench", default=os.path.join(here, "..", "build", "hetnet-bench"), help="hetnet-bench binary")
-    ap.add_argument("--threads", default="1,2", help="thread counts, comma-separated (default 1,2)")
+    ap = bench_arguments(__doc__, os.path.dirname(os.path.abspath(__file__)))
     ap.add_argument("--min-runs", type=int, default=10, help="warm runs per figure, at least (default 10)")
-    ap.add_argument("--json", help="write the comparison to this file")
     ap.add_argument("--worker", help=argparse.SUPPRESS)  # internal: the dumped batch's folder
     ap.add_argument("--out", help=argparse.SUPPRESS)
     args = ap.parse_args()

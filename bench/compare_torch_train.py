@@ -20,26 +20,19 @@ the worlds and samples actions (PyTorch's side does neither: its figure is
 the policy's share alone, so the ratio favours PyTorch).
 Usage: bench/compare_torch_train.sh [--threads 1,2] [--json FILE]
 """
-import argparse
 import json
 import os
 import subprocess
-import sys
 import tempfile
 
-JEMALLOC = "/usr/lib/x86_64-linux-gnu/libjemalloc.so.2"
-RETAIN = "dirty_decay_ms:-1,muzzy_decay_ms:-1"
+from torch_bench import RETAIN, bench_arguments, preload_jemalloc_retained, time_runs, write_json  # noqa: E402
 
-if os.path.exists(JEMALLOC) and JEMALLOC not in os.environ.get("LD_PRELOAD", ""):
-    os.environ["LD_PRELOAD"] = JEMALLOC
-    os.environ["MALLOC_CONF"] = RETAIN
-    os.execv(sys.executable, [sys.executable] + sys.argv)
+preload_jemalloc_retained()
 
 import warnings  # noqa: E402
 
 import torch  # noqa: E402
 import torch.nn.functional as F  # noqa: E402
-from torch_bench import time_runs, write_json  # noqa: E402
 
 warnings.filterwarnings("ignore", message="scatter_reduce")
 
@@ -160,11 +153,7 @@ def make_update(policy, opt, gen):
 
 
 def main():
-    here = os.path.dirname(os.path.abspath(__file__))
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--bench", default=os.path.join(here, "..", "build", "hetnet-bench"), help="hetnet-bench binary")
-    ap.add_argument("--threads", default="1,2", help="thread counts, comma-separated (default 1,2)")
-    ap.add_argument("--json", help="write the comparison to this file")
+    ap = bench_arguments(__doc__, os.path.dirname(os.path.abspath(__file__)))
     args = ap.parse_args()
     threads = [int(x) for x in args.threads.split(",")]
     case = "pcp_v0_hetnet_per_class_segments_fresh"
