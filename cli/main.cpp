@@ -294,7 +294,7 @@ int main(int argc, char** argv) {
     train_cmd->add_option("--comm-range", tc.model.hetnet.comm_range, "communication range in cells (< 0: everyone)")->capture_default_str();
     train_cmd->add_flag("--no-comm{false}", tc.model.hetnet.comm,
                         "HetNet without agent-to-agent edges (the ablation: each agent hears only itself)");
-    train_cmd->add_option("--threads", tr.threads, "threads: the batch is split into this many slices, one per thread (0 = every core)")->check(CLI::Range(0, 256));
+    train_cmd->add_option("--threads", tr.threads, "threads: the batch is split into this many slices, one per thread (0 = every core; under mpirun, the machine's cores shared among its ranks)")->check(CLI::Range(0, 256));
     train_cmd->add_option("--eval-episodes", tr.eval_episodes, "evaluation episodes at the end (0: 100 of ours, or all of another set)")->capture_default_str()->check(CLI::Range(0, 1000000));
     train_cmd->add_option("--starts", tr.starts, "start set of the evaluation at the end: ours, published or a CSV file")->capture_default_str();
     train_cmd->add_flag("--quiet", tr.quiet, "no progress line");

@@ -21,6 +21,7 @@
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
+#include <thread>
 
 namespace fs = std::filesystem;
 
@@ -143,6 +144,8 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
     dist::Comm& comm = opt.comm ? *opt.comm : dist::single_process();
     const bool root = comm.root(), job = comm.size() > 1;
     if (opt.threads > 0) omp_set_num_threads(opt.threads);
+    else if (job)  // every core of the machine, shared among the job's ranks on it (not each rank all of them)
+        omp_set_num_threads(std::max(1, int(std::thread::hardware_concurrency()) / comm.local_size()));
     const int threads = omp_get_max_threads();
     rl::TrainConfig cfg = opt.cfg;
     const bool resuming = !opt.resume.empty();

@@ -23,6 +23,8 @@ public:
     virtual ~Comm() = default;
     virtual int rank() const = 0;
     virtual int size() const = 0;
+    // Ranks of this job on this machine (they share its cores).
+    virtual int local_size() const { return 1; }
     bool root() const { return rank() == 0; }
 
     // Element-wise sums over the ranks, in place; every rank gets the same numbers.

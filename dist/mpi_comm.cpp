@@ -25,6 +25,10 @@ public:
         MPI_Init_thread(nullptr, nullptr, MPI_THREAD_FUNNELED, &provided);
         MPI_Comm_rank(MPI_COMM_WORLD, &rank_);
         MPI_Comm_size(MPI_COMM_WORLD, &size_);
+        MPI_Comm node;  // the ranks that share this machine's memory
+        MPI_Comm_split_type(MPI_COMM_WORLD, MPI_COMM_TYPE_SHARED, rank_, MPI_INFO_NULL, &node);
+        MPI_Comm_size(node, &local_size_);
+        MPI_Comm_free(&node);
     }
     ~MpiComm() override { MPI_Finalize(); }
     MpiComm(const MpiComm&) = delete;
@@ -32,6 +36,7 @@ public:
 
     int rank() const override { return rank_; }
     int size() const override { return size_; }
+    int local_size() const override { return local_size_; }
 
     void sum(double* x, size_t n, const char* what) override { reduce(x, n, MPI_DOUBLE, what); }
     void sum(float* x, size_t n, const char* what) override { reduce(x, n, MPI_FLOAT, what); }
@@ -170,7 +175,7 @@ private:
         std::abort();  // not reached: MPI_Abort does not return
     }
 
-    int rank_ = 0, size_ = 1;
+    int rank_ = 0, size_ = 1, local_size_ = 1;
     double timeout_;
     long exchanges_ = 0;  // collectives so far: the same count on every rank
 };

@@ -21,6 +21,12 @@ cmp -s "$tmp/np2/eval.json" "$tmp/t2/eval.json" || fail "the two should evaluate
 grep -q '"processes": 2' "$tmp/np2/config.json" || fail "config.json should record 2 processes"
 grep -q "2 processes x 1 thread," "$tmp/np2.err" || fail "the first line should say 2 processes"
 
+# without --threads, the ranks on one machine share its cores (never each rank all of them)
+"${mpi[@]}" "$hetnet" train "${small[@]}" --epochs 1 --out "$tmp/share" >/dev/null 2>&1 || fail "mpirun train without --threads failed"
+cores=$(nproc)
+share=$((cores / 2 > 0 ? cores / 2 : 1))
+grep -q "\"threads\": $share," "$tmp/share/config.json" || fail "2 ranks on $cores cores should take $share thread(s) each: $(grep threads "$tmp/share/config.json")"
+
 # 2. resume with another number of ranks: 2 -> 1 process, and 1 -> 2, continue the same run
 cp -r "$tmp/np2" "$tmp/np2b"
 "$hetnet" train --resume "$tmp/np2" --epochs 4 --threads 2 --quiet >/dev/null
