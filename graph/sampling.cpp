@@ -1,5 +1,7 @@
 #include "graph/sampling.h"
 
+#include "autograd/parallel.h"
+
 #include <algorithm>
 #include <stdexcept>
 
@@ -149,21 +151,40 @@ Blocks sample_blocks(const HeteroGraph& g, const std::map<std::string, std::vect
     LocalIds local(g);
     std::vector<std::vector<int>> dst(static_cast<size_t>(NT));  // this hop's destinations, full ids
     reach_seeds("sample_blocks", g, seeds, local, dst);
-    std::vector<int> pick;
     for (const std::vector<int>& fanout : fanouts) {
-        // the sources: the destinations (already in `local`, at their own positions), then the new ones
+        // Two passes per relation. 1 (parallel over destinations): each destination picks its
+        // in-edges with a generator of its own, seeded from one draw of `rng` per hop, so the
+        // sample is the same at any thread count. 2 (serial, destination order): the picked
+        // sources get their local ids, the destinations' own first, then the new ones.
+        const uint64_t hop_seed = rng.next_u64();
         std::vector<std::vector<int>> src = dst;
         std::vector<EdgeList> edges(static_cast<size_t>(R));
         for (int t = 0; t < NT; ++t)
             for (int r : s.edge_types_into(t)) {
                 const Relation& rel = g.relation(r);
+                const int D = static_cast<int>(dst[size_t(t)].size()), f = fanout[size_t(r)];
+                std::vector<int> at(static_cast<size_t>(D) + 1, 0);  // picks of destination lj: [at[lj], at[lj+1])
+                for (int lj = 0; lj < D; ++lj) {
+                    const int deg = rel.in_degree(dst[size_t(t)][size_t(lj)]);
+                    at[size_t(lj) + 1] = at[size_t(lj)] + (f < 0 ? deg : std::min(deg, f));
+                }
+                std::vector<int> picked(static_cast<size_t>(at.back()));  // full-graph source ids
+                hn::parallel_for_dynamic(D, 8L * at.back(), [&](int lj) {
+                    thread_local std::vector<int> pick;
+                    Rng own(hop_seed ^ (0x9E3779B97F4A7C15ULL * (uint64_t(r) * 0x100000001ULL + uint64_t(lj) + 1)));
+                    int k = at[size_t(lj)];
+                    pick_in_edges(rel, dst[size_t(t)][size_t(lj)], f, own, pick,
+                                  [&](int e) { picked[size_t(k++)] = rel.src[size_t(e)]; });
+                });
                 EdgeList& el = edges[size_t(r)];
                 el.edge_type = r;
-                for (size_t lj = 0; lj < dst[size_t(t)].size(); ++lj)
-                    pick_in_edges(rel, dst[size_t(t)][lj], fanout[size_t(r)], rng, pick, [&](int e) {
-                        el.src.push_back(local.reach(rel.src_type, rel.src[size_t(e)], src).first);
-                        el.dst.push_back(static_cast<int>(lj));
-                    });
+                el.src.reserve(picked.size());
+                el.dst.reserve(picked.size());
+                for (int lj = 0; lj < D; ++lj)
+                    for (int k = at[size_t(lj)]; k < at[size_t(lj) + 1]; ++k) {
+                        el.src.push_back(local.reach(rel.src_type, picked[size_t(k)], src).first);
+                        el.dst.push_back(lj);
+                    }
             }
         out.blocks.push_back(HeteroGraph::block(g.schema_ptr(), sizes(src), sizes(dst), std::move(edges)));
         // the next hop's destinations are these sources, at the same local ids

@@ -58,8 +58,10 @@ Sample sample_neighbors(const HeteroGraph& g, const std::map<std::string, std::v
 // leading rows), then the sources newly reached. The blocks come in layer order:
 // blocks.back() is hop 0 (its destinations are the seeds, in the order given) and
 // blocks[0] the last hop (its sources need the input features); blocks[i]'s
-// destinations are blocks[i+1]'s sources, in the same order. Deterministic for a
-// given Rng state; bad seeds and fanouts are refused as by sample_neighbors.
+// destinations are blocks[i+1]'s sources, in the same order. Parallel over each
+// hop's destinations (OpenMP), each with a generator of its own drawn from `rng`:
+// the same blocks for a given Rng state at any thread count. Bad seeds and
+// fanouts are refused as by sample_neighbors.
 struct Blocks {
     std::vector<HeteroGraph> blocks;                    // in layer order (see above)
     std::vector<std::vector<std::vector<int>>> src_ids;  // per block, per type: local source id -> full-graph id

@@ -11,6 +11,7 @@
 #include "layers/rgcn.h"
 
 #include <catch2/catch.hpp>
+#include <omp.h>
 
 #include <filesystem>
 #include <functional>
@@ -168,6 +169,38 @@ TEST_CASE("sample_blocks: seeds last, each block's destinations the next one's s
     const Blocks b2 = sample_blocks(g, kSeeds, fanouts, again);
     REQUIRE(b2.src_ids == b.src_ids);
     REQUIRE(b2.blocks[0].relation(0).src == b.blocks[0].relation(0).src);
+}
+
+TEST_CASE("sample_blocks: the same blocks on one thread and on two", "[graph][sampling][blocks][threads]") {
+    auto schema = std::make_shared<Schema>();  // big enough for a hop to be sampled in parallel
+    schema->add_node_type("a");
+    schema->add_node_type("b");
+    schema->add_edge_type("a", "ab", "b");
+    schema->add_edge_type("b", "bb", "b");
+    Rng gen(8);
+    const int N = 4000;
+    EdgeList ab{0, {}, {}}, bb{1, {}, {}};
+    for (int e = 0; e < 12 * N; ++e) {
+        ab.src.push_back(int(gen.below(N))), ab.dst.push_back(int(gen.below(N)));
+        bb.src.push_back(int(gen.below(N))), bb.dst.push_back(int(gen.below(N)));
+    }
+    const HeteroGraph g(schema, {N, N}, {ab, bb});
+    std::vector<int> seeds;
+    for (int i = 0; i < 400; ++i) seeds.push_back(i * 7);
+    auto sample = [&](int threads) {
+        omp_set_num_threads(threads);
+        Rng rng(21);
+        return sample_blocks(g, {{"b", seeds}}, {{10, 10}, {5, 5}}, rng);
+    };
+    const Blocks one = sample(1), two = sample(2);
+    omp_set_num_threads(omp_get_num_procs());
+    REQUIRE(one.blocks[0].total_edges() > 4000);  // a hop of more than 2048 picks: a parallel one
+    REQUIRE(one.src_ids == two.src_ids);
+    for (size_t k = 0; k < 2; ++k)
+        for (int r = 0; r < 2; ++r) {
+            REQUIRE(one.blocks[k].relation(r).src == two.blocks[k].relation(r).src);
+            REQUIRE(one.blocks[k].relation(r).dst == two.blocks[k].relation(r).dst);
+        }
 }
 
 TEST_CASE("HetGAT on blocks computes the seeds' rows and gradients of HetGAT on the whole graph", "[layers][blocks]") {
