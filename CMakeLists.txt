@@ -91,6 +91,7 @@ add_library(hetnetgraph
   layers/hetgat.cpp
   layers/rgcn.cpp
   layers/hetero_conv.cpp
+  io/checksum.cpp
   io/json.cpp
   io/file.cpp
   io/metadata.cpp

@@ -1,5 +1,6 @@
 #include "graph/graph_file.h"
 
+#include "io/checksum.h"
 #include "io/file.h"
 
 #include <charconv>
@@ -26,20 +27,6 @@ void check_name(const std::string& path, const std::string& what, const std::str
                                     "' cannot be written (empty, starts with '#' or contains white space)");
 }
 
-// FNV-1a, 64 bits, of a file's bytes: the checksum line save_graph ends a file with.
-uint64_t fnv1a(std::string_view bytes) {
-    uint64_t h = 0xcbf29ce484222325ULL;
-    for (unsigned char c : bytes) h = (h ^ c) * 0x100000001b3ULL;
-    return h;
-}
-
-std::string hex64(uint64_t v) {
-    static const char* digits = "0123456789abcdef";
-    std::string s(16, '0');
-    for (int i = 15; i >= 0; --i, v >>= 4) s[size_t(i)] = digits[v & 15];
-    return s;
-}
-
 constexpr std::string_view kChecksum = "checksum fnv1a64 ";
 
 // When the text's last line is "checksum fnv1a64 HEX", checks it against the bytes
@@ -52,9 +39,9 @@ std::string verified(const std::string& path, std::string text) {
     const std::string_view last(text.data() + line, end - line);
     if (last.substr(0, kChecksum.size()) != kChecksum) return text;
     const std::string want(last.substr(kChecksum.size()));
-    if (want != hex64(fnv1a(std::string_view(text.data(), line))))
+    if (want != io::hex(io::fnv1a64(text.data(), line), 16))
         throw std::runtime_error(path + ": the checksum line does not match the content above it (fnv1a64 " +
-                                 hex64(fnv1a(std::string_view(text.data(), line))) + ", the line says " +
+                                 io::hex(io::fnv1a64(text.data(), line), 16) + ", the line says " +
                                  want.substr(0, 40) + "): the file was edited or damaged after it was saved");
     text.resize(line);
     return text;
@@ -134,7 +121,7 @@ void save_graph(const std::string& path, const HeteroGraph& g) {
             out += '\n';
         }
     }
-    out += std::string(kChecksum) + hex64(fnv1a(out)) + "\n";
+    out += std::string(kChecksum) + io::hex(io::fnv1a64(out.data(), out.size()), 16) + "\n";
     io::write_file_atomic(path, out);
 }
 

@@ -1,12 +1,11 @@
 #include "io/safetensors.h"
 
+#include "io/checksum.h"
 #include "io/file.h"
 
 #include <nlohmann/json.hpp>
 
-#include <array>
 #include <cstdint>
-#include <cstdio>
 #include <cstring>
 #include <set>
 #include <stdexcept>
@@ -17,29 +16,6 @@ namespace {
 
 [[noreturn]] void bad(const std::string& path, const std::string& what) {
     throw std::runtime_error("checkpoint '" + path + "': " + what);
-}
-
-// CRC-32 (the zlib / PNG polynomial, reflected 0xEDB88320) of the tensor data, continued
-// from `crc` (the CRC of what came before; 0 to start), so the tensors can be summed in place
-uint32_t crc32(const char* data, size_t n, uint32_t crc = 0) {
-    static const auto table = [] {
-        std::array<uint32_t, 256> t{};
-        for (uint32_t i = 0; i < 256; ++i) {
-            uint32_t c = i;
-            for (int k = 0; k < 8; ++k) c = c & 1 ? 0xEDB88320u ^ (c >> 1) : c >> 1;
-            t[i] = c;
-        }
-        return t;
-    }();
-    uint32_t c = crc ^ 0xFFFFFFFFu;
-    for (size_t i = 0; i < n; ++i) c = table[(c ^ static_cast<unsigned char>(data[i])) & 0xFF] ^ (c >> 8);
-    return c ^ 0xFFFFFFFFu;
-}
-
-std::string hex8(uint32_t v) {
-    char b[9];
-    std::snprintf(b, sizeof b, "%08x", v);
-    return b;
 }
 
 }  // namespace
@@ -64,7 +40,7 @@ void save_safetensors(const std::string& path, const std::vector<NamedTensor>& t
         crc = crc32(p, n, crc);
     }
     std::map<std::string, std::string> meta = metadata;
-    meta[kDataChecksumKey] = hex8(crc);
+    meta[kDataChecksumKey] = hex(crc, 8);
     header["__metadata__"] = meta;
     std::string json = header.dump();
     while ((8 + json.size()) % 8 != 0) json += ' ';  // align the data to 8 bytes, as the reference writer does
@@ -165,7 +141,7 @@ SafetensorsFile load_safetensors(const std::string& path) {
         bad(path, std::to_string(data_size - expected_begin) + " bytes after the last tensor belong to none");
     auto sum = file.metadata.find(kDataChecksumKey);
     if (sum != file.metadata.end()) {
-        const std::string got = hex8(crc32(raw.data() + data_start, data_size));
+        const std::string got = hex(crc32(raw.data() + data_start, data_size), 8);
         if (got != sum->second)
             bad(path, "its tensor data does not match the checksum in its metadata (crc32 " + got + ", recorded " +
                           sum->second + "): the file is damaged");

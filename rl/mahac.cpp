@@ -2,6 +2,7 @@
 
 #include "autograd/ops.h"
 #include "graph/message_passing.h"
+#include "io/checksum.h"
 #include "rl/shard.h"
 
 #include <algorithm>
@@ -447,11 +448,8 @@ UpdateStats Trainer::update() {
 }
 
 uint64_t Trainer::parameter_hash() const {
-    uint64_t h = 0xcbf29ce484222325ULL;  // FNV-1a over every parameter's bytes, in order
-    for (const Parameter<float>& p : model_.params()) {
-        const auto* b = reinterpret_cast<const unsigned char*>(p.value.data());
-        for (size_t i = 0; i < size_t(p.value.size()) * sizeof(float); ++i) h = (h ^ b[i]) * 0x100000001b3ULL;
-    }
+    uint64_t h = io::kFnv1a64Start;  // over every parameter's bytes, in order
+    for (const Parameter<float>& p : model_.params()) h = io::fnv1a64(p.value.data(), size_t(p.value.size()) * sizeof(float), h);
     return h;
 }
 

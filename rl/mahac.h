@@ -39,7 +39,8 @@
 // the gradients are summed over the processes (one sum of a flat buffer per
 // update), and each process steps its own identical copy of the parameters. N
 // processes of T threads play exactly the worlds and shards of one process of
-// N x T threads, and sum the same numbers in the same order: the same run.
+// N x T threads; the sums differ only in float summation order (with 2
+// processes not even that: a + b is b + a, so the run is bit for bit the same).
 #pragma once
 
 #include "dist/comm.h"
