@@ -2,6 +2,7 @@
 
 #include "io/file.h"
 #include "io/json.h"
+#include "io/metadata.h"
 #include "io/safetensors.h"
 #include "io/svg.h"
 #include "dist/comm.h"
@@ -120,24 +121,6 @@ io::Series read_curve(const std::string& path, const std::string& name, int xcol
     return s;
 }
 
-// "key<TAB>value" lines and back: a configuration sent from the job's root to the others.
-std::string metadata_lines(const std::map<std::string, std::string>& m) {
-    std::string out;
-    for (const auto& [k, v] : m) out += k + "\t" + v + "\n";
-    return out;
-}
-
-std::map<std::string, std::string> parse_metadata_lines(const std::string& text) {
-    std::map<std::string, std::string> m;
-    std::istringstream in(text);
-    std::string line;
-    while (std::getline(in, line)) {
-        const size_t tab = line.find('\t');
-        if (tab != std::string::npos) m[line.substr(0, tab)] = line.substr(tab + 1);
-    }
-    return m;
-}
-
 int run_train(const TrainOptions& opt, rl::EvalResult* result) {
     // Under mpirun the root alone touches the run directory; the others get the
     // configuration from it and (resuming) read the checkpoint themselves.
@@ -222,7 +205,9 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
         dist::agree(comm, setup_error, "the run's set-up");
         std::map<std::string, std::string> m = cfg.to_metadata();
         m["job.load_checkpoint"] = load ? "1" : "0";
-        m = parse_metadata_lines(comm.broadcast(root ? metadata_lines(m) : "", "the run's configuration"));
+        const std::string text = comm.broadcast(root ? io::metadata_lines(m) : "", "the run's configuration");
+        m.clear();
+        io::read_metadata_lines(text, m);
         if (!root) {
             cfg = rl::TrainConfig::from_metadata(m);
             if (m["job.load_checkpoint"] == "1") checkpoint = rl::read_checkpoint(ckpt);

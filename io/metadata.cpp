@@ -70,4 +70,21 @@ double meta_double(const Metadata& m, const std::string& key, double lo, double 
     return x;
 }
 
+std::string metadata_lines(const Metadata& m) {
+    std::string out;
+    for (const auto& [k, v] : m) out += k + "\t" + v + "\n";
+    return out;
+}
+
+void read_metadata_lines(const std::string& text, Metadata& into) {
+    size_t at = 0;
+    while (at < text.size()) {
+        size_t end = text.find('\n', at);
+        if (end == std::string::npos) end = text.size();
+        const size_t tab = text.find('\t', at);
+        if (tab < end) into[text.substr(at, tab - at)] = text.substr(tab + 1, end - tab - 1);
+        at = end + 1;
+    }
+}
+
 }  // namespace hn::io

@@ -29,6 +29,12 @@ uint64_t meta_u64(const Metadata& m, const std::string& key);
 // Whole-string finite number in [lo, hi].
 double meta_double(const Metadata& m, const std::string& key, double lo, double hi);
 
+// Metadata as "KEY<TAB>VALUE" lines (keys without tabs, values without newlines) and
+// back: how processes of one job send each other a configuration or their part of a
+// checkpoint's metadata. Reading adds to `into`; a line without a tab is skipped.
+std::string metadata_lines(const Metadata& m);
+void read_metadata_lines(const std::string& text, Metadata& into);
+
 // Throws "checkpoint: metadata 'KEY' = 'VALUE' WHY".
 [[noreturn]] void bad_metadata(const std::string& key, const std::string& value, const std::string& why);
 

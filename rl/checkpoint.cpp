@@ -9,7 +9,6 @@
 #include <cstdio>
 #include <limits>
 #include <memory>
-#include <sstream>
 #include <stdexcept>
 #include <string>
 
@@ -33,22 +32,18 @@ void Trainer::save_checkpoint(const std::string& path) const {
     meta["env_steps_done"] = std::to_string(env_steps_);
     meta["adam_t"] = std::to_string(adam_.t);
     meta["updates_done"] = std::to_string(updates_done_);
-    // this process's worlds' generators as "key value" lines; the root gathers every process's
-    std::string mine;
+    // this process's worlds' generators; the root gathers every process's
+    io::Metadata mine;
     for (const auto& sh : shards_)
         for (int b = 0; b < sh->venv.batch(); ++b) {
             const std::string w = std::to_string(sh->first + b);
-            mine += "rng.env." + w + " " + state_text(sh->venv.rng(b)) + "\n";
-            mine += "rng.act." + w + " " + state_text(sh->act_rng[size_t(b)]) + "\n";
+            mine["rng.env." + w] = state_text(sh->venv.rng(b));
+            mine["rng.act." + w] = state_text(sh->act_rng[size_t(b)]);
         }
-    const std::vector<std::string> all = comm_->gather(mine, "the checkpoint's generators");
+    const std::vector<std::string> all = comm_->gather(io::metadata_lines(mine), "the checkpoint's generators");
     std::string error;
     if (comm_->root()) {
-        for (const std::string& part : all) {
-            std::istringstream in(part);
-            std::string key, value;
-            while (in >> key && std::getline(in >> std::ws, value)) meta[key] = value;
-        }
+        for (const std::string& part : all) io::read_metadata_lines(part, meta);
         try {
             io::save_safetensors(path, ts, meta);
         } catch (const std::exception& e) {
