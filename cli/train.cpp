@@ -143,14 +143,8 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
     std::vector<env::StartConfig> starts;  // the evaluation's (the root's only)
     std::string setup_error;
     if (root) try {
-        auto check_batch = [&]() {  // every process plays at least one world
-            if (cfg.batch < comm.size())
-                throw std::invalid_argument("train: --batch " + std::to_string(cfg.batch) + " is smaller than the job's " +
-                                            std::to_string(comm.size()) + " processes; give every process at least one world");
-        };
         if (!resuming) {  // refused before the run directory exists
-            cfg.validate(threads);
-            check_batch();
+            cfg.validate(threads, comm.size());
             starts = env::load_starts(starts_spec, cfg.env, eval_episodes);
         }
         if (resuming) {
@@ -182,7 +176,7 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
                                                 std::to_string(cfg.epochs) + " epochs; give more, or leave --epochs out");
                 cfg.epochs = epochs;
             }
-            check_batch();
+            cfg.validate(threads, comm.size());  // the checkpoint's batch against this job's processes
             starts = env::load_starts(starts_spec, cfg.env, eval_episodes);
         } else {
             if (fs::exists(dir) && !(fs::is_directory(dir) && io::holds_nothing_but_lock(dir)))
@@ -251,16 +245,6 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
                      static_cast<unsigned long long>(cfg.seed), where.c_str(), trainer.model().params().num_scalars(),
                      dir.c_str());
     }
-    // The root's trouble with its files, made every process's: the job stops together.
-    auto agreed = [&](const std::string& root_error, const char* what) -> std::string {
-        if (!job) return root_error;
-        try {
-            dist::agree(comm, root_error, what);
-        } catch (const dist::JobError& e) {
-            return e.what();
-        }
-        return "";
-    };
     const auto start = std::chrono::steady_clock::now();
     const int first = trainer.epochs_done();
     while (trainer.epochs_done() < cfg.epochs) {
@@ -292,7 +276,8 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
             if (!log || !timing) error = "cannot append to " + log_path + " or " + timing_path + " (disk full?)";
         }
         if (e.epoch % cfg.checkpoint_every == 0 || e.epoch == cfg.epochs) {
-            if (!(error = agreed(error, "the epoch's log")).empty()) return stop(error, true);
+            // the root's trouble with its files, made every process's: the job stops together
+            if (!(error = dist::shared_error(comm, error, "the epoch's log")).empty()) return stop(error, true);
             try {
                 trainer.save_checkpoint(ckpt);  // every process: the root gathers the worlds' generators
             } catch (const std::exception& ex) {
@@ -305,7 +290,7 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
                 if (!curve) error = "cannot append to " + curve_path + " (disk full?)";
             }
         }
-        if (!(error = agreed(error, "the epoch's files")).empty()) return stop(error, true);
+        if (!(error = dist::shared_error(comm, error, "the epoch's files")).empty()) return stop(error, true);
         const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
         const double eta = elapsed / double(e.epoch - first) * double(cfg.epochs - e.epoch);
         if (!opt.quiet && root)

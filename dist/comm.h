@@ -73,9 +73,12 @@ struct JobError : std::runtime_error {
 };
 
 // The root's verdict on every rank: the root passes its error text ("" = fine), every rank
-// gets it back and throws JobError with it when it is not empty.
+// gets it back (shared_error), or throws JobError with it when it is not empty (agree).
+inline std::string shared_error(Comm& comm, const std::string& root_error, const char* what) {
+    return comm.size() > 1 ? comm.broadcast(root_error, what) : root_error;
+}
 inline void agree(Comm& comm, const std::string& root_error, const char* what) {
-    const std::string e = comm.size() > 1 ? comm.broadcast(root_error, what) : root_error;
+    const std::string e = shared_error(comm, root_error, what);
     if (!e.empty()) throw JobError(e);
 }
 

@@ -1,5 +1,5 @@
 // dist/launcher.h — what an MPI launcher announces in a process's environment
-// (internal to dist/: read before MPI is initialised, and in builds without MPI).
+// (read before MPI is initialised, and in builds without MPI; behind dist/mpi_comm.h).
 #pragma once
 
 #include <cstdlib>

@@ -1,5 +1,4 @@
 // dist/mpi_comm.cpp — dist::Comm over MPI, with a deadline on every collective.
-#include "dist/launcher.h"
 #include "dist/mpi_comm.h"
 
 #include <mpi.h>
@@ -184,10 +183,8 @@ private:
 
 bool mpi_built() { return true; }
 
-int launcher_rank() { return detail::launcher_rank_from_env(); }
-
 std::unique_ptr<Comm> launch(double timeout_s) {
-    if (detail::launcher_rank_from_env() < 0) return nullptr;
+    if (launcher_rank() < 0) return nullptr;
     return std::make_unique<MpiComm>(timeout_s);
 }
 

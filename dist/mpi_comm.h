@@ -13,6 +13,7 @@
 #pragma once
 
 #include "dist/comm.h"
+#include "dist/launcher.h"
 
 #include <memory>
 
@@ -24,7 +25,7 @@ bool mpi_built();
 // This process's rank as its launcher announced it in the environment (Open MPI,
 // PMIx or PMI variables), or -1 when no MPI launcher started it. Readable before MPI
 // is initialised: rank 0 alone prints argument errors.
-int launcher_rank();
+inline int launcher_rank() { return detail::launcher_rank_from_env(); }
 
 // The job this process belongs to: the MPI ranks when an MPI launcher started it, else
 // nullptr (a one-process job). Throws when a launcher started several ranks of a build

@@ -1,12 +1,9 @@
 // dist/no_mpi.cpp — dist/mpi_comm.h in a build without MPI: every job is one process.
-#include "dist/launcher.h"
 #include "dist/mpi_comm.h"
 
 namespace hn::dist {
 
 bool mpi_built() { return false; }
-
-int launcher_rank() { return detail::launcher_rank_from_env(); }
 
 std::unique_ptr<Comm> launch(double) {
     const int n = detail::launcher_size_from_env();

@@ -41,12 +41,9 @@ PhaseTimes& PhaseTimes::operator+=(const PhaseTimes& o) {
 }
 
 Trainer::Trainer(const TrainConfig& cfg, int threads, dist::Comm& comm)
-    : cfg_(cfg), comm_(&comm), model_((cfg.validate(threads), cfg.env), cfg.model, cfg.seed) {
+    : cfg_(cfg), comm_(&comm), model_((cfg.validate(threads, comm.size()), cfg.env), cfg.model, cfg.seed) {
     if (cfg_.segment == 0) cfg_.segment = cfg.env.max_steps;
     const int R = comm.size(), r = comm.rank();
-    if (cfg.batch < R)
-        throw dist::JobError("training: --batch " + std::to_string(cfg.batch) + " is smaller than the job's " +
-                             std::to_string(R) + " processes; give every process at least one world");
     // this process's worlds [lo, hi), then one shard per thread
     const int lo = cfg.batch * r / R, hi = cfg.batch * (r + 1) / R, L = hi - lo;
     const int S = std::max(1, std::min(threads, L));

@@ -98,9 +98,10 @@ struct TrainConfig {
     // Every setting as strings, for config.json and checkpoints, and back.
     std::map<std::string, std::string> to_metadata() const;
     static TrainConfig from_metadata(const std::map<std::string, std::string>& m);  // validated
-    // Throws std::invalid_argument naming the first setting outside its allowed range, or when
-    // memory_estimate() is more than half of the machine's physical memory.
-    void validate(int threads = 1) const;
+    // Throws std::invalid_argument naming the first setting outside its allowed range, when
+    // the batch has fewer worlds than the job has processes, or when memory_estimate() is
+    // more than half of the machine's physical memory.
+    void validate(int threads = 1, int processes = 1) const;
     // A generous estimate of the bytes a training run holds at its peak: parameters with their
     // gradients and optimizer state (and one replica per thread), the batch of worlds, and one
     // update's tape of activations and gradients. Used to refuse a run before it allocates.

@@ -114,7 +114,7 @@ double physical_memory_bytes() {
 }
 }  // namespace
 
-void TrainConfig::validate(int threads) const {
+void TrainConfig::validate(int threads, int processes) const {
     auto need_range = [](const char* name, double v, double lo, double hi) {
         if (!(v >= lo && v <= hi)) {  // also refuses NaN
             std::ostringstream os;
@@ -123,6 +123,9 @@ void TrainConfig::validate(int threads) const {
         }
     };
     need_range("batch", batch, 1, 100000);
+    if (batch < processes)  // every process plays at least one world
+        throw std::invalid_argument("training: --batch " + std::to_string(batch) + " is smaller than the job's " +
+                                    std::to_string(processes) + " processes; give every process at least one world");
     need_range("epochs", epochs, 1, 1e9);
     need_range("updates_per_epoch", updates_per_epoch, 1, 100000);
     need_range("segment", segment, 0, 100000);
