@@ -151,7 +151,9 @@ void run_minibatch_suite(Report& report, const BenchOptions& opt) {
                     };
                     Var<float> out;  // (1024, 8): the seeds' logits
                     if (kind == "blocks" || kind == "fixed") {
-                        const graph::Blocks b = kind == "fixed" ? fixed : graph::sample_blocks(g, {{"b", seeds}}, fanouts, rng);
+                        graph::Blocks fresh;  // the fixed batch is used in place, not copied every step
+                        const graph::Blocks& b =
+                            kind == "fixed" ? fixed : (fresh = graph::sample_blocks(g, {{"b", seeds}}, fanouts, rng));
                         sampled += b.blocks[0].total_edges() + b.blocks[1].total_edges();
                         out = layers(tape, b.blocks[0], b.blocks[1], inputs(b.input_ids())).at("b");
                     } else {

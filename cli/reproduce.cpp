@@ -311,6 +311,7 @@ int run_reproduce(const ReproduceOptions& opt) {
         }
     };
     if (opt.table_only) {
+        // train nothing: the table from the runs finished before
     } else if (!job) {
         std::vector<std::thread> pool;
         for (int j = 0; j < std::min<int>(opt.jobs, int(runs.size())); ++j) pool.emplace_back(worker);

@@ -121,6 +121,7 @@ HeteroGraph::HeteroGraph(std::shared_ptr<const Schema> schema, std::vector<int> 
     }
     static const EdgeList kEmpty;
     d.relations.resize(static_cast<size_t>(s.num_edge_types()));
+    const char* dst_word = d.num_dst == d.num_nodes ? "destination" : "destination (of the block's)";
     for (int r = 0; r < s.num_edge_types(); ++r) {
         const EdgeType& et = s.edge_type(r);
         const EdgeList& el = given[static_cast<size_t>(r)] ? *given[static_cast<size_t>(r)] : kEmpty;
@@ -133,7 +134,7 @@ HeteroGraph::HeteroGraph(std::shared_ptr<const Schema> schema, std::vector<int> 
                                                 s.node_type_name(type) + " (it has " + std::to_string(n) + ")");
             };
             check(el.src[e], ns, "source", et.src);
-            check(el.dst[e], nd, d.num_dst == d.num_nodes ? "destination" : "destination (of the block's)", et.dst);
+            check(el.dst[e], nd, dst_word, et.dst);
         }
         Relation& rel = d.relations[static_cast<size_t>(r)];
         rel.src_type = et.src;
