@@ -347,7 +347,7 @@ int main(int argc, char** argv) {
     try {
         if (*train_cmd || *repro_cmd) {
             comm = dist::launch(mpi_timeout);
-        } else if (dist::launcher_rank() >= 0 && !first_rank) {
+        } else if (!first_rank) {
             return 0;  // eval, render, info, eval-set run once: rank 0 does it
         }
         if (*train_cmd) {
