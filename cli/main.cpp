@@ -189,6 +189,12 @@ void bind_recipe(CLI::App* app, rl::TrainConfig& cfg) {
     app->add_option("--grad-clip", cfg.grad_clip, "global gradient-norm clip")->capture_default_str()->check(kPositive);
     app->add_option("--detach-every", cfg.detach_every, "truncate backprop through the LSTMs every k steps")
         ->capture_default_str()->check(CLI::Range(1, 100000));
+    app->add_option("--ppo-epochs", cfg.ppo_epochs,
+                    "passes over each rollout: 1 = one actor-critic step (the paper's MAHAC); K > 1 = PPO, K clipped "
+                    "steps per rollout, each replaying it through the current policy (the authors' HetNet-PPO: 5)")
+        ->capture_default_str()->check(CLI::Range(1, 100));
+    app->add_option("--ppo-clip", cfg.ppo_clip, "PPO: the ratio pi/pi_old of a taken action is clipped to 1 +- this")
+        ->capture_default_str()->check(CLI::Range(1e-6, 10.0));
     app->add_option("--checkpoint-every", cfg.checkpoint_every, "epochs between checkpoints")->capture_default_str()->check(CLI::Range(1, 1000000));
     app->add_option("--layers", cfg.model.hetnet.layers, "HetGAT layers: 2 or 3")->capture_default_str()->check(CLI::Range(2, 3));
     app->add_option_function<int>(

@@ -29,13 +29,14 @@ namespace fs = std::filesystem;
 namespace hn::cli {
 namespace {
 
-const char* kLogHeader = "epoch,env_steps,episodes,avg_steps,success,avg_reward,policy_loss,value_loss,entropy,grad_norm";
+const char* kLogHeader =
+    "epoch,env_steps,episodes,avg_steps,success,avg_reward,policy_loss,value_loss,entropy,grad_norm,clip_fraction";
 
 std::string csv_row(const rl::EpochStats& e) {
     char b[512];
-    std::snprintf(b, sizeof b, "%d,%ld,%d,%.6f,%.6f,%.6f,%.8g,%.8g,%.8g,%.8g", e.epoch, e.env_steps, e.mean.episodes,
-                  e.mean.avg_steps, e.mean.success, e.mean.avg_reward, e.mean.policy_loss, e.mean.value_loss,
-                  e.mean.entropy, e.mean.grad_norm);
+    std::snprintf(b, sizeof b, "%d,%ld,%d,%.6f,%.6f,%.6f,%.8g,%.8g,%.8g,%.8g,%.6f", e.epoch, e.env_steps,
+                  e.mean.episodes, e.mean.avg_steps, e.mean.success, e.mean.avg_reward, e.mean.policy_loss,
+                  e.mean.value_loss, e.mean.entropy, e.mean.grad_norm, e.mean.clip_fraction);
     return b;
 }
 
@@ -52,6 +53,21 @@ void keep_rows_up_to(const std::string& path, int last) {
     }
     f.close();
     if (dropped) io::write_file_atomic(path, kept);
+}
+
+// A log.csv written before the clip_fraction column (its header is kLogHeader less the
+// last column) gains it, as 0 on every row: those runs took one step per rollout.
+void add_clip_fraction_column(const std::string& path) {
+    std::ifstream f(path);
+    std::string line, text;
+    if (!f || !std::getline(f, line)) return;
+    const std::string header = kLogHeader;
+    if (line != header.substr(0, header.rfind(','))) return;
+    text = header + "\n";
+    while (std::getline(f, line))
+        if (!line.empty()) text += line + ",0\n";
+    f.close();
+    io::write_file_atomic(path, text);
 }
 
 std::string duration(double s) {
@@ -214,6 +230,7 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
             // rows written after the last checkpoint (a run killed between two) are played again: drop them
             for (const char* name : {"/log.csv", "/timing.csv", "/eval_curve.csv"})
                 keep_rows_up_to(dir + name, trainer.epochs_done());
+            add_clip_fraction_column(dir + "/log.csv");
             write_config_json(dir, cfg, threads, comm.size(), starts_spec, eval_episodes, trainer.epochs_done());
         }
     }

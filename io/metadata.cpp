@@ -70,6 +70,10 @@ double meta_double(const Metadata& m, const std::string& key, double lo, double 
     return x;
 }
 
+double meta_double(const Metadata& m, const std::string& key, double lo, double hi, double dflt) {
+    return m.count(key) ? meta_double(m, key, lo, hi) : dflt;
+}
+
 std::string metadata_lines(const Metadata& m) {
     std::string out;
     for (const auto& [k, v] : m) out += k + "\t" + v + "\n";

@@ -28,6 +28,7 @@ long long meta_int(const Metadata& m, const std::string& key, long long lo, long
 uint64_t meta_u64(const Metadata& m, const std::string& key);
 // Whole-string finite number in [lo, hi].
 double meta_double(const Metadata& m, const std::string& key, double lo, double hi);
+double meta_double(const Metadata& m, const std::string& key, double lo, double hi, double dflt);
 
 // Metadata as "KEY<TAB>VALUE" lines (keys without tabs, values without newlines) and
 // back: how processes of one job send each other a configuration or their part of a

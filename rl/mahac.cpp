@@ -61,6 +61,22 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
+// Per class: the entropy of each row's action distribution, (rows, 1).
+std::vector<Var<float>> entropies(const rl::PolicyOutput& out) {
+    std::vector<Var<float>> e;
+    for (const Var<float>& lp : out.log_probs) e.push_back(scale(sum_rows(mul(exp(lp), lp)), -1.0f));
+    return e;
+}
+
+// What the loss needs of the step's outputs: the log-probability of each action taken
+// (and gate, for a gated model) and the values.
+void take(Shard::Step& s, const rl::PolicyOutput& out, bool gated) {
+    s.logp.clear();
+    for (size_t c = 0; c < out.log_probs.size(); ++c) s.logp.push_back(pick_cols(out.log_probs[c], s.picked[c]));
+    if (gated) s.gate_logp = pick_cols(out.gate_log_probs, s.gate_pick);
+    s.values = out.values;
+}
+
 // Step 2: one rollout of the shard's worlds, on its tape.
 void rollout(Shard& sh, const TrainConfig& cfg, PhaseTimes& tm) {
     const env::EnvConfig& ec = cfg.env;
@@ -71,6 +87,7 @@ void rollout(Shard& sh, const TrainConfig& cfg, PhaseTimes& tm) {
     venv.reset();
     sh.tape.clear();
     sh.steps.clear();
+    sh.snapshots.clear();
     sh.st = UpdateStats{};
     sh.steps_sum = sh.success_sum = sh.reward_sum = 0;
     model.params().zero_grad();
@@ -85,11 +102,9 @@ void rollout(Shard& sh, const TrainConfig& cfg, PhaseTimes& tm) {
         for (int b = 0; b < B; ++b)
             for (int i = 0; i < n; ++i) s.acting.push_back(!venv.over(b) && !venv.world(b).done[size_t(i)]);
         auto t0 = Clock::now();
+        if (cfg.ppo_epochs > 1) sh.snapshots.push_back(venv);
         rl::PolicyOutput out = model.forward(sh.tape, venv, mem);
-        for (int c = 0; c < C; ++c) {
-            s.entropy.push_back(
-                scale(sum_rows(mul(exp(out.log_probs[size_t(c)]), out.log_probs[size_t(c)])), -1.0f));
-        }
+        s.entropy = entropies(out);
         tm.act += since(t0);
         t0 = Clock::now();
         std::vector<std::vector<int>> picked(static_cast<size_t>(C));
@@ -135,9 +150,13 @@ void rollout(Shard& sh, const TrainConfig& cfg, PhaseTimes& tm) {
         for (int b = 0; b < B; ++b) sh.st.env_steps += s.running[size_t(b)];
         tm.env += since(t0);
         t0 = Clock::now();
-        for (int c = 0; c < C; ++c) s.logp.push_back(pick_cols(out.log_probs[size_t(c)], picked[size_t(c)]));
-        if (model.gated()) s.gate_logp = pick_cols(out.gate_log_probs, gate_pick);
-        s.values = out.values;
+        s.picked = std::move(picked);
+        s.gate_pick = std::move(gate_pick);
+        take(s, out, model.gated());
+        if (cfg.ppo_epochs > 1) {
+            for (const Var<float>& lp : s.logp) s.logp_old.push_back(lp.value());
+            if (model.gated()) s.gate_logp_old = s.gate_logp.value();
+        }
         if (segments) model.restart(sh.tape, mem, s.ended);
         sh.steps.push_back(std::move(s));
         tm.act += since(t0);
@@ -150,6 +169,29 @@ void rollout(Shard& sh, const TrainConfig& cfg, PhaseTimes& tm) {
         for (const auto& v : last.values) sh.bootstrap.push_back(v.value());
     } else {
         for (const auto& v : sh.steps[0].values) sh.bootstrap.push_back(Matf::Zero(v.rows(), 1));
+    }
+    tm.act += since(t0);
+}
+
+// PPO: the rollout again, on a fresh tape, through the current parameters: each step's
+// forward sees the worlds as they were (the snapshots), the memory restarts and is
+// detached where the rollout's was, and the gates are the ones taken. The steps' taken
+// actions, rewards and flags stay; their outputs on the tape are replaced.
+void replay(Shard& sh, const TrainConfig& cfg, PhaseTimes& tm) {
+    const auto t0 = Clock::now();
+    Model& model = sh.model;
+    sh.tape.clear();
+    model.params().zero_grad();
+    rl::PolicyMemory mem = model.initial_memory(sh.tape, sh.venv.batch());
+    for (size_t t = 0; t < sh.steps.size(); ++t) {
+        if (t > 0 && t % size_t(cfg.detach_every) == 0)
+            for (auto& s : mem.lstm) s = {detach(s.h), detach(s.c)};
+        Shard::Step& s = sh.steps[t];
+        rl::PolicyOutput out = model.forward(sh.tape, sh.snapshots[t], mem);
+        s.entropy = entropies(out);
+        for (size_t row = 0; row < s.gate_pick.size(); ++row) mem.gates[row] = float(s.gate_pick[row]);
+        take(s, out, model.gated());
+        if (cfg.rollout == RolloutKind::segments) model.restart(sh.tape, mem, s.ended);
     }
     tm.act += since(t0);
 }
@@ -246,15 +288,34 @@ void advantages(Shard& sh, const TrainConfig& cfg) {
 // The loss is built once, from its three parts on the tape (policy, entropy,
 // value, each already divided by its count); their values are the statistics.
 // Returns the shard's share of the loss, and stores its parts in sh.st.
-float loss_and_backward(Shard& sh, const TrainConfig& cfg, double entropy_coef, const std::vector<double>& mean,
-                        const std::vector<double>& sd, double n_act, double n_val, PhaseTimes& tm) {
+// Pass 0 is the rollout's own tape (the first or only pass: the ratio pi/pi_old is 1, the
+// plain policy gradient); a later pass (PPO) weights each taken action's log-probability
+// by its ratio, and by 0 where the clipped surrogate is the smaller (it is then constant:
+// d/dlogp of r A is r A, so sum(logp * w) has the surrogate's gradient).
+float loss_and_backward(Shard& sh, const TrainConfig& cfg, int pass, double entropy_coef,
+                        const std::vector<double>& mean, const std::vector<double>& sd, double n_act, double n_val,
+                        PhaseTimes& tm) {
     auto t0 = Clock::now();
     const env::EnvConfig& ec = cfg.env;
     const Model& model = sh.model;
     const int B = sh.venv.batch(), C = ec.n_classes(), n = ec.n_agents(), T = int(sh.steps.size());
     Tape<float>& tape = sh.tape;
-    for (int c = 0; c < C; ++c)
-        if (sd[size_t(c)] >= 0) sh.adv[size_t(c)].array() = (sh.adv[size_t(c)].array() - float(mean[size_t(c)])) / float(sd[size_t(c)] + 1e-8);
+    if (pass == 0)
+        for (int c = 0; c < C; ++c)
+            if (sd[size_t(c)] >= 0) sh.adv[size_t(c)].array() = (sh.adv[size_t(c)].array() - float(mean[size_t(c)])) / float(sd[size_t(c)] + 1e-8);
+    const double lo = 1.0 - cfg.ppo_clip, hi = 1.0 + cfg.ppo_clip;
+    sh.clipped = 0;
+    // the policy weight of an acting row with advantage a: -a r / n_act, or 0 when clipped
+    // (counted in sh.clipped when it is an action's, not a gate's)
+    auto policy_weight = [&](double a, float logp, float logp_old, bool action) -> float {
+        if (pass == 0) return float(-a / n_act);
+        const double r = std::exp(double(logp) - double(logp_old));
+        if (a >= 0 ? r > hi : r < lo) {
+            sh.clipped += action;
+            return 0.0f;
+        }
+        return float(-a * r / n_act);
+    };
     const size_t Q = sh.V.size();
     std::vector<Var<float>> policy_terms, entropy_terms, value_terms;
     for (int t = 0; t < T; ++t) {
@@ -270,9 +331,15 @@ float loss_and_backward(Shard& sh, const TrainConfig& cfg, double entropy_coef, 
                     const int row = b * ec.count(c) + j;
                     if (!s.acting[size_t(b * n + ec.first_agent(c) + j)]) continue;
                     const double a = sh.adv[size_t(c)](row, t);
-                    wp(row, 0) = float(-a / n_act);
+                    wp(row, 0) = pass == 0 ? policy_weight(a, 0, 0, true)
+                                           : policy_weight(a, s.logp[size_t(c)].value()(row, 0),
+                                                           s.logp_old[size_t(c)](row, 0), true);
                     we(row, 0) = float(1.0 / n_act);
-                    if (model.gated()) gate_w(gate_row + row, 0) = wp(row, 0);
+                    if (model.gated())
+                        gate_w(gate_row + row, 0) =
+                            pass == 0 ? wp(row, 0)
+                                      : policy_weight(a, s.gate_logp.value()(gate_row + row, 0),
+                                                      s.gate_logp_old(gate_row + row, 0), false);
                 }
             gate_row += rows;
             if (rows == 0) continue;
@@ -360,73 +427,60 @@ UpdateStats Trainer::update() {
     const long total_updates = long(cfg_.epochs) * cfg_.updates_per_epoch;
     const double left = total_updates > 0 ? std::max(0.0, 1.0 - double(updates_done_) / double(total_updates)) : 1.0;
     const double entropy_coef = cfg_.entropy_coef * (cfg_.entropy_decay ? left : 1.0);
-    // phase 2 (parallel): each shard's loss and backward
-    std::vector<float> losses(static_cast<size_t>(S), 0.0f);
-    auto phase2 = [&](int k) {
-        losses[size_t(k)] =
-            loss_and_backward(*shards_[size_t(k)], cfg_, entropy_coef, mean, sd, n_act, n_val, tm[size_t(k)]);
-    };
-    if (S == 1) {
-        phase2(0);
-    } else {
-#pragma omp parallel for num_threads(S) schedule(static, 1)
-        for (int k = 0; k < S; ++k) phase2(k);
-    }
-    // the update's statistics, summed over the shards and the processes (with the
-    // count of non-finite losses, so that every process stops at the same update)
-    enum { kBad, kEnvSteps, kEpisodes, kPolicy, kValue, kEntropy, kSteps, kSuccess, kReward, kStats };
-    std::array<double, kStats> tot{};
-    for (int k = 0; k < S; ++k) {
-        const Shard& sh = *shards_[size_t(k)];
-        tot[kBad] += !std::isfinite(losses[size_t(k)]);
-        tot[kEnvSteps] += double(sh.st.env_steps);
-        tot[kEpisodes] += sh.st.episodes;
-        tot[kPolicy] += sh.st.policy_loss;
-        tot[kValue] += sh.st.value_loss;
-        tot[kEntropy] += sh.st.entropy;
-        tot[kSteps] += sh.steps_sum;
-        tot[kSuccess] += sh.success_sum;
-        tot[kReward] += sh.reward_sum;
-    }
-    if (comm_->size() > 1) comm_->sum(tot.data(), tot.size(), "the update's statistics");
-    if (tot[kBad] > 0) throw dist::JobError("training: the loss became NaN or infinite (not finite)");
-    // phase 3: sum the replicas' gradients into the master (over the processes: one
-    // flat buffer), clip, step, copy back
-    auto t0 = Clock::now();
-    ParamStore<float>& ps = model_.params();
-    for (size_t i = 0; i < ps.size(); ++i) {
-        ps[i].grad = shards_[0]->model.params()[i].grad;
-        for (int k = 1; k < S; ++k) ps[i].grad += shards_[size_t(k)]->model.params()[i].grad;
-    }
-    if (comm_->size() > 1) {
-        flat_.resize(ps.num_scalars());
-        size_t at = 0;
-        for (const Parameter<float>& p : ps) {
-            std::copy(p.grad.data(), p.grad.data() + p.grad.size(), flat_.data() + at);
-            at += size_t(p.grad.size());
-        }
-        comm_->sum(flat_.data(), flat_.size(), "the gradient sum");
-        at = 0;
-        for (Parameter<float>& p : ps) {
-            std::copy(flat_.data() + at, flat_.data() + at + p.grad.size(), p.grad.data());
-            at += size_t(p.grad.size());
-        }
-    }
-    UpdateStats st;
-    st.grad_norm = clip_grad_norm(ps, cfg_.grad_clip);
-    if (!std::isfinite(st.grad_norm)) throw std::runtime_error("training: the gradient norm is not finite");
     const double lr = cfg_.lr * (cfg_.lr_decay ? left : 1.0);
-    adam_.lr = rmsprop_.lr = lr;
-    if (cfg_.optimizer == OptimizerKind::adam) adam_.step(ps);
-    else rmsprop_.step(ps);
-    for (size_t i = 0; i < ps.size(); ++i)  // thrown before any checkpoint holds it
-        if (!ps[i].value.allFinite())
-            throw std::runtime_error("training: parameter '" + ps[i].name +
-                                     "' became non-finite after the optimizer step (is --lr too large?)");
-    for (auto& sh : shards_)
-        for (size_t i = 0; i < ps.size(); ++i) sh->model.params()[i].value = ps[i].value;
+    // phase 2 (parallel): each shard's loss and backward (after a replay in a later PPO
+    // pass); phase 3: one optimizer step. Once per pass.
+    enum { kBad, kEnvSteps, kEpisodes, kPolicy, kValue, kEntropy, kSteps, kSuccess, kReward, kClipped, kStats };
+    std::array<double, kStats> tot{};
+    UpdateStats st;
+    for (int pass = 0; pass < cfg_.ppo_epochs; ++pass) {
+        std::vector<float> losses(static_cast<size_t>(S), 0.0f);
+        auto phase2 = [&](int k) {
+            Shard& sh = *shards_[size_t(k)];
+            if (pass > 0) replay(sh, cfg_, tm[size_t(k)]);
+            losses[size_t(k)] = loss_and_backward(sh, cfg_, pass, entropy_coef, mean, sd, n_act, n_val, tm[size_t(k)]);
+        };
+        if (S == 1) {
+            phase2(0);
+        } else {
+#pragma omp parallel for num_threads(S) schedule(static, 1)
+            for (int k = 0; k < S; ++k) phase2(k);
+        }
+        // the update's statistics (the first pass's: the rollout's policy), summed over the
+        // shards and the processes, with the count of non-finite losses (every pass's, so
+        // that every process stops at the same update) and the last pass's clipped rows
+        tot[kBad] = tot[kClipped] = 0;
+        for (int k = 0; k < S; ++k) {
+            const Shard& sh = *shards_[size_t(k)];
+            tot[kBad] += !std::isfinite(losses[size_t(k)]);
+            tot[kClipped] += sh.clipped;
+            if (pass > 0) continue;
+            tot[kEnvSteps] += double(sh.st.env_steps);
+            tot[kEpisodes] += sh.st.episodes;
+            tot[kPolicy] += sh.st.policy_loss;
+            tot[kValue] += sh.st.value_loss;
+            tot[kEntropy] += sh.st.entropy;
+            tot[kSteps] += sh.steps_sum;
+            tot[kSuccess] += sh.success_sum;
+            tot[kReward] += sh.reward_sum;
+        }
+        if (comm_->size() > 1) {
+            if (pass == 0) comm_->sum(tot.data(), tot.size(), "the update's statistics");
+            else {
+                double check[2] = {tot[kBad], tot[kClipped]};
+                comm_->sum(check, 2, "the pass's loss check");
+                tot[kBad] = check[0];
+                tot[kClipped] = check[1];
+            }
+        }
+        if (tot[kBad] > 0) throw dist::JobError("training: the loss became NaN or infinite (not finite)");
+        auto t0 = Clock::now();
+        const double norm = step_parameters(lr);
+        if (pass == 0) st.grad_norm = norm;
+        tm[0].optim += since(t0);
+    }
     ++updates_done_;
-    tm[0].optim += since(t0);
+    st.clip_fraction = tot[kClipped] / n_act;
 
     // ---- statistics
     for (const auto& sh : shards_) sh->tape.clear();
@@ -442,6 +496,41 @@ UpdateStats Trainer::update() {
     st.time = tm[0];
     st.time.total = since(t_update);
     return st;
+}
+
+double Trainer::step_parameters(double lr) {
+    const int S = int(shards_.size());
+    ParamStore<float>& ps = model_.params();
+    for (size_t i = 0; i < ps.size(); ++i) {
+        ps[i].grad = shards_[0]->model.params()[i].grad;
+        for (int k = 1; k < S; ++k) ps[i].grad += shards_[size_t(k)]->model.params()[i].grad;
+    }
+    if (comm_->size() > 1) {  // over the processes: one flat buffer
+        flat_.resize(ps.num_scalars());
+        size_t at = 0;
+        for (const Parameter<float>& p : ps) {
+            std::copy(p.grad.data(), p.grad.data() + p.grad.size(), flat_.data() + at);
+            at += size_t(p.grad.size());
+        }
+        comm_->sum(flat_.data(), flat_.size(), "the gradient sum");
+        at = 0;
+        for (Parameter<float>& p : ps) {
+            std::copy(flat_.data() + at, flat_.data() + at + p.grad.size(), p.grad.data());
+            at += size_t(p.grad.size());
+        }
+    }
+    const double norm = clip_grad_norm(ps, cfg_.grad_clip);
+    if (!std::isfinite(norm)) throw std::runtime_error("training: the gradient norm is not finite");
+    adam_.lr = rmsprop_.lr = lr;
+    if (cfg_.optimizer == OptimizerKind::adam) adam_.step(ps);
+    else rmsprop_.step(ps);
+    for (size_t i = 0; i < ps.size(); ++i)  // thrown before any checkpoint holds it
+        if (!ps[i].value.allFinite())
+            throw std::runtime_error("training: parameter '" + ps[i].name +
+                                     "' became non-finite after the optimizer step (is --lr too large?)");
+    for (auto& sh : shards_)
+        for (size_t i = 0; i < ps.size(); ++i) sh->model.params()[i].value = ps[i].value;
+    return norm;
 }
 
 uint64_t Trainer::parameter_hash() const {
@@ -478,6 +567,7 @@ EpochStats Trainer::epoch() {
         e.mean.value_loss += k * s.value_loss;
         e.mean.entropy += k * s.entropy;
         e.mean.grad_norm += k * s.grad_norm;
+        e.mean.clip_fraction += k * s.clip_fraction;
         e.mean.time += s.time;
     }
     e.epoch = ++epochs_done_;

@@ -94,6 +94,13 @@ struct TrainConfig {
     double entropy_coef = 0.01;
     double grad_clip = 0.75;
     int detach_every = 20;      // backprop through 20 LSTM steps (the published code: 5)
+    // Passes over each rollout. 1: one actor-critic step (the paper's MAHAC). K > 1: PPO,
+    // K optimizer steps per rollout, each after replaying the rollout's observations
+    // through the current policy, with the ratio pi/pi_old of every taken action clipped
+    // to [1 - ppo_clip, 1 + ppo_clip] (the clipped surrogate; advantages and value
+    // targets stay the rollout's).
+    int ppo_epochs = 1;
+    double ppo_clip = 0.2;
     int checkpoint_every = 10;  // epochs
     // Every setting as strings, for config.json and checkpoints, and back.
     std::map<std::string, std::string> to_metadata() const;
@@ -126,6 +133,9 @@ struct UpdateStats {
     int episodes = 0;
     double avg_steps = 0, success = 0, avg_reward = 0;
     double policy_loss = 0, value_loss = 0, entropy = 0, grad_norm = 0;
+    // PPO (ppo_epochs > 1), in the last pass: the share of acting agent-steps whose ratio
+    // was clipped, and the largest |ratio - 1|. 0 with one pass.
+    double clip_fraction = 0, max_ratio_dev = 0;
 };
 
 struct EpochStats {
@@ -168,6 +178,10 @@ public:
 private:
     // Compares every process's parameter hash; throws dist::JobError on all when they differ.
     void check_same_parameters();
+    // Sums the shards' gradients into the master (and over the processes), clips them,
+    // takes one optimizer step at `lr` and copies the parameters back to every shard.
+    // Returns the gradient norm before clipping.
+    double step_parameters(double lr);
     TrainConfig cfg_;
     dist::Comm* comm_;
     Model model_;  // the master parameters; the shards hold replicas

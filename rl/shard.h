@@ -23,6 +23,10 @@ struct Shard {
         std::vector<Var<float>> entropy;    // per class: (B*n_c, 1)
         Var<float> gate_logp;               // IC3Net: (N, 1)
         std::vector<Var<float>> values;
+        std::vector<std::vector<int>> picked;  // per class: (B*n_c) the actions taken
+        std::vector<int> gate_pick;            // IC3Net: (N) the gates taken
+        std::vector<Matf> logp_old;            // PPO: per class, logp's values in the rollout
+        Matf gate_logp_old;                    // PPO, IC3Net: gate_logp's values in the rollout
         std::vector<unsigned char> acting;  // (B*n), env-major: the agent's action mattered
         std::vector<unsigned char> running; // (B): the world was in an episode at this step
         std::vector<unsigned char> ended;   // (B): its episode ended with this step
@@ -41,6 +45,8 @@ struct Shard {
     std::vector<Rng> act_rng;  // per world: action sampling
     Tape<float> tape;
     std::vector<Step> steps;
+    std::vector<env::VecEnv> snapshots;  // PPO: the worlds before each step's forward, for the replays
+    double clipped = 0;                  // PPO: acting agent-steps whose ratio was clipped, last pass
     std::vector<Matf> bootstrap;  // per value entry: (rows, 1), the value after the last step
     // per value entry q: (rows, T) of values, returns, advantages; owner of each row
     std::vector<Matf> V, R, A;

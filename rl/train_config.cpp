@@ -62,6 +62,8 @@ std::map<std::string, std::string> TrainConfig::to_metadata() const {
     m["grad_clip"] = num(grad_clip);
     m["detach_every"] = std::to_string(detach_every);
     m["checkpoint_every"] = std::to_string(checkpoint_every);
+    m["ppo_epochs"] = std::to_string(ppo_epochs);
+    m["ppo_clip"] = num(ppo_clip);
     return m;
 }
 
@@ -98,6 +100,9 @@ TrainConfig TrainConfig::from_metadata(const std::map<std::string, std::string>&
     c.grad_clip = io::meta_double(m, "grad_clip", 1e-12, 1e30);
     c.detach_every = int(io::meta_int(m, "detach_every", 1, 1000000000));
     c.checkpoint_every = int(io::meta_int(m, "checkpoint_every", 1, 1000000000));
+    // written since PPO; a checkpoint without them took one step per rollout
+    c.ppo_epochs = int(io::meta_int(m, "ppo_epochs", 1, 100, 1));
+    c.ppo_clip = io::meta_double(m, "ppo_clip", 1e-6, 10, 0.2);
     try {
         c.validate();
     } catch (const std::invalid_argument& e) {
@@ -138,6 +143,8 @@ void TrainConfig::validate(int threads, int processes) const {
     need_range("grad_clip", grad_clip, 1e-12, 1e30);
     need_range("detach_every", detach_every, 1, 1e9);
     need_range("checkpoint_every", checkpoint_every, 1, 1e9);
+    need_range("ppo_epochs", ppo_epochs, 1, 100);
+    need_range("ppo_clip", ppo_clip, 1e-6, 10);
     need_range("comm_range", model.hetnet.comm_range, -1e9, 1e9);
     env.validate();
     const double need = memory_estimate(threads), limit = 0.5 * physical_memory_bytes();

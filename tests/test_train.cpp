@@ -118,10 +118,67 @@ TEST_CASE("the training configuration round-trips through checkpoint metadata", 
     c.lr = 1.234e-4;
     c.entropy_coef = 0.0;
     c.model.hetnet.critic = rl::CriticKind::per_agent;
+    c.ppo_epochs = 5;
+    c.ppo_clip = 0.3;
     TrainConfig d = TrainConfig::from_metadata(c.to_metadata());
     REQUIRE(d.to_metadata() == c.to_metadata());
     REQUIRE(d.lr == c.lr);
     REQUIRE(d.env.dim == 3);
+    REQUIRE(d.ppo_epochs == 5);
+    REQUIRE(d.ppo_clip == 0.3);
+    // a checkpoint from before PPO took one step per rollout
+    auto old = c.to_metadata();
+    old.erase("ppo_epochs");
+    old.erase("ppo_clip");
+    const TrainConfig e = TrainConfig::from_metadata(old);
+    REQUIRE(e.ppo_epochs == 1);
+    REQUIRE(e.ppo_clip == 0.2);
+}
+
+TEST_CASE("PPO: a replay through unchanged parameters reproduces the rollout exactly; the clip binds once the policy moves",
+          "[train][ppo]") {
+    for (ModelKind k : {ModelKind::hetnet, ModelKind::commnet, ModelKind::ic3net})
+        for (RolloutKind rollout : {RolloutKind::segments, RolloutKind::episodes}) {
+            INFO("model " << int(k) << ", rollout " << to_string(rollout));
+            TrainConfig cfg = tiny(k);
+            cfg.env.n_predators = 2;  // a team, so that messages (and IC3Net's gates) matter
+            cfg.rollout = rollout;
+            cfg.ppo_epochs = 3;
+            // steps of 1e-12 leave every parameter's float as it was, so each replay sees the
+            // rollout's policy: every ratio is 1 (to float rounding), none leaves 1 +- 1e-5. A
+            // replay that fed a step the wrong worlds, memory or gates would move them far more.
+            cfg.lr = 1e-12;
+            cfg.ppo_clip = 1e-5;
+            Trainer still(cfg);
+            for (int u = 0; u < 3; ++u) REQUIRE(still.update().clip_fraction == 0.0);
+            // real steps: the later passes see another policy and the clip binds for some rows
+            cfg.lr = 3e-2;
+            cfg.ppo_clip = 0.02;
+            Trainer moving(cfg);
+            double clipped = 0;
+            for (int u = 0; u < 3; ++u) clipped += moving.update().clip_fraction;
+            REQUIRE(clipped > 0.0);
+            REQUIRE(clipped < 3.0);
+        }
+}
+
+TEST_CASE("PPO learns the tiny task, and its runs are reproducible at a thread count", "[train][ppo][determinism]") {
+    TrainConfig cfg = tiny();
+    cfg.ppo_epochs = 4;
+    cfg.lr = 3e-3;
+    Trainer t(cfg);
+    const double before = eval_steps(t.model(), cfg.env);
+    for (int e = 0; e < 12; ++e) t.epoch();
+    const double after = eval_steps(t.model(), cfg.env);
+    INFO("untrained " << before << ", trained with PPO " << after);
+    REQUIRE(after < 0.7 * before);
+    Trainer a(cfg, 2), b(cfg, 2);
+    for (int u = 0; u < 3; ++u) {
+        const UpdateStats sa = a.update(), sb = b.update();
+        REQUIRE(sa.policy_loss == sb.policy_loss);
+        REQUIRE(sa.clip_fraction == sb.clip_fraction);
+    }
+    REQUIRE(same_params(a.model().params(), b.model().params()));
 }
 
 TEST_CASE("checkpoints carry their format version; a newer format is refused for evaluation and for resume",
@@ -340,6 +397,12 @@ TEST_CASE("settings outside their range are refused, from the command line or a 
     c = tiny();
     c.checkpoint_every = 0;
     REQUIRE_THROWS_WITH(Trainer(c), Catch::Contains("checkpoint_every = 0 is not allowed"));
+    c = tiny();
+    c.ppo_epochs = 0;
+    REQUIRE_THROWS_WITH(Trainer(c), Catch::Contains("ppo_epochs = 0 is not allowed (1 .. 100)"));
+    c = tiny();
+    c.ppo_clip = 0;
+    REQUIRE_THROWS_WITH(Trainer(c), Catch::Contains("ppo_clip = 0 is not allowed"));
     auto m = tiny().to_metadata();
     m["checkpoint_every"] = "0";  // one flipped bit in "10"
     REQUIRE_THROWS_WITH(TrainConfig::from_metadata(m),
