@@ -84,6 +84,7 @@ add_library(hetnetgraph
   graph/schema.cpp
   graph/hetero_graph.cpp
   graph/message_passing.cpp
+  graph/generic_ops.cpp
   graph/reference.cpp
   graph/graph_file.cpp
   graph/sampling.cpp

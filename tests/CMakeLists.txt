@@ -23,6 +23,7 @@ add_executable(hetnet-tests
   test_rgcn.cpp
   test_dist.cpp
   test_blocks.cpp
+  test_generic_ops.cpp
   ${PROJECT_SOURCE_DIR}/cli/config_file.cpp  # the config-file reader, fuzzed in-process
   ${PROJECT_SOURCE_DIR}/examples/debian_archive.cpp  # the Debian archive reader of the example
 )
