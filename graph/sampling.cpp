@@ -75,15 +75,61 @@ std::vector<int> reach_seeds(const char* who, const HeteroGraph& g, const std::m
     return count;
 }
 
+// Per relation, the sorted internal ids of the edges a sample leaves out (see sampling.h),
+// checked: ids in range, every pair an edge.
+std::vector<std::vector<int>> excluded_ids(const char* who, const HeteroGraph& g, const std::vector<EdgeList>& exclude) {
+    const Schema& s = g.schema();
+    std::vector<std::vector<int>> out(static_cast<size_t>(s.num_edge_types()));
+    for (const EdgeList& el : exclude) {
+        if (el.edge_type < 0 || el.edge_type >= s.num_edge_types())
+            throw std::invalid_argument(std::string(who) + ": excluded edges of edge type id " + std::to_string(el.edge_type) +
+                                        ", outside [0, " + std::to_string(s.num_edge_types()) + ")");
+        if (el.src.size() != el.dst.size())
+            throw std::invalid_argument(std::string(who) + ": excluded edges of " + s.edge_type_str(el.edge_type) + ": " +
+                                        std::to_string(el.src.size()) + " sources but " + std::to_string(el.dst.size()) +
+                                        " destinations");
+        const Relation& rel = g.relation(el.edge_type);
+        for (size_t i = 0; i < el.src.size(); ++i) {
+            const int u = el.src[i], v = el.dst[i];
+            bool found = false;
+            if (u >= 0 && u < g.num_nodes(rel.src_type) && v >= 0 && v < g.num_nodes(rel.dst_type))
+                for (int e = rel.in_ptr[size_t(v)]; e < rel.in_ptr[size_t(v) + 1]; ++e)
+                    if (rel.src[size_t(e)] == u) out[size_t(el.edge_type)].push_back(e), found = true;
+            if (!found)
+                throw std::invalid_argument(std::string(who) + ": excluded edge " + std::to_string(u) + " -> " +
+                                            std::to_string(v) + " is not an edge of " + s.edge_type_str(el.edge_type));
+        }
+        auto& ids = out[size_t(el.edge_type)];
+        std::sort(ids.begin(), ids.end());
+        ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
+    }
+    return out;
+}
+
+// How many of node j's in-edges of rel are excluded (`excluded`: sorted internal ids).
+int excluded_into(const Relation& rel, int j, const std::vector<int>& excluded) {
+    if (excluded.empty()) return 0;
+    auto lo = std::lower_bound(excluded.begin(), excluded.end(), rel.in_ptr[size_t(j)]);
+    auto hi = std::lower_bound(lo, excluded.end(), rel.in_ptr[size_t(j) + 1]);
+    return int(hi - lo);
+}
+
 // Up to `fanout` (all when < 0 or when fewer) distinct in-edges of node j in
-// relation rel, uniformly: a partial Fisher-Yates shuffle of its in-edge ids;
-// calls take(edge id) for each.
+// relation rel, uniformly among those not excluded: a partial Fisher-Yates
+// shuffle of its in-edge ids; calls take(edge id) for each.
 template <class Take>
-void pick_in_edges(const Relation& rel, int j, int fanout, Rng& rng, std::vector<int>& pick, Take&& take) {
-    const int lo = rel.in_ptr[size_t(j)], deg = rel.in_degree(j);
+void pick_in_edges(const Relation& rel, int j, int fanout, const std::vector<int>& excluded, Rng& rng,
+                   std::vector<int>& pick, Take&& take) {
+    const int lo = rel.in_ptr[size_t(j)], hi = rel.in_ptr[size_t(j) + 1];
+    pick.clear();
+    if (excluded_into(rel, j, excluded) == 0) {
+        for (int e = lo; e < hi; ++e) pick.push_back(e);
+    } else {
+        for (int e = lo; e < hi; ++e)
+            if (!std::binary_search(excluded.begin(), excluded.end(), e)) pick.push_back(e);
+    }
+    const int deg = int(pick.size());
     const int k = fanout < 0 ? deg : std::min(deg, fanout);
-    pick.resize(size_t(deg));
-    for (int e = 0; e < deg; ++e) pick[size_t(e)] = lo + e;
     for (int e = 0; e < k; ++e) {
         const int other = e + static_cast<int>(rng.below(uint64_t(deg - e)));
         std::swap(pick[size_t(e)], pick[size_t(other)]);
@@ -100,17 +146,18 @@ std::vector<int> sizes(const std::vector<std::vector<int>>& ids) {
 }  // namespace
 
 Sample sample_neighbors(const HeteroGraph& g, const std::map<std::string, std::vector<int>>& seeds,
-                        const std::vector<int>& fanout, int hops, Rng& rng) {
+                        const std::vector<int>& fanout, int hops, Rng& rng, const std::vector<EdgeList>& exclude) {
     if (hops < 0) throw std::invalid_argument("sample_neighbors: negative hop count " + std::to_string(hops));
-    return sample_neighbors(g, seeds, std::vector<std::vector<int>>(static_cast<size_t>(hops), fanout), rng);
+    return sample_neighbors(g, seeds, std::vector<std::vector<int>>(static_cast<size_t>(hops), fanout), rng, exclude);
 }
 
 Sample sample_neighbors(const HeteroGraph& g, const std::map<std::string, std::vector<int>>& seeds,
-                        const std::vector<std::vector<int>>& fanouts, Rng& rng) {
+                        const std::vector<std::vector<int>>& fanouts, Rng& rng, const std::vector<EdgeList>& exclude) {
     require_graph(g, "sample_neighbors");
     const Schema& s = g.schema();
     const int NT = s.num_node_types(), R = s.num_edge_types();
     check_fanouts("sample_neighbors", fanouts, R);
+    const std::vector<std::vector<int>> excluded = excluded_ids("sample_neighbors", g, exclude);
     Sample out;
     out.node_ids.resize(size_t(NT));
     LocalIds local(g);
@@ -127,7 +174,8 @@ Sample sample_neighbors(const HeteroGraph& g, const std::map<std::string, std::v
             for (int r : s.edge_types_into(t)) {
                 const Relation& rel = g.relation(r);
                 for (int lj : frontier[size_t(t)])
-                    pick_in_edges(rel, out.node_ids[size_t(t)][size_t(lj)], fanout[size_t(r)], rng, pick, [&](int e) {
+                    pick_in_edges(rel, out.node_ids[size_t(t)][size_t(lj)], fanout[size_t(r)], excluded[size_t(r)], rng, pick,
+                                  [&](int e) {
                         auto [lu, fresh] = local.reach(rel.src_type, rel.src[size_t(e)], out.node_ids);
                         if (fresh) next[size_t(rel.src_type)].push_back(lu);
                         edges[size_t(r)].src.push_back(lu);
@@ -141,11 +189,12 @@ Sample sample_neighbors(const HeteroGraph& g, const std::map<std::string, std::v
 }
 
 Blocks sample_blocks(const HeteroGraph& g, const std::map<std::string, std::vector<int>>& seeds,
-                     const std::vector<std::vector<int>>& fanouts, Rng& rng) {
+                     const std::vector<std::vector<int>>& fanouts, Rng& rng, const std::vector<EdgeList>& exclude) {
     require_graph(g, "sample_blocks");
     const Schema& s = g.schema();
     const int NT = s.num_node_types(), R = s.num_edge_types();
     check_fanouts("sample_blocks", fanouts, R);
+    const std::vector<std::vector<int>> excluded = excluded_ids("sample_blocks", g, exclude);
     if (fanouts.empty()) throw std::invalid_argument("sample_blocks: no hops (give one fanout list per layer)");
     Blocks out;
     LocalIds local(g);
@@ -165,7 +214,8 @@ Blocks sample_blocks(const HeteroGraph& g, const std::map<std::string, std::vect
                 const int D = static_cast<int>(dst[size_t(t)].size()), f = fanout[size_t(r)];
                 std::vector<int> at(static_cast<size_t>(D) + 1, 0);  // picks of destination lj: [at[lj], at[lj+1])
                 for (int lj = 0; lj < D; ++lj) {
-                    const int deg = rel.in_degree(dst[size_t(t)][size_t(lj)]);
+                    const int j = dst[size_t(t)][size_t(lj)];
+                    const int deg = rel.in_degree(j) - excluded_into(rel, j, excluded[size_t(r)]);
                     at[size_t(lj) + 1] = at[size_t(lj)] + (f < 0 ? deg : std::min(deg, f));
                 }
                 std::vector<int> picked(static_cast<size_t>(at.back()));  // full-graph source ids
@@ -173,7 +223,7 @@ Blocks sample_blocks(const HeteroGraph& g, const std::map<std::string, std::vect
                     thread_local std::vector<int> pick;
                     Rng own(hop_seed ^ (0x9E3779B97F4A7C15ULL * (uint64_t(r) * 0x100000001ULL + uint64_t(lj) + 1)));
                     int k = at[size_t(lj)];
-                    pick_in_edges(rel, dst[size_t(t)][size_t(lj)], f, own, pick,
+                    pick_in_edges(rel, dst[size_t(t)][size_t(lj)], f, excluded[size_t(r)], own, pick,
                                   [&](int e) { picked[size_t(k++)] = rel.src[size_t(e)]; });
                 });
                 EdgeList& el = edges[size_t(r)];
@@ -197,6 +247,24 @@ Blocks sample_blocks(const HeteroGraph& g, const std::map<std::string, std::vect
     }
     std::reverse(out.blocks.begin(), out.blocks.end());
     std::reverse(out.src_ids.begin(), out.src_ids.end());
+    return out;
+}
+
+std::vector<EdgeList> with_reverses(const HeteroGraph& g, const std::vector<EdgeList>& edges) {
+    const Schema& s = g.schema();
+    std::vector<EdgeList> out = edges;
+    for (const EdgeList& el : edges) {
+        if (el.edge_type < 0 || el.edge_type >= s.num_edge_types())
+            throw std::invalid_argument("with_reverses: edge type id " + std::to_string(el.edge_type) + " is outside [0, " +
+                                        std::to_string(s.num_edge_types()) + ")");
+        const EdgeType& et = s.edge_type(el.edge_type);
+        const bool is_rev = et.name.rfind("rev_", 0) == 0;
+        const std::string twin = is_rev ? et.name.substr(4) : "rev_" + et.name;
+        int r = -1;
+        for (int k = 0; k < s.num_edge_types(); ++k)
+            if (s.edge_type(k).src == et.dst && s.edge_type(k).dst == et.src && s.edge_type(k).name == twin) r = k;
+        if (r >= 0) out.push_back({r, el.dst, el.src});
+    }
     return out;
 }
 

@@ -13,6 +13,8 @@
 
 #include <filesystem>
 #include <functional>
+#include <map>
+#include <set>
 
 using namespace hn;
 using namespace hn::graph;
@@ -560,6 +562,70 @@ TEST_CASE("sample_neighbors refuses bad seeds, fanouts and hops", "[graph][sampl
                         "sample_neighbors: 2 fanouts at hop 0 for 5 edge types (one per edge type, in schema order)");
     REQUIRE_THROWS_WITH(sample_neighbors(g, {{"B", {1}}}, f, -1, rng), "sample_neighbors: negative hop count -1");
     REQUIRE_THROWS_WITH(sample_neighbors(g, {{"Q", {1}}}, f, 1, rng), Catch::StartsWith("schema: unknown node type 'Q'"));
+}
+
+TEST_CASE("both samplers leave out excluded edges and their reverses, drawing each fanout from the rest",
+          "[graph][sampling]") {
+    const HeteroGraph g = add_reverse_relations(random_graph(30, 40, 10, 300, 4));
+    const Schema& s = g.schema();
+    const int ab = s.edge_type("A", "ab", "B"), rev = s.edge_type("B", "rev_ab", "A");
+    // link prediction on (A, ab, B): the batch's positive edges are the first 20 given ones
+    const EdgeList given = given_edges(g, ab);
+    EdgeList batch{ab, {given.src.begin(), given.src.begin() + 20}, {given.dst.begin(), given.dst.begin() + 20}};
+    const std::vector<EdgeList> exclude = with_reverses(g, {batch});
+    REQUIRE(exclude.size() == 2);
+    REQUIRE(exclude[1].edge_type == rev);
+    REQUIRE(exclude[1].src == batch.dst);
+    std::set<std::pair<int, int>> banned;  // (source, destination) of ab
+    for (size_t i = 0; i < batch.src.size(); ++i) banned.insert({batch.src[i], batch.dst[i]});
+    std::map<std::string, std::vector<int>> seeds;
+    for (int v : std::set<int>(batch.dst.begin(), batch.dst.end())) seeds["B"].push_back(v);
+    for (int u : std::set<int>(batch.src.begin(), batch.src.end())) seeds["A"].push_back(u);
+    const std::vector<int> all(size_t(s.num_edge_types()), -1), three(size_t(s.num_edge_types()), 3);
+    // every edge kept: the sample is the 2-hop neighbourhood without the banned pairs
+    for (const auto& fanout : {all, three}) {
+        Rng a(3), b(3);
+        const Sample sm = sample_neighbors(g, seeds, {fanout, fanout}, a, exclude);
+        const Blocks bl = sample_blocks(g, seeds, {fanout, fanout}, b, exclude);
+        auto check = [&](const HeteroGraph& sub, const std::vector<std::vector<int>>& src_ids,
+                         const std::vector<std::vector<int>>& dst_ids) {
+            for (int r : {ab, rev}) {
+                const Relation& rel = sub.relation(r);
+                std::map<int, int> per_dst;
+                for (int e = 0; e < rel.num_edges(); ++e) {
+                    const int u = src_ids[size_t(rel.src_type)][size_t(rel.src[size_t(e)])];
+                    const int v = dst_ids[size_t(rel.dst_type)][size_t(rel.dst[size_t(e)])];
+                    REQUIRE(banned.count(r == ab ? std::make_pair(u, v) : std::make_pair(v, u)) == 0);
+                    ++per_dst[v];
+                }
+                for (auto [v, k] : per_dst) {  // the fanout drawn from the edges left
+                    const Relation& full = g.relation(r);
+                    int left = 0;
+                    for (int f = full.in_ptr[size_t(v)]; f < full.in_ptr[size_t(v) + 1]; ++f) {
+                        const int u = full.src[size_t(f)];
+                        left += banned.count(r == ab ? std::make_pair(u, v) : std::make_pair(v, u)) == 0;
+                    }
+                    REQUIRE(k == (fanout[size_t(r)] < 0 ? left : std::min(left, fanout[size_t(r)])));
+                }
+            }
+        };
+        check(sm.graph, sm.node_ids, sm.node_ids);
+        for (size_t k = 0; k < bl.blocks.size(); ++k)
+            check(bl.blocks[k], bl.src_ids[k], bl.src_ids[k]);  // a block's destinations lead its sources
+    }
+    // without the exclusion the banned edges are there (the check above can fail)
+    Rng c(3);
+    const Sample open = sample_neighbors(g, seeds, {all}, c);
+    int seen = 0;
+    const Relation& rel = open.graph.relation(ab);
+    for (int e = 0; e < rel.num_edges(); ++e)
+        seen += banned.count({open.node_ids[0][size_t(rel.src[size_t(e)])], open.node_ids[1][size_t(rel.dst[size_t(e)])]}) > 0;
+    REQUIRE(seen >= 20);
+    // a pair that is no edge, and a bad relation id, are refused
+    Rng d(1);
+    REQUIRE_THROWS_WITH(sample_blocks(g, seeds, {three}, d, {{ab, {0}, {39}}}),
+                        Catch::Contains("excluded edge 0 -> 39 is not an edge of (A, ab, B)"));
+    REQUIRE_THROWS_WITH(sample_neighbors(g, seeds, {three}, d, {{99, {0}, {0}}}), Catch::Contains("edge type id 99"));
 }
 
 // ---------------------------------------------------------------- transforms, negatives, splits
