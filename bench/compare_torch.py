@@ -255,17 +255,21 @@ def main():
             sys.exit(f"compare_torch: no layer case matches --filter '{args.filter}'")
         torch_rows, torch_version = [], ""
         for setting, conf in SETTINGS.items():
-            env = dict(os.environ, LD_PRELOAD=JEMALLOC, MALLOC_CONF=conf, PYTHONPATH=here)
-            out = os.path.join(tmp, setting + ".json")
-            subprocess.run([sys.executable, os.path.abspath(__file__), "--worker", tmp, "--setting", setting,
-                            "--cases", ",".join(cases), "--threads", args.threads, "--min-runs", str(args.min_runs),
-                            "--out", out], check=True, env=env)
-            with open(out) as f:
-                w = json.load(f)
-            torch_version = w["torch"]
-            for r in w["rows"]:
-                r["setting"] = setting
-                torch_rows.append(r)
+            # one worker per thread count: the BLAS pool is sized when the process starts
+            # (torch.set_num_threads does not resize OpenBLAS's), so it gets the same count
+            for th in threads:
+                env = dict(os.environ, LD_PRELOAD=JEMALLOC, MALLOC_CONF=conf, PYTHONPATH=here,
+                           OPENBLAS_NUM_THREADS=str(th), OMP_NUM_THREADS=str(th))
+                out = os.path.join(tmp, f"{setting}-{th}.json")
+                subprocess.run([sys.executable, os.path.abspath(__file__), "--worker", tmp, "--setting", setting,
+                                "--cases", ",".join(cases), "--threads", str(th), "--min-runs", str(args.min_runs),
+                                "--out", out], check=True, env=env)
+                with open(out) as f:
+                    w = json.load(f)
+                torch_version = w["torch"]
+                for r in w["rows"]:
+                    r["setting"] = setting
+                    torch_rows.append(r)
 
     summary = summarize(cases, threads, {k: (v["fwd_bwd_ms"], v["agg_fwd_ms"], int(v["edges"])) for k, v in ours.items()},
                         torch_rows)

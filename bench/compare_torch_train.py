@@ -20,9 +20,11 @@ the worlds and samples actions (PyTorch's side does neither: its figure is
 the policy's share alone, so the ratio favours PyTorch).
 Usage: bench/compare_torch_train.sh [--threads 1,2] [--json FILE]
 """
+import argparse
 import json
 import os
 import subprocess
+import sys
 import tempfile
 
 from torch_bench import RETAIN, bench_arguments, preload_jemalloc_retained, time_runs, write_json  # noqa: E402
@@ -152,25 +154,47 @@ def make_update(policy, opt, gen):
     return update
 
 
+def time_torch(th):
+    """(median s per update, warm runs) of the PyTorch update at th threads, in this process."""
+    torch.set_num_threads(th)
+    torch.manual_seed(3)
+    gen = torch.Generator().manual_seed(5)
+    policy = HetNetPolicy()
+    opt = torch.optim.Adam(policy.parameters(), lr=1e-3)
+    _, med, runs = time_runs(make_update(policy, opt, gen), min_runs=8, min_seconds=1.5)
+    return med, runs
+
+
 def main():
     ap = bench_arguments(__doc__, os.path.dirname(os.path.abspath(__file__)))
+    ap.add_argument("--torch-worker", metavar="OUT", help=argparse.SUPPRESS)
     args = ap.parse_args()
     threads = [int(x) for x in args.threads.split(",")]
+    if args.torch_worker:  # one thread count, in a process whose BLAS pool has that size
+        med, runs = time_torch(threads[0])
+        write_json(args.torch_worker, {"med": med, "runs": runs})
+        return
     case = "pcp_v0_hetnet_per_class_segments_fresh"
+    torch_times = {}
     with tempfile.TemporaryDirectory() as tmp:
         ours_json = os.path.join(tmp, "ours.json")
         subprocess.run([args.bench, "train", "--threads", args.threads, "--filter", case, "--json", ours_json],
                        check=True, stdout=subprocess.DEVNULL)
         with open(ours_json) as f:
             ours = {int(r["threads"]): r for r in json.load(f)["results"] if r["suite"] == "train" and r["case"] == case}
+        # one worker per thread count: OpenBLAS sizes its pool at start-up (torch.set_num_threads
+        # does not resize it), and a pool larger than the count competes with itself on a busy machine
+        for th in threads:
+            out = os.path.join(tmp, f"torch-{th}.json")
+            env = dict(os.environ, OPENBLAS_NUM_THREADS=str(th), OMP_NUM_THREADS=str(th))
+            subprocess.run([sys.executable, os.path.abspath(__file__), "--threads", str(th), "--torch-worker", out],
+                           check=True, env=env)
+            with open(out) as f:
+                w = json.load(f)
+            torch_times[th] = (w["med"], w["runs"])
     rows = []
     for th in threads:
-        torch.set_num_threads(th)
-        torch.manual_seed(3)
-        gen = torch.Generator().manual_seed(5)
-        policy = HetNetPolicy()
-        opt = torch.optim.Adam(policy.parameters(), lr=1e-3)
-        _, med, runs = time_runs(make_update(policy, opt, gen), min_runs=8, min_seconds=1.5)
+        med, runs = torch_times[th]
         torch_sps = B * T / med
         ours_sps = ours[th]["env_steps_per_s"]
         rows.append({"threads": th, "torch_ms_per_update": med * 1e3, "torch_env_steps_per_s": torch_sps,
