@@ -10,8 +10,10 @@
 // (`depended_by`) are removed from the graph the models see. Training: each
 // step takes B training edges (u depends on v) and B negatives (u, v') with v'
 // uniform among the packages (not an edge), samples the 2-hop neighbourhood
-// of their end points (fanouts 10 then 5 per relation, graph::sample_neighbors)
-// and scores a pair by DistMult, <h_u, r, h_v> with a learned relation vector
+// of their end points as two blocks (fanouts 10 then 5 per relation,
+// graph::sample_blocks; each layer computes only the rows the next one reads),
+// leaving out the batch's B true edges and their reverses (so the encoder never
+// reads the edge it is asked to score), and scores a pair by DistMult, <h_u, r, h_v> with a learned relation vector
 // r, under binary cross-entropy with logits. Evaluation: every test edge (u, v)
 // ranks v among v and 100 uniform non-edges (u, v'); MRR and Hits@10 over the
 // test edges, with the encoder run once over the whole graph in NoGrad mode.
@@ -51,12 +53,9 @@ Var<float> distmult(const Var<float>& H, const std::vector<int>& u, const std::v
     return sum_rows(mul(mul(gather_rows(H, u), gather_rows(H, v)), r));  // (B, 1)
 }
 
-// An encoder maps (tape, graph, the package ids whose rows it must return first) to embeddings.
-struct Encoder {
-    std::function<Var<float>(Tape<float>&, const graph::HeteroGraph&, const std::vector<std::vector<int>>&)> forward;
-    ParamStore<float>* params;
-    bool uses_graph;
-};
+// A training step's embeddings: (tape, the seeds (package ids, the rows to return, in
+// order), the batch's true edges) -> (seeds, width).
+using Embed = std::function<Var<float>(Tape<float>&, const std::vector<int>&, const graph::EdgeList&)>;
 
 struct Ranking {
     double mrr = 0, hits10 = 0;
@@ -109,10 +108,16 @@ int main(int argc, char** argv) {
         for (int e : ids) p.u.push_back(dep.src[size_t(e)]), p.v.push_back(dep.dst[size_t(e)]);
         return p;
     };
-    const Pairs train = pairs_of(split.train), valid = pairs_of(split.validation), test = pairs_of(split.test);
+    const Pairs valid = pairs_of(split.validation), test = pairs_of(split.test);
     std::set<std::pair<int, int>> held;
     for (const Pairs* p : {&valid, &test})
         for (size_t k = 0; k < p->u.size(); ++k) held.insert({p->u[k], p->v[k]});
+    // a training edge whose pair is also held out (the archive lists some dependencies twice)
+    // leaves the graph with it, and does not train
+    Pairs train;
+    for (const Pairs& p : {pairs_of(split.train)})
+        for (size_t k = 0; k < p.u.size(); ++k)
+            if (!held.count({p.u[k], p.v[k]})) train.u.push_back(p.u[k]), train.v.push_back(p.v[k]);
     std::vector<graph::EdgeList> edges;
     for (int r = 0; r < s.num_edge_types(); ++r) {
         const graph::Relation& rel = full.relation(r);
@@ -149,6 +154,14 @@ int main(int argc, char** argv) {
                                     {"maintainer", rg_maint.forward(t, node_ids[1])},
                                     {"tag", rg_tag.forward(t, node_ids[2])}};
         return rg2.forward(t, sub, rg1.forward(t, sub, h)).at("package");
+    };
+    // the same encoder on sampled blocks: rows = blocks.back()'s destinations, the seeds in order
+    auto rgcn_blocks = [&](Tape<float>& t, const graph::Blocks& b) {
+        const std::vector<std::vector<int>>& ids = b.input_ids();
+        graph::NodeData<float> h = {{"package", rg_in.forward(t, gather_rows(t.borrow(a.package_x), ids[0]))},
+                                    {"maintainer", rg_maint.forward(t, ids[1])},
+                                    {"tag", rg_tag.forward(t, ids[2])}};
+        return rg2.forward(t, b.blocks[1], rg1.forward(t, b.blocks[0], h)).at("package");
     };
     auto mlp = [&](Tape<float>& t, const graph::HeteroGraph&, const std::vector<std::vector<int>>& node_ids) {
         return mlp2.forward(t, relu(mlp1.forward(t, gather_rows(t.borrow(a.package_x), node_ids[0]))));
@@ -188,20 +201,23 @@ int main(int argc, char** argv) {
         return out;
     };
     // ---- training: the same batches and negatives for both models (one generator each, same seed)
-    auto fit = [&](const char* name, ParamStore<float>& params, Parameter<float>& rel, bool sampled,
-                   const std::function<Var<float>(Tape<float>&, const graph::HeteroGraph&, const std::vector<std::vector<int>>&)>& enc) {
+    // sampled_edges: the count the embedding adds its sampled edges to (null: it samples none)
+    auto fit = [&](const char* name, ParamStore<float>& params, Parameter<float>& rel, const Embed& embed,
+                   const long* sampled_edges) {
         Adam<float> opt;
         opt.lr = 0.005;
         Tape<float> t;
         Rng br(seed + 100);
         const auto t0 = std::chrono::steady_clock::now();
-        long sampled_edges = 0;
+        const bool sampled = sampled_edges != nullptr;
         for (int step = 1; step <= steps; ++step) {
             std::vector<int> u, v;
             std::vector<float> label;
+            graph::EdgeList positives{depends, {}, {}};
             for (int k = 0; k < batch; ++k) {
                 const size_t e = size_t(br.below(train.u.size()));
                 u.push_back(train.u[e]), v.push_back(train.v[e]), label.push_back(1.0f);
+                positives.src.push_back(train.u[e]), positives.dst.push_back(train.v[e]);
                 int v2;
                 do v2 = int(br.below(uint64_t(P)));
                 while (is_edge(train.u[e], v2));
@@ -217,16 +233,7 @@ int main(int argc, char** argv) {
             for (size_t k = 0; k < u.size(); ++k) lu.push_back(local[u[k]]), lv.push_back(local[v[k]]);
             t.clear();
             params.zero_grad();
-            Var<float> H;
-            if (sampled) {
-                graph::Sample smp = graph::sample_neighbors(g, {{"package", seeds}},
-                                                            {std::vector<int>(size_t(s.num_edge_types()), 10),
-                                                             std::vector<int>(size_t(s.num_edge_types()), 5)}, br);
-                sampled_edges += smp.graph.total_edges();
-                H = enc(t, smp.graph, smp.node_ids);
-            } else {
-                H = enc(t, g, {seeds, {}, {}});
-            }
+            Var<float> H = embed(t, seeds, positives);
             Var<float> logits = distmult(H, lu, lv, t.param(rel));
             Var<float> loss = mean(bce_with_logits(logits, t.constant(Eigen::Map<const Matf>(label.data(), Eigen::Index(label.size()), 1))));
             t.backward(loss);
@@ -234,13 +241,26 @@ int main(int argc, char** argv) {
             if (step % std::max(1, steps / 5) == 0 || step == steps) {
                 const double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
                 std::printf("  %-6s step %4d  loss %.3f  (%.1f s, %.0f ms/step%s)\n", name, step, loss.value()(0, 0), sec,
-                            1e3 * sec / step, sampled ? (", " + std::to_string(sampled_edges / step) + " sampled edges/step").c_str() : "");
+                            1e3 * sec / step, sampled ? (", " + std::to_string(*sampled_edges / step) + " sampled edges/step").c_str() : "");
                 std::fflush(stdout);
             }
         }
     };
-    fit("MLP", mlp_params, mlp_rel, false, mlp);
-    fit("R-GCN", rg_params, rg_rel, true, rgcn);
+    fit("MLP", mlp_params, mlp_rel,
+        [&](Tape<float>& t, const std::vector<int>& seeds, const graph::EdgeList&) { return mlp(t, g, {seeds, {}, {}}); },
+        nullptr);
+    // its own generator for the sampling, so both models see the same batches and negatives
+    Rng sampler(seed + 200);
+    long sampled_edges = 0;
+    const std::vector<int> fanout10(size_t(s.num_edge_types()), 10), fanout5(size_t(s.num_edge_types()), 5);
+    fit("R-GCN", rg_params, rg_rel,
+        [&](Tape<float>& t, const std::vector<int>& seeds, const graph::EdgeList& positives) {
+            const graph::Blocks b = graph::sample_blocks(g, {{"package", seeds}}, {fanout10, fanout5}, sampler,
+                                                         graph::with_reverses(g, {positives}));
+            for (const graph::HeteroGraph& blk : b.blocks) sampled_edges += blk.total_edges();
+            return rgcn_blocks(t, b);
+        },
+        &sampled_edges);
     const Ranking rm = rank(mlp, mlp_rel, test, seed + 7), rr = rank(rgcn, rg_rel, test, seed + 7);
     const Ranking vm = rank(mlp, mlp_rel, valid, seed + 8), vr = rank(rgcn, rg_rel, valid, seed + 8);
     std::printf("\n%zu test edges, each ranked against 100 non-edges; %d steps of %d positives + %d negatives, seed %llu\n",
