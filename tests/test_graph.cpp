@@ -9,6 +9,8 @@
 #include "graph/transform.h"
 #include "io/file.h"
 
+#include "tests/same_values.h"
+
 #include <catch2/catch.hpp>
 
 #include <filesystem>
@@ -54,41 +56,9 @@ HeteroGraph random_graph(int nA, int nB, int nC, int edges_per_rel, uint64_t see
     return HeteroGraph(s, n, edges);
 }
 
-Parameter<double> rnd(const char* name, Eigen::Index r, Eigen::Index c, uint64_t seed) {
-    Rng rng(seed);
-    Matd m(r, c);
-    for (Eigen::Index i = 0; i < m.size(); ++i) m.data()[i] = rng.uniform(-1, 1);
-    return Parameter<double>(name, m);
-}
-
-using Build = std::function<Var<double>(Tape<double>&)>;
-
-// Runs fused and reference with the same output projection; compares values and every gradient.
-void require_same(const Build& fused, const Build& ref, const std::vector<Parameter<double>*>& params) {
-    auto run = [&](const Build& f, Matd& value, std::vector<Matd>& grads) {
-        Tape<double> t;
-        for (auto* p : params) p->grad.setZero();
-        Var<double> out = f(t);
-        value = out.value();
-        Rng rng(77);
-        Matd R(out.rows(), out.cols());
-        for (Eigen::Index i = 0; i < R.size(); ++i) R.data()[i] = rng.uniform(-1, 1);
-        t.backward(out, R);
-        grads.clear();
-        for (auto* p : params) grads.push_back(p->grad);
-    };
-    Matd v1, v2;
-    std::vector<Matd> g1, g2;
-    run(fused, v1, g1);
-    run(ref, v2, g2);
-    REQUIRE(v1.rows() == v2.rows());
-    REQUIRE(v1.cols() == v2.cols());
-    REQUIRE((v1 - v2).cwiseAbs().maxCoeff() <= 1e-12 * (1 + v2.cwiseAbs().maxCoeff()));
-    for (size_t i = 0; i < params.size(); ++i) {
-        INFO("gradient of " << params[i]->name);
-        REQUIRE((g1[i] - g2[i]).cwiseAbs().maxCoeff() <= 1e-12 * (1 + g2[i].cwiseAbs().maxCoeff()));
-    }
-}
+using testing::Build;
+using testing::require_same;
+using testing::rnd;
 
 }  // namespace
 
