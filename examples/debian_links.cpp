@@ -36,7 +36,6 @@
 #include <functional>
 #include <set>
 #include <string>
-#include <unordered_map>
 
 using namespace hn;
 
@@ -224,17 +223,11 @@ int main(int argc, char** argv) {
                 u.push_back(train.u[e]), v.push_back(v2), label.push_back(0.0f);
             }
             // the end points, each once: the seeds of the sample (its first local ids)
-            std::vector<int> seeds;
-            std::unordered_map<int, int> local;
-            for (const std::vector<int>* ends : {&u, &v})
-                for (int id : *ends)
-                    if (local.try_emplace(id, int(seeds.size())).second) seeds.push_back(id);
-            std::vector<int> lu, lv;
-            for (size_t k = 0; k < u.size(); ++k) lu.push_back(local[u[k]]), lv.push_back(local[v[k]]);
+            const graph::PairSeeds ps = graph::pair_seeds(g, {{depends, u, v}});
             t.clear();
             params.zero_grad();
-            Var<float> H = embed(t, seeds, positives);
-            Var<float> logits = distmult(H, lu, lv, t.param(rel));
+            Var<float> H = embed(t, ps.seeds.at("package"), positives);
+            Var<float> logits = distmult(H, ps.src_row[0], ps.dst_row[0], t.param(rel));
             Var<float> loss = mean(bce_with_logits(logits, t.constant(Eigen::Map<const Matf>(label.data(), Eigen::Index(label.size()), 1))));
             t.backward(loss);
             opt.step(params);

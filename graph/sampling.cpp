@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <stdexcept>
+#include <unordered_map>
 
 namespace hn::graph {
 namespace {
@@ -247,6 +248,36 @@ Blocks sample_blocks(const HeteroGraph& g, const std::map<std::string, std::vect
     }
     std::reverse(out.blocks.begin(), out.blocks.end());
     std::reverse(out.src_ids.begin(), out.src_ids.end());
+    return out;
+}
+
+PairSeeds pair_seeds(const HeteroGraph& g, const std::vector<EdgeList>& pairs) {
+    const Schema& s = g.schema();
+    PairSeeds out;
+    std::vector<std::unordered_map<int, int>> row(static_cast<size_t>(s.num_node_types()));
+    auto seed = [&](int t, int id) {
+        if (id < 0 || id >= g.num_nodes(t))
+            throw std::invalid_argument("pair_seeds: node " + std::to_string(id) + " is not a node of type " +
+                                        s.node_type_name(t) + " (it has " + std::to_string(g.num_nodes(t)) + ")");
+        std::vector<int>& list = out.seeds[s.node_type_name(t)];
+        auto [it, fresh] = row[size_t(t)].try_emplace(id, int(list.size()));
+        if (fresh) list.push_back(id);
+        return it->second;
+    };
+    for (const EdgeList& el : pairs) {
+        if (el.edge_type < 0 || el.edge_type >= s.num_edge_types())
+            throw std::invalid_argument("pair_seeds: edge type id " + std::to_string(el.edge_type) + " is outside [0, " +
+                                        std::to_string(s.num_edge_types()) + ")");
+        if (el.src.size() != el.dst.size())
+            throw std::invalid_argument("pair_seeds: " + std::to_string(el.src.size()) + " sources but " +
+                                        std::to_string(el.dst.size()) + " destinations for " + s.edge_type_str(el.edge_type));
+        const EdgeType& et = s.edge_type(el.edge_type);
+        std::vector<int> src_row, dst_row;
+        for (int u : el.src) src_row.push_back(seed(et.src, u));
+        for (int v : el.dst) dst_row.push_back(seed(et.dst, v));
+        out.src_row.push_back(std::move(src_row));
+        out.dst_row.push_back(std::move(dst_row));
+    }
     return out;
 }
 

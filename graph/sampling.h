@@ -79,6 +79,17 @@ struct Blocks {
 Blocks sample_blocks(const HeteroGraph& g, const std::map<std::string, std::vector<int>>& seeds,
                      const std::vector<std::vector<int>>& fanouts, Rng& rng, const std::vector<EdgeList>& exclude = {});
 
+// Seeds from node pairs (link prediction: a batch's true edges and its negatives): per node
+// type, every end point once, in the order met (list by list, each list's sources before its
+// destinations), and each pair's two end points as rows of its type's seed list, which are the
+// rows a model's output on the sample has them at. Pairs need not be edges of g; ids out of range
+// or an unknown relation are refused naming them.
+struct PairSeeds {
+    std::map<std::string, std::vector<int>> seeds;  // by node type name: for sample_neighbors / sample_blocks
+    std::vector<std::vector<int>> src_row, dst_row;  // per list given: each pair's end points' rows
+};
+PairSeeds pair_seeds(const HeteroGraph& g, const std::vector<EdgeList>& pairs);
+
 // edges and, for each, its twin in the reverse relation of g's schema (made by
 // add_reverse_relations: (d, "rev_" + r, s) for (s, r, d), and back); a relation without a
 // twin contributes only itself.

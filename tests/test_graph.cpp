@@ -598,6 +598,25 @@ TEST_CASE("both samplers leave out excluded edges and their reverses, drawing ea
     REQUIRE_THROWS_WITH(sample_neighbors(g, seeds, {three}, d, {{99, {0}, {0}}}), Catch::Contains("edge type id 99"));
 }
 
+TEST_CASE("pair_seeds: every end point once per type, in the order met, and each pair's rows", "[graph][sampling]") {
+    const HeteroGraph g = random_graph(6, 5, 3, 10, 2);
+    const Schema& s = g.schema();
+    const int ab = s.edge_type("A", "ab", "B"), bb = s.edge_type("B", "bb", "B");
+    // positives and negatives of (A, ab, B), then pairs of (B, bb, B); pairs need not be edges
+    const PairSeeds ps = pair_seeds(g, {{ab, {4, 1, 4}, {2, 2, 0}}, {bb, {3, 2}, {2, 1}}});
+    REQUIRE(ps.seeds.at("A") == std::vector<int>{4, 1});
+    REQUIRE(ps.seeds.at("B") == std::vector<int>{2, 0, 3, 1});
+    REQUIRE(ps.seeds.count("C") == 0);
+    REQUIRE(ps.src_row == std::vector<std::vector<int>>{{0, 1, 0}, {2, 0}});
+    REQUIRE(ps.dst_row == std::vector<std::vector<int>>{{0, 0, 1}, {0, 3}});
+    // the rows are where the samplers put the seeds
+    Rng rng(1);
+    const Blocks b = sample_blocks(g, ps.seeds, {std::vector<int>(size_t(s.num_edge_types()), 2)}, rng);
+    for (size_t k = 0; k < ps.seeds.at("B").size(); ++k) REQUIRE(b.src_ids.back()[1][k] == ps.seeds.at("B")[k]);
+    REQUIRE_THROWS_WITH(pair_seeds(g, {{ab, {6}, {0}}}), "pair_seeds: node 6 is not a node of type A (it has 6)");
+    REQUIRE_THROWS_WITH(pair_seeds(g, {{ab, {1, 2}, {0}}}), Catch::Contains("2 sources but 1 destinations"));
+}
+
 // ---------------------------------------------------------------- transforms, negatives, splits
 TEST_CASE("add_reverse_relations and add_self_loops build new graphs, edges in their given order", "[graph][transform]") {
     auto s = abc_schema();
