@@ -175,7 +175,8 @@ double TrainConfig::memory_estimate(int threads) const {
     }
     const double shards = std::max(1, std::min(threads, batch));
     const double param_bytes = 4.0 * params * (4 + 2 * shards);  // value, grad, two moments; a replica per shard
-    const double env_bytes = 4.0 * double(batch) * n * W * 2;
+    // the worlds' observations (PPO: also a copy per step of the rollout, for the replays)
+    const double env_bytes = 4.0 * double(batch) * n * W * 2 * (ppo_epochs > 1 ? T + 1 : 1);
     const double tape_bytes = 4.0 * 2 * double(T + 1) * double(batch) * n * per_agent_step;  // values and gradients
     return param_bytes + env_bytes + tape_bytes;
 }

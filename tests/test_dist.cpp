@@ -120,9 +120,12 @@ std::string file_bytes(const std::string& path) {
 }  // namespace
 
 TEST_CASE("two ranks of one thread train exactly as one process of two threads", "[dist][train]") {
+    for (int ppo : {1, 3})  // PPO's passes each sum their statistics and gradients over the ranks
     for (ModelKind k : {ModelKind::hetnet, ModelKind::ic3net}) {
+        INFO("passes per rollout " << ppo);
         TrainConfig cfg = small();
         cfg.model.kind = k;
+        cfg.ppo_epochs = ppo;
         Trainer threads(cfg, 2);
         threads.epoch();
         const EpochStats want = threads.epoch();
