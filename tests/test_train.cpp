@@ -89,9 +89,11 @@ TEST_CASE("the same seed gives the same run, a different seed another", "[train]
 }
 
 TEST_CASE("a resumed run equals the uninterrupted run bit for bit", "[train][checkpoint]") {
+    for (int ppo : {1, 3})
     for (OptimizerKind opt : {OptimizerKind::adam, OptimizerKind::rmsprop}) {
         TrainConfig cfg = tiny();
         cfg.optimizer = opt;
+        cfg.ppo_epochs = ppo;
         Trainer straight(cfg);
         straight.epoch();
         EpochStats s2 = straight.epoch();
