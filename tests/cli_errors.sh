@@ -41,6 +41,8 @@ expect_error "--seed: an empty value is not allowed" "$hetnet" train --seed '' -
 expect_error "--capture-vision: an empty value is not allowed" "$hetnet" train --capture-vision '' --out "$tmp/a"
 expect_error "is not a whole number from 0 to 18446744073709551615" "$hetnet" train --seed 18446744073709551616 --out "$tmp/a"
 expect_error "comm_range = nan is not allowed" "$hetnet" train --comm-range nan --out "$tmp/a"
+expect_error "--ppo-epochs: Value 0 not in range 1 to 100" "$hetnet" train --ppo-epochs 0 --out "$tmp/a"
+expect_error "--ppo-clip: Value 0 not in range" "$hetnet" train --ppo-clip 0 --out "$tmp/a"
 [ -e "$tmp/a" ] && fail "a refused run left its directory"
 "$hetnet" train --env pp --dim 3 --predators 1 --max-steps 10 --hidden 8 --heads 2 --head-dim 4 --batch 2 --updates 1 \
     --epochs 2 --eval-episodes 5 --quiet --out "$tmp/done" >/dev/null 2>&1
