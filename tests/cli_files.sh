@@ -102,5 +102,13 @@ else
     echo "skipped the full-disk case: it needs root to mount a small tmpfs"
 fi
 
+# a run whose log.csv predates the clip_fraction column gains it on resume (0: one pass per rollout)
+"$hetnet" train "${tiny[@]}" --epochs 2 --checkpoint-every 1 --out "$tmp/old" >/dev/null 2>&1 || fail "the tiny run did not train"
+cut -d, -f1-10 "$tmp/old/log.csv" >"$tmp/old.log" && mv "$tmp/old.log" "$tmp/old/log.csv"
+"$hetnet" train --resume "$tmp/old" --epochs 3 --quiet >/dev/null 2>"$tmp/err" || fail "resume of an old log: $(cat "$tmp/err")"
+head -1 "$tmp/old/log.csv" | grep -q ',grad_norm,clip_fraction$' || fail "old log's header: $(head -1 "$tmp/old/log.csv")"
+[ "$(tail -n +2 "$tmp/old/log.csv" | awk -F, '{print NF}' | sort -u)" = "11" ] || fail "old log rows: $(cat "$tmp/old/log.csv")"
+[ "$(tail -n +2 "$tmp/old/log.csv" | cut -d, -f1 | tr '\n' ' ')" = "1 2 3 " ] || fail "old log epochs: $(cat "$tmp/old/log.csv")"
+
 if [ "$fails" -eq 0 ]; then echo "all file checks passed"; fi
 exit "$fails"
