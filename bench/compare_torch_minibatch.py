@@ -74,8 +74,14 @@ class RGCN(torch.nn.Module):
         for r, (s, t, src, dst) in enumerate(block["rels"]):
             d = block["num_dst"][t]
             deg = torch.zeros(d).index_add_(0, dst, torch.ones(len(dst))).clamp_(min=1)
-            msg = (h[s] @ W[r]).index_select(0, src)
-            out[t] = out[t] + torch.zeros(d, msg.shape[1]).index_add_(0, dst, msg) / deg.unsqueeze(1)
+            # the cheaper order, as ours: multiply before or after the mean
+            e, ns, di, do = len(src), h[s].shape[0], W[r].shape[0], W[r].shape[1]
+            if e * di + d * di * do < ns * di * do + e * do:
+                agg = torch.zeros(d, di).index_add_(0, dst, h[s].index_select(0, src))
+                out[t] = out[t] + (agg / deg.unsqueeze(1)) @ W[r]
+            else:
+                msg = (h[s] @ W[r]).index_select(0, src)
+                out[t] = out[t] + torch.zeros(d, msg.shape[1]).index_add_(0, dst, msg) / deg.unsqueeze(1)
         return [self.act(o) for o in out]
 
 

@@ -76,7 +76,15 @@ std::vector<Var<T>> RGCNLayer<T>::forward(Tape<T>& tape, const graph::HeteroGrap
             for (int b = 0; b < cfg_.num_bases; ++b) parts.push_back(mul(bases[size_t(b)], slice_cols(row, b, 1)));
             W = add_n(parts);  // (in, out)
         }
-        into[size_t(t)].push_back(graph::copy_u_mean(g, r, matmul(h[size_t(s)], W)));
+        // mean_e(h_u) W = mean_e(h_u W): multiply before or after the mean, whichever does less
+        // work (on a block the destinations are fewer than the sources, so after, unless the
+        // layer narrows the features: the edges then carry the narrower rows)
+        const double E = g.num_edges(r), Ns = g.num_nodes(s), Nd = g.num_dst_nodes(t);
+        const double in = cfg_.in_dim, outw = cfg_.out_dim;
+        if (E * in + Nd * in * outw < Ns * in * outw + E * outw)
+            into[size_t(t)].push_back(matmul(graph::copy_u_mean(g, r, h[size_t(s)]), W));
+        else
+            into[size_t(t)].push_back(graph::copy_u_mean(g, r, matmul(h[size_t(s)], W)));
     }
     std::vector<Var<T>> out(static_cast<size_t>(NT));
     for (int t = 0; t < NT; ++t) {

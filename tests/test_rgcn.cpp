@@ -70,11 +70,12 @@ std::vector<Matd> naive_rgcn(const RGCNLayer<double>& layer, ParamStore<double>&
 
 TEST_CASE("R-GCN equals the paper's equation edge by edge, with and without bases", "[rgcn]") {
     HeteroGraph g = two_type_graph(3);
+    for (int out_dim : {4, 2})  // the mean before the product, and the product first
     for (int bases : {0, 2}) {
-        INFO("num_bases " << bases);
+        INFO("num_bases " << bases << ", out_dim " << out_dim);
         RGCNConfig cfg;
         cfg.in_dim = 3;
-        cfg.out_dim = 4;
+        cfg.out_dim = out_dim;
         cfg.num_bases = bases;
         ParamStore<double> ps;
         Rng rng(1);
@@ -96,16 +97,18 @@ TEST_CASE("R-GCN equals the paper's equation edge by edge, with and without base
 }
 
 TEST_CASE("R-GCN passes gradcheck for bases, coefficients, self loops and inputs", "[rgcn][grad]") {
+    // widening (2 -> 3: the mean before the product) and narrowing (3 -> 2: the product first)
+    for (int in : {2, 3}) {
     HeteroGraph g = two_type_graph(5);
     RGCNConfig cfg;
-    cfg.in_dim = 2;
-    cfg.out_dim = 3;
+    cfg.in_dim = in;
+    cfg.out_dim = 5 - in;
     cfg.num_bases = 2;
     cfg.activation = Activation::tanh;
     ParamStore<double> ps;
     Rng rng(2);
     RGCNLayer<double> layer(ps, "rgcn", g.schema_ptr(), cfg, rng);
-    Parameter<double> hu("hu", Matd::Random(5, 2)), hi("hi", Matd::Random(4, 2));
+    Parameter<double> hu("hu", Matd::Random(5, in)), hi("hi", Matd::Random(4, in));
     std::vector<Parameter<double>*> probe = {&hu, &hi};
     for (auto& p : ps) probe.push_back(&p);
     auto r = gradcheck([&](Tape<double>& t) {
@@ -114,6 +117,7 @@ TEST_CASE("R-GCN passes gradcheck for bases, coefficients, self loops and inputs
     }, probe);
     INFO(r.message);
     REQUIRE(r.ok);
+    }
 }
 
 TEST_CASE("R-GCN refuses inputs of the wrong width and graphs of another schema", "[rgcn][errors]") {
