@@ -7,7 +7,8 @@
 // for its longest episode), at each thread count, with a fresh policy; and a
 // HetNet policy trained until its episodes are short (vision 2, where that
 // takes seconds), to show the cost per env-step does not depend on how good
-// the policy is. Each timed run is one update; the figure is the median
+// the policy is; and PPO's 5 passes per rollout (HetNet per-class and CommNet: what that
+// recipe costs per env-step). Each timed run is one update; the figure is the median
 // update, split into phases (rl::PhaseTimes). Before timing, a case checks
 // that an update played exactly the env-steps its rollout kind implies.
 //
@@ -92,19 +93,25 @@ void run_train_suite(Report& report, const BenchOptions& opt) {
         int vision;
         rl::RolloutKind rollout;
         int pretrain_epochs;  // > 0: train this long first, so that episodes are short
+        int ppo_epochs = 1;   // > 1: PPO's passes per rollout (HetNet per-class and CommNet only)
     };
     std::vector<Variant> variants = {{0, rl::RolloutKind::segments, 0}, {0, rl::RolloutKind::episodes, 0},
-                                     {2, rl::RolloutKind::segments, 0}};
+                                     {2, rl::RolloutKind::segments, 0}, {0, rl::RolloutKind::segments, 0, 5}};
     if (!opt.quick) {
         variants.push_back({2, rl::RolloutKind::segments, 25});
         variants.push_back({2, rl::RolloutKind::episodes, 25});
     }
     for (const Variant& v : variants)
         for (const ModelCase& m : kModels) {
+            const bool one_per_family = m.kind == rl::ModelKind::commnet ||
+                                        (m.kind == rl::ModelKind::hetnet && m.critic == rl::CriticKind::per_class);
             if (v.pretrain_epochs > 0 && m.critic != rl::CriticKind::per_class) continue;
             if (v.pretrain_epochs > 0 && m.kind != rl::ModelKind::hetnet) continue;
+            if (v.ppo_epochs > 1 && !one_per_family) continue;
             const std::string name = std::string("pcp_v") + std::to_string(v.vision) + "_" + m.name + "_" +
-                                     rl::to_string(v.rollout) + (v.pretrain_epochs > 0 ? "_trained" : "_fresh");
+                                     rl::to_string(v.rollout) +
+                                     (v.ppo_epochs > 1 ? "_ppo" + std::to_string(v.ppo_epochs) : "") +
+                                     (v.pretrain_epochs > 0 ? "_trained" : "_fresh");
             if (!opt.selected(name)) continue;
             rl::TrainConfig cfg;
             cfg.env = env::EnvConfig::pcp();
@@ -112,8 +119,9 @@ void run_train_suite(Report& report, const BenchOptions& opt) {
             cfg.model.kind = m.kind;
             cfg.model.hetnet.critic = m.critic;
             cfg.rollout = v.rollout;
+            cfg.ppo_epochs = v.ppo_epochs;
             cfg.epochs = 1000000;  // no decay, no end
-            const double flops = gemm_flops_per_env_step(cfg, 20);
+            const double flops = gemm_flops_per_env_step(cfg, 20) * cfg.ppo_epochs;  // a forward and backward per pass
             for (int threads : opt.threads) {
                 set_threads(threads);
                 rl::Trainer trainer(cfg, threads);

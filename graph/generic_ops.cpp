@@ -252,6 +252,13 @@ Var<T> u_op_e(const HeteroGraph& g, int r, EdgeOp op, const Var<T>& X, const Var
 template <class T>
 Var<T> gspmm(const HeteroGraph& g, int r, Message msg, Reduce red, const Var<T>& X, const Var<T>& E) {
     const std::string opn = std::string("gspmm(") + to_string(msg) + ", " + to_string(red) + ")";
+    return internal::gspmm(opn.c_str(), g, r, msg, red, X, E);
+}
+
+template <class T>
+Var<T> internal::gspmm(const char* op, const HeteroGraph& g, int r, Message msg, Reduce red, const Var<T>& X,
+                     const Var<T>& E) {
+    const std::string opn = op;
     check_rel(opn.c_str(), g, r);
     const Relation& rel = g.relation(r);
     const std::string rs = g.schema().edge_type_str(r);
@@ -444,6 +451,7 @@ std::vector<Var<T>> edge_softmax(const HeteroGraph& g, const std::vector<int>& r
     template Var<T> u_op_v(const HeteroGraph&, int, EdgeOp, const Var<T>&, const Var<T>&);                          \
     template Var<T> u_op_e(const HeteroGraph&, int, EdgeOp, const Var<T>&, const Var<T>&);                          \
     template Var<T> gspmm(const HeteroGraph&, int, Message, Reduce, const Var<T>&, const Var<T>&);                  \
+    template Var<T> internal::gspmm(const char*, const HeteroGraph&, int, Message, Reduce, const Var<T>&, const Var<T>&); \
     template Var<T> edge_softmax(const HeteroGraph&, int, const Var<T>&, GroupBy);                                  \
     template std::vector<Var<T>> edge_softmax(const HeteroGraph&, const std::vector<int>&, const std::vector<Var<T>>&);
 HN_GENERIC_OPS(float)

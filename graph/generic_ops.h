@@ -59,6 +59,12 @@ Var<T> edge_softmax(const HeteroGraph& g, int r, const Var<T>& scores, GroupBy b
 template <class T>
 std::vector<Var<T>> edge_softmax(const HeteroGraph& g, const std::vector<int>& rels, const std::vector<Var<T>>& scores);
 
+namespace internal {
+// gspmm under another op's name in its error messages (copy_u_sum and its kin are gspmm).
+template <class T>
+Var<T> gspmm(const char* op, const HeteroGraph& g, int r, Message msg, Reduce reduce, const Var<T>& X, const Var<T>& E);
+}  // namespace internal
+
 const char* to_string(EdgeOp op);
 const char* to_string(Message m);
 const char* to_string(Reduce r);

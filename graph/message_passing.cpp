@@ -1,6 +1,8 @@
 // graph/message_passing.cpp — the fused kernels, forward and backward together.
 #include "graph/message_passing.h"
 
+#include "graph/generic_ops.h"
+
 #include "autograd/parallel.h"
 
 #include "autograd/ops_detail.h"
@@ -377,99 +379,18 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
 }  // namespace sorted
 
 // ---------------------------------------------------------------- copy_u_sum / mean / max
-namespace {
-
-enum class Reduce { sum, mean, max };
-
-struct CopyState {
-    OnRelation on;
-    bool mean = false;
-    std::vector<int> argmax;  // max: (N_dst * F) the source that won each output entry, -1 if none
-};
-
-template <class T>
-Var<T> copy_u(const char* op, Reduce how, const HeteroGraph& g, int r, const Var<T>& X) {
-    check_rel(op, g, r);
-    const Relation& rel = g.relation(r);
-    check_rows(op, X, g.num_nodes(rel.src_type), "features of " + g.schema().edge_type_str(r));
-    Tape<T>& t = X.tape();
-    BackwardFn<T> bw = nullptr;
-    if (how == Reduce::max) {
-        bw = [](Tape<T>& t, Node<T>& n) {  // to the argmax source of each (j, f); ties went to the first edge
-            Mat<T>& d = t.grad_of(n.in[0]);
-            const Eigen::Index F = n.grad.cols();
-            const std::vector<int>& argmax = n.template saved<CopyState>().argmax;
-            for (Eigen::Index j = 0; j < n.grad.rows(); ++j)
-                for (Eigen::Index f = 0; f < F; ++f) {
-                    const int u = argmax[size_t(j * F + f)];
-                    if (u >= 0) d(u, f) += n.grad(j, f);
-                }
-        };
-    } else {
-        bw = [](Tape<T>& t, Node<T>& n) {  // dX[u] = sum over edges out of u of g[dst e] (/ deg for mean)
-            const CopyState& st = n.template saved<CopyState>();
-            const Relation& rel = st.on.relation();
-            const bool mean = st.mean;
-            bool fresh;
-            Mat<T>& d = t.grad_slot(n.in[0], fresh);
-            const int N = static_cast<int>(d.rows());
-            hn::parallel_for_dynamic(N, long(rel.num_edges()) * d.cols(), [&](int u) {
-                auto row = d.row(u);
-                if (fresh) row.setZero();
-                for (int p = rel.out_ptr[size_t(u)]; p < rel.out_ptr[size_t(u) + 1]; ++p) {
-                    const int j = rel.dst[size_t(rel.out_eid[size_t(p)])];
-                    if (mean) row += n.grad.row(j) / T(rel.in_degree(j));
-                    else row += n.grad.row(j);
-                }
-            });
-        };
-    }
-    Var<T> out = t.push(op, bw, {X});
-    Node<T>& n = t.node(out.id());
-    CopyState& st = n.template save<CopyState>();
-    st.on = {g, r};
-    st.mean = how == Reduce::mean;
-    const Mat<T>& Xv = X.value();
-    const int N = g.num_dst_nodes(rel.dst_type);
-    const Eigen::Index F = Xv.cols();
-    n.value.setZero(N, F);
-    if (how == Reduce::max) st.argmax.assign(size_t(N) * size_t(F), -1);
-    else st.argmax.clear();
-    hn::parallel_for_dynamic(N, long(rel.num_edges()) * F, [&](int j) {
-        auto y = n.value.row(j);
-        const int lo = rel.in_ptr[size_t(j)], hi = rel.in_ptr[size_t(j) + 1];
-        if (how == Reduce::max) {
-            for (int e = lo; e < hi; ++e) {
-                const int u = rel.src[size_t(e)];
-                for (Eigen::Index f = 0; f < F; ++f) {
-                    int& am = st.argmax[size_t(j * F + f)];
-                    if (am < 0 || Xv(u, f) > y(f)) {
-                        y(f) = Xv(u, f);
-                        am = u;
-                    }
-                }
-            }
-        } else {
-            for (int e = lo; e < hi; ++e) y += Xv.row(rel.src[size_t(e)]);
-            if (how == Reduce::mean && hi > lo) y /= T(hi - lo);
-        }
-    });
-    return out;
-}
-
-}  // namespace
-
+// gspmm's copy_u message (generic_ops.h): one reduction kernel for every message and reduction.
 template <class T>
 Var<T> copy_u_sum(const HeteroGraph& g, int r, const Var<T>& X) {
-    return copy_u("copy_u_sum", Reduce::sum, g, r, X);
+    return internal::gspmm("copy_u_sum", g, r, Message::copy_u, Reduce::sum, X, Var<T>());
 }
 template <class T>
 Var<T> copy_u_mean(const HeteroGraph& g, int r, const Var<T>& X) {
-    return copy_u("copy_u_mean", Reduce::mean, g, r, X);
+    return internal::gspmm("copy_u_mean", g, r, Message::copy_u, Reduce::mean, X, Var<T>());
 }
 template <class T>
 Var<T> copy_u_max(const HeteroGraph& g, int r, const Var<T>& X) {
-    return copy_u("copy_u_max", Reduce::max, g, r, X);
+    return internal::gspmm("copy_u_max", g, r, Message::copy_u, Reduce::max, X, Var<T>());
 }
 
 // ---------------------------------------------------------------- the given edge order

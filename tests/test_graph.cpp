@@ -324,7 +324,7 @@ TEST_CASE("message passing refuses mismatched shapes naming the relation", "[gra
     HeteroGraph g = random_graph(4, 5, 2, 12, 5);
     Tape<float> t;
     auto X = t.constant(Matf::Zero(3, 4));  // A has 4 nodes, not 3
-    REQUIRE_THROWS_WITH(copy_u_sum(g, 0, X), "copy_u_sum: features of (A, ab, B) is (3x4) but needs 4 rows");
+    REQUIRE_THROWS_WITH(copy_u_sum(g, 0, X), "copy_u_sum: X (source features of (A, ab, B)) is (3x4) but needs 4 rows");
     auto XA = t.constant(Matf::Zero(4, 6));
     REQUIRE_THROWS_WITH(u_mul_e_sum<float>(g, {0, 4}, {XA, XA}, {t.constant(Matf::Zero(g.num_edges(0), 2)),
                                                              t.constant(Matf::Zero(g.num_edges(4), 2))}),
