@@ -61,44 +61,85 @@ Side out_of_sources(const Relation& rel) { return {&rel.out_ptr, &rel.out_dst, &
 bool uses_x(Message m) { return m != Message::copy_e; }
 bool uses_e(Message m) { return m != Message::copy_u; }
 
+// One edge's message into y (sum) or against y (max / min), as a fixed loop per message kind
+// and broadcast, so each compiles to a plain vector loop.
+template <Message M, bool kBcast, class T>
+inline void add_message(T* __restrict y, const T* __restrict x, const T* __restrict e, Eigen::Index F) {
+    if constexpr (M == Message::copy_u) {
+        for (Eigen::Index f = 0; f < F; ++f) y[f] += x[f];
+    } else if constexpr (M == Message::copy_e) {
+        for (Eigen::Index f = 0; f < F; ++f) y[f] += e[kBcast ? 0 : f];
+    } else if constexpr (M == Message::u_mul_e) {
+        for (Eigen::Index f = 0; f < F; ++f) y[f] += x[f] * e[kBcast ? 0 : f];
+    } else {
+        for (Eigen::Index f = 0; f < F; ++f) y[f] += x[f] + e[kBcast ? 0 : f];
+    }
+}
+
+template <Message M, bool kBcast, class T>
+inline T message_at(const T* x, const T* e, Eigen::Index f) {
+    if constexpr (M == Message::copy_u) return x[f];
+    else if constexpr (M == Message::copy_e) return e[kBcast ? 0 : f];
+    else if constexpr (M == Message::u_mul_e) return x[f] * e[kBcast ? 0 : f];
+    else return x[f] + e[kBcast ? 0 : f];
+}
+
 // The reduction kernel: out[c] = reduce over c's edges p of msg(X[other p], E[edge p]).
-// E has F columns or 1 (broadcast). arg (max / min): per (c, f) the winning p, -1 if none.
-template <class T>
-void reduce_side(const Side& s, Message msg, Reduce red, const Mat<T>* X, const Mat<T>* E, Eigen::Index F, Mat<T>& out,
-                 std::vector<int>* arg) {
+// E has F columns or 1 (kBcast). arg (max / min): per (c, f) the winning p, -1 if none.
+template <Message M, Reduce R, bool kBcast, class T>
+void reduce_side_as(const Side& s, const Mat<T>* X, const Mat<T>* E, Eigen::Index F, Mat<T>& out, std::vector<int>* arg) {
+    constexpr bool kX = M != Message::copy_e, kE = M != Message::copy_u;
     const int C = s.centers();
     out.setZero(C, F);
-    if (arg) arg->assign(size_t(C) * size_t(F), -1);
-    const bool bcast = E && E->cols() == 1 && F > 1;
-    const long work = long(s.other->size()) * F;
-    hn::parallel_for_dynamic(C, work, [&](int c) {
+    if constexpr (R == Reduce::max || R == Reduce::min) arg->assign(size_t(C) * size_t(F), -1);
+    hn::parallel_for_dynamic(C, long(s.other->size()) * F, [&](int c) {
         T* y = out.row(c).data();
         const int lo = (*s.ptr)[size_t(c)], hi = (*s.ptr)[size_t(c) + 1];
         for (int p = lo; p < hi; ++p) {
-            const T* x = uses_x(msg) ? X->row((*s.other)[size_t(p)]).data() : nullptr;
-            const T* e = uses_e(msg) ? E->row(s.edge(p)).data() : nullptr;
-            for (Eigen::Index f = 0; f < F; ++f) {
-                const T ef = e ? e[bcast ? 0 : f] : T(0);
-                T m = 0;
-                switch (msg) {
-                    case Message::copy_u: m = x[f]; break;
-                    case Message::copy_e: m = ef; break;
-                    case Message::u_mul_e: m = x[f] * ef; break;
-                    case Message::u_add_e: m = x[f] + ef; break;
-                }
-                if (red == Reduce::sum || red == Reduce::mean) {
-                    y[f] += m;
-                } else {
-                    int& a = (*arg)[size_t(c) * size_t(F) + size_t(f)];
-                    if (a < 0 || (red == Reduce::max ? m > y[f] : m < y[f])) {
-                        y[f] = m;
-                        a = p;
-                    }
+            const T* x = kX ? X->row((*s.other)[size_t(p)]).data() : nullptr;
+            const T* e = kE ? E->row(s.edge(p)).data() : nullptr;
+            if constexpr (R == Reduce::sum || R == Reduce::mean) {
+                add_message<M, kBcast>(y, x, e, F);
+            } else {
+                int* a = arg->data() + size_t(c) * size_t(F);
+                for (Eigen::Index f = 0; f < F; ++f) {
+                    const T m = message_at<M, kBcast>(x, e, f);
+                    if (a[f] < 0 || (R == Reduce::max ? m > y[f] : m < y[f])) y[f] = m, a[f] = p;
                 }
             }
         }
-        if (red == Reduce::mean && hi > lo) out.row(c) /= T(hi - lo);
+        if constexpr (R == Reduce::mean)
+            if (hi > lo) out.row(c) /= T(hi - lo);
     });
+}
+
+template <Message M, bool kBcast, class T>
+void reduce_side_msg(const Side& s, Reduce red, const Mat<T>* X, const Mat<T>* E, Eigen::Index F, Mat<T>& out,
+                     std::vector<int>* arg) {
+    switch (red) {
+        case Reduce::sum: return reduce_side_as<M, Reduce::sum, kBcast>(s, X, E, F, out, arg);
+        case Reduce::mean: return reduce_side_as<M, Reduce::mean, kBcast>(s, X, E, F, out, arg);
+        case Reduce::max: return reduce_side_as<M, Reduce::max, kBcast>(s, X, E, F, out, arg);
+        case Reduce::min: return reduce_side_as<M, Reduce::min, kBcast>(s, X, E, F, out, arg);
+    }
+}
+
+template <class T>
+void reduce_side(const Side& s, Message msg, Reduce red, const Mat<T>* X, const Mat<T>* E, Eigen::Index F, Mat<T>& out,
+                 std::vector<int>* arg) {
+    const bool bcast = E && E->cols() == 1 && F > 1;
+    switch (msg) {
+        case Message::copy_u: return reduce_side_msg<Message::copy_u, false>(s, red, X, E, F, out, arg);
+        case Message::copy_e:
+            return bcast ? reduce_side_msg<Message::copy_e, true>(s, red, X, E, F, out, arg)
+                         : reduce_side_msg<Message::copy_e, false>(s, red, X, E, F, out, arg);
+        case Message::u_mul_e:
+            return bcast ? reduce_side_msg<Message::u_mul_e, true>(s, red, X, E, F, out, arg)
+                         : reduce_side_msg<Message::u_mul_e, false>(s, red, X, E, F, out, arg);
+        case Message::u_add_e:
+            return bcast ? reduce_side_msg<Message::u_add_e, true>(s, red, X, E, F, out, arg)
+                         : reduce_side_msg<Message::u_add_e, false>(s, red, X, E, F, out, arg);
+    }
 }
 
 // The edge kernel, in the internal order: out[e] = X[src e] op R[e], where R's row of edge e is
