@@ -25,6 +25,12 @@
 //      (an agent that is done, or an episode that is over, adds nothing);
 //   5. gradients clipped to a global norm, one optimizer step (the learning
 //      rate and the entropy weight optionally decay linearly to 0 over the run).
+//   With ppo_epochs = K > 1 (PPO), steps 4-5 run K times on one rollout: each
+//   later pass replays the rollout (the worlds as each step saw them, the same
+//   actions, restarts and detaches) through the updated policy on a fresh tape
+//   and weights each taken action by its ratio pi / pi_old, or by 0 where the
+//   clipped surrogate is the smaller; advantages and value targets stay the
+//   rollout's.
 // Threads: the batch is split into one contiguous slice of worlds per thread
 // (a "shard": its own replica of the model, tape and worlds), so each thread
 // runs whole rollouts and backward passes on its own, with two coarse
