@@ -198,8 +198,13 @@ int run_reproduce(const ReproduceOptions& opt) {
     // the recipe, recorded; a re-run must use the same one
     io::JsonObject recipe;
     const rl::TrainConfig& base = opt.base;
+    // (PPO's settings only when PPO is on: a folder from before them, one pass per rollout,
+    // then has the same recipe and resumes)
+    const bool ppo = base.ppo_epochs > 1;
     for (auto& [k, v] : base.to_metadata())
-        if (k.rfind("env", 0) != 0 && k != "model" && k != "critic" && k != "comm" && k != "seed") recipe.add(k, v);
+        if (k.rfind("env", 0) != 0 && k != "model" && k != "critic" && k != "comm" && k != "seed" &&
+            (ppo || k.rfind("ppo_", 0) != 0))
+            recipe.add(k, v);
     recipe.add("eval_episodes", opt.eval_episodes);
     recipe.add("baselines", "CommNet and IC3Net: their published loss, gae_lambda 1 (Monte-Carlo returns) and "
                             "value_coef 0.01");

@@ -64,4 +64,12 @@ grep -q "(2 finished before)" "$tmp/again.err"
 if "$hetnet" reproduce "${tiny[@]}" --epochs 2 --out "$tmp/repro" >/dev/null 2>&1; then
     echo "reproduce into a folder of other settings should fail"; exit 1
 fi
+if "$hetnet" reproduce "${tiny[@]}" --ppo-epochs 2 --out "$tmp/repro" >/dev/null 2>&1; then
+    echo "reproduce with PPO into a folder made without it should fail"; exit 1
+fi
+# a reproduction from before PPO's settings existed (its recipe lacks them) is the same recipe
+grep -q '"ppo_epochs"' "$tmp/repro/reproduce.json" && { echo "reproduce.json records PPO's settings with PPO off"; exit 1; }
+mkdir -p "$tmp/old" && cp "$(dirname "$0")/../docs/results/paper_budget/reproduce.json" "$tmp/old/"
+"$hetnet" reproduce --out "$tmp/old" --table-only --envs pp --seeds 1 >/dev/null 2>"$tmp/old.err" ||
+    { echo "a pre-PPO reproduction folder was refused: $(cat "$tmp/old.err")"; exit 1; }
 echo "train, resume, config files, start sets, the ablation, reproduce and eval work"
