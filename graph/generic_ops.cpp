@@ -6,13 +6,17 @@
 #include "autograd/ops_detail.h"
 #include "autograd/parallel.h"
 #include "graph/message_passing.h"
+#include "graph/relation_ops.h"
 
 #include <algorithm>
 #include <limits>
 #include <string>
 
 namespace hn::graph {
-using detail::fail;
+using hn::detail::fail;
+using internal::check_rel;
+using internal::to_given;
+using internal::to_internal;
 
 const char* to_string(EdgeOp op) {
     switch (op) {
@@ -168,11 +172,6 @@ void edge_side(const Relation& rel, EdgeOp op, const Mat<T>& X, const Mat<T>& R,
     });
 }
 
-void check_rel(const char* op, const HeteroGraph& g, int r) {
-    g.require_built(op);
-    if (r < 0 || r >= g.schema().num_edge_types())
-        fail(op, "edge type id " + std::to_string(r) + " is outside [0, " + std::to_string(g.schema().num_edge_types()) + ")");
-}
 
 template <class T>
 void check_shape(const std::string& op, const Var<T>& v, Eigen::Index rows, Eigen::Index cols, const std::string& what) {
@@ -182,16 +181,6 @@ void check_shape(const std::string& op, const Var<T>& v, Eigen::Index rows, Eige
                              (cols >= 0 ? " and " + std::to_string(cols) + " columns" : ""));
 }
 
-// A per-edge tensor from the given order to the internal one, and back (gathers: the
-// gradient flows), skipped when the orders agree.
-template <class T>
-Var<T> to_internal(const Relation& rel, const Var<T>& v) {
-    return rel.given_sorted ? v : gather_rows(v, rel.input_order);
-}
-template <class T>
-Var<T> to_given(const Relation& rel, const Var<T>& v) {
-    return rel.given_sorted ? v : gather_rows(v, rel.position);
-}
 
 struct EdgeOpState {
     HeteroGraph graph;
@@ -228,11 +217,6 @@ void edge_partials(const Relation& rel, EdgeOp op, const Mat<T>& X, const Mat<T>
 }
 
 template <class T>
-void add_to(Tape<T>& t, int id, const Mat<T>& v) {
-    t.accumulate(id, v);
-}
-
-template <class T>
 Var<T> edge_op(const char* name, const HeteroGraph& g, int r, EdgeOp op, const Var<T>& X, const Var<T>& R, bool on_edges) {
     const std::string opn = std::string(name) + "(" + to_string(op) + ")";
     check_rel(opn.c_str(), g, r);
@@ -256,12 +240,12 @@ Var<T> edge_op(const char* name, const HeteroGraph& g, int r, EdgeOp op, const V
         // to the sources: each sums its outgoing edges' partials (the reversed relation)
         if (gx) {
             reduce_side<T>(out_of_sources(rel), Message::copy_e, Reduce::sum, nullptr, &px, px.cols(), sum, nullptr);
-            add_to(t, n.in[0], sum);
+            t.accumulate(n.in[0], sum);
         }
-        if (gr && st.on_edges) add_to(t, n.in[1], pr);
+        if (gr && st.on_edges) t.accumulate(n.in[1], pr);
         if (gr && !st.on_edges) {  // to the destinations: each sums its incoming edges' partials
             reduce_side<T>(into_destinations(rel), Message::copy_e, Reduce::sum, nullptr, &pr, pr.cols(), sum, nullptr);
-            add_to(t, n.in[1], sum);
+            t.accumulate(n.in[1], sum);
         }
     }, {X, Ri});
     Node<T>& n = t.node(out.id());
@@ -299,8 +283,8 @@ Var<T> gspmm(const HeteroGraph& g, int r, Message msg, Reduce red, const Var<T>&
 template <class T>
 Var<T> internal::gspmm(const char* op, const HeteroGraph& g, int r, Message msg, Reduce red, const Var<T>& X,
                      const Var<T>& E) {
-    const std::string opn = op;
-    check_rel(opn.c_str(), g, r);
+    const std::string opn = op;  // check_shape's and the messages' form
+    check_rel(op, g, r);
     const Relation& rel = g.relation(r);
     const std::string rs = g.schema().edge_type_str(r);
     if (uses_x(msg)) check_shape(opn, X, g.num_nodes(rel.src_type), -1, "X (source features of " + rs + ")");
@@ -337,29 +321,31 @@ Var<T> internal::gspmm(const char* op, const HeteroGraph& g, int r, Message msg,
                 }
             return;
         }
-        Mat<T> G = n.grad;  // mean: each destination's gradient over its degree
-        if (st.red == Reduce::mean)
-            for (Eigen::Index v = 0; v < G.rows(); ++v)
-                if (rel.in_degree(int(v)) > 0) G.row(v) /= T(rel.in_degree(int(v)));
+        Mat<T> scaled;  // mean: each destination's gradient over its degree (sum: the gradient itself)
+        if (st.red == Reduce::mean) {
+            scaled = n.grad;
+            for (Eigen::Index v = 0; v < scaled.rows(); ++v)
+                if (rel.in_degree(int(v)) > 0) scaled.row(v) /= T(rel.in_degree(int(v)));
+        }
+        const Mat<T>& G = st.red == Reduce::mean ? scaled : n.grad;
         Mat<T> d;
         if (gx) {  // the forward kernel on the reversed relation
             const Message back = st.msg == Message::u_mul_e ? Message::u_mul_e : Message::copy_u;
             reduce_side<T>(out_of_sources(rel), back, Reduce::sum, &G, &E, F, d, nullptr);
-            add_to(t, n.in[0], d);
+            t.accumulate(n.in[0], d);
         }
         if (ge) {  // an edge op of the destination gradient (with the sources, for u_mul_e)
-            const Relation& r = rel;
-            d.resize(r.num_edges(), E.cols());
-            hn::parallel_for(r.num_edges(), long(r.num_edges()) * F, [&](int e) {
-                const int v = r.dst[size_t(e)];
+            d.resize(rel.num_edges(), E.cols());
+            hn::parallel_for(rel.num_edges(), long(rel.num_edges()) * F, [&](int e) {
+                const int v = rel.dst[size_t(e)];
                 if (E.cols() == F) {
-                    if (st.msg == Message::u_mul_e) d.row(e) = G.row(v).cwiseProduct(X.row(r.src[size_t(e)]));
+                    if (st.msg == Message::u_mul_e) d.row(e) = G.row(v).cwiseProduct(X.row(rel.src[size_t(e)]));
                     else d.row(e) = G.row(v);
                 } else {
-                    d(e, 0) = st.msg == Message::u_mul_e ? G.row(v).dot(X.row(r.src[size_t(e)])) : G.row(v).sum();
+                    d(e, 0) = st.msg == Message::u_mul_e ? G.row(v).dot(X.row(rel.src[size_t(e)])) : G.row(v).sum();
                 }
             });
-            add_to(t, n.in[1], d);
+            t.accumulate(n.in[1], d);
         }
     }, {Xi, Ei});
     Node<T>& n = t.node(out.id());
@@ -447,8 +433,9 @@ std::vector<Var<T>> edge_softmax(const HeteroGraph& g, const std::vector<int>& r
     if (rels.empty() || rels.size() != scores.size())
         fail(op, "needs one score tensor per relation and at least one relation (got " + std::to_string(rels.size()) +
                      " relations, " + std::to_string(scores.size()) + " score tensors)");
-    const int type = rels[0] >= 0 && rels[0] < g.schema().num_edge_types() ? g.schema().edge_type(rels[0]).dst : -1;
-    const std::vector<int>& into = type >= 0 ? g.schema().edge_types_into(type) : std::vector<int>{};
+    check_rel(op, g, rels[0]);
+    const int type = g.schema().edge_type(rels[0]).dst;
+    const std::vector<int>& into = g.schema().edge_types_into(type);
     // each relation's slot in the index of edges into the type, and its rows' offset in the concatenation
     std::vector<int> offset_of_slot(into.size(), -1);
     std::vector<Var<T>> internal;

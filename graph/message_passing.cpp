@@ -2,6 +2,7 @@
 #include "graph/message_passing.h"
 
 #include "graph/generic_ops.h"
+#include "graph/relation_ops.h"
 
 #include "autograd/parallel.h"
 
@@ -26,11 +27,7 @@ struct OnRelation {
 };
 
 
-void check_rel(const char* op, const HeteroGraph& g, int r) {
-    g.require_built(op);
-    if (r < 0 || r >= g.schema().num_edge_types())
-        fail(op, "edge type id " + std::to_string(r) + " is outside [0, " + std::to_string(g.schema().num_edge_types()) + ")");
-}
+using internal::check_rel;
 
 template <class T>
 int g_rows(const Tape<T>& t, int id) {
@@ -404,13 +401,12 @@ Var<T> given_to_sorted(const char* op, const HeteroGraph& g, int r, const Var<T>
     check_rel(op, g, r);
     const Relation& rel = g.relation(r);
     check_rows(op, v, rel.num_edges(), std::string(what) + " of " + g.schema().edge_type_str(r));
-    return rel.given_sorted ? v : gather_rows(v, rel.input_order);
+    return internal::to_internal(rel, v);
 }
 
 template <class T>
 Var<T> sorted_to_given(const HeteroGraph& g, int r, const Var<T>& v) {
-    const Relation& rel = g.relation(r);
-    return rel.given_sorted ? v : gather_rows(v, rel.position);
+    return internal::to_given(g.relation(r), v);
 }
 
 }  // namespace
