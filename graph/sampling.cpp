@@ -76,19 +76,21 @@ std::vector<int> reach_seeds(const char* who, const HeteroGraph& g, const std::m
     return count;
 }
 
+// A list of node pairs given for a relation: a known edge type, as many sources as destinations.
+void check_pairs(const char* who, const Schema& s, const EdgeList& el) {
+    s.check_edge_type(who, el.edge_type);
+    if (el.src.size() != el.dst.size())
+        throw std::invalid_argument(std::string(who) + ": " + std::to_string(el.src.size()) + " sources but " +
+                                    std::to_string(el.dst.size()) + " destinations for " + s.edge_type_str(el.edge_type));
+}
+
 // Per relation, the sorted internal ids of the edges a sample leaves out (see sampling.h),
 // checked: ids in range, every pair an edge.
 std::vector<std::vector<int>> excluded_ids(const char* who, const HeteroGraph& g, const std::vector<EdgeList>& exclude) {
     const Schema& s = g.schema();
     std::vector<std::vector<int>> out(static_cast<size_t>(s.num_edge_types()));
     for (const EdgeList& el : exclude) {
-        if (el.edge_type < 0 || el.edge_type >= s.num_edge_types())
-            throw std::invalid_argument(std::string(who) + ": excluded edges of edge type id " + std::to_string(el.edge_type) +
-                                        ", outside [0, " + std::to_string(s.num_edge_types()) + ")");
-        if (el.src.size() != el.dst.size())
-            throw std::invalid_argument(std::string(who) + ": excluded edges of " + s.edge_type_str(el.edge_type) + ": " +
-                                        std::to_string(el.src.size()) + " sources but " + std::to_string(el.dst.size()) +
-                                        " destinations");
+        check_pairs(who, s, el);
         const Relation& rel = g.relation(el.edge_type);
         for (size_t i = 0; i < el.src.size(); ++i) {
             const int u = el.src[i], v = el.dst[i];
@@ -265,36 +267,13 @@ PairSeeds pair_seeds(const HeteroGraph& g, const std::vector<EdgeList>& pairs) {
         return it->second;
     };
     for (const EdgeList& el : pairs) {
-        if (el.edge_type < 0 || el.edge_type >= s.num_edge_types())
-            throw std::invalid_argument("pair_seeds: edge type id " + std::to_string(el.edge_type) + " is outside [0, " +
-                                        std::to_string(s.num_edge_types()) + ")");
-        if (el.src.size() != el.dst.size())
-            throw std::invalid_argument("pair_seeds: " + std::to_string(el.src.size()) + " sources but " +
-                                        std::to_string(el.dst.size()) + " destinations for " + s.edge_type_str(el.edge_type));
+        check_pairs("pair_seeds", s, el);
         const EdgeType& et = s.edge_type(el.edge_type);
         std::vector<int> src_row, dst_row;
         for (int u : el.src) src_row.push_back(seed(et.src, u));
         for (int v : el.dst) dst_row.push_back(seed(et.dst, v));
         out.src_row.push_back(std::move(src_row));
         out.dst_row.push_back(std::move(dst_row));
-    }
-    return out;
-}
-
-std::vector<EdgeList> with_reverses(const HeteroGraph& g, const std::vector<EdgeList>& edges) {
-    const Schema& s = g.schema();
-    std::vector<EdgeList> out = edges;
-    for (const EdgeList& el : edges) {
-        if (el.edge_type < 0 || el.edge_type >= s.num_edge_types())
-            throw std::invalid_argument("with_reverses: edge type id " + std::to_string(el.edge_type) + " is outside [0, " +
-                                        std::to_string(s.num_edge_types()) + ")");
-        const EdgeType& et = s.edge_type(el.edge_type);
-        const bool is_rev = et.name.rfind("rev_", 0) == 0;
-        const std::string twin = is_rev ? et.name.substr(4) : "rev_" + et.name;
-        int r = -1;
-        for (int k = 0; k < s.num_edge_types(); ++k)
-            if (s.edge_type(k).src == et.dst && s.edge_type(k).dst == et.src && s.edge_type(k).name == twin) r = k;
-        if (r >= 0) out.push_back({r, el.dst, el.src});
     }
     return out;
 }

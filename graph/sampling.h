@@ -40,9 +40,9 @@ struct Sample {
 // exclude (both samplers): edges of the full graph the sample must not hold, as (relation,
 // source ids, destination ids) lists; every edge of that relation between those two nodes is
 // left out, and a node's fanout is drawn from its remaining in-edges. For link prediction
-// this is the mini-batch's own positive edges (with_reverses adds their twins in the reverse
-// relations), so a model never reads the edge it is asked to predict. An excluded pair that is
-// no edge of its relation, or an id out of range, is refused naming it.
+// this is the mini-batch's own positive edges (graph/transform.h's with_reverses adds their
+// twins in the reverse relations), so a model never reads the edge it is asked to predict.
+// An excluded pair that is no edge of its relation, or an id out of range, is refused naming it.
 Sample sample_neighbors(const HeteroGraph& g, const std::map<std::string, std::vector<int>>& seeds,
                         const std::vector<int>& fanout, int hops, Rng& rng, const std::vector<EdgeList>& exclude = {});
 // The same with a fanout list per hop (hop 0 expands the seeds): fanouts.size() hops,
@@ -90,9 +90,5 @@ struct PairSeeds {
 };
 PairSeeds pair_seeds(const HeteroGraph& g, const std::vector<EdgeList>& pairs);
 
-// edges and, for each, its twin in the reverse relation of g's schema (made by
-// add_reverse_relations: (d, "rev_" + r, s) for (s, r, d), and back); a relation without a
-// twin contributes only itself.
-std::vector<EdgeList> with_reverses(const HeteroGraph& g, const std::vector<EdgeList>& edges);
 
 }  // namespace hn::graph

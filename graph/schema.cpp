@@ -61,6 +61,12 @@ int Schema::add_edge_type(const std::string& src, const std::string& relation, c
     return r;
 }
 
+void Schema::check_edge_type(const char* who, int r) const {
+    if (r < 0 || r >= num_edge_types())
+        throw std::invalid_argument(std::string(who) + ": edge type id " + std::to_string(r) + " is outside [0, " +
+                                    std::to_string(num_edge_types()) + ")");
+}
+
 std::string Schema::edge_type_str(int r) const {
     const EdgeType& e = edge_type(r);
     return "(" + node_type_name(e.src) + ", " + e.name + ", " + node_type_name(e.dst) + ")";

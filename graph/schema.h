@@ -32,6 +32,8 @@ public:
     const EdgeType& edge_type(int r) const { return edge_types_.at(static_cast<size_t>(r)); }
     // "(P, p2a, A)"
     std::string edge_type_str(int r) const;
+    // Throws std::invalid_argument "who: edge type id r is outside [0, N)" unless r is one of ours.
+    void check_edge_type(const char* who, int r) const;
 
     int node_type(const std::string& name) const;  // throws when unknown
     int edge_type(const std::string& src, const std::string& relation, const std::string& dst) const;

@@ -26,7 +26,7 @@ HeteroGraph add_reverse_relations(const HeteroGraph& g) {
     std::vector<EdgeList> edges = all_given_edges(g);
     for (int r = 0; r < R; ++r) {
         const EdgeType& et = s.edge_type(r);
-        const int rev = ns->add_edge_type(s.node_type_name(et.dst), "rev_" + et.name, s.node_type_name(et.src));
+        const int rev = ns->add_edge_type(s.node_type_name(et.dst), kReversePrefix + et.name, s.node_type_name(et.src));
         edges.push_back(EdgeList{rev, edges[size_t(r)].dst, edges[size_t(r)].src});
     }
     return HeteroGraph(ns, g.num_nodes(), std::move(edges));
@@ -52,9 +52,7 @@ HeteroGraph add_self_loops(const HeteroGraph& g) {
 
 EdgePairs negative_edges(const HeteroGraph& g, int r, int count, Rng& rng, bool exclude_edges) {
     require_graph(g, "negative_edges");
-    if (r < 0 || r >= g.schema().num_edge_types())
-        throw std::invalid_argument("negative_edges: edge type id " + std::to_string(r) + " is outside [0, " +
-                                    std::to_string(g.schema().num_edge_types()) + ")");
+    g.schema().check_edge_type("negative_edges", r);
     if (count < 0) throw std::invalid_argument("negative_edges: negative count " + std::to_string(count));
     const Relation& rel = g.relation(r);
     const int ns = g.num_nodes(rel.src_type), nd = g.num_nodes(rel.dst_type);
@@ -95,6 +93,23 @@ Split split_ids(int n, double train, double validation, Rng& rng) {
     s.validation.assign(ids.begin() + long(n_tr), ids.begin() + long(n_tr + n_va));
     s.test.assign(ids.begin() + long(n_tr + n_va), ids.end());
     return s;
+}
+
+std::vector<EdgeList> with_reverses(const HeteroGraph& g, const std::vector<EdgeList>& edges) {
+    const Schema& s = g.schema();
+    std::vector<EdgeList> out = edges;
+    for (const EdgeList& el : edges) {
+        s.check_edge_type("with_reverses", el.edge_type);
+        const EdgeType& et = s.edge_type(el.edge_type);
+        const std::string prefix = kReversePrefix;
+        const bool is_rev = et.name.rfind(prefix, 0) == 0;
+        const std::string twin = is_rev ? et.name.substr(prefix.size()) : prefix + et.name;
+        int r = -1;
+        for (int k = 0; k < s.num_edge_types(); ++k)
+            if (s.edge_type(k).src == et.dst && s.edge_type(k).dst == et.src && s.edge_type(k).name == twin) r = k;
+        if (r >= 0) out.push_back({r, el.dst, el.src});
+    }
+    return out;
 }
 
 }  // namespace hn::graph

@@ -19,7 +19,13 @@
 
 namespace hn::graph {
 
+// The name of (d, r, s)'s twin made by add_reverse_relations is kReversePrefix + r.
+inline constexpr const char* kReversePrefix = "rev_";
 HeteroGraph add_reverse_relations(const HeteroGraph& g);
+// edges and, for each, its twin in the reverse relation of g's schema (made by
+// add_reverse_relations: (d, "rev_" + r, s) for (s, r, d), and back); a relation without a
+// twin contributes only itself. For the samplers' `exclude` (graph/sampling.h).
+std::vector<EdgeList> with_reverses(const HeteroGraph& g, const std::vector<EdgeList>& edges);
 HeteroGraph add_self_loops(const HeteroGraph& g);
 
 struct EdgePairs {
