@@ -61,6 +61,23 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
+// Truncated backprop through time: the recurrent state goes on as constants.
+void detach_memory(rl::PolicyMemory& mem) {
+    for (auto& s : mem.lstm) s = {detach(s.h), detach(s.c)};
+}
+
+// Runs fn(k) for every shard k: in one parallel region of a thread per shard, or, with one
+// shard, outside any (every kernel may then use OpenMP itself).
+template <class F>
+void for_each_shard(int S, F&& fn) {
+    if (S == 1) {
+        fn(0);
+        return;
+    }
+#pragma omp parallel for num_threads(S) schedule(static, 1)
+    for (int k = 0; k < S; ++k) fn(k);
+}
+
 // Per class: the entropy of each row's action distribution, (rows, 1).
 std::vector<Var<float>> entropies(const rl::PolicyOutput& out) {
     std::vector<Var<float>> e;
@@ -96,7 +113,7 @@ void rollout(Shard& sh, const TrainConfig& cfg, PhaseTimes& tm) {
     std::vector<unsigned char> first_over(size_t(B), 0);
     for (int t = 0; segments ? t < cfg.segment : !venv.all_over(); ++t) {
         if (t > 0 && t % cfg.detach_every == 0)
-            for (auto& s : mem.lstm) s = {detach(s.h), detach(s.c)};
+            detach_memory(mem);
         Shard::Step s;
         for (int b = 0; b < B; ++b) s.running.push_back(venv.over(b) ? 0 : 1);
         for (int b = 0; b < B; ++b)
@@ -185,7 +202,7 @@ void replay(Shard& sh, const TrainConfig& cfg, PhaseTimes& tm) {
     rl::PolicyMemory mem = model.initial_memory(sh.tape, sh.venv.batch());
     for (size_t t = 0; t < sh.steps.size(); ++t) {
         if (t > 0 && t % size_t(cfg.detach_every) == 0)
-            for (auto& s : mem.lstm) s = {detach(s.h), detach(s.c)};
+            detach_memory(mem);
         Shard::Step& s = sh.steps[t];
         rl::PolicyOutput out = model.forward(sh.tape, sh.snapshots[t], mem);
         s.entropy = entropies(out);
@@ -305,10 +322,10 @@ float loss_and_backward(Shard& sh, const TrainConfig& cfg, int pass, double entr
             if (sd[size_t(c)] >= 0) sh.adv[size_t(c)].array() = (sh.adv[size_t(c)].array() - float(mean[size_t(c)])) / float(sd[size_t(c)] + 1e-8);
     const double lo = 1.0 - cfg.ppo_clip, hi = 1.0 + cfg.ppo_clip;
     sh.clipped = 0;
-    // the policy weight of an acting row with advantage a: -a r / n_act, or 0 when clipped
-    // (counted in sh.clipped when it is an action's, not a gate's)
-    auto policy_weight = [&](double a, float logp, float logp_old, bool action) -> float {
-        if (pass == 0) return float(-a / n_act);
+    // a later pass's policy weight of an acting row with advantage a whose taken action has
+    // log-probability logp now and logp_old in the rollout: -a r / n_act with r = pi / pi_old,
+    // or 0 where the clip holds (counted in sh.clipped when it is an action's, not a gate's)
+    auto clipped_weight = [&](double a, float logp, float logp_old, bool action) -> float {
         const double r = std::exp(double(logp) - double(logp_old));
         if (a >= 0 ? r > hi : r < lo) {
             sh.clipped += action;
@@ -331,15 +348,16 @@ float loss_and_backward(Shard& sh, const TrainConfig& cfg, int pass, double entr
                     const int row = b * ec.count(c) + j;
                     if (!s.acting[size_t(b * n + ec.first_agent(c) + j)]) continue;
                     const double a = sh.adv[size_t(c)](row, t);
-                    wp(row, 0) = pass == 0 ? policy_weight(a, 0, 0, true)
-                                           : policy_weight(a, s.logp[size_t(c)].value()(row, 0),
-                                                           s.logp_old[size_t(c)](row, 0), true);
                     we(row, 0) = float(1.0 / n_act);
-                    if (model.gated())
-                        gate_w(gate_row + row, 0) =
-                            pass == 0 ? wp(row, 0)
-                                      : policy_weight(a, s.gate_logp.value()(gate_row + row, 0),
-                                                      s.gate_logp_old(gate_row + row, 0), false);
+                    if (pass == 0) {  // the rollout's own policy: every ratio is 1
+                        wp(row, 0) = float(-a / n_act);
+                        if (model.gated()) gate_w(gate_row + row, 0) = wp(row, 0);
+                    } else {
+                        wp(row, 0) = clipped_weight(a, s.logp[size_t(c)].value()(row, 0), s.logp_old[size_t(c)](row, 0), true);
+                        if (model.gated())
+                            gate_w(gate_row + row, 0) = clipped_weight(a, s.gate_logp.value()(gate_row + row, 0),
+                                                                       s.gate_logp_old(gate_row + row, 0), false);
+                    }
                 }
             gate_row += rows;
             if (rows == 0) continue;
@@ -392,12 +410,7 @@ UpdateStats Trainer::update() {
         advantages(*shards_[size_t(k)], cfg_);
         tm[size_t(k)].loss += since(t0);
     };
-    if (S == 1) {
-        phase1(0);  // no parallel region: every kernel may use OpenMP itself
-    } else {
-#pragma omp parallel for num_threads(S) schedule(static, 1)
-        for (int k = 0; k < S; ++k) phase1(k);
-    }
+    for_each_shard(S, phase1);
     // the batch's statistics: per class the advantages' sum, sum of squares and count;
     // the acting agent-steps and the value rows (over the shards, then the processes)
     std::vector<double> sums(size_t(3 * C + 2), 0.0);
@@ -440,12 +453,7 @@ UpdateStats Trainer::update() {
             if (pass > 0) replay(sh, cfg_, tm[size_t(k)]);
             losses[size_t(k)] = loss_and_backward(sh, cfg_, pass, entropy_coef, mean, sd, n_act, n_val, tm[size_t(k)]);
         };
-        if (S == 1) {
-            phase2(0);
-        } else {
-#pragma omp parallel for num_threads(S) schedule(static, 1)
-            for (int k = 0; k < S; ++k) phase2(k);
-        }
+        for_each_shard(S, phase2);
         // the update's statistics (the first pass's: the rollout's policy), summed over the
         // shards and the processes, with the count of non-finite losses (every pass's, so
         // that every process stops at the same update) and the last pass's clipped rows
