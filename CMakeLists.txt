@@ -38,6 +38,7 @@ else()
 endif()
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(OpenMP REQUIRED)
+find_package(Threads REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 
@@ -81,6 +82,7 @@ add_library(hetnetgraph
   autograd/nn.cpp
   autograd/optim.cpp
   autograd/random.cpp
+  autograd/parallel.cpp
   graph/schema.cpp
   graph/hetero_graph.cpp
   graph/message_passing.cpp
@@ -125,7 +127,7 @@ foreach(lib hetnetgraph hetnetmarl)
   target_compile_options(${lib} PRIVATE ${HETNET_WARNINGS})
   set_target_properties(${lib} PROPERTIES POSITION_INDEPENDENT_CODE ON)
 endforeach()
-target_link_libraries(hetnetgraph PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX
+target_link_libraries(hetnetgraph PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX Threads::Threads
                                   PRIVATE $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
 target_link_libraries(hetnetmarl PUBLIC hetnetgraph PRIVATE $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
 set_target_properties(hetnetgraph PROPERTIES OUTPUT_NAME hetnet_graph EXPORT_NAME graph)

@@ -12,6 +12,14 @@
 
 #include <omp.h>
 
+#include <atomic>
+#include <condition_variable>
+#include <exception>
+#include <functional>
+#include <mutex>
+#include <thread>
+#include <vector>
+
 namespace hn {
 
 constexpr long kParallelWork = 1L << 14;  // below this many scalar operations a loop stays serial
@@ -46,5 +54,46 @@ void parallel_for_dynamic(int n, long work, F&& body) {
         for (int i = 0; i < n; ++i) body(i);
     }
 }
+
+}  // namespace hn
+
+namespace hn {
+
+// A fixed team of threads for a few coarse tasks at a time (the training shards:
+// rl/mahac.h). Unlike an OpenMP region's threads, whose default wait spins on the
+// core for a while, an idle worker sleeps on a condition variable: on a machine
+// busy with other processes it gives its core away at once. Tasks are handed out
+// one at a time to whichever thread is free, so a thread the system slows down
+// takes fewer of them. Inside a task every kernel runs serially (each thread's
+// OpenMP thread count is 1 while it runs tasks; Eigen's products follow it unless
+// a program pins their count with Eigen::setNbThreads, which it should not).
+//
+//   WorkerPool pool(2);                        // the caller and one worker
+//   pool.run(4, [&](int k) { work(k); });      // returns when all four are done
+class WorkerPool {
+public:
+    explicit WorkerPool(int threads);  // threads - 1 workers: the caller is the first thread
+    ~WorkerPool();
+    WorkerPool(const WorkerPool&) = delete;
+    WorkerPool& operator=(const WorkerPool&) = delete;
+    int threads() const { return int(workers_.size()) + 1; }
+    // fn(k) once for every k in [0, n); returns when all have returned, rethrowing the
+    // first exception any of them threw (the others still run to the end).
+    void run(int n, const std::function<void(int)>& fn);
+
+private:
+    void drain();  // runs tasks until none is left
+    void work();   // a worker's loop
+    std::vector<std::thread> workers_;
+    std::mutex m_;
+    std::condition_variable wake_, done_;
+    const std::function<void(int)>* fn_ = nullptr;
+    int n_ = 0;
+    std::atomic<int> next_{0};
+    int busy_ = 0;            // workers still on the current batch of tasks
+    unsigned long batch_ = 0; // bumped by every run
+    bool stop_ = false;
+    std::exception_ptr error_;
+};
 
 }  // namespace hn

@@ -9,7 +9,9 @@
 // takes seconds), to show the cost per env-step does not depend on how good
 // the policy is; and PPO's 5 passes per rollout (HetNet per-class and CommNet: what that
 // recipe costs per env-step). Each timed run is one update; the figure is the median
-// update, split into phases (rl::PhaseTimes). Before timing, a case checks
+// update, split into phases (rl::PhaseTimes); a case's thread counts are timed
+// in turn, one update each (on a machine whose load changes, every thread count
+// sees the same load, so their ratio holds). Before timing, a case checks
 // that an update played exactly the env-steps its rollout kind implies.
 //
 // FLOPs: the dense GEMM work of one rollout, counted from the tape (matmul,
@@ -25,6 +27,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstring>
+#include <memory>
 #include <stdexcept>
 
 namespace hn::bench {
@@ -122,9 +125,14 @@ void run_train_suite(Report& report, const BenchOptions& opt) {
             cfg.ppo_epochs = v.ppo_epochs;
             cfg.epochs = 1000000;  // no decay, no end
             const double flops = gemm_flops_per_env_step(cfg, 20) * cfg.ppo_epochs;  // a forward and backward per pass
+            // one trainer per thread count, their updates interleaved (1, 2, 1, 2, ...): on a
+            // machine whose load changes, every thread count sees the same load, so the
+            // ratios between them hold even when the absolute figures do not
+            std::vector<std::unique_ptr<rl::Trainer>> trainers;
             for (int threads : opt.threads) {
                 set_threads(threads);
-                rl::Trainer trainer(cfg, threads);
+                trainers.push_back(std::make_unique<rl::Trainer>(cfg, threads));
+                rl::Trainer& trainer = *trainers.back();
                 for (int e = 0; e < v.pretrain_epochs; ++e) trainer.epoch();
                 // the check: an update plays what its rollout kind implies
                 const rl::UpdateStats first = trainer.update();
@@ -133,13 +141,24 @@ void run_train_suite(Report& report, const BenchOptions& opt) {
                 if (first.env_steps != expect || first.episodes < 1)
                     throw std::runtime_error("train bench: " + name + " played " + std::to_string(first.env_steps) +
                                              " env-steps, expected " + std::to_string(expect));
-                std::vector<rl::UpdateStats> runs;
-                TimingOptions to = opt.timing;
-                to.min_runs = std::max(to.min_runs, opt.quick ? 3 : 8);
-                to.min_seconds = std::max(to.min_seconds, opt.quick ? 0.0 : 1.5);
-                time_runs([&] { runs.push_back(trainer.update()); }, to);
+            }
+            const size_t nt = opt.threads.size();
+            std::vector<std::vector<rl::UpdateStats>> runs(nt);
+            TimingOptions to = opt.timing;
+            to.min_runs = std::max(to.min_runs, opt.quick ? 3 : 8);
+            to.min_seconds = std::max(to.min_seconds, opt.quick ? 0.0 : 1.5) * double(nt);
+            time_runs(
+                [&] {
+                    for (size_t i = 0; i < nt; ++i) {
+                        set_threads(opt.threads[i]);
+                        runs[i].push_back(trainers[i]->update());
+                    }
+                },
+                to);
+            for (size_t i = 0; i < nt; ++i) {
+                const int threads = opt.threads[i];
                 std::vector<double> total, act, envt, loss, bwd, optim, per_step, ep_len;
-                for (const rl::UpdateStats& s : runs) {
+                for (const rl::UpdateStats& s : runs[i]) {
                     total.push_back(s.time.total);
                     act.push_back(s.time.act);
                     envt.push_back(s.time.env);

@@ -108,10 +108,23 @@ void Report::write_json(const std::string& path, const std::map<std::string, std
     io::write_file_atomic(path, top.str() + "\n");
 }
 
-void set_threads(int n) {
-    omp_set_num_threads(n);
-    Eigen::setNbThreads(n);
+BusyLoad::BusyLoad(int threads) {
+    for (int i = 0; i < threads; ++i)
+        threads_.emplace_back([this, i] {
+            volatile double x = 1.0 + i;
+            while (!stop_.load(std::memory_order_relaxed))
+                for (int k = 0; k < 100000; ++k) x = x * 1.0000001 + 1e-9;
+        });
 }
+
+BusyLoad::~BusyLoad() {
+    stop_ = true;
+    for (std::thread& t : threads_) t.join();
+}
+
+// Eigen's products follow each thread's OpenMP count (Eigen::setNbThreads would pin one
+// count for every thread, the training shards' serial threads included).
+void set_threads(int n) { omp_set_num_threads(n); }
 
 double stream_triad_gbs(int threads) {
     set_threads(threads);

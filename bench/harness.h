@@ -6,9 +6,11 @@
 // `min_seconds` are reached; the figure reported is the median warm run.
 #pragma once
 
+#include <atomic>
 #include <functional>
 #include <map>
 #include <string>
+#include <thread>
 #include <vector>
 
 namespace hn::bench {
@@ -27,6 +29,20 @@ struct TimingOptions {
 };
 
 Timing time_runs(const std::function<void()>& run, const TimingOptions& opt);
+
+// Other load on the machine while it lives: `threads` threads that spin on arithmetic
+// (no memory traffic), each a stand-in for one busy process sharing the cores.
+class BusyLoad {
+public:
+    explicit BusyLoad(int threads);
+    ~BusyLoad();
+    BusyLoad(const BusyLoad&) = delete;
+    BusyLoad& operator=(const BusyLoad&) = delete;
+
+private:
+    std::atomic<bool> stop_{false};
+    std::vector<std::thread> threads_;
+};
 
 // One line of a result table: a case name, its parameters, and measured values.
 struct Row {

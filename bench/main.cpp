@@ -38,6 +38,11 @@ int main(int argc, char** argv) {
     app.add_option("--dump", opt.dump_dir, "write the layer cases' graphs to this folder (for bench/compare_torch.py)")
         ->check(CLI::ExistingDirectory);
     app.add_flag("--quick", opt.quick, "small sizes and few runs: a smoke run, not a measurement");
+    int busy = 0;
+    app.add_option("--busy", busy,
+                   "run N threads of other load (each spinning on arithmetic) for the whole run: a machine shared "
+                   "with N busy processes")
+        ->capture_default_str()->check(CLI::Range(0, 64));
     CLI11_PARSE(app, argc, argv);
     if (opt.quick) {
         opt.timing.min_runs = 3;
@@ -58,6 +63,7 @@ int main(int argc, char** argv) {
     }
     if (chosen.empty())
         for (const Suite& s : all_suites()) chosen.push_back(&s);
+    BusyLoad load(busy);
     try {
         Report report;
         for (const Suite* s : chosen) {
@@ -79,6 +85,7 @@ int main(int argc, char** argv) {
                                           {"quick", opt.quick ? "true" : "false"},
                                           {"min_runs", std::to_string(opt.timing.min_runs)},
                                           {"filter", opt.filter},
+                                          {"busy_threads", std::to_string(busy)},
                                           {"compiler", __VERSION__}});
             std::fprintf(stderr, "wrote %s\n", json_path.c_str());
         }

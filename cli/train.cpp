@@ -107,7 +107,9 @@ void write_config_json(const std::string& dir, const rl::TrainConfig& cfg, int t
     o.add("threads", threads);
     o.add("processes", processes);  // mpirun -np; each with `threads` threads
     const char* wait = std::getenv("OMP_WAIT_POLICY");
-    o.add("omp_wait_policy", wait ? wait : "(default)");
+    o.add("omp_wait_policy", wait ? wait : "(default)");  // OpenMP's, for kernels run outside the shards
+    o.add("shard_wait", threads > 1 ? "sleep (rl: one pool thread per shard, idle ones wait on a condition variable)"
+                                    : "(one shard)");
     o.add("eval_starts", starts);
     o.add("eval_episodes", eval_episodes);
     if (resumed_from >= 0) o.add("resumed_from_epoch", resumed_from);

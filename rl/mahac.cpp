@@ -1,6 +1,7 @@
 #include "rl/mahac.h"
 
 #include "autograd/ops.h"
+#include "autograd/parallel.h"
 #include "graph/message_passing.h"
 #include "io/checksum.h"
 #include "rl/shard.h"
@@ -51,6 +52,7 @@ Trainer::Trainer(const TrainConfig& cfg, int threads, dist::Comm& comm)
         const int first = lo + L * k / S, last = lo + L * (k + 1) / S;
         shards_.push_back(std::make_unique<Shard>(cfg, first, last - first));
     }
+    if (S > 1) pool_ = std::make_unique<WorkerPool>(S);
     adam_.lr = rmsprop_.lr = cfg.lr;
 }
 
@@ -66,16 +68,15 @@ void detach_memory(rl::PolicyMemory& mem) {
     for (auto& s : mem.lstm) s = {detach(s.h), detach(s.c)};
 }
 
-// Runs fn(k) for every shard k: in one parallel region of a thread per shard, or, with one
-// shard, outside any (every kernel may then use OpenMP itself).
+// Runs fn(k) for every shard k: on the pool's threads, or, with one shard, on this
+// thread outside any pool (every kernel may then use OpenMP itself).
 template <class F>
-void for_each_shard(int S, F&& fn) {
-    if (S == 1) {
-        fn(0);
+void for_each_shard(int S, WorkerPool* pool, F&& fn) {
+    if (S == 1 || !pool) {
+        for (int k = 0; k < S; ++k) fn(k);
         return;
     }
-#pragma omp parallel for num_threads(S) schedule(static, 1)
-    for (int k = 0; k < S; ++k) fn(k);
+    pool->run(S, fn);
 }
 
 // Per class: the entropy of each row's action distribution, (rows, 1).
@@ -410,7 +411,7 @@ UpdateStats Trainer::update() {
         advantages(*shards_[size_t(k)], cfg_);
         tm[size_t(k)].loss += since(t0);
     };
-    for_each_shard(S, phase1);
+    for_each_shard(S, pool_.get(), phase1);
     // the batch's statistics: per class the advantages' sum, sum of squares and count;
     // the acting agent-steps and the value rows (over the shards, then the processes)
     std::vector<double> sums(size_t(3 * C + 2), 0.0);
@@ -453,7 +454,7 @@ UpdateStats Trainer::update() {
             if (pass > 0) replay(sh, cfg_, tm[size_t(k)]);
             losses[size_t(k)] = loss_and_backward(sh, cfg_, pass, entropy_coef, mean, sd, n_act, n_val, tm[size_t(k)]);
         };
-        for_each_shard(S, phase2);
+        for_each_shard(S, pool_.get(), phase2);
         // the update's statistics (the first pass's: the rollout's policy), summed over the
         // shards and the processes, with the count of non-finite losses (every pass's, so
         // that every process stops at the same update) and the last pass's clipped rows

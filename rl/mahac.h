@@ -33,8 +33,10 @@
 //   rollout's.
 // Threads: the batch is split into one contiguous slice of worlds per thread
 // (a "shard": its own replica of the model, tape and worlds), so each thread
-// runs whole rollouts and backward passes on its own, with two coarse
-// parallel regions per update; gradients are summed in shard order and the
+// runs whole rollouts and backward passes on its own: two hand-offs per update
+// (1 + K with PPO) to a pool of threads that sleep between them (WorkerPool,
+// autograd/parallel.h), so that on a busy machine an idle thread gives its
+// core away instead of spinning for it; gradients are summed in shard order and the
 // master parameters are copied back to every replica after the step.
 // Everything random comes from per-world seeded Rngs whose state is in the
 // checkpoint, so the same seed and thread count give the same run, a resumed
@@ -57,6 +59,10 @@
 #include <map>
 #include <memory>
 #include <string>
+
+namespace hn {
+class WorkerPool;
+}
 
 namespace hn::rl {
 
@@ -194,6 +200,7 @@ private:
     std::vector<std::unique_ptr<Shard>> shards_;
     Adam<float> adam_;
     RMSprop<float> rmsprop_;
+    std::unique_ptr<WorkerPool> pool_;  // a thread per shard (none with one shard)
     long updates_done_ = 0;
     int epochs_done_ = 0;
     long env_steps_ = 0;

@@ -24,6 +24,7 @@ add_executable(hetnet-tests
   test_dist.cpp
   test_blocks.cpp
   test_generic_ops.cpp
+  test_parallel.cpp
   ${PROJECT_SOURCE_DIR}/cli/config_file.cpp  # the config-file reader, fuzzed in-process
   ${PROJECT_SOURCE_DIR}/examples/debian_archive.cpp  # the Debian archive reader of the example
 )
