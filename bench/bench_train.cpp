@@ -157,7 +157,7 @@ void run_train_suite(Report& report, const BenchOptions& opt) {
                 to);
             for (size_t i = 0; i < nt; ++i) {
                 const int threads = opt.threads[i];
-                std::vector<double> total, act, envt, loss, bwd, optim, per_step, ep_len;
+                std::vector<double> total, act, envt, loss, bwd, optim, per_step, ep_len, cores;
                 for (const rl::UpdateStats& s : runs[i]) {
                     total.push_back(s.time.total);
                     act.push_back(s.time.act);
@@ -167,6 +167,7 @@ void run_train_suite(Report& report, const BenchOptions& opt) {
                     optim.push_back(s.time.optim);
                     per_step.push_back(s.time.total / double(s.env_steps));
                     ep_len.push_back(s.avg_steps);
+                    cores.push_back(s.time.cpu / s.time.total);
                 }
                 const double sps = 1.0 / median(per_step);
                 report.add({"train", name,
@@ -183,7 +184,8 @@ void run_train_suite(Report& report, const BenchOptions& opt) {
                              {"loss_ms", median(loss) * 1e3},
                              {"backward_ms", median(bwd) * 1e3},
                              {"optim_ms", median(optim) * 1e3},
-                             {"total_ms", median(total) * 1e3}}});
+                             {"total_ms", median(total) * 1e3},
+                             {"cores_used", median(cores)}}});
             }
         }
 }

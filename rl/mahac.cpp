@@ -13,6 +13,8 @@
 #include <iomanip>
 #include <limits>
 #include <sstream>
+#include <thread>
+#include <ctime>
 #include <stdexcept>
 
 namespace hn::rl {
@@ -38,6 +40,7 @@ PhaseTimes& PhaseTimes::operator+=(const PhaseTimes& o) {
     backward += o.backward;
     optim += o.optim;
     total += o.total;
+    cpu += o.cpu;
     return *this;
 }
 
@@ -63,6 +66,13 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
+// CPU seconds this thread has run.
+double thread_cpu_seconds() {
+    timespec ts{};
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return double(ts.tv_sec) + 1e-9 * double(ts.tv_nsec);
+}
+
 // Truncated backprop through time: the recurrent state goes on as constants.
 void detach_memory(rl::PolicyMemory& mem) {
     for (auto& s : mem.lstm) s = {detach(s.h), detach(s.c)};
@@ -70,13 +80,21 @@ void detach_memory(rl::PolicyMemory& mem) {
 
 // Runs fn(k) for every shard k: on the pool's threads, or, with one shard, on this
 // thread outside any pool (every kernel may then use OpenMP itself).
+// `worker_cpu` gains the CPU seconds of the tasks run on other threads than this one.
 template <class F>
-void for_each_shard(int S, WorkerPool* pool, F&& fn) {
+void for_each_shard(int S, WorkerPool* pool, double& worker_cpu, F&& fn) {
     if (S == 1 || !pool) {
         for (int k = 0; k < S; ++k) fn(k);
         return;
     }
-    pool->run(S, fn);
+    const std::thread::id caller = std::this_thread::get_id();
+    std::vector<double> cpu(static_cast<size_t>(S), 0.0);
+    pool->run(S, [&](int k) {
+        const double c0 = thread_cpu_seconds();
+        fn(k);
+        if (std::this_thread::get_id() != caller) cpu[size_t(k)] = thread_cpu_seconds() - c0;
+    });
+    for (double c : cpu) worker_cpu += c;
 }
 
 // Per class: the entropy of each row's action distribution, (rows, 1).
@@ -402,6 +420,8 @@ float loss_and_backward(Shard& sh, const TrainConfig& cfg, int pass, double entr
 
 UpdateStats Trainer::update() {
     const auto t_update = Clock::now();
+    const double cpu_update = thread_cpu_seconds();
+    double worker_cpu = 0;
     const int C = cfg_.env.n_classes(), S = int(shards_.size());
     std::vector<PhaseTimes> tm(static_cast<size_t>(S));
     // phase 1 (parallel): rollouts and each shard's advantages
@@ -411,7 +431,7 @@ UpdateStats Trainer::update() {
         advantages(*shards_[size_t(k)], cfg_);
         tm[size_t(k)].loss += since(t0);
     };
-    for_each_shard(S, pool_.get(), phase1);
+    for_each_shard(S, pool_.get(), worker_cpu, phase1);
     // the batch's statistics: per class the advantages' sum, sum of squares and count;
     // the acting agent-steps and the value rows (over the shards, then the processes)
     std::vector<double> sums(size_t(3 * C + 2), 0.0);
@@ -454,7 +474,7 @@ UpdateStats Trainer::update() {
             if (pass > 0) replay(sh, cfg_, tm[size_t(k)]);
             losses[size_t(k)] = loss_and_backward(sh, cfg_, pass, entropy_coef, mean, sd, n_act, n_val, tm[size_t(k)]);
         };
-        for_each_shard(S, pool_.get(), phase2);
+        for_each_shard(S, pool_.get(), worker_cpu, phase2);
         // the update's statistics (the first pass's: the rollout's policy), summed over the
         // shards and the processes, with the count of non-finite losses (every pass's, so
         // that every process stops at the same update) and the last pass's clipped rows
@@ -504,6 +524,7 @@ UpdateStats Trainer::update() {
     env_steps_ += st.env_steps;
     st.time = tm[0];
     st.time.total = since(t_update);
+    st.time.cpu = thread_cpu_seconds() - cpu_update + worker_cpu;
     return st;
 }
 

@@ -136,6 +136,8 @@ struct PhaseTimes {
     double backward = 0;  // the reverse pass
     double optim = 0;     // gradient reduction across shards, clipping, optimizer, parameter copy-back
     double total = 0;     // the whole update
+    double cpu = 0;       // CPU seconds the update's threads got (the shards' and the caller's): cpu / total
+                          // is how many cores it had, 2 on a quiet 2-core machine, fewer on a busy one
     PhaseTimes& operator+=(const PhaseTimes& o);
 };
 
