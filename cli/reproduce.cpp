@@ -15,6 +15,8 @@
 #include "io/json.h"
 #include "rl/learned_policy.h"
 
+#include <nlohmann/json.hpp>
+
 #include <omp.h>
 
 #include <algorithm>
@@ -147,7 +149,34 @@ Summary summarise(const std::vector<double>& v) {
 
 // The output directory made ready (created, locked, its recipe checked and written);
 // the lock is held for the whole reproduction.
-std::unique_ptr<io::DirLock> prepare_output(const std::string& out, const std::string& recipe_text) {
+// The recipe a folder was made with against this one, key by key: a key its file lacks was
+// added to the recipe later, and the build that wrote the file ran at that key's default
+// (`defaults`), so the file means that value. Returns "" when they agree, else what differs.
+std::string recipe_difference(const std::string& old_text, const std::vector<std::pair<std::string, std::string>>& recipe,
+                              const std::map<std::string, std::string>& defaults) {
+    nlohmann::json old;
+    try {
+        old = nlohmann::json::parse(old_text);
+    } catch (const nlohmann::json::exception&) {
+        return "its reproduce.json is not JSON";
+    }
+    if (!old.is_object()) return "its reproduce.json is not a JSON object";
+    auto text = [](const nlohmann::json& v) { return v.is_string() ? v.get<std::string>() : v.dump(); };
+    for (const auto& [k, v] : recipe) {
+        std::string there;
+        if (old.contains(k)) there = text(old[k]);
+        else if (defaults.count(k)) there = defaults.at(k);
+        else return "its reproduce.json lacks '" + k + "'";
+        if (there != v) return "'" + k + "' is " + there + " there, " + v + " here";
+    }
+    for (const auto& item : old.items())
+        if (std::none_of(recipe.begin(), recipe.end(), [&](const auto& kv) { return kv.first == item.key(); }))
+            return "its reproduce.json has '" + item.key() + "', which this build does not know";
+    return "";
+}
+
+std::unique_ptr<io::DirLock> prepare_output(const std::string& out, const std::vector<std::pair<std::string, std::string>>& recipe,
+                                            const std::string& recipe_text) {
     const std::string recipe_path = out + "/reproduce.json";
     if (fs::exists(out) && !fs::is_directory(out))
         throw std::invalid_argument("reproduce: '" + out + "' exists and is not a directory; choose another --out");
@@ -155,15 +184,16 @@ std::unique_ptr<io::DirLock> prepare_output(const std::string& out, const std::s
     auto lock = std::make_unique<io::DirLock>(out);
     io::remove_stale_temps(out);
     if (!io::holds_nothing_but_lock(out)) {
-        std::string old;
+        std::string old, why;
         try {
             old = io::read_file(recipe_path, 1 << 20);
         } catch (const std::exception&) {
+            why = "it has no reproduce.json";
         }
-        if (old != recipe_text)
-            throw std::invalid_argument("reproduce: '" + out +
-                                        "' holds another reproduction (its reproduce.json differs from these "
-                                        "settings, or is missing); choose another --out, or repeat its settings");
+        if (why.empty()) why = recipe_difference(old, recipe, rl::TrainConfig{}.to_metadata());
+        if (!why.empty())
+            throw std::invalid_argument("reproduce: '" + out + "' holds another reproduction (" + why +
+                                        "); choose another --out, or repeat its settings");
     }
     io::write_file_atomic(recipe_path, recipe_text);
     return lock;
@@ -196,23 +226,23 @@ int run_reproduce(const ReproduceOptions& opt) {
         if (e != "pp" && e != "pcp") throw dist::JobError("reproduce: unknown env '" + e + "' (allowed: pp, pcp)");
 
     // the recipe, recorded; a re-run must use the same one
-    io::JsonObject recipe;
     const rl::TrainConfig& base = opt.base;
-    // (PPO's settings only when PPO is on: a folder from before them, one pass per rollout,
-    // then has the same recipe and resumes)
-    const bool ppo = base.ppo_epochs > 1;
+    std::vector<std::pair<std::string, std::string>> recipe;
     for (auto& [k, v] : base.to_metadata())
-        if (k.rfind("env", 0) != 0 && k != "model" && k != "critic" && k != "comm" && k != "seed" &&
-            (ppo || k.rfind("ppo_", 0) != 0))
-            recipe.add(k, v);
-    recipe.add("eval_episodes", opt.eval_episodes);
-    recipe.add("baselines", "CommNet and IC3Net: their published loss, gae_lambda 1 (Monte-Carlo returns) and "
-                            "value_coef 0.01");
-    const std::string recipe_text = recipe.str() + "\n";
+        if (k.rfind("env", 0) != 0 && k != "model" && k != "critic" && k != "comm" && k != "seed") recipe.emplace_back(k, v);
+    recipe.emplace_back("eval_episodes", std::to_string(opt.eval_episodes));
+    recipe.emplace_back("baselines", "CommNet and IC3Net: their published loss, gae_lambda 1 (Monte-Carlo returns) and "
+                                     "value_coef 0.01");
+    io::JsonObject recipe_json;
+    for (const auto& [k, v] : recipe) {
+        if (k == "eval_episodes") recipe_json.add(k, opt.eval_episodes);
+        else recipe_json.add(k, v);
+    }
+    const std::string recipe_text = recipe_json.str() + "\n";
     std::unique_ptr<io::DirLock> lock;  // one reproduction per directory at a time
     std::string setup_error;
     if (root) try {
-        lock = prepare_output(opt.out, recipe_text);
+        lock = prepare_output(opt.out, recipe, recipe_text);
     } catch (const std::exception& e) {
         if (!job) throw;
         setup_error = e.what();
@@ -429,7 +459,7 @@ int run_reproduce(const ReproduceOptions& opt) {
         }
     }
     io::JsonObject results;
-    results.add_raw("recipe", recipe.str());
+    results.add_raw("recipe", recipe_json.str());
     results.add_raw("runs", io::json_array(rows));
     std::vector<std::string> ref_rows;
     for (auto& [set, m] : refs)

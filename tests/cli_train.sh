@@ -50,7 +50,8 @@ grep -q 'no communication' "$tmp/nocomm/eval.json"
 "$hetnet" train --env pcp --model commnet --hidden 16 --batch 2 --updates 1 --eval-episodes 5 --quiet --epochs 1 --out "$tmp/cn" >/dev/null
 grep -q '"commnet_hidden": "16"' "$tmp/cn/config.json"
 # reproduce: two runs at once, a table on both start sets; a re-run skips the finished runs
-tiny=(--envs pcp --methods hetnet-per-class,hetnet-no-comm --seeds 1 --epochs 1 --updates 1 --batch 2 --hidden 8 --heads 2 --head-dim 4 --eval-episodes 5)
+tiny_recipe=(--envs pcp --methods hetnet-per-class,hetnet-no-comm --seeds 1 --updates 1 --batch 2 --hidden 8 --heads 2 --head-dim 4 --eval-episodes 5)
+tiny=("${tiny_recipe[@]}" --epochs 1)
 "$hetnet" reproduce "${tiny[@]}" --jobs 2 --out "$tmp/repro" >/dev/null 2>"$tmp/repro.err"
 for f in table.md results.json runs.csv curves_pcp.svg reproduce.json pcp/hetnet-per-class/seed1/result.csv; do
     [ -s "$tmp/repro/$f" ] || { echo "reproduce: missing $f"; exit 1; }
@@ -61,15 +62,22 @@ grep -q "search team" "$tmp/repro/table.md"
 "$hetnet" reproduce "${tiny[@]}" --jobs 2 --out "$tmp/repro" >/dev/null 2>"$tmp/again.err"
 grep -q "(2 finished before)" "$tmp/again.err"
 ! grep -q "start " "$tmp/again.err"
-if "$hetnet" reproduce "${tiny[@]}" --epochs 2 --out "$tmp/repro" >/dev/null 2>&1; then
+if "$hetnet" reproduce "${tiny_recipe[@]}" --epochs 2 --out "$tmp/repro" >/dev/null 2>"$tmp/other.err"; then
     echo "reproduce into a folder of other settings should fail"; exit 1
 fi
-if "$hetnet" reproduce "${tiny[@]}" --ppo-epochs 2 --out "$tmp/repro" >/dev/null 2>&1; then
+grep -q "'epochs' is 1 there, 2 here" "$tmp/other.err" || { echo "the refusal names the setting: $(cat "$tmp/other.err")"; exit 1; }
+if "$hetnet" reproduce "${tiny[@]}" --ppo-epochs 2 --out "$tmp/repro" >/dev/null 2>"$tmp/other.err"; then
     echo "reproduce with PPO into a folder made without it should fail"; exit 1
 fi
-# a reproduction from before PPO's settings existed (its recipe lacks them) is the same recipe
-grep -q '"ppo_epochs"' "$tmp/repro/reproduce.json" && { echo "reproduce.json records PPO's settings with PPO off"; exit 1; }
+grep -q "'ppo_epochs' is 1 there, 2 here" "$tmp/other.err" || { echo "the refusal names PPO: $(cat "$tmp/other.err")"; exit 1; }
+# a reproduction from before PPO's settings existed (its recipe lacks them) ran at their
+# defaults: the same recipe as one pass per rollout now, and a different one from PPO
+grep -q '"ppo_epochs": "1"' "$tmp/repro/reproduce.json" || { echo "reproduce.json lacks PPO's settings"; exit 1; }
 mkdir -p "$tmp/old" && cp "$(dirname "$0")/../docs/results/paper_budget/reproduce.json" "$tmp/old/"
+! grep -q ppo "$tmp/old/reproduce.json"
+if "$hetnet" reproduce --out "$tmp/old" --table-only --envs pp --seeds 1 --ppo-epochs 5 >/dev/null 2>&1; then
+    echo "a pre-PPO reproduction folder was taken for a PPO one"; exit 1
+fi
 "$hetnet" reproduce --out "$tmp/old" --table-only --envs pp --seeds 1 >/dev/null 2>"$tmp/old.err" ||
     { echo "a pre-PPO reproduction folder was refused: $(cat "$tmp/old.err")"; exit 1; }
 echo "train, resume, config files, start sets, the ablation, reproduce and eval work"
