@@ -117,6 +117,7 @@ void run_train_suite(Report& report, const BenchOptions& opt) {
                                      (v.pretrain_epochs > 0 ? "_trained" : "_fresh");
             if (!opt.selected(name)) continue;
             rl::TrainConfig cfg;
+            cfg.batch = opt.train_batch;
             cfg.env = env::EnvConfig::pcp();
             cfg.env.vision = v.vision;
             cfg.model.kind = m.kind;

@@ -38,6 +38,8 @@ int main(int argc, char** argv) {
     app.add_option("--dump", opt.dump_dir, "write the layer cases' graphs to this folder (for bench/compare_torch.py)")
         ->check(CLI::ExistingDirectory);
     app.add_flag("--quick", opt.quick, "small sizes and few runs: a smoke run, not a measurement");
+    app.add_option("--train-batch", opt.train_batch, "worlds per update in the train suite (training's default: 32)")
+        ->capture_default_str()->check(CLI::Range(1, 4096));
     int busy = 0;
     app.add_option("--busy", busy,
                    "run N threads of other load (each spinning on arithmetic) for the whole run: a machine shared "
@@ -86,6 +88,7 @@ int main(int argc, char** argv) {
                                           {"min_runs", std::to_string(opt.timing.min_runs)},
                                           {"filter", opt.filter},
                                           {"busy_threads", std::to_string(busy)},
+                                          {"train_batch", std::to_string(opt.train_batch)},
                                           {"compiler", __VERSION__}});
             std::fprintf(stderr, "wrote %s\n", json_path.c_str());
         }

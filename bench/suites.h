@@ -15,6 +15,7 @@ struct BenchOptions {
     std::string filter;                 // substring a case name must contain ("" = all)
     bool quick = false;                 // smaller sizes, fewer runs (a smoke run)
     std::string dump_dir;               // where suites that support it write their graphs (for compare_torch.py)
+    int train_batch = 32;               // the train suite's worlds per update (the training default)
     TimingOptions timing;
     bool selected(const std::string& case_name) const {
         return filter.empty() || case_name.find(filter) != std::string::npos;
