@@ -147,8 +147,6 @@ Summary summarise(const std::vector<double>& v) {
     return s;
 }
 
-// The output directory made ready (created, locked, its recipe checked and written);
-// the lock is held for the whole reproduction.
 // The recipe a folder was made with against this one, key by key: a key its file lacks was
 // added to the recipe later, and the build that wrote the file ran at that key's default
 // (`defaults`), so the file means that value. Returns "" when they agree, else what differs.
@@ -175,6 +173,8 @@ std::string recipe_difference(const std::string& old_text, const std::vector<std
     return "";
 }
 
+// The output directory made ready (created, locked, its recipe checked and written);
+// the lock is held for the whole reproduction.
 std::unique_ptr<io::DirLock> prepare_output(const std::string& out, const std::vector<std::pair<std::string, std::string>>& recipe,
                                             const std::string& recipe_text) {
     const std::string recipe_path = out + "/reproduce.json";

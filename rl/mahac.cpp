@@ -12,10 +12,10 @@
 #include <cmath>
 #include <iomanip>
 #include <limits>
-#include <sstream>
-#include <thread>
 #include <ctime>
+#include <sstream>
 #include <stdexcept>
+#include <thread>
 
 namespace hn::rl {
 
@@ -78,12 +78,12 @@ void detach_memory(rl::PolicyMemory& mem) {
     for (auto& s : mem.lstm) s = {detach(s.h), detach(s.c)};
 }
 
-// Runs fn(k) for every shard k: on the pool's threads, or, with one shard, on this
-// thread outside any pool (every kernel may then use OpenMP itself).
+// Runs fn(k) for every shard k: on the pool's threads, or, with one shard (no pool), on
+// this thread outside any pool (every kernel may then use OpenMP itself).
 // `worker_cpu` gains the CPU seconds of the tasks run on other threads than this one.
 template <class F>
 void for_each_shard(int S, WorkerPool* pool, double& worker_cpu, F&& fn) {
-    if (S == 1 || !pool) {
+    if (!pool) {
         for (int k = 0; k < S; ++k) fn(k);
         return;
     }
