@@ -172,7 +172,7 @@ double graph_share(Report& report, const std::string& name, int threads, Tape<fl
     tape.clear();
     double graph_s = 0, dense_s = 0;
     for (const auto& [op, tm] : tape.profile()) {
-        const bool is_graph = op == "u_add_v" || op == "edge_softmax" || op == "u_mul_e_sum" ||
+        const bool is_graph = op == "u_add_v" || op == "edge_softmax" || op == "gat_attention" || op == "u_mul_e_sum" ||
                               op.rfind("copy_u", 0) == 0 || op == "add_n";
         (is_graph ? graph_s : dense_s) += tm.forward_s + tm.backward_s;
         report.add({"layer_profile", name + ":" + op, {{"threads", std::to_string(threads)}},

@@ -9,6 +9,7 @@
 #include "autograd/ops_detail.h"
 
 #include <algorithm>
+#include <cmath>
 #include <limits>
 #include <string>
 
@@ -113,6 +114,40 @@ inline void head_dots(T* d, const T* x, const T* g, Eigen::Index K, Eigen::Index
     }
 }
 
+// O (E_r, K) = the softmax over the edges into each destination, per head, of
+// the scores that scores(j, lo, hi, O) writes into rows [lo, hi) of O for
+// destination j (edges lo..hi-1 of rel, the internal order). Destinations
+// without edges own no rows.
+template <class T, class Scores>
+void softmax_by_destination(const Relation& rel, Eigen::Index K, Mat<T>& Out, Scores scores) {
+    Out.resize(rel.num_edges(), K);
+    T* O = Out.data();
+    const int N = static_cast<int>(rel.in_ptr.size()) - 1;
+    const long work = long(rel.num_edges()) * K;
+    // pass 1: the scores, less each destination's max (per head), so exp never overflows
+    hn::parallel_for(N, work, [&](int j) {
+        const int lo = rel.in_ptr[size_t(j)], hi = rel.in_ptr[size_t(j) + 1];
+        scores(j, lo, hi, O);
+        for (Eigen::Index k = 0; k < K; ++k) {
+            T m = -std::numeric_limits<T>::infinity();
+            for (int e = lo; e < hi; ++e) m = std::max(m, O[e * K + k]);
+            for (int e = lo; e < hi; ++e) O[e * K + k] -= m;
+        }
+    });
+    // pass 2: one vectorised exp over the whole (E, K) block
+    Out.array() = Out.array().exp();
+    // pass 3: normalise per destination and head
+    hn::parallel_for(N, work, [&](int j) {
+        const int lo = rel.in_ptr[size_t(j)], hi = rel.in_ptr[size_t(j) + 1];
+        for (Eigen::Index k = 0; k < K; ++k) {
+            T sum = 0;
+            for (int e = lo; e < hi; ++e) sum += O[e * K + k];
+            const T inv = T(1) / sum;
+            for (int e = lo; e < hi; ++e) O[e * K + k] *= inv;
+        }
+    });
+}
+
 }  // namespace
 
 // The kernels below work on per-edge tensors in each relation's internal
@@ -203,30 +238,131 @@ Var<T> edge_softmax(const HeteroGraph& g, int r, const Var<T>& scores) {
     n.template save<OnRelation>() = {g, r};
     const Mat<T>& Sm = scores.value();
     const Eigen::Index K = Sm.cols();
-    n.value.resize(Sm.rows(), K);
     const T* S = Sm.data();
-    T* O = n.value.data();
-    const int N = static_cast<int>(rel.in_ptr.size()) - 1;
-    const long work = long(Sm.size());
-    // pass 1: subtract each destination's max (per head), so exp never overflows
-    hn::parallel_for(N, work, [&](int j) {
-        const int lo = rel.in_ptr[size_t(j)], hi = rel.in_ptr[size_t(j) + 1];
-        for (Eigen::Index k = 0; k < K; ++k) {
-            T m = -std::numeric_limits<T>::infinity();
-            for (int e = lo; e < hi; ++e) m = std::max(m, S[e * K + k]);
-            for (int e = lo; e < hi; ++e) O[e * K + k] = S[e * K + k] - m;
-        }
+    softmax_by_destination(rel, K, n.value, [&](int, int lo, int hi, T* O) {
+        std::copy(S + lo * K, S + hi * K, O + lo * K);
     });
-    // pass 2: one vectorised exp over the whole (E, K) block
-    n.value.array() = n.value.array().exp();
-    // pass 3: normalise per destination and head
-    hn::parallel_for(N, work, [&](int j) {
-        const int lo = rel.in_ptr[size_t(j)], hi = rel.in_ptr[size_t(j) + 1];
-        for (Eigen::Index k = 0; k < K; ++k) {
-            T sum = 0;
-            for (int e = lo; e < hi; ++e) sum += O[e * K + k];
-            const T inv = T(1) / sum;
-            for (int e = lo; e < hi; ++e) O[e * K + k] *= inv;
+    return out;
+}
+
+// ---------------------------------------------------------------- gat_attention
+namespace {
+template <class T>
+struct OnAttention {
+    HeteroGraph graph;
+    int rel = -1;
+    T slope = 0;
+    // backward's scratch: sum_e g[e] a[e] per destination and head (N, K), then each extra
+    // thread's private d el (N_src, K)
+    mutable std::vector<T> scratch;
+};
+}  // namespace
+
+template <class T>
+Var<T> gat_attention(const HeteroGraph& g, int r, const Var<T>& el, const Var<T>& er, T slope) {
+    const char* op = "gat_attention";
+    check_rel(op, g, r);
+    const Relation& rel = g.relation(r);
+    const std::string rs = g.schema().edge_type_str(r);
+    check_rows(op, el, g.num_nodes(rel.src_type), "source term of " + rs);
+    check_rows(op, er, g.num_dst_nodes(rel.dst_type), "destination term of " + rs);
+    if (el.cols() != er.cols()) fail(op, shape_str(el.value()) + " and " + shape_str(er.value()) + ": head counts differ");
+    Tape<T>& t = el.tape();
+    Var<T> out = t.push(op, [](Tape<T>& t, Node<T>& n) {
+        // a = softmax_j(s), s = leaky(p), p[e] = el[src e] + er[dst e]. Per destination j and head k:
+        // ds[e] = a[e] (g[e] - sum_{e' into j} g[e'] a[e']), dp[e] = ds[e] (p[e] > 0 ? 1 : slope);
+        // d er[j] = sum over edges into j of dp, d el[u] = sum over edges out of u of dp.
+        const OnAttention<T>& st = n.template saved<OnAttention<T>>();
+        const Relation& rel = st.graph.relation(st.rel);
+        const T slope = st.slope;
+        const Eigen::Index K = n.value.cols();
+        const T* A = n.value.data();
+        const T* G = n.grad.data();
+        const T* L = t.value(n.in[0]).data();
+        const T* R = t.value(n.in[1]).data();
+        const int N = static_cast<int>(rel.in_ptr.size()) - 1;
+        const long work = long(rel.num_edges()) * K;
+        const bool need_l = t.needs_grad(n.in[0]), need_r = t.needs_grad(n.in[1]);
+        const int NL = g_rows(t, n.in[0]);
+        const bool parallel = hn::parallel_pays(work);
+        const int team = parallel ? omp_get_max_threads() : 1;
+        const int extra = need_l ? team - 1 : 0;
+        st.scratch.resize(size_t(N) * size_t(K) + size_t(extra) * size_t(NL) * size_t(K));
+        T* D = st.scratch.data();  // (N, K)
+        bool fresh_r = false, fresh_l = false;
+        T* DR = need_r ? t.grad_slot(n.in[1], fresh_r).data() : nullptr;
+        T* DL = need_l ? t.grad_slot(n.in[0], fresh_l).data() : nullptr;
+        // dp of edge e (source u, destination j), head k, once D holds j's dot products
+        auto dpre = [=](int e, int u, int j, Eigen::Index k) {
+            const T ds = A[e * K + k] * (G[e * K + k] - D[Eigen::Index(j) * K + k]);
+            const T p = L[Eigen::Index(u) * K + k] + R[Eigen::Index(j) * K + k];
+            // h = 1 for p >= +0, 0 for p <= -0, from the sign bit: no branch (the sign of p is a
+            // coin flip per edge and head, and the compiler's branch for p > 0, mispredicted half
+            // the time, cost more than the rest of the backward). At p = +0 exactly, where the
+            // derivative is undefined, this takes 1 where leaky_relu takes the slope.
+            const T h = (std::copysign(T(1), p) + T(1)) * T(0.5);
+            return h * ds + (T(1) - h) * (slope * ds);
+        };
+        // destination j's dot products and d er[j]; with dl, also j's sources' terms of d el,
+        // added into dl (a thread's own copy: two destinations may share a source)
+        auto by_destination = [&](int j, T* dl) {
+            const int lo = rel.in_ptr[size_t(j)], hi = rel.in_ptr[size_t(j) + 1];
+            T* rj = need_r ? DR + Eigen::Index(j) * K : nullptr;
+            for (Eigen::Index k = 0; k < K; ++k) {  // head by head: sums in registers, not in memory
+                T d = 0;
+                for (int e = lo; e < hi; ++e) d += G[e * K + k] * A[e * K + k];
+                D[Eigen::Index(j) * K + k] = d;
+                if (!rj && !dl) continue;
+                T sum = 0;
+                for (int e = lo; e < hi; ++e) {
+                    const int u = rel.src[size_t(e)];
+                    const T dp = dpre(e, u, j, k);
+                    sum += dp;
+                    if (dl) dl[Eigen::Index(u) * K + k] += dp;
+                }
+                if (rj) rj[k] = fresh_r ? sum : rj[k] + sum;
+            }
+        };
+        // One pass in destination order; d el is scattered into rows that stay in cache, where
+        // a second, source-ordered pass would gather every edge's terms at random.
+        if (DL && fresh_l) std::fill(DL, DL + Eigen::Index(NL) * K, T(0));
+        if (!parallel) {
+            for (int j = 0; j < N; ++j) by_destination(j, DL);
+            return;
+        }
+        // Threads: each scatters into its own copy of d el (the first into d el itself), then
+        // the copies are summed into it.
+        T* copies = D + Eigen::Index(N) * K;
+        std::fill(copies, copies + Eigen::Index(extra) * NL * K, T(0));  // all, even if the team is smaller
+#pragma omp parallel num_threads(team)
+        {
+            const int tid = omp_get_thread_num();
+            T* mine = !DL ? nullptr : tid == 0 ? DL : copies + Eigen::Index(tid - 1) * NL * K;
+#pragma omp for schedule(static)
+            for (int j = 0; j < N; ++j) by_destination(j, mine);
+            if (DL && extra > 0) {
+#pragma omp for schedule(static)
+                for (Eigen::Index i = 0; i < Eigen::Index(NL) * K; ++i)
+                    for (int c = 0; c < extra; ++c) DL[i] += copies[Eigen::Index(c) * NL * K + i];
+            }
+        }
+    }, {el, er});
+    Node<T>& n = t.node(out.id());
+    OnAttention<T>& st = n.template save<OnAttention<T>>();
+    st.graph = g;
+    st.rel = r;
+    st.slope = slope;
+    const Eigen::Index K = el.cols();
+    const T* L = el.value().data();
+    const T* R = er.value().data();
+    softmax_by_destination(rel, K, n.value, [&rel, L, R, K, slope](int j, int lo, int hi, T* O) {
+        const T* rj = R + Eigen::Index(j) * K;
+        for (int e = lo; e < hi; ++e) {
+            const T* l = L + Eigen::Index(rel.src[size_t(e)]) * K;
+            for (Eigen::Index k = 0; k < K; ++k) {  // leaky ReLU without a branch (see backward)
+                const T p = l[k] + rj[k];
+                O[e * K + k] = std::max(p, T(0)) + slope * std::min(p, T(0));
+            }
         }
     });
     return out;
@@ -281,6 +417,36 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
             const Eigen::Index W = K * F;
             const T* G = n.grad.data();
             const int E = rel.num_edges();
+            if (t.needs_grad(xid) && t.needs_grad(aid)) {
+                // both in one source-parallel pass: each edge's g[dst e] row is read once for
+                // dX[u] += a[e,k] * g[dst e] and da[e,k] = <X[u], g[dst e]>, and X[u] stays in
+                // cache for all of u's edges (two passes read 2 E random rows, not E)
+                bool fresh_x, fresh_a;
+                T* DX = t.grad_slot(xid, fresh_x).data();
+                T* DA = t.grad_slot(aid, fresh_a).data();
+                const T* A = t.value(aid).data();
+                const T* X = t.value(xid).data();
+                const int* out_eid = rel.out_eid.data();
+                const int* out_dst = rel.out_dst.data();
+                hn::parallel_for_dynamic(g_rows(t, xid), 2 * long(E) * W, [&](int u) {
+                    T* row = DX + Eigen::Index(u) * W;
+                    const T* x = X + Eigen::Index(u) * W;
+                    if (fresh_x) std::fill(row, row + W, T(0));
+                    const int hi = rel.out_ptr[size_t(u) + 1];
+                    for (int p = rel.out_ptr[size_t(u)]; p < hi; ++p) {
+                        if (p + kPrefetch < E) {
+                            prefetch_row(G + Eigen::Index(out_dst[p + kPrefetch]) * W, W);
+                            __builtin_prefetch(A + Eigen::Index(out_eid[p + kPrefetch]) * K);
+                            __builtin_prefetch(DA + Eigen::Index(out_eid[p + kPrefetch]) * K, 1);
+                        }
+                        const Eigen::Index e = out_eid[p];
+                        const T* gj = G + Eigen::Index(out_dst[p]) * W;
+                        add_message(row, A + e * K, gj, K, F);
+                        head_dots(DA + e * K, x, gj, K, F, fresh_a);
+                    }
+                });
+                continue;
+            }
             if (t.needs_grad(xid)) {  // dX[u] = sum over edges out of u of a[e,k] * g[dst e]: source-parallel
                 bool fresh;
                 T* D = t.grad_slot(xid, fresh).data();
@@ -422,6 +588,11 @@ Var<T> edge_softmax(const HeteroGraph& g, int r, const Var<T>& scores) {
 }
 
 template <class T>
+Var<T> gat_attention(const HeteroGraph& g, int r, const Var<T>& el, const Var<T>& er, T slope) {
+    return sorted_to_given(g, r, sorted::gat_attention(g, r, el, er, slope));
+}
+
+template <class T>
 Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std::vector<Var<T>>& X,
                    const std::vector<Var<T>>& a) {
     if (a.size() != rels.size()) return sorted::u_mul_e_sum(g, rels, X, a);  // it names the mismatch
@@ -433,6 +604,7 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
 #define HN_INSTANTIATE_EDGE_OPS(T)                                                                               \
     template Var<T> u_add_v(const HeteroGraph&, int, const Var<T>&, const Var<T>&);                              \
     template Var<T> edge_softmax(const HeteroGraph&, int, const Var<T>&);                                        \
+    template Var<T> gat_attention(const HeteroGraph&, int, const Var<T>&, const Var<T>&, T);                    \
     template Var<T> u_mul_e_sum(const HeteroGraph&, const std::vector<int>&, const std::vector<Var<T>>&,         \
                                 const std::vector<Var<T>>&);
 

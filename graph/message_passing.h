@@ -15,6 +15,9 @@
 //
 //   u_add_v(g, r, el, er)      s[e] = el[src e] + er[dst e]          (N_src,K),(N_dst,K) -> (E_r,K)
 //   edge_softmax(g, r, s)      softmax of s over the edges into each destination, per head  -> (E_r,K)
+//   gat_attention(g, r, el, er, slope)
+//                              edge_softmax(leaky_relu(u_add_v(el, er), slope)), GAT's attention,
+//                              in one pass that never stores the scores          -> (E_r,K)
 //   u_mul_e_sum(g, rels, X, a) out[j] = sum_r sum_{e in r into j} a_r[e,k] * X_r[src e] (head k)
 //                              over several relations into one node type     -> (N_dst, K*F)
 //   copy_u_sum / copy_u_mean / copy_u_max(g, r, X)
@@ -44,18 +47,23 @@ Var<T> u_add_v(const HeteroGraph& g, int r, const Var<T>& el, const Var<T>& er);
 template <class T>
 Var<T> edge_softmax(const HeteroGraph& g, int r, const Var<T>& scores);
 
+template <class T>
+Var<T> gat_attention(const HeteroGraph& g, int r, const Var<T>& el, const Var<T>& er, T slope);
+
 // rels all end at the same node type; X[i] and a[i] belong to rels[i].
 template <class T>
 Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std::vector<Var<T>>& X,
                    const std::vector<Var<T>>& a);
 
-// The same three ops on per-edge tensors in the internal order (row e = the
+// The same four ops on per-edge tensors in the internal order (row e = the
 // relation's e-th edge by destination: Relation::src[e], dst[e]).
 namespace sorted {
 template <class T>
 Var<T> u_add_v(const HeteroGraph& g, int r, const Var<T>& el, const Var<T>& er);
 template <class T>
 Var<T> edge_softmax(const HeteroGraph& g, int r, const Var<T>& scores);
+template <class T>
+Var<T> gat_attention(const HeteroGraph& g, int r, const Var<T>& el, const Var<T>& er, T slope);
 template <class T>
 Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std::vector<Var<T>>& X,
                    const std::vector<Var<T>>& a);

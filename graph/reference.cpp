@@ -42,6 +42,11 @@ Var<T> edge_softmax(const HeteroGraph& g, int r, const Var<T>& scores) {
 }
 
 template <class T>
+Var<T> gat_attention(const HeteroGraph& g, int r, const Var<T>& el, const Var<T>& er, T slope) {
+    return reference::edge_softmax(g, r, leaky_relu(reference::u_add_v(g, r, el, er), slope));
+}
+
+template <class T>
 Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std::vector<Var<T>>& X,
                    const std::vector<Var<T>>& a) {
     Tape<T>& t = X[0].tape();
@@ -114,6 +119,7 @@ Var<T> copy_u_max(const HeteroGraph& g, int r, const Var<T>& X) {
 #define HN_INSTANTIATE_REF(T)                                                                                    \
     template Var<T> u_add_v(const HeteroGraph&, int, const Var<T>&, const Var<T>&);                              \
     template Var<T> edge_softmax(const HeteroGraph&, int, const Var<T>&);                                        \
+    template Var<T> gat_attention(const HeteroGraph&, int, const Var<T>&, const Var<T>&, T);                    \
     template Var<T> u_mul_e_sum(const HeteroGraph&, const std::vector<int>&, const std::vector<Var<T>>&,         \
                                 const std::vector<Var<T>>&);                                                     \
     template Var<T> copy_u_sum(const HeteroGraph&, int, const Var<T>&);                                          \

@@ -14,6 +14,8 @@ Var<T> u_add_v(const HeteroGraph& g, int r, const Var<T>& el, const Var<T>& er);
 template <class T>
 Var<T> edge_softmax(const HeteroGraph& g, int r, const Var<T>& scores);
 template <class T>
+Var<T> gat_attention(const HeteroGraph& g, int r, const Var<T>& el, const Var<T>& er, T slope);
+template <class T>
 Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std::vector<Var<T>>& X,
                    const std::vector<Var<T>>& a);
 template <class T>

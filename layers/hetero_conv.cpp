@@ -39,7 +39,7 @@ Var<T> GATConv<T>::forward(Tape<T>& tape, const graph::HeteroGraph& g, int r, co
                            const Var<T>& h_dst) const {
     const Var<T> ws = src_.forward(tape, h_src), wd = dst_.forward(tape, h_dst);  // (N_s, KF), (N_d, KF)
     const Var<T> el = head_dot(ws, tape.param(*a_src_), heads_), er = head_dot(wd, tape.param(*a_dst_), heads_);
-    const Var<T> alpha = graph::sorted::edge_softmax(g, r, leaky_relu(graph::sorted::u_add_v(g, r, el, er), slope_));
+    const Var<T> alpha = graph::sorted::gat_attention(g, r, el, er, slope_);
     return add(graph::sorted::u_mul_e_sum<T>(g, {r}, {ws}, {alpha}), tape.param(*bias_));
 }
 

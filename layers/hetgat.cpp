@@ -104,10 +104,9 @@ std::vector<Var<T>> HetGATLayer<T>::forward(Tape<T>& tape, const graph::HeteroGr
                 Var<T> Wh = rel.W.forward(tape, h[size_t(s)]);                               // (N_s, K*F)
                 Var<T> el = head_dot(Wh, tape.param(*rel.a_src), K);                         // (N_s, K)
                 Var<T> er = head_dot(self, tape.param(*rel.a_dst), K);                       // (D_t, K)
-                Var<T> score = leaky_relu(graph::sorted::u_add_v(g, rel.r, el, er), slope);         // (E_r, K)
                 rels.push_back(rel.r);
                 msgs.push_back(Wh);
-                alphas.push_back(graph::sorted::edge_softmax(g, rel.r, score));                      // (E_r, K)
+                alphas.push_back(graph::sorted::gat_attention(g, rel.r, el, er, slope));             // (E_r, K)
             }
             if (!rels.empty()) z = add(self, graph::sorted::u_mul_e_sum(g, rels, msgs, alphas));    // (D_t, K*F)
         }

@@ -12,7 +12,7 @@
 // The softmax runs per relation and per head over that relation's incoming
 // edges only; a node without incoming edges of a relation gets nothing from
 // it. Everything per relation is a loop over the schema built from the
-// graph store's ops (u_add_v, edge_softmax, u_mul_e_sum): no relation is
+// graph store's ops (gat_attention, u_mul_e_sum): no relation is
 // special. W_t and W_r are Linear (with bias); attention vectors are
 // xavier-normal with ReLU gain. A node type with in_dim 0 has no features:
 // it takes no part as a source, and it cannot be a destination.

@@ -3,6 +3,7 @@
 // central differences.
 #include "autograd/gradcheck.h"
 #include "autograd/ops.h"
+#include "autograd/parallel.h"
 #include "graph/graph_file.h"
 #include "graph/reference.h"
 #include "graph/sampling.h"
@@ -12,6 +13,8 @@
 #include "tests/same_values.h"
 
 #include <catch2/catch.hpp>
+
+#include <omp.h>
 
 #include <filesystem>
 #include <functional>
@@ -189,6 +192,28 @@ TEST_CASE("fused kernels equal their naive references, values and gradients, acr
                          {&elA, &erB});
             require_same([&](Tape<double>& t) { return edge_softmax(g, 0, t.param(s0)); },
                          [&](Tape<double>& t) { return reference::edge_softmax(g, 0, t.param(s0)); }, {&s0});
+            for (double slope : {0.2, -0.5}) {
+                require_same([&](Tape<double>& t) { return gat_attention(g, 0, t.param(elA), t.param(erB), slope); },
+                             [&](Tape<double>& t) { return reference::gat_attention(g, 0, t.param(elA), t.param(erB), slope); },
+                             {&elA, &erB});
+                // el and er also feed a later op: gat_attention's backward adds to gradients already there
+                require_same([&](Tape<double>& t) {
+                    Var<double> el = t.param(elA), er = t.param(erB);
+                    return add(gat_attention(g, 0, el, er, slope), u_add_v(g, 0, el, er));
+                }, [&](Tape<double>& t) {
+                    Var<double> el = t.param(elA), er = t.param(erB);
+                    return add(reference::gat_attention(g, 0, el, er, slope), reference::u_add_v(g, 0, el, er));
+                }, {&elA, &erB});
+                // one side constant: each backward pass alone
+                require_same([&](Tape<double>& t) { return gat_attention(g, 0, t.constant(elA.value), t.param(erB), slope); },
+                             [&](Tape<double>& t) {
+                                 return reference::gat_attention(g, 0, t.constant(elA.value), t.param(erB), slope);
+                             }, {&erB});
+                require_same([&](Tape<double>& t) { return gat_attention(g, 0, t.param(elA), t.constant(erB.value), slope); },
+                             [&](Tape<double>& t) {
+                                 return reference::gat_attention(g, 0, t.param(elA), t.constant(erB.value), slope);
+                             }, {&elA});
+            }
             // all relations into B, including the empty one
             auto fused_sum = [&](Tape<double>& t) {
                 return u_mul_e_sum<double>(g, {0, 1, 2, 3}, {t.param(XA), t.param(XC), t.param(XB), t.param(XA2)},
@@ -206,6 +231,13 @@ TEST_CASE("fused kernels equal their naive references, values and gradients, acr
             }, [&](Tape<double>& t) {
                 return reference::u_mul_e_sum<double>(g, {2, 1}, {t.param(XB), t.param(XC)}, {t.param(s2), t.param(a1)});
             }, {&XB, &XC, &s2, &a1});
+            // only the features or only the weights need a gradient: the one-sided backward passes
+            require_same([&](Tape<double>& t) {
+                return u_mul_e_sum<double>(g, {2, 1}, {t.constant(XB.value), t.param(XC)}, {t.param(s2), t.constant(a1.value)});
+            }, [&](Tape<double>& t) {
+                return reference::u_mul_e_sum<double>(g, {2, 1}, {t.constant(XB.value), t.param(XC)},
+                                                      {t.param(s2), t.constant(a1.value)});
+            }, {&XC, &s2});
             for (int r : {0, 1, 3, 4}) {
                 Parameter<double>& X = r == 1 ? XC : (r == 4 ? XB : XA);
                 require_same([&](Tape<double>& t) { return copy_u_sum(g, r, t.param(X)); },
@@ -217,6 +249,50 @@ TEST_CASE("fused kernels equal their naive references, values and gradients, acr
             }
         }
     }
+}
+
+TEST_CASE("fused kernels equal their references on two threads (their parallel passes)", "[graph][mp][threads]") {
+    // 6000 edges a relation x 4 heads: above hn::kParallelWork, so every kernel splits its loops
+    HeteroGraph g = random_graph(300, 400, 200, 6000, 31);
+    const int nA = g.num_nodes(0), nB = g.num_nodes(1), nC = g.num_nodes(2);
+    const int K = 4, F = 4;
+    auto XA = rnd("XA", nA, K * F, 1), XC = rnd("XC", nC, K * F, 2), XB = rnd("XB", nB, K * F, 3);
+    auto XA2 = rnd("XA2", nA, K * F, 9);
+    auto elA = rnd("elA", nA, K, 4), erB = rnd("erB", nB, K, 5);
+    auto s0 = rnd("s0", g.num_edges(0), K, 6), s2 = rnd("s2", g.num_edges(2), K, 7), s3 = rnd("s3", 0, K, 8);
+    auto a1 = rnd("a1", g.num_edges(1), K, 10);
+    REQUIRE(long(g.num_edges(0)) * K >= hn::kParallelWork);
+    omp_set_num_threads(2);
+    require_same([&](Tape<double>& t) { return u_add_v(g, 0, t.param(elA), t.param(erB)); },
+                 [&](Tape<double>& t) { return reference::u_add_v(g, 0, t.param(elA), t.param(erB)); }, {&elA, &erB});
+    require_same([&](Tape<double>& t) { return edge_softmax(g, 0, t.param(s0)); },
+                 [&](Tape<double>& t) { return reference::edge_softmax(g, 0, t.param(s0)); }, {&s0});
+    require_same([&](Tape<double>& t) {
+        Var<double> el = t.param(elA), er = t.param(erB);
+        return add(gat_attention(g, 0, el, er, 0.2), u_add_v(g, 0, el, er));
+    }, [&](Tape<double>& t) {
+        Var<double> el = t.param(elA), er = t.param(erB);
+        return add(reference::gat_attention(g, 0, el, er, 0.2), reference::u_add_v(g, 0, el, er));
+    }, {&elA, &erB});
+    require_same([&](Tape<double>& t) { return gat_attention(g, 0, t.param(elA), t.constant(erB.value), 0.2); },
+                 [&](Tape<double>& t) { return reference::gat_attention(g, 0, t.param(elA), t.constant(erB.value), 0.2); },
+                 {&elA});
+    require_same([&](Tape<double>& t) {
+        return u_mul_e_sum<double>(g, {0, 1, 2, 3}, {t.param(XA), t.param(XC), t.param(XB), t.param(XA2)},
+                                   {gat_attention(g, 0, t.param(elA), t.param(erB), 0.2), t.param(a1), t.param(s2), t.param(s3)});
+    }, [&](Tape<double>& t) {
+        return reference::u_mul_e_sum<double>(
+            g, {0, 1, 2, 3}, {t.param(XA), t.param(XC), t.param(XB), t.param(XA2)},
+            {reference::gat_attention(g, 0, t.param(elA), t.param(erB), 0.2), t.param(a1), t.param(s2), t.param(s3)});
+    }, {&XA, &XC, &XB, &XA2, &elA, &erB, &a1, &s2});
+    require_same([&](Tape<double>& t) {
+        return u_mul_e_sum<double>(g, {2, 1}, {t.constant(XB.value), t.param(XC)}, {t.param(s2), t.constant(a1.value)});
+    }, [&](Tape<double>& t) {
+        return reference::u_mul_e_sum<double>(g, {2, 1}, {t.constant(XB.value), t.param(XC)}, {t.param(s2), t.constant(a1.value)});
+    }, {&XC, &s2});
+    require_same([&](Tape<double>& t) { return copy_u_mean(g, 0, t.param(XA)); },
+                 [&](Tape<double>& t) { return reference::copy_u_mean(g, 0, t.param(XA)); }, {&XA});
+    omp_set_num_threads(omp_get_num_procs());
 }
 
 TEST_CASE("fused kernels pass gradcheck against central differences", "[graph][mp][grad]") {
@@ -232,6 +308,7 @@ TEST_CASE("fused kernels pass gradcheck against central differences", "[graph][m
     check([&](Tape<double>& t) { return u_add_v(g, 0, t.param(el), t.param(er)); }, {&el, &er});
     check([&](Tape<double>& t) { return edge_softmax(g, 0, leaky_relu(u_add_v(g, 0, t.param(el), t.param(er)), 0.2)); },
           {&el, &er});
+    check([&](Tape<double>& t) { return gat_attention(g, 0, t.param(el), t.param(er), 0.2); }, {&el, &er});
     check([&](Tape<double>& t) {
         return u_mul_e_sum<double>(g, {0, 1}, {t.param(XA), t.param(XC)},
                                    {edge_softmax(g, 0, u_add_v(g, 0, t.param(el), t.param(er))), t.param(a1)});
