@@ -417,18 +417,19 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
             const Eigen::Index W = K * F;
             const T* G = n.grad.data();
             const int E = rel.num_edges();
-            if (t.needs_grad(xid) && t.needs_grad(aid)) {
-                // both in one source-parallel pass: each edge's g[dst e] row is read once for
-                // dX[u] += a[e,k] * g[dst e] and da[e,k] = <X[u], g[dst e]>, and X[u] stays in
-                // cache for all of u's edges (two passes read 2 E random rows, not E)
-                bool fresh_x, fresh_a;
+            const bool need_x = t.needs_grad(xid), need_a = t.needs_grad(aid);
+            if (need_x) {
+                // dX[u] = sum over edges out of u of a[e,k] * g[dst e]: source-parallel. When a needs
+                // its gradient too, da[e,k] = <X[u], g[dst e]> comes in the same pass: each edge's
+                // g row is read once for both, and X[u] stays in cache for all of u's edges.
+                bool fresh_x, fresh_a = false;
                 T* DX = t.grad_slot(xid, fresh_x).data();
-                T* DA = t.grad_slot(aid, fresh_a).data();
+                T* DA = need_a ? t.grad_slot(aid, fresh_a).data() : nullptr;
                 const T* A = t.value(aid).data();
                 const T* X = t.value(xid).data();
                 const int* out_eid = rel.out_eid.data();
                 const int* out_dst = rel.out_dst.data();
-                hn::parallel_for_dynamic(g_rows(t, xid), 2 * long(E) * W, [&](int u) {
+                hn::parallel_for_dynamic(g_rows(t, xid), (need_a ? 2 : 1) * long(E) * W, [&](int u) {
                     T* row = DX + Eigen::Index(u) * W;
                     const T* x = X + Eigen::Index(u) * W;
                     if (fresh_x) std::fill(row, row + W, T(0));
@@ -437,36 +438,16 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
                         if (p + kPrefetch < E) {
                             prefetch_row(G + Eigen::Index(out_dst[p + kPrefetch]) * W, W);
                             __builtin_prefetch(A + Eigen::Index(out_eid[p + kPrefetch]) * K);
-                            __builtin_prefetch(DA + Eigen::Index(out_eid[p + kPrefetch]) * K, 1);
+                            if (DA) __builtin_prefetch(DA + Eigen::Index(out_eid[p + kPrefetch]) * K, 1);
                         }
                         const Eigen::Index e = out_eid[p];
                         const T* gj = G + Eigen::Index(out_dst[p]) * W;
                         add_message(row, A + e * K, gj, K, F);
-                        head_dots(DA + e * K, x, gj, K, F, fresh_a);
-                    }
-                });
-                continue;
-            }
-            if (t.needs_grad(xid)) {  // dX[u] = sum over edges out of u of a[e,k] * g[dst e]: source-parallel
-                bool fresh;
-                T* D = t.grad_slot(xid, fresh).data();
-                const T* A = t.value(aid).data();
-                const int* out_eid = rel.out_eid.data();
-                const int* out_dst = rel.out_dst.data();
-                hn::parallel_for_dynamic(g_rows(t, xid), long(E) * W, [&](int u) {
-                    T* row = D + Eigen::Index(u) * W;
-                    if (fresh) std::fill(row, row + W, T(0));
-                    const int hi = rel.out_ptr[size_t(u) + 1];
-                    for (int p = rel.out_ptr[size_t(u)]; p < hi; ++p) {
-                        if (p + kPrefetch < E) {
-                            prefetch_row(G + Eigen::Index(out_dst[p + kPrefetch]) * W, W);
-                            __builtin_prefetch(A + Eigen::Index(out_eid[p + kPrefetch]) * K);
-                        }
-                        add_message(row, A + Eigen::Index(out_eid[p]) * K, G + Eigen::Index(out_dst[p]) * W, K, F);
+                        if (DA) head_dots(DA + e * K, x, gj, K, F, fresh_a);
                     }
                 });
             }
-            if (t.needs_grad(aid)) {  // da[e,k] = <X[src e], g[dst e]> per head: edge-parallel, g[j] reused
+            if (need_a && !need_x) {  // da[e,k] = <X[src e], g[dst e]> per head: edge-parallel, g[j] reused
                 bool fresh;
                 T* D = t.grad_slot(aid, fresh).data();
                 const T* X = t.value(xid).data();
