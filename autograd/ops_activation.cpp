@@ -3,6 +3,7 @@
 #include "autograd/ops.h"
 #include "autograd/ops_detail.h"
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 #include <vector>
@@ -23,6 +24,15 @@ void map_into(Mat<T>& out, const Mat<T>& in, F f) {
     const Eigen::Index n = in.size();
 #pragma omp simd
     for (Eigen::Index i = 0; i < n; ++i) y[i] = f(x[i]);
+}
+
+// x > 0 ? a : b for finite a and b, as arithmetic: GCC 12 turns the select of two computed
+// values into a branch (not vectorised; mispredicted on random signs: 20x slower on a
+// portable build), but vectorises this.
+template <class T>
+inline T select_positive(T x, T a, T b) {
+    const T h = T(x > T(0));
+    return h * a + (T(1) - h) * b;
 }
 
 // dL/d(input) (=|+=) f(g[i], x[i], y[i]) for an elementwise op.
@@ -67,10 +77,12 @@ Var<T> leaky_relu(const Var<T>& a, T slope) {
     Tape<T>& t = a.tape();
     Var<T> out = t.push("leaky_relu", [](Tape<T>& t, Node<T>& n) {
         const T s = n.template saved<Coefficient<T>>().value;
-        accumulate_map(t, n, [s](T g, T x, T) { return x > T(0) ? g : s * g; });
+        accumulate_map(t, n, [s](T g, T x, T) { return select_positive(x, g, s * g); });
     }, {a});
     t.node(out.id()).template save<Coefficient<T>>().value = slope;
-    map_into(value_of(out), a.value(), [slope](T x) { return x > T(0) ? x : slope * x; });
+    // max(x, 0) + slope min(x, 0): exactly x or slope x (and NaN for NaN), and unlike
+    // `x > 0 ? x : slope x` the compiler vectorises it without AVX-512's masks
+    map_into(value_of(out), a.value(), [slope](T x) { return std::max(x, T(0)) + slope * std::min(x, T(0)); });
     return out;
 }
 
@@ -80,7 +92,7 @@ Var<T> elu(const Var<T>& a, T alpha) {
     Var<T> out = t.push("elu", [](Tape<T>& t, Node<T>& n) {
         // d/dx = 1 for x > 0, alpha * e^x = y + alpha otherwise
         const T al = n.template saved<Coefficient<T>>().value;
-        accumulate_map(t, n, [al](T g, T x, T y) { return x > T(0) ? g : g * (y + al); });
+        accumulate_map(t, n, [al](T g, T x, T y) { return select_positive(x, g, g * (y + al)); });
     }, {a});
     t.node(out.id()).template save<Coefficient<T>>().value = alpha;
     value_of(out) = a.value().array().exp();  // vectorised exp, then the select in a plain loop
