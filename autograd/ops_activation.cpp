@@ -3,7 +3,6 @@
 #include "autograd/ops.h"
 #include "autograd/ops_detail.h"
 
-#include <algorithm>
 #include <cmath>
 #include <string>
 #include <vector>
@@ -80,9 +79,7 @@ Var<T> leaky_relu(const Var<T>& a, T slope) {
         accumulate_map(t, n, [s](T g, T x, T) { return select_positive(x, g, s * g); });
     }, {a});
     t.node(out.id()).template save<Coefficient<T>>().value = slope;
-    // max(x, 0) + slope min(x, 0): exactly x or slope x (and NaN for NaN), and unlike
-    // `x > 0 ? x : slope x` the compiler vectorises it without AVX-512's masks
-    map_into(value_of(out), a.value(), [slope](T x) { return std::max(x, T(0)) + slope * std::min(x, T(0)); });
+    map_into(value_of(out), a.value(), [slope](T x) { return detail::leaky_relu_value(x, slope); });
     return out;
 }
 

@@ -4,6 +4,7 @@
 
 #include "autograd/tape.h"
 
+#include <algorithm>
 #include <string>
 
 namespace hn::detail {
@@ -12,6 +13,14 @@ namespace hn::detail {
 template <class T>
 Mat<T>& value_of(const Var<T>& v) {
     return v.tape().node(v.id()).value;
+}
+
+// Leaky ReLU's value as max(x, 0) + slope min(x, 0): exactly x or slope x (NaN for NaN), and
+// unlike `x > 0 ? x : slope x`, which GCC 12 compiles to a branch (mispredicted on random
+// signs), vectorised without AVX-512's masks.
+template <class T>
+inline T leaky_relu_value(T x, T slope) {
+    return std::max(x, T(0)) + slope * std::min(x, T(0));
 }
 
 // Throws ShapeError "op: what".

@@ -359,10 +359,7 @@ Var<T> gat_attention(const HeteroGraph& g, int r, const Var<T>& el, const Var<T>
         const T* rj = R + Eigen::Index(j) * K;
         for (int e = lo; e < hi; ++e) {
             const T* l = L + Eigen::Index(rel.src[size_t(e)]) * K;
-            for (Eigen::Index k = 0; k < K; ++k) {  // leaky ReLU without a branch (see backward)
-                const T p = l[k] + rj[k];
-                O[e * K + k] = std::max(p, T(0)) + slope * std::min(p, T(0));
-            }
+            for (Eigen::Index k = 0; k < K; ++k) O[e * K + k] = detail::leaky_relu_value(l[k] + rj[k], slope);
         }
     });
     return out;
