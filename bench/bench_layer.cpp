@@ -160,31 +160,6 @@ Ideal ideal_step(const LayerCase& c) {
     return {flop * 1e-9, elems * 4.0 * 1e-6};
 }
 
-// Runs a few profiled steps, adds one layer_profile row per op, and returns the
-// share of the time spent in graph (message-passing) ops.
-double graph_share(Report& report, const std::string& name, int threads, Tape<float>& tape,
-                   const std::function<void()>& step) {
-    tape.clear();
-    tape.reset_profile();
-    tape.set_profiling(true);
-    const int steps = 3;
-    for (int k = 0; k < steps; ++k) step();
-    tape.clear();
-    double graph_s = 0, dense_s = 0;
-    for (const auto& [op, tm] : tape.profile()) {
-        const bool is_graph = op == "u_add_v" || op == "edge_softmax" || op == "gat_attention" || op == "u_mul_e_sum" ||
-                              op.rfind("copy_u", 0) == 0 || op == "add_n";
-        (is_graph ? graph_s : dense_s) += tm.forward_s + tm.backward_s;
-        report.add({"layer_profile", name + ":" + op, {{"threads", std::to_string(threads)}},
-                    {{"calls_per_step", double(tm.calls) / steps},
-                     {"fwd_ms", tm.forward_s / steps * 1e3},
-                     {"bwd_ms", tm.backward_s / steps * 1e3}}});
-    }
-    tape.set_profiling(false);
-    tape.reset_profile();
-    return graph_s / (graph_s + dense_s);
-}
-
 // One policy step (forward from a fresh memory, loss on every output, backward).
 template <class Policy>
 void policy_step(Policy& pol, ParamStore<float>& params, Tape<float>& tape, const env::VecEnv& venv) {
@@ -211,7 +186,7 @@ void run_policy_case(Report& report, const BenchOptions& opt, const std::string&
     for (int threads : opt.threads) {
         set_threads(threads);
         Timing t = time_runs([&] { policy_step(pol, params, tape, venv); }, opt.timing);
-        const double share = graph_share(report, name, threads, tape, [&] { policy_step(pol, params, tape, venv); });
+        const double share = op_profile(report, "layer_profile", name, threads, tape, [&] { policy_step(pol, params, tape, venv); });
         report.add({"layer", name, {{"threads", std::to_string(threads)}},
                     {{"fwd_bwd_ms", t.median_s * 1e3}, {"fwd_bwd_cold_ms", t.cold_s * 1e3}, {"graph_share", share}}});
     }
@@ -278,7 +253,7 @@ void run_layer_suite(Report& report, const BenchOptions& opt) {
             Timing agg = time_runs(aggregate, opt.timing);
             Timing fwd = time_runs([&] { run.forward(c.g); }, opt.timing);
             Timing step = time_runs([&] { run.step(c.g); }, opt.timing);
-            const double share = graph_share(report, c.name, threads, run.tape, [&] { run.step(c.g); });
+            const double share = op_profile(report, "layer_profile", c.name, threads, run.tape, [&] { run.step(c.g); });
             const double ideal_ms = ideal.ms(peaks[threads].first, peaks[threads].second);
             report.add({"layer_roofline", c.name, {{"threads", std::to_string(threads)}},
                         {{"ideal_gflop", ideal.gflop},

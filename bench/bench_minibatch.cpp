@@ -8,9 +8,9 @@
 // by side in one run:
 //   blocks    sample_blocks: each layer computes only the rows the next one reads
 //   subgraph  sample_neighbors: both layers compute every sampled node
-//   fixed     one batch of blocks sampled once, trained on every step (no sampling):
-//             the step bench/compare_torch_minibatch.py times in PyTorch (--dump DIR
-//             writes that batch)
+//   fixed     one batch of blocks sampled once and its input features gathered once,
+//             trained on every step (no sampling, no feature gather): the step
+//             bench/compare_torch_minibatch.py times in PyTorch (--dump DIR writes that batch)
 // Models: R-GCN (32 -> 32 -> 8, 2 bases) and HetGAT (32 -> 4 heads x 8 -> 8).
 // Checked first: one output row per seed, a finite loss, a gradient that is not zero.
 #include "bench/suites.h"
@@ -98,15 +98,15 @@ void run_minibatch_suite(Report& report, const BenchOptions& opt) {
     const graph::Blocks fixed = graph::sample_blocks(g, {{"b", fixed_seeds}}, fanouts, fixed_rng);
     std::vector<int> fixed_labels;
     for (int id : fixed_seeds) fixed_labels.push_back(label[size_t(id)]);
-    if (!opt.dump_dir.empty()) {
-        std::vector<Matf> in;
-        for (int t = 0; t < 2; ++t) {
-            Matf m(Eigen::Index(fixed.input_ids()[size_t(t)].size()), kIn);
-            for (size_t i = 0; i < fixed.input_ids()[size_t(t)].size(); ++i) m.row(Eigen::Index(i)) = x[size_t(t)].row(fixed.input_ids()[size_t(t)][i]);
-            in.push_back(std::move(m));
-        }
-        dump(fixed, in, fixed_labels, kIn, kClasses, opt.dump_dir);
+    // the fixed batch's input features, gathered once: the fixed step is the model's step on one
+    // batch, as PyTorch's side times it (its features come gathered in the dump)
+    std::vector<Matf> fixed_in;
+    for (int t = 0; t < 2; ++t) {
+        Matf m(Eigen::Index(fixed.input_ids()[size_t(t)].size()), kIn);
+        for (size_t i = 0; i < fixed.input_ids()[size_t(t)].size(); ++i) m.row(Eigen::Index(i)) = x[size_t(t)].row(fixed.input_ids()[size_t(t)][i]);
+        fixed_in.push_back(std::move(m));
     }
+    if (!opt.dump_dir.empty()) dump(fixed, fixed_in, fixed_labels, kIn, kClasses, opt.dump_dir);
 
     for (const std::string& model : models) {
         ParamStore<float> ps;
@@ -155,7 +155,10 @@ void run_minibatch_suite(Report& report, const BenchOptions& opt) {
                         const graph::Blocks& b =
                             kind == "fixed" ? fixed : (fresh = graph::sample_blocks(g, {{"b", seeds}}, fanouts, rng));
                         sampled += b.blocks[0].total_edges() + b.blocks[1].total_edges();
-                        out = layers(tape, b.blocks[0], b.blocks[1], inputs(b.input_ids())).at("b");
+                        const graph::NodeData<float> in =
+                            kind == "fixed" ? graph::NodeData<float>{{"a", tape.borrow(fixed_in[0])}, {"b", tape.borrow(fixed_in[1])}}
+                                            : inputs(b.input_ids());
+                        out = layers(tape, b.blocks[0], b.blocks[1], in).at("b");
                     } else {
                         const graph::Sample s = graph::sample_neighbors(g, {{"b", seeds}}, fanouts, rng);
                         sampled += s.graph.total_edges();
@@ -189,6 +192,8 @@ void run_minibatch_suite(Report& report, const BenchOptions& opt) {
                     metrics.push_back({"slower_than_blocks", ms / blocks_ms[threads]});
                 report.add({"minibatch", name, {{"threads", std::to_string(threads)}, {"seeds", "1024"}, {"fanouts", "10,5"}},
                             metrics});
+                // where the model's step goes, op by op (the step PyTorch is timed on)
+                if (kind == "fixed") op_profile(report, "minibatch_profile", name, threads, tape, step);
             }
         }
     }

@@ -156,4 +156,27 @@ double gemm_peak_gflops(int threads, int n) {
     return 2.0 * double(n) * n * n / tm.median_s * 1e-9;
 }
 
+double op_profile(Report& report, const std::string& suite, const std::string& name, int threads, Tape<float>& tape,
+                  const std::function<void()>& step) {
+    tape.clear();
+    tape.reset_profile();
+    tape.set_profiling(true);
+    const int steps = 3;
+    for (int k = 0; k < steps; ++k) step();
+    tape.clear();
+    double graph_s = 0, dense_s = 0;
+    for (const auto& [op, tm] : tape.profile()) {
+        const bool is_graph = op == "u_add_v" || op == "edge_softmax" || op == "gat_attention" || op == "u_mul_e_sum" ||
+                              op.rfind("copy_u", 0) == 0 || op == "add_n";
+        (is_graph ? graph_s : dense_s) += tm.forward_s + tm.backward_s;
+        report.add({suite, name + ":" + op, {{"threads", std::to_string(threads)}},
+                    {{"calls_per_step", double(tm.calls) / steps},
+                     {"fwd_ms", tm.forward_s / steps * 1e3},
+                     {"bwd_ms", tm.backward_s / steps * 1e3}}});
+    }
+    tape.set_profiling(false);
+    tape.reset_profile();
+    return graph_s / (graph_s + dense_s);
+}
+
 }  // namespace hn::bench

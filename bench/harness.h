@@ -6,6 +6,8 @@
 // `min_seconds` are reached; the figure reported is the median warm run.
 #pragma once
 
+#include "autograd/tape.h"
+
 #include <atomic>
 #include <functional>
 #include <map>
@@ -73,5 +75,11 @@ void set_threads(int n);
 // (n x n) * (n x n) in GFLOP/s.
 double stream_triad_gbs(int threads);
 double gemm_peak_gflops(int threads, int n = 512);
+
+// Runs `step` three times with `tape`'s profiler on, adds one row per op name to `suite`
+// (name:op, calls per step, forward and backward ms per step), and returns the share of
+// the time spent in graph (message-passing) ops.
+double op_profile(Report& report, const std::string& suite, const std::string& name, int threads, Tape<float>& tape,
+                  const std::function<void()>& step);
 
 }  // namespace hn::bench
