@@ -187,6 +187,13 @@ void run_minibatch_suite(Report& report, const BenchOptions& opt) {
                     {"ms_per_step", ms},
                     {"sampled_edges_per_step", double(sampled) / double(std::max(1L, steps))},
                     {"runs", double(tm.runs)}};
+                if (kind == "fixed") {  // the step's own products, timed alone: its floor with Eigen's GEMMs
+                    const std::vector<Gemm> gemms = tape_gemms(tape);  // the last step's tape
+                    const Timing floor = time_gemms(gemms, opt.timing);
+                    metrics.push_back({"gemm_gflop", gemm_gflop(gemms)});
+                    metrics.push_back({"gemm_floor_ms", floor.median_s * 1e3});
+                    metrics.push_back({"floor_share", floor.median_s * 1e3 / ms});
+                }
                 if (kind == "blocks") blocks_ms[threads] = ms;
                 else if (kind == "subgraph" && blocks_ms.count(threads))
                     metrics.push_back({"slower_than_blocks", ms / blocks_ms[threads]});

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <cstring>
 #include <stdexcept>
 #include <vector>
 
@@ -154,6 +155,40 @@ double gemm_peak_gflops(int threads, int n) {
     t.min_seconds = 0.2;
     const Timing tm = time_runs([&] { c.noalias() = a * b; }, t);
     return 2.0 * double(n) * n * n / tm.median_s * 1e-9;
+}
+
+std::vector<Gemm> tape_gemms(const Tape<float>& tape) {
+    std::vector<Gemm> out;
+    for (int id = 0; id < int(tape.size()); ++id) {
+        const Node<float>& n = tape.node(id);
+        if (std::strcmp(n.op, "matmul") != 0 && std::strcmp(n.op, "affine") != 0) continue;
+        const Node<float>& x = tape.node(n.in[0]);
+        const Node<float>& w = tape.node(n.in[1]);
+        const long N = long(x.val().rows()), K = long(x.val().cols()), M = long(w.val().cols());
+        out.push_back({N, K, M});
+        if (w.requires_grad) out.push_back({K, N, M});  // dW = X^T dY
+        if (x.requires_grad) out.push_back({N, M, K});  // dX = dY W^T
+    }
+    return out;
+}
+
+double gemm_gflop(const std::vector<Gemm>& gemms) {
+    double f = 0;
+    for (const Gemm& g : gemms) f += 2.0 * double(g.rows) * double(g.inner) * double(g.cols);
+    return f * 1e-9;
+}
+
+Timing time_gemms(const std::vector<Gemm>& gemms, const TimingOptions& opt) {
+    using M = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+    std::vector<M> a, b, c;
+    for (const Gemm& g : gemms) {
+        a.push_back(M::Random(g.rows, g.inner));
+        b.push_back(M::Random(g.inner, g.cols));
+        c.push_back(M::Zero(g.rows, g.cols));
+    }
+    return time_runs([&] {
+        for (size_t i = 0; i < gemms.size(); ++i) c[i].noalias() = a[i] * b[i];
+    }, opt);
 }
 
 double op_profile(Report& report, const std::string& suite, const std::string& name, int threads, Tape<float>& tape,

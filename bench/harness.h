@@ -76,6 +76,18 @@ void set_threads(int n);
 double stream_triad_gbs(int threads);
 double gemm_peak_gflops(int threads, int n = 512);
 
+// The dense products one step recorded on `tape` needs, forward and backward: each
+// matmul / affine node's (N x K) * (K x M) forward, dW = X^T dY (when W needs a gradient)
+// and dX = dY W^T (when X does). The step's GEMM floor: the same products on fresh
+// matrices, timed alone in Eigen (no other op, no tape): what the step costs at least
+// with Eigen's products, the rest being free.
+struct Gemm {
+    long rows, inner, cols;  // (rows x inner) * (inner x cols)
+};
+std::vector<Gemm> tape_gemms(const Tape<float>& tape);
+double gemm_gflop(const std::vector<Gemm>& gemms);
+Timing time_gemms(const std::vector<Gemm>& gemms, const TimingOptions& opt);
+
 // Runs `step` three times with `tape`'s profiler on, adds one row per op name to `suite`
 // (name:op, calls per step, forward and backward ms per step), and returns the share of
 // the time spent in graph (message-passing) ops.
