@@ -1,7 +1,9 @@
 // autograd/ops.cpp — every op: checks, forward, and its backward beside it.
 #include "autograd/ops.h"
 #include "autograd/ops_detail.h"
+#include "autograd/parallel.h"
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 
@@ -72,6 +74,72 @@ void check_indices(const char* op, const std::vector<int>& idx, Eigen::Index n, 
                          " is outside [0, " + std::to_string(n) + ") " + where());
 }
 
+// Tall, narrow products (many more rows than the inner and output widths: a GNN's N x 32 x 32)
+// split their rows over the threads, one serial Eigen product per thread (Eigen's products run
+// serially inside a parallel region). Eigen's own split of such a product, over its few columns,
+// was slower on two threads than on one (6 k x 32 x 32: 152 against 113 us; rows split: 107).
+constexpr Eigen::Index kRowsPerThread = 512;
+int row_chunks(Eigen::Index rows, Eigen::Index inner, Eigen::Index cols) {
+    if (rows < 8 * std::max(inner, cols) || rows < 2 * kRowsPerThread || !parallel_pays(long(rows) * inner * cols, 1L << 20))
+        return 1;
+    return int(std::min<Eigen::Index>(omp_get_max_threads(), rows / kRowsPerThread));
+}
+
+// y = a * b (add: y += a * b); a (N x K), b any (K x M) expression, y already (N x M).
+template <class T, class B>
+void product_rows(Mat<T>& y, const Mat<T>& a, const B& b, bool add) {
+    const int P = row_chunks(a.rows(), a.cols(), b.cols());
+    if (P == 1) {
+        if (add) y.noalias() += a * b;
+        else y.noalias() = a * b;
+        return;
+    }
+    const Eigen::Index N = a.rows();
+#pragma omp parallel for schedule(static) num_threads(P)
+    for (int p = 0; p < P; ++p) {
+        const Eigen::Index lo = N * p / P, n = N * (p + 1) / P - lo;
+        if (add) y.middleRows(lo, n).noalias() += a.middleRows(lo, n) * b;
+        else y.middleRows(lo, n).noalias() = a.middleRows(lo, n) * b;
+    }
+}
+
+// y = a^T g (add: y += a^T g), a (N x K), g (N x M): a sum over the rows, so each thread sums
+// its rows into a partial of its own and the partials are added in order (deterministic at a
+// thread count).
+template <class T>
+void product_rows_tn(Mat<T>& y, const Mat<T>& a, const Mat<T>& g, bool add) {
+    const int P = row_chunks(a.rows(), a.cols(), g.cols());
+    if (P == 1) {
+        if (add) y.noalias() += a.transpose() * g;
+        else y.noalias() = a.transpose() * g;
+        return;
+    }
+    const Eigen::Index N = a.rows();
+    std::vector<Mat<T>> part(static_cast<size_t>(P));
+#pragma omp parallel for schedule(static) num_threads(P)
+    for (int p = 0; p < P; ++p) {
+        const Eigen::Index lo = N * p / P, n = N * (p + 1) / P - lo;
+        part[size_t(p)].noalias() = a.middleRows(lo, n).transpose() * g.middleRows(lo, n);
+    }
+    if (add) y += part[0];
+    else y = part[0];
+    for (int p = 1; p < P; ++p) y += part[size_t(p)];
+}
+
+// The backward of y = x w shared by matmul and affine: dx = g w^T, dw = x^T g.
+template <class T>
+void product_backward(Tape<T>& t, const Node<T>& n) {
+    bool fresh;
+    if (t.needs_grad(n.in[0])) {
+        Mat<T>& gx = t.grad_slot(n.in[0], fresh);
+        product_rows(gx, n.grad, t.value(n.in[1]).transpose(), !fresh);
+    }
+    if (t.needs_grad(n.in[1])) {
+        Mat<T>& gw = t.grad_slot(n.in[1], fresh);
+        product_rows_tn(gw, t.value(n.in[0]), n.grad, !fresh);
+    }
+}
+
 }  // namespace
 
 // ---------------------------------------------------------------- matmul
@@ -80,11 +148,10 @@ Var<T> matmul(const Var<T>& a, const Var<T>& b) {
     Tape<T>& t = a.tape();
     if (a.cols() != b.rows())
         fail("matmul", shape_str(a.value()) + " * " + shape_str(b.value()) + ": inner sizes differ");
-    Var<T> out = t.push("matmul", [](Tape<T>& t, Node<T>& n) {
-        if (t.needs_grad(n.in[0])) t.accumulate(n.in[0], n.grad * t.value(n.in[1]).transpose());
-        if (t.needs_grad(n.in[1])) t.accumulate(n.in[1], t.value(n.in[0]).transpose() * n.grad);
-    }, {a, b});
-    value_of(out).noalias() = a.value() * b.value();
+    Var<T> out = t.push("matmul", [](Tape<T>& t, Node<T>& n) { product_backward(t, n); }, {a, b});
+    Mat<T>& y = value_of(out);
+    y.resize(a.rows(), b.cols());
+    product_rows(y, a.value(), b.value(), false);
     return out;
 }
 
@@ -95,14 +162,13 @@ Var<T> affine(const Var<T>& x, const Var<T>& W, const Var<T>& b) {
         fail("affine", shape_str(x.value()) + " * " + shape_str(W.value()) + " + " + shape_str(b.value()) +
                            ": need x (N,K), W (K,M), b (1,M)");
     Var<T> out = t.push("affine", [](Tape<T>& t, Node<T>& n) {
-        if (t.needs_grad(n.in[0])) t.accumulate(n.in[0], n.grad * t.value(n.in[1]).transpose());
-        if (t.needs_grad(n.in[1])) t.accumulate(n.in[1], t.value(n.in[0]).transpose() * n.grad);
+        product_backward(t, n);
         if (t.needs_grad(n.in[2])) t.accumulate(n.in[2], n.grad.colwise().sum());
     }, {x, W, b});
     Mat<T>& y = value_of(out);
     y.resize(x.rows(), W.cols());
-    y.rowwise() = b.value().row(0);    // the bias first: the product then accumulates onto it,
-    y.noalias() += x.value() * W.value();  // with no zeroing pass and no second pass for the bias
+    y.rowwise() = b.value().row(0);                // the bias first: the product then accumulates onto it,
+    product_rows(y, x.value(), W.value(), true);  // with no zeroing pass and no second pass for the bias
     return out;
 }
 

@@ -3,6 +3,7 @@
 #include "autograd/ops.h"
 
 #include <catch2/catch.hpp>
+#include <omp.h>
 
 #include <cmath>
 #include <functional>
@@ -79,6 +80,34 @@ TEST_CASE("gradcheck: affine, and it equals its composed reference add(matmul(x,
     Tape<double> t;
     REQUIRE_THROWS_WITH(affine(t.param(x), t.param(W), t.param(x)),
                         "affine: (5x3) * (3x4) + (5x3): need x (N,K), W (K,M), b (1,M)");
+}
+
+TEST_CASE("matmul and affine on tall inputs split their rows over two threads: the same values and gradients",
+          "[ops][threads]") {
+    // 4096 x 32 x 16: tall and narrow, above the split's threshold (rows >= 8 x the widths,
+    // >= 1024 rows, >= 2^20 multiply-adds), so forward, dx and dW take their row-split paths
+    const Eigen::Index N = 4096, K = 32, M = 16;
+    auto x = rand_param("x", N, K, 1), W = rand_param("W", K, M, 2), b = rand_param("b", 1, M, 3);
+    const Matd G = Matd::Random(N, M);
+    REQUIRE(N * K * M >= (1L << 20));
+    const int saved = omp_get_max_threads();
+    omp_set_num_threads(2);
+    for (const bool with_bias : {false, true}) {
+        INFO((with_bias ? "affine" : "matmul"));
+        for (auto* p : {&x, &W, &b}) p->grad.setZero();
+        Tape<double> t;
+        Var<double> xv = t.param(x);
+        // x is used twice (the second through a slice): its gradient accumulates onto the first
+        Var<double> y = with_bias ? affine(xv, t.param(W), t.param(b)) : matmul(xv, t.param(W));
+        Var<double> y2 = matmul(slice_rows(xv, 0, N), t.param(W));
+        t.backward(add(y, y2), G);
+        const Matd ref = x.value * W.value + (with_bias ? Matd(b.value.replicate(N, 1)) : Matd::Zero(N, M));
+        REQUIRE(y.value().isApprox(ref, 1e-13));
+        REQUIRE(x.grad.isApprox(2.0 * G * W.value.transpose(), 1e-13));
+        REQUIRE(W.grad.isApprox(2.0 * x.value.transpose() * G, 1e-13));
+        if (with_bias) REQUIRE(b.grad.isApprox(G.colwise().sum(), 1e-13));
+    }
+    omp_set_num_threads(saved);
 }
 
 TEST_CASE("gradcheck: head_dot, and it equals its composed reference matmul(mul(x, w), head-sum matrix)", "[ops][grad]") {
