@@ -17,7 +17,9 @@
 // FLOPs: the dense GEMM work of one rollout, counted from the tape (matmul,
 // affine, sparse_affine nodes: 2 N K M forward, and the backward products
 // each node needs), per env-step; against an Eigen float GEMM measured in
-// the same run at the same thread count, as the fraction of that peak.
+// the same run at the same thread count, as the fraction of that peak. The
+// GEMM floor: the rollout's dense products alone, timed serially in Eigen,
+// as the most env-steps/s one thread could reach with them.
 #include "autograd/tape.h"
 #include "bench/suites.h"
 #include "rl/mahac.h"
@@ -47,9 +49,15 @@ const ModelCase kModels[] = {
     {"ic3net", rl::ModelKind::ic3net, rl::CriticKind::per_class},
 };
 
-// Dense GEMM FLOPs of one rollout of `steps` steps (forward, and the backward
-// each product needs: dW always, dX when X needs a gradient).
-double gemm_flops_per_env_step(const rl::TrainConfig& cfg, int steps) {
+// The GEMM work of one rollout of `steps` steps, per env-step: FLOPs of its dense products
+// (forward, and the backward each product needs: dW always, dX when X needs a gradient; the
+// sparse_affine encoders by their non-zeros) and the floor: the dense products alone, timed in
+// Eigen on fresh matrices (tape_gemms, time_gemms), in seconds per env-step.
+struct GemmWork {
+    double flops = 0, floor_s = 0;
+};
+
+GemmWork gemm_work_per_env_step(const rl::TrainConfig& cfg, int steps, const TimingOptions& timing) {
     rl::Model model(cfg.env, cfg.model, cfg.seed);
     env::VecEnv venv(cfg.env, cfg.batch, 1, true);
     Tape<float> tape;
@@ -59,22 +67,17 @@ double gemm_flops_per_env_step(const rl::TrainConfig& cfg, int steps) {
         model.forward(tape, venv, mem);
         venv.step(stay);
     }
-    double fwd = 0, bwd = 0;
+    const std::vector<Gemm> dense = tape_gemms(tape);
+    double sparse = 0;
     for (int id = 0; id < int(tape.size()); ++id) {
         const Node<float>& n = tape.node(id);
-        const bool dense = std::strcmp(n.op, "matmul") == 0 || std::strcmp(n.op, "affine") == 0;
-        const bool sparse = std::strcmp(n.op, "sparse_affine") == 0;
-        if (!dense && !sparse) continue;
+        if (std::strcmp(n.op, "sparse_affine") != 0) continue;
         const Node<float>& x = tape.node(n.in[0]);
-        const Node<float>& w = tape.node(n.in[1]);
-        const double M = double(w.val().cols());
-        const double work = sparse ? 2.0 * double((x.val().array() != 0.0f).count()) * M
-                                   : 2.0 * double(x.val().rows()) * double(x.val().cols()) * M;
-        fwd += work;
-        bwd += work;                       // dW = X^T dY
-        if (x.requires_grad) bwd += work;  // dX = dY W^T
+        const double work = 2.0 * double((x.val().array() != 0.0f).count()) * double(tape.node(n.in[1]).val().cols());
+        sparse += x.requires_grad ? 3 * work : 2 * work;  // forward, dW, and dX when X needs it
     }
-    return (fwd + bwd) / (double(cfg.batch) * steps);
+    const double env_steps = double(cfg.batch) * steps;
+    return {(gemm_gflop(dense) * 1e9 + sparse) / env_steps, time_gemms(dense, timing).median_s / env_steps};
 }
 
 double median(std::vector<double> v) {
@@ -125,7 +128,9 @@ void run_train_suite(Report& report, const BenchOptions& opt) {
             cfg.rollout = v.rollout;
             cfg.ppo_epochs = v.ppo_epochs;
             cfg.epochs = 1000000;  // no decay, no end
-            const double flops = gemm_flops_per_env_step(cfg, 20) * cfg.ppo_epochs;  // a forward and backward per pass
+            set_threads(1);  // the floor's products serially, as a shard runs them
+            const GemmWork work = gemm_work_per_env_step(cfg, 20, opt.timing);
+            const double flops = work.flops * cfg.ppo_epochs;  // a forward and backward per pass
             // one trainer per thread count, their updates interleaved (1, 2, 1, 2, ...): on a
             // machine whose load changes, every thread count sees the same load, so the
             // ratios between them hold even when the absolute figures do not
@@ -177,7 +182,10 @@ void run_train_suite(Report& report, const BenchOptions& opt) {
                              {"ms_per_update", median(total) * 1e3},
                              {"avg_episode", median(ep_len)},
                              {"gemm_mflop_per_step", flops * 1e-6},
-                             {"of_gemm_peak", flops * sps / (peak[threads] * 1e9)}}});
+                             {"of_gemm_peak", flops * sps / (peak[threads] * 1e9)},
+                             // the most env-steps/s one thread could reach with Eigen's products,
+                             // everything else free (the same in every thread count's row)
+                             {"gemm_floor_1t_steps_per_s", 1.0 / (work.floor_s * cfg.ppo_epochs)}}});
                 report.add({"train_profile", name,
                             {{"threads", std::to_string(threads)}},
                             {{"act_ms", median(act) * 1e3},
