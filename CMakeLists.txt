@@ -36,6 +36,28 @@ else()
   set(HETNET_WITH_MPI OFF)
   message(STATUS "HetNet: without MPI (install libopenmpi-dev for data-parallel training over processes)")
 endif()
+# Small products: libxsmm (Debian's libxsmm-dev) JIT-compiles kernels for the products of
+# small and narrow matrices that GNN and policy steps are made of (autograd/gemm.h): AUTO uses
+# it when found, ON requires it, OFF leaves it out (Eigen's products then).
+set(HETNET_XSMM AUTO CACHE STRING "Float products through libxsmm: AUTO, ON or OFF")
+set_property(CACHE HETNET_XSMM PROPERTY STRINGS AUTO ON OFF)
+if(NOT HETNET_XSMM MATCHES "^(AUTO|ON|OFF)$")
+  message(FATAL_ERROR "HETNET_XSMM is '${HETNET_XSMM}'; allowed: AUTO, ON, OFF")
+endif()
+set(HETNET_WITH_XSMM OFF)
+if(NOT HETNET_XSMM STREQUAL "OFF")
+  find_path(XSMM_INCLUDE_DIR libxsmm.h)
+  find_library(XSMM_LIBRARY NAMES libxsmm.a xsmm)
+  find_library(XSMM_NOBLAS_LIBRARY NAMES libxsmmnoblas.a xsmmnoblas)
+  if(XSMM_INCLUDE_DIR AND XSMM_LIBRARY AND XSMM_NOBLAS_LIBRARY)
+    set(HETNET_WITH_XSMM ON)
+    message(STATUS "HetNet: libxsmm found (${XSMM_LIBRARY}): float products through its kernels")
+  elseif(HETNET_XSMM STREQUAL "ON")
+    message(FATAL_ERROR "HETNET_XSMM=ON but libxsmm was not found (apt-get install libxsmm-dev)")
+  else()
+    message(STATUS "HetNet: without libxsmm (install libxsmm-dev for 1.5-4x faster small products)")
+  endif()
+endif()
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(OpenMP REQUIRED)
 find_package(Threads REQUIRED)
@@ -78,6 +100,7 @@ add_library(hetnetgraph
   autograd/tape.cpp
   autograd/tensor.cpp
   autograd/ops.cpp
+  autograd/gemm.cpp
   autograd/ops_activation.cpp
   autograd/nn.cpp
   autograd/optim.cpp
@@ -130,6 +153,12 @@ endforeach()
 target_link_libraries(hetnetgraph PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX Threads::Threads
                                   PRIVATE $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
 target_link_libraries(hetnetmarl PUBLIC hetnetgraph PRIVATE $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
+if(HETNET_WITH_XSMM)
+  # static archives: a consumer of the installed package links them too (by these paths)
+  target_compile_definitions(hetnetgraph PRIVATE HETNET_XSMM=1)
+  target_include_directories(hetnetgraph SYSTEM PRIVATE ${XSMM_INCLUDE_DIR})
+  target_link_libraries(hetnetgraph PRIVATE ${XSMM_LIBRARY} ${XSMM_NOBLAS_LIBRARY} ${CMAKE_DL_LIBS} m)
+endif()
 set_target_properties(hetnetgraph PROPERTIES OUTPUT_NAME hetnet_graph EXPORT_NAME graph)
 set_target_properties(hetnetmarl PROPERTIES OUTPUT_NAME hetnet_marl EXPORT_NAME marl)
 # HetNet::core: both, for projects written against the single library of 0.1.

@@ -1,7 +1,7 @@
 // autograd/ops.cpp — every op: checks, forward, and its backward beside it.
 #include "autograd/ops.h"
+#include "autograd/gemm.h"
 #include "autograd/ops_detail.h"
-#include "autograd/parallel.h"
 
 #include <algorithm>
 #include <cmath>
@@ -74,69 +74,17 @@ void check_indices(const char* op, const std::vector<int>& idx, Eigen::Index n, 
                          " is outside [0, " + std::to_string(n) + ") " + where());
 }
 
-// Tall, narrow products (many more rows than the inner and output widths: a GNN's N x 32 x 32)
-// split their rows over the threads, one serial Eigen product per thread (Eigen's products run
-// serially inside a parallel region). Eigen's own split of such a product, over its few columns,
-// was slower on two threads than on one (6 k x 32 x 32: 152 against 113 us; rows split: 107).
-constexpr Eigen::Index kRowsPerThread = 512;
-int row_chunks(Eigen::Index rows, Eigen::Index inner, Eigen::Index cols) {
-    if (rows < 8 * std::max(inner, cols) || rows < 2 * kRowsPerThread || !parallel_pays(long(rows) * inner * cols, 1L << 20))
-        return 1;
-    return int(std::min<Eigen::Index>(omp_get_max_threads(), rows / kRowsPerThread));
-}
-
-// y = a * b (add: y += a * b); a (N x K), b any (K x M) expression, y already (N x M).
-template <class T, class B>
-void product_rows(Mat<T>& y, const Mat<T>& a, const B& b, bool add) {
-    const int P = row_chunks(a.rows(), a.cols(), b.cols());
-    if (P == 1) {
-        if (add) y.noalias() += a * b;
-        else y.noalias() = a * b;
-        return;
-    }
-    const Eigen::Index N = a.rows();
-#pragma omp parallel for schedule(static) num_threads(P)
-    for (int p = 0; p < P; ++p) {
-        const Eigen::Index lo = N * p / P, n = N * (p + 1) / P - lo;
-        if (add) y.middleRows(lo, n).noalias() += a.middleRows(lo, n) * b;
-        else y.middleRows(lo, n).noalias() = a.middleRows(lo, n) * b;
-    }
-}
-
-// y = a^T g (add: y += a^T g), a (N x K), g (N x M): a sum over the rows, so each thread sums
-// its rows into a partial of its own and the partials are added in order (deterministic at a
-// thread count).
-template <class T>
-void product_rows_tn(Mat<T>& y, const Mat<T>& a, const Mat<T>& g, bool add) {
-    const int P = row_chunks(a.rows(), a.cols(), g.cols());
-    if (P == 1) {
-        if (add) y.noalias() += a.transpose() * g;
-        else y.noalias() = a.transpose() * g;
-        return;
-    }
-    const Eigen::Index N = a.rows();
-    std::vector<Mat<T>> part(static_cast<size_t>(P));
-#pragma omp parallel for schedule(static) num_threads(P)
-    for (int p = 0; p < P; ++p) {
-        const Eigen::Index lo = N * p / P, n = N * (p + 1) / P - lo;
-        part[size_t(p)].noalias() = a.middleRows(lo, n).transpose() * g.middleRows(lo, n);
-    }
-    if (add) y += part[0];
-    else y = part[0];
-    for (int p = 1; p < P; ++p) y += part[size_t(p)];
-}
-
 // The backward of y = x w shared by matmul and affine: dx = g w^T, dw = x^T g.
 template <class T>
 void product_backward(Tape<T>& t, const Node<T>& n) {
     bool fresh;
     if (t.needs_grad(n.in[0])) {
         Mat<T>& gx = t.grad_slot(n.in[0], fresh);
-        product_rows(gx, n.grad, t.value(n.in[1]).transpose(), !fresh);
+        gemm::nt(gx, n.grad, t.value(n.in[1]), !fresh);
     }
     if (t.needs_grad(n.in[1])) {
         Mat<T>& gw = t.grad_slot(n.in[1], fresh);
-        product_rows_tn(gw, t.value(n.in[0]), n.grad, !fresh);
+        gemm::tn(gw, t.value(n.in[0]), n.grad, !fresh);
     }
 }
 
@@ -151,7 +99,7 @@ Var<T> matmul(const Var<T>& a, const Var<T>& b) {
     Var<T> out = t.push("matmul", [](Tape<T>& t, Node<T>& n) { product_backward(t, n); }, {a, b});
     Mat<T>& y = value_of(out);
     y.resize(a.rows(), b.cols());
-    product_rows(y, a.value(), b.value(), false);
+    gemm::nn(y, a.value(), b.value(), false);
     return out;
 }
 
@@ -168,7 +116,7 @@ Var<T> affine(const Var<T>& x, const Var<T>& W, const Var<T>& b) {
     Mat<T>& y = value_of(out);
     y.resize(x.rows(), W.cols());
     y.rowwise() = b.value().row(0);                // the bias first: the product then accumulates onto it,
-    product_rows(y, x.value(), W.value(), true);  // with no zeroing pass and no second pass for the bias
+    gemm::nn(y, x.value(), W.value(), true);      // with no zeroing pass and no second pass for the bias
     return out;
 }
 

@@ -1,7 +1,7 @@
 # Shared by run.sh and test.sh: install what is missing, configure, build.
 # Sourced, not run.
 
-HETNET_PACKAGES="cmake ninja-build g++ libeigen3-dev libomp-dev catch2 libcli11-dev nlohmann-json3-dev libopenmpi-dev openmpi-bin"
+HETNET_PACKAGES="cmake ninja-build g++ libeigen3-dev libomp-dev catch2 libcli11-dev nlohmann-json3-dev libopenmpi-dev openmpi-bin libxsmm-dev"
 
 say() { printf '\033[1m==> %s\033[0m\n' "$*" >&2; }
 

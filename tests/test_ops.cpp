@@ -1,10 +1,12 @@
 // Every op's gradient against central differences, in double; shape errors.
+#include "autograd/gemm.h"
 #include "autograd/gradcheck.h"
 #include "autograd/ops.h"
 
 #include <catch2/catch.hpp>
 #include <omp.h>
 
+#include <algorithm>
 #include <cmath>
 #include <functional>
 #include <limits>
@@ -108,6 +110,50 @@ TEST_CASE("matmul and affine on tall inputs split their rows over two threads: t
         if (with_bias) REQUIRE(b.grad.isApprox(G.colwise().sum(), 1e-13));
     }
     omp_set_num_threads(saved);
+}
+
+TEST_CASE("gemm: float products (libxsmm's kernels when built with them) equal double Eigen products", "[ops][gemm]") {
+    INFO("libxsmm: " << (gemm::using_xsmm() ? "on" : "off"));
+    // rows across the 64-row blocks and their tails; widths from 1 to wider than the kernels take
+    const int rows[] = {0, 1, 5, 63, 64, 65, 130, 1100};
+    const int widths[] = {1, 3, 8, 32, 64, 256, 300};
+    Rng rng(17);
+    auto random = [&](Eigen::Index r, Eigen::Index c) {
+        Matf m(r, c);
+        for (Eigen::Index i = 0; i < m.size(); ++i) m.data()[i] = float(rng.uniform(-1, 1));
+        return m;
+    };
+    // relative to the size of the terms: float rounding of a K-term sum
+    auto close = [](const Matf& got, const Matd& want, Eigen::Index terms) {
+        if (want.size() == 0) return got.rows() == want.rows() && got.cols() == want.cols();
+        const double tol = 1e-6 * double(terms + 1) * std::max(1.0, want.cwiseAbs().maxCoeff());
+        return got.rows() == want.rows() && got.cols() == want.cols() &&
+               (got.size() == 0 || (got.cast<double>() - want).cwiseAbs().maxCoeff() <= tol);
+    };
+    for (int N : rows)
+        for (int K : widths)
+            for (int M : {1, 8, 32, 64, 256}) {
+                INFO("N " << N << ", K " << K << ", M " << M);
+                const Matf a = random(N, K), b = random(K, M), g = random(N, M), y0 = random(N, M);
+                const Matf dx0 = random(N, K), dw0 = random(K, M);
+                const Matd A = a.cast<double>(), B = b.cast<double>(), G = g.cast<double>();
+                Matf y(N, M), dx(N, K), dw(K, M);
+                gemm::nn(y, a, b, false);
+                REQUIRE(close(y, A * B, K));
+                y = y0;
+                gemm::nn(y, a, b, true);
+                REQUIRE(close(y, y0.cast<double>() + A * B, K));
+                gemm::nt(dx, g, b, false);
+                REQUIRE(close(dx, G * B.transpose(), M));
+                dx = dx0;
+                gemm::nt(dx, g, b, true);
+                REQUIRE(close(dx, dx0.cast<double>() + G * B.transpose(), M));
+                gemm::tn(dw, a, g, false);
+                REQUIRE(close(dw, A.transpose() * G, N));
+                dw = dw0;
+                gemm::tn(dw, a, g, true);
+                REQUIRE(close(dw, dw0.cast<double>() + A.transpose() * G, N));
+            }
 }
 
 TEST_CASE("gradcheck: head_dot, and it equals its composed reference matmul(mul(x, w), head-sum matrix)", "[ops][grad]") {
