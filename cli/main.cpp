@@ -1,6 +1,7 @@
 // hetnet: the command-line program. Each subcommand binds its options onto
 // one struct and calls a plain run_xxx(const Options&); errors become one line
 // on stderr and a non-zero exit.
+#include "autograd/gemm.h"
 #include "cli/config_file.h"
 #include "cli/env_options.h"
 #include "cli/train.h"
@@ -55,7 +56,8 @@ int run_info(const InfoOptions& opt) {
     set_threads(opt.threads);
     std::printf("hetnet %s\n", HETNET_VERSION);
     std::printf("compiler: %s\n", __VERSION__);
-    std::printf("build: %s, native=%s\n", HETNET_BUILD_TYPE, HETNET_NATIVE_STR);
+    std::printf("build: %s, native=%s, xsmm=%s\n", HETNET_BUILD_TYPE, HETNET_NATIVE_STR,
+                gemm::using_xsmm() ? "on (float products through libxsmm)" : "off (Eigen's products)");
     std::printf("threads: %d (hardware: %u)\n", omp_get_max_threads(), std::thread::hardware_concurrency());
     std::printf("mpi: %s\n", dist::mpi_built() ? "built in (mpirun -np N hetnet train|reproduce)" : "not built in");
     return 0;

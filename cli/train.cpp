@@ -1,5 +1,6 @@
 #include "cli/train.h"
 
+#include "autograd/gemm.h"
 #include "io/file.h"
 #include "io/json.h"
 #include "io/metadata.h"
@@ -114,7 +115,8 @@ void write_config_json(const std::string& dir, const rl::TrainConfig& cfg, int t
     o.add("eval_episodes", eval_episodes);
     if (resumed_from >= 0) o.add("resumed_from_epoch", resumed_from);
     o.add("version", HETNET_VERSION);
-    o.add("build", std::string(HETNET_BUILD_TYPE) + ", native=" + HETNET_NATIVE_STR + ", " + __VERSION__);
+    o.add("build", std::string(HETNET_BUILD_TYPE) + ", native=" + HETNET_NATIVE_STR + ", xsmm=" +
+                       (gemm::using_xsmm() ? "on" : "off") + ", " + __VERSION__);
     io::write_file_atomic(dir + "/config.json", o.str() + "\n");
 }
 
