@@ -187,7 +187,7 @@ void run_minibatch_suite(Report& report, const BenchOptions& opt) {
                     {"ms_per_step", ms},
                     {"sampled_edges_per_step", double(sampled) / double(std::max(1L, steps))},
                     {"runs", double(tm.runs)}};
-                if (kind == "fixed") {  // the step's own products, timed alone: its floor with Eigen's GEMMs
+                if (kind == "fixed") {  // the step's own products, timed alone: its floor with these products
                     const std::vector<Gemm> gemms = tape_gemms(tape);  // the last step's tape
                     const Timing floor = time_gemms(gemms, opt.timing);
                     metrics.push_back({"gemm_gflop", gemm_gflop(gemms)});

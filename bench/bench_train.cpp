@@ -18,7 +18,7 @@
 // affine, sparse_affine nodes: 2 N K M forward, and the backward products
 // each node needs), per env-step; against an Eigen float GEMM measured in
 // the same run at the same thread count, as the fraction of that peak. The
-// GEMM floor: the rollout's dense products alone, timed serially in Eigen,
+// GEMM floor: the rollout's dense products alone, timed serially (gemm::nn),
 // as the most env-steps/s one thread could reach with them.
 #include "autograd/tape.h"
 #include "bench/suites.h"
@@ -51,8 +51,8 @@ const ModelCase kModels[] = {
 
 // The GEMM work of one rollout of `steps` steps, per env-step: FLOPs of its dense products
 // (forward, and the backward each product needs: dW always, dX when X needs a gradient; the
-// sparse_affine encoders by their non-zeros) and the floor: the dense products alone, timed in
-// Eigen on fresh matrices (tape_gemms, time_gemms), in seconds per env-step.
+// sparse_affine encoders by their non-zeros) and the floor: the dense products alone, timed as
+// the library's products on fresh matrices (tape_gemms, time_gemms), in seconds per env-step.
 struct GemmWork {
     double flops = 0, floor_s = 0;
 };

@@ -1,4 +1,5 @@
 #include "bench/harness.h"
+#include "autograd/gemm.h"
 #include "io/file.h"
 #include "io/json.h"
 
@@ -179,15 +180,14 @@ double gemm_gflop(const std::vector<Gemm>& gemms) {
 }
 
 Timing time_gemms(const std::vector<Gemm>& gemms, const TimingOptions& opt) {
-    using M = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-    std::vector<M> a, b, c;
+    std::vector<Matf> a, b, c;
     for (const Gemm& g : gemms) {
-        a.push_back(M::Random(g.rows, g.inner));
-        b.push_back(M::Random(g.inner, g.cols));
-        c.push_back(M::Zero(g.rows, g.cols));
+        a.push_back(Matf::Random(g.rows, g.inner));
+        b.push_back(Matf::Random(g.inner, g.cols));
+        c.push_back(Matf::Zero(g.rows, g.cols));
     }
     return time_runs([&] {
-        for (size_t i = 0; i < gemms.size(); ++i) c[i].noalias() = a[i] * b[i];
+        for (size_t i = 0; i < gemms.size(); ++i) gemm::nn(c[i], a[i], b[i], false);
     }, opt);
 }
 
