@@ -69,26 +69,16 @@ Kernels kernels(long rows, Make make) {
     return k;
 }
 
-// y (N x M) = x (N x K) w (K x M): column-major y^T = w^T x^T, block by block of x's rows.
-bool xsmm_nn(float* y, const float* x, const float* w, long N, long K, long M, bool add) {
-    if (K == 0 || M == 0) return false;
+// y (N x out) = x (N x in) p, with p (in x out) given in its column-major form pc: y^T = p^T x^T,
+// 64 of x's rows at a time. For y = x w, pc is w itself (row-major (in x out) is column-major
+// p^T's layout); for dx = g w^T it is w^T, row-major.
+bool xsmm_rows(float* y, const float* x, const float* pc, long N, long in, long out, bool add) {
+    if (in == 0 || out == 0) return false;
     const float beta = add ? 1.0f : 0.0f;
-    const Kernels k = kernels(N, [&](long n) { return kernel(M, n, K, M, K, M, beta); });
+    const Kernels k = kernels(N, [&](long n) { return kernel(out, n, in, out, in, out, beta); });
     if (!k.ok) return false;
-    for (long b = 0; b < k.blocks; ++b) k.full(w, x + b * kBlock * K, y + b * kBlock * M);
-    if (k.rest) k.tail(w, x + k.blocks * kBlock * K, y + k.blocks * kBlock * M);
-    return true;
-}
-
-// y (N x K) = g (N x M) w^T, w (K x M): column-major y^T = w g^T, with w's column-major form
-// wt (w transposed, row-major M x K: given by the caller, shared by the threads).
-bool xsmm_nt(float* y, const float* g, const float* wt, long N, long M, long K, bool add) {
-    if (K == 0 || M == 0) return false;
-    const float beta = add ? 1.0f : 0.0f;
-    const Kernels k = kernels(N, [&](long n) { return kernel(K, n, M, K, M, K, beta); });
-    if (!k.ok) return false;
-    for (long b = 0; b < k.blocks; ++b) k.full(wt, g + b * kBlock * M, y + b * kBlock * K);
-    if (k.rest) k.tail(wt, g + k.blocks * kBlock * M, y + k.blocks * kBlock * K);
+    for (long b = 0; b < k.blocks; ++b) k.full(pc, x + b * kBlock * in, y + b * kBlock * out);
+    if (k.rest) k.tail(pc, x + k.blocks * kBlock * in, y + k.blocks * kBlock * out);
     return true;
 }
 
@@ -126,7 +116,7 @@ template <class T>
 void nn_rows(Mat<T>& y, const Mat<T>& a, const Mat<T>& b, bool add, Index lo, Index n) {
 #ifdef HETNET_XSMM
     if constexpr (std::is_same_v<T, float>)
-        if (xsmm_enabled() && xsmm_nn(y.data() + lo * y.cols(), a.data() + lo * a.cols(), b.data(), n, a.cols(), b.cols(), add))
+        if (xsmm_enabled() && xsmm_rows(y.data() + lo * y.cols(), a.data() + lo * a.cols(), b.data(), n, a.cols(), b.cols(), add))
             return;
 #endif
     if (add) y.middleRows(lo, n).noalias() += a.middleRows(lo, n) * b;
@@ -137,7 +127,7 @@ template <class T>
 void nt_rows(Mat<T>& y, const Mat<T>& g, const Mat<T>& w, const Mat<T>& wt, bool add, Index lo, Index n) {
 #ifdef HETNET_XSMM
     if constexpr (std::is_same_v<T, float>)
-        if (wt.size() > 0 && xsmm_nt(y.data() + lo * y.cols(), g.data() + lo * g.cols(), wt.data(), n, g.cols(), w.rows(), add))
+        if (wt.size() > 0 && xsmm_rows(y.data() + lo * y.cols(), g.data() + lo * g.cols(), wt.data(), n, g.cols(), w.rows(), add))
             return;
 #endif
     if (add) y.middleRows(lo, n).noalias() += g.middleRows(lo, n) * w.transpose();
