@@ -3,7 +3,6 @@
 #include "autograd/gemm.h"
 #include "autograd/ops_detail.h"
 
-#include <algorithm>
 #include <cmath>
 #include <string>
 

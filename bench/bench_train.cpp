@@ -183,7 +183,7 @@ void run_train_suite(Report& report, const BenchOptions& opt) {
                              {"avg_episode", median(ep_len)},
                              {"gemm_mflop_per_step", flops * 1e-6},
                              {"of_gemm_peak", flops * sps / (peak[threads] * 1e9)},
-                             // the most env-steps/s one thread could reach with Eigen's products,
+                             // the most env-steps/s one thread could reach with the library's products,
                              // everything else free (the same in every thread count's row)
                              {"gemm_floor_1t_steps_per_s", 1.0 / (work.floor_s * cfg.ppo_epochs)}}});
                 report.add({"train_profile", name,
