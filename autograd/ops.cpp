@@ -119,6 +119,37 @@ Var<T> affine(const Var<T>& x, const Var<T>& W, const Var<T>& b) {
     return out;
 }
 
+template <class T>
+Var<T> affine2(const Var<T>& x1, const Var<T>& W1, const Var<T>& x2, const Var<T>& W2, const Var<T>& b) {
+    Tape<T>& t = x1.tape();
+    if (x1.cols() != W1.rows() || x2.cols() != W2.rows() || x1.rows() != x2.rows() || W1.cols() != W2.cols() ||
+        b.rows() != 1 || b.cols() != W1.cols())
+        fail("affine2", shape_str(x1.value()) + " * " + shape_str(W1.value()) + " + " + shape_str(x2.value()) + " * " +
+                            shape_str(W2.value()) + " + " + shape_str(b.value()) +
+                            ": need x1 (N,K1), W1 (K1,M), x2 (N,K2), W2 (K2,M), b (1,M)");
+    Var<T> out = t.push_n("affine2", [](Tape<T>& t, Node<T>& n) {
+        const std::vector<int>& in = n.in_list;  // x1, W1, x2, W2, b
+        bool fresh;
+        for (size_t k = 0; k < 4; k += 2) {
+            if (t.needs_grad(in[k])) {
+                Mat<T>& gx = t.grad_slot(in[k], fresh);
+                gemm::nt(gx, n.grad, t.value(in[k + 1]), !fresh);
+            }
+            if (t.needs_grad(in[k + 1])) {
+                Mat<T>& gw = t.grad_slot(in[k + 1], fresh);
+                gemm::tn(gw, t.value(in[k]), n.grad, !fresh);
+            }
+        }
+        if (t.needs_grad(in[4])) t.accumulate(in[4], n.grad.colwise().sum());
+    }, {x1, W1, x2, W2, b});
+    Mat<T>& y = value_of(out);
+    y.resize(x1.rows(), W1.cols());
+    y.rowwise() = b.value().row(0);
+    gemm::nn(y, x1.value(), W1.value(), true);
+    gemm::nn(y, x2.value(), W2.value(), true);
+    return out;
+}
+
 // x's non-zeros, found by the forward: row i's column indices are cols[ptr[i] .. ptr[i+1])
 struct SparseRows {
     std::vector<int> ptr, cols;
@@ -503,6 +534,32 @@ Var<T> head_dot(const Var<T>& x, const Var<T>& w, Eigen::Index heads) {
     return out;
 }
 
+// ---------------------------------------------------------------- head_mean
+template <class T>
+Var<T> head_mean(const Var<T>& x, Eigen::Index heads) {
+    Tape<T>& t = x.tape();
+    if (heads < 1 || x.cols() % heads != 0)
+        fail("head_mean", shape_str(x.value()) + " with " + std::to_string(heads) + " heads: need x (N, K*F), K >= 1");
+    Var<T> out = t.push("head_mean", [](Tape<T>& t, Node<T>& n) {
+        // dx(n, kF+f) = g(n, f) / K for every head k
+        bool fresh;
+        Mat<T>& dx = t.grad_slot(n.in[0], fresh);
+        const Eigen::Index F = n.grad.cols(), K = dx.cols() / F;
+        const T inv = T(1) / T(K);
+        for (Eigen::Index k = 0; k < K; ++k) {
+            if (fresh) dx.middleCols(k * F, F) = n.grad * inv;
+            else dx.middleCols(k * F, F) += n.grad * inv;
+        }
+    }, {x});
+    const Mat<T>& X = x.value();
+    const Eigen::Index F = X.cols() / heads;
+    Mat<T>& y = value_of(out);
+    y = X.leftCols(F);
+    for (Eigen::Index k = 1; k < heads; ++k) y += X.middleCols(k * F, F);
+    y *= T(1) / T(heads);
+    return out;
+}
+
 // ---------------------------------------------------------------- add_n
 template <class T>
 Var<T> add_n(const std::vector<Var<T>>& parts) {
@@ -577,11 +634,13 @@ Var<T> detach(const Var<T>& a) {
     template Var<T> matmul(const Var<T>&, const Var<T>&);                                         \
     template Var<T> affine(const Var<T>&, const Var<T>&, const Var<T>&);                          \
     template Var<T> sparse_affine(const Var<T>&, const Var<T>&, const Var<T>&);                   \
+    template Var<T> affine2(const Var<T>&, const Var<T>&, const Var<T>&, const Var<T>&, const Var<T>&); \
     template Var<T> add(const Var<T>&, const Var<T>&);                                            \
     template Var<T> sub(const Var<T>&, const Var<T>&);                                            \
     template Var<T> mul(const Var<T>&, const Var<T>&);                                            \
     template Var<T> scale(const Var<T>&, T);                                                      \
     template Var<T> head_dot(const Var<T>&, const Var<T>&, Eigen::Index);                         \
+    template Var<T> head_mean(const Var<T>&, Eigen::Index);                                       \
     template Var<T> add_scalar(const Var<T>&, T);                                                 \
     template Var<T> sum(const Var<T>&);                                                           \
     template Var<T> mean(const Var<T>&);                                                          \

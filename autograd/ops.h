@@ -23,6 +23,11 @@ template <class T> Var<T> affine(const Var<T>& x, const Var<T>& W, const Var<T>&
 // The same for an x that is mostly zeros (one-hot observations): the cost is
 // proportional to x's non-zeros, not to N*K. affine is its reference in the tests.
 template <class T> Var<T> sparse_affine(const Var<T>& x, const Var<T>& W, const Var<T>& b);
+// x1 W1 + x2 W2 + b in one node (an LSTM's gates from its input and its state): one
+// output written once, no sum node. Its reference in the tests is add(affine, matmul).
+// x1 (N,K1), W1 (K1,M), x2 (N,K2), W2 (K2,M), b (1,M) -> (N,M)
+template <class T>
+Var<T> affine2(const Var<T>& x1, const Var<T>& W1, const Var<T>& x2, const Var<T>& W2, const Var<T>& b);
 template <class T> Var<T> add(const Var<T>& a, const Var<T>& b);     // (N,F) + b, b broadcasts
 template <class T> Var<T> sub(const Var<T>& a, const Var<T>& b);     // (N,F) - b, b broadcasts
 template <class T> Var<T> mul(const Var<T>& a, const Var<T>& b);     // (N,F) .* b, b broadcasts
@@ -31,6 +36,9 @@ template <class T> Var<T> scale(const Var<T>& a, T s);               // s * a
 // x (N, K*F), w (1, K*F) -> (N, K), out(n, k) = sum_f x(n, kF+f) w(kF+f).
 // One node; its reference in the tests is matmul(mul(x, w), head-sum matrix).
 template <class T> Var<T> head_dot(const Var<T>& x, const Var<T>& w, Eigen::Index heads);
+// The mean over heads (a GAT layer's last-layer merge): x (N, K*F) -> (N, F),
+// out(n, f) = (1/K) sum_k x(n, kF+f). Its reference in the tests is matmul(x, head-mean matrix).
+template <class T> Var<T> head_mean(const Var<T>& x, Eigen::Index heads);
 template <class T> Var<T> add_scalar(const Var<T>& a, T s);          // a + s
 
 // ---- activations (elementwise, shape-preserving) ----

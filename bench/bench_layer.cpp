@@ -6,6 +6,9 @@
 //   hetgat_pcp_B500    500 batched PCP teams (2 P + 1 A + a state node S;
 //                      p2p, p2a, a2p, p2s, a2s edges), the same layer widths.
 // Loss = sum over node types of sum(out_t .* R_t), fixed random R_t.
+// Then whole policies (HetNet, CommNet, IC3Net: one forward from a fresh memory and a
+// backward) on 500 batched PCP teams and on 32 (a training shard at the default batch),
+// each with its per-op profile.
 // Before timing, the float forward is checked against the same layer run in
 // double (tests/test_hetgat.cpp checks the layer against a naive per-edge
 // implementation). With --dump DIR the graphs are written for
@@ -271,23 +274,27 @@ void run_layer_suite(Report& report, const BenchOptions& opt) {
                          {"agg_fwd_ms", agg.median_s * 1e3}}});
         }
     }
-    // whole policies on 500 batched PCP teams
-    env::VecEnv venv(env::EnvConfig::pcp(), 500, 1);
-    if (opt.selected("hetnet_policy_pcp_B500")) {
-        ParamStore<float> params;
-        Rng rng(1);
-        rl::HetNetPolicy pol(params, venv.config(), rl::HetNetConfig{}, rng);
-        run_policy_case(report, opt, "hetnet_policy_pcp_B500", pol, params, venv);
-    }
-    for (bool gated : {false, true}) {
-        const std::string name = gated ? "ic3net_policy_pcp_B500" : "commnet_policy_pcp_B500";
-        if (!opt.selected(name)) continue;
-        ParamStore<float> params;
-        Rng rng(1);
-        rl::CommNetConfig cfg;
-        cfg.gated = gated;
-        rl::CommNetPolicy pol(params, venv.config(), cfg, rng);
-        run_policy_case(report, opt, name, pol, params, venv);
+    // whole policies on 500 batched PCP teams, and on 32 (a training shard's worlds at the
+    // default batch: there each op's fixed cost weighs most)
+    for (int B : {500, 32}) {
+        env::VecEnv venv(env::EnvConfig::pcp(), B, 1);
+        const std::string teams = "_policy_pcp_B" + std::to_string(B);
+        if (opt.selected("hetnet" + teams)) {
+            ParamStore<float> params;
+            Rng rng(1);
+            rl::HetNetPolicy pol(params, venv.config(), rl::HetNetConfig{}, rng);
+            run_policy_case(report, opt, "hetnet" + teams, pol, params, venv);
+        }
+        for (bool gated : {false, true}) {
+            const std::string name = (gated ? "ic3net" : "commnet") + teams;
+            if (!opt.selected(name)) continue;
+            ParamStore<float> params;
+            Rng rng(1);
+            rl::CommNetConfig cfg;
+            cfg.gated = gated;
+            rl::CommNetPolicy pol(params, venv.config(), cfg, rng);
+            run_policy_case(report, opt, name, pol, params, venv);
+        }
     }
 }
 

@@ -110,11 +110,7 @@ std::vector<Var<T>> HetGATLayer<T>::forward(Tape<T>& tape, const graph::HeteroGr
             }
             if (!rels.empty()) z = add(self, graph::sorted::u_mul_e_sum(g, rels, msgs, alphas));    // (D_t, K*F)
         }
-        if (cfg_.merge == HeadMerge::mean && K > 1) {
-            Mat<T> avg = Mat<T>::Zero(K * F, F);  // (K*F, F): the mean over heads
-            for (Eigen::Index k = 0; k < K; ++k) avg.block(k * F, 0, F, F) = Mat<T>::Identity(F, F) / T(K);
-            z = matmul(z, tape.constant(avg));
-        }
+        if (cfg_.merge == HeadMerge::mean && K > 1) z = head_mean(z, K);  // (D_t, F)
         out[size_t(t)] = activate(cfg_.activation, z);
     }
     return out;

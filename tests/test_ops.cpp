@@ -84,6 +84,37 @@ TEST_CASE("gradcheck: affine, and it equals its composed reference add(matmul(x,
                         "affine: (5x3) * (3x4) + (5x3): need x (N,K), W (K,M), b (1,M)");
 }
 
+TEST_CASE("gradcheck: affine2, and it equals its composed reference add(affine(x1, W1, b), matmul(x2, W2))",
+          "[ops][grad]") {
+    auto x1 = rand_param("x1", 5, 3, 1), W1 = rand_param("W1", 3, 4, 2), x2 = rand_param("x2", 5, 2, 3),
+         W2 = rand_param("W2", 2, 4, 4), b = rand_param("b", 1, 4, 5);
+    REQUIRE_GRADCHECK([&](Tape<double>& t) { return affine2(t.param(x1), t.param(W1), t.param(x2), t.param(W2), t.param(b)); },
+                      &x1, &W1, &x2, &W2, &b);
+    require_equal_to_reference(
+        [&](Tape<double>& t) { return affine2(t.param(x1), t.param(W1), t.param(x2), t.param(W2), t.param(b)); },
+        [&](Tape<double>& t) { return add(affine(t.param(x1), t.param(W1), t.param(b)), matmul(t.param(x2), t.param(W2))); },
+        {&x1, &W1, &x2, &W2, &b});
+    // one input on both sides (its gradient gets both terms), and one side a constant (no gradient asked)
+    auto W3 = rand_param("W3", 3, 4, 6);
+    require_equal_to_reference(
+        [&](Tape<double>& t) {
+            Var<double> x = t.param(x1);
+            return affine2(x, t.param(W1), x, t.param(W3), t.param(b));
+        },
+        [&](Tape<double>& t) { return add(affine(t.param(x1), t.param(W1), t.param(b)), matmul(t.param(x1), t.param(W3))); },
+        {&x1, &W1, &W3, &b});
+    require_equal_to_reference(
+        [&](Tape<double>& t) { return affine2(t.param(x1), t.param(W1), t.constant(x2.value), t.param(W2), t.param(b)); },
+        [&](Tape<double>& t) {
+            return add(affine(t.param(x1), t.param(W1), t.param(b)), matmul(t.constant(x2.value), t.param(W2)));
+        },
+        {&x1, &W1, &W2, &b});
+    Tape<double> t;
+    REQUIRE_THROWS_WITH(affine2(t.param(x1), t.param(W1), t.param(x2), t.param(W1), t.param(b)),
+                        "affine2: (5x3) * (3x4) + (5x2) * (3x4) + (1x4): need x1 (N,K1), W1 (K1,M), x2 (N,K2), "
+                        "W2 (K2,M), b (1,M)");
+}
+
 TEST_CASE("matmul and affine on tall inputs split their rows over two threads: the same values and gradients",
           "[ops][threads]") {
     // 4096 x 32 x 16: tall and narrow, above the split's threshold (rows >= 8 x the widths,
@@ -154,6 +185,21 @@ TEST_CASE("gemm: float products (libxsmm's kernels when built with them) equal d
                 gemm::tn(dw, a, g, true);
                 REQUIRE(close(dw, dw0.cast<double>() + A.transpose() * G, N));
             }
+}
+
+TEST_CASE("gradcheck: head_mean, and it equals its composed reference matmul(x, head-mean matrix)", "[ops][grad]") {
+    const Eigen::Index K = 3, F = 2;
+    auto x = rand_param("x", 4, K * F, 1);
+    REQUIRE_GRADCHECK([&](Tape<double>& t) { return head_mean(t.param(x), K); }, &x);
+    Matd M = Matd::Zero(K * F, F);  // averages the heads' f-th columns
+    for (Eigen::Index k = 0; k < K; ++k) M.block(k * F, 0, F, F) = Matd::Identity(F, F) / double(K);
+    require_equal_to_reference([&](Tape<double>& t) { return head_mean(t.param(x), K); },
+                               [&](Tape<double>& t) { return matmul(t.param(x), t.constant(M)); }, {&x});
+    // used twice: the second backward adds to the first
+    require_equal_to_reference([&](Tape<double>& t) { Var<double> v = t.param(x); return add(head_mean(v, K), head_mean(v, K)); },
+                               [&](Tape<double>& t) { return scale(matmul(t.param(x), t.constant(M)), 2.0); }, {&x});
+    Tape<double> t;
+    REQUIRE_THROWS_WITH(head_mean(t.param(x), 4), "head_mean: (4x6) with 4 heads: need x (N, K*F), K >= 1");
 }
 
 TEST_CASE("gradcheck: head_dot, and it equals its composed reference matmul(mul(x, w), head-sum matrix)", "[ops][grad]") {
@@ -464,6 +510,7 @@ TEST_CASE("NaN propagates through every elementwise and row op", "[ops][nan]") {
         {"sum_rows", [](const Var<float>& x) { return sum_rows(x); }},
         {"mean_rows", [](const Var<float>& x) { return mean_rows(x); }},
         {"head_dot", [](const Var<float>& x) { return head_dot(x, x.tape().constant(Matf::Ones(1, 4)), 2); }},
+        {"head_mean", [](const Var<float>& x) { return head_mean(x, 2); }},
         {"layer_norm_rows", [](const Var<float>& x) { return layer_norm_rows(x); }},
     };
     for (const float where : {-1.0f, 1.0f}) {  // the NaN among negatives or among positives
