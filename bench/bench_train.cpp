@@ -161,6 +161,11 @@ void run_train_suite(Report& report, const BenchOptions& opt) {
                     }
                 },
                 to);
+            for (size_t i = 0; i < nt; ++i)  // which ops the update's time goes to (one shard: one thread)
+                if (opt.threads[i] == 1) {
+                    set_threads(1);
+                    op_profile(report, "train_ops", name, 1, trainers[i]->shard_tape(0), [&] { trainers[i]->update(); });
+                }
             for (size_t i = 0; i < nt; ++i) {
                 const int threads = opt.threads[i];
                 std::vector<double> total, act, envt, loss, bwd, optim, per_step, ep_len, cores;

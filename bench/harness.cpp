@@ -160,15 +160,22 @@ double gemm_peak_gflops(int threads, int n) {
 
 std::vector<Gemm> tape_gemms(const Tape<float>& tape) {
     std::vector<Gemm> out;
-    for (int id = 0; id < int(tape.size()); ++id) {
-        const Node<float>& n = tape.node(id);
-        if (std::strcmp(n.op, "matmul") != 0 && std::strcmp(n.op, "affine") != 0) continue;
-        const Node<float>& x = tape.node(n.in[0]);
-        const Node<float>& w = tape.node(n.in[1]);
+    auto product = [&](int xid, int wid) {  // y = x W, forward and backward
+        const Node<float>& x = tape.node(xid);
+        const Node<float>& w = tape.node(wid);
         const long N = long(x.val().rows()), K = long(x.val().cols()), M = long(w.val().cols());
         out.push_back({N, K, M});
         if (w.requires_grad) out.push_back({K, N, M});  // dW = X^T dY
         if (x.requires_grad) out.push_back({N, M, K});  // dX = dY W^T
+    };
+    for (int id = 0; id < int(tape.size()); ++id) {
+        const Node<float>& n = tape.node(id);
+        if (std::strcmp(n.op, "matmul") == 0 || std::strcmp(n.op, "affine") == 0) {
+            product(n.in[0], n.in[1]);
+        } else if (std::strcmp(n.op, "affine2") == 0) {  // x1 W1 + x2 W2 + b
+            product(n.in_list[0], n.in_list[1]);
+            product(n.in_list[2], n.in_list[3]);
+        }
     }
     return out;
 }

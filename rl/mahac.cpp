@@ -61,6 +61,8 @@ Trainer::Trainer(const TrainConfig& cfg, int threads, dist::Comm& comm)
 
 Trainer::~Trainer() = default;
 
+Tape<float>& Trainer::shard_tape(int k) { return shards_.at(size_t(k))->tape; }
+
 namespace {
 
 using Clock = std::chrono::steady_clock;

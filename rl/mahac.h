@@ -177,6 +177,8 @@ public:
     Model& model() { return model_; }
     const TrainConfig& config() const { return cfg_; }
     int shards() const { return int(shards_.size()); }
+    // Shard k's tape (the benchmark's per-op profile of an update reads it).
+    Tape<float>& shard_tape(int k);
 
     // Parameters, optimizer state and every world's generators, atomically written by the
     // job's root (a collective: every process calls it; a failed write throws on all).
