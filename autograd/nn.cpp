@@ -152,7 +152,7 @@ LSTMState<T> LSTMCell<T>::forward(Tape<T>& tape, const Var<T>& x, const LSTMStat
         throw ShapeError("LSTMCell '" + Wx_->name + "': input " + shape_str(x.value()) + ", h " +
                          shape_str(s.h.value()) + ", c " + shape_str(s.c.value()) + "; expected (N, " +
                          std::to_string(in_features()) + ") and (N, " + std::to_string(H) + ")");
-    Var<T> gates = affine2(x, tape.param(*Wx_), s.h, tape.param(*Wh_), tape.param(*b_));
+    Var<T> gates = affine_sum<T>({x, s.h}, {tape.param(*Wx_), tape.param(*Wh_)}, tape.param(*b_));
     Var<T> c = lstm_c(gates, s.c);  // sigmoid(f) * c + sigmoid(i) * tanh(g), fused
     return {lstm_h(gates, c), c};   // sigmoid(o) * tanh(c)
 }

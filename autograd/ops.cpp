@@ -120,33 +120,44 @@ Var<T> affine(const Var<T>& x, const Var<T>& W, const Var<T>& b) {
 }
 
 template <class T>
-Var<T> affine2(const Var<T>& x1, const Var<T>& W1, const Var<T>& x2, const Var<T>& W2, const Var<T>& b) {
-    Tape<T>& t = x1.tape();
-    if (x1.cols() != W1.rows() || x2.cols() != W2.rows() || x1.rows() != x2.rows() || W1.cols() != W2.cols() ||
-        b.rows() != 1 || b.cols() != W1.cols())
-        fail("affine2", shape_str(x1.value()) + " * " + shape_str(W1.value()) + " + " + shape_str(x2.value()) + " * " +
-                            shape_str(W2.value()) + " + " + shape_str(b.value()) +
-                            ": need x1 (N,K1), W1 (K1,M), x2 (N,K2), W2 (K2,M), b (1,M)");
-    Var<T> out = t.push_n("affine2", [](Tape<T>& t, Node<T>& n) {
-        const std::vector<int>& in = n.in_list;  // x1, W1, x2, W2, b
+Var<T> affine_sum(const std::vector<Var<T>>& xs, const std::vector<Var<T>>& Ws, const Var<T>& b) {
+    const size_t n = xs.size();
+    if (n == 0 || Ws.size() != n)
+        fail("affine_sum", std::to_string(n) + " inputs and " + std::to_string(Ws.size()) +
+                               " weights: need as many of each, at least one");
+    const Eigen::Index N = xs[0].rows(), M = Ws[0].cols();
+    for (size_t i = 0; i < n; ++i)
+        if (xs[i].rows() != N || xs[i].cols() != Ws[i].rows() || Ws[i].cols() != M)
+            fail("affine_sum", "term " + std::to_string(i) + ": " + shape_str(xs[i].value()) + " * " +
+                                   shape_str(Ws[i].value()) + ", term 0: " + shape_str(xs[0].value()) + " * " +
+                                   shape_str(Ws[0].value()) + ": need every x_i (N,K_i), W_i (K_i,M)");
+    if (b.valid() && (b.rows() != 1 || b.cols() != M))
+        fail("affine_sum", "bias " + shape_str(b.value()) + ": need (1," + std::to_string(M) + ")");
+    std::vector<Var<T>> inputs = xs;  // x_0..x_{n-1}, W_0..W_{n-1}, then b if given
+    inputs.insert(inputs.end(), Ws.begin(), Ws.end());
+    if (b.valid()) inputs.push_back(b);
+    Tape<T>& t = xs[0].tape();
+    Var<T> out = t.push_n("affine_sum", [](Tape<T>& t, Node<T>& n) {
+        const std::vector<int>& in = n.in_list;
+        const size_t terms = in.size() / 2;
         bool fresh;
-        for (size_t k = 0; k < 4; k += 2) {
-            if (t.needs_grad(in[k])) {
-                Mat<T>& gx = t.grad_slot(in[k], fresh);
-                gemm::nt(gx, n.grad, t.value(in[k + 1]), !fresh);
+        for (size_t i = 0; i < terms; ++i) {
+            const int x = in[i], w = in[terms + i];
+            if (t.needs_grad(x)) {
+                Mat<T>& gx = t.grad_slot(x, fresh);
+                gemm::nt(gx, n.grad, t.value(w), !fresh);
             }
-            if (t.needs_grad(in[k + 1])) {
-                Mat<T>& gw = t.grad_slot(in[k + 1], fresh);
-                gemm::tn(gw, t.value(in[k]), n.grad, !fresh);
+            if (t.needs_grad(w)) {
+                Mat<T>& gw = t.grad_slot(w, fresh);
+                gemm::tn(gw, t.value(x), n.grad, !fresh);
             }
         }
-        if (t.needs_grad(in[4])) t.accumulate(in[4], n.grad.colwise().sum());
-    }, {x1, W1, x2, W2, b});
+        if (in.size() % 2 == 1 && t.needs_grad(in.back())) t.accumulate(in.back(), n.grad.colwise().sum());
+    }, inputs);
     Mat<T>& y = value_of(out);
-    y.resize(x1.rows(), W1.cols());
-    y.rowwise() = b.value().row(0);
-    gemm::nn(y, x1.value(), W1.value(), true);
-    gemm::nn(y, x2.value(), W2.value(), true);
+    y.resize(N, M);
+    if (b.valid()) y.rowwise() = b.value().row(0);  // then every product accumulates onto it
+    for (size_t i = 0; i < n; ++i) gemm::nn(y, xs[i].value(), Ws[i].value(), b.valid() || i > 0);
     return out;
 }
 
@@ -634,7 +645,7 @@ Var<T> detach(const Var<T>& a) {
     template Var<T> matmul(const Var<T>&, const Var<T>&);                                         \
     template Var<T> affine(const Var<T>&, const Var<T>&, const Var<T>&);                          \
     template Var<T> sparse_affine(const Var<T>&, const Var<T>&, const Var<T>&);                   \
-    template Var<T> affine2(const Var<T>&, const Var<T>&, const Var<T>&, const Var<T>&, const Var<T>&); \
+    template Var<T> affine_sum(const std::vector<Var<T>>&, const std::vector<Var<T>>&, const Var<T>&); \
     template Var<T> add(const Var<T>&, const Var<T>&);                                            \
     template Var<T> sub(const Var<T>&, const Var<T>&);                                            \
     template Var<T> mul(const Var<T>&, const Var<T>&);                                            \

@@ -23,11 +23,12 @@ template <class T> Var<T> affine(const Var<T>& x, const Var<T>& W, const Var<T>&
 // The same for an x that is mostly zeros (one-hot observations): the cost is
 // proportional to x's non-zeros, not to N*K. affine is its reference in the tests.
 template <class T> Var<T> sparse_affine(const Var<T>& x, const Var<T>& W, const Var<T>& b);
-// x1 W1 + x2 W2 + b in one node (an LSTM's gates from its input and its state): one
-// output written once, no sum node. Its reference in the tests is add(affine, matmul).
-// x1 (N,K1), W1 (K1,M), x2 (N,K2), W2 (K2,M), b (1,M) -> (N,M)
+// sum_i x_i W_i (+ b) in one node: an LSTM's gates from its input and its state, an R-GCN
+// layer's relations and self term. One output written once, no sum node. b is optional (an
+// empty Var: none). Its reference in the tests is add_n of matmuls and an affine.
+// x_i (N,K_i), W_i (K_i,M), b (1,M) -> (N,M)
 template <class T>
-Var<T> affine2(const Var<T>& x1, const Var<T>& W1, const Var<T>& x2, const Var<T>& W2, const Var<T>& b);
+Var<T> affine_sum(const std::vector<Var<T>>& xs, const std::vector<Var<T>>& Ws, const Var<T>& b = Var<T>());
 template <class T> Var<T> add(const Var<T>& a, const Var<T>& b);     // (N,F) + b, b broadcasts
 template <class T> Var<T> sub(const Var<T>& a, const Var<T>& b);     // (N,F) - b, b broadcasts
 template <class T> Var<T> mul(const Var<T>& a, const Var<T>& b);     // (N,F) .* b, b broadcasts

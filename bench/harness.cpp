@@ -172,9 +172,9 @@ std::vector<Gemm> tape_gemms(const Tape<float>& tape) {
         const Node<float>& n = tape.node(id);
         if (std::strcmp(n.op, "matmul") == 0 || std::strcmp(n.op, "affine") == 0) {
             product(n.in[0], n.in[1]);
-        } else if (std::strcmp(n.op, "affine2") == 0) {  // x1 W1 + x2 W2 + b
-            product(n.in_list[0], n.in_list[1]);
-            product(n.in_list[2], n.in_list[3]);
+        } else if (std::strcmp(n.op, "affine_sum") == 0) {  // sum_i x_i W_i (+ b)
+            const size_t terms = n.in_list.size() / 2;
+            for (size_t i = 0; i < terms; ++i) product(n.in_list[i], n.in_list[terms + i]);
         }
     }
     return out;

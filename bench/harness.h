@@ -77,7 +77,7 @@ double stream_triad_gbs(int threads);
 double gemm_peak_gflops(int threads, int n = 512);
 
 // The dense products one step recorded on `tape` needs, forward and backward: each
-// matmul / affine node's (N x K) * (K x M) forward (both of an affine2's), dW = X^T dY
+// matmul / affine node's (N x K) * (K x M) forward (each of an affine_sum's), dW = X^T dY
 // (when W needs a gradient) and dX = dY W^T (when X does). The step's GEMM floor: the
 // same shapes on fresh matrices, each timed as y = a b through the library's products
 // (autograd/gemm.h: libxsmm's kernels when built with them, else Eigen's), alone (no

@@ -63,7 +63,9 @@ std::vector<Var<T>> RGCNLayer<T>::forward(Tape<T>& tape, const graph::HeteroGrap
         coef = tape.param(*coef_);
         for (int b = 0; b < cfg_.num_bases; ++b) bases.push_back(tape.param(*V_[size_t(b)]));
     }
-    std::vector<std::vector<Var<T>>> into(static_cast<size_t>(NT));  // per destination type: the relations' means
+    // per destination type: the products sum_r mean_r(h) W_r (+ the self term) for one
+    // affine_sum, and the terms already transformed (relations multiplied before the mean)
+    std::vector<std::vector<Var<T>>> xs(static_cast<size_t>(NT)), ws(static_cast<size_t>(NT)), into(static_cast<size_t>(NT));
     for (int r = 0; r < R; ++r) {
         if (g.num_edges(r) == 0) continue;
         const int s = g.schema().edge_type(r).src, t = g.schema().edge_type(r).dst;
@@ -81,16 +83,25 @@ std::vector<Var<T>> RGCNLayer<T>::forward(Tape<T>& tape, const graph::HeteroGrap
         // layer narrows the features: the edges then carry the narrower rows)
         const double E = g.num_edges(r), Ns = g.num_nodes(s), Nd = g.num_dst_nodes(t);
         const double in = cfg_.in_dim, outw = cfg_.out_dim;
-        if (E * in + Nd * in * outw < Ns * in * outw + E * outw)
-            into[size_t(t)].push_back(matmul(graph::copy_u_mean(g, r, h[size_t(s)]), W));
-        else
+        if (E * in + Nd * in * outw < Ns * in * outw + E * outw) {
+            xs[size_t(t)].push_back(graph::copy_u_mean(g, r, h[size_t(s)]));
+            ws[size_t(t)].push_back(W);
+        } else {
             into[size_t(t)].push_back(graph::copy_u_mean(g, r, matmul(h[size_t(s)], W)));
+        }
     }
     std::vector<Var<T>> out(static_cast<size_t>(NT));
     for (int t = 0; t < NT; ++t) {
+        Var<T> bias;
+        if (cfg_.self_loop) {
+            xs[size_t(t)].push_back(slice_rows(h[size_t(t)], 0, g.num_dst_nodes(t)));
+            ws[size_t(t)].push_back(tape.param(self_[size_t(t)].weight()));
+            if (self_[size_t(t)].has_bias()) bias = tape.param(self_[size_t(t)].bias());
+        }
         std::vector<Var<T>> terms = into[size_t(t)];
-        if (cfg_.self_loop) terms.push_back(self_[size_t(t)].forward(tape, slice_rows(h[size_t(t)], 0, g.num_dst_nodes(t))));
-        Var<T> z = terms.empty() ? tape.constant(Mat<T>::Zero(g.num_dst_nodes(t), cfg_.out_dim)) : add_n(terms);
+        if (!xs[size_t(t)].empty()) terms.push_back(affine_sum(xs[size_t(t)], ws[size_t(t)], bias));
+        Var<T> z = terms.empty() ? tape.constant(Mat<T>::Zero(g.num_dst_nodes(t), cfg_.out_dim))
+                                 : terms.size() == 1 ? terms[0] : add_n(terms);
         out[size_t(t)] = activate(cfg_.activation, z);
     }
     return out;

@@ -84,35 +84,45 @@ TEST_CASE("gradcheck: affine, and it equals its composed reference add(matmul(x,
                         "affine: (5x3) * (3x4) + (5x3): need x (N,K), W (K,M), b (1,M)");
 }
 
-TEST_CASE("gradcheck: affine2, and it equals its composed reference add(affine(x1, W1, b), matmul(x2, W2))",
-          "[ops][grad]") {
+TEST_CASE("gradcheck: affine_sum, and it equals its composed reference add_n(affine, matmul, ...)", "[ops][grad]") {
     auto x1 = rand_param("x1", 5, 3, 1), W1 = rand_param("W1", 3, 4, 2), x2 = rand_param("x2", 5, 2, 3),
-         W2 = rand_param("W2", 2, 4, 4), b = rand_param("b", 1, 4, 5);
-    REQUIRE_GRADCHECK([&](Tape<double>& t) { return affine2(t.param(x1), t.param(W1), t.param(x2), t.param(W2), t.param(b)); },
-                      &x1, &W1, &x2, &W2, &b);
-    require_equal_to_reference(
-        [&](Tape<double>& t) { return affine2(t.param(x1), t.param(W1), t.param(x2), t.param(W2), t.param(b)); },
-        [&](Tape<double>& t) { return add(affine(t.param(x1), t.param(W1), t.param(b)), matmul(t.param(x2), t.param(W2))); },
-        {&x1, &W1, &x2, &W2, &b});
-    // one input on both sides (its gradient gets both terms), and one side a constant (no gradient asked)
-    auto W3 = rand_param("W3", 3, 4, 6);
+         W2 = rand_param("W2", 2, 4, 4), b = rand_param("b", 1, 4, 5), x3 = rand_param("x3", 5, 1, 6),
+         W3 = rand_param("W3", 1, 4, 7);
+    auto two = [&](Tape<double>& t) { return affine_sum<double>({t.param(x1), t.param(x2)}, {t.param(W1), t.param(W2)}, t.param(b)); };
+    REQUIRE_GRADCHECK(two, &x1, &W1, &x2, &W2, &b);
+    require_equal_to_reference(two, [&](Tape<double>& t) {
+        return add(affine(t.param(x1), t.param(W1), t.param(b)), matmul(t.param(x2), t.param(W2)));
+    }, {&x1, &W1, &x2, &W2, &b});
+    // three terms and no bias
+    auto three = [&](Tape<double>& t) {
+        return affine_sum<double>({t.param(x1), t.param(x2), t.param(x3)}, {t.param(W1), t.param(W2), t.param(W3)});
+    };
+    REQUIRE_GRADCHECK(three, &x1, &W1, &x2, &W2, &x3, &W3);
+    require_equal_to_reference(three, [&](Tape<double>& t) {
+        return add_n<double>({matmul(t.param(x1), t.param(W1)), matmul(t.param(x2), t.param(W2)), matmul(t.param(x3), t.param(W3))});
+    }, {&x1, &W1, &x2, &W2, &x3, &W3});
+    // one input in two terms (its gradient gets both), and a constant input (no gradient asked)
+    auto W4 = rand_param("W4", 3, 4, 8);
     require_equal_to_reference(
         [&](Tape<double>& t) {
             Var<double> x = t.param(x1);
-            return affine2(x, t.param(W1), x, t.param(W3), t.param(b));
+            return affine_sum<double>({x, x}, {t.param(W1), t.param(W4)}, t.param(b));
         },
-        [&](Tape<double>& t) { return add(affine(t.param(x1), t.param(W1), t.param(b)), matmul(t.param(x1), t.param(W3))); },
-        {&x1, &W1, &W3, &b});
+        [&](Tape<double>& t) { return add(affine(t.param(x1), t.param(W1), t.param(b)), matmul(t.param(x1), t.param(W4))); },
+        {&x1, &W1, &W4, &b});
     require_equal_to_reference(
-        [&](Tape<double>& t) { return affine2(t.param(x1), t.param(W1), t.constant(x2.value), t.param(W2), t.param(b)); },
+        [&](Tape<double>& t) { return affine_sum<double>({t.param(x1), t.constant(x2.value)}, {t.param(W1), t.param(W2)}, t.param(b)); },
         [&](Tape<double>& t) {
             return add(affine(t.param(x1), t.param(W1), t.param(b)), matmul(t.constant(x2.value), t.param(W2)));
         },
         {&x1, &W1, &W2, &b});
     Tape<double> t;
-    REQUIRE_THROWS_WITH(affine2(t.param(x1), t.param(W1), t.param(x2), t.param(W1), t.param(b)),
-                        "affine2: (5x3) * (3x4) + (5x2) * (3x4) + (1x4): need x1 (N,K1), W1 (K1,M), x2 (N,K2), "
-                        "W2 (K2,M), b (1,M)");
+    REQUIRE_THROWS_WITH(affine_sum<double>({t.param(x1), t.param(x2)}, {t.param(W1), t.param(W1)}, t.param(b)),
+                        "affine_sum: term 1: (5x2) * (3x4), term 0: (5x3) * (3x4): need every x_i (N,K_i), W_i (K_i,M)");
+    REQUIRE_THROWS_WITH(affine_sum<double>({t.param(x1)}, {t.param(W1), t.param(W2)}),
+                        "affine_sum: 1 inputs and 2 weights: need as many of each, at least one");
+    REQUIRE_THROWS_WITH(affine_sum<double>({t.param(x1)}, {t.param(W1)}, t.param(x3)),
+                        "affine_sum: bias (5x1): need (1,4)");
 }
 
 TEST_CASE("matmul and affine on tall inputs split their rows over two threads: the same values and gradients",
