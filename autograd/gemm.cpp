@@ -3,6 +3,7 @@
 #include "autograd/parallel.h"
 
 #include <algorithm>
+#include <cstdint>
 #include <cstdlib>
 #include <cstring>
 #include <type_traits>
@@ -45,11 +46,38 @@ bool xsmm_enabled() {
     return on;
 }
 
-libxsmm_smmfunction kernel(long m, long n, long k, long lda, long ldb, long ldc, float beta, bool trans_b = false) {
+libxsmm_smmfunction dispatch(long m, long n, long k, long lda, long ldb, long ldc, float beta, bool trans_b) {
     const libxsmm_blasint M = m, N = n, K = k, A = lda, B = ldb, C = ldc;
     const float alpha = 1.0f;
     const int flags = trans_b ? LIBXSMM_GEMM_FLAG_TRANS_B : LIBXSMM_GEMM_FLAG_NONE;
     return libxsmm_smmdispatch(M, N, K, &A, &B, &C, &alpha, &beta, &flags, nullptr);
+}
+
+// The JIT kernel for a shape, through a small per-thread cache in front of libxsmm's
+// registry: a training step asks for the same few dozen shapes every step, and the
+// registry's lookup (hash, then a key compare) cost about as much as a small product.
+libxsmm_smmfunction kernel(long m, long n, long k, long lda, long ldb, long ldc, float beta, bool trans_b = false) {
+    struct Entry {
+        long key[6] = {-1, -1, -1, -1, -1, -1};
+        int flags = -1;  // beta (0 or 1) and trans_b
+        libxsmm_smmfunction fn = nullptr;
+    };
+    constexpr size_t kSlots = 256;
+    thread_local Entry cache[kSlots];
+    const int flags = (beta != 0.0f ? 1 : 0) | (trans_b ? 2 : 0);
+    if (beta != 0.0f && beta != 1.0f) return dispatch(m, n, k, lda, ldb, ldc, beta, trans_b);  // not cached
+    const long key[6] = {m, n, k, lda, ldb, ldc};
+    uint64_t h = uint64_t(flags);
+    for (long v : key) h = (h ^ uint64_t(v)) * 0x100000001b3ULL;
+    Entry& e = cache[(h ^ (h >> 29)) % kSlots];
+    if (e.flags == flags && std::equal(key, key + 6, e.key)) return e.fn;
+    const libxsmm_smmfunction fn = dispatch(m, n, k, lda, ldb, ldc, beta, trans_b);
+    if (fn) {  // a shape without a kernel is asked again next time (it goes to Eigen then)
+        std::copy(key, key + 6, e.key);
+        e.flags = flags;
+        e.fn = fn;
+    }
+    return fn;
 }
 
 // The kernels for the full 64-row blocks and for the tail of `rows` rows; ok = both exist.
