@@ -46,32 +46,32 @@ bool xsmm_enabled() {
     return on;
 }
 
-libxsmm_smmfunction dispatch(long m, long n, long k, long lda, long ldb, long ldc, float beta, bool trans_b) {
+libxsmm_smmfunction dispatch(long m, long n, long k, long lda, long ldb, long ldc, bool add, bool trans_b) {
     const libxsmm_blasint M = m, N = n, K = k, A = lda, B = ldb, C = ldc;
-    const float alpha = 1.0f;
+    const float alpha = 1.0f, beta = add ? 1.0f : 0.0f;
     const int flags = trans_b ? LIBXSMM_GEMM_FLAG_TRANS_B : LIBXSMM_GEMM_FLAG_NONE;
     return libxsmm_smmdispatch(M, N, K, &A, &B, &C, &alpha, &beta, &flags, nullptr);
 }
 
-// The JIT kernel for a shape, through a small per-thread cache in front of libxsmm's
-// registry: a training step asks for the same few dozen shapes every step, and the
-// registry's lookup (hash, then a key compare) cost about as much as a small product.
-libxsmm_smmfunction kernel(long m, long n, long k, long lda, long ldb, long ldc, float beta, bool trans_b = false) {
+// The JIT kernel for a shape (C = A B, or C += A B when add), through a small per-thread
+// cache in front of libxsmm's registry: a training step asks for the same few dozen shapes
+// every step, and the registry's lookup (hash, then a key compare) cost about as much as a
+// small product.
+libxsmm_smmfunction kernel(long m, long n, long k, long lda, long ldb, long ldc, bool add, bool trans_b = false) {
     struct Entry {
         long key[6] = {-1, -1, -1, -1, -1, -1};
-        int flags = -1;  // beta (0 or 1) and trans_b
+        int flags = -1;  // add and trans_b
         libxsmm_smmfunction fn = nullptr;
     };
     constexpr size_t kSlots = 256;
     thread_local Entry cache[kSlots];
-    const int flags = (beta != 0.0f ? 1 : 0) | (trans_b ? 2 : 0);
-    if (beta != 0.0f && beta != 1.0f) return dispatch(m, n, k, lda, ldb, ldc, beta, trans_b);  // not cached
+    const int flags = (add ? 1 : 0) | (trans_b ? 2 : 0);
     const long key[6] = {m, n, k, lda, ldb, ldc};
     uint64_t h = uint64_t(flags);
     for (long v : key) h = (h ^ uint64_t(v)) * 0x100000001b3ULL;
     Entry& e = cache[(h ^ (h >> 29)) % kSlots];
     if (e.flags == flags && std::equal(key, key + 6, e.key)) return e.fn;
-    const libxsmm_smmfunction fn = dispatch(m, n, k, lda, ldb, ldc, beta, trans_b);
+    const libxsmm_smmfunction fn = dispatch(m, n, k, lda, ldb, ldc, add, trans_b);
     if (fn) {  // a shape without a kernel is asked again next time (it goes to Eigen then)
         std::copy(key, key + 6, e.key);
         e.flags = flags;
@@ -102,8 +102,7 @@ Kernels kernels(long rows, Make make) {
 // p^T's layout); for dx = g w^T it is w^T, row-major.
 bool xsmm_rows(float* y, const float* x, const float* pc, long N, long in, long out, bool add) {
     if (in == 0 || out == 0) return false;
-    const float beta = add ? 1.0f : 0.0f;
-    const Kernels k = kernels(N, [&](long n) { return kernel(out, n, in, out, in, out, beta); });
+    const Kernels k = kernels(N, [&](long n) { return kernel(out, n, in, out, in, out, add); });
     if (!k.ok) return false;
     for (long b = 0; b < k.blocks; ++b) k.full(pc, x + b * kBlock * in, y + b * kBlock * out);
     if (k.rest) k.tail(pc, x + k.blocks * kBlock * in, y + k.blocks * kBlock * out);
@@ -116,9 +115,9 @@ bool xsmm_rows(float* y, const float* x, const float* pc, long N, long in, long 
 bool xsmm_tn(float* y, const float* a, const float* g, long N, long K, long M, bool add) {
     if (N == 0 || K == 0 || M == 0) return false;
     const long first_n = std::min(N, kBlock), rest = (N - first_n) % kBlock;
-    const libxsmm_smmfunction first = kernel(M, K, first_n, M, K, M, add ? 1.0f : 0.0f, true);
-    const libxsmm_smmfunction full = N - first_n >= kBlock ? kernel(M, K, kBlock, M, K, M, 1.0f, true) : nullptr;
-    const libxsmm_smmfunction tail = rest > 0 ? kernel(M, K, rest, M, K, M, 1.0f, true) : nullptr;
+    const libxsmm_smmfunction first = kernel(M, K, first_n, M, K, M, add, true);
+    const libxsmm_smmfunction full = N - first_n >= kBlock ? kernel(M, K, kBlock, M, K, M, true, true) : nullptr;
+    const libxsmm_smmfunction tail = rest > 0 ? kernel(M, K, rest, M, K, M, true, true) : nullptr;
     if (!first || (N - first_n >= kBlock && !full) || (rest > 0 && !tail)) return false;
     for (long r0 = 0; r0 < N; r0 += kBlock) {
         const long n = std::min(kBlock, N - r0);

@@ -73,17 +73,18 @@ void check_indices(const char* op, const std::vector<int>& idx, Eigen::Index n, 
                          " is outside [0, " + std::to_string(n) + ") " + where());
 }
 
-// The backward of y = x w shared by matmul and affine: dx = g w^T, dw = x^T g.
+// The backward of one product y = x w (given dL/dy = g), shared by matmul, affine and each
+// term of affine_sum: dx = g w^T, dw = x^T g, for the nodes x and w on the tape.
 template <class T>
-void product_backward(Tape<T>& t, const Node<T>& n) {
+void product_backward(Tape<T>& t, const Mat<T>& g, int x, int w) {
     bool fresh;
-    if (t.needs_grad(n.in[0])) {
-        Mat<T>& gx = t.grad_slot(n.in[0], fresh);
-        gemm::nt(gx, n.grad, t.value(n.in[1]), !fresh);
+    if (t.needs_grad(x)) {
+        Mat<T>& gx = t.grad_slot(x, fresh);
+        gemm::nt(gx, g, t.value(w), !fresh);
     }
-    if (t.needs_grad(n.in[1])) {
-        Mat<T>& gw = t.grad_slot(n.in[1], fresh);
-        gemm::tn(gw, t.value(n.in[0]), n.grad, !fresh);
+    if (t.needs_grad(w)) {
+        Mat<T>& gw = t.grad_slot(w, fresh);
+        gemm::tn(gw, t.value(x), g, !fresh);
     }
 }
 
@@ -95,7 +96,7 @@ Var<T> matmul(const Var<T>& a, const Var<T>& b) {
     Tape<T>& t = a.tape();
     if (a.cols() != b.rows())
         fail("matmul", shape_str(a.value()) + " * " + shape_str(b.value()) + ": inner sizes differ");
-    Var<T> out = t.push("matmul", [](Tape<T>& t, Node<T>& n) { product_backward(t, n); }, {a, b});
+    Var<T> out = t.push("matmul", [](Tape<T>& t, Node<T>& n) { product_backward(t, n.grad, n.in[0], n.in[1]); }, {a, b});
     Mat<T>& y = value_of(out);
     y.resize(a.rows(), b.cols());
     gemm::nn(y, a.value(), b.value(), false);
@@ -109,7 +110,7 @@ Var<T> affine(const Var<T>& x, const Var<T>& W, const Var<T>& b) {
         fail("affine", shape_str(x.value()) + " * " + shape_str(W.value()) + " + " + shape_str(b.value()) +
                            ": need x (N,K), W (K,M), b (1,M)");
     Var<T> out = t.push("affine", [](Tape<T>& t, Node<T>& n) {
-        product_backward(t, n);
+        product_backward(t, n.grad, n.in[0], n.in[1]);
         if (t.needs_grad(n.in[2])) t.accumulate(n.in[2], n.grad.colwise().sum());
     }, {x, W, b});
     Mat<T>& y = value_of(out);
@@ -140,18 +141,7 @@ Var<T> affine_sum(const std::vector<Var<T>>& xs, const std::vector<Var<T>>& Ws, 
     Var<T> out = t.push_n("affine_sum", [](Tape<T>& t, Node<T>& n) {
         const std::vector<int>& in = n.in_list;
         const size_t terms = in.size() / 2;
-        bool fresh;
-        for (size_t i = 0; i < terms; ++i) {
-            const int x = in[i], w = in[terms + i];
-            if (t.needs_grad(x)) {
-                Mat<T>& gx = t.grad_slot(x, fresh);
-                gemm::nt(gx, n.grad, t.value(w), !fresh);
-            }
-            if (t.needs_grad(w)) {
-                Mat<T>& gw = t.grad_slot(w, fresh);
-                gemm::tn(gw, t.value(x), n.grad, !fresh);
-            }
-        }
+        for (size_t i = 0; i < terms; ++i) product_backward(t, n.grad, in[i], in[terms + i]);
         if (in.size() % 2 == 1 && t.needs_grad(in.back())) t.accumulate(in.back(), n.grad.colwise().sum());
     }, inputs);
     Mat<T>& y = value_of(out);
