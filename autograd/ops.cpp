@@ -487,6 +487,19 @@ Var<T> pick_cols(const Var<T>& a, const std::vector<int>& col) {
 }
 
 // ---------------------------------------------------------------- head_dot
+namespace {
+// w (1, K*F) as the block-diagonal (K*F, K) matrix whose column k holds head k's F weights:
+// head_dot is then one product, x A, run by the GEMM kernels (K times the useful FLOPs, but
+// one pass at the kernels' speed, where K matrix-vector products each stream x again).
+template <class T>
+Mat<T> head_blocks(const Mat<T>& w, Eigen::Index K) {
+    const Eigen::Index F = w.cols() / K;
+    Mat<T> A = Mat<T>::Zero(w.cols(), K);
+    for (Eigen::Index k = 0; k < K; ++k) A.block(k * F, k, F, 1) = w.middleCols(k * F, F).transpose();
+    return A;
+}
+}  // namespace
+
 template <class T>
 Var<T> head_dot(const Var<T>& x, const Var<T>& w, Eigen::Index heads) {
     Tape<T>& t = x.tape();
@@ -494,44 +507,24 @@ Var<T> head_dot(const Var<T>& x, const Var<T>& w, Eigen::Index heads) {
         fail("head_dot", shape_str(x.value()) + " and " + shape_str(w.value()) + " with " + std::to_string(heads) +
                              " heads: need x (N, K*F), w (1, K*F), K >= 1");
     Var<T> out = t.push("head_dot", [](Tape<T>& t, Node<T>& n) {
-        // one pass over the rows for both: dx(n, kF+f) = g(n, k) w(kF+f), dw(kF+f) += g(n, k) x(n, kF+f)
+        // dx = g A^T; dw(kF+f) += (x^T g)(kF+f, k), head k's block of the full product
         const Mat<T>& X = t.value(n.in[0]);
-        const T* w = t.value(n.in[1]).data();
-        const Eigen::Index K = n.grad.cols(), W = X.cols(), F = W / K, N = X.rows();
-        const bool need_x = t.needs_grad(n.in[0]), need_w = t.needs_grad(n.in[1]);
-        bool fresh = false;
-        T* dx = need_x ? t.grad_slot(n.in[0], fresh).data() : nullptr;
-        T* dw = need_w ? t.grad_of(n.in[1]).data() : nullptr;
-        for (Eigen::Index r = 0; r < N; ++r) {
-            const T* g = n.grad.data() + r * K;
-            const T* xr = X.data() + r * W;
-            for (Eigen::Index k = 0; k < K; ++k) {
-                const T gk = g[k];
-                const Eigen::Index o = k * F;
-                if (need_x) {
-                    T* d = dx + r * W + o;
-                    if (fresh) {
-#pragma omp simd
-                        for (Eigen::Index f = 0; f < F; ++f) d[f] = gk * w[o + f];
-                    } else {
-#pragma omp simd
-                        for (Eigen::Index f = 0; f < F; ++f) d[f] += gk * w[o + f];
-                    }
-                }
-                if (need_w) {
-#pragma omp simd
-                    for (Eigen::Index f = 0; f < F; ++f) dw[o + f] += gk * xr[o + f];
-                }
-            }
+        const Eigen::Index K = n.grad.cols(), F = X.cols() / K;
+        if (t.needs_grad(n.in[0])) {
+            bool fresh = false;
+            Mat<T>& dx = t.grad_slot(n.in[0], fresh);
+            gemm::nt(dx, n.grad, head_blocks(t.value(n.in[1]), K), !fresh);
+        }
+        if (t.needs_grad(n.in[1])) {
+            Mat<T> P(X.cols(), K);
+            gemm::tn(P, X, n.grad, false);
+            Mat<T>& dw = t.grad_of(n.in[1]);
+            for (Eigen::Index k = 0; k < K; ++k) dw.middleCols(k * F, F) += P.block(k * F, k, F, 1).transpose();
         }
     }, {x, w});
-    const Mat<T>& X = x.value();
-    const Mat<T>& Wv = w.value();
-    const Eigen::Index F = X.cols() / heads;
     Mat<T>& y = value_of(out);
-    y.resize(X.rows(), heads);
-    for (Eigen::Index k = 0; k < heads; ++k)  // one matrix-vector product per head
-        y.col(k).noalias() = X.middleCols(k * F, F) * Wv.middleCols(k * F, F).transpose();
+    y.resize(x.rows(), heads);
+    gemm::nn(y, x.value(), head_blocks(w.value(), heads), false);
     return out;
 }
 

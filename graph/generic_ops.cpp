@@ -90,14 +90,28 @@ inline T message_at(const T* x, const T* e, Eigen::Index f) {
 
 // The reduction kernel: out[c] = reduce over c's edges p of msg(X[other p], E[edge p]).
 // E has F columns or 1 (kBcast). arg (max / min): per (c, f) the winning p, -1 if none.
-template <Message M, Reduce R, bool kBcast, class T>
-void reduce_side_as(const Side& s, const Mat<T>* X, const Mat<T>* E, Eigen::Index F, Mat<T>& out, std::vector<int>* arg) {
+// kF > 0: the width F as a constant (a fully unrolled vector loop per edge), for the common
+// widths of copy_u sums and means (R-GCN's and SAGE's aggregations).
+template <Message M, Reduce R, bool kBcast, int kF = 0, class T>
+void reduce_side_as(const Side& s, const Mat<T>* X, const Mat<T>* E, Eigen::Index F_, Mat<T>& out, std::vector<int>* arg) {
     constexpr bool kX = M != Message::copy_e, kE = M != Message::copy_u;
+    constexpr bool kSum = R == Reduce::sum || R == Reduce::mean;
+    if constexpr (kF == 0 && M == Message::copy_u && kSum) {
+        switch (F_) {  // dispatched once per call
+            case 16: return reduce_side_as<M, R, kBcast, 16>(s, X, E, F_, out, arg);
+            case 32: return reduce_side_as<M, R, kBcast, 32>(s, X, E, F_, out, arg);
+            case 64: return reduce_side_as<M, R, kBcast, 64>(s, X, E, F_, out, arg);
+            default: break;
+        }
+    }
+    const Eigen::Index F = kF > 0 ? kF : F_;
     const int C = s.centers();
-    out.setZero(C, F);
+    if constexpr (kSum) out.resize(C, F);  // each row zeroed by the thread that sums into it
+    else out.setZero(C, F);
     if constexpr (R == Reduce::max || R == Reduce::min) arg->assign(size_t(C) * size_t(F), -1);
     hn::parallel_for_dynamic(C, long(s.other->size()) * F, [&](int c) {
         T* y = out.row(c).data();
+        if constexpr (kSum) std::fill(y, y + F, T(0));
         const int lo = (*s.ptr)[size_t(c)], hi = (*s.ptr)[size_t(c) + 1];
         for (int p = lo; p < hi; ++p) {
             const T* x = kX ? X->row((*s.other)[size_t(p)]).data() : nullptr;
@@ -113,7 +127,10 @@ void reduce_side_as(const Side& s, const Mat<T>* X, const Mat<T>* E, Eigen::Inde
             }
         }
         if constexpr (R == Reduce::mean)
-            if (hi > lo) out.row(c) /= T(hi - lo);
+            if (hi > lo) {
+                const T deg = T(hi - lo);
+                for (Eigen::Index f = 0; f < F; ++f) y[f] /= deg;
+            }
     });
 }
 

@@ -166,6 +166,29 @@ HeteroGraph::HeteroGraph(std::shared_ptr<const Schema> schema, std::vector<int> 
     d.offsets = {std::vector<int>(d.num_nodes.size(), 0), d.num_nodes};
 }
 
+const UsedSources& HeteroGraph::used_sources(int r) const {
+    const Relation& rel = relation(r);  // checks r
+    const Data& d = data();
+    std::lock_guard<std::mutex> lock(d.used_mutex);
+    if (d.used.empty()) d.used.resize(d.relations.size());
+    std::unique_ptr<const UsedSources>& slot = d.used[static_cast<size_t>(r)];
+    if (!slot) {
+        auto us = std::make_unique<UsedSources>();
+        const int ns = static_cast<int>(rel.out_ptr.size()) - 1;
+        us->local.resize(rel.src.size());
+        us->out_ptr.push_back(0);
+        for (int u = 0; u < ns; ++u) {
+            const int lo = rel.out_ptr[static_cast<size_t>(u)], hi = rel.out_ptr[static_cast<size_t>(u) + 1];
+            if (lo == hi) continue;
+            for (int p = lo; p < hi; ++p) us->local[static_cast<size_t>(rel.out_eid[static_cast<size_t>(p)])] = us->size();
+            us->ids.push_back(u);
+            us->out_ptr.push_back(hi);
+        }
+        slot = std::move(us);
+    }
+    return *slot;
+}
+
 long long HeteroGraph::total_edges() const {
     long long n = 0;
     for (const Relation& r : data().relations) n += r.num_edges();

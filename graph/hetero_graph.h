@@ -33,6 +33,7 @@
 #include "graph/schema.h"
 
 #include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -73,6 +74,18 @@ struct DstIndex {
     std::vector<int> src;   // (E_t): its source node
 };
 
+// The source nodes relation r uses (those with at least one edge of r), for the
+// ops that take a source-side tensor with one row per used source instead of one
+// per node of the source type (gat_attention, u_mul_e_sum): on a sampled block a
+// type's sources serve several relations, each using a part of them, so a layer
+// can transform per relation only the rows that relation reads.
+struct UsedSources {
+    std::vector<int> ids;      // (U_r) ascending: the used source nodes
+    std::vector<int> local;    // (E_r) internal edge order: the position of src[e] in ids
+    std::vector<int> out_ptr;  // (U_r + 1): the CSR by source over ids (with the relation's out_eid, out_dst)
+    int size() const { return static_cast<int>(ids.size()); }
+};
+
 // A HeteroGraph is a cheap handle: its indexes live in one immutable block
 // shared by every copy, so copying a graph (as an op does to keep it for its
 // backward) costs two reference counts, not the edges. A default-constructed
@@ -102,6 +115,9 @@ public:
     int num_edges(int r) const { return relation(r).num_edges(); }
     long long total_edges() const;
     const DstIndex& into(int type) const { return data().into.at(static_cast<size_t>(type)); }
+    // Relation r's used sources: built on the first call (O(N_src + E_r), thread-safe), then
+    // kept with the graph's indexes. When every source is used, ids is 0..N_src-1 and local == src.
+    const UsedSources& used_sources(int r) const;
 
     // Batching: graphs[i]'s node n of type t becomes node node_offset(i, t) + n.
     // Only set on a graph made by batch(); a plain graph is one graph of itself.
@@ -122,12 +138,15 @@ private:
         std::vector<Relation> relations;         // (num edge types)
         std::vector<DstIndex> into;              // (num node types)
         std::vector<std::vector<int>> offsets;   // (num_graphs + 1) x (num node types)
+        // built on demand (used_sources), the one part that changes after construction
+        mutable std::mutex used_mutex;
+        mutable std::vector<std::unique_ptr<const UsedSources>> used;  // (num edge types) or empty
     };
     const Data& data() const {
         if (!d_) require_built("HeteroGraph");
         return *d_;
     }
-    std::shared_ptr<Data> d_;  // null: empty; never changed once built
+    std::shared_ptr<Data> d_;  // null: empty; never changed once built (but for the used-sources cache)
 };
 
 // Throws std::invalid_argument naming `who` unless g is a built, whole graph (not a block).

@@ -41,6 +41,34 @@ void check_rows(const char* op, const Var<T>& v, Eigen::Index rows, const std::s
         fail(op, what + " is " + shape_str(v.value()) + " but needs " + std::to_string(rows) + " rows");
 }
 
+// Which source row each edge of relation r reads, for a source-side tensor with one row per
+// source node of the type (the relation's own src and CSR by source) or with one row per
+// source the relation uses (HeteroGraph::used_sources: its local ids and CSR).
+struct SourceRows {
+    const int* src = nullptr;      // (E_r) internal order: edge e reads row src[e]
+    const int* out_ptr = nullptr;  // (rows + 1): the edges out of row u, in out_eid / out_dst
+    int rows = 0;
+};
+
+// For a tensor of `rows` rows, already checked (backward passes find them again from the shape).
+inline SourceRows source_rows(const HeteroGraph& g, int r, Eigen::Index rows) {
+    const Relation& rel = g.relation(r);
+    const int ns = g.num_nodes(rel.src_type);
+    if (rows == ns) return {rel.src.data(), rel.out_ptr.data(), ns};
+    const UsedSources& us = g.used_sources(r);
+    return {us.local.data(), us.out_ptr.data(), us.size()};
+}
+
+template <class T>
+SourceRows source_rows(const char* op, const HeteroGraph& g, int r, const Var<T>& v, const std::string& what) {
+    const int ns = g.num_nodes(g.relation(r).src_type);
+    if (v.rows() == ns || v.rows() == g.used_sources(r).size()) return source_rows(g, r, v.rows());
+    const UsedSources& us = g.used_sources(r);
+    fail(op, what + " is " + shape_str(v.value()) + " but needs " + std::to_string(ns) +
+                 " rows (one per source node) or " + std::to_string(us.size()) +
+                 " (one per source the relation uses, used_sources)");
+}
+
 // How many edges ahead the gathers prefetch their source rows.
 constexpr int kPrefetch = 12;
 
@@ -264,7 +292,7 @@ Var<T> gat_attention(const HeteroGraph& g, int r, const Var<T>& el, const Var<T>
     check_rel(op, g, r);
     const Relation& rel = g.relation(r);
     const std::string rs = g.schema().edge_type_str(r);
-    check_rows(op, el, g.num_nodes(rel.src_type), "source term of " + rs);
+    const SourceRows rows = source_rows(op, g, r, el, "source term of " + rs);
     check_rows(op, er, g.num_dst_nodes(rel.dst_type), "destination term of " + rs);
     if (el.cols() != er.cols()) fail(op, shape_str(el.value()) + " and " + shape_str(er.value()) + ": head counts differ");
     Tape<T>& t = el.tape();
@@ -274,6 +302,7 @@ Var<T> gat_attention(const HeteroGraph& g, int r, const Var<T>& el, const Var<T>
         // d er[j] = sum over edges into j of dp, d el[u] = sum over edges out of u of dp.
         const OnAttention<T>& st = n.template saved<OnAttention<T>>();
         const Relation& rel = st.graph.relation(st.rel);
+        const int* src = source_rows(st.graph, st.rel, t.value(n.in[0]).rows()).src;
         const T slope = st.slope;
         const Eigen::Index K = n.value.cols();
         const T* A = n.value.data();
@@ -315,7 +344,7 @@ Var<T> gat_attention(const HeteroGraph& g, int r, const Var<T>& el, const Var<T>
                 if (!rj && !dl) continue;
                 T sum = 0;
                 for (int e = lo; e < hi; ++e) {
-                    const int u = rel.src[size_t(e)];
+                    const int u = src[e];
                     const T dp = dpre(e, u, j, k);
                     sum += dp;
                     if (dl) dl[Eigen::Index(u) * K + k] += dp;
@@ -355,10 +384,11 @@ Var<T> gat_attention(const HeteroGraph& g, int r, const Var<T>& el, const Var<T>
     const Eigen::Index K = el.cols();
     const T* L = el.value().data();
     const T* R = er.value().data();
-    softmax_by_destination(rel, K, n.value, [&rel, L, R, K, slope](int j, int lo, int hi, T* O) {
+    const int* src = rows.src;
+    softmax_by_destination(rel, K, n.value, [src, L, R, K, slope](int j, int lo, int hi, T* O) {
         const T* rj = R + Eigen::Index(j) * K;
         for (int e = lo; e < hi; ++e) {
-            const T* l = L + Eigen::Index(rel.src[size_t(e)]) * K;
+            const T* l = L + Eigen::Index(src[e]) * K;
             for (Eigen::Index k = 0; k < K; ++k) O[e * K + k] = detail::leaky_relu_value(l[k] + rj[k], slope);
         }
     });
@@ -389,12 +419,15 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
     const Eigen::Index K = a[0].cols(), width = X[0].cols();
     if (K <= 0 || width % K != 0)
         fail(op, "features " + shape_str(X[0].value()) + " do not split into " + std::to_string(K) + " heads");
+    std::vector<SourceRows> rows;
+    bool any_used = false;  // some X has a row per used source, not per node
     for (size_t i = 0; i < rels.size(); ++i) {
         const Relation& rel = g.relation(rels[i]);
         const std::string rs = g.schema().edge_type_str(rels[i]);
         if (rel.dst_type != dst_type)
             fail(op, rs + " does not end at " + g.schema().node_type_name(dst_type) + " like the first relation");
-        check_rows(op, X[i], g.num_nodes(rel.src_type), "features of " + rs);
+        rows.push_back(source_rows(op, g, rels[i], X[i], "features of " + rs));
+        any_used = any_used || rows.back().src != rel.src.data();
         check_rows(op, a[i], rel.num_edges(), "edge weights of " + rs);
         if (X[i].cols() != width || a[i].cols() != K)
             fail(op, "features " + shape_str(X[i].value()) + " and weights " + shape_str(a[i].value()) + " of " + rs +
@@ -411,6 +444,7 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
         for (size_t i = 0; i < R; ++i) {
             const Relation& rel = st.graph.relation(st.rels[i]);
             const int xid = n.in_list[i], aid = n.in_list[R + i];
+            const SourceRows rows = source_rows(st.graph, st.rels[i], t.value(xid).rows());
             const Eigen::Index W = K * F;
             const T* G = n.grad.data();
             const int E = rel.num_edges();
@@ -426,12 +460,13 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
                 const T* X = t.value(xid).data();
                 const int* out_eid = rel.out_eid.data();
                 const int* out_dst = rel.out_dst.data();
+                const int* out_ptr = rows.out_ptr;
                 hn::parallel_for_dynamic(g_rows(t, xid), (need_a ? 2 : 1) * long(E) * W, [&](int u) {
                     T* row = DX + Eigen::Index(u) * W;
                     const T* x = X + Eigen::Index(u) * W;
                     if (fresh_x) std::fill(row, row + W, T(0));
-                    const int hi = rel.out_ptr[size_t(u) + 1];
-                    for (int p = rel.out_ptr[size_t(u)]; p < hi; ++p) {
+                    const int hi = out_ptr[u + 1];
+                    for (int p = out_ptr[u]; p < hi; ++p) {
                         if (p + kPrefetch < E) {
                             prefetch_row(G + Eigen::Index(out_dst[p + kPrefetch]) * W, W);
                             __builtin_prefetch(A + Eigen::Index(out_eid[p + kPrefetch]) * K);
@@ -448,7 +483,7 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
                 bool fresh;
                 T* D = t.grad_slot(aid, fresh).data();
                 const T* X = t.value(xid).data();
-                const int* src = rel.src.data();
+                const int* src = rows.src;
                 hn::parallel_for(E, long(E) * W, [&](int e) {
                     if (e + kPrefetch < E) prefetch_row(X + Eigen::Index(src[e + kPrefetch]) * W, W);
                     head_dots(D + Eigen::Index(e) * K, X + Eigen::Index(src[e]) * W,
@@ -482,25 +517,31 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
     std::vector<View> views;
     for (size_t i = 0; i < rels.size(); ++i) {
         const Relation& rel = g.relation(rels[i]);
-        views.push_back({rel.in_ptr.data(), rel.src.data(), Xs[i]->data(), As[i]->data()});
+        views.push_back({rel.in_ptr.data(), rows[i].src, Xs[i]->data(), As[i]->data()});
     }
     T* Y = n.value.data();
     if (rels.size() > 1 && rels == g.schema().edge_types_into(dst_type)) {
         // every relation into the type: one merged list per destination, whatever R is
         const DstIndex& ix = g.into(dst_type);
         const int n_entries = ix.ptr.back();
-        hn::parallel_for_dynamic(N, E_total * width, [&](int j) {
-            T* y = Y + Eigen::Index(j) * width;
-            std::fill(y, y + width, T(0));
-            for (int p = ix.ptr[size_t(j)]; p < ix.ptr[size_t(j) + 1]; ++p) {
-                // source rows are random reads: ask for the one kPrefetch entries ahead now, so
-                // several DRAM requests are in flight instead of one
-                if (p + kPrefetch < n_entries)
-                    prefetch_row(views[size_t(ix.slot[size_t(p + kPrefetch)])].X + Eigen::Index(ix.src[size_t(p + kPrefetch)]) * width, width);
-                const View& v = views[size_t(ix.slot[size_t(p)])];
-                add_message(y, v.A + Eigen::Index(ix.eid[size_t(p)]) * K, v.X + Eigen::Index(ix.src[size_t(p)]) * width, K, F);
-            }
-        });
+        auto merged = [&](auto source_row) {  // source_row(p): the row entry p reads in its relation's X
+            hn::parallel_for_dynamic(N, E_total * width, [&](int j) {
+                T* y = Y + Eigen::Index(j) * width;
+                std::fill(y, y + width, T(0));
+                for (int p = ix.ptr[size_t(j)]; p < ix.ptr[size_t(j) + 1]; ++p) {
+                    // source rows are random reads: ask for the one kPrefetch entries ahead now, so
+                    // several DRAM requests are in flight instead of one
+                    if (p + kPrefetch < n_entries)
+                        prefetch_row(views[size_t(ix.slot[size_t(p + kPrefetch)])].X + Eigen::Index(source_row(p + kPrefetch)) * width, width);
+                    const View& v = views[size_t(ix.slot[size_t(p)])];
+                    add_message(y, v.A + Eigen::Index(ix.eid[size_t(p)]) * K, v.X + Eigen::Index(source_row(p)) * width, K, F);
+                }
+            });
+        };
+        if (any_used)  // some relation's X has a row per used source: through that relation's ids
+            merged([&](int p) { return views[size_t(ix.slot[size_t(p)])].src[ix.eid[size_t(p)]]; });
+        else
+            merged([&](int p) { return ix.src[size_t(p)]; });
     } else {
         hn::parallel_for_dynamic(N, E_total * width, [&](int j) {
             T* y = Y + Eigen::Index(j) * width;

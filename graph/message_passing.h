@@ -23,6 +23,10 @@
 //   copy_u_sum / copy_u_mean / copy_u_max(g, r, X)
 //                              sum / mean / elementwise max of X[src e] over the edges into j -> (N_dst, F)
 //
+// Source-side tensors of gat_attention (el) and u_mul_e_sum (X) may instead have one
+// row per source the relation uses (g.used_sources(r).ids, in that order): a layer
+// on a block transforms per relation only the rows that relation reads.
+//
 // These are the fused kernels: destination-parallel over each relation's CSR
 // (OpenMP, no atomics; backward passes run source-parallel over the CSR by
 // source, or edge-parallel), and u_mul_e_sum never materialises the

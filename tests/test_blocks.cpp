@@ -114,6 +114,14 @@ void require_blocks_equal_whole(const Model& model, ParamStore<double>& ps, int 
     }
 }
 
+// Whether some relation of the block reads under 3/4 of its source type's nodes: HetGAT then
+// transforms only the rows it uses (gather_rows of used_sources), the path under test.
+bool uses_few_sources(const HeteroGraph& blk) {
+    for (int r = 0; r < blk.schema().num_edge_types(); ++r)
+        if (blk.num_edges(r) > 0 && 4 * blk.used_sources(r).size() < 3 * blk.num_nodes(blk.relation(r).src_type)) return true;
+    return false;
+}
+
 }  // namespace
 
 TEST_CASE("sample_blocks: seeds last, each block's destinations the next one's sources, real edges, fanouts kept",
@@ -210,6 +218,9 @@ TEST_CASE("HetGAT on blocks computes the seeds' rows and gradients of HetGAT on 
     HetGATConfig c1{{6, 6, 6}, {4, 4, 4}, 2, HeadMerge::concat, Activation::elu, 0.2};
     HetGATConfig c2{{8, 8, 8}, {3, 3, 3}, 2, HeadMerge::mean, Activation::none, 0.2};
     HetGATLayer<double> l1(ps, "l1", schema, c1, rng), l2(ps, "l2", schema, c2, rng);
+    Rng same(11);  // the blocks require_blocks_equal_whole samples
+    const Blocks b = sample_blocks(library(3), kSeeds, {std::vector<int>(5, -1), std::vector<int>(5, -1)}, same);
+    REQUIRE((uses_few_sources(b.blocks[0]) || uses_few_sources(b.blocks[1])));
     require_blocks_equal_whole(
         [&](Tape<double>& t, const HeteroGraph& g1, const HeteroGraph& g2, const NodeData<double>& h) {
             return l2.forward(t, g2, l1.forward(t, g1, h));
@@ -256,6 +267,7 @@ TEST_CASE("gradcheck: HetGAT on a sampled block, through its source features", "
     Rng rng(6);
     const Blocks b = sample_blocks(g, kSeeds, {{2, 1, 1, 1, 1}}, rng);
     const HeteroGraph& blk = b.blocks[0];
+    REQUIRE(uses_few_sources(blk));  // the gradient also flows through the used rows' gather
     ParamStore<double> ps;
     HetGATLayer<double> layer(ps, "l", g.schema_ptr(), {{3, 3, 3}, {2, 2, 2}, 2, HeadMerge::concat, Activation::tanh, 0.2}, rng);
     std::vector<Parameter<double>> x;

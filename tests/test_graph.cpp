@@ -295,6 +295,95 @@ TEST_CASE("fused kernels equal their references on two threads (their parallel p
     omp_set_num_threads(omp_get_num_procs());
 }
 
+TEST_CASE("used_sources: each relation's sources with an edge, ascending, with local ids and their CSR", "[graph][store]") {
+    HeteroGraph g = random_graph(40, 10, 5, 12, 3);  // 12 edges from 40 A nodes: most unused
+    for (int r = 0; r < g.schema().num_edge_types(); ++r) {
+        const Relation& rel = g.relation(r);
+        const UsedSources& us = g.used_sources(r);
+        REQUIRE(&us == &g.used_sources(r));  // built once, kept
+        std::set<int> with_edges(rel.src.begin(), rel.src.end());
+        REQUIRE(us.ids == std::vector<int>(with_edges.begin(), with_edges.end()));
+        REQUIRE(us.local.size() == rel.src.size());
+        for (size_t e = 0; e < rel.src.size(); ++e) REQUIRE(us.ids[size_t(us.local[e])] == rel.src[e]);
+        REQUIRE(us.out_ptr.size() == us.ids.size() + 1);
+        for (int i = 0; i < us.size(); ++i) {
+            const int u = us.ids[size_t(i)];
+            REQUIRE(us.out_ptr[size_t(i) + 1] - us.out_ptr[size_t(i)] == rel.out_ptr[size_t(u) + 1] - rel.out_ptr[size_t(u)]);
+            REQUIRE(us.out_ptr[size_t(i)] == rel.out_ptr[size_t(u)]);
+        }
+    }
+    REQUIRE(g.used_sources(0).size() < g.num_nodes(0));
+    REQUIRE(g.used_sources(3).size() == 0);  // the empty relation
+    REQUIRE_THROWS_AS(g.used_sources(9), std::out_of_range);
+}
+
+TEST_CASE("a source tensor with a row per used source gives the values and gradients of the full one",
+          "[graph][mp]") {
+    // gat_attention's el and u_mul_e_sum's X per relation, given as gather_rows(full, used ids):
+    // the same values and, through the gather, the same gradients of the full tensors
+    auto run = [](const HeteroGraph& g) {
+        const int nA = g.num_nodes(0), nB = g.num_nodes(1), nC = g.num_nodes(2);
+        const int K = 2, F = 3;
+        auto XA = rnd("XA", nA, K * F, 1), XC = rnd("XC", nC, K * F, 2), XB = rnd("XB", nB, K * F, 3);
+        auto XA2 = rnd("XA2", nA, K * F, 9);
+        auto elA = rnd("elA", nA, K, 4), erB = rnd("erB", nB, K, 5);
+        auto a1 = rnd("a1", g.num_edges(1), K, 10), s2 = rnd("s2", g.num_edges(2), K, 7), s3 = rnd("s3", 0, K, 8);
+        auto used = [&](int r, const Var<double>& x) { return gather_rows(x, g.used_sources(r).ids); };
+        REQUIRE(g.used_sources(0).size() < nA);
+        require_same([&](Tape<double>& t) { return gat_attention(g, 0, used(0, t.param(elA)), t.param(erB), 0.2); },
+                     [&](Tape<double>& t) { return gat_attention(g, 0, t.param(elA), t.param(erB), 0.2); }, {&elA, &erB});
+        // every relation into B (the merged walk), used rows for some, all rows for others
+        auto sum = [&](Tape<double>& t, bool compact) {
+            Var<double> xa = t.param(XA), xb = t.param(XB), xa2 = t.param(XA2);
+            if (compact) xa = used(0, xa), xb = used(2, xb), xa2 = used(3, xa2);
+            return u_mul_e_sum<double>(g, {0, 1, 2, 3}, {xa, t.param(XC), xb, xa2},
+                                       {gat_attention(g, 0, compact ? used(0, t.param(elA)) : t.param(elA), t.param(erB), 0.2),
+                                        t.param(a1), t.param(s2), t.param(s3)});
+        };
+        require_same([&](Tape<double>& t) { return sum(t, true); }, [&](Tape<double>& t) { return sum(t, false); },
+                     {&XA, &XC, &XB, &XA2, &elA, &erB, &a1, &s2});
+        // the per-relation walk, and the backward pass for the weights alone
+        require_same([&](Tape<double>& t) {
+            return u_mul_e_sum<double>(g, {2, 1}, {used(2, t.param(XB)), t.param(XC)}, {t.param(s2), t.param(a1)});
+        }, [&](Tape<double>& t) {
+            return u_mul_e_sum<double>(g, {2, 1}, {t.param(XB), t.param(XC)}, {t.param(s2), t.param(a1)});
+        }, {&XB, &XC, &s2, &a1});
+        require_same([&](Tape<double>& t) {
+            return u_mul_e_sum<double>(g, {2}, {used(2, t.constant(XB.value))}, {t.param(s2)});
+        }, [&](Tape<double>& t) { return u_mul_e_sum<double>(g, {2}, {t.constant(XB.value)}, {t.param(s2)}); }, {&s2});
+    };
+    SECTION("one thread") { run(random_graph(40, 30, 5, 25, 11)); }
+    SECTION("two threads, above the parallel threshold") {
+        HeteroGraph g = random_graph(15000, 5000, 800, 10000, 12);
+        REQUIRE(long(g.num_edges(0)) * 2 >= hn::kParallelWork);  // 2 heads: the attention's passes split too
+        omp_set_num_threads(2);
+        run(g);
+        omp_set_num_threads(omp_get_num_procs());
+    }
+}
+
+TEST_CASE("used-source rows pass gradcheck; a tensor of neither row count is refused naming used_sources",
+          "[graph][mp][grad][errors]") {
+    HeteroGraph g = random_graph(9, 6, 3, 5, 21);
+    const int K = 2, F = 3;
+    const UsedSources& u0 = g.used_sources(0);
+    REQUIRE(u0.size() < g.num_nodes(0));
+    auto XA = rnd("XA", u0.size(), K * F, 1), el = rnd("el", u0.size(), K, 3), er = rnd("er", 6, K, 4);
+    auto XC = rnd("XC", g.used_sources(1).size(), K * F, 2), a1 = rnd("a1", g.num_edges(1), K, 5);
+    auto r = gradcheck([&](Tape<double>& t) {
+        return u_mul_e_sum<double>(g, {0, 1}, {t.param(XA), t.param(XC)},
+                                   {gat_attention(g, 0, t.param(el), t.param(er), 0.2), t.param(a1)});
+    }, {&XA, &XC, &el, &er, &a1});
+    INFO(r.message);
+    REQUIRE(r.ok);
+    Tape<double> t;
+    const std::string ns = std::to_string(g.num_nodes(0)), nu = std::to_string(u0.size());
+    REQUIRE_THROWS_WITH(gat_attention(g, 0, t.constant(Matd::Zero(u0.size() + 1, K)), t.constant(er.value), 0.2),
+                        "gat_attention: source term of (A, ab, B) is (" + std::to_string(u0.size() + 1) +
+                            "x2) but needs " + ns + " rows (one per source node) or " + nu +
+                            " (one per source the relation uses, used_sources)");
+}
+
 TEST_CASE("fused kernels pass gradcheck against central differences", "[graph][mp][grad]") {
     HeteroGraph g = random_graph(5, 6, 3, 14, 21);
     const int K = 2, F = 3;
