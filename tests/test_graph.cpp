@@ -63,6 +63,18 @@ using testing::Build;
 using testing::require_same;
 using testing::rnd;
 
+// The random tensors the kernel tests feed a random_graph: features per source type (K*F
+// wide; XA2 for the empty relation), attention terms (K wide) and per-edge weights.
+struct Inputs {
+    Parameter<double> XA, XC, XB, XA2, elA, erB, s0, a1, s2, s3;
+    Inputs(const HeteroGraph& g, int K, int F)
+        : XA(rnd("XA", g.num_nodes(0), K * F, 1)), XC(rnd("XC", g.num_nodes(2), K * F, 2)),
+          XB(rnd("XB", g.num_nodes(1), K * F, 3)), XA2(rnd("XA2", g.num_nodes(0), K * F, 9)),
+          elA(rnd("elA", g.num_nodes(0), K, 4)), erB(rnd("erB", g.num_nodes(1), K, 5)),
+          s0(rnd("s0", g.num_edges(0), K, 6)), a1(rnd("a1", g.num_edges(1), K, 10)),
+          s2(rnd("s2", g.num_edges(2), K, 7)), s3(rnd("s3", 0, K, 8)) {}
+};
+
 }  // namespace
 
 // ---------------------------------------------------------------- schema
@@ -177,15 +189,10 @@ TEST_CASE("fused kernels equal their naive references, values and gradients, acr
     for (int n : {1, 7, 8, 9, 31, 33}) {
         INFO("nodes per type " << n << " (destination sets of " << n << ")");
         HeteroGraph g = random_graph(n, n + 1, std::max(1, n / 2), 3 * n + 1, uint64_t(n));
-        const int nA = g.num_nodes(0), nB = g.num_nodes(1), nC = g.num_nodes(2);
         for (int K : {1, 4}) {
             const int F = K == 1 ? 9 : 3;
-            auto XA = rnd("XA", nA, K * F, 1), XC = rnd("XC", nC, K * F, 2), XB = rnd("XB", nB, K * F, 3);
-            auto XA2 = rnd("XA2", nA, K * F, 9);
-            auto elA = rnd("elA", nA, K, 4), erB = rnd("erB", nB, K, 5);
-            auto s0 = rnd("s0", g.num_edges(0), K, 6), s2 = rnd("s2", g.num_edges(2), K, 7);
-            auto s3 = rnd("s3", 0, K, 8);
-            auto a1 = rnd("a1", g.num_edges(1), K, 10);
+            Inputs in(g, K, F);
+            auto& [XA, XC, XB, XA2, elA, erB, s0, a1, s2, s3] = in;
 
             require_same([&](Tape<double>& t) { return u_add_v(g, 0, t.param(elA), t.param(erB)); },
                          [&](Tape<double>& t) { return reference::u_add_v(g, 0, t.param(elA), t.param(erB)); },
@@ -254,13 +261,9 @@ TEST_CASE("fused kernels equal their naive references, values and gradients, acr
 TEST_CASE("fused kernels equal their references on two threads (their parallel passes)", "[graph][mp][threads]") {
     // 6000 edges a relation x 4 heads: above hn::kParallelWork, so every kernel splits its loops
     HeteroGraph g = random_graph(300, 400, 200, 6000, 31);
-    const int nA = g.num_nodes(0), nB = g.num_nodes(1), nC = g.num_nodes(2);
-    const int K = 4, F = 4;
-    auto XA = rnd("XA", nA, K * F, 1), XC = rnd("XC", nC, K * F, 2), XB = rnd("XB", nB, K * F, 3);
-    auto XA2 = rnd("XA2", nA, K * F, 9);
-    auto elA = rnd("elA", nA, K, 4), erB = rnd("erB", nB, K, 5);
-    auto s0 = rnd("s0", g.num_edges(0), K, 6), s2 = rnd("s2", g.num_edges(2), K, 7), s3 = rnd("s3", 0, K, 8);
-    auto a1 = rnd("a1", g.num_edges(1), K, 10);
+    const int K = 4;
+    Inputs in(g, K, 4);
+    auto& [XA, XC, XB, XA2, elA, erB, s0, a1, s2, s3] = in;
     REQUIRE(long(g.num_edges(0)) * K >= hn::kParallelWork);
     omp_set_num_threads(2);
     require_same([&](Tape<double>& t) { return u_add_v(g, 0, t.param(elA), t.param(erB)); },
@@ -322,14 +325,10 @@ TEST_CASE("a source tensor with a row per used source gives the values and gradi
     // gat_attention's el and u_mul_e_sum's X per relation, given as gather_rows(full, used ids):
     // the same values and, through the gather, the same gradients of the full tensors
     auto run = [](const HeteroGraph& g) {
-        const int nA = g.num_nodes(0), nB = g.num_nodes(1), nC = g.num_nodes(2);
-        const int K = 2, F = 3;
-        auto XA = rnd("XA", nA, K * F, 1), XC = rnd("XC", nC, K * F, 2), XB = rnd("XB", nB, K * F, 3);
-        auto XA2 = rnd("XA2", nA, K * F, 9);
-        auto elA = rnd("elA", nA, K, 4), erB = rnd("erB", nB, K, 5);
-        auto a1 = rnd("a1", g.num_edges(1), K, 10), s2 = rnd("s2", g.num_edges(2), K, 7), s3 = rnd("s3", 0, K, 8);
+        Inputs in(g, 2, 3);
+        auto& [XA, XC, XB, XA2, elA, erB, s0, a1, s2, s3] = in;
         auto used = [&](int r, const Var<double>& x) { return gather_rows(x, g.used_sources(r).ids); };
-        REQUIRE(g.used_sources(0).size() < nA);
+        REQUIRE(g.used_sources(0).size() < g.num_nodes(0));
         require_same([&](Tape<double>& t) { return gat_attention(g, 0, used(0, t.param(elA)), t.param(erB), 0.2); },
                      [&](Tape<double>& t) { return gat_attention(g, 0, t.param(elA), t.param(erB), 0.2); }, {&elA, &erB});
         // every relation into B (the merged walk), used rows for some, all rows for others
