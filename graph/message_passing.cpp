@@ -575,6 +575,15 @@ Var<T> copy_u_max(const HeteroGraph& g, int r, const Var<T>& X) {
     return internal::gspmm("copy_u_max", g, r, Message::copy_u, Reduce::max, X, Var<T>());
 }
 
+// ---------------------------------------------------------------- used_rows
+template <class T>
+Var<T> used_rows(const HeteroGraph& g, int r, const Var<T>& h) {
+    if (!g.is_block()) return h;
+    const UsedSources& us = g.used_sources(r);
+    if (4L * us.size() >= 3L * h.rows()) return h;
+    return gather_rows(h, us.ids);
+}
+
 // ---------------------------------------------------------------- the given edge order
 namespace {
 
@@ -636,7 +645,8 @@ HN_INSTANTIATE_EDGE_OPS(double)
     HN_INSTANTIATE_EDGE_OPS(T)                                                                                   \
     template Var<T> copy_u_sum(const HeteroGraph&, int, const Var<T>&);                                          \
     template Var<T> copy_u_mean(const HeteroGraph&, int, const Var<T>&);                                         \
-    template Var<T> copy_u_max(const HeteroGraph&, int, const Var<T>&);
+    template Var<T> copy_u_max(const HeteroGraph&, int, const Var<T>&);                                          \
+    template Var<T> used_rows(const HeteroGraph&, int, const Var<T>&);
 
 HN_INSTANTIATE_MP(float)
 HN_INSTANTIATE_MP(double)

@@ -80,6 +80,13 @@ Var<T> copy_u_mean(const HeteroGraph& g, int r, const Var<T>& X);
 template <class T>
 Var<T> copy_u_max(const HeteroGraph& g, int r, const Var<T>& X);
 
+// The rows of the source tensor h (N_src rows) that relation r reads, to transform before
+// gat_attention / u_mul_e_sum: on a block, gather_rows(h, g.used_sources(r).ids) when they are
+// under 3/4 of the type's rows (below that the saved product outweighs the gather and its
+// backward's scatter); otherwise h itself. HetGAT and GATConv call it.
+template <class T>
+Var<T> used_rows(const HeteroGraph& g, int r, const Var<T>& h);
+
 // add_n (the sum of the relations' results into one node type, plus a self
 // term) is a plain autograd op: hn::add_n in autograd/ops.h, also reachable by this name.
 using hn::add_n;

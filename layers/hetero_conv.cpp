@@ -37,7 +37,8 @@ GATConv<T>::GATConv(ParamStore<T>& store, const std::string& name, int in_src, i
 template <class T>
 Var<T> GATConv<T>::forward(Tape<T>& tape, const graph::HeteroGraph& g, int r, const Var<T>& h_src,
                            const Var<T>& h_dst) const {
-    const Var<T> ws = src_.forward(tape, h_src), wd = dst_.forward(tape, h_dst);  // (N_s, KF), (N_d, KF)
+    const Var<T> ws = src_.forward(tape, graph::used_rows(g, r, h_src));  // (N_s or U_r, KF)
+    const Var<T> wd = dst_.forward(tape, h_dst);                          // (N_d, KF)
     const Var<T> el = head_dot(ws, tape.param(*a_src_), heads_), er = head_dot(wd, tape.param(*a_dst_), heads_);
     const Var<T> alpha = graph::sorted::gat_attention(g, r, el, er, slope_);
     return add(graph::sorted::u_mul_e_sum<T>(g, {r}, {ws}, {alpha}), tape.param(*bias_));

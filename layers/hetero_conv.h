@@ -18,7 +18,8 @@
 // The relation layers provided:
 //   SAGEConv  out = h_dst W_self + mean_{u -> j} h_u W_neigh + b          (GraphSAGE, mean aggregator)
 //   GATConv   out = concat_k sum_{u -> j} alpha^k_{uj} (h_u W_src)^k + b, alpha = softmax_j of
-//             leaky_relu(<a_src^k, (h_u W_src)^k> + <a_dst^k, (h_j W_dst)^k>)   (GAT on one relation)
+//             leaky_relu(<a_src^k, (h_u W_src)^k> + <a_dst^k, (h_j W_dst)^k>)   (GAT on one relation;
+//             on a block W_src runs on the sources the relation reads, graph::used_rows)
 #pragma once
 
 #include "autograd/nn.h"

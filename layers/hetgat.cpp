@@ -20,20 +20,6 @@ Var<T> activate(Activation a, const Var<T>& x) {
     return x;
 }
 
-namespace {
-// On a block, a type's sources serve several relations, each reading a part of them: relation
-// r's transform then runs on the rows r uses (HeteroGraph::used_sources), which the attention
-// and the aggregation take in place of all N_s. Below 3/4 of the rows, where the saved product
-// outweighs the gather (and its backward's scatter).
-template <class T>
-Var<T> used_rows(const graph::HeteroGraph& g, int r, const Var<T>& h) {
-    if (!g.is_block()) return h;
-    const graph::UsedSources& us = g.used_sources(r);
-    if (4L * us.size() >= 3L * h.rows()) return h;
-    return gather_rows(h, us.ids);
-}
-}  // namespace
-
 template <class T>
 HetGATLayer<T>::HetGATLayer(ParamStore<T>& store, const std::string& name, const graph::Schema& schema,
                             const HetGATConfig& cfg, Rng& rng)
@@ -115,7 +101,7 @@ std::vector<Var<T>> HetGATLayer<T>::forward(Tape<T>& tape, const graph::HeteroGr
             for (const Rel& rel : into_[size_t(t)]) {
                 if (g.num_edges(rel.r) == 0) continue;  // contributes nothing: skip its transform too
                 const int s = g.schema().edge_type(rel.r).src;
-                Var<T> Wh = rel.W.forward(tape, used_rows(g, rel.r, h[size_t(s)]));           // (N_s or U_r, K*F)
+                Var<T> Wh = rel.W.forward(tape, graph::used_rows(g, rel.r, h[size_t(s)]));           // (N_s or U_r, K*F)
                 Var<T> el = head_dot(Wh, tape.param(*rel.a_src), K);                         // (N_s or U_r, K)
                 Var<T> er = head_dot(self, tape.param(*rel.a_dst), K);                       // (D_t, K)
                 rels.push_back(rel.r);

@@ -15,8 +15,8 @@
 // graph store's ops (gat_attention, u_mul_e_sum): no relation is
 // special. W_t and W_r are Linear (with bias); attention vectors are
 // xavier-normal with ReLU gain. On a block, W_r runs only on the source rows
-// relation r uses (HeteroGraph::used_sources) when they are under 3/4 of the
-// type's sources. A node type with in_dim 0 has no features:
+// relation r uses (graph::used_rows: HeteroGraph::used_sources, when they are
+// under 3/4 of the type's sources). A node type with in_dim 0 has no features:
 // it takes no part as a source, and it cannot be a destination.
 #pragma once
 

@@ -228,7 +228,7 @@ TEST_CASE("HetGAT on blocks computes the seeds' rows and gradients of HetGAT on 
         ps, 6);
 }
 
-TEST_CASE("R-GCN and HeteroConv(SAGE) on blocks compute the seeds' rows and gradients of the whole graph",
+TEST_CASE("R-GCN, HeteroConv(SAGE) and HeteroConv(GAT) on blocks compute the seeds' rows and gradients of the whole graph",
           "[layers][blocks]") {
     const auto schema = library(3).schema_ptr();
     {
@@ -256,6 +256,24 @@ TEST_CASE("R-GCN and HeteroConv(SAGE) on blocks compute the seeds' rows and grad
             [&](Tape<double>& t, const HeteroGraph& g1, const HeteroGraph& g2, const NodeData<double>& h) {
                 NodeData<double> mid = c1.forward(t, g1, h);
                 for (auto& [name, v] : mid) v = relu(v);
+                return c2.forward(t, g2, mid);
+            },
+            ps, 5);
+    }
+    {  // GATConv per relation, summed: on a block it transforms only the sources each relation reads
+        ParamStore<double> ps;
+        Rng rng(5);
+        HeteroConv<double> c1(schema, Aggregate::sum), c2(schema, Aggregate::mean);
+        for (int r = 0; r < schema->num_edge_types(); ++r) {
+            const EdgeType& et = schema->edge_type(r);
+            const std::string src = schema->node_type_name(et.src), dst = schema->node_type_name(et.dst);
+            c1.add(src, et.name, dst, std::make_shared<GATConv<double>>(ps, "g1." + et.name, 5, 5, 2, 3, rng));
+            c2.add(src, et.name, dst, std::make_shared<GATConv<double>>(ps, "g2." + et.name, 6, 6, 1, 3, rng));
+        }
+        require_blocks_equal_whole(
+            [&](Tape<double>& t, const HeteroGraph& g1, const HeteroGraph& g2, const NodeData<double>& h) {
+                NodeData<double> mid = c1.forward(t, g1, h);
+                for (auto& [name, v] : mid) v = tanh(v);
                 return c2.forward(t, g2, mid);
             },
             ps, 5);
