@@ -242,15 +242,16 @@ TEST_CASE("R-GCN, HeteroConv(SAGE) and HeteroConv(GAT) on blocks compute the see
             },
             ps, 5);
     }
-    {
+    // two HeteroConv layers with a relation layer per relation, make(store, name, in, out, rng)
+    auto two_convs = [&](Aggregate a1, Aggregate a2, uint64_t seed, auto make) {
         ParamStore<double> ps;
-        Rng rng(4);
-        HeteroConv<double> c1(schema, Aggregate::mean), c2(schema, Aggregate::sum);
+        Rng rng(seed);
+        HeteroConv<double> c1(schema, a1), c2(schema, a2);
         for (int r = 0; r < schema->num_edge_types(); ++r) {
             const EdgeType& et = schema->edge_type(r);
             const std::string src = schema->node_type_name(et.src), dst = schema->node_type_name(et.dst);
-            c1.add(src, et.name, dst, std::make_shared<SAGEConv<double>>(ps, "s1." + et.name, 5, 5, 6, rng));
-            c2.add(src, et.name, dst, std::make_shared<SAGEConv<double>>(ps, "s2." + et.name, 6, 6, 3, rng));
+            c1.add(src, et.name, dst, make(ps, "c1." + et.name, 5, 6, rng));
+            c2.add(src, et.name, dst, make(ps, "c2." + et.name, 6, 3, rng));
         }
         require_blocks_equal_whole(
             [&](Tape<double>& t, const HeteroGraph& g1, const HeteroGraph& g2, const NodeData<double>& h) {
@@ -259,25 +260,14 @@ TEST_CASE("R-GCN, HeteroConv(SAGE) and HeteroConv(GAT) on blocks compute the see
                 return c2.forward(t, g2, mid);
             },
             ps, 5);
-    }
-    {  // GATConv per relation, summed: on a block it transforms only the sources each relation reads
-        ParamStore<double> ps;
-        Rng rng(5);
-        HeteroConv<double> c1(schema, Aggregate::sum), c2(schema, Aggregate::mean);
-        for (int r = 0; r < schema->num_edge_types(); ++r) {
-            const EdgeType& et = schema->edge_type(r);
-            const std::string src = schema->node_type_name(et.src), dst = schema->node_type_name(et.dst);
-            c1.add(src, et.name, dst, std::make_shared<GATConv<double>>(ps, "g1." + et.name, 5, 5, 2, 3, rng));
-            c2.add(src, et.name, dst, std::make_shared<GATConv<double>>(ps, "g2." + et.name, 6, 6, 1, 3, rng));
-        }
-        require_blocks_equal_whole(
-            [&](Tape<double>& t, const HeteroGraph& g1, const HeteroGraph& g2, const NodeData<double>& h) {
-                NodeData<double> mid = c1.forward(t, g1, h);
-                for (auto& [name, v] : mid) v = tanh(v);
-                return c2.forward(t, g2, mid);
-            },
-            ps, 5);
-    }
+    };
+    two_convs(Aggregate::mean, Aggregate::sum, 4, [](ParamStore<double>& ps, const std::string& n, int in, int out, Rng& rng) {
+        return std::make_shared<SAGEConv<double>>(ps, n, in, in, out, rng);
+    });
+    // GATConv: on a block it transforms only the sources each relation reads (graph::used_rows)
+    two_convs(Aggregate::sum, Aggregate::mean, 5, [](ParamStore<double>& ps, const std::string& n, int in, int out, Rng& rng) {
+        return std::make_shared<GATConv<double>>(ps, n, in, in, out == 6 ? 2 : 1, 3, rng);
+    });
 }
 
 TEST_CASE("gradcheck: HetGAT on a sampled block, through its source features", "[layers][blocks][grad]") {
