@@ -167,8 +167,11 @@ HeteroGraph::HeteroGraph(std::shared_ptr<const Schema> schema, std::vector<int> 
 }
 
 const UsedSources& HeteroGraph::used_sources(int r) const {
-    const Relation& rel = relation(r);  // checks r
     const Data& d = data();
+    if (r < 0 || r >= static_cast<int>(d.relations.size()))
+        throw std::invalid_argument("used_sources: edge type id " + std::to_string(r) + " is outside [0, " +
+                                    std::to_string(d.relations.size()) + ")");
+    const Relation& rel = d.relations[static_cast<size_t>(r)];
     std::lock_guard<std::mutex> lock(d.used_mutex);
     if (d.used.empty()) d.used.resize(d.relations.size());
     std::unique_ptr<const UsedSources>& slot = d.used[static_cast<size_t>(r)];

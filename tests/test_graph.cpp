@@ -317,7 +317,8 @@ TEST_CASE("used_sources: each relation's sources with an edge, ascending, with l
     }
     REQUIRE(g.used_sources(0).size() < g.num_nodes(0));
     REQUIRE(g.used_sources(3).size() == 0);  // the empty relation
-    REQUIRE_THROWS_AS(g.used_sources(9), std::out_of_range);
+    REQUIRE_THROWS_WITH(g.used_sources(9), "used_sources: edge type id 9 is outside [0, 5)");
+    REQUIRE_THROWS_WITH(HeteroGraph().used_sources(0), Catch::Contains("the graph is empty"));
 }
 
 TEST_CASE("a source tensor with a row per used source gives the values and gradients of the full one",
