@@ -271,8 +271,8 @@ def main():
                     r["setting"] = setting
                     torch_rows.append(r)
 
-    summary = summarize(cases, threads, {k: (v["fwd_bwd_ms"], v["agg_fwd_ms"], int(v["edges"])) for k, v in ours.items()},
-                        torch_rows)
+    summary = summarize(cases, threads, {k: (v["fwd_bwd_ms"], v["agg_fwd_ms"], int(v["edges"]))
+                                         for k, v in ours.items() if k[0] in cases}, torch_rows)
 
     print(f"\ntorch {torch_version}, jemalloc preloaded; page fault on this machine: {fault_us:.2f} us per 4 KiB page")
     print("every PyTorch figure (median ms of warm runs): HetGAT layer forward+backward / weighted aggregation (d=64)")
