@@ -92,7 +92,6 @@ std::vector<Var<T>> HetGATLayer<T>::forward(Tape<T>& tape, const graph::HeteroGr
     std::vector<Var<T>> out(static_cast<size_t>(NT));
     for (int t = 0; t < NT; ++t) {
         if (cfg_.in_dim[size_t(t)] <= 0) continue;
-        const Eigen::Index F = cfg_.out_dim[size_t(t)];
         Var<T> self = self_[size_t(t)].forward(tape, slice_rows(h[size_t(t)], 0, g.num_dst_nodes(t)));  // (D_t, K*F)
         Var<T> z = self;
         if (!into_[size_t(t)].empty()) {
