@@ -50,7 +50,8 @@ struct SourceRows {
     int rows = 0;
 };
 
-// For a tensor of `rows` rows, already checked (backward passes find them again from the shape).
+// For a tensor of `rows` rows: the relation's own when that is the source type's node count,
+// else the used sources' (backward passes find them again from the checked shape).
 inline SourceRows source_rows(const HeteroGraph& g, int r, Eigen::Index rows) {
     const Relation& rel = g.relation(r);
     const int ns = g.num_nodes(rel.src_type);
@@ -59,13 +60,13 @@ inline SourceRows source_rows(const HeteroGraph& g, int r, Eigen::Index rows) {
     return {us.local.data(), us.out_ptr.data(), us.size()};
 }
 
+// The same for an op's input v, refused naming both row counts when it has neither.
 template <class T>
 SourceRows source_rows(const char* op, const HeteroGraph& g, int r, const Var<T>& v, const std::string& what) {
-    const int ns = g.num_nodes(g.relation(r).src_type);
-    if (v.rows() == ns || v.rows() == g.used_sources(r).size()) return source_rows(g, r, v.rows());
-    const UsedSources& us = g.used_sources(r);
-    fail(op, what + " is " + shape_str(v.value()) + " but needs " + std::to_string(ns) +
-                 " rows (one per source node) or " + std::to_string(us.size()) +
+    const SourceRows rows = source_rows(g, r, v.rows());
+    if (v.rows() == rows.rows) return rows;
+    fail(op, what + " is " + shape_str(v.value()) + " but needs " + std::to_string(g.num_nodes(g.relation(r).src_type)) +
+                 " rows (one per source node) or " + std::to_string(rows.rows) +
                  " (one per source the relation uses, used_sources)");
 }
 

@@ -100,9 +100,9 @@ std::vector<Var<T>> HetGATLayer<T>::forward(Tape<T>& tape, const graph::HeteroGr
             for (const Rel& rel : into_[size_t(t)]) {
                 if (g.num_edges(rel.r) == 0) continue;  // contributes nothing: skip its transform too
                 const int s = g.schema().edge_type(rel.r).src;
-                Var<T> Wh = rel.W.forward(tape, graph::used_rows(g, rel.r, h[size_t(s)]));           // (N_s or U_r, K*F)
-                Var<T> el = head_dot(Wh, tape.param(*rel.a_src), K);                         // (N_s or U_r, K)
-                Var<T> er = head_dot(self, tape.param(*rel.a_dst), K);                       // (D_t, K)
+                Var<T> Wh = rel.W.forward(tape, graph::used_rows(g, rel.r, h[size_t(s)]));  // (N_s or U_r, K*F)
+                Var<T> el = head_dot(Wh, tape.param(*rel.a_src), K);                        // (N_s or U_r, K)
+                Var<T> er = head_dot(self, tape.param(*rel.a_dst), K);                      // (D_t, K)
                 rels.push_back(rel.r);
                 msgs.push_back(Wh);
                 alphas.push_back(graph::sorted::gat_attention(g, rel.r, el, er, slope));             // (E_r, K)
