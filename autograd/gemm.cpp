@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <cstdlib>
 #include <cstring>
+#include <stdexcept>
 #include <type_traits>
 #include <vector>
 
@@ -192,13 +193,27 @@ void nn(Mat<T>& y, const Mat<T>& a, const Mat<T>& b, bool add) {
 }
 
 template <class T>
-void nt(Mat<T>& y, const Mat<T>& g, const Mat<T>& w, bool add) {
-    const Index N = g.rows();
-    Mat<T> wt;  // w^T, row-major: libxsmm's operand (float only)
+void nt_operand(Mat<T>& wt, const Mat<T>& w) {
 #ifdef HETNET_XSMM
     if constexpr (std::is_same_v<T, float>)
-        if (xsmm_enabled() && N > 0 && w.size() > 0) transpose_into(wt, w);
+        if (xsmm_enabled() && w.size() > 0) return transpose_into(wt, w);
 #endif
+    wt.resize(0, 0);
+}
+
+template <class T>
+void nt(Mat<T>& y, const Mat<T>& g, const Mat<T>& w, bool add) {
+    Mat<T> wt;
+    if (g.rows() > 0) nt_operand(wt, w);
+    nt_with(y, g, w, wt, add);
+}
+
+template <class T>
+void nt_with(Mat<T>& y, const Mat<T>& g, const Mat<T>& w, const Mat<T>& wt, bool add) {
+    if (wt.size() > 0 && (wt.rows() != w.cols() || wt.cols() != w.rows()))
+        throw std::logic_error("gemm::nt_with: an operand of " + shape_str(wt) + " for w " + shape_str(w) +
+                               " (not made by nt_operand from this w)");
+    const Index N = g.rows();
     const int P = row_chunks(N, g.cols(), w.rows());
     if (P == 1) return nt_rows(y, g, w, wt, add, 0, N);
 #pragma omp parallel for schedule(static) num_threads(P)
@@ -224,6 +239,10 @@ template void nn<float>(Mat<float>&, const Mat<float>&, const Mat<float>&, bool)
 template void nn<double>(Mat<double>&, const Mat<double>&, const Mat<double>&, bool);
 template void nt<float>(Mat<float>&, const Mat<float>&, const Mat<float>&, bool);
 template void nt<double>(Mat<double>&, const Mat<double>&, const Mat<double>&, bool);
+template void nt_with<float>(Mat<float>&, const Mat<float>&, const Mat<float>&, const Mat<float>&, bool);
+template void nt_with<double>(Mat<double>&, const Mat<double>&, const Mat<double>&, const Mat<double>&, bool);
+template void nt_operand<float>(Mat<float>&, const Mat<float>&);
+template void nt_operand<double>(Mat<double>&, const Mat<double>&);
 template void tn<float>(Mat<float>&, const Mat<float>&, const Mat<float>&, bool);
 template void tn<double>(Mat<double>&, const Mat<double>&, const Mat<double>&, bool);
 

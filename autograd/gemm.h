@@ -23,6 +23,14 @@ void nn(Mat<T>& y, const Mat<T>& a, const Mat<T>& b, bool add);
 // y = g w^T, or y += g w^T; g (N x M), w (K x M); y already (N x K).
 template <class T>
 void nt(Mat<T>& y, const Mat<T>& g, const Mat<T>& w, bool add);
+// The same with w's operand made beforehand by nt_operand (wt), so that many products with
+// one w make it once (Tape::nt_operand caches a parameter's for a whole backward).
+template <class T>
+void nt_with(Mat<T>& y, const Mat<T>& g, const Mat<T>& w, const Mat<T>& wt, bool add);
+// The operand nt_with needs for w: w^T, row-major, when float products run through libxsmm
+// (its kernels take no transposed A); else wt is left empty (Eigen reads w as it is).
+template <class T>
+void nt_operand(Mat<T>& wt, const Mat<T>& w);
 // y = a^T g, or y += a^T g; a (N x K), g (N x M); y already (K x M).
 template <class T>
 void tn(Mat<T>& y, const Mat<T>& a, const Mat<T>& g, bool add);

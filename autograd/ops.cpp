@@ -80,7 +80,7 @@ void product_backward(Tape<T>& t, const Mat<T>& g, int x, int w) {
     bool fresh;
     if (t.needs_grad(x)) {
         Mat<T>& gx = t.grad_slot(x, fresh);
-        gemm::nt(gx, g, t.value(w), !fresh);
+        gemm::nt_with(gx, g, t.value(w), t.nt_operand(w), !fresh);  // a parameter's w^T made once per backward
     }
     if (t.needs_grad(w)) {
         Mat<T>& gw = t.grad_slot(w, fresh);
@@ -488,16 +488,27 @@ Var<T> pick_cols(const Var<T>& a, const std::vector<int>& col) {
 
 // ---------------------------------------------------------------- head_dot
 namespace {
-// w (1, K*F) as the block-diagonal (K*F, K) matrix whose column k holds head k's F weights:
+// w (1, K*F) as the block-diagonal (K*F, K) matrix A whose column k holds head k's F weights:
 // head_dot is then one product, x A, run by the GEMM kernels (K times the useful FLOPs, but
 // one pass at the kernels' speed, where K matrix-vector products each stream x again).
+// transposed: A^T (K, K*F) instead, row k holding head k's weights (the backward's dx = g A^T).
 template <class T>
-Mat<T> head_blocks(const Mat<T>& w, Eigen::Index K) {
+void head_blocks(Mat<T>& A, const Mat<T>& w, Eigen::Index K, bool transposed) {
     const Eigen::Index F = w.cols() / K;
-    Mat<T> A = Mat<T>::Zero(w.cols(), K);
-    for (Eigen::Index k = 0; k < K; ++k) A.block(k * F, k, F, 1) = w.middleCols(k * F, F).transpose();
-    return A;
+    if (transposed) A.setZero(K, w.cols());
+    else A.setZero(w.cols(), K);
+    for (Eigen::Index k = 0; k < K; ++k) {
+        if (transposed) A.block(k, k * F, 1, F) = w.middleCols(k * F, F);
+        else A.block(k * F, k, F, 1) = w.middleCols(k * F, F).transpose();
+    }
 }
+
+// Buffers kept in the node from step to step (so a step's 20 head_dots allocate nothing).
+template <class T>
+struct HeadDotState {
+    Mat<T> blocks;   // A^T in the backward, A in the forward
+    Mat<T> product;  // (K*F, K): x^T g, whose diagonal blocks are dw
+};
 }  // namespace
 
 template <class T>
@@ -508,23 +519,27 @@ Var<T> head_dot(const Var<T>& x, const Var<T>& w, Eigen::Index heads) {
                              " heads: need x (N, K*F), w (1, K*F), K >= 1");
     Var<T> out = t.push("head_dot", [](Tape<T>& t, Node<T>& n) {
         // dx = g A^T; dw(kF+f) += (x^T g)(kF+f, k), head k's block of the full product
+        HeadDotState<T>& st = n.template save<HeadDotState<T>>();  // the forward's: buffers only
         const Mat<T>& X = t.value(n.in[0]);
         const Eigen::Index K = n.grad.cols(), F = X.cols() / K;
         if (t.needs_grad(n.in[0])) {
             bool fresh = false;
             Mat<T>& dx = t.grad_slot(n.in[0], fresh);
-            gemm::nt(dx, n.grad, head_blocks(t.value(n.in[1]), K), !fresh);
+            head_blocks(st.blocks, t.value(n.in[1]), K, true);
+            gemm::nn(dx, n.grad, st.blocks, !fresh);
         }
         if (t.needs_grad(n.in[1])) {
-            Mat<T> P(X.cols(), K);
-            gemm::tn(P, X, n.grad, false);
+            st.product.resize(X.cols(), K);
+            gemm::tn(st.product, X, n.grad, false);
             Mat<T>& dw = t.grad_of(n.in[1]);
-            for (Eigen::Index k = 0; k < K; ++k) dw.middleCols(k * F, F) += P.block(k * F, k, F, 1).transpose();
+            for (Eigen::Index k = 0; k < K; ++k) dw.middleCols(k * F, F) += st.product.block(k * F, k, F, 1).transpose();
         }
     }, {x, w});
-    Mat<T>& y = value_of(out);
-    y.resize(x.rows(), heads);
-    gemm::nn(y, x.value(), head_blocks(w.value(), heads), false);
+    Node<T>& n = t.node(out.id());
+    HeadDotState<T>& st = n.template save<HeadDotState<T>>();
+    head_blocks(st.blocks, w.value(), heads, false);
+    n.value.resize(x.rows(), heads);
+    gemm::nn(n.value, x.value(), st.blocks, false);
     return out;
 }
 

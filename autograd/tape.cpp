@@ -1,5 +1,7 @@
 #include "autograd/tape.h"
 
+#include "autograd/gemm.h"
+
 #include <chrono>
 #include <cstdint>
 
@@ -170,6 +172,21 @@ Mat<T>& Tape<T>::grad_slot(int id, bool& fresh) {
 }
 
 template <class T>
+const Mat<T>& Tape<T>::nt_operand(int id) {
+    const Node<T>& n = node(id);
+    if (!n.ext_grad) {  // not a parameter: nothing says it stays as it is
+        gemm::nt_operand(operand_scratch_, n.val());
+        return operand_scratch_;
+    }
+    CachedOperand& c = operands_[n.ext_value];
+    if (c.sweep != sweep_) {
+        gemm::nt_operand(c.value, *n.ext_value);
+        c.sweep = sweep_;
+    }
+    return c.value;
+}
+
+template <class T>
 void Tape<T>::backward(const Var<T>& root) {
     check_owned(root, "backward");
     backward(root, Mat<T>::Ones(root.rows(), root.cols()));
@@ -182,6 +199,7 @@ void Tape<T>::backward(const Var<T>& root, const Eigen::Ref<const Mat<T>>& seed)
         throw ShapeError("backward: seed " + shape_str(seed) + " does not match root " +
                          shape_str(root.value()));
     if (!needs_grad(root.id())) return;  // nothing on the path requires a gradient
+    ++sweep_;  // the parameters' cached operands are remade once in this sweep
     grad_of(root.id()) += seed;
     if (profiling_) {
         if (stamp_.size() < size_ + 1) stamp_.resize(size_ + 1, 0.0);

@@ -33,6 +33,7 @@
 #include <memory>
 #include <string>
 #include <type_traits>
+#include <unordered_map>
 #include <vector>
 
 namespace hn {
@@ -143,6 +144,14 @@ public:
     // when it holds no contribution yet (then `fresh` is true: assign, don't add).
     Mat<T>& grad_slot(int id, bool& fresh);
 
+    // For a backward function: the transpose of node id's value, as the operand
+    // gemm::nt_with wants (gemm::nt_operand). A parameter leaf's is made once per
+    // backward() and shared by every node that reads the parameter (parameters do
+    // not change during a backward: a step's 80 reads of an LSTM weight transpose
+    // it once); any other node's is made again at each call. Valid until the next
+    // call for a non-parameter node, until the backward ends for a parameter.
+    const Mat<T>& nt_operand(int id);
+
     // Reverse-mode sweep from `root`, seeded with ones (the usual case: a
     // (1,1) loss) or with an explicit seed of root's shape.
     void backward(const Var<T>& root);
@@ -189,6 +198,13 @@ private:
     std::vector<double> bwd_time_;  // (size_): seconds in each node's backward, when profiling
     size_t folded_ = 0;             // nodes of this step already in profile_
     std::map<std::string, OpTime> profile_;
+    struct CachedOperand {
+        Mat<T> value;
+        uint64_t sweep = 0;  // the backward() it was made in
+    };
+    std::unordered_map<const Mat<T>*, CachedOperand> operands_;  // by parameter value
+    Mat<T> operand_scratch_;  // a non-parameter node's operand
+    uint64_t sweep_ = 0;      // backward() calls so far
 };
 
 // Turns gradients off on a tape for its scope (inference), and back to what they were:

@@ -35,10 +35,19 @@ int g_rows(const Tape<T>& t, int id) {
     return static_cast<int>(t.value(id).rows());
 }
 
+// A tensor's part in an op on relation r, for error messages: "<what> of <relation>" (the
+// text is built only when a check fails: the ops run thousands of times per training update).
+struct Role {
+    const char* what;
+    const HeteroGraph& g;
+    int r;
+    std::string str() const { return std::string(what) + " of " + g.schema().edge_type_str(r); }
+};
+
 template <class T>
-void check_rows(const char* op, const Var<T>& v, Eigen::Index rows, const std::string& what) {
+void check_rows(const char* op, const Var<T>& v, Eigen::Index rows, const Role& role) {
     if (v.rows() != rows)
-        fail(op, what + " is " + shape_str(v.value()) + " but needs " + std::to_string(rows) + " rows");
+        fail(op, role.str() + " is " + shape_str(v.value()) + " but needs " + std::to_string(rows) + " rows");
 }
 
 // Which source row each edge of relation r reads, for a source-side tensor with one row per
@@ -62,10 +71,10 @@ inline SourceRows source_rows(const HeteroGraph& g, int r, Eigen::Index rows) {
 
 // The same for an op's input v, refused naming both row counts when it has neither.
 template <class T>
-SourceRows source_rows(const char* op, const HeteroGraph& g, int r, const Var<T>& v, const std::string& what) {
+SourceRows source_rows(const char* op, const HeteroGraph& g, int r, const Var<T>& v, const char* what) {
     const SourceRows rows = source_rows(g, r, v.rows());
     if (v.rows() == rows.rows) return rows;
-    fail(op, what + " is " + shape_str(v.value()) + " but needs " + std::to_string(g.num_nodes(g.relation(r).src_type)) +
+    fail(op, Role{what, g, r}.str() + " is " + shape_str(v.value()) + " but needs " + std::to_string(g.num_nodes(g.relation(r).src_type)) +
                  " rows (one per source node) or " + std::to_string(rows.rows) +
                  " (one per source the relation uses, used_sources)");
 }
@@ -189,9 +198,8 @@ template <class T>
 Var<T> u_add_v(const HeteroGraph& g, int r, const Var<T>& el, const Var<T>& er) {
     check_rel("u_add_v", g, r);
     const Relation& rel = g.relation(r);
-    const std::string rs = g.schema().edge_type_str(r);
-    check_rows("u_add_v", el, g.num_nodes(rel.src_type), "source term of " + rs);
-    check_rows("u_add_v", er, g.num_dst_nodes(rel.dst_type), "destination term of " + rs);
+    check_rows("u_add_v", el, g.num_nodes(rel.src_type), Role{"source term", g, r});
+    check_rows("u_add_v", er, g.num_dst_nodes(rel.dst_type), Role{"destination term", g, r});
     if (el.cols() != er.cols()) fail("u_add_v", shape_str(el.value()) + " and " + shape_str(er.value()) + ": head counts differ");
     Tape<T>& t = el.tape();
     Var<T> out = t.push("u_add_v", [](Tape<T>& t, Node<T>& n) {
@@ -239,7 +247,7 @@ template <class T>
 Var<T> edge_softmax(const HeteroGraph& g, int r, const Var<T>& scores) {
     check_rel("edge_softmax", g, r);
     const Relation& rel = g.relation(r);
-    check_rows("edge_softmax", scores, rel.num_edges(), "scores of " + g.schema().edge_type_str(r));
+    check_rows("edge_softmax", scores, rel.num_edges(), Role{"scores", g, r});
     Tape<T>& t = scores.tape();
     Var<T> out = t.push("edge_softmax", [](Tape<T>& t, Node<T>& n) {
         // per destination j and head k: ds[e] = a[e] (g[e] - sum_{e' into j} g[e'] a[e'])
@@ -292,9 +300,8 @@ Var<T> gat_attention(const HeteroGraph& g, int r, const Var<T>& el, const Var<T>
     const char* op = "gat_attention";
     check_rel(op, g, r);
     const Relation& rel = g.relation(r);
-    const std::string rs = g.schema().edge_type_str(r);
-    const SourceRows rows = source_rows(op, g, r, el, "source term of " + rs);
-    check_rows(op, er, g.num_dst_nodes(rel.dst_type), "destination term of " + rs);
+    const SourceRows rows = source_rows(op, g, r, el, "source term");
+    check_rows(op, er, g.num_dst_nodes(rel.dst_type), Role{"destination term", g, r});
     if (el.cols() != er.cols()) fail(op, shape_str(el.value()) + " and " + shape_str(er.value()) + ": head counts differ");
     Tape<T>& t = el.tape();
     Var<T> out = t.push(op, [](Tape<T>& t, Node<T>& n) {
@@ -424,14 +431,14 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
     bool any_used = false;  // some X has a row per used source, not per node
     for (size_t i = 0; i < rels.size(); ++i) {
         const Relation& rel = g.relation(rels[i]);
-        const std::string rs = g.schema().edge_type_str(rels[i]);
+        const auto rs = [&] { return g.schema().edge_type_str(rels[i]); };  // for the errors
         if (rel.dst_type != dst_type)
-            fail(op, rs + " does not end at " + g.schema().node_type_name(dst_type) + " like the first relation");
-        rows.push_back(source_rows(op, g, rels[i], X[i], "features of " + rs));
+            fail(op, rs() + " does not end at " + g.schema().node_type_name(dst_type) + " like the first relation");
+        rows.push_back(source_rows(op, g, rels[i], X[i], "features"));
         any_used = any_used || rows.back().src != rel.src.data();
-        check_rows(op, a[i], rel.num_edges(), "edge weights of " + rs);
+        check_rows(op, a[i], rel.num_edges(), Role{"edge weights", g, rels[i]});
         if (X[i].cols() != width || a[i].cols() != K)
-            fail(op, "features " + shape_str(X[i].value()) + " and weights " + shape_str(a[i].value()) + " of " + rs +
+            fail(op, "features " + shape_str(X[i].value()) + " and weights " + shape_str(a[i].value()) + " of " + rs() +
                          " differ in width from the first relation's " + shape_str(X[0].value()) + ", " +
                          shape_str(a[0].value()));
     }
@@ -595,7 +602,7 @@ template <class T>
 Var<T> given_to_sorted(const char* op, const HeteroGraph& g, int r, const Var<T>& v, const char* what) {
     check_rel(op, g, r);
     const Relation& rel = g.relation(r);
-    check_rows(op, v, rel.num_edges(), std::string(what) + " of " + g.schema().edge_type_str(r));
+    check_rows(op, v, rel.num_edges(), Role{what, g, r});
     return internal::to_internal(rel, v);
 }
 

@@ -1,4 +1,5 @@
 // The tape itself: ordering, accumulation, reuse, error handling.
+#include "autograd/gemm.h"
 #include "autograd/ops.h"
 
 #include <catch2/catch.hpp>
@@ -24,6 +25,44 @@ TEST_CASE("a parameter used on several tape entries accumulates into one grad", 
     t.clear();
     t.backward(add(mul(t.param(p), t.param(p)), t.param(p)));  // no zero_grad: accumulates
     REQUIRE(p.grad(0, 0) == 14.0);
+}
+
+TEST_CASE("a parameter's transposed operand is made once per backward and never outlives it", "[tape]") {
+    // dx = g W^T reads W's operand from the tape's cache: it must follow W between backwards
+    // (the optimizer changes W), and two parameters of one shape must not share one
+    Tape<float> t;
+    Parameter<float> W("W", Matf::Random(5, 7)), V("V", Matf::Random(5, 7));
+    const Matf X = Matf::Random(6, 5);
+    for (int step = 0; step < 3; ++step) {
+        t.clear();
+        Var<float> x = t.leaf(X), y = t.leaf(X);
+        Var<float> loss = add(sum(matmul(x, t.param(W))), sum(matmul(x, t.param(W))));  // W read twice
+        loss = add(loss, sum(mul(matmul(y, t.param(V)), matmul(y, t.param(V)))));
+        t.backward(loss);
+        const Matf ones = Matf::Ones(6, 7);
+        const Matf want_x = 2 * ones * W.value.transpose();
+        const Matf yv = X * V.value;
+        const Matf want_y = 2 * yv * V.value.transpose();  // d sum((yV)^2) = 2 (yV) V^T
+        REQUIRE((x.grad() - want_x).cwiseAbs().maxCoeff() < 1e-4f);
+        REQUIRE((y.grad() - want_y).cwiseAbs().maxCoeff() < 1e-3f * (1 + want_y.cwiseAbs().maxCoeff()));
+        W.value = Matf::Random(5, 7);  // as an optimizer step would, before the next forward
+        V.value *= 0.5f;
+    }
+}
+
+TEST_CASE("gemm::nt_with refuses an operand made for another shape", "[tape][errors]") {
+    Matf y(3, 4), wt;
+    const Matf g = Matf::Random(3, 5), w = Matf::Random(4, 5), other = Matf::Random(5, 4);
+    gemm::nt_operand(wt, other);
+    if (wt.size() == 0) {  // Eigen's path (no libxsmm): no operand to get wrong
+        gemm::nt_with(y, g, w, wt, false);
+        REQUIRE((y - g * w.transpose()).cwiseAbs().maxCoeff() < 1e-5f);
+    } else {
+        REQUIRE_THROWS_WITH(gemm::nt_with(y, g, w, wt, false), Catch::Contains("not made by nt_operand from this w"));
+        gemm::nt_operand(wt, w);
+        gemm::nt_with(y, g, w, wt, false);
+        REQUIRE((y - g * w.transpose()).cwiseAbs().maxCoeff() < 1e-5f);
+    }
 }
 
 TEST_CASE("constants get no gradient and paths without parameters are skipped", "[tape]") {
