@@ -162,16 +162,25 @@ void check_lstm(const char* op, const Var<T>& z, const Var<T>& c) {
 
 }  // namespace
 
+// The gates' activations, computed once by the forward and kept in the node for the backward
+// (which would otherwise evaluate every exp and tanh again, into fresh temporaries): lstm_c
+// keeps [sigmoid(i), sigmoid(f), tanh(g)] as (N, 3H), lstm_h [sigmoid(o), tanh(c)] as (N, 2H).
+// The buffer survives tape.clear(), so a step of the same shapes allocates nothing.
+namespace {
+template <class T>
+struct GateActivations {
+    Mat<T> act;
+};
+}  // namespace
+
 template <class T>
 Var<T> lstm_c(const Var<T>& z, const Var<T>& c_prev) {
     check_lstm("lstm_c", z, c_prev);
     Tape<T>& t = z.tape();
     Var<T> out = t.push("lstm_c", [](Tape<T>& t, Node<T>& n) {
-        const Mat<T>& Z = t.value(n.in[0]);
         const Eigen::Index H = n.grad.cols();
-        using A = Eigen::Array<T, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-        const A i = sigm(Z.leftCols(H).array()), f = sigm(Z.middleCols(H, H).array());
-        const A g = Z.middleCols(2 * H, H).array().tanh();
+        const Mat<T>& act = n.template saved<GateActivations<T>>().act;
+        const auto i = act.leftCols(H).array(), f = act.middleCols(H, H).array(), g = act.rightCols(H).array();
         const auto dc = n.grad.array();
         if (t.needs_grad(n.in[0])) {  // the i, f, g blocks; lstm_h writes the o block
             Mat<T>& GZ = t.grad_of(n.in[0]);
@@ -181,10 +190,15 @@ Var<T> lstm_c(const Var<T>& z, const Var<T>& c_prev) {
         }
         if (t.needs_grad(n.in[1])) t.accumulate(n.in[1], dc * f);
     }, {z, c_prev});
+    Node<T>& n = t.node(out.id());
     const Mat<T>& Z = z.value();
-    const Eigen::Index H = c_prev.cols();
-    value_of(out) = (sigm(Z.middleCols(H, H).array()) * c_prev.value().array() +
-                     sigm(Z.leftCols(H).array()) * Z.middleCols(2 * H, H).array().tanh()).matrix();
+    const Eigen::Index N = Z.rows(), H = c_prev.cols();
+    Mat<T>& act = n.template save<GateActivations<T>>().act;
+    act.resize(N, 3 * H);
+    act.leftCols(2 * H).array() = sigm(Z.leftCols(2 * H).array());
+    act.rightCols(H).array() = Z.middleCols(2 * H, H).array().tanh();
+    n.value.resize(N, H);
+    n.value.array() = act.middleCols(H, H).array() * c_prev.value().array() + act.leftCols(H).array() * act.rightCols(H).array();
     return out;
 }
 
@@ -193,16 +207,21 @@ Var<T> lstm_h(const Var<T>& z, const Var<T>& c) {
     check_lstm("lstm_h", z, c);
     Tape<T>& t = z.tape();
     Var<T> out = t.push("lstm_h", [](Tape<T>& t, Node<T>& n) {
-        const Mat<T>& Z = t.value(n.in[0]);
         const Eigen::Index H = n.grad.cols();
-        using A = Eigen::Array<T, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-        const A o = sigm(Z.rightCols(H).array()), tc = t.value(n.in[1]).array().tanh();
+        const Mat<T>& act = n.template saved<GateActivations<T>>().act;
+        const auto o = act.leftCols(H).array(), tc = act.rightCols(H).array();
         const auto dh = n.grad.array();
         if (t.needs_grad(n.in[0])) t.grad_of(n.in[0]).rightCols(H).array() += dh * tc * o * (T(1) - o);
         if (t.needs_grad(n.in[1])) t.accumulate(n.in[1], dh * o * (T(1) - tc.square()));
     }, {z, c});
-    const Eigen::Index H = c.cols();
-    value_of(out) = (sigm(z.value().rightCols(H).array()) * c.value().array().tanh()).matrix();
+    Node<T>& n = t.node(out.id());
+    const Eigen::Index N = c.rows(), H = c.cols();
+    Mat<T>& act = n.template save<GateActivations<T>>().act;
+    act.resize(N, 2 * H);
+    act.leftCols(H).array() = sigm(z.value().rightCols(H).array());
+    act.rightCols(H).array() = c.value().array().tanh();
+    n.value.resize(N, H);
+    n.value.array() = act.leftCols(H).array() * act.rightCols(H).array();
     return out;
 }
 
