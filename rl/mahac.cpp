@@ -99,13 +99,6 @@ void for_each_shard(int S, WorkerPool* pool, double& worker_cpu, F&& fn) {
     for (double c : cpu) worker_cpu += c;
 }
 
-// Per class: the entropy of each row's action distribution, (rows, 1).
-std::vector<Var<float>> entropies(const rl::PolicyOutput& out) {
-    std::vector<Var<float>> e;
-    for (const Var<float>& lp : out.log_probs) e.push_back(scale(sum_rows(mul(exp(lp), lp)), -1.0f));
-    return e;
-}
-
 // What the loss needs of the step's outputs: the log-probability of each action taken
 // (and gate, for a gated model) and the values.
 void take(Shard::Step& s, const rl::PolicyOutput& out, bool gated) {
@@ -113,6 +106,7 @@ void take(Shard::Step& s, const rl::PolicyOutput& out, bool gated) {
     for (size_t c = 0; c < out.log_probs.size(); ++c) s.logp.push_back(pick_cols(out.log_probs[c], s.picked[c]));
     if (gated) s.gate_logp = pick_cols(out.gate_log_probs, s.gate_pick);
     s.values = out.values;
+    s.log_probs = out.log_probs;  // the loss's entropy term reads them, every step at once
 }
 
 // Step 2: one rollout of the shard's worlds, on its tape.
@@ -142,7 +136,6 @@ void rollout(Shard& sh, const TrainConfig& cfg, PhaseTimes& tm) {
         auto t0 = Clock::now();
         if (cfg.ppo_epochs > 1) sh.snapshots.push_back(venv);
         rl::PolicyOutput out = model.forward(sh.tape, venv, mem);
-        s.entropy = entropies(out);
         tm.act += since(t0);
         t0 = Clock::now();
         std::vector<std::vector<int>> picked(static_cast<size_t>(C));
@@ -226,7 +219,6 @@ void replay(Shard& sh, const TrainConfig& cfg, PhaseTimes& tm) {
             detach_memory(mem);
         Shard::Step& s = sh.steps[t];
         rl::PolicyOutput out = model.forward(sh.tape, sh.snapshots[t], mem);
-        s.entropy = entropies(out);
         for (size_t row = 0; row < s.gate_pick.size(); ++row) mem.gates[row] = float(s.gate_pick[row]);
         take(s, out, model.gated());
         if (cfg.rollout == RolloutKind::segments) model.restart(sh.tape, mem, s.ended);
@@ -354,50 +346,66 @@ float loss_and_backward(Shard& sh, const TrainConfig& cfg, int pass, double entr
         }
         return float(-a * r / n_act);
     };
+    // Each term is built over the whole rollout at once: the steps' columns side by side (or
+    // their rows stacked) and one weighted sum, a handful of ops per update where a term per
+    // step took some 2 k (a fixed cost per update that a shard of fewer worlds pays in full).
     const size_t Q = sh.V.size();
     std::vector<Var<float>> policy_terms, entropy_terms, value_terms;
-    for (int t = 0; t < T; ++t) {
-        const Shard::Step& s = sh.steps[size_t(t)];
-        Matf gate_w;
-        if (model.gated()) gate_w = Matf::Zero(s.gate_logp.rows(), 1);
-        int gate_row = 0;
-        for (int c = 0; c < C; ++c) {
-            const int rows = B * ec.count(c);
-            Matf wp = Matf::Zero(rows, 1), we = Matf::Zero(rows, 1);
+    auto column_per_step = [&](auto&& of) {  // (rows, T): step t's (rows, 1) in column t
+        std::vector<Var<float>> cols;
+        for (int t = 0; t < T; ++t) cols.push_back(of(sh.steps[size_t(t)]));
+        return concat_cols(cols);
+    };
+    Matf gate_w;  // (gate rows, T)
+    if (model.gated()) gate_w = Matf::Zero(sh.steps[0].gate_logp.rows(), T);
+    int gate_row = 0;
+    for (int c = 0; c < C; ++c) {
+        const int rows = B * ec.count(c);
+        // wp (rows, T): each acting row's policy weight; we (T * rows, 1): its entropy weight,
+        // in the stacked order of the steps' log-probability rows
+        Matf wp = Matf::Zero(rows, T), we = Matf::Zero(Eigen::Index(T) * rows, 1);
+        for (int t = 0; t < T; ++t) {
+            const Shard::Step& s = sh.steps[size_t(t)];
             for (int b = 0; b < B; ++b)
                 for (int j = 0; j < ec.count(c); ++j) {
                     const int row = b * ec.count(c) + j;
                     if (!s.acting[size_t(b * n + ec.first_agent(c) + j)]) continue;
                     const double a = sh.adv[size_t(c)](row, t);
-                    we(row, 0) = float(1.0 / n_act);
+                    we(Eigen::Index(t) * rows + row, 0) = float(-1.0 / n_act);  // entropy = -sum p log p
                     if (pass == 0) {  // the rollout's own policy: every ratio is 1
-                        wp(row, 0) = float(-a / n_act);
-                        if (model.gated()) gate_w(gate_row + row, 0) = wp(row, 0);
+                        wp(row, t) = float(-a / n_act);
+                        if (model.gated()) gate_w(gate_row + row, t) = wp(row, t);
                     } else {
-                        wp(row, 0) = clipped_weight(a, s.logp[size_t(c)].value()(row, 0), s.logp_old[size_t(c)](row, 0), true);
+                        wp(row, t) = clipped_weight(a, s.logp[size_t(c)].value()(row, 0), s.logp_old[size_t(c)](row, 0), true);
                         if (model.gated())
-                            gate_w(gate_row + row, 0) = clipped_weight(a, s.gate_logp.value()(gate_row + row, 0),
+                            gate_w(gate_row + row, t) = clipped_weight(a, s.gate_logp.value()(gate_row + row, 0),
                                                                        s.gate_logp_old(gate_row + row, 0), false);
                     }
                 }
-            gate_row += rows;
-            if (rows == 0) continue;
-            policy_terms.push_back(sum(mul(s.logp[size_t(c)], tape.constant(wp))));
-            entropy_terms.push_back(sum(mul(s.entropy[size_t(c)], tape.constant(we))));
         }
-        if (model.gated()) policy_terms.push_back(sum(mul(s.gate_logp, tape.constant(gate_w))));
-        for (size_t q = 0; q < Q; ++q) {
-            const Eigen::Index rows = sh.V[q].rows();
-            if (rows == 0) continue;
-            Matf target_r(rows, 1), wv = Matf::Zero(rows, 1);
+        gate_row += rows;
+        if (rows == 0) continue;
+        policy_terms.push_back(
+            sum(mul(column_per_step([&](const Shard::Step& s) { return s.logp[size_t(c)]; }), tape.constant(wp))));
+        std::vector<Var<float>> lps;  // (T * rows, A): every step's log-probabilities, stacked
+        for (const Shard::Step& s : sh.steps) lps.push_back(s.log_probs[size_t(c)]);
+        const Var<float> lp = concat_rows(lps);
+        entropy_terms.push_back(sum(mul(sum_rows(mul(exp(lp), lp)), tape.constant(we))));
+    }
+    if (model.gated())
+        policy_terms.push_back(sum(mul(column_per_step([](const Shard::Step& s) { return s.gate_logp; }), tape.constant(gate_w))));
+    for (size_t q = 0; q < Q; ++q) {
+        const Eigen::Index rows = sh.V[q].rows();
+        if (rows == 0) continue;
+        Matf wv = Matf::Zero(rows, T);
+        for (int t = 0; t < T; ++t)
             for (Eigen::Index row = 0; row < rows; ++row) {
-                target_r(row, 0) = sh.R[q](row, t);
                 const int b = sh.owner[q][size_t(row)][0];
-                if (b >= 0 && s.running[size_t(b)]) wv(row, 0) = float(1.0 / n_val);
+                if (b >= 0 && sh.steps[size_t(t)].running[size_t(b)]) wv(row, t) = float(1.0 / n_val);
             }
-            Var<float> d = sub(s.values[q], tape.constant(target_r));
-            value_terms.push_back(sum(mul(mul(d, d), tape.constant(wv))));
-        }
+        // (rows, T) of V - R: R[q] holds each row's return signal in step t's column
+        Var<float> d = sub(column_per_step([&](const Shard::Step& s) { return s.values[q]; }), tape.constant(sh.R[q]));
+        value_terms.push_back(sum(mul(mul(d, d), tape.constant(wv))));
     }
     // each part: the sum of its terms, or a constant 0 when it has none
     auto total = [&](const std::vector<Var<float>>& parts) {

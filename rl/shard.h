@@ -20,7 +20,7 @@ inline uint64_t action_seed(uint64_t seed, int w) { return seed * 0x2545F4914F6C
 struct Shard {
     struct Step {
         std::vector<Var<float>> logp;       // per class: (B*n_c, 1), the taken actions
-        std::vector<Var<float>> entropy;    // per class: (B*n_c, 1)
+        std::vector<Var<float>> log_probs;  // per class: (B*n_c, actions), the policy's
         Var<float> gate_logp;               // IC3Net: (N, 1)
         std::vector<Var<float>> values;
         std::vector<std::vector<int>> picked;  // per class: (B*n_c) the actions taken
