@@ -511,6 +511,36 @@ struct HeadDotState {
 };
 }  // namespace
 
+namespace detail {
+template <class T>
+void head_dot_forward(Mat<T>& y, const Mat<T>& x, const Mat<T>& w, Eigen::Index K, Mat<T>& blocks) {
+    head_blocks(blocks, w, K, false);
+    y.resize(x.rows(), K);
+    gemm::nn(y, x, blocks, false);
+}
+
+template <class T>
+void head_dot_backward(const Mat<T>& g, const Mat<T>& x, const Mat<T>& w, Eigen::Index K, Mat<T>* dx, bool dx_fresh,
+                       Mat<T>* dw, Mat<T>& blocks, Mat<T>& product) {
+    // dx = g A^T; dw(kF+f) += (x^T g)(kF+f, k), head k's block of the full product
+    const Eigen::Index F = x.cols() / K;
+    if (dx) {
+        head_blocks(blocks, w, K, true);
+        gemm::nn(*dx, g, blocks, !dx_fresh);
+    }
+    if (dw) {
+        product.resize(x.cols(), K);
+        gemm::tn(product, x, g, false);
+        for (Eigen::Index k = 0; k < K; ++k) dw->middleCols(k * F, F) += product.block(k * F, k, F, 1).transpose();
+    }
+}
+
+template void head_dot_forward<float>(Matf&, const Matf&, const Matf&, Eigen::Index, Matf&);
+template void head_dot_forward<double>(Matd&, const Matd&, const Matd&, Eigen::Index, Matd&);
+template void head_dot_backward<float>(const Matf&, const Matf&, const Matf&, Eigen::Index, Matf*, bool, Matf*, Matf&, Matf&);
+template void head_dot_backward<double>(const Matd&, const Matd&, const Matd&, Eigen::Index, Matd*, bool, Matd*, Matd&, Matd&);
+}  // namespace detail
+
 template <class T>
 Var<T> head_dot(const Var<T>& x, const Var<T>& w, Eigen::Index heads) {
     Tape<T>& t = x.tape();
@@ -518,28 +548,15 @@ Var<T> head_dot(const Var<T>& x, const Var<T>& w, Eigen::Index heads) {
         fail("head_dot", shape_str(x.value()) + " and " + shape_str(w.value()) + " with " + std::to_string(heads) +
                              " heads: need x (N, K*F), w (1, K*F), K >= 1");
     Var<T> out = t.push("head_dot", [](Tape<T>& t, Node<T>& n) {
-        // dx = g A^T; dw(kF+f) += (x^T g)(kF+f, k), head k's block of the full product
         HeadDotState<T>& st = n.template save<HeadDotState<T>>();  // the forward's: buffers only
-        const Mat<T>& X = t.value(n.in[0]);
-        const Eigen::Index K = n.grad.cols(), F = X.cols() / K;
-        if (t.needs_grad(n.in[0])) {
-            bool fresh = false;
-            Mat<T>& dx = t.grad_slot(n.in[0], fresh);
-            head_blocks(st.blocks, t.value(n.in[1]), K, true);
-            gemm::nn(dx, n.grad, st.blocks, !fresh);
-        }
-        if (t.needs_grad(n.in[1])) {
-            st.product.resize(X.cols(), K);
-            gemm::tn(st.product, X, n.grad, false);
-            Mat<T>& dw = t.grad_of(n.in[1]);
-            for (Eigen::Index k = 0; k < K; ++k) dw.middleCols(k * F, F) += st.product.block(k * F, k, F, 1).transpose();
-        }
+        bool fresh = false;
+        Mat<T>* dx = t.needs_grad(n.in[0]) ? &t.grad_slot(n.in[0], fresh) : nullptr;
+        Mat<T>* dw = t.needs_grad(n.in[1]) ? &t.grad_of(n.in[1]) : nullptr;
+        detail::head_dot_backward(n.grad, t.value(n.in[0]), t.value(n.in[1]), n.grad.cols(), dx, fresh, dw, st.blocks,
+                                  st.product);
     }, {x, w});
     Node<T>& n = t.node(out.id());
-    HeadDotState<T>& st = n.template save<HeadDotState<T>>();
-    head_blocks(st.blocks, w.value(), heads, false);
-    n.value.resize(x.rows(), heads);
-    gemm::nn(n.value, x.value(), st.blocks, false);
+    detail::head_dot_forward(n.value, x.value(), w.value(), heads, n.template save<HeadDotState<T>>().blocks);
     return out;
 }
 

@@ -23,6 +23,16 @@ inline T leaky_relu_value(T x, T slope) {
     return std::max(x, T(0)) + slope * std::min(x, T(0));
 }
 
+// head_dot's arithmetic, for ops that fuse it (graph::sorted::gat_attention_from_features).
+// Forward: y = x A, A the (K*F, K) block-diagonal matrix of w (1, K*F), built into `blocks`.
+template <class T>
+void head_dot_forward(Mat<T>& y, const Mat<T>& x, const Mat<T>& w, Eigen::Index K, Mat<T>& blocks);
+// Backward, given g = dL/dy (N, K): dx = g A^T (assigned when dx_fresh, else added) when dx is
+// given; dw += the diagonal blocks of x^T g when dw is given. blocks, product: scratch buffers.
+template <class T>
+void head_dot_backward(const Mat<T>& g, const Mat<T>& x, const Mat<T>& w, Eigen::Index K, Mat<T>* dx, bool dx_fresh,
+                       Mat<T>* dw, Mat<T>& blocks, Mat<T>& product);
+
 // Throws ShapeError "op: what".
 [[noreturn]] inline void fail(const char* op, const std::string& what) {
     throw ShapeError(std::string(op) + ": " + what);

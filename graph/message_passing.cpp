@@ -11,6 +11,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <string>
 
 namespace hn::graph {
@@ -295,6 +296,91 @@ struct OnAttention {
 };
 }  // namespace
 
+// The backward of GAT's attention a (E_r, K) on relation r, given G = dL/da: d el into DL
+// (NL, K) and d er into DR (D_r, K), each assigned when fresh, else added to; either may be
+// null (not wanted). a = softmax_j(s), s = leaky(p), p[e] = el[src e] + er[dst e]. Per
+// destination j and head k: ds[e] = a[e] (g[e] - sum_{e' into j} g[e'] a[e']), dp[e] = ds[e]
+// (p[e] > 0 ? 1 : slope); d er[j] = sum over edges into j of dp, d el[u] = sum over edges out of u.
+template <class T>
+void attention_backward(const Relation& rel, const int* src, T slope, Eigen::Index K, const T* A, const T* G,
+                        const T* L, const T* R, int NL, T* DL, bool fresh_l, T* DR, bool fresh_r,
+                        std::vector<T>& scratch) {
+    const bool need_l = DL != nullptr, need_r = DR != nullptr;
+    const int N = static_cast<int>(rel.in_ptr.size()) - 1;
+    const long work = long(rel.num_edges()) * K;
+    const bool parallel = hn::parallel_pays(work);
+    const int team = parallel ? omp_get_max_threads() : 1;
+    const int extra = need_l ? team - 1 : 0;
+    scratch.resize(size_t(N) * size_t(K) + size_t(extra) * size_t(NL) * size_t(K));
+    T* D = scratch.data();  // (N, K)
+    // dp of edge e (source u, destination j), head k, once D holds j's dot products
+    auto dpre = [=](int e, int u, int j, Eigen::Index k) {
+        const T ds = A[e * K + k] * (G[e * K + k] - D[Eigen::Index(j) * K + k]);
+        const T p = L[Eigen::Index(u) * K + k] + R[Eigen::Index(j) * K + k];
+        // h = 1 for p >= +0, 0 for p <= -0, from the sign bit: no branch (the sign of p is a
+        // coin flip per edge and head, and the compiler's branch for p > 0, mispredicted half
+        // the time, cost more than the rest of the backward). At p = +0 exactly, where the
+        // derivative is undefined, this takes 1 where leaky_relu takes the slope.
+        const T h = (std::copysign(T(1), p) + T(1)) * T(0.5);
+        return h * ds + (T(1) - h) * (slope * ds);
+    };
+    // destination j's dot products and d er[j]; with dl, also j's sources' terms of d el,
+    // added into dl (a thread's own copy: two destinations may share a source)
+    auto by_destination = [&](int j, T* dl) {
+        const int lo = rel.in_ptr[size_t(j)], hi = rel.in_ptr[size_t(j) + 1];
+        T* rj = need_r ? DR + Eigen::Index(j) * K : nullptr;
+        for (Eigen::Index k = 0; k < K; ++k) {  // head by head: sums in registers, not in memory
+            T d = 0;
+            for (int e = lo; e < hi; ++e) d += G[e * K + k] * A[e * K + k];
+            D[Eigen::Index(j) * K + k] = d;
+            if (!rj && !dl) continue;
+            T sum = 0;
+            for (int e = lo; e < hi; ++e) {
+                const int u = src[e];
+                const T dp = dpre(e, u, j, k);
+                sum += dp;
+                if (dl) dl[Eigen::Index(u) * K + k] += dp;
+            }
+            if (rj) rj[k] = fresh_r ? sum : rj[k] + sum;
+        }
+    };
+    // One pass in destination order; d el is scattered into rows that stay in cache, where
+    // a second, source-ordered pass would gather every edge's terms at random.
+    if (DL && fresh_l) std::fill(DL, DL + Eigen::Index(NL) * K, T(0));
+    if (!parallel) {
+        for (int j = 0; j < N; ++j) by_destination(j, DL);
+        return;
+    }
+    // Threads: each scatters into its own copy of d el (the first into d el itself), then
+    // the copies are summed into it.
+    T* copies = D + Eigen::Index(N) * K;
+    std::fill(copies, copies + Eigen::Index(extra) * NL * K, T(0));  // all, even if the team is smaller
+#pragma omp parallel num_threads(team)
+    {
+        const int tid = omp_get_thread_num();
+        T* mine = !DL ? nullptr : tid == 0 ? DL : copies + Eigen::Index(tid - 1) * NL * K;
+#pragma omp for schedule(static)
+        for (int j = 0; j < N; ++j) by_destination(j, mine);
+        if (DL && extra > 0) {
+#pragma omp for schedule(static)
+            for (Eigen::Index i = 0; i < Eigen::Index(NL) * K; ++i)
+                for (int c = 0; c < extra; ++c) DL[i] += copies[Eigen::Index(c) * NL * K + i];
+        }
+    }
+}
+
+// GAT's attention of relation r from its score terms L = el (rows of src) and R = er: into O (E_r, K).
+template <class T>
+void attention_forward(const Relation& rel, const int* src, Eigen::Index K, const T* L, const T* R, T slope, Mat<T>& O) {
+    softmax_by_destination(rel, K, O, [src, L, R, K, slope](int j, int lo, int hi, T* out) {
+        const T* rj = R + Eigen::Index(j) * K;
+        for (int e = lo; e < hi; ++e) {
+            const T* l = L + Eigen::Index(src[e]) * K;
+            for (Eigen::Index k = 0; k < K; ++k) out[e * K + k] = detail::leaky_relu_value(l[k] + rj[k], slope);
+        }
+    });
+}
+
 template <class T>
 Var<T> gat_attention(const HeteroGraph& g, int r, const Var<T>& el, const Var<T>& er, T slope) {
     const char* op = "gat_attention";
@@ -305,101 +391,93 @@ Var<T> gat_attention(const HeteroGraph& g, int r, const Var<T>& el, const Var<T>
     if (el.cols() != er.cols()) fail(op, shape_str(el.value()) + " and " + shape_str(er.value()) + ": head counts differ");
     Tape<T>& t = el.tape();
     Var<T> out = t.push(op, [](Tape<T>& t, Node<T>& n) {
-        // a = softmax_j(s), s = leaky(p), p[e] = el[src e] + er[dst e]. Per destination j and head k:
-        // ds[e] = a[e] (g[e] - sum_{e' into j} g[e'] a[e']), dp[e] = ds[e] (p[e] > 0 ? 1 : slope);
-        // d er[j] = sum over edges into j of dp, d el[u] = sum over edges out of u of dp.
         const OnAttention<T>& st = n.template saved<OnAttention<T>>();
-        const Relation& rel = st.graph.relation(st.rel);
-        const int* src = source_rows(st.graph, st.rel, t.value(n.in[0]).rows()).src;
-        const T slope = st.slope;
-        const Eigen::Index K = n.value.cols();
-        const T* A = n.value.data();
-        const T* G = n.grad.data();
-        const T* L = t.value(n.in[0]).data();
-        const T* R = t.value(n.in[1]).data();
-        const int N = static_cast<int>(rel.in_ptr.size()) - 1;
-        const long work = long(rel.num_edges()) * K;
-        const bool need_l = t.needs_grad(n.in[0]), need_r = t.needs_grad(n.in[1]);
         const int NL = g_rows(t, n.in[0]);
-        const bool parallel = hn::parallel_pays(work);
-        const int team = parallel ? omp_get_max_threads() : 1;
-        const int extra = need_l ? team - 1 : 0;
-        st.scratch.resize(size_t(N) * size_t(K) + size_t(extra) * size_t(NL) * size_t(K));
-        T* D = st.scratch.data();  // (N, K)
-        bool fresh_r = false, fresh_l = false;
-        T* DR = need_r ? t.grad_slot(n.in[1], fresh_r).data() : nullptr;
-        T* DL = need_l ? t.grad_slot(n.in[0], fresh_l).data() : nullptr;
-        // dp of edge e (source u, destination j), head k, once D holds j's dot products
-        auto dpre = [=](int e, int u, int j, Eigen::Index k) {
-            const T ds = A[e * K + k] * (G[e * K + k] - D[Eigen::Index(j) * K + k]);
-            const T p = L[Eigen::Index(u) * K + k] + R[Eigen::Index(j) * K + k];
-            // h = 1 for p >= +0, 0 for p <= -0, from the sign bit: no branch (the sign of p is a
-            // coin flip per edge and head, and the compiler's branch for p > 0, mispredicted half
-            // the time, cost more than the rest of the backward). At p = +0 exactly, where the
-            // derivative is undefined, this takes 1 where leaky_relu takes the slope.
-            const T h = (std::copysign(T(1), p) + T(1)) * T(0.5);
-            return h * ds + (T(1) - h) * (slope * ds);
-        };
-        // destination j's dot products and d er[j]; with dl, also j's sources' terms of d el,
-        // added into dl (a thread's own copy: two destinations may share a source)
-        auto by_destination = [&](int j, T* dl) {
-            const int lo = rel.in_ptr[size_t(j)], hi = rel.in_ptr[size_t(j) + 1];
-            T* rj = need_r ? DR + Eigen::Index(j) * K : nullptr;
-            for (Eigen::Index k = 0; k < K; ++k) {  // head by head: sums in registers, not in memory
-                T d = 0;
-                for (int e = lo; e < hi; ++e) d += G[e * K + k] * A[e * K + k];
-                D[Eigen::Index(j) * K + k] = d;
-                if (!rj && !dl) continue;
-                T sum = 0;
-                for (int e = lo; e < hi; ++e) {
-                    const int u = src[e];
-                    const T dp = dpre(e, u, j, k);
-                    sum += dp;
-                    if (dl) dl[Eigen::Index(u) * K + k] += dp;
-                }
-                if (rj) rj[k] = fresh_r ? sum : rj[k] + sum;
-            }
-        };
-        // One pass in destination order; d el is scattered into rows that stay in cache, where
-        // a second, source-ordered pass would gather every edge's terms at random.
-        if (DL && fresh_l) std::fill(DL, DL + Eigen::Index(NL) * K, T(0));
-        if (!parallel) {
-            for (int j = 0; j < N; ++j) by_destination(j, DL);
-            return;
-        }
-        // Threads: each scatters into its own copy of d el (the first into d el itself), then
-        // the copies are summed into it.
-        T* copies = D + Eigen::Index(N) * K;
-        std::fill(copies, copies + Eigen::Index(extra) * NL * K, T(0));  // all, even if the team is smaller
-#pragma omp parallel num_threads(team)
-        {
-            const int tid = omp_get_thread_num();
-            T* mine = !DL ? nullptr : tid == 0 ? DL : copies + Eigen::Index(tid - 1) * NL * K;
-#pragma omp for schedule(static)
-            for (int j = 0; j < N; ++j) by_destination(j, mine);
-            if (DL && extra > 0) {
-#pragma omp for schedule(static)
-                for (Eigen::Index i = 0; i < Eigen::Index(NL) * K; ++i)
-                    for (int c = 0; c < extra; ++c) DL[i] += copies[Eigen::Index(c) * NL * K + i];
-            }
-        }
+        bool fresh_l = false, fresh_r = false;
+        T* DL = t.needs_grad(n.in[0]) ? t.grad_slot(n.in[0], fresh_l).data() : nullptr;
+        T* DR = t.needs_grad(n.in[1]) ? t.grad_slot(n.in[1], fresh_r).data() : nullptr;
+        attention_backward(st.graph.relation(st.rel), source_rows(st.graph, st.rel, NL).src, st.slope, n.value.cols(),
+                           n.value.data(), n.grad.data(), t.value(n.in[0]).data(), t.value(n.in[1]).data(), NL, DL,
+                           fresh_l, DR, fresh_r, st.scratch);
     }, {el, er});
     Node<T>& n = t.node(out.id());
     OnAttention<T>& st = n.template save<OnAttention<T>>();
     st.graph = g;
     st.rel = r;
     st.slope = slope;
-    const Eigen::Index K = el.cols();
-    const T* L = el.value().data();
-    const T* R = er.value().data();
-    const int* src = rows.src;
-    softmax_by_destination(rel, K, n.value, [src, L, R, K, slope](int j, int lo, int hi, T* O) {
-        const T* rj = R + Eigen::Index(j) * K;
-        for (int e = lo; e < hi; ++e) {
-            const T* l = L + Eigen::Index(src[e]) * K;
-            for (Eigen::Index k = 0; k < K; ++k) O[e * K + k] = detail::leaky_relu_value(l[k] + rj[k], slope);
-        }
-    });
+    attention_forward(rel, rows.src, el.cols(), el.value().data(), er.value().data(), slope, n.value);
+    return out;
+}
+
+namespace {
+// The fused op's score terms and its head_dot buffers, kept from step to step (in the node's
+// state: allocated once per tape position).
+template <class T>
+struct ScoreTerms {
+    Mat<T> el, er;          // (rows of x_src, K), (D_r, K)
+    Mat<T> del, der;        // their gradients, in the backward
+    Mat<T> blocks, product;  // head_dot's scratch
+    std::vector<T> scratch;  // attention_backward's
+};
+template <class T>
+struct OnScoredAttention {
+    HeteroGraph graph;
+    int rel = -1;
+    T slope = 0;
+    Eigen::Index heads = 0;
+    std::unique_ptr<ScoreTerms<T>> terms;  // beside the node's inline state, which is too small for them
+};
+}  // namespace
+
+template <class T>
+Var<T> gat_attention_from_features(const HeteroGraph& g, int r, const Var<T>& x_src, const Var<T>& a_src,
+                                   const Var<T>& x_dst, const Var<T>& a_dst, Eigen::Index heads, T slope) {
+    const char* op = "gat_attention_from_features";
+    check_rel(op, g, r);
+    const Relation& rel = g.relation(r);
+    const SourceRows rows = source_rows(op, g, r, x_src, "source features");
+    check_rows(op, x_dst, g.num_dst_nodes(rel.dst_type), Role{"destination features", g, r});
+    for (const Var<T>* v : {&x_src, &x_dst}) {
+        const Var<T>& a = v == &x_src ? a_src : a_dst;
+        if (heads < 1 || v->cols() % heads != 0 || a.rows() != 1 || a.cols() != v->cols())
+            fail(op, std::string(v == &x_src ? "source" : "destination") + " features " + shape_str(v->value()) +
+                         " and attention vector " + shape_str(a.value()) + " with " + std::to_string(heads) +
+                         " heads: need x (N, K*F), a (1, K*F), K >= 1");
+    }
+    Tape<T>& t = x_src.tape();
+    Var<T> out = t.push_n(op, [](Tape<T>& t, Node<T>& n) {
+        OnScoredAttention<T>& st = n.template save<OnScoredAttention<T>>();  // the forward's
+        ScoreTerms<T>& s = *st.terms;
+        const int xs = n.in_list[0], as = n.in_list[1], xd = n.in_list[2], ad = n.in_list[3];
+        const bool need_src = t.needs_grad(xs) || t.needs_grad(as), need_dst = t.needs_grad(xd) || t.needs_grad(ad);
+        const Eigen::Index K = st.heads;
+        const int NL = int(s.el.rows());
+        if (need_src) s.del.resize(NL, K);
+        if (need_dst) s.der.resize(s.er.rows(), K);
+        attention_backward(st.graph.relation(st.rel), source_rows(st.graph, st.rel, t.value(xs).rows()).src, st.slope, K,
+                           n.value.data(), n.grad.data(), s.el.data(), s.er.data(), NL,
+                           need_src ? s.del.data() : nullptr, true, need_dst ? s.der.data() : nullptr, true, s.scratch);
+        // then head_dot's backward for each side: d x += d e A^T, d a += diag blocks of x^T d e
+        auto chain = [&](const Mat<T>& de, int x, int a) {
+            bool fresh = false;
+            Mat<T>* dx = t.needs_grad(x) ? &t.grad_slot(x, fresh) : nullptr;
+            Mat<T>* da = t.needs_grad(a) ? &t.grad_of(a) : nullptr;
+            detail::head_dot_backward(de, t.value(x), t.value(a), K, dx, fresh, da, s.blocks, s.product);
+        };
+        if (need_src) chain(s.del, xs, as);
+        if (need_dst) chain(s.der, xd, ad);
+    }, {x_src, a_src, x_dst, a_dst});
+    Node<T>& n = t.node(out.id());
+    OnScoredAttention<T>& st = n.template save<OnScoredAttention<T>>();
+    st.graph = g;
+    st.rel = r;
+    st.slope = slope;
+    st.heads = heads;
+    if (!st.terms) st.terms = std::make_unique<ScoreTerms<T>>();
+    ScoreTerms<T>& s = *st.terms;
+    detail::head_dot_forward(s.el, x_src.value(), a_src.value(), heads, s.blocks);
+    detail::head_dot_forward(s.er, x_dst.value(), a_dst.value(), heads, s.blocks);
+    attention_forward(rel, rows.src, heads, s.el.data(), s.er.data(), slope, n.value);
     return out;
 }
 
@@ -647,6 +725,10 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
 namespace sorted {
 HN_INSTANTIATE_EDGE_OPS(float)
 HN_INSTANTIATE_EDGE_OPS(double)
+template Var<float> gat_attention_from_features(const HeteroGraph&, int, const Var<float>&, const Var<float>&,
+                                                const Var<float>&, const Var<float>&, Eigen::Index, float);
+template Var<double> gat_attention_from_features(const HeteroGraph&, int, const Var<double>&, const Var<double>&,
+                                                 const Var<double>&, const Var<double>&, Eigen::Index, double);
 }  // namespace sorted
 
 #define HN_INSTANTIATE_MP(T)                                                                                     \

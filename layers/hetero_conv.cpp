@@ -39,8 +39,8 @@ Var<T> GATConv<T>::forward(Tape<T>& tape, const graph::HeteroGraph& g, int r, co
                            const Var<T>& h_dst) const {
     const Var<T> ws = src_.forward(tape, graph::used_rows(g, r, h_src));  // (N_s or U_r, KF)
     const Var<T> wd = dst_.forward(tape, h_dst);                          // (N_d, KF)
-    const Var<T> el = head_dot(ws, tape.param(*a_src_), heads_), er = head_dot(wd, tape.param(*a_dst_), heads_);
-    const Var<T> alpha = graph::sorted::gat_attention(g, r, el, er, slope_);
+    const Var<T> alpha = graph::sorted::gat_attention_from_features(g, r, ws, tape.param(*a_src_), wd,
+                                                                    tape.param(*a_dst_), heads_, slope_);
     return add(graph::sorted::u_mul_e_sum<T>(g, {r}, {ws}, {alpha}), tape.param(*bias_));
 }
 

@@ -101,11 +101,11 @@ std::vector<Var<T>> HetGATLayer<T>::forward(Tape<T>& tape, const graph::HeteroGr
                 if (g.num_edges(rel.r) == 0) continue;  // contributes nothing: skip its transform too
                 const int s = g.schema().edge_type(rel.r).src;
                 Var<T> Wh = rel.W.forward(tape, graph::used_rows(g, rel.r, h[size_t(s)]));  // (N_s or U_r, K*F)
-                Var<T> el = head_dot(Wh, tape.param(*rel.a_src), K);                        // (N_s or U_r, K)
-                Var<T> er = head_dot(self, tape.param(*rel.a_dst), K);                      // (D_t, K)
                 rels.push_back(rel.r);
                 msgs.push_back(Wh);
-                alphas.push_back(graph::sorted::gat_attention(g, rel.r, el, er, slope));             // (E_r, K)
+                // softmax over j's edges of leaky(a_src . Wh[u] + a_dst . self[j]), head by head
+                alphas.push_back(graph::sorted::gat_attention_from_features(
+                    g, rel.r, Wh, tape.param(*rel.a_src), self, tape.param(*rel.a_dst), K, slope));  // (E_r, K)
             }
             if (!rels.empty()) z = add(self, graph::sorted::u_mul_e_sum(g, rels, msgs, alphas));    // (D_t, K*F)
         }

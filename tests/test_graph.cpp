@@ -408,6 +408,67 @@ TEST_CASE("fused kernels pass gradcheck against central differences", "[graph][m
     check([&](Tape<double>& t) { return add_n<double>({t.param(XA), t.param(XA), scale(t.param(XA), 2.0)}); }, {&XA});
 }
 
+TEST_CASE("gat_attention_from_features equals gat_attention of two head_dots, and passes gradcheck",
+          "[graph][mp][grad]") {
+    // relation 0 is (A, ab, B): x_src per A node (or per used source), x_dst per B node
+    auto run = [](const HeteroGraph& g, int K, int F, double slope) {
+        INFO("K " << K << ", F " << F << ", slope " << slope);
+        auto xs = rnd("xs", g.num_nodes(0), K * F, 1), xd = rnd("xd", g.num_nodes(1), K * F, 2);
+        auto as = rnd("as", 1, K * F, 3), ad = rnd("ad", 1, K * F, 4);
+        auto composed = [&](Tape<double>& t, const Var<double>& x_src, const Var<double>& x_dst) {
+            return sorted::gat_attention(g, 0, head_dot(x_src, t.param(as), K), head_dot(x_dst, t.param(ad), K), slope);
+        };
+        auto fused = [&](Tape<double>& t, const Var<double>& x_src, const Var<double>& x_dst) {
+            return sorted::gat_attention_from_features(g, 0, x_src, t.param(as), x_dst, t.param(ad), K, slope);
+        };
+        require_same([&](Tape<double>& t) { return fused(t, t.param(xs), t.param(xd)); },
+                     [&](Tape<double>& t) { return composed(t, t.param(xs), t.param(xd)); }, {&xs, &xd, &as, &ad});
+        // the features also feed a later op (the backward adds to gradients already there), one side constant
+        require_same([&](Tape<double>& t) {
+            Var<double> x = t.param(xs);
+            return add(fused(t, x, t.constant(xd.value)), sorted::u_add_v(g, 0, head_dot(x, t.param(ad), K), head_dot(t.param(xd), t.param(as), K)));
+        }, [&](Tape<double>& t) {
+            Var<double> x = t.param(xs);
+            return add(composed(t, x, t.constant(xd.value)), sorted::u_add_v(g, 0, head_dot(x, t.param(ad), K), head_dot(t.param(xd), t.param(as), K)));
+        }, {&xs, &xd, &as, &ad});
+        // a source tensor with one row per used source
+        auto used = [&](const Var<double>& x) { return gather_rows(x, g.used_sources(0).ids); };
+        require_same([&](Tape<double>& t) { return fused(t, used(t.param(xs)), t.param(xd)); },
+                     [&](Tape<double>& t) { return composed(t, t.param(xs), t.param(xd)); }, {&xs, &xd, &as, &ad});
+    };
+    HeteroGraph g = random_graph(9, 7, 3, 20, 31);
+    REQUIRE(g.used_sources(0).size() < g.num_nodes(0));
+    for (int K : {1, 4})
+        for (double slope : {0.2, -0.5}) run(g, K, K == 1 ? 5 : 3, slope);
+    SECTION("two threads, above the parallel threshold") {
+        HeteroGraph big = random_graph(15000, 5000, 800, 10000, 12);
+        REQUIRE(long(big.num_edges(0)) * 2 >= hn::kParallelWork);
+        omp_set_num_threads(2);
+        run(big, 2, 3, 0.2);
+        omp_set_num_threads(omp_get_num_procs());
+    }
+    SECTION("gradcheck") {
+        HeteroGraph small = random_graph(5, 6, 3, 14, 21);
+        auto xs = rnd("xs", 5, 6, 1), xd = rnd("xd", 6, 6, 2), as = rnd("as", 1, 6, 3), ad = rnd("ad", 1, 6, 4);
+        auto r = gradcheck([&](Tape<double>& t) {
+            return sorted::gat_attention_from_features(small, 0, t.param(xs), t.param(as), t.param(xd), t.param(ad), 2, 0.2);
+        }, {&xs, &xd, &as, &ad});
+        INFO(r.message);
+        REQUIRE(r.ok);
+    }
+    SECTION("bad shapes are refused by name") {
+        Tape<double> t;
+        const Var<double> xs = t.constant(Matd::Zero(9, 6)), xd = t.constant(Matd::Zero(7, 6)), a = t.constant(Matd::Zero(1, 6));
+        REQUIRE_THROWS_WITH(sorted::gat_attention_from_features(g, 0, xs, a, t.constant(Matd::Zero(6, 6)), a, 2, 0.2),
+                            "gat_attention_from_features: destination features of (A, ab, B) is (6x6) but needs 7 rows");
+        REQUIRE_THROWS_WITH(sorted::gat_attention_from_features(g, 0, xs, t.constant(Matd::Zero(1, 4)), xd, a, 2, 0.2),
+                            "gat_attention_from_features: source features (9x6) and attention vector (1x4) with 2 heads: "
+                            "need x (N, K*F), a (1, K*F), K >= 1");
+        REQUIRE_THROWS_WITH(sorted::gat_attention_from_features(g, 0, xs, a, xd, a, 4, 0.2),
+                            Catch::StartsWith("gat_attention_from_features: source features (9x6)"));
+    }
+}
+
 TEST_CASE("edge softmax: each destination's incoming weights sum to 1 per head, stably; no edges gives nothing",
           "[graph][mp]") {
     HeteroGraph g = random_graph(4, 5, 2, 12, 5);
