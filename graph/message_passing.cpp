@@ -494,6 +494,12 @@ struct OnRelations {
 template <class T>
 Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std::vector<Var<T>>& X,
                    const std::vector<Var<T>>& a) {
+    return u_mul_e_sum(g, rels, X, a, Var<T>());
+}
+
+template <class T>
+Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std::vector<Var<T>>& X,
+                   const std::vector<Var<T>>& a, const Var<T>& base) {
     const char* op = "u_mul_e_sum";
     if (rels.empty()) fail(op, "needs at least one relation");
     if (X.size() != rels.size() || a.size() != rels.size())
@@ -520,13 +526,19 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
                          " differ in width from the first relation's " + shape_str(X[0].value()) + ", " +
                          shape_str(a[0].value()));
     }
+    const int N = g.num_dst_nodes(dst_type);
+    if (base.valid() && (base.rows() != N || base.cols() != width))
+        fail(op, "the base " + shape_str(base.value()) + " is not " + shape_str(N, width) +
+                     " (a row per destination, the features' width)");
     std::vector<Var<T>> inputs = X;
     inputs.insert(inputs.end(), a.begin(), a.end());
+    if (base.valid()) inputs.push_back(base);
     Tape<T>& t = X[0].tape();
     Var<T> out = t.push_n(op, [](Tape<T>& t, Node<T>& n) {
         const OnRelations& st = n.template saved<OnRelations>();
         const size_t R = st.rels.size();
         const Eigen::Index K = st.heads, F = n.grad.cols() / K;
+        if (n.in_list.size() > 2 * R && t.needs_grad(n.in_list[2 * R])) t.accumulate(n.in_list[2 * R], n.grad);  // d base
         for (size_t i = 0; i < R; ++i) {
             const Relation& rel = st.graph.relation(st.rels[i]);
             const int xid = n.in_list[i], aid = n.in_list[R + i];
@@ -583,9 +595,13 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
     st.graph = g;
     st.rels = rels;
     st.heads = K;
-    const int N = g.num_dst_nodes(dst_type);
     const Eigen::Index F = width / K;
-    n.value.resize(N, width);  // each row is zeroed by the thread that sums into it: no separate pass
+    n.value.resize(N, width);  // each row is started (zeroed, or the base's) by the thread that sums into it
+    const T* B0 = base.valid() ? base.value().data() : nullptr;
+    auto start_row = [B0, width](T* y, int j) {
+        if (B0) std::copy(B0 + Eigen::Index(j) * width, B0 + Eigen::Index(j + 1) * width, y);
+        else std::fill(y, y + width, T(0));
+    };
     std::vector<const Mat<T>*> Xs, As;
     long E_total = 0;
     for (size_t i = 0; i < rels.size(); ++i) {
@@ -613,7 +629,7 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
         auto merged = [&](auto source_row) {  // source_row(p): the row entry p reads in its relation's X
             hn::parallel_for_dynamic(N, E_total * width, [&](int j) {
                 T* y = Y + Eigen::Index(j) * width;
-                std::fill(y, y + width, T(0));
+                start_row(y, j);
                 for (int p = ix.ptr[size_t(j)]; p < ix.ptr[size_t(j) + 1]; ++p) {
                     // source rows are random reads: ask for the one kPrefetch entries ahead now, so
                     // several DRAM requests are in flight instead of one
@@ -631,7 +647,7 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
     } else {
         hn::parallel_for_dynamic(N, E_total * width, [&](int j) {
             T* y = Y + Eigen::Index(j) * width;
-            std::fill(y, y + width, T(0));
+            start_row(y, j);
             for (const View& v : views) {
                 const int hi = v.in_ptr[j + 1], last = v.in_ptr[N];
                 for (int e = v.in_ptr[j]; e < hi; ++e) {
@@ -725,6 +741,10 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
 namespace sorted {
 HN_INSTANTIATE_EDGE_OPS(float)
 HN_INSTANTIATE_EDGE_OPS(double)
+template Var<float> u_mul_e_sum(const HeteroGraph&, const std::vector<int>&, const std::vector<Var<float>>&,
+                                const std::vector<Var<float>>&, const Var<float>&);
+template Var<double> u_mul_e_sum(const HeteroGraph&, const std::vector<int>&, const std::vector<Var<double>>&,
+                                 const std::vector<Var<double>>&, const Var<double>&);
 template Var<float> gat_attention_from_features(const HeteroGraph&, int, const Var<float>&, const Var<float>&,
                                                 const Var<float>&, const Var<float>&, Eigen::Index, float);
 template Var<double> gat_attention_from_features(const HeteroGraph&, int, const Var<double>&, const Var<double>&,

@@ -71,6 +71,11 @@ Var<T> gat_attention(const HeteroGraph& g, int r, const Var<T>& el, const Var<T>
 template <class T>
 Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std::vector<Var<T>>& X,
                    const std::vector<Var<T>>& a);
+// base + u_mul_e_sum(g, rels, X, a) as one op, base (N_dst, K*F): a layer's self term, which
+// the sum then starts from instead of from zero.
+template <class T>
+Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std::vector<Var<T>>& X,
+                   const std::vector<Var<T>>& a, const Var<T>& base);
 // GAT's attention from the features: gat_attention(g, r, head_dot(x_src, a_src, heads),
 // head_dot(x_dst, a_dst, heads), slope) as one op (the score terms never reach the tape).
 // x_src (N_src or U_r, K*F), x_dst (D_r, K*F), a_src and a_dst (1, K*F). HetGAT calls it once

@@ -107,7 +107,7 @@ std::vector<Var<T>> HetGATLayer<T>::forward(Tape<T>& tape, const graph::HeteroGr
                 alphas.push_back(graph::sorted::gat_attention_from_features(
                     g, rel.r, Wh, tape.param(*rel.a_src), self, tape.param(*rel.a_dst), K, slope));  // (E_r, K)
             }
-            if (!rels.empty()) z = add(self, graph::sorted::u_mul_e_sum(g, rels, msgs, alphas));    // (D_t, K*F)
+            if (!rels.empty()) z = graph::sorted::u_mul_e_sum(g, rels, msgs, alphas, self);  // self + messages: (D_t, K*F)
         }
         if (cfg_.merge == HeadMerge::mean && K > 1) z = head_mean(z, K);  // (D_t, F)
         out[size_t(t)] = activate(cfg_.activation, z);

@@ -408,6 +408,44 @@ TEST_CASE("fused kernels pass gradcheck against central differences", "[graph][m
     check([&](Tape<double>& t) { return add_n<double>({t.param(XA), t.param(XA), scale(t.param(XA), 2.0)}); }, {&XA});
 }
 
+TEST_CASE("u_mul_e_sum with a base equals base + u_mul_e_sum, on the merged and the per-relation walk",
+          "[graph][mp][grad]") {
+    HeteroGraph g = random_graph(9, 7, 3, 20, 31);
+    const int K = 2, F = 3;
+    Inputs in(g, K, F);
+    auto& [XA, XC, XB, XA2, elA, erB, s0, a1, s2, s3] = in;
+    auto base = rnd("base", g.num_nodes(1), K * F, 12);
+    for (bool merged : {true, false}) {
+        INFO((merged ? "every relation into B" : "two of them"));
+        const std::vector<int> rels = merged ? std::vector<int>{0, 1, 2, 3} : std::vector<int>{2, 1};
+        auto X = [&](Tape<double>& t) {
+            return merged ? std::vector<Var<double>>{t.param(XA), t.param(XC), t.param(XB), t.param(XA2)}
+                          : std::vector<Var<double>>{t.param(XB), t.param(XC)};
+        };
+        auto A = [&](Tape<double>& t) {
+            return merged ? std::vector<Var<double>>{t.param(s0), t.param(a1), t.param(s2), t.param(s3)}
+                          : std::vector<Var<double>>{t.param(s2), t.param(a1)};
+        };
+        // the base also read by another op: its gradient adds to what is there
+        require_same([&](Tape<double>& t) {
+            Var<double> b = t.param(base);
+            return add(sorted::u_mul_e_sum<double>(g, rels, X(t), A(t), b), b);
+        }, [&](Tape<double>& t) {
+            Var<double> b = t.param(base);
+            return add(add(b, sorted::u_mul_e_sum<double>(g, rels, X(t), A(t))), b);
+        }, {&XA, &XC, &XB, &XA2, &s0, &a1, &s2, &base});
+    }
+    auto r = gradcheck([&](Tape<double>& t) {
+        return sorted::u_mul_e_sum<double>(g, {2, 1}, {t.param(XB), t.param(XC)}, {t.param(s2), t.param(a1)}, t.param(base));
+    }, {&XB, &XC, &s2, &a1, &base});
+    INFO(r.message);
+    REQUIRE(r.ok);
+    Tape<double> t;
+    REQUIRE_THROWS_WITH(sorted::u_mul_e_sum<double>(g, {2}, {t.constant(XB.value)}, {t.constant(s2.value)},
+                                                    t.constant(Matd::Zero(7, 5))),
+                        "u_mul_e_sum: the base (7x5) is not (7x6) (a row per destination, the features' width)");
+}
+
 TEST_CASE("gat_attention_from_features equals gat_attention of two head_dots, and passes gradcheck",
           "[graph][mp][grad]") {
     // relation 0 is (A, ab, B): x_src per A node (or per used source), x_dst per B node
