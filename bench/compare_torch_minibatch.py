@@ -30,7 +30,7 @@ import subprocess
 import sys
 import tempfile
 
-from torch_bench import bench_arguments, preload_jemalloc_retained, time_runs, write_json  # noqa: E402
+from torch_bench import bench_arguments, ours_env, preload_jemalloc_retained, time_runs, write_json  # noqa: E402
 
 preload_jemalloc_retained()
 
@@ -164,7 +164,7 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         ours_json = os.path.join(tmp, "ours.json")
         subprocess.run([args.bench, "minibatch", "--threads", args.threads, "--dump", tmp, "--json", ours_json,
-                        "--min-runs", str(args.min_runs)], check=True, stdout=sys.stderr)
+                        "--min-runs", str(args.min_runs)], check=True, stdout=sys.stderr, env=ours_env())
         with open(ours_json) as f:
             ours = json.load(f)["results"]
         meta, blocks, x, y = load(tmp)

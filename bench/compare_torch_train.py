@@ -23,11 +23,12 @@ Usage: bench/compare_torch_train.sh [--threads 1,2] [--json FILE]
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
 
-from torch_bench import RETAIN, bench_arguments, preload_jemalloc_retained, time_runs, write_json  # noqa: E402
+from torch_bench import RETAIN, bench_arguments, ours_env, preload_jemalloc_retained, time_runs, write_json  # noqa: E402
 
 preload_jemalloc_retained()
 
@@ -168,46 +169,67 @@ def time_torch(th):
 def main():
     ap = bench_arguments(__doc__, os.path.dirname(os.path.abspath(__file__)))
     ap.add_argument("--torch-worker", metavar="OUT", help=argparse.SUPPRESS)
+    ap.add_argument("--rounds", type=int, default=1,
+                    help="alternate ours and PyTorch this many times; report each round's ratio and their median")
     args = ap.parse_args()
     threads = [int(x) for x in args.threads.split(",")]
+    if args.rounds < 1:
+        ap.error(f"--rounds {args.rounds}: need at least 1")
     if args.torch_worker:  # one thread count, in a process whose BLAS pool has that size
         med, runs = time_torch(threads[0])
         write_json(args.torch_worker, {"med": med, "runs": runs})
         return
     case = "pcp_v0_hetnet_per_class_segments_fresh"
-    torch_times = {}
+    # each round times ours, then PyTorch at every thread count: a ratio per round from
+    # measurements a few seconds apart (this VM's speed drifts by 10-25% over minutes)
+    rounds = []
     with tempfile.TemporaryDirectory() as tmp:
-        ours_json = os.path.join(tmp, "ours.json")
-        subprocess.run([args.bench, "train", "--threads", args.threads, "--filter", case, "--json", ours_json],
-                       check=True, stdout=subprocess.DEVNULL)
-        with open(ours_json) as f:
-            ours = {int(r["threads"]): r for r in json.load(f)["results"] if r["suite"] == "train" and r["case"] == case}
-        # one worker per thread count: OpenBLAS sizes its pool at start-up (torch.set_num_threads
-        # does not resize it), and a pool larger than the count competes with itself on a busy machine
-        for th in threads:
-            out = os.path.join(tmp, f"torch-{th}.json")
-            env = dict(os.environ, OPENBLAS_NUM_THREADS=str(th), OMP_NUM_THREADS=str(th))
-            subprocess.run([sys.executable, os.path.abspath(__file__), "--threads", str(th), "--torch-worker", out],
-                           check=True, env=env)
-            with open(out) as f:
-                w = json.load(f)
-            torch_times[th] = (w["med"], w["runs"])
-    rows = []
-    for th in threads:
-        med, runs = torch_times[th]
-        torch_sps = B * T / med
-        ours_sps = ours[th]["env_steps_per_s"]
-        rows.append({"threads": th, "torch_ms_per_update": med * 1e3, "torch_env_steps_per_s": torch_sps,
-                     "ours_ms_per_same_steps": B * T / ours_sps * 1e3,  # ours, for as many env-steps
-                     "ours_env_steps_per_s": ours_sps, "speedup": ours_sps / torch_sps, "torch_runs": runs})
+        for k in range(args.rounds):
+            ours_json = os.path.join(tmp, "ours.json")
+            subprocess.run([args.bench, "train", "--threads", args.threads, "--filter", case, "--json", ours_json],
+                           check=True, stdout=subprocess.DEVNULL, env=ours_env())
+            with open(ours_json) as f:
+                ours = {int(r["threads"]): r for r in json.load(f)["results"] if r["suite"] == "train" and r["case"] == case}
+            rows = []
+            # one worker per thread count: OpenBLAS sizes its pool at start-up (torch.set_num_threads
+            # does not resize it), and a pool larger than the count competes with itself on a busy machine
+            for th in threads:
+                out = os.path.join(tmp, f"torch-{th}.json")
+                env = dict(os.environ, OPENBLAS_NUM_THREADS=str(th), OMP_NUM_THREADS=str(th))
+                subprocess.run([sys.executable, os.path.abspath(__file__), "--threads", str(th), "--torch-worker", out],
+                               check=True, env=env)
+                with open(out) as f:
+                    w = json.load(f)
+                med, runs = w["med"], w["runs"]
+                torch_sps = B * T / med
+                ours_sps = ours[th]["env_steps_per_s"]
+                rows.append({"threads": th, "torch_ms_per_update": med * 1e3, "torch_env_steps_per_s": torch_sps,
+                             "ours_ms_per_same_steps": B * T / ours_sps * 1e3,  # ours, for as many env-steps
+                             "ours_env_steps_per_s": ours_sps, "speedup": ours_sps / torch_sps, "torch_runs": runs})
+            rounds.append(rows)
+            if args.rounds > 1:
+                print(f"round {k + 1}/{args.rounds}: " + ", ".join(f"{r['threads']} thread(s) {r['speedup']:.1f}x" for r in rows),
+                      file=sys.stderr)
     print(f"HetNet training step (PCP, vision 0, per-class critic; {B} teams x {T} steps per update), median update")
-    print(f"torch {torch.__version__}, LD_PRELOAD={os.environ.get('LD_PRELOAD', '')}, MALLOC_CONF={os.environ.get('MALLOC_CONF', '')}")
-    print(f"{'threads':>7} {'torch ms':>9} {'torch steps/s':>14} {'ours steps/s':>13} {'speedup':>8}")
-    for r in rows:
-        print(f"{r['threads']:>7} {r['torch_ms_per_update']:>9.1f} {r['torch_env_steps_per_s']:>14.0f} "
-              f"{r['ours_env_steps_per_s']:>13.0f} {r['speedup']:>7.1f}x")
+    print(f"torch {torch.__version__}, LD_PRELOAD={os.environ.get('LD_PRELOAD', '')}, MALLOC_CONF={os.environ.get('MALLOC_CONF', '')}"
+          " (ours: without the preload)")
+    print(f"{'round':>5} {'threads':>7} {'torch ms':>9} {'torch steps/s':>14} {'ours steps/s':>13} {'speedup':>8}")
+    for k, rows in enumerate(rounds):
+        for r in rows:
+            print(f"{k + 1:>5} {r['threads']:>7} {r['torch_ms_per_update']:>9.1f} {r['torch_env_steps_per_s']:>14.0f} "
+                  f"{r['ours_env_steps_per_s']:>13.0f} {r['speedup']:>7.1f}x")
+    summary = []
+    for i, th in enumerate(threads):
+        ratios = [rows[i]["speedup"] for rows in rounds]
+        summary.append({"threads": th, "median_speedup": statistics.median(ratios), "min_speedup": min(ratios),
+                        "max_speedup": max(ratios)})
+        if len(rounds) > 1:
+            print(f"{th} thread(s): median {statistics.median(ratios):.1f}x over {len(rounds)} rounds "
+                  f"({min(ratios):.1f}-{max(ratios):.1f}x)")
     if args.json:
-        write_json(args.json, {"torch": torch.__version__, "malloc_conf": RETAIN, "results": rows})
+        write_json(args.json, {"torch": torch.__version__, "malloc_conf": RETAIN, "ours_env": "no LD_PRELOAD",
+                               "results": rounds[0] if len(rounds) == 1 else [r for rows in rounds for r in rows],
+                               "rounds": len(rounds), "summary": summary})
 
 
 if __name__ == "__main__":

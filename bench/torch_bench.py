@@ -19,6 +19,16 @@ def preload_jemalloc_retained():
         os.execv(sys.executable, [sys.executable] + sys.argv)
 
 
+def ours_env():
+    """The environment for our own binary: without the jemalloc preload meant for PyTorch (ours
+    runs with the allocator it ships with, as its users run it; under the preload it was ~5%
+    slower on the training step)."""
+    env = dict(os.environ)
+    for key in ("LD_PRELOAD", "MALLOC_CONF"):
+        env.pop(key, None)
+    return env
+
+
 def bench_arguments(doc, script_dir):
     """The options every side-by-side takes: --bench, --threads, --json."""
     ap = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)

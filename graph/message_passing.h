@@ -20,6 +20,10 @@
 //                              in one pass that never stores the scores          -> (E_r,K)
 //   u_mul_e_sum(g, rels, X, a) out[j] = sum_r sum_{e in r into j} a_r[e,k] * X_r[src e] (head k)
 //                              over several relations into one node type     -> (N_dst, K*F)
+//                              (graph::sorted also takes a base the sum starts from: a self term)
+//   sorted::gat_attention_from_features(g, r, x_src, a_src, x_dst, a_dst, K, slope)
+//                              gat_attention of head_dot(x_src, a_src) and head_dot(x_dst, a_dst),
+//                              one op (HetGAT's and GATConv's attention)      -> (E_r,K)
 //   copy_u_sum / copy_u_mean / copy_u_max(g, r, X)
 //                              sum / mean / elementwise max of X[src e] over the edges into j -> (N_dst, F)
 //
