@@ -203,7 +203,7 @@ def main():
                 med, runs = w["med"], w["runs"]
                 torch_sps = B * T / med
                 ours_sps = ours[th]["env_steps_per_s"]
-                rows.append({"threads": th, "torch_ms_per_update": med * 1e3, "torch_env_steps_per_s": torch_sps,
+                rows.append({"round": k + 1, "threads": th, "torch_ms_per_update": med * 1e3, "torch_env_steps_per_s": torch_sps,
                              "ours_ms_per_same_steps": B * T / ours_sps * 1e3,  # ours, for as many env-steps
                              "ours_env_steps_per_s": ours_sps, "speedup": ours_sps / torch_sps, "torch_runs": runs})
             rounds.append(rows)
@@ -214,9 +214,9 @@ def main():
     print(f"torch {torch.__version__}, LD_PRELOAD={os.environ.get('LD_PRELOAD', '')}, MALLOC_CONF={os.environ.get('MALLOC_CONF', '')}"
           " (ours: without the preload)")
     print(f"{'round':>5} {'threads':>7} {'torch ms':>9} {'torch steps/s':>14} {'ours steps/s':>13} {'speedup':>8}")
-    for k, rows in enumerate(rounds):
+    for rows in rounds:
         for r in rows:
-            print(f"{k + 1:>5} {r['threads']:>7} {r['torch_ms_per_update']:>9.1f} {r['torch_env_steps_per_s']:>14.0f} "
+            print(f"{r['round']:>5} {r['threads']:>7} {r['torch_ms_per_update']:>9.1f} {r['torch_env_steps_per_s']:>14.0f} "
                   f"{r['ours_env_steps_per_s']:>13.0f} {r['speedup']:>7.1f}x")
     summary = []
     for i, th in enumerate(threads):
@@ -228,7 +228,7 @@ def main():
                   f"({min(ratios):.1f}-{max(ratios):.1f}x)")
     if args.json:
         write_json(args.json, {"torch": torch.__version__, "malloc_conf": RETAIN, "ours_env": "no LD_PRELOAD",
-                               "results": rounds[0] if len(rounds) == 1 else [r for rows in rounds for r in rows],
+                               "results": [r for rows in rounds for r in rows],
                                "rounds": len(rounds), "summary": summary})
 
 

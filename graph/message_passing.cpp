@@ -424,7 +424,6 @@ struct OnScoredAttention {
     HeteroGraph graph;
     int rel = -1;
     T slope = 0;
-    Eigen::Index heads = 0;
     std::unique_ptr<ScoreTerms<T>> terms;  // beside the node's inline state, which is too small for them
 };
 }  // namespace
@@ -437,20 +436,21 @@ Var<T> gat_attention_from_features(const HeteroGraph& g, int r, const Var<T>& x_
     const Relation& rel = g.relation(r);
     const SourceRows rows = source_rows(op, g, r, x_src, "source features");
     check_rows(op, x_dst, g.num_dst_nodes(rel.dst_type), Role{"destination features", g, r});
-    for (const Var<T>* v : {&x_src, &x_dst}) {
-        const Var<T>& a = v == &x_src ? a_src : a_dst;
-        if (heads < 1 || v->cols() % heads != 0 || a.rows() != 1 || a.cols() != v->cols())
-            fail(op, std::string(v == &x_src ? "source" : "destination") + " features " + shape_str(v->value()) +
-                         " and attention vector " + shape_str(a.value()) + " with " + std::to_string(heads) +
+    auto check_side = [&](const char* side, const Var<T>& x, const Var<T>& a) {
+        if (heads < 1 || x.cols() % heads != 0 || a.rows() != 1 || a.cols() != x.cols())
+            fail(op, std::string(side) + " features " + shape_str(x.value()) + " and attention vector " +
+                         shape_str(a.value()) + " with " + std::to_string(heads) +
                          " heads: need x (N, K*F), a (1, K*F), K >= 1");
-    }
+    };
+    check_side("source", x_src, a_src);
+    check_side("destination", x_dst, a_dst);
     Tape<T>& t = x_src.tape();
     Var<T> out = t.push_n(op, [](Tape<T>& t, Node<T>& n) {
         OnScoredAttention<T>& st = n.template save<OnScoredAttention<T>>();  // the forward's
         ScoreTerms<T>& s = *st.terms;
         const int xs = n.in_list[0], as = n.in_list[1], xd = n.in_list[2], ad = n.in_list[3];
         const bool need_src = t.needs_grad(xs) || t.needs_grad(as), need_dst = t.needs_grad(xd) || t.needs_grad(ad);
-        const Eigen::Index K = st.heads;
+        const Eigen::Index K = n.value.cols();
         const int NL = int(s.el.rows());
         if (need_src) s.del.resize(NL, K);
         if (need_dst) s.der.resize(s.er.rows(), K);
@@ -472,7 +472,6 @@ Var<T> gat_attention_from_features(const HeteroGraph& g, int r, const Var<T>& x_
     st.graph = g;
     st.rel = r;
     st.slope = slope;
-    st.heads = heads;
     if (!st.terms) st.terms = std::make_unique<ScoreTerms<T>>();
     ScoreTerms<T>& s = *st.terms;
     detail::head_dot_forward(s.el, x_src.value(), a_src.value(), heads, s.blocks);
@@ -483,7 +482,7 @@ Var<T> gat_attention_from_features(const HeteroGraph& g, int r, const Var<T>& x_
 
 // ---------------------------------------------------------------- u_mul_e_sum
 namespace {
-// Inputs (in_list): X[0..R), then a[0..R).
+// Inputs (in_list): X[0..R), then a[0..R), then the base when given.
 struct OnRelations {
     HeteroGraph graph;
     std::vector<int> rels;

@@ -351,10 +351,10 @@ float loss_and_backward(Shard& sh, const TrainConfig& cfg, int pass, double entr
     // step took some 2 k (a fixed cost per update that a shard of fewer worlds pays in full).
     const size_t Q = sh.V.size();
     std::vector<Var<float>> policy_terms, entropy_terms, value_terms;
-    auto column_per_step = [&](auto&& of) {  // (rows, T): step t's (rows, 1) in column t
-        std::vector<Var<float>> cols;
-        for (int t = 0; t < T; ++t) cols.push_back(of(sh.steps[size_t(t)]));
-        return concat_cols(cols);
+    auto per_step = [&](auto&& of) {  // of(step) for every step, in order
+        std::vector<Var<float>> parts;
+        for (const Shard::Step& s : sh.steps) parts.push_back(of(s));
+        return parts;
     };
     Matf gate_w;  // (gate rows, T)
     if (model.gated()) gate_w = Matf::Zero(sh.steps[0].gate_logp.rows(), T);
@@ -385,15 +385,15 @@ float loss_and_backward(Shard& sh, const TrainConfig& cfg, int pass, double entr
         }
         gate_row += rows;
         if (rows == 0) continue;
-        policy_terms.push_back(
-            sum(mul(column_per_step([&](const Shard::Step& s) { return s.logp[size_t(c)]; }), tape.constant(wp))));
-        std::vector<Var<float>> lps;  // (T * rows, A): every step's log-probabilities, stacked
-        for (const Shard::Step& s : sh.steps) lps.push_back(s.log_probs[size_t(c)]);
-        const Var<float> lp = concat_rows(lps);
+        // (rows, T): step t's taken-action log-probabilities in column t
+        const Var<float> logp = concat_cols(per_step([&](const Shard::Step& s) { return s.logp[size_t(c)]; }));
+        policy_terms.push_back(sum(mul(logp, tape.constant(wp))));
+        // (T * rows, A): every step's log-probabilities, stacked
+        const Var<float> lp = concat_rows(per_step([&](const Shard::Step& s) { return s.log_probs[size_t(c)]; }));
         entropy_terms.push_back(sum(mul(sum_rows(mul(exp(lp), lp)), tape.constant(we))));
     }
     if (model.gated())
-        policy_terms.push_back(sum(mul(column_per_step([](const Shard::Step& s) { return s.gate_logp; }), tape.constant(gate_w))));
+        policy_terms.push_back(sum(mul(concat_cols(per_step([](const Shard::Step& s) { return s.gate_logp; })), tape.constant(gate_w))));
     for (size_t q = 0; q < Q; ++q) {
         const Eigen::Index rows = sh.V[q].rows();
         if (rows == 0) continue;
@@ -404,7 +404,7 @@ float loss_and_backward(Shard& sh, const TrainConfig& cfg, int pass, double entr
                 if (b >= 0 && sh.steps[size_t(t)].running[size_t(b)]) wv(row, t) = float(1.0 / n_val);
             }
         // (rows, T) of V - R: R[q] holds each row's return signal in step t's column
-        Var<float> d = sub(column_per_step([&](const Shard::Step& s) { return s.values[q]; }), tape.constant(sh.R[q]));
+        Var<float> d = sub(concat_cols(per_step([&](const Shard::Step& s) { return s.values[q]; })), tape.constant(sh.R[q]));
         value_terms.push_back(sum(mul(mul(d, d), tape.constant(wv))));
     }
     // each part: the sum of its terms, or a constant 0 when it has none
