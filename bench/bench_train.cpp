@@ -85,9 +85,37 @@ double median(std::vector<double> v) {
     return v.empty() ? 0.0 : v[v.size() / 2];
 }
 
+// One row per CPU: a HetNet (per-class) update of half the batch, the shard each of two
+// threads gets, on one thread pinned to that CPU (harness.h), before the suite's cases
+// ("start") and after them ("end"). Two threads finish together only if their cores run
+// alike: of_fastest is the ceiling the slower core puts on them today.
+void cpu_speed_rows(Report& report, const BenchOptions& opt, const char* when) {
+    rl::TrainConfig cfg;
+    cfg.batch = std::max(1, opt.train_batch / 2);
+    cfg.env = env::EnvConfig::pcp();
+    cfg.env.vision = 0;
+    cfg.model.kind = rl::ModelKind::hetnet;
+    cfg.model.hetnet.critic = rl::CriticKind::per_class;
+    cfg.epochs = 1000000;  // no decay, no end
+    set_threads(1);
+    rl::Trainer trainer(cfg, 1);
+    trainer.update();  // first-touch allocations, off every CPU's clock
+    TimingOptions to = opt.timing;
+    to.min_runs = opt.quick ? 2 : 8;
+    to.min_seconds = 0;
+    const auto times = per_cpu_times([&] { trainer.update(); }, to);
+    double fastest = 0;
+    for (const auto& t : times) fastest = fastest == 0 ? t.second : std::min(fastest, t.second);
+    for (const auto& t : times)
+        report.add({"train_cpus", "pcp_v0_hetnet_per_class_half_batch",
+                    {{"when", when}, {"cpu", std::to_string(t.first)}, {"batch", std::to_string(cfg.batch)}},
+                    {{"ms_per_update", t.second * 1e3}, {"of_fastest", fastest / t.second}}});
+}
+
 }  // namespace
 
 void run_train_suite(Report& report, const BenchOptions& opt) {
+    cpu_speed_rows(report, opt, "start");
     std::map<int, double> peak;
     for (int threads : opt.threads) {
         set_threads(threads);
@@ -202,6 +230,7 @@ void run_train_suite(Report& report, const BenchOptions& opt) {
                              {"cores_used", median(cores)}}});
             }
         }
+    cpu_speed_rows(report, opt, "end");
 }
 
 }  // namespace hn::bench

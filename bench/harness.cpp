@@ -5,11 +5,14 @@
 
 #include <Eigen/Dense>
 #include <omp.h>
+#include <pthread.h>
+#include <sched.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstring>
+#include <exception>
 #include <stdexcept>
 #include <vector>
 
@@ -156,6 +159,34 @@ double gemm_peak_gflops(int threads, int n) {
     t.min_seconds = 0.2;
     const Timing tm = time_runs([&] { c.noalias() = a * b; }, t);
     return 2.0 * double(n) * n * n / tm.median_s * 1e-9;
+}
+
+std::vector<std::pair<int, double>> per_cpu_times(const std::function<void()>& run, const TimingOptions& opt) {
+    std::vector<std::pair<int, double>> out;
+    cpu_set_t allowed;
+    CPU_ZERO(&allowed);
+    if (sched_getaffinity(0, sizeof(allowed), &allowed) != 0) return out;
+    for (int cpu = 0; cpu < CPU_SETSIZE; ++cpu) {
+        if (!CPU_ISSET(cpu, &allowed)) continue;
+        double median_s = 0;
+        std::exception_ptr error;
+        std::thread probe([&] {
+            cpu_set_t one;
+            CPU_ZERO(&one);
+            CPU_SET(cpu, &one);
+            if (pthread_setaffinity_np(pthread_self(), sizeof(one), &one) != 0) return;
+            omp_set_num_threads(1);
+            try {
+                median_s = time_runs(run, opt).median_s;
+            } catch (...) {
+                error = std::current_exception();
+            }
+        });
+        probe.join();
+        if (error) std::rethrow_exception(error);
+        if (median_s > 0) out.push_back({cpu, median_s});
+    }
+    return out;
 }
 
 std::vector<Gemm> tape_gemms(const Tape<float>& tape) {

@@ -76,6 +76,13 @@ void set_threads(int n);
 double stream_triad_gbs(int threads);
 double gemm_peak_gflops(int threads, int n = 512);
 
+// Each core's own speed: for every CPU this process may run on, `run` timed (time_runs)
+// on one thread pinned to that CPU, one CPU after the other. On a virtual machine the host
+// can slow one virtual core and not the other, and not always the same one (no steal time
+// reaches the guest), and a batch split over two threads then waits for the slower one.
+// {cpu id, median seconds} pairs; empty where the affinity calls are not available.
+std::vector<std::pair<int, double>> per_cpu_times(const std::function<void()>& run, const TimingOptions& opt);
+
 // The dense products one step recorded on `tape` needs, forward and backward: each
 // matmul / affine node's (N x K) * (K x M) forward (each of an affine_sum's), dW = X^T dY
 // (when W needs a gradient) and dX = dY W^T (when X does). The step's GEMM floor: the
