@@ -18,7 +18,7 @@ Ours: `hetnet-bench train --filter pcp_v0_hetnet_per_class_segments_fresh`,
 run by this script in the same session: the whole update, which also steps
 the worlds and samples actions (PyTorch's side does neither: its figure is
 the policy's share alone, so the ratio favours PyTorch).
-Usage: bench/compare_torch_train.sh [--threads 1,2] [--json FILE]
+Usage: bench/compare_torch_train.sh [--threads 1,2] [--rounds N] [--cpu C (with --threads 1)] [--json FILE]
 """
 import argparse
 import json
@@ -171,10 +171,20 @@ def main():
     ap.add_argument("--torch-worker", metavar="OUT", help=argparse.SUPPRESS)
     ap.add_argument("--rounds", type=int, default=1,
                     help="alternate ours and PyTorch this many times; report each round's ratio and their median")
+    ap.add_argument("--cpu", type=int, default=None,
+                    help="run both sides on this one CPU (with --threads 1): on a virtual machine whose cores run at "
+                         "different speeds, both figures of a ratio then come from the same core")
     args = ap.parse_args()
     threads = [int(x) for x in args.threads.split(",")]
     if args.rounds < 1:
         ap.error(f"--rounds {args.rounds}: need at least 1")
+    if args.cpu is not None and not args.torch_worker:
+        allowed = sorted(os.sched_getaffinity(0))
+        if threads != [1]:
+            ap.error(f"--cpu {args.cpu} needs --threads 1 (got --threads {args.threads}): two threads on one core measure nothing")
+        if args.cpu not in allowed:
+            ap.error(f"--cpu {args.cpu}: not a CPU this process may run on (allowed: {', '.join(map(str, allowed))})")
+        os.sched_setaffinity(0, {args.cpu})  # inherited by ours and by the PyTorch workers
     if args.torch_worker:  # one thread count, in a process whose BLAS pool has that size
         med, runs = time_torch(threads[0])
         write_json(args.torch_worker, {"med": med, "runs": runs})
@@ -203,7 +213,7 @@ def main():
                 med, runs = w["med"], w["runs"]
                 torch_sps = B * T / med
                 ours_sps = ours[th]["env_steps_per_s"]
-                rows.append({"round": k + 1, "threads": th, "torch_ms_per_update": med * 1e3, "torch_env_steps_per_s": torch_sps,
+                rows.append({"round": k + 1, "threads": th, "cpu": args.cpu, "torch_ms_per_update": med * 1e3, "torch_env_steps_per_s": torch_sps,
                              "ours_ms_per_same_steps": B * T / ours_sps * 1e3,  # ours, for as many env-steps
                              "ours_env_steps_per_s": ours_sps, "speedup": ours_sps / torch_sps, "torch_runs": runs})
             rounds.append(rows)
@@ -212,7 +222,7 @@ def main():
                       file=sys.stderr)
     print(f"HetNet training step (PCP, vision 0, per-class critic; {B} teams x {T} steps per update), median update")
     print(f"torch {torch.__version__}, LD_PRELOAD={os.environ.get('LD_PRELOAD', '')}, MALLOC_CONF={os.environ.get('MALLOC_CONF', '')}"
-          " (ours: without the preload)")
+          " (ours: without the preload)" + (f"; both on CPU {args.cpu}" if args.cpu is not None else ""))
     print(f"{'round':>5} {'threads':>7} {'torch ms':>9} {'torch steps/s':>14} {'ours steps/s':>13} {'speedup':>8}")
     for rows in rounds:
         for r in rows:
@@ -227,7 +237,7 @@ def main():
             print(f"{th} thread(s): median {statistics.median(ratios):.1f}x over {len(rounds)} rounds "
                   f"({min(ratios):.1f}-{max(ratios):.1f}x)")
     if args.json:
-        write_json(args.json, {"torch": torch.__version__, "malloc_conf": RETAIN, "ours_env": "no LD_PRELOAD",
+        write_json(args.json, {"torch": torch.__version__, "malloc_conf": RETAIN, "ours_env": "no LD_PRELOAD", "cpu": args.cpu,
                                "results": [r for rows in rounds for r in rows],
                                "rounds": len(rounds), "summary": summary})
 
