@@ -1,8 +1,23 @@
 #include "autograd/parallel.h"
 
+#include <chrono>
 #include <utility>
 
 namespace hn {
+
+namespace {
+// Polls ready() for at most WorkerPool::kSpinMicroseconds, yielding the core between polls;
+// true if it became true in that time.
+template <class Ready>
+bool poll_briefly(Ready ready) {
+    const auto until = std::chrono::steady_clock::now() + std::chrono::microseconds(WorkerPool::kSpinMicroseconds);
+    for (;;) {
+        if (ready()) return true;
+        if (std::chrono::steady_clock::now() >= until) return false;
+        std::this_thread::yield();
+    }
+}
+}  // namespace
 
 WorkerPool::WorkerPool(int threads) {
     for (int i = 1; i < threads; ++i) workers_.emplace_back([this] { work(); });
@@ -31,15 +46,19 @@ void WorkerPool::drain() {
 void WorkerPool::work() {
     omp_set_num_threads(1);  // kernels called from a task stay serial
     unsigned long seen = 0;
-    std::unique_lock<std::mutex> lk(m_);
     for (;;) {
-        wake_.wait(lk, [&] { return stop_ || batch_ != seen; });
+        auto ready = [&] { return stop_.load() || batch_.load(std::memory_order_acquire) != seen; };
+        if (!poll_briefly(ready)) {
+            std::unique_lock<std::mutex> lk(m_);
+            wake_.wait(lk, ready);
+        }
         if (stop_) return;
-        seen = batch_;
-        lk.unlock();
+        seen = batch_.load(std::memory_order_acquire);
         drain();
-        lk.lock();
-        if (--busy_ == 0) done_.notify_one();
+        if (busy_.fetch_sub(1, std::memory_order_acq_rel) == 1) {
+            std::lock_guard<std::mutex> lk(m_);  // a caller past its poll sleeps on done_
+            done_.notify_one();
+        }
     }
 }
 
@@ -53,12 +72,16 @@ void WorkerPool::run(int n, const std::function<void(int)>& fn) {
         next_ = 0;
         error_ = nullptr;
         busy_ = int(workers_.size());
-        ++batch_;
+        batch_.fetch_add(1, std::memory_order_release);  // publishes the fields above to pollers
     }
     wake_.notify_all();
     drain();
-    std::unique_lock<std::mutex> lk(m_);
-    done_.wait(lk, [&] { return busy_ == 0; });
+    auto finished = [&] { return busy_.load(std::memory_order_acquire) == 0; };
+    if (!poll_briefly(finished)) {
+        std::unique_lock<std::mutex> lk(m_);
+        done_.wait(lk, finished);
+    }
+    std::lock_guard<std::mutex> lk(m_);  // error_ was set under it
     omp_set_num_threads(saved);
     fn_ = nullptr;
     if (error_) std::rethrow_exception(std::exchange(error_, nullptr));

@@ -61,8 +61,12 @@ namespace hn {
 
 // A fixed team of threads for a few coarse tasks at a time (the training shards:
 // rl/mahac.h). Unlike an OpenMP region's threads, whose default wait spins on the
-// core for a while, an idle worker sleeps on a condition variable: on a machine
-// busy with other processes it gives its core away at once. Tasks are handed out
+// core for a while, an idle thread polls for at most kSpinMicroseconds (yielding its
+// core to anything else runnable between polls) and then sleeps on a condition
+// variable: the next batch of a training update, which usually follows within
+// microseconds, starts without a wake-up through the kernel (on a virtual machine
+// tens of microseconds each, twice per hand-over), and on a machine busy with other
+// processes an idle thread gives its core away within that bound. Tasks are handed out
 // one at a time to whichever thread is free, so a thread the system slows down
 // takes fewer of them. Inside a task every kernel runs serially (each thread's
 // OpenMP thread count is 1 while it runs tasks; Eigen's products follow it unless
@@ -72,6 +76,7 @@ namespace hn {
 //   pool.run(4, [&](int k) { work(k); });      // returns when all four are done
 class WorkerPool {
 public:
+    static constexpr int kSpinMicroseconds = 100;  // the bounded poll before an idle thread sleeps
     explicit WorkerPool(int threads);  // threads - 1 workers: the caller is the first thread
     ~WorkerPool();
     WorkerPool(const WorkerPool&) = delete;
@@ -90,9 +95,10 @@ private:
     const std::function<void(int)>* fn_ = nullptr;
     int n_ = 0;
     std::atomic<int> next_{0};
-    int busy_ = 0;            // workers still on the current batch of tasks
-    unsigned long batch_ = 0; // bumped by every run
-    bool stop_ = false;
+    // changed under m_ (so that a sleeper's predicate sees them), read without it by pollers
+    std::atomic<int> busy_{0};             // workers still on the current batch of tasks
+    std::atomic<unsigned long> batch_{0};  // bumped by every run, after fn_, n_ and next_ are set
+    std::atomic<bool> stop_{false};
     std::exception_ptr error_;
 };
 

@@ -1,4 +1,5 @@
 // hetnet-bench: the benchmark suites. `hetnet-bench --help` lists them.
+#include "autograd/parallel.h"
 #include "bench/suites.h"
 
 #include <algorithm>
@@ -89,6 +90,8 @@ int main(int argc, char** argv) {
                                           {"filter", opt.filter},
                                           {"busy_threads", std::to_string(busy)},
                                           {"train_batch", std::to_string(opt.train_batch)},
+                                          {"shard_wait", "poll " + std::to_string(hn::WorkerPool::kSpinMicroseconds) +
+                                                             " us, then sleep"},
                                           {"compiler", __VERSION__}});
             std::fprintf(stderr, "wrote %s\n", json_path.c_str());
         }

@@ -1,6 +1,7 @@
 #include "cli/train.h"
 
 #include "autograd/gemm.h"
+#include "autograd/parallel.h"
 #include "io/file.h"
 #include "io/json.h"
 #include "io/metadata.h"
@@ -109,8 +110,10 @@ void write_config_json(const std::string& dir, const rl::TrainConfig& cfg, int t
     o.add("processes", processes);  // mpirun -np; each with `threads` threads
     const char* wait = std::getenv("OMP_WAIT_POLICY");
     o.add("omp_wait_policy", wait ? wait : "(default)");  // OpenMP's, for kernels run outside the shards
-    o.add("shard_wait", threads > 1 ? "sleep (rl: one pool thread per shard, idle ones wait on a condition variable)"
-                                    : "(one shard)");
+    o.add("shard_wait", threads > 1 ? "poll " + std::to_string(WorkerPool::kSpinMicroseconds) +
+                                          " us, then sleep (rl: one pool thread per shard; an idle one polls for the "
+                                          "next batch, yielding its core, then waits on a condition variable)"
+                                    : std::string("(one shard)"));
     o.add("eval_starts", starts);
     o.add("eval_episodes", eval_episodes);
     if (resumed_from >= 0) o.add("resumed_from_epoch", resumed_from);

@@ -26,9 +26,10 @@ TEST_CASE("WorkerPool runs every task exactly once, batch after batch", "[parall
     }
 }
 
-TEST_CASE("WorkerPool's threads run tasks at the same time", "[parallel]") {
-    // each of two tasks waits until both have started: only two threads can finish them
-    WorkerPool pool(2);
+namespace {
+// Two tasks that each wait until both have started: true if two threads ran them (the
+// caller one of them) within 20 s.
+bool rendezvous(WorkerPool& pool) {
     std::atomic<int> started{0};
     std::mutex m;
     std::set<std::thread::id> ids;
@@ -47,9 +48,30 @@ TEST_CASE("WorkerPool's threads run tasks at the same time", "[parallel]") {
                 return;
             }
     });
-    CHECK(met);
-    CHECK(ids.size() == 2);
-    CHECK(ids.count(std::this_thread::get_id()) == 1);  // the caller is one of them
+    return met && ids.size() == 2 && ids.count(std::this_thread::get_id()) == 1;
+}
+}  // namespace
+
+TEST_CASE("WorkerPool's threads run tasks at the same time", "[parallel]") {
+    WorkerPool pool(2);
+    CHECK(rendezvous(pool));
+}
+
+TEST_CASE("WorkerPool's idle worker takes the next batch whether it still polls or already sleeps", "[parallel]") {
+    WorkerPool pool(2);
+    const auto pause = std::chrono::microseconds(20 * WorkerPool::kSpinMicroseconds);
+    for (int rep = 0; rep < 20; ++rep) {
+        CHECK(rendezvous(pool));                // right after a batch: the worker is polling
+        std::this_thread::sleep_for(pause);     // past its poll: the worker sleeps
+        CHECK(rendezvous(pool));
+        // the caller's side: a worker that ends its task after the caller's poll has given up
+        std::atomic<int> done{0};
+        pool.run(2, [&](int k) {
+            if (k == 1) std::this_thread::sleep_for(pause);
+            done++;
+        });
+        CHECK(done == 2);
+    }
 }
 
 TEST_CASE("WorkerPool rethrows a task's exception after the others ran, and stays usable", "[parallel]") {
