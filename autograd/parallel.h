@@ -17,6 +17,7 @@
 #include <exception>
 #include <functional>
 #include <mutex>
+#include <string>
 #include <thread>
 #include <vector>
 
@@ -77,6 +78,10 @@ namespace hn {
 class WorkerPool {
 public:
     static constexpr int kSpinMicroseconds = 100;  // the bounded poll before an idle thread sleeps
+    // How an idle thread waits, in words, for a run's recorded settings.
+    static std::string wait_policy() {
+        return "poll " + std::to_string(kSpinMicroseconds) + " us (yielding the core), then sleep on a condition variable";
+    }
     explicit WorkerPool(int threads);  // threads - 1 workers: the caller is the first thread
     ~WorkerPool();
     WorkerPool(const WorkerPool&) = delete;

@@ -90,8 +90,7 @@ int main(int argc, char** argv) {
                                           {"filter", opt.filter},
                                           {"busy_threads", std::to_string(busy)},
                                           {"train_batch", std::to_string(opt.train_batch)},
-                                          {"shard_wait", "poll " + std::to_string(hn::WorkerPool::kSpinMicroseconds) +
-                                                             " us, then sleep"},
+                                          {"shard_wait", hn::WorkerPool::wait_policy()},
                                           {"compiler", __VERSION__}});
             std::fprintf(stderr, "wrote %s\n", json_path.c_str());
         }

@@ -110,9 +110,7 @@ void write_config_json(const std::string& dir, const rl::TrainConfig& cfg, int t
     o.add("processes", processes);  // mpirun -np; each with `threads` threads
     const char* wait = std::getenv("OMP_WAIT_POLICY");
     o.add("omp_wait_policy", wait ? wait : "(default)");  // OpenMP's, for kernels run outside the shards
-    o.add("shard_wait", threads > 1 ? "poll " + std::to_string(WorkerPool::kSpinMicroseconds) +
-                                          " us, then sleep (rl: one pool thread per shard; an idle one polls for the "
-                                          "next batch, yielding its core, then waits on a condition variable)"
+    o.add("shard_wait", threads > 1 ? WorkerPool::wait_policy() + " (rl: one pool thread per shard)"
                                     : std::string("(one shard)"));
     o.add("eval_starts", starts);
     o.add("eval_episodes", eval_episodes);
