@@ -544,7 +544,7 @@ template void head_dot_backward<double>(const Matd&, const Matd&, const Matd&, E
 template <class T>
 Var<T> head_dot(const Var<T>& x, const Var<T>& w, Eigen::Index heads) {
     Tape<T>& t = x.tape();
-    if (heads < 1 || x.cols() % heads != 0 || w.rows() != 1 || w.cols() != x.cols())
+    if (!detail::head_dot_shapes_fit(x.value(), w.value(), heads))
         fail("head_dot", shape_str(x.value()) + " and " + shape_str(w.value()) + " with " + std::to_string(heads) +
                              " heads: need x (N, K*F), w (1, K*F), K >= 1");
     Var<T> out = t.push("head_dot", [](Tape<T>& t, Node<T>& n) {

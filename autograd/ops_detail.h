@@ -23,6 +23,12 @@ inline T leaky_relu_value(T x, T slope) {
     return std::max(x, T(0)) + slope * std::min(x, T(0));
 }
 
+// head_dot's shapes, for ops that fuse it: x (N, K*F) and w (1, K*F) with K >= 1 heads.
+template <class T>
+bool head_dot_shapes_fit(const Mat<T>& x, const Mat<T>& w, Eigen::Index K) {
+    return K >= 1 && x.cols() % K == 0 && w.rows() == 1 && w.cols() == x.cols();
+}
+
 // head_dot's arithmetic, for ops that fuse it (graph::sorted::gat_attention_from_features).
 // Forward: y = x A, A the (K*F, K) block-diagonal matrix of w (1, K*F), built into `blocks`.
 template <class T>

@@ -437,7 +437,7 @@ Var<T> gat_attention_from_features(const HeteroGraph& g, int r, const Var<T>& x_
     const SourceRows rows = source_rows(op, g, r, x_src, "source features");
     check_rows(op, x_dst, g.num_dst_nodes(rel.dst_type), Role{"destination features", g, r});
     auto check_side = [&](const char* side, const Var<T>& x, const Var<T>& a) {
-        if (heads < 1 || x.cols() % heads != 0 || a.rows() != 1 || a.cols() != x.cols())
+        if (!detail::head_dot_shapes_fit(x.value(), a.value(), heads))
             fail(op, std::string(side) + " features " + shape_str(x.value()) + " and attention vector " +
                          shape_str(a.value()) + " with " + std::to_string(heads) +
                          " heads: need x (N, K*F), a (1, K*F), K >= 1");
