@@ -102,6 +102,7 @@ add_library(hetnetgraph
   autograd/ops.cpp
   autograd/gemm.cpp
   autograd/ops_activation.cpp
+  autograd/ops_binary.cpp
   autograd/nn.cpp
   autograd/optim.cpp
   autograd/random.cpp

@@ -102,6 +102,22 @@ template <class T> Var<T> scatter_add_rows(const Var<T>& m, const std::vector<in
 // out[i] = A(i, col[i]): (N,F), col of length N in [0,F) -> (N,1) (e.g. log-prob of the taken action)
 template <class T> Var<T> pick_cols(const Var<T>& a, const std::vector<int>& col);
 
+// ---- binary messages: bits with a straight-through gradient ----
+// The straight-through threshold: out = 1 where x > 0, else 0 (NaN gives NaN); the backward
+// passes the gradient unchanged (d out / dx := 1). (N,F) -> (N,F)
+template <class T> Var<T> ste_bits(const Var<T>& x);
+// A two-class Gumbel-Softmax sample per entry of e (N,F), its two logits l_k = w_k e + b_k
+// from one Linear(1 -> 2) shared by every entry (w, b: (1,2)), so d = l1 - l0 =
+// (w1 - w0) e + (b1 - b0). noise (N,F): the difference g1 - g0 of two standard Gumbel draws,
+// i.e. a standard logistic draw (hashed_logistic in random.h; all zeros: the deterministic
+// bit, 1 iff P(1) = sigmoid(d) > 1/2). soft = sigmoid((d + noise) / tau) is the relaxed
+// sample of class 1. hard = true: out = 1 where d + noise > 0, else 0 (an exact sample,
+// P(1) = sigmoid(d)), and the backward is soft's gradient (straight-through); hard = false:
+// out = soft, the relaxation itself (the reference the tests compare the hard backward with).
+// tau must be positive and finite. (N,F), (1,2), (1,2), (N,F) -> (N,F)
+template <class T>
+Var<T> gumbel_bits(const Var<T>& e, const Var<T>& w, const Var<T>& b, const Mat<T>& noise, T tau, bool hard = true);
+
 // ---- graph cutting ----
 template <class T> Var<T> detach(const Var<T>& a);  // same value, no gradient flows back
 

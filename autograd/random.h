@@ -90,6 +90,26 @@ private:
     bool has_spare_ = false;
 };
 
+// Counter-based draws: the same (key, index) gives the same number in any order, on any
+// thread and in any process, with no state to carry (noise that a later pass must see again,
+// such as a PPO pass replaying a rollout's binary messages). mix64 is SplitMix64's finaliser.
+inline uint64_t mix64(uint64_t x) {
+    x += 0x9e3779b97f4a7c15ULL;
+    x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
+    x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
+    return x ^ (x >> 31);
+}
+// Uniform in (0, 1), never 0 or 1: 53 bits of mix64(key ^ mix64(index)), offset by half a step.
+inline double hashed_uniform(uint64_t key, uint64_t index) {
+    return (static_cast<double>(mix64(key ^ mix64(index)) >> 11) + 0.5) * 0x1.0p-53;
+}
+// A standard logistic draw, log(u / (1 - u)): the difference of two standard Gumbel draws,
+// which is all a two-class Gumbel-Softmax sample needs (gumbel_bits in ops.h).
+inline double hashed_logistic(uint64_t key, uint64_t index) {
+    const double u = hashed_uniform(key, index);
+    return std::log(u) - std::log1p(-u);
+}
+
 // The state as one line of text, "s0:s1:s2:s3:spare_flag:spare" (hex words, a
 // hexfloat), exact both ways; set_state_text refuses anything else (all-zero
 // words, a non-finite spare, extra fields) with std::invalid_argument.

@@ -121,10 +121,10 @@ void run_minibatch_suite(Report& report, const BenchOptions& opt) {
                          const graph::NodeData<float>& h) { return r2.forward(t, g2, r1.forward(t, g1, h)); };
         } else {
             h1 = layers::HetGATLayer<float>(ps, "h1", g.schema_ptr(),
-                                            {{kIn, kIn}, {8, 8}, 4, layers::HeadMerge::concat, layers::Activation::elu, 0.2}, init);
+                                            {{kIn, kIn}, {8, 8}, 4, layers::HeadMerge::concat, layers::Activation::elu, 0.2, {}}, init);
             h2 = layers::HetGATLayer<float>(ps, "h2", g.schema_ptr(),
                                             {{32, 32}, {kClasses, kClasses}, 1, layers::HeadMerge::concat,
-                                             layers::Activation::none, 0.2},
+                                             layers::Activation::none, 0.2, {}},
                                             init);
             layers = [&](Tape<float>& t, const graph::HeteroGraph& g1, const graph::HeteroGraph& g2,
                          const graph::NodeData<float>& h) { return h2.forward(t, g2, h1.forward(t, g1, h)); };

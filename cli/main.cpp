@@ -68,6 +68,7 @@ struct EvalOptions {
     cli::EnvOptions env;
     std::string checkpoint;
     bool greedy = false;
+    bool greedy_bits = false;
     RefPolicy policy = RefPolicy::oracle;
     int episodes = 0;  // 0: 100 of ours, or all of another set
     std::string starts = "ours";
@@ -86,14 +87,14 @@ struct ChosenPolicy {
     std::string env_name;
 };
 
-ChosenPolicy choose_policy(const std::string& checkpoint, bool greedy, uint64_t seed, const cli::EnvOptions& env,
-                           RefPolicy ref) {
+ChosenPolicy choose_policy(const std::string& checkpoint, bool greedy, bool greedy_bits, uint64_t seed,
+                           const cli::EnvOptions& env, RefPolicy ref) {
     ChosenPolicy c;
     if (!checkpoint.empty()) {
         c.model = rl::load_model(checkpoint);
         c.env = c.model.cfg.env;
         c.env_name = c.model.cfg.env_name;
-        c.policy = std::make_unique<rl::LearnedPolicy>(*c.model.model, seed, greedy);
+        c.policy = std::make_unique<rl::LearnedPolicy>(*c.model.model, seed, greedy, greedy_bits);
     } else {
         c.env = env.config();
         c.env_name = rl::preset_name(c.env);
@@ -109,7 +110,7 @@ int run_eval(const EvalOptions& opt) {
         if (!opt.checkpoint.empty()) io::check_distinct(opt.json_path, "--json-out", opt.checkpoint, "--checkpoint");
         io::check_distinct(opt.json_path, "--json-out", opt.starts, "--starts");
     }
-    ChosenPolicy c = choose_policy(opt.checkpoint, opt.greedy, opt.seed, opt.env, opt.policy);
+    ChosenPolicy c = choose_policy(opt.checkpoint, opt.greedy, opt.greedy_bits, opt.seed, opt.env, opt.policy);
     const auto starts = env::load_starts(opt.starts, c.env, opt.episodes);
     const rl::EvalResult r = rl::evaluate(c.env, *c.policy, starts, opt.seed, c.env_name, opt.starts);
     if (opt.json_stdout)
@@ -125,6 +126,7 @@ struct RenderOptions {
     cli::EnvOptions env;
     std::string checkpoint;
     bool greedy = false;
+    bool greedy_bits = false;
     RefPolicy policy = RefPolicy::oracle;
     int episode = 0;
     std::string starts = "ours";
@@ -132,7 +134,7 @@ struct RenderOptions {
 };
 
 int run_render(const RenderOptions& opt) {
-    ChosenPolicy c = choose_policy(opt.checkpoint, opt.greedy, opt.seed, opt.env, opt.policy);
+    ChosenPolicy c = choose_policy(opt.checkpoint, opt.greedy, opt.greedy_bits, opt.seed, opt.env, opt.policy);
     const auto starts = env::load_starts(opt.starts, c.env, opt.episode + 1);
     env::EpisodeRecord rec = env::record_episode(c.env, starts.back(), *c.policy, opt.seed);
     std::printf("%s policy, evaluation episode %d of %s starts (%s)\n\n", c.policy->name().c_str(), opt.episode,
@@ -209,6 +211,9 @@ void bind_recipe(CLI::App* app, rl::TrainConfig& cfg) {
         ->default_str(std::to_string(cfg.model.hetnet.encoder_hidden))
         ->check(CLI::Range(1, 4096));
     app->add_option("--heads", cfg.model.hetnet.heads, "attention heads")->capture_default_str()->check(CLI::Range(1, 64));
+    app->add_option("--gumbel-tau", cfg.model.hetnet.gumbel_tau,
+                    "binary messages: the Gumbel-Softmax temperature of the relaxed sample whose gradient the bits take")
+        ->capture_default_str()->check(kPositive);
     app->add_option("--head-dim", cfg.model.hetnet.head_dim, "width of one head in hidden layers")->capture_default_str()->check(CLI::Range(1, 1024));
 }
 
@@ -253,6 +258,9 @@ int main(int argc, char** argv) {
     auto* ev_ck = eval_cmd->add_option("--checkpoint", ev.checkpoint, "evaluate this trained model (its env is in the file)")
                       ->check(CLI::ExistingFile);
     eval_cmd->add_flag("--greedy", ev.greedy, "take each agent's most likely action instead of sampling");
+    const char* greedy_bits_help = "binary messages: send bit = 1 iff its probability > 1/2 instead of sampling the bits "
+                                   "(the published behaviour); the result line says which";
+    eval_cmd->add_flag("--greedy-bits", ev.greedy_bits, greedy_bits_help)->needs(ev_ck);
     ev_ck->excludes("--policy");
     ev.env.exclude_with(ev_ck);
     eval_cmd->add_option("--episodes", ev.episodes, "evaluation episodes (default: 100 of ours, or all of another set)")
@@ -272,6 +280,7 @@ int main(int argc, char** argv) {
                       ->check(CLI::ExistingFile)->excludes("--policy");
     rd.env.exclude_with(rd_ck);
     render_cmd->add_flag("--greedy", rd.greedy, "take each agent's most likely action instead of sampling");
+    render_cmd->add_flag("--greedy-bits", rd.greedy_bits, greedy_bits_help)->needs(rd_ck);
     render_cmd->add_option("--episode", rd.episode, "which episode of the start set (from 0)")->capture_default_str()
         ->check(CLI::Range(0, 1000000));
     render_cmd->add_option("--starts", rd.starts, "start set: ours, published or a CSV file")->capture_default_str();
@@ -302,6 +311,13 @@ int main(int argc, char** argv) {
     train_cmd->add_option("--comm-range", tc.model.hetnet.comm_range, "communication range in cells (< 0: everyone)")->capture_default_str();
     train_cmd->add_flag("--no-comm{false}", tc.model.hetnet.comm,
                         "HetNet without agent-to-agent edges (the ablation: each agent hears only itself)");
+    train_cmd->add_option("--message-bits", tc.model.hetnet.message_bits,
+                          "binary messages: M bits per agent and layer (HetNet) or step (CommNet, IC3Net) instead of "
+                          "real-valued ones; 0 = real-valued (32-bit floats)")
+        ->capture_default_str()->check(CLI::Range(0, 64));
+    cli::add_enum(train_cmd, "--binarize", tc.model.hetnet.binarize, rl::kBinarizeNames,
+                  "how messages become bits (with --message-bits): gumbel (a hard Gumbel-Softmax sample, the soft "
+                  "sample's gradient) or ste (bit = [x > 0], the gradient passed straight through)");
     train_cmd->add_option("--threads", tr.threads, "threads: the batch is split into this many slices, one per thread (0 = every core; under mpirun, the machine's cores shared among its ranks)")->check(CLI::Range(0, 256));
     train_cmd->add_option("--eval-episodes", tr.eval_episodes, "evaluation episodes at the end (0: 100 of ours, or all of another set)")->capture_default_str()->check(CLI::Range(0, 1000000));
     train_cmd->add_option("--starts", tr.starts, "start set of the evaluation at the end: ours, published or a CSV file")->capture_default_str();
@@ -321,11 +337,21 @@ int main(int argc, char** argv) {
         ->check(CLI::IsMember({"pp", "pcp"}))
         ->capture_default_str();
     repro_cmd->add_option("--seeds", rp.seeds, "seeds per method and env")->capture_default_str()->check(CLI::Range(1, 100));
-    static const std::vector<std::string> method_keys = {"commnet", "ic3net", "hetnet-centralized", "hetnet-per-class",
-                                                         "hetnet-per-agent", "hetnet-no-comm"};
-    repro_cmd->add_option("--methods", rp.methods, "methods, comma-separated (default: all)")
+    repro_cmd->add_option("--methods", rp.methods,
+                          "methods, comma-separated (default: the six real-valued ones): " + cli::method_keys() +
+                          "; each may end in -bM (M = 1..64: binary messages of M bits, Gumbel-Softmax) or -bM-ste "
+                          "(the straight-through threshold), e.g. hetnet-per-class-b16, commnet-b16-ste")
         ->delimiter(',')
-        ->check(CLI::IsMember(method_keys));
+        ->check(CLI::Validator(
+            [](std::string& v) {
+                try {
+                    cli::parse_method(v);
+                    return std::string();
+                } catch (const std::exception& e) {
+                    return std::string(e.what());
+                }
+            },
+            "METHOD", "METHOD"));
     repro_cmd->add_flag("--table-only", rp.table_only, "train nothing: write the table from the runs already finished");
     repro_cmd->add_option("--jobs", rp.jobs, "runs trained at the same time")->capture_default_str()->check(CLI::Range(1, 256));
     repro_cmd->add_option("--threads", rp.threads, "threads of each run")->capture_default_str()->check(CLI::Range(1, 256));
@@ -370,6 +396,14 @@ int main(int argc, char** argv) {
                                                     "(allowed with --resume: --epochs, --threads, --eval-episodes, "
                                                     "--starts, --quiet, --mpi-timeout)");
             }
+            if (tc.model.hetnet.message_bits == 0 && train_cmd->count("--binarize") > 0)
+                throw std::invalid_argument("train: --binarize needs --message-bits M (1..64); without it the messages "
+                                            "are real-valued");
+            if (tc.model.hetnet.message_bits == 0 && train_cmd->count("--gumbel-tau") > 0)
+                throw std::invalid_argument("train: --gumbel-tau needs --message-bits M (1..64) with --binarize gumbel");
+            if (tc.model.hetnet.binarize == layers::Binarize::ste && train_cmd->count("--gumbel-tau") > 0)
+                throw std::invalid_argument("train: --gumbel-tau is the Gumbel-Softmax temperature; --binarize ste has none");
+            tc.model.set_messages(tc.model.hetnet.message_bits, tc.model.hetnet.binarize, tc.model.hetnet.gumbel_tau);
             tr.epochs_given = train_cmd->count("--epochs") > 0;
             tr.eval_given = train_cmd->count("--starts") + train_cmd->count("--eval-episodes") > 0;
             tc.env = tr_env.config();

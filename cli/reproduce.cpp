@@ -38,13 +38,6 @@ namespace fs = std::filesystem;
 namespace hn::cli {
 namespace {
 
-struct Method {
-    std::string key, name;
-    rl::ModelKind kind;
-    rl::CriticKind critic;
-    bool comm;
-};
-
 const std::vector<Method> kMethods = {
     {"commnet", "CommNet", rl::ModelKind::commnet, rl::CriticKind::per_class, true},
     {"ic3net", "IC3Net", rl::ModelKind::ic3net, rl::CriticKind::per_class, true},
@@ -70,15 +63,21 @@ struct Run {
 
 env::EnvConfig preset(const std::string& name) { return name == "pp" ? env::EnvConfig::pp() : env::EnvConfig::pcp(); }
 
+// The columns of result.csv and runs.csv; a file of 11 columns (before the bandwidth was
+// counted) is read with the bits unknown (-1).
+const char* kResultHeader =
+    "env,method,seed,starts,episodes,avg_steps,se_steps,success_rate,avg_reward,se_reward,seconds,"
+    "bits_per_agent_step,real_bits_per_agent_step";
+
 std::string result_csv(const Run& r) {
     std::ostringstream os;
     os.precision(9);
-    os << "env,method,seed,starts,episodes,avg_steps,se_steps,success_rate,avg_reward,se_reward,seconds\n";
+    os << kResultHeader << "\n";
     for (const std::string& set : kSets) {
         const rl::EvalResult& e = r.eval.at(set);
         os << r.env << "," << r.method->key << "," << r.seed << "," << set << "," << e.episodes << "," << e.avg_steps
            << "," << e.se_steps << "," << e.success_rate << "," << e.avg_reward << "," << e.se_reward << ","
-           << r.seconds << "\n";
+           << r.seconds << "," << e.bits_per_agent_step << "," << e.real_bits_per_agent_step << "\n";
     }
     return os.str();
 }
@@ -93,7 +92,7 @@ bool parse_result(Run& r, const std::string& text) {
         std::stringstream ss(line);
         std::string cell;
         while (std::getline(ss, cell, ',')) c.push_back(cell);
-        if (c.size() != 11) return false;
+        if (c.size() != 11 && c.size() != 13) return false;
         rl::EvalResult e;
         e.env = c[0];
         e.policy = c[1];
@@ -105,6 +104,10 @@ bool parse_result(Run& r, const std::string& text) {
         e.avg_reward = std::atof(c[8].c_str());
         e.se_reward = std::atof(c[9].c_str());
         r.seconds = std::atof(c[10].c_str());
+        if (c.size() == 13) {
+            e.bits_per_agent_step = std::atof(c[11].c_str());
+            e.real_bits_per_agent_step = std::atof(c[12].c_str());
+        }
         r.eval[e.starts] = e;
     }
     for (const std::string& set : kSets)
@@ -201,6 +204,35 @@ std::unique_ptr<io::DirLock> prepare_output(const std::string& out, const std::v
 
 }  // namespace
 
+std::string method_keys() {
+    std::string keys;
+    for (const Method& m : kMethods) keys += (keys.empty() ? "" : ", ") + m.key;
+    return keys;
+}
+
+Method parse_method(const std::string& key) {
+    for (const Method& m : kMethods) {
+        if (key == m.key) return m;
+        const std::string head = m.key + "-b";
+        if (key.rfind(head, 0) != 0) continue;
+        std::string rest = key.substr(head.size());
+        Method b = m;
+        if (rest.size() > 4 && rest.compare(rest.size() - 4, 4, "-ste") == 0) {
+            b.binarize = layers::Binarize::ste;
+            rest.resize(rest.size() - 4);
+        }
+        const bool digits = !rest.empty() && rest.size() <= 2 && std::all_of(rest.begin(), rest.end(), ::isdigit);
+        b.bits = digits ? std::atoi(rest.c_str()) : 0;
+        if (b.bits < 1 || b.bits > 64)
+            throw std::invalid_argument("method '" + key + "': the bits after '-b' must be a whole number from 1 to 64");
+        b.key = key;
+        b.name = m.name + ", " + std::to_string(b.bits) + " bits (" + rl::to_string(b.binarize) + ")";
+        return b;
+    }
+    throw std::invalid_argument("unknown method '" + key + "' (allowed: " + method_keys() +
+                                ", each optionally with -bM or -bM-ste for M-bit messages)");
+}
+
 int run_reproduce(const ReproduceOptions& opt) {
     dist::Comm& comm = opt.comm ? *opt.comm : dist::single_process();
     const bool root = comm.root(), job = comm.size() > 1;
@@ -209,19 +241,17 @@ int run_reproduce(const ReproduceOptions& opt) {
     if (job && opt.jobs != 1)
         throw dist::JobError("reproduce: under mpirun every process trains one run at a time; give more processes "
                              "(-np) instead of --jobs " + std::to_string(opt.jobs));
-    std::vector<const Method*> methods;
-    for (const Method& m : kMethods)
-        if (opt.methods.empty() || std::find(opt.methods.begin(), opt.methods.end(), m.key) != opt.methods.end())
-            methods.push_back(&m);
-    for (const std::string& k : opt.methods) {
-        bool known = false;
-        for (const Method& m : kMethods) known = known || m.key == k;
-        if (!known) {
-            std::string allowed;
-            for (const Method& m : kMethods) allowed += (allowed.empty() ? "" : ", ") + m.key;
-            throw dist::JobError("reproduce: unknown method '" + k + "' (allowed: " + allowed + ")");
-        }
+    std::vector<Method> method_list;  // in the order asked (default: the real-valued six)
+    try {
+        if (opt.methods.empty()) method_list = kMethods;
+        for (const std::string& k : opt.methods)
+            if (std::none_of(method_list.begin(), method_list.end(), [&](const Method& m) { return m.key == k; }))
+                method_list.push_back(parse_method(k));
+    } catch (const std::invalid_argument& e) {
+        throw dist::JobError(std::string("reproduce: ") + e.what());
     }
+    std::vector<const Method*> methods;
+    for (const Method& m : method_list) methods.push_back(&m);
     for (const std::string& e : opt.envs)
         if (e != "pp" && e != "pcp") throw dist::JobError("reproduce: unknown env '" + e + "' (allowed: pp, pcp)");
 
@@ -229,7 +259,9 @@ int run_reproduce(const ReproduceOptions& opt) {
     const rl::TrainConfig& base = opt.base;
     std::vector<std::pair<std::string, std::string>> recipe;
     for (auto& [k, v] : base.to_metadata())
-        if (k.rfind("env", 0) != 0 && k != "model" && k != "critic" && k != "comm" && k != "seed") recipe.emplace_back(k, v);
+        if (k.rfind("env", 0) != 0 && k != "model" && k != "critic" && k != "comm" && k != "seed" &&
+            k != "message_bits" && k != "binarize")  // these are the method's
+            recipe.emplace_back(k, v);
     recipe.emplace_back("eval_episodes", std::to_string(opt.eval_episodes));
     recipe.emplace_back("baselines", "CommNet and IC3Net: their published loss, gae_lambda 1 (Monte-Carlo returns) and "
                                      "value_coef 0.01");
@@ -283,6 +315,7 @@ int run_reproduce(const ReproduceOptions& opt) {
             t.cfg.model.kind = r.method->kind;
             t.cfg.model.hetnet.critic = r.method->critic;
             t.cfg.model.hetnet.comm = r.method->comm;
+            t.cfg.model.set_messages(r.method->bits, r.method->binarize, base.model.hetnet.gumbel_tau);
             t.cfg.seed = uint64_t(r.seed);
             if (r.method->kind != rl::ModelKind::hetnet) {  // the baselines' published loss
                 t.cfg.gae_lambda = 1.0;
@@ -409,6 +442,24 @@ int run_reproduce(const ReproduceOptions& opt) {
         if (s.n < opt.seeds) text += " [" + std::to_string(s.n) + " of " + std::to_string(opt.seeds) + " seeds]";
         return text;
     };
+    // bits per agent per step, mean over seeds, and how many times fewer than real-valued messages
+    auto bits_cell = [&](const std::string& set, const Method* m, const std::string& e) {
+        double sent = 0, real = 0;
+        int n = 0;
+        for (const Run& r : runs)
+            if (r.ok && r.method == m && r.env == e && r.eval.at(set).bits_per_agent_step >= 0) {
+                sent += r.eval.at(set).bits_per_agent_step;
+                real += r.eval.at(set).real_bits_per_agent_step;
+                ++n;
+            }
+        if (n == 0) return std::string("");
+        sent /= n, real /= n;
+        char b[96];
+        if (sent == 0) std::snprintf(b, sizeof b, "0");
+        else if (m->bits == 0) std::snprintf(b, sizeof b, "%.0f", sent);
+        else std::snprintf(b, sizeof b, "%.1f (%.0fx fewer)", sent, real / sent);
+        return std::string(b);
+    };
     std::ostringstream md;
     md << "# Reproduction of the paper's Table 1 (5x5 grid, vision 0, max 80 steps)\n\n"
        << "Each method: " << opt.seeds << " seeds x " << base.epochs << " epochs x " << base.updates_per_epoch
@@ -417,28 +468,33 @@ int run_reproduce(const ReproduceOptions& opt) {
        << "and IC3Net keep their published loss (Monte-Carlo returns, value weight 0.01; with HetNet's GAE and "
        << "value weight 0.5 their shared trunk did not learn). Cells: mean +- std over seeds "
        << "of each run's average over the evaluation episodes, sampled actions; (se: the standard error of that mean "
-       << "over seeds). Reference policies are deterministic except random.\n\n";
+       << "over seeds). Reference policies are deterministic except random. Bits per agent-step: what each agent "
+       << "sent its teammates per step, counted from the messages the model transmitted (a float is 32 bits; "
+       << "binary messages sampled, as trained), and how many times fewer than the same model with real-valued "
+       << "messages.\n\n";
     for (const std::string& set : kSets) {
         md << "## " << (set == "ours" ? "Our fixed evaluation episodes (first " + std::to_string(opt.eval_episodes) + " of env/eval_sets/*_5x5.csv)"
                                       : std::string("The published starts (env/eval_sets/published_*_5x5.csv, 100 episodes)"))
-           << "\n\n| method | PP reward | PP steps | PCP reward | PCP steps |\n|---|---|---|---|---|\n";
+           << "\n\n| method | PP reward | PP steps | PP bits per agent-step | PCP reward | PCP steps | PCP bits per agent-step |\n"
+           << "|---|---|---|---|---|---|---|\n";
         for (const Method* m : methods)
             md << "| " << m->name << " | " << cell(set, m, "pp", false) << " | " << cell(set, m, "pp", true) << " | "
-               << cell(set, m, "pcp", false) << " | " << cell(set, m, "pcp", true) << " |\n";
+               << bits_cell(set, m, "pp") << " | " << cell(set, m, "pcp", false) << " | " << cell(set, m, "pcp", true)
+               << " | " << bits_cell(set, m, "pcp") << " |\n";
         for (const char* p : {"search", "oracle", "random"}) {
             const auto& a = refs[set][std::string("pp/") + p];
             const auto& b = refs[set][std::string("pcp/") + p];
             char line[256];
-            std::snprintf(line, sizeof line, "| %s (reference) | %.2f | %.2f | %.2f | %.2f |\n",
+            std::snprintf(line, sizeof line, "| %s (reference) | %.2f | %.2f | | %.2f | %.2f | |\n",
                           std::string(p) == "search" ? "search team: perfect communication, simple plan"
                           : std::string(p) == "oracle" ? "oracle: knows the prey's cell" : "random",
                           a.avg_reward, a.avg_steps, b.avg_reward, b.avg_steps);
             md << line;
         }
-        md << "| CommNet (paper) | -0.33 +- 0.01 | 9.53 +- 0.05 | -0.40 +- 0.01 | 11.03 +- 0.08 |\n"
-           << "| IC3Net (paper) | -0.33 +- 0.00 | 9.43 +- 0.12 | -0.40 +- 0.02 | 11.23 +- 0.63 |\n"
-           << "| HetNet, centralized critic (paper) | -0.30 +- 0.03 | 8.10 +- 0.35 | -0.38 +- 0.01 | 10.01 +- 0.39 |\n"
-           << "| HetNet, per-class / per-agent critic (paper) | | | | 9.81 |\n\n";
+        md << "| CommNet (paper) | -0.33 +- 0.01 | 9.53 +- 0.05 | | -0.40 +- 0.01 | 11.03 +- 0.08 | |\n"
+           << "| IC3Net (paper) | -0.33 +- 0.00 | 9.43 +- 0.12 | | -0.40 +- 0.02 | 11.23 +- 0.63 | |\n"
+           << "| HetNet, centralized critic (paper) | -0.30 +- 0.03 | 8.10 +- 0.35 | | -0.38 +- 0.01 | 10.01 +- 0.39 | |\n"
+           << "| HetNet, per-class / per-agent critic (paper) | | | | | 9.81 | |\n\n";
     }
     int failed = 0;
     for (const Run& r : runs) failed += !r.ok;
@@ -446,7 +502,7 @@ int run_reproduce(const ReproduceOptions& opt) {
                    << "; their cells leave them out.\n";
     // every run, machine-readable
     std::vector<std::string> rows;
-    std::string csv = "env,method,seed,starts,episodes,avg_steps,se_steps,success_rate,avg_reward,se_reward,seconds\n";
+    std::string csv = std::string(kResultHeader) + "\n";
     for (const Run& r : runs) {
         if (!r.ok) continue;
         std::string one = result_csv(r);

@@ -51,4 +51,18 @@ struct ReproduceOptions {
 };
 int run_reproduce(const ReproduceOptions& opt);
 
+// A `reproduce` method: a model, its critic, communication on or off, and its messages.
+struct Method {
+    std::string key, name;
+    rl::ModelKind kind = rl::ModelKind::hetnet;
+    rl::CriticKind critic = rl::CriticKind::per_class;
+    bool comm = true;
+    int bits = 0;  // 0: real-valued messages
+    layers::Binarize binarize = layers::Binarize::gumbel;
+};
+// The method a key names: one of method_keys(), optionally with -bM or -bM-ste (binary
+// messages of M = 1..64 bits); throws std::invalid_argument listing what is allowed.
+Method parse_method(const std::string& key);
+std::string method_keys();  // "commnet, ic3net, ..."
+
 }  // namespace hn::cli

@@ -35,6 +35,12 @@ public:
     virtual void begin_episodes(const VecEnv& /*env*/) {}
     // Writes one action per agent: actions (batch * n_agents), env-major.
     virtual void act(VecEnv& env, std::vector<int>& actions) = 0;
+    // A policy that sends messages over a channel: per world, the bits its agents sent each
+    // other in the last act(), and what the same policy with real-valued (32-bit float)
+    // messages would have sent. False (the default): nothing is counted (the reference teams).
+    virtual bool sent_bits(std::vector<double>& /*sent*/, std::vector<double>& /*real*/) const { return false; }
+    // How its messages are sent, in words ("" when nothing is counted).
+    virtual std::string messages() const { return ""; }
 };
 
 // The oracle's action for one agent of one world.

@@ -3,6 +3,7 @@
 #include "autograd/ops.h"
 #include "graph/message_passing.h"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -18,6 +19,12 @@ Var<T> activate(Activation a, const Var<T>& x) {
         case Activation::tanh: return tanh(x);
     }
     return x;
+}
+
+template <class T>
+Var<T> binarize(Tape<T>& tape, const Var<T>& e, Binarize method, double tau, const Linear<T>& gumbel, const Mat<T>& noise) {
+    if (method == Binarize::ste) return ste_bits(e);
+    return gumbel_bits(e, tape.param(gumbel.weight()), tape.param(gumbel.bias()), noise, static_cast<T>(tau));
 }
 
 template <class T>
@@ -39,6 +46,25 @@ HetGATLayer<T>::HetGATLayer(ParamStore<T>& store, const std::string& name, std::
     if (cfg.heads < 1) throw std::invalid_argument("HetGAT '" + name + "': heads must be at least 1");
     const int K = cfg.heads;
     const double relu_gain = std::sqrt(2.0);
+    // binary messages: which relations carry bits (checked before any parameter is made)
+    const BinaryMessages& bm = cfg.binary;
+    const int M = bm.bits;
+    if (M < 0 || M > 64)
+        throw std::invalid_argument("HetGAT '" + name + "': binary.bits = " + std::to_string(M) +
+                                    " is outside 0..64 (0 = real-valued messages)");
+    binary_rel_.assign(size_t(schema.num_edge_types()), 0);
+    if (M > 0) {
+        if (!(std::isfinite(bm.tau) && bm.tau > 0))
+            throw std::invalid_argument("HetGAT '" + name + "': binary.tau = " + std::to_string(bm.tau) +
+                                        " (need a positive finite Gumbel-Softmax temperature)");
+        for (int r : bm.relations) {
+            if (r < 0 || r >= schema.num_edge_types())
+                throw std::invalid_argument("HetGAT '" + name + "': binary relation " + std::to_string(r) +
+                                            " is not an edge type of the schema (0.." +
+                                            std::to_string(schema.num_edge_types() - 1) + ")");
+            binary_rel_[size_t(r)] = 1;
+        }
+    }
     self_.resize(static_cast<size_t>(NT));
     into_.resize(static_cast<size_t>(NT));
     for (int t = 0; t < NT; ++t) {
@@ -53,13 +79,33 @@ HetGATLayer<T>::HetGATLayer(ParamStore<T>& store, const std::string& name, std::
                                    schema.node_type_name(t);
             Rel rel;
             rel.r = r;
-            rel.W = Linear<T>(store, rn + ".W", cfg.in_dim[size_t(et.src)], KF, rng);
+            rel.binary = binary_rel_[size_t(r)] != 0;  // a binary relation's source term is the decoder's
+            if (!rel.binary) rel.W = Linear<T>(store, rn + ".W", cfg.in_dim[size_t(et.src)], KF, rng);
             const Eigen::Index F = cfg.out_dim[size_t(t)];
             rel.a_src = &store.add(rn + ".a_src", xavier_normal<T>(1, KF, K * F, F, rng, relu_gain));
             rel.a_dst = &store.add(rn + ".a_dst", xavier_normal<T>(1, KF, K * F, F, rng, relu_gain));
             into_[size_t(t)].push_back(std::move(rel));
         }
     }
+    // the binary parameters come after the real-valued ones: a layer without bits draws
+    // exactly the initial weights it drew before they existed
+    if (M == 0) return;
+    encoder_.resize(size_t(NT));
+    decoder_.resize(size_t(NT));
+    sends_.assign(size_t(NT), 0);
+    std::vector<unsigned char> hears(size_t(NT), 0);
+    for (int t = 0; t < NT; ++t)
+        for (const Rel& rel : into_[size_t(t)])
+            if (rel.binary) {
+                sends_[size_t(schema.edge_type(rel.r).src)] = 1;
+                hears[size_t(t)] = 1;
+            }
+    for (int t = 0; t < NT; ++t) {
+        const std::string tn = name + "." + schema.node_type_name(t);
+        if (sends_[size_t(t)]) encoder_[size_t(t)] = Linear<T>(store, tn + ".bits.encoder", cfg.in_dim[size_t(t)], M, rng);
+        if (hears[size_t(t)]) decoder_[size_t(t)] = Linear<T>(store, tn + ".bits.decoder", M, K * cfg.out_dim[size_t(t)], rng);
+    }
+    if (bm.method == Binarize::gumbel) gumbel_ = Linear<T>(store, name + ".bits.gumbel", 1, 2, rng);
 }
 
 template <class T>
@@ -68,8 +114,36 @@ int HetGATLayer<T>::out_width(int t) const {
 }
 
 template <class T>
-std::vector<Var<T>> HetGATLayer<T>::forward(Tape<T>& tape, const graph::HeteroGraph& g,
-                                            const std::vector<Var<T>>& h) const {
+std::vector<std::vector<double>> HetGATLayer<T>::sent_bits(const graph::HeteroGraph& g, const std::vector<int>& relations,
+                                                           bool as_real) const {
+    graph::require_schema(g, schema_, "HetGAT '" + name_ + "'");
+    const int NT = g.schema().num_node_types();
+    std::vector<std::vector<double>> bits(static_cast<size_t>(NT));
+    for (int t = 0; t < NT; ++t) bits[size_t(t)].assign(size_t(g.num_nodes(t)), 0.0);
+    std::vector<std::vector<unsigned char>> on_binary(static_cast<size_t>(NT));  // a node has an edge on a binary relation
+    for (int t = 0; t < NT; ++t)
+        for (const Rel& rel : into_[size_t(t)]) {
+            if (std::find(relations.begin(), relations.end(), rel.r) == relations.end()) continue;
+            const int s = g.schema().edge_type(rel.r).src;
+            const graph::Relation& R = g.relation(rel.r);
+            std::vector<unsigned char> has(size_t(g.num_nodes(s)), 0);
+            for (int u : R.src) has[size_t(u)] = 1;
+            if (rel.binary && !as_real) {
+                on_binary[size_t(s)].resize(size_t(g.num_nodes(s)), 0);
+                for (size_t u = 0; u < has.size(); ++u) on_binary[size_t(s)][u] |= has[u];
+            } else {
+                const double width = 32.0 * cfg_.heads * cfg_.out_dim[size_t(t)];  // K*F_t float32
+                for (size_t u = 0; u < has.size(); ++u) bits[size_t(s)][u] += has[u] * width;
+            }
+        }
+    for (int s = 0; s < NT; ++s)
+        for (size_t u = 0; u < on_binary[size_t(s)].size(); ++u) bits[size_t(s)][u] += on_binary[size_t(s)][u] * cfg_.binary.bits;
+    return bits;
+}
+
+template <class T>
+std::vector<Var<T>> HetGATLayer<T>::forward(Tape<T>& tape, const graph::HeteroGraph& g, const std::vector<Var<T>>& h,
+                                            const BitNoise<T>* noise, std::vector<Var<T>>* sent) const {
     if (!schema_) throw std::invalid_argument("HetGAT: a default-constructed layer (build it from a schema first)");
     graph::require_schema(g, schema_, "HetGAT '" + name_ + "'");
     const int NT = g.schema().num_node_types();
@@ -88,6 +162,22 @@ std::vector<Var<T>> HetGATLayer<T>::forward(Tape<T>& tape, const graph::HeteroGr
     }
     const Eigen::Index K = cfg_.heads;
     const T slope = static_cast<T>(cfg_.negative_slope);
+    // binary messages: each sender type's bits, once for all its binary relations
+    std::vector<Var<T>> bits(static_cast<size_t>(NT));
+    for (int s = 0; s < NT && !sends_.empty(); ++s) {
+        if (!sends_[size_t(s)]) continue;
+        Var<T> e = encoder_[size_t(s)].forward(tape, h[size_t(s)]);  // (N_s, M)
+        Mat<T> L = Mat<T>::Zero(e.rows(), e.cols());
+        if (cfg_.binary.method == Binarize::gumbel && noise && *noise) {
+            (*noise)(s, L);
+            if (L.rows() != e.rows() || L.cols() != e.cols())
+                throw std::invalid_argument("HetGAT '" + name_ + "': the bit noise of type '" +
+                                            g.schema().node_type_name(s) + "' is " + shape_str(L) + ", need " +
+                                            shape_str(e.value()));
+        }
+        bits[size_t(s)] = binarize(tape, e, cfg_.binary.method, cfg_.binary.tau, gumbel_, L);
+    }
+    if (sent) *sent = bits;
     // W_r h_u per relation and the self terms, computed once each
     std::vector<Var<T>> out(static_cast<size_t>(NT));
     for (int t = 0; t < NT; ++t) {
@@ -100,7 +190,9 @@ std::vector<Var<T>> HetGATLayer<T>::forward(Tape<T>& tape, const graph::HeteroGr
             for (const Rel& rel : into_[size_t(t)]) {
                 if (g.num_edges(rel.r) == 0) continue;  // contributes nothing: skip its transform too
                 const int s = g.schema().edge_type(rel.r).src;
-                Var<T> Wh = rel.W.forward(tape, graph::used_rows(g, rel.r, h[size_t(s)]));  // (N_s or U_r, K*F)
+                Var<T> Wh = rel.binary  // (N_s or U_r, K*F)
+                                ? decoder_[size_t(t)].forward(tape, graph::used_rows(g, rel.r, bits[size_t(s)]))
+                                : rel.W.forward(tape, graph::used_rows(g, rel.r, h[size_t(s)]));
                 rels.push_back(rel.r);
                 msgs.push_back(Wh);
                 // softmax over j's edges of leaky(a_src . Wh[u] + a_dst . self[j]), head by head
@@ -121,6 +213,8 @@ graph::NodeData<T> HetGATLayer<T>::forward(Tape<T>& tape, const graph::HeteroGra
     return graph::by_name(g.schema(), forward(tape, g, graph::by_type(g, h, who)));
 }
 
+template Var<float> binarize(Tape<float>&, const Var<float>&, Binarize, double, const Linear<float>&, const Matf&);
+template Var<double> binarize(Tape<double>&, const Var<double>&, Binarize, double, const Linear<double>&, const Matd&);
 template Var<float> activate(Activation, const Var<float>&);
 template Var<double> activate(Activation, const Var<double>&);
 template class HetGATLayer<float>;

@@ -4,6 +4,7 @@
 #include "graph/message_passing.h"
 
 #include <algorithm>
+#include <cmath>
 #include <stdexcept>
 
 namespace hn::rl {
@@ -21,6 +22,16 @@ CommNetPolicy::CommNetPolicy(ParamStore<float>& store, const env::EnvConfig& env
     action_head_ = Linear<float>(store, n + ".action", cfg.hidden, max_actions, rng);
     value_head_ = Linear<float>(store, n + ".value", cfg.hidden, 1, rng);
     if (cfg.gated) gate_head_ = Linear<float>(store, n + ".gate", cfg.hidden, 2, rng);
+    if (cfg.message_bits < 0 || cfg.message_bits > 64)
+        throw std::invalid_argument(n + ": message_bits = " + std::to_string(cfg.message_bits) +
+                                    " is outside 0..64 (0 = real-valued messages)");
+    if (cfg.message_bits > 0) {
+        if (!(std::isfinite(cfg.gumbel_tau) && cfg.gumbel_tau > 0))
+            throw std::invalid_argument(n + ": gumbel_tau must be a positive finite number");
+        bit_encoder_ = Linear<float>(store, n + ".bits.encoder", cfg.hidden, cfg.message_bits, rng);
+        if (cfg.binarize == layers::Binarize::gumbel) bit_gumbel_ = Linear<float>(store, n + ".bits.gumbel", 1, 2, rng);
+        bit_decoder_ = Linear<float>(store, n + ".bits.decoder", cfg.message_bits, cfg.hidden, rng);
+    }
     schema_ = std::make_shared<graph::Schema>();
     schema_->add_node_type("agent");
     schema_->add_edge_type("agent", "comm", "agent");
@@ -56,7 +67,8 @@ const graph::HeteroGraph& CommNetPolicy::graph_for(int B) {
     return graph_;
 }
 
-PolicyOutput CommNetPolicy::forward(Tape<float>& tape, const env::VecEnv& env, PolicyMemory& memory) {
+PolicyOutput CommNetPolicy::forward(Tape<float>& tape, const env::VecEnv& env, PolicyMemory& memory,
+                                    const MessageNoise& noise) {
     if (!env_.same_shapes(env.config()))
         throw std::invalid_argument("CommNet: the environment's team or observation size differs from the model's");
     const int B = env.batch(), C = env_.n_classes(), n = env_.n_agents();
@@ -77,7 +89,38 @@ PolicyOutput CommNetPolicy::forward(Tape<float>& tape, const env::VecEnv& env, P
     const float base = n > 1 ? float(cfg_.comm_coef) / float(n - 1) : 0.0f;
     for (int e = 0; e < rel.num_edges(); ++e)
         w(e, 0) = base * (cfg_.gated ? memory.gates[size_t(rel.src[size_t(e)])] * memory.gates[size_t(rel.dst[size_t(e)])] : 1.0f);
-    Var<float> msg = graph::u_mul_e_sum<float>(g, {0}, {memory.lstm[0].h}, {tape.constant(w)});
+    // what each agent broadcasts: its hidden state, or that state's bits decoded
+    Var<float> said = memory.lstm[0].h;
+    last_bits_ = Var<float>();
+    if (cfg_.message_bits > 0) {
+        Var<float> e = bit_encoder_.forward(tape, said);  // (N, M)
+        Matf L = Matf::Zero(e.rows(), e.cols());
+        if (noise.sample && cfg_.binarize == layers::Binarize::gumbel)
+            L = noise_cache_.draws(noise, 0, L.rows(), L.cols(), [&](Matf& D) {
+                int row = 0;  // class-major: class c's agent j of team b
+                for (int c = 0; c < C; ++c)
+                    for (int b = 0; b < B; ++b)
+                        for (int j = 0; j < env_.count(c); ++j, ++row)
+                            for (Eigen::Index m = 0; m < D.cols(); ++m)
+                                D(row, m) = message_draw(noise, 0, b, env_.first_agent(c) + j, int(m));
+            });
+        last_bits_ = layers::binarize(tape, e, cfg_.binarize, cfg_.gumbel_tau, bit_gumbel_, L);
+        said = bit_decoder_.forward(tape, last_bits_);
+    }
+    // the bandwidth: every agent that speaks (IC3Net: its gate is on) to teammates who exist
+    sent_bits_.assign(size_t(B), 0.0);
+    real_bits_.assign(size_t(B), 0.0);
+    if (n > 1) {
+        int row = 0;
+        for (int c = 0; c < C; ++c)
+            for (int b = 0; b < B; ++b)
+                for (int j = 0; j < env_.count(c); ++j, ++row) {
+                    const double on = cfg_.gated ? double(memory.gates[size_t(row)] != 0.0f) : 1.0;
+                    sent_bits_[size_t(b)] += on * (cfg_.message_bits > 0 ? cfg_.message_bits : 32.0 * cfg_.hidden);
+                    real_bits_[size_t(b)] += on * 32.0 * cfg_.hidden;
+                }
+    }
+    Var<float> msg = graph::u_mul_e_sum<float>(g, {0}, {said}, {tape.constant(w)});
     memory.lstm[0] = lstm_.forward(tape, add(x, msg), memory.lstm[0]);
     Var<float> h = memory.lstm[0].h;
     Var<float> logits = action_head_.forward(tape, h);

@@ -30,8 +30,20 @@ EvalResult evaluate(const env::EnvConfig& cfg, env::Policy& policy, const std::v
     policy.begin_episodes(venv);
     std::vector<env::EpisodeStats> stats;
     std::vector<int> actions;
+    std::vector<double> sent, real;
+    double bits = 0, real_bits = 0, agent_steps = 0;
+    bool counted = false;
     while (!venv.all_over()) {
         policy.act(venv, actions);
+        if (policy.sent_bits(sent, real)) {
+            counted = true;
+            for (int b = 0; b < venv.batch(); ++b) {
+                if (venv.over(b)) continue;
+                bits += sent.at(size_t(b));
+                real_bits += real.at(size_t(b));
+                agent_steps += cfg.n_agents();
+            }
+        }
         venv.step(actions);
         stats.insert(stats.end(), venv.finished().begin(), venv.finished().end());
     }
@@ -40,6 +52,11 @@ EvalResult evaluate(const env::EnvConfig& cfg, env::Policy& policy, const std::v
     r.policy = policy.name();
     r.starts = starts_name;
     r.episodes = episodes;
+    if (counted) {
+        r.messages = policy.messages();
+        r.bits_per_agent_step = agent_steps > 0 ? bits / agent_steps : 0.0;
+        r.real_bits_per_agent_step = agent_steps > 0 ? real_bits / agent_steps : 0.0;
+    }
     double s = 0, s2 = 0, rw = 0, rw2 = 0, ok = 0;
     for (const env::EpisodeStats& e : stats) {
         s += e.steps;
@@ -68,7 +85,23 @@ std::string EvalResult::to_json() const {
     o.add("env", env).add("policy", policy).add("starts", starts).add("episodes", episodes).add("avg_steps", avg_steps)
         .add("se_steps", se_steps).add("success_rate", success_rate).add("avg_reward", avg_reward)
         .add("se_reward", se_reward);
+    if (bits_per_agent_step >= 0) {
+        o.add("messages", messages).add("bits_per_agent_step", bits_per_agent_step)
+            .add("real_bits_per_agent_step", real_bits_per_agent_step);
+        const double ratio = bandwidth_ratio();
+        if (std::isfinite(ratio)) o.add("bandwidth_ratio", ratio);
+        else o.add_raw("bandwidth_ratio", "null");  // nothing sent: JSON has no infinity
+    } else {
+        o.add_raw("messages", "null").add_raw("bits_per_agent_step", "null").add_raw("real_bits_per_agent_step", "null")
+            .add_raw("bandwidth_ratio", "null");
+    }
     return o.str();
+}
+
+double EvalResult::bandwidth_ratio() const {
+    if (bits_per_agent_step < 0) return -1;
+    if (bits_per_agent_step == 0) return real_bits_per_agent_step > 0 ? INFINITY : 1.0;
+    return real_bits_per_agent_step / bits_per_agent_step;
 }
 
 std::string EvalResult::summary() const {
@@ -76,7 +109,20 @@ std::string EvalResult::summary() const {
     std::snprintf(buf, sizeof buf, "%s on %s, %d episodes (%s starts): avg steps %.2f +- %.2f, success %.1f%%, avg reward %.3f +- %.3f",
                   policy.c_str(), env.c_str(), episodes, starts.c_str(), avg_steps, se_steps, 100.0 * success_rate, avg_reward,
                   se_reward);
-    return buf;
+    std::string line = buf;
+    if (bits_per_agent_step >= 0) {
+        char b[256];
+        const double ratio = bandwidth_ratio();
+        if (bits_per_agent_step == 0)
+            std::snprintf(b, sizeof b, "; messages %s: nothing sent", messages.c_str());
+        else if (ratio == 1.0)
+            std::snprintf(b, sizeof b, "; messages %s: %.0f bits per agent per step", messages.c_str(), bits_per_agent_step);
+        else
+            std::snprintf(b, sizeof b, "; messages %s: %.1f bits per agent per step (real-valued: %.0f, %.0fx fewer)",
+                          messages.c_str(), bits_per_agent_step, real_bits_per_agent_step, ratio);
+        line += b;
+    }
+    return line;
 }
 
 }  // namespace hn::rl

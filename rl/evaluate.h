@@ -21,7 +21,15 @@ struct EvalResult {
     double avg_steps = 0, se_steps = 0;
     double success_rate = 0;
     double avg_reward = 0, se_reward = 0;
-    std::string to_json() const;  // fields: env, policy, starts, episodes, avg_steps, se_steps, success_rate, avg_reward, se_reward
+    // The bandwidth, counted from what was sent: bits per agent per step over the agent-steps
+    // played (every agent of a world until its episode ends), the same for the model with
+    // real-valued messages, and their ratio; -1 where the policy counts nothing.
+    std::string messages;  // how they were sent ("16 bits (gumbel), sampled bits"; "" if not counted)
+    double bits_per_agent_step = -1, real_bits_per_agent_step = -1;
+    double bandwidth_ratio() const;  // real / sent; 1 for real-valued, inf if nothing sent, -1 if not counted
+    // fields: env, policy, starts, episodes, avg_steps, se_steps, success_rate, avg_reward, se_reward,
+    // messages, bits_per_agent_step, real_bits_per_agent_step, bandwidth_ratio (null: not counted)
+    std::string to_json() const;
     std::string summary() const;  // one human-readable line
 };
 

@@ -21,6 +21,11 @@ HetNetPolicy::HetNetPolicy(ParamStore<float>& store, const env::EnvConfig& env, 
     schema_ = rl::team_schema(layout_);
     const int S = schema_->node_type("S");
     const int H = cfg.encoder_hidden, KF = cfg.heads * cfg.head_dim;
+    for (int r = 0; r < schema_->num_edge_types(); ++r)
+        if (schema_->edge_type(r).dst != S && schema_->edge_type(r).src != S) channels_.push_back(r);
+    if (cfg.message_bits < 0 || cfg.message_bits > 64)
+        throw std::invalid_argument("HetNet: message_bits = " + std::to_string(cfg.message_bits) +
+                                    " is outside 0..64 (0 = real-valued messages)");
     for (int c = 0; c < C; ++c) {
         const std::string n = std::string("hetnet.") + env_.class_name(c);
         encoder_.emplace_back(store, n + ".encoder", env_.obs_width(c), H, rng);
@@ -36,6 +41,7 @@ HetNetPolicy::HetNetPolicy(ParamStore<float>& store, const env::EnvConfig& env, 
         }
         g.merge = last ? layers::HeadMerge::mean : layers::HeadMerge::concat;
         g.activation = last ? layers::Activation::none : layers::Activation::relu;
+        g.binary = {cfg.message_bits, cfg.binarize, cfg.gumbel_tau, channels_};
         gat_.emplace_back(store, "hetnet.gat" + std::to_string(l), schema_, g, rng);
     }
     if (cfg.critic == CriticKind::centralized) {
@@ -85,12 +91,22 @@ const graph::HeteroGraph& HetNetPolicy::graph_for(const env::VecEnv& env, bool w
         // the same graph without S: no S nodes, no edges into S
         graph_no_state_ = subgraph(schema_, graph_, [&](const graph::EdgeType& e) { return e.dst == S; }, S);
         graph_batch_ = B;
+        // the bandwidth of this graph, per team: what every layer's senders put on the channels
+        sent_bits_.assign(size_t(B), 0.0);
+        real_bits_.assign(size_t(B), 0.0);
+        for (const layers::HetGATLayer<float>& layer : gat_)
+            for (int as_real = 0; as_real < 2; ++as_real) {
+                const auto bits = layer.sent_bits(graph_, channels_, as_real != 0);
+                for (int c = 0; c < env_.n_classes(); ++c)
+                    for (size_t row = 0; row < bits[size_t(c)].size(); ++row)
+                        (as_real ? real_bits_ : sent_bits_)[row / size_t(env_.count(c))] += bits[size_t(c)][row];
+            }
     }
     return with_state_node ? graph_ : graph_no_state_;
 }
 
 PolicyOutput HetNetPolicy::forward(Tape<float>& tape, const env::VecEnv& env, PolicyMemory& memory,
-                                   bool with_state_node) {
+                                   bool with_state_node, const MessageNoise& noise) {
     if (!env_.same_shapes(env.config()))
         throw std::invalid_argument("HetNet: the environment's team or observation size differs from the model's");
     const int B = env.batch(), C = env_.n_classes();
@@ -112,7 +128,27 @@ PolicyOutput HetNetPolicy::forward(Tape<float>& tape, const env::VecEnv& env, Po
             float(env.time_step(b)) / float(env_.max_steps);
     }
     h[size_t(S)] = tape.constant(desc);
-    for (layers::HetGATLayer<float>& layer : gat_) h = layer.forward(tape, g, h);
+    last_bits_.clear();
+    if (cfg_.message_bits == 0) {
+        for (layers::HetGATLayer<float>& layer : gat_) h = layer.forward(tape, g, h);
+    } else {
+        // the Gumbel draws of layer l, class c: (key, world, agent, bit), so a replay sees the same bits
+        for (size_t l = 0; l < gat_.size(); ++l) {
+            layers::BitNoise<float> draw = [&](int c, Matf& L) {
+                const int n = env_.count(c);
+                const uint64_t source = (l + 1) * 1000 + uint64_t(c);
+                L = noise_cache_.draws(noise, source, L.rows(), L.cols(), [&](Matf& D) {
+                    for (Eigen::Index row = 0; row < D.rows(); ++row)
+                        for (Eigen::Index m = 0; m < D.cols(); ++m)
+                            D(row, m) = message_draw(noise, source, int(row / n), int(row % n), int(m));
+                });
+            };
+            std::vector<Var<float>> sent;
+            h = gat_[l].forward(tape, g, h, noise.sample ? &draw : nullptr, &sent);
+            sent.resize(size_t(C));  // the agent classes' bits (S sends none)
+            last_bits_.push_back(std::move(sent));
+        }
+    }
 
     PolicyOutput out;
     for (int c = 0; c < C; ++c) out.log_probs.push_back(log_softmax_rows(h[size_t(c)]));

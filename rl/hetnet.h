@@ -17,6 +17,10 @@
 //   per-class    Linear_c(relu(h_S_c))             -> C entries, (B, 1) each
 //   per-agent    Linear_c([out_i, h_S of i's team]) -> C entries, (B*n_c, 1) each
 // Rows follow env::VecEnv: class c's agent j of team b is row b*n_c + j.
+//
+// Binary messages (message_bits = M > 0): on the agent-to-agent relations
+// only, every HetGAT layer's senders transmit M bits (layers/hetgat.h); the
+// edges into S, the critic's node, stay real-valued (S is not a channel).
 #pragma once
 
 #include "env/vec_env.h"
@@ -47,7 +51,15 @@ struct HetNetConfig {
     double comm_range = -1;   // < 0: fully connected teams; else edges between agents within this distance
     bool comm = true;         // false: no agent-to-agent edges (the ablation: each agent hears only
                               // itself; S still hears every agent, for the critic)
+    int message_bits = 0;     // M bits per sender and layer on agent-to-agent edges; 0 = real-valued
+    layers::Binarize binarize = layers::Binarize::gumbel;
+    double gumbel_tau = 1.0;
 };
+
+inline constexpr io::EnumNames<layers::Binarize, 2> kBinarizeNames{
+    "binarize", {{{layers::Binarize::gumbel, "gumbel"}, {layers::Binarize::ste, "ste"}}}};
+static_assert(kBinarizeNames.size() == size_t(layers::Binarize::ste) + 1, "every binarization has a name");
+inline const char* to_string(layers::Binarize b) { return kBinarizeNames.name(b); }
 
 class HetNetPolicy {
 public:
@@ -58,7 +70,14 @@ public:
     // One step for every team of `env`; `memory` is read and replaced by the new state.
     // with_state_node = false drops S (and its edges) from the graph: the actions must not change.
     PolicyOutput forward(Tape<float>& tape, const env::VecEnv& env, PolicyMemory& memory,
-                         bool with_state_node = true);
+                         bool with_state_node = true, const MessageNoise& noise = {});
+    // What the agents of each team sent to each other in the last forward, in bits (all
+    // layers; 0 without communication), and what the same model without bits would send.
+    const std::vector<double>& sent_bits() const { return sent_bits_; }
+    const std::vector<double>& real_bits() const { return real_bits_; }
+    // The bits each class's rows transmitted in the last forward, per layer (binary models:
+    // (B*n_c, M) of exact 0s and 1s; empty otherwise), for tests and inspection.
+    const std::vector<std::vector<Var<float>>>& last_bits() const { return last_bits_; }
 
     const HetNetConfig& config() const { return cfg_; }
     const env::EnvConfig& env_config() const { return env_; }
@@ -79,6 +98,10 @@ private:
     graph::HeteroGraph graph_, graph_no_state_;
     int graph_batch_ = -1;
     Matf state_input_;  // (S nodes, 4)
+    std::vector<int> channels_;  // the agent-to-agent edge types (where bits are sent)
+    std::vector<double> sent_bits_, real_bits_;  // per team, for the graph in graph_
+    std::vector<std::vector<Var<float>>> last_bits_;
+    NoiseCache noise_cache_;  // the rollout's Gumbel draws, for its PPO replays
 };
 
 }  // namespace hn::rl

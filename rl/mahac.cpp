@@ -110,7 +110,13 @@ void take(Shard::Step& s, const rl::PolicyOutput& out, bool gated) {
 }
 
 // Step 2: one rollout of the shard's worlds, on its tape.
-void rollout(Shard& sh, const TrainConfig& cfg, PhaseTimes& tm) {
+// The message noise of step t of update `update` in shard sh (binary messages: sampled bits,
+// the same in every PPO replay of the step).
+MessageNoise step_noise(const Shard& sh, const TrainConfig& cfg, long update, long t) {
+    return {true, message_key(cfg.seed, update, t), sh.first};
+}
+
+void rollout(Shard& sh, const TrainConfig& cfg, long update, PhaseTimes& tm) {
     const env::EnvConfig& ec = cfg.env;
     Model& model = sh.model;
     env::VecEnv& venv = sh.venv;
@@ -135,7 +141,7 @@ void rollout(Shard& sh, const TrainConfig& cfg, PhaseTimes& tm) {
             for (int i = 0; i < n; ++i) s.acting.push_back(!venv.over(b) && !venv.world(b).done[size_t(i)]);
         auto t0 = Clock::now();
         if (cfg.ppo_epochs > 1) sh.snapshots.push_back(venv);
-        rl::PolicyOutput out = model.forward(sh.tape, venv, mem);
+        rl::PolicyOutput out = model.forward(sh.tape, venv, mem, step_noise(sh, cfg, update, t));
         tm.act += since(t0);
         t0 = Clock::now();
         std::vector<std::vector<int>> picked(static_cast<size_t>(C));
@@ -196,7 +202,7 @@ void rollout(Shard& sh, const TrainConfig& cfg, PhaseTimes& tm) {
     sh.bootstrap.clear();
     auto t0 = Clock::now();
     if (segments) {
-        rl::PolicyOutput last = model.forward(sh.tape, venv, mem);
+        rl::PolicyOutput last = model.forward(sh.tape, venv, mem, step_noise(sh, cfg, update, long(sh.steps.size())));
         for (const auto& v : last.values) sh.bootstrap.push_back(v.value());
     } else {
         for (const auto& v : sh.steps[0].values) sh.bootstrap.push_back(Matf::Zero(v.rows(), 1));
@@ -208,7 +214,7 @@ void rollout(Shard& sh, const TrainConfig& cfg, PhaseTimes& tm) {
 // forward sees the worlds as they were (the snapshots), the memory restarts and is
 // detached where the rollout's was, and the gates are the ones taken. The steps' taken
 // actions, rewards and flags stay; their outputs on the tape are replaced.
-void replay(Shard& sh, const TrainConfig& cfg, PhaseTimes& tm) {
+void replay(Shard& sh, const TrainConfig& cfg, long update, PhaseTimes& tm) {
     const auto t0 = Clock::now();
     Model& model = sh.model;
     sh.tape.clear();
@@ -218,7 +224,7 @@ void replay(Shard& sh, const TrainConfig& cfg, PhaseTimes& tm) {
         if (t > 0 && t % size_t(cfg.detach_every) == 0)
             detach_memory(mem);
         Shard::Step& s = sh.steps[t];
-        rl::PolicyOutput out = model.forward(sh.tape, sh.snapshots[t], mem);
+        rl::PolicyOutput out = model.forward(sh.tape, sh.snapshots[t], mem, step_noise(sh, cfg, update, long(t)));
         for (size_t row = 0; row < s.gate_pick.size(); ++row) mem.gates[row] = float(s.gate_pick[row]);
         take(s, out, model.gated());
         if (cfg.rollout == RolloutKind::segments) model.restart(sh.tape, mem, s.ended);
@@ -436,7 +442,7 @@ UpdateStats Trainer::update() {
     std::vector<PhaseTimes> tm(static_cast<size_t>(S));
     // phase 1 (parallel): rollouts and each shard's advantages
     auto phase1 = [&](int k) {
-        rollout(*shards_[size_t(k)], cfg_, tm[size_t(k)]);
+        rollout(*shards_[size_t(k)], cfg_, updates_done_, tm[size_t(k)]);
         auto t0 = Clock::now();
         advantages(*shards_[size_t(k)], cfg_);
         tm[size_t(k)].loss += since(t0);
@@ -481,7 +487,7 @@ UpdateStats Trainer::update() {
         std::vector<float> losses(static_cast<size_t>(S), 0.0f);
         auto phase2 = [&](int k) {
             Shard& sh = *shards_[size_t(k)];
-            if (pass > 0) replay(sh, cfg_, tm[size_t(k)]);
+            if (pass > 0) replay(sh, cfg_, updates_done_, tm[size_t(k)]);
             losses[size_t(k)] = loss_and_backward(sh, cfg_, pass, entropy_coef, mean, sd, n_act, n_val, tm[size_t(k)]);
         };
         for_each_shard(S, pool_.get(), worker_cpu, phase2);

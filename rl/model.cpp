@@ -18,7 +18,22 @@ std::map<std::string, std::string> ModelConfig::to_metadata() const {
             {"comm_range", io::format_double(hetnet.comm_range)},
             {"comm", hetnet.comm ? "1" : "0"},
             {"commnet_hidden", std::to_string(commnet.hidden)},
-            {"comm_coef", io::format_double(commnet.comm_coef)}};
+            {"comm_coef", io::format_double(commnet.comm_coef)},
+            {"message_bits", std::to_string(message_bits())},
+            {"binarize", rl::to_string(hetnet.binarize)},
+            {"gumbel_tau", io::format_double(hetnet.gumbel_tau)}};
+}
+
+void ModelConfig::set_messages(int bits, layers::Binarize method, double tau) {
+    hetnet.message_bits = commnet.message_bits = bits;
+    hetnet.binarize = commnet.binarize = method;
+    hetnet.gumbel_tau = commnet.gumbel_tau = tau;
+}
+
+std::string ModelConfig::message_kind() const {
+    const int M = message_bits();
+    if (M == 0) return "real-valued (32-bit floats)";
+    return std::to_string(M) + " bits (" + rl::to_string(hetnet.binarize) + ")";
 }
 
 ModelConfig ModelConfig::from_metadata(const std::map<std::string, std::string>& m) {
@@ -35,6 +50,11 @@ ModelConfig ModelConfig::from_metadata(const std::map<std::string, std::string>&
     c.commnet.hidden = int(io::meta_int(m, "commnet_hidden", 1, 4096));
     c.commnet.comm_coef = io::meta_double(m, "comm_coef", -1e6, 1e6);
     c.commnet.gated = c.kind == ModelKind::ic3net;
+    // written since binary messages; a file without them holds a real-valued model
+    const int bits = int(io::meta_int(m, "message_bits", 0, 64, 0));
+    const layers::Binarize method = io::meta_enum(m, "binarize", kBinarizeNames, layers::Binarize::gumbel);
+    const double tau = io::meta_double(m, "gumbel_tau", 1e-6, 1e6, 1.0);
+    c.set_messages(bits, method, tau);
     return c;
 }
 
@@ -49,19 +69,24 @@ Model::Model(const env::EnvConfig& env, const ModelConfig& cfg, uint64_t seed) :
 }
 
 std::string Model::name() const {
+    const std::string bits = cfg_.message_bits() > 0 ? ", " + cfg_.message_kind() : "";
     if (cfg_.kind == ModelKind::hetnet)
         return std::string("hetnet (") + rl::to_string(cfg_.hetnet.critic) + " critic" +
-               (cfg_.hetnet.comm ? ")" : ", no communication)");
-    return to_string(cfg_.kind);
+               (cfg_.hetnet.comm ? "" : ", no communication") + bits + ")";
+    return to_string(cfg_.kind) + (bits.empty() ? "" : " (" + bits.substr(2) + ")");
 }
 
 rl::PolicyMemory Model::initial_memory(Tape<float>& tape, int batch) {
     return hetnet_ ? hetnet_->initial_memory(tape, batch) : commnet_->initial_memory(tape, batch);
 }
 
-rl::PolicyOutput Model::forward(Tape<float>& tape, const env::VecEnv& env, rl::PolicyMemory& memory) {
-    return hetnet_ ? hetnet_->forward(tape, env, memory) : commnet_->forward(tape, env, memory);
+rl::PolicyOutput Model::forward(Tape<float>& tape, const env::VecEnv& env, rl::PolicyMemory& memory,
+                                const rl::MessageNoise& noise) {
+    return hetnet_ ? hetnet_->forward(tape, env, memory, true, noise) : commnet_->forward(tape, env, memory, noise);
 }
+
+const std::vector<double>& Model::sent_bits() const { return hetnet_ ? hetnet_->sent_bits() : commnet_->sent_bits(); }
+const std::vector<double>& Model::real_bits() const { return hetnet_ ? hetnet_->real_bits() : commnet_->real_bits(); }
 
 void Model::restart(Tape<float>& tape, rl::PolicyMemory& memory, const std::vector<unsigned char>& restarted) const {
     const int B = int(restarted.size()), C = env_.n_classes();

@@ -23,6 +23,11 @@ struct ModelConfig {
     ModelKind kind = ModelKind::hetnet;
     rl::HetNetConfig hetnet;
     rl::CommNetConfig commnet;
+    // The messages, for every model kind (HetNet's and the baselines' fields alike).
+    void set_messages(int bits, layers::Binarize method, double tau);
+    int message_bits() const { return kind == ModelKind::hetnet ? hetnet.message_bits : commnet.message_bits; }
+    // "real-valued (32-bit floats)", "16 bits (gumbel)", ...
+    std::string message_kind() const;
     // Every setting as strings (stored in checkpoints) and back.
     std::map<std::string, std::string> to_metadata() const;
     static ModelConfig from_metadata(const std::map<std::string, std::string>& m);
@@ -39,7 +44,12 @@ public:
     Model(const env::EnvConfig& env, const ModelConfig& cfg, uint64_t seed);
 
     rl::PolicyMemory initial_memory(Tape<float>& tape, int batch);
-    rl::PolicyOutput forward(Tape<float>& tape, const env::VecEnv& env, rl::PolicyMemory& memory);
+    rl::PolicyOutput forward(Tape<float>& tape, const env::VecEnv& env, rl::PolicyMemory& memory,
+                             const rl::MessageNoise& noise = {});
+    // Per team, the bits its agents sent each other in the last forward, and what the same
+    // model with real-valued messages would have sent (rl/hetnet.h, rl/commnet.h).
+    const std::vector<double>& sent_bits() const;
+    const std::vector<double>& real_bits() const;
     // Zeroes the recurrent state (and opens IC3Net's gates) of every team b
     // with restarted[b] != 0: its world began a new episode.
     void restart(Tape<float>& tape, rl::PolicyMemory& memory, const std::vector<unsigned char>& restarted) const;

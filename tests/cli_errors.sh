@@ -43,6 +43,19 @@ expect_error "is not a whole number from 0 to 18446744073709551615" "$hetnet" tr
 expect_error "comm_range = nan is not allowed" "$hetnet" train --comm-range nan --out "$tmp/a"
 expect_error "--ppo-epochs: Value 0 not in range 1 to 100" "$hetnet" train --ppo-epochs 0 --out "$tmp/a"
 expect_error "--ppo-clip: Value 0 not in range" "$hetnet" train --ppo-clip 0 --out "$tmp/a"
+# binary messages
+expect_error "--message-bits: Value 65 not in range 0 to 64" "$hetnet" train --message-bits 65 --out "$tmp/a"
+expect_error "--message-bits: Value -1 not in range 0 to 64" "$hetnet" train --message-bits -1 --out "$tmp/a"
+expect_error "--binarize needs --message-bits M (1..64)" "$hetnet" train --binarize ste --out "$tmp/a"
+expect_error "not in {gumbel,ste}" "$hetnet" train --message-bits 8 --binarize dither --out "$tmp/a"
+expect_error "--gumbel-tau: '0' is not a positive number" "$hetnet" train --message-bits 8 --gumbel-tau 0 --out "$tmp/a"
+expect_error "--gumbel-tau: 'nan' is not a positive number" "$hetnet" train --message-bits 8 --gumbel-tau nan --out "$tmp/a"
+expect_error "--gumbel-tau: 'inf' is not a positive number" "$hetnet" train --message-bits 8 --gumbel-tau inf --out "$tmp/a"
+expect_error "--gumbel-tau needs --message-bits" "$hetnet" train --gumbel-tau 0.5 --out "$tmp/a"
+expect_error "--binarize ste has none" "$hetnet" train --message-bits 8 --binarize ste --gumbel-tau 0.5 --out "$tmp/a"
+expect_error "the bits after '-b' must be a whole number from 1 to 64" "$hetnet" reproduce --out "$tmp/r" --methods hetnet-per-class-b99
+expect_error "unknown method 'hetnet-b8'" "$hetnet" reproduce --out "$tmp/r" --methods hetnet-b8
+expect_error "--greedy-bits requires --checkpoint" "$hetnet" eval --env pcp --greedy-bits
 [ -e "$tmp/a" ] && fail "a refused run left its directory"
 "$hetnet" train --env pp --dim 3 --predators 1 --max-steps 10 --hidden 8 --heads 2 --head-dim 4 --batch 2 --updates 1 \
     --epochs 2 --eval-episodes 5 --quiet --out "$tmp/done" >/dev/null 2>&1

@@ -80,4 +80,18 @@ if "$hetnet" reproduce --out "$tmp/old" --table-only --envs pp --seeds 1 --ppo-e
 fi
 "$hetnet" reproduce --out "$tmp/old" --table-only --envs pp --seeds 1 >/dev/null 2>"$tmp/old.err" ||
     { echo "a pre-PPO reproduction folder was refused: $(cat "$tmp/old.err")"; exit 1; }
-echo "train, resume, config files, start sets, the ablation, reproduce and eval work"
+# binary messages: trained, evaluated with sampled and with deterministic bits, the bandwidth counted
+small=(--updates 1 --batch 2 --hidden 8 --heads 2 --head-dim 4 --eval-episodes 5 --epochs 1)
+"$hetnet" train "${small[@]}" --env pcp --message-bits 4 --quiet --out "$tmp/bits" >/dev/null 2>&1
+"$hetnet" eval --checkpoint "$tmp/bits/checkpoint.safetensors" --episodes 5 >"$tmp/bits.out"
+grep -q "messages 4 bits (gumbel), sampled bits: 8.0 bits per agent per step" "$tmp/bits.out" ||
+    { echo "eval does not count the bits: $(cat "$tmp/bits.out")"; exit 1; }
+"$hetnet" eval --checkpoint "$tmp/bits/checkpoint.safetensors" --episodes 5 --greedy-bits --json >"$tmp/bits.json"
+grep -q '"messages": "4 bits (gumbel), deterministic bits"' "$tmp/bits.json"
+grep -q '"bits_per_agent_step": 8' "$tmp/bits.json"
+grep -q '"bandwidth_ratio"' "$tmp/bits/eval.json"
+"$hetnet" reproduce "${small[@]}" --envs pcp --seeds 1 --methods hetnet-per-class-b4,commnet-b4-ste --out "$tmp/repro_bits" >/dev/null 2>&1
+grep -q "HetNet, per-class critic, 4 bits (gumbel)" "$tmp/repro_bits/table.md"
+grep -q "CommNet, 4 bits (ste)" "$tmp/repro_bits/table.md"
+grep -q "bits per agent-step" "$tmp/repro_bits/table.md"
+echo "train, resume, config files, start sets, the ablation, reproduce, eval and binary messages work"

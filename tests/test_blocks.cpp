@@ -215,8 +215,8 @@ TEST_CASE("HetGAT on blocks computes the seeds' rows and gradients of HetGAT on 
     ParamStore<double> ps;
     Rng rng(2);
     const auto schema = library(3).schema_ptr();
-    HetGATConfig c1{{6, 6, 6}, {4, 4, 4}, 2, HeadMerge::concat, Activation::elu, 0.2};
-    HetGATConfig c2{{8, 8, 8}, {3, 3, 3}, 2, HeadMerge::mean, Activation::none, 0.2};
+    HetGATConfig c1{{6, 6, 6}, {4, 4, 4}, 2, HeadMerge::concat, Activation::elu, 0.2, {}};
+    HetGATConfig c2{{8, 8, 8}, {3, 3, 3}, 2, HeadMerge::mean, Activation::none, 0.2, {}};
     HetGATLayer<double> l1(ps, "l1", schema, c1, rng), l2(ps, "l2", schema, c2, rng);
     Rng same(11);  // the blocks require_blocks_equal_whole samples
     const Blocks b = sample_blocks(library(3), kSeeds, {std::vector<int>(5, -1), std::vector<int>(5, -1)}, same);
@@ -277,7 +277,7 @@ TEST_CASE("gradcheck: HetGAT on a sampled block, through its source features", "
     const HeteroGraph& blk = b.blocks[0];
     REQUIRE(uses_few_sources(blk));  // the gradient also flows through the used rows' gather
     ParamStore<double> ps;
-    HetGATLayer<double> layer(ps, "l", g.schema_ptr(), {{3, 3, 3}, {2, 2, 2}, 2, HeadMerge::concat, Activation::tanh, 0.2}, rng);
+    HetGATLayer<double> layer(ps, "l", g.schema_ptr(), {{3, 3, 3}, {2, 2, 2}, 2, HeadMerge::concat, Activation::tanh, 0.2, {}}, rng);
     std::vector<Parameter<double>> x;
     for (int t = 0; t < 3; ++t) x.emplace_back("x" + std::to_string(t), features(blk.num_nodes(t), 3, 40 + uint64_t(t)));
     std::vector<Parameter<double>*> check = {&x[0], &x[1], &x[2]};
@@ -318,7 +318,7 @@ TEST_CASE("blocks: bad counts and edges are refused; whole-graph operations refu
                         "sample_blocks: seed 1 of type paper given twice");
     // a layer given a block's destinations' rows instead of its sources' is told the sources' count
     ParamStore<double> ps;
-    HetGATLayer<double> layer(ps, "l", s, {{3, 3, 3}, {2, 2, 2}, 1, HeadMerge::concat, Activation::none, 0.2}, rng);
+    HetGATLayer<double> layer(ps, "l", s, {{3, 3, 3}, {2, 2, 2}, 1, HeadMerge::concat, Activation::none, 0.2, {}}, rng);
     Tape<double> t;
     std::vector<Var<double>> h;
     for (int ty = 0; ty < 3; ++ty) h.push_back(t.constant(Matd::Zero(blk.num_dst_nodes(ty), 3)));

@@ -5,6 +5,7 @@
 
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
 
 using namespace hn;
@@ -25,12 +26,15 @@ HeteroGraph three_class_graph(uint64_t seed) {
 
 Matd row_block(const Matd& m, Eigen::Index r, Eigen::Index c0, Eigen::Index w) { return m.block(r, c0, 1, w); }
 
-// out[t] computed edge by edge, straight from the equations in layers/hetgat.h.
+// out[t] computed edge by edge, straight from the equations in layers/hetgat.h. Binary
+// relations (cfg.binary): the decoded bits of the source, the bits deterministic (ste: e > 0;
+// gumbel without noise: (w1 - w0) e + (b1 - b0) > 0); the bits sent go to *sent when given.
 std::vector<Matd> naive_hetgat(ParamStore<double>& ps, const std::string& name, const HeteroGraph& g,
-                               const HetGATConfig& cfg, const std::vector<Matd>& h) {
+                               const HetGATConfig& cfg, const std::vector<Matd>& h, std::vector<Matd>* sent = nullptr) {
     const Schema& s = g.schema();
     const int K = cfg.heads;
     std::vector<Matd> out(size_t(s.num_node_types()));
+    if (sent) sent->assign(size_t(s.num_node_types()), Matd());
     auto lin = [&](const std::string& n, const Matd& x) {
         return Matd((x * ps.find(n + ".W")->value).rowwise() + ps.find(n + ".b")->value.row(0));
     };
@@ -45,7 +49,22 @@ std::vector<Matd> naive_hetgat(ParamStore<double>& ps, const std::string& name, 
             const EdgeType& et = s.edge_type(r);
             if (cfg.in_dim[size_t(et.src)] == 0) continue;
             const std::string rn = name + "." + s.node_type_name(et.src) + "-" + et.name + "-" + s.node_type_name(t);
-            Matd Wh = lin(rn + ".W", h[size_t(et.src)]);
+            const bool binary = std::find(cfg.binary.relations.begin(), cfg.binary.relations.end(), r) !=
+                                cfg.binary.relations.end() && cfg.binary.bits > 0;
+            Matd Wh;
+            if (binary) {
+                Matd e = lin(name + "." + s.node_type_name(et.src) + ".bits.encoder", h[size_t(et.src)]);
+                if (cfg.binary.method == Binarize::gumbel) {
+                    const Matd& w = ps.find(name + ".bits.gumbel.W")->value;
+                    const Matd& b = ps.find(name + ".bits.gumbel.b")->value;
+                    e = ((w(0, 1) - w(0, 0)) * e.array() + (b(0, 1) - b(0, 0))).matrix();
+                }
+                const Matd bits = e.unaryExpr([](double v) { return v > 0 ? 1.0 : 0.0; });
+                if (sent) (*sent)[size_t(et.src)] = bits;
+                Wh = lin(tn + ".bits.decoder", bits);
+            } else {
+                Wh = lin(rn + ".W", h[size_t(et.src)]);
+            }
             const Matd& as = ps.find(rn + ".a_src")->value;
             const Matd& ad = ps.find(rn + ".a_dst")->value;
             const Relation& rel = g.relation(r);
@@ -115,6 +134,91 @@ TEST_CASE("HetGAT equals a naive per-edge implementation on a three-class schema
             REQUIRE(out[size_t(t)].value().isApprox(expect[size_t(t)], 1e-12));
         }
     }
+}
+
+TEST_CASE("binary HetGAT: the receivers read exactly 0s and 1s, decoded; the other relations stay real", "[hetgat][binary]") {
+    HeteroGraph g = three_class_graph(3);
+    const Schema& sc = g.schema();
+    const int NT = sc.num_node_types(), S = sc.node_type("S");
+    std::vector<int> channels;  // agent-to-agent relations: bits; into S: real
+    for (int r = 0; r < sc.num_edge_types(); ++r)
+        if (sc.edge_type(r).dst != S) channels.push_back(r);
+    for (Binarize method : {Binarize::ste, Binarize::gumbel}) {
+        INFO("binarize " << (method == Binarize::ste ? "ste" : "gumbel"));
+        HetGATConfig cfg;
+        cfg.in_dim = {5, 4, 3, 2};
+        cfg.out_dim = {3, 2, 4, 2};
+        cfg.heads = 2;
+        cfg.activation = Activation::elu;
+        cfg.binary = {6, method, 1.0, channels};
+        ParamStore<double> ps;
+        Rng rng(2);
+        HetGATLayer<double> layer(ps, "gat", sc, cfg, rng);
+        // a binary relation has no W of its own (the decoder replaces it); a relation into S keeps its W
+        REQUIRE(ps.find("gat.X-x2y-Y.W.W") == nullptr);
+        REQUIRE(ps.find("gat.X-x2s-S.W.W") != nullptr);
+        REQUIRE(ps.find("gat.Y.bits.decoder.W") != nullptr);
+        REQUIRE(ps.find("gat.S.bits.encoder.W") == nullptr);  // S sends nothing
+        REQUIRE((ps.find("gat.bits.gumbel.W") != nullptr) == (method == Binarize::gumbel));
+        std::vector<Matd> h;
+        for (int t = 0; t < NT; ++t) h.push_back(Matd::Random(g.num_nodes(t), cfg.in_dim[size_t(t)]));
+        Tape<double> tape;
+        std::vector<Var<double>> hv;
+        for (auto& m : h) hv.push_back(tape.constant(m));
+        std::vector<Var<double>> sent;
+        auto out = layer.forward(tape, g, hv, nullptr, &sent);
+        std::vector<Matd> expect_sent;
+        auto expect = naive_hetgat(ps, "gat", g, cfg, h, &expect_sent);
+        for (int t = 0; t < NT; ++t) {
+            INFO("node type " << sc.node_type_name(t));
+            REQUIRE(out[size_t(t)].value().isApprox(expect[size_t(t)], 1e-12));
+            if (t == S) {
+                REQUIRE_FALSE(sent[size_t(t)].valid());
+                continue;
+            }
+            const Matd& b = sent[size_t(t)].value();  // what this type's decoders read
+            REQUIRE(b.rows() == g.num_nodes(t));
+            REQUIRE(b.cols() == 6);
+            for (Eigen::Index i = 0; i < b.size(); ++i) REQUIRE((b.data()[i] == 0.0 || b.data()[i] == 1.0));
+            REQUIRE(b == expect_sent[size_t(t)]);
+            REQUIRE(b.sum() > 0);
+            REQUIRE(b.sum() < double(b.size()));  // both values occur: not a constant
+        }
+        // the bandwidth: per sender, 6 bits if it has an edge on a channel; into S nothing counted
+        const auto bits = layer.sent_bits(g, channels);
+        const auto real = layer.sent_bits(g, channels, true);
+        for (int t = 0; t < 3; ++t)
+            for (int u = 0; u < g.num_nodes(t); ++u) {
+                double out_deg = 0, real_bits = 0;
+                for (int r : channels)
+                    if (sc.edge_type(r).src == t) {
+                        const auto& src = g.relation(r).src;
+                        const bool has = std::find(src.begin(), src.end(), u) != src.end();
+                        out_deg += has;
+                        real_bits += has * 32.0 * cfg.heads * cfg.out_dim[size_t(sc.edge_type(r).dst)];
+                    }
+                REQUIRE(bits[size_t(t)][size_t(u)] == (out_deg > 0 ? 6.0 : 0.0));
+                REQUIRE(real[size_t(t)][size_t(u)] == real_bits);
+            }
+    }
+}
+
+TEST_CASE("binary HetGAT: bad settings are refused by name", "[hetgat][binary][errors]") {
+    HeteroGraph g = three_class_graph(3);
+    HetGATConfig cfg;
+    cfg.in_dim = {5, 4, 3, 2};
+    cfg.out_dim = {3, 2, 4, 2};
+    ParamStore<double> ps;
+    Rng rng(2);
+    cfg.binary = {65, Binarize::gumbel, 1.0, {0}};
+    REQUIRE_THROWS_WITH(HetGATLayer<double>(ps, "gat", g.schema(), cfg, rng),
+                        "HetGAT 'gat': binary.bits = 65 is outside 0..64 (0 = real-valued messages)");
+    cfg.binary = {8, Binarize::gumbel, 0.0, {0}};
+    REQUIRE_THROWS_WITH(HetGATLayer<double>(ps, "gat", g.schema(), cfg, rng),
+                        Catch::Contains("binary.tau = 0.000000 (need a positive finite"));
+    cfg.binary = {8, Binarize::gumbel, 1.0, {99}};
+    REQUIRE_THROWS_WITH(HetGATLayer<double>(ps, "gat", g.schema(), cfg, rng),
+                        Catch::Contains("binary relation 99 is not an edge type of the schema"));
 }
 
 // The four node types of three_class_graph, each with its own input and head width.

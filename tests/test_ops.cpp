@@ -546,3 +546,98 @@ TEST_CASE("NaN propagates through every elementwise and row op", "[ops][nan]") {
         REQUIRE(std::isnan(mean(t.constant(m)).value()(0, 0)));
     }
 }
+
+// ---------------------------------------------------------------- binary messages
+namespace {
+
+// dL/dx of L = sum(out .* R) for one op on one input, and the op's value.
+struct OneBackward {
+    Matd value, grad;
+};
+OneBackward backward_of(const Build& f, Parameter<double>& x, const Matd& R) {
+    Tape<double> t;
+    x.grad.setZero(x.value.rows(), x.value.cols());
+    Var<double> y = f(t);
+    t.backward(y, R);
+    return {y.value(), x.grad};
+}
+
+}  // namespace
+
+TEST_CASE("ste_bits: exactly 0 or 1 (1 iff x > 0), and the gradient passes unchanged", "[ops][binary]") {
+    Parameter<double> x = rand_param("x", 7, 5, 31);
+    x.value(0, 0) = 0.0;  // 0 is not > 0
+    const Matd R = Matd::Random(7, 5);
+    const OneBackward b = backward_of([&](Tape<double>& t) { return ste_bits(t.param(x)); }, x, R);
+    for (Eigen::Index i = 0; i < x.value.size(); ++i)
+        REQUIRE(b.value.data()[i] == (x.value.data()[i] > 0 ? 1.0 : 0.0));
+    REQUIRE(b.grad == R);  // the identity, exactly
+    Tape<double> t;
+    Matd nan = Matd::Zero(1, 2);
+    nan(0, 1) = std::numeric_limits<double>::quiet_NaN();
+    REQUIRE(std::isnan(ste_bits(t.constant(nan)).value()(0, 1)));  // a fault upstream is not hidden as a bit
+}
+
+TEST_CASE("gumbel_bits: the relaxed sample gradchecks; the hard bits take exactly its gradient", "[ops][binary][grad]") {
+    Parameter<double> e = rand_param("e", 6, 4, 41, -2.0, 2.0);
+    Parameter<double> w = rand_param("w", 1, 2, 42);
+    Parameter<double> b = rand_param("b", 1, 2, 43);
+    Matd noise(6, 4);
+    for (Eigen::Index i = 0; i < noise.size(); ++i) noise.data()[i] = hashed_logistic(9, uint64_t(i));
+    for (double tau : {1.0, 0.5, 2.0}) {
+        INFO("tau " << tau);
+        Build soft = [&](Tape<double>& t) { return gumbel_bits(t.param(e), t.param(w), t.param(b), noise, tau, false); };
+        Build hard = [&](Tape<double>& t) { return gumbel_bits(t.param(e), t.param(w), t.param(b), noise, tau, true); };
+        REQUIRE_GRADCHECK(soft, &e, &w, &b);
+        // the soft sample is the two-class softmax of (l + g) / tau, with l_k = w_k e + b_k
+        Tape<double> t;
+        const Matd s = soft(t).value();
+        for (Eigen::Index i = 0; i < 6; ++i)
+            for (Eigen::Index j = 0; j < 4; ++j) {
+                const double l0 = w.value(0, 0) * e.value(i, j) + b.value(0, 0);
+                const double l1 = w.value(0, 1) * e.value(i, j) + b.value(0, 1) + noise(i, j);
+                REQUIRE(s(i, j) == Approx(std::exp(l1 / tau) / (std::exp(l0 / tau) + std::exp(l1 / tau))).epsilon(1e-12));
+            }
+        // the hard forward: exact bits, 1 where the soft sample is above 1/2
+        const Matd h = hard(t).value();
+        for (Eigen::Index i = 0; i < h.size(); ++i) REQUIRE(h.data()[i] == (s.data()[i] > 0.5 ? 1.0 : 0.0));
+        REQUIRE(h.sum() > 0);
+        REQUIRE(h.sum() < double(h.size()));
+        // the hard backward is the soft one, to the last bit, for every input
+        const Matd R = Matd::Random(6, 4);
+        for (Parameter<double>* p : {&e, &w, &b}) {
+            INFO(p->name);
+            const OneBackward gs = backward_of(soft, *p, R), gh = backward_of(hard, *p, R);
+            REQUIRE(gh.grad == gs.grad);
+            REQUIRE(gh.grad.norm() > 0);
+        }
+    }
+}
+
+TEST_CASE("gumbel_bits: bit = 1 with probability sigmoid(d) under logistic noise; without noise iff sigmoid(d) > 1/2",
+          "[ops][binary]") {
+    const int n = 40000;
+    const double ds[] = {-2.0, -0.5, 0.0, 0.7, 1.5};
+    Tape<double> t;
+    Matd e(n, 5), noise(n, 5);
+    for (int i = 0; i < n; ++i)
+        for (int k = 0; k < 5; ++k) {
+            e(i, k) = ds[k];
+            noise(i, k) = hashed_logistic(77, uint64_t(i) * 5 + uint64_t(k));
+        }
+    Matd w(1, 2), b(1, 2);
+    w << 0.0, 1.0;  // d = e
+    b << 0.0, 0.0;
+    const Matd bits = gumbel_bits(t.constant(e), t.constant(w), t.constant(b), noise, 1.0).value();
+    for (int k = 0; k < 5; ++k) {
+        const double p = 1.0 / (1.0 + std::exp(-ds[k])), freq = bits.col(k).mean();
+        INFO("d = " << ds[k] << ": frequency " << freq << ", sigmoid " << p);
+        REQUIRE(std::abs(freq - p) < 4.0 * std::sqrt(p * (1 - p) / n));  // four standard errors
+    }
+    const Matd det = gumbel_bits(t.constant(e), t.constant(w), t.constant(b), Matd(Matd::Zero(n, 5)), 1.0).value();
+    for (int k = 0; k < 5; ++k) REQUIRE(det(0, k) == (ds[k] > 0 ? 1.0 : 0.0));
+    REQUIRE_THROWS_WITH(gumbel_bits(t.constant(e), t.constant(w), t.constant(b), noise, 0.0),
+                        Catch::Contains("gumbel_bits: tau = 0"));
+    REQUIRE_THROWS_WITH(gumbel_bits(t.constant(e), t.constant(w), t.constant(b), Matd(Matd::Zero(2, 2)), 1.0),
+                        Catch::Contains("gumbel_bits: noise is (2x2)"));
+}

@@ -89,11 +89,21 @@ TEST_CASE("the same seed gives the same run, a different seed another", "[train]
 }
 
 TEST_CASE("a resumed run equals the uninterrupted run bit for bit", "[train][checkpoint]") {
-    for (int ppo : {1, 3})
-    for (OptimizerKind opt : {OptimizerKind::adam, OptimizerKind::rmsprop}) {
-        TrainConfig cfg = tiny();
-        cfg.optimizer = opt;
-        cfg.ppo_epochs = ppo;
+    struct Case {
+        int ppo;
+        OptimizerKind opt;
+        ModelKind kind;
+        int bits;
+    };
+    for (const Case& c : {Case{1, OptimizerKind::adam, ModelKind::hetnet, 0}, Case{1, OptimizerKind::rmsprop, ModelKind::hetnet, 0},
+                          Case{3, OptimizerKind::adam, ModelKind::hetnet, 0}, Case{3, OptimizerKind::rmsprop, ModelKind::hetnet, 0},
+                          Case{3, OptimizerKind::adam, ModelKind::hetnet, 8}, Case{1, OptimizerKind::adam, ModelKind::ic3net, 8}}) {
+        INFO("ppo " << c.ppo << ", model " << to_string(c.kind) << ", bits " << c.bits);
+        TrainConfig cfg = tiny(c.kind);
+        cfg.env.n_predators = c.bits > 0 ? 2 : 1;  // with bits: a team that sends them
+        cfg.optimizer = c.opt;
+        cfg.ppo_epochs = c.ppo;
+        cfg.model.set_messages(c.bits, layers::Binarize::gumbel, 1.0);
         Trainer straight(cfg);
         straight.epoch();
         EpochStats s2 = straight.epoch();
@@ -139,10 +149,12 @@ TEST_CASE("the training configuration round-trips through checkpoint metadata", 
 
 TEST_CASE("PPO: a replay through unchanged parameters reproduces the rollout exactly; the clip binds once the policy moves",
           "[train][ppo]") {
+    for (int bits : {0, 8})  // sampled binary messages: a replay must see the rollout's bits
     for (ModelKind k : {ModelKind::hetnet, ModelKind::commnet, ModelKind::ic3net})
         for (RolloutKind rollout : {RolloutKind::segments, RolloutKind::episodes}) {
-            INFO("model " << int(k) << ", rollout " << to_string(rollout));
+            INFO("model " << int(k) << ", rollout " << to_string(rollout) << ", bits " << bits);
             TrainConfig cfg = tiny(k);
+            cfg.model.set_messages(bits, layers::Binarize::gumbel, 1.0);
             cfg.env.n_predators = 2;  // a team, so that messages (and IC3Net's gates) matter
             cfg.rollout = rollout;
             cfg.ppo_epochs = 3;
@@ -468,4 +480,128 @@ TEST_CASE("edited checkpoint metadata is refused by key, before anything is allo
     m["batch"] = "100000";
     m["env.dim"] = "40";
     REQUIRE_THROWS_WITH(TrainConfig::from_metadata(m), Catch::Contains("this run would need about"));
+}
+
+// ---------------------------------------------------------------- binary messages
+namespace {
+
+// A PCP team of the paper's preset with a small model, `bits` per message.
+Model pcp_model(ModelKind kind, int bits, bool comm = true, layers::Binarize method = layers::Binarize::gumbel) {
+    ModelConfig mc;
+    mc.kind = kind;
+    mc.hetnet.comm = comm;
+    mc.set_messages(bits, method, 1.0);
+    return Model(env::EnvConfig::pcp(), mc, 3);
+}
+
+EvalResult eval_bits(Model& m, bool greedy_bits = false) {
+    LearnedPolicy p(m, 4, false, greedy_bits);
+    return evaluate(env::EnvConfig::pcp(), p, 20, 4, "pcp");
+}
+
+}  // namespace
+
+TEST_CASE("bandwidth: the bits each agent sends per step, counted from what the model transmits", "[train][binary]") {
+    // HetNet on PCP (2 P + 1 A), 2 layers of 4 heads: layer 1 sends per relation 4 x 16 floats, layer 2 the
+    // receiver's 4 heads x its action count (P 5, A 6). A P agent sends on p2p and p2a: 2 x 64 + 20 + 24 floats;
+    // the A agent on a2p only (it has no A teammate): 64 + 20. Per agent: (2 x 172 + 84) / 3 floats of 32 bits.
+    Model real = pcp_model(ModelKind::hetnet, 0);
+    const EvalResult r = eval_bits(real);
+    REQUIRE(r.bits_per_agent_step == Approx(32.0 * (2 * 172 + 84) / 3.0).epsilon(1e-12));
+    REQUIRE(r.real_bits_per_agent_step == r.bits_per_agent_step);
+    REQUIRE(r.bandwidth_ratio() == 1.0);
+    REQUIRE(r.messages == "real-valued (32-bit floats)");
+    // 16 bits per layer, once, to every neighbour
+    Model b16 = pcp_model(ModelKind::hetnet, 16);
+    const EvalResult rb = eval_bits(b16);
+    REQUIRE(rb.bits_per_agent_step == 32.0);
+    REQUIRE(rb.real_bits_per_agent_step == r.bits_per_agent_step);
+    REQUIRE(rb.bandwidth_ratio() == Approx(r.bits_per_agent_step / 32.0));
+    REQUIRE(rb.messages == "16 bits (gumbel), sampled bits");
+    REQUIRE(eval_bits(b16, true).messages == "16 bits (gumbel), deterministic bits");
+    REQUIRE(rb.to_json().find("\"bits_per_agent_step\": 32") != std::string::npos);
+    // the ablation sends nothing; S's edges are not communication
+    Model silent = pcp_model(ModelKind::hetnet, 16, false);
+    REQUIRE(eval_bits(silent).bits_per_agent_step == 0.0);
+    // CommNet broadcasts its hidden state (64 floats), or M bits quantized
+    Model cn = pcp_model(ModelKind::commnet, 0), cn8 = pcp_model(ModelKind::commnet, 8);
+    REQUIRE(eval_bits(cn).bits_per_agent_step == 64 * 32.0);
+    REQUIRE(eval_bits(cn8).bits_per_agent_step == 8.0);
+    // IC3Net speaks only with its gate on: between nothing and the full 8 bits, counted step by step
+    Model ic = pcp_model(ModelKind::ic3net, 8);
+    const EvalResult ri = eval_bits(ic);
+    REQUIRE(ri.bits_per_agent_step > 0.0);
+    REQUIRE(ri.bits_per_agent_step < 8.0);
+    REQUIRE(ri.real_bits_per_agent_step == Approx(ri.bits_per_agent_step * 64 * 32.0 / 8.0));
+    // the reference teams count nothing
+    env::SearchPolicy search;
+    const EvalResult rs = evaluate(env::EnvConfig::pcp(), search, 5, 4, "pcp");
+    REQUIRE(rs.bits_per_agent_step == -1.0);
+    REQUIRE(rs.to_json().find("\"bits_per_agent_step\": null") != std::string::npos);
+}
+
+TEST_CASE("binary HetNet: the bits every receiver reads are exactly 0 or 1, drawn by key", "[train][binary]") {
+    for (layers::Binarize method : {layers::Binarize::gumbel, layers::Binarize::ste}) {
+        const Model m = pcp_model(ModelKind::hetnet, 8, true, method);
+        env::VecEnv venv(env::EnvConfig::pcp(), 6, 5);
+        ModelConfig mc = m.config();
+        ParamStore<float> ps;
+        Rng rng(3);
+        HetNetPolicy pol(ps, env::EnvConfig::pcp(), mc.hetnet, rng);
+        auto forward = [&](const MessageNoise& noise) {
+            Tape<float> tape;
+            PolicyMemory mem = pol.initial_memory(tape, 6);
+            pol.forward(tape, venv, mem, true, noise);
+            pol.forward(tape, venv, mem, true, noise);
+            std::vector<Matf> bits;
+            for (const auto& layer : pol.last_bits())
+                for (const Var<float>& b : layer) bits.push_back(b.value());
+            return bits;
+        };
+        const auto a = forward({true, 11, 0}), again = forward({true, 11, 0}), other = forward({true, 12, 0}),
+                   shifted = forward({true, 11, 6}), greedy = forward({false, 11, 0});
+        REQUIRE(a.size() == 4);  // 2 layers x classes P, A
+        double ones = 0, entries = 0;
+        bool differs = false, shift_differs = false;
+        for (size_t i = 0; i < a.size(); ++i) {
+            REQUIRE(a[i].cols() == 8);
+            REQUIRE(a[i].rows() == 6 * (i % 2 == 0 ? 2 : 1));
+            for (Eigen::Index k = 0; k < a[i].size(); ++k) REQUIRE((a[i].data()[k] == 0.0f || a[i].data()[k] == 1.0f));
+            ones += a[i].sum();
+            entries += double(a[i].size());
+            REQUIRE(a[i] == again[i]);  // the same key: the same bits
+            differs = differs || !(a[i] == other[i]);
+            shift_differs = shift_differs || !(a[i] == shifted[i]);
+        }
+        REQUIRE(ones > 0);
+        REQUIRE(ones < entries);
+        if (method == layers::Binarize::gumbel) {
+            REQUIRE(differs);        // another key: other draws
+            REQUIRE(shift_differs);  // other worlds (a shard's offset): other draws
+            REQUIRE_FALSE(a[0] == greedy[0]);
+        } else {
+            for (size_t i = 0; i < a.size(); ++i) REQUIRE(a[i] == other[i]);  // the threshold draws nothing
+        }
+    }
+}
+
+TEST_CASE("a checkpoint from before binary messages loads as a real-valued model; bits round-trip", "[train][binary]") {
+    TrainConfig c = tiny();
+    c.model.set_messages(16, layers::Binarize::ste, 0.5);
+    const TrainConfig d = TrainConfig::from_metadata(c.to_metadata());
+    REQUIRE(d.model.hetnet.message_bits == 16);
+    REQUIRE(d.model.commnet.message_bits == 16);
+    REQUIRE(d.model.hetnet.binarize == layers::Binarize::ste);
+    REQUIRE(d.model.hetnet.gumbel_tau == 0.5);
+    auto old = c.to_metadata();
+    for (const char* k : {"message_bits", "binarize", "gumbel_tau"}) old.erase(k);
+    const TrainConfig e = TrainConfig::from_metadata(old);
+    REQUIRE(e.model.message_bits() == 0);
+    REQUIRE(e.model.hetnet.binarize == layers::Binarize::gumbel);
+    auto bad = c.to_metadata();
+    bad["message_bits"] = "65";
+    REQUIRE_THROWS_WITH(TrainConfig::from_metadata(bad), Catch::Contains("message_bits"));
+    bad = c.to_metadata();
+    bad["binarize"] = "dither";
+    REQUIRE_THROWS_WITH(TrainConfig::from_metadata(bad), Catch::Contains("gumbel"));
 }

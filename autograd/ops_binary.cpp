@@ -1,0 +1,80 @@
+// autograd/ops_binary.cpp — bits from real scores (binary messages between
+// agents): forward and backward side by side, as in ops.cpp.
+#include "autograd/ops.h"
+#include "autograd/ops_detail.h"
+
+#include <cmath>
+#include <string>
+
+namespace hn {
+using detail::fail;
+using detail::value_of;
+
+template <class T>
+Var<T> ste_bits(const Var<T>& x) {
+    Tape<T>& t = x.tape();
+    Var<T> out = t.push("ste_bits", [](Tape<T>& t, Node<T>& n) { t.accumulate(n.in[0], n.grad); }, {x});
+    Mat<T>& y = value_of(out);
+    const Mat<T>& v = x.value();
+    y.resize(v.rows(), v.cols());
+    for (Eigen::Index i = 0; i < v.size(); ++i) {
+        const T a = v.data()[i];
+        y.data()[i] = a != a ? a : T(a > T(0));  // NaN stays NaN: a fault upstream is not hidden as a bit
+    }
+    return out;
+}
+
+// gumbel_bits' state: the relaxed sample (N, F) and the temperature.
+template <class T>
+struct GumbelSoft {
+    Mat<T> soft;
+    T tau;
+};
+
+template <class T>
+Var<T> gumbel_bits(const Var<T>& e, const Var<T>& w, const Var<T>& b, const Mat<T>& noise, T tau, bool hard) {
+    if (!(std::isfinite(double(tau)) && tau > T(0)))
+        fail("gumbel_bits", "tau = " + std::to_string(double(tau)) + " (need a positive finite temperature)");
+    if (w.rows() != 1 || w.cols() != 2 || b.rows() != 1 || b.cols() != 2)
+        fail("gumbel_bits", "w is " + shape_str(w.value()) + " and b " + shape_str(b.value()) +
+                                " (need (1, 2) each: the Linear(1 -> 2) of the two logits)");
+    if (noise.rows() != e.rows() || noise.cols() != e.cols())
+        fail("gumbel_bits", "noise is " + shape_str(noise) + ", scores " + shape_str(e.value()) + " (need the same shape)");
+    Tape<T>& t = e.tape();
+    Var<T> out = t.push(hard ? "gumbel_bits" : "gumbel_soft", [](Tape<T>& t, Node<T>& n) {
+        const GumbelSoft<T>& s = n.template saved<GumbelSoft<T>>();
+        const Mat<T>& w = t.value(n.in[1]);
+        // dL/dd = g soft (1 - soft) / tau; d = (w1 - w0) e + (b1 - b0)
+        const Mat<T> dd = (n.grad.array() * s.soft.array() * (T(1) - s.soft.array()) / s.tau).matrix();
+        t.accumulate(n.in[0], dd * (w(0, 1) - w(0, 0)));
+        const T de = (dd.array() * t.value(n.in[0]).array()).sum(), dsum = dd.sum();
+        Mat<T> dw(1, 2), db(1, 2);
+        dw << -de, de;
+        db << -dsum, dsum;
+        t.accumulate(n.in[1], dw);
+        t.accumulate(n.in[2], db);
+    }, {e, w, b});
+    Node<T>& n = t.node(out.id());
+    GumbelSoft<T>& s = n.template save<GumbelSoft<T>>();
+    s.tau = tau;
+    const Mat<T>& v = e.value();
+    const T slope = w.value()(0, 1) - w.value()(0, 0), shift = b.value()(0, 1) - b.value()(0, 0);
+    s.soft.resize(v.rows(), v.cols());
+    Mat<T>& y = n.value;
+    y.resize(v.rows(), v.cols());
+    for (Eigen::Index i = 0; i < v.size(); ++i) {
+        const T z = slope * v.data()[i] + shift + noise.data()[i];
+        s.soft.data()[i] = T(1) / (T(1) + std::exp(-z / tau));
+        y.data()[i] = !hard ? s.soft.data()[i] : z != z ? z : T(z > T(0));
+    }
+    return out;
+}
+
+#define HN_INSTANTIATE_BINARY(T) \
+    template Var<T> ste_bits(const Var<T>&); \
+    template Var<T> gumbel_bits(const Var<T>&, const Var<T>&, const Var<T>&, const Mat<T>&, T, bool);
+
+HN_INSTANTIATE_BINARY(float)
+HN_INSTANTIATE_BINARY(double)
+
+}  // namespace hn
