@@ -12,7 +12,7 @@ out="${1:-$HETNET_ROOT/results/pcp-hetnet-$(date +%Y%m%d-%H%M%S)}"
 shift || true
 
 ensure_packages
-build "$HETNET_ROOT/build" -DCMAKE_BUILD_TYPE=Release
+HETNET_TARGETS=hetnet build "$HETNET_ROOT/build" -DCMAKE_BUILD_TYPE=Release  # the program alone; ./test.sh builds the rest
 hetnet="$HETNET_ROOT/build/hetnet"
 mkdir -p "$(dirname "$out")"
 say "training HetNet (per-class critic) on PCP, vision 0 -> $out"

@@ -8,7 +8,8 @@
 // HetNet policy trained until its episodes are short (vision 2, where that
 // takes seconds), to show the cost per env-step does not depend on how good
 // the policy is; and PPO's 5 passes per rollout (HetNet per-class and CommNet: what that
-// recipe costs per env-step). Each timed run is one update; the figure is the median
+// recipe costs per env-step); and 16-bit binary messages (HetNet per-class, with
+// and without PPO; CommNet and IC3Net), beside their real-valued twins. Each timed run is one update; the figure is the median
 // update, split into phases (rl::PhaseTimes); a case's thread counts are timed
 // in turn, one update each (on a machine whose load changes, every thread count
 // sees the same load, so their ratio holds). Before timing, a case checks
@@ -128,9 +129,11 @@ void run_train_suite(Report& report, const BenchOptions& opt) {
         rl::RolloutKind rollout;
         int pretrain_epochs;  // > 0: train this long first, so that episodes are short
         int ppo_epochs = 1;   // > 1: PPO's passes per rollout (HetNet per-class and CommNet only)
+        int bits = 0;         // > 0: binary messages of this many bits, Gumbel-Softmax (HetNet per-class, CommNet, IC3Net)
     };
     std::vector<Variant> variants = {{0, rl::RolloutKind::segments, 0}, {0, rl::RolloutKind::episodes, 0},
-                                     {2, rl::RolloutKind::segments, 0}, {0, rl::RolloutKind::segments, 0, 5}};
+                                     {2, rl::RolloutKind::segments, 0}, {0, rl::RolloutKind::segments, 0, 5},
+                                     {0, rl::RolloutKind::segments, 0, 1, 16}, {0, rl::RolloutKind::segments, 0, 5, 16}};
     if (!opt.quick) {
         variants.push_back({2, rl::RolloutKind::segments, 25});
         variants.push_back({2, rl::RolloutKind::episodes, 25});
@@ -142,7 +145,10 @@ void run_train_suite(Report& report, const BenchOptions& opt) {
             if (v.pretrain_epochs > 0 && m.critic != rl::CriticKind::per_class) continue;
             if (v.pretrain_epochs > 0 && m.kind != rl::ModelKind::hetnet) continue;
             if (v.ppo_epochs > 1 && !one_per_family) continue;
+            if (v.bits > 0 && !one_per_family && m.kind != rl::ModelKind::ic3net) continue;
+            if (v.bits > 0 && v.ppo_epochs > 1 && m.kind != rl::ModelKind::hetnet) continue;
             const std::string name = std::string("pcp_v") + std::to_string(v.vision) + "_" + m.name + "_" +
+                                     (v.bits > 0 ? "b" + std::to_string(v.bits) + "_" : "") +
                                      rl::to_string(v.rollout) +
                                      (v.ppo_epochs > 1 ? "_ppo" + std::to_string(v.ppo_epochs) : "") +
                                      (v.pretrain_epochs > 0 ? "_trained" : "_fresh");
@@ -155,6 +161,7 @@ void run_train_suite(Report& report, const BenchOptions& opt) {
             cfg.model.hetnet.critic = m.critic;
             cfg.rollout = v.rollout;
             cfg.ppo_epochs = v.ppo_epochs;
+            cfg.model.set_messages(v.bits, layers::Binarize::gumbel, 1.0);
             cfg.epochs = 1000000;  // no decay, no end
             set_threads(1);  // the floor's products serially, as a shard runs them
             const GemmWork work = gemm_work_per_env_step(cfg, 20, opt.timing);

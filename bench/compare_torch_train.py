@@ -15,7 +15,7 @@ torch.optim.Adam), at its best: jemalloc preloaded with memory retained
 returning temporaries to the kernel every step), OpenBLAS, the same thread count.
 
 Ours: `hetnet-bench train --filter pcp_v0_hetnet_per_class_segments_fresh`,
-run by this script in the same session: the whole update, which also steps
+run by this script in the same run: the whole update, which also steps
 the worlds and samples actions (PyTorch's side does neither: its figure is
 the policy's share alone, so the ratio favours PyTorch).
 Usage: bench/compare_torch_train.sh [--threads 1,2] [--rounds N] [--cpu C (with --threads 1)] [--json FILE]

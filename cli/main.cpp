@@ -305,7 +305,10 @@ int main(int argc, char** argv) {
     cli::add_enum(train_cmd, "--critic", tc.model.hetnet.critic, rl::kCriticNames, "HetNet's critic: centralized, per-class or per-agent");
     train_cmd->add_option("--seed", tc.seed, "seed of everything random in the run")->capture_default_str();
     train_cmd->add_option("--out", tr.out, "run directory (must not exist or be empty)");
-    train_cmd->add_option("--resume", tr.resume, "continue the run in this directory from its last checkpoint")
+    train_cmd->add_option("--resume", tr.resume,
+                          "continue the run in this directory from its last checkpoint, bit for bit; with --epochs N, "
+                          "extend it to N epochs (the linear decays of the learning rate and the entropy weight then "
+                          "follow an N-epoch schedule, so both step up at the resume)")
         ->excludes("--out");
     bind_recipe(train_cmd, tc);
     train_cmd->add_option("--comm-range", tc.model.hetnet.comm_range, "communication range in cells (< 0: everyone)")->capture_default_str();

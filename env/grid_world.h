@@ -7,7 +7,7 @@
 // Actions: 0 UP (row-1), 1 RIGHT (col+1), 2 DOWN (row+1), 3 LEFT (col-1), 4 STAY, 5 CAPTURE.
 // Moves off the grid leave the agent in place. Agents never block each other.
 //
-// Rules (IC3Net-compatible; ../shared/SPEC.md section 5):
+// Rules (IC3Net-compatible; docs/method.md section 6):
 //   * an agent on the prey's cell stays there: a predator on it is done and
 //     ignores further actions; a capture agent on it can only CAPTURE, which
 //     makes it done; CAPTURE anywhere else does nothing;

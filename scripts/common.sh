@@ -23,8 +23,9 @@ ensure_packages() {
     DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}"
 }
 
-# build DIR [cmake args...]: configure (once) and build everything in DIR, for this
-# machine's CPU (-DHETNET_NATIVE=ON) unless the arguments say otherwise.
+# build DIR [cmake args...]: configure (once) and build in DIR, for this machine's CPU
+# (-DHETNET_NATIVE=ON) unless the arguments say otherwise: every target, or only the ones
+# named in HETNET_TARGETS (e.g. HETNET_TARGETS=hetnet: the program alone).
 build() {
     local dir="$1"
     shift
@@ -33,5 +34,10 @@ build() {
         cat "$dir.configure.log" >&2
         return 1
     }
-    cmake --build "$dir" -j "$(nproc)"
+    if [ -n "${HETNET_TARGETS:-}" ]; then
+        # shellcheck disable=SC2086
+        cmake --build "$dir" -j "$(nproc)" --target $HETNET_TARGETS
+    else
+        cmake --build "$dir" -j "$(nproc)"
+    fi
 }

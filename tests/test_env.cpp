@@ -1,4 +1,4 @@
-// Predator-Prey / Predator-Capture-Prey: every rule of SPEC.md section 5.
+// Predator-Prey / Predator-Capture-Prey: every rule of docs/method.md section 6.
 #include "env/eval_set.h"
 #include "env/policies.h"
 #include "env/render.h"
