@@ -131,15 +131,19 @@ add_library(hetnetmarl
   env/policies.cpp
   env/eval_set.cpp
   env/render.cpp
-  rl/team_graph.cpp
-  rl/hetnet.cpp
-  rl/commnet.cpp
-  rl/evaluate.cpp
-  rl/model.cpp
-  rl/mahac.cpp
-  rl/train_config.cpp
-  rl/checkpoint.cpp
-  rl/learned_policy.cpp
+  rl/policy/policy.cpp
+  rl/policy/team_graph.cpp
+  rl/policy/hetnet.cpp
+  rl/policy/commnet.cpp
+  rl/policy/model.cpp
+  rl/policy/learned_policy.cpp
+  rl/train/config.cpp
+  rl/train/rollout.cpp
+  rl/train/loss.cpp
+  rl/train/trainer.cpp
+  rl/train/optimizer.cpp
+  rl/train/checkpoint.cpp
+  rl/eval/evaluate.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/published_starts.cpp
 )
 add_library(HetNet::graph ALIAS hetnetgraph)
@@ -235,11 +239,16 @@ install(TARGETS hetnetgraph hetnetmarl hetnetcore EXPORT HetNetTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(TARGETS hetnet RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+# the public headers only: the ones internal to a folder (shared by its .cpp files, included
+# by no public header) stay in the source tree
 foreach(dir ${HETNET_HEADER_DIRS})
   install(DIRECTORY ${dir}/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/hetnet/${dir}
-          FILES_MATCHING PATTERN "*.h")
+          FILES_MATCHING PATTERN "*.h"
+          PATTERN "ops_detail.h" EXCLUDE
+          PATTERN "relation_ops.h" EXCLUDE
+          PATTERN "shard.h" EXCLUDE)
 endforeach()
-# dist/comm.h is the interface rl/mahac.h trains against; the MPI side stays in the program
+# dist/comm.h is the interface rl/train/trainer.h trains against; the MPI side stays in the program
 install(FILES dist/comm.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/hetnet/dist)
 install(EXPORT HetNetTargets NAMESPACE HetNet:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/HetNet)
 configure_package_config_file(cmake/HetNetConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/HetNetConfig.cmake

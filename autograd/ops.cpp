@@ -503,7 +503,7 @@ void head_blocks(Mat<T>& A, const Mat<T>& w, Eigen::Index K, bool transposed) {
     }
 }
 
-// Buffers kept in the node from step to step (so a step's 20 head_dots allocate nothing).
+// Buffers kept in the node from step to step (a reused node allocates nothing).
 template <class T>
 struct HeadDotState {
     Mat<T> blocks;   // A^T in the backward, A in the forward

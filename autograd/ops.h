@@ -56,8 +56,8 @@ template <class T> Var<T> softplus(const Var<T>& a);
 template <class T> Var<T> bce_with_logits(const Var<T>& x, const Var<T>& y);
 // The LSTM cell's state update, fused (PyTorch gate order i, f, g, o in the
 // column blocks of z, (N, 4H)): lstm_c = sigmoid(z_f) * c_prev + sigmoid(z_i) * tanh(z_g),
-// lstm_h = sigmoid(z_o) * tanh(c). Each stores only its (N, H) output; the
-// gates are recomputed from z in backward (instead of ten (N, H)-sized nodes).
+// lstm_h = sigmoid(z_o) * tanh(c). Each is one node (instead of ten (N, H)-sized ones) that
+// keeps the gates' activations it needs for its backward in its own state.
 template <class T> Var<T> lstm_c(const Var<T>& z, const Var<T>& c_prev);  // (N,4H), (N,H) -> (N,H)
 template <class T> Var<T> lstm_h(const Var<T>& z, const Var<T>& c);       // (N,4H), (N,H) -> (N,H)
 template <class T> Var<T> exp(const Var<T>& a);

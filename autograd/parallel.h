@@ -2,7 +2,7 @@
 //
 // Opening a region costs futex round trips even when it ends up with one
 // thread (an `if` clause that is false still creates a team of one), and the
-// training shards (rl/mahac.h) call every kernel from inside their own region,
+// training shards (rl/train/trainer.h) call every kernel from inside their own region,
 // where a nested region would get one thread anyway. So a parallel loop is
 // written as
 //     if (hn::parallel_pays(work)) { #pragma omp parallel for ... } else { serial loop }
@@ -61,7 +61,7 @@ void parallel_for_dynamic(int n, long work, F&& body) {
 namespace hn {
 
 // A fixed team of threads for a few coarse tasks at a time (the training shards:
-// rl/mahac.h). Unlike an OpenMP region's threads, whose default wait spins on the
+// rl/train/trainer.h). Unlike an OpenMP region's threads, whose default wait spins on the
 // core for a while, an idle thread polls for at most kSpinMicroseconds (yielding its
 // core to anything else runnable between polls) and then sleeps on a condition
 // variable: the next batch of a training update, which usually follows within

@@ -147,8 +147,7 @@ public:
     // For a backward function: the transpose of node id's value, as the operand
     // gemm::nt_with wants (gemm::nt_operand). A parameter leaf's is made once per
     // backward() and shared by every node that reads the parameter (parameters do
-    // not change during a backward: a step's 80 reads of an LSTM weight transpose
-    // it once); any other node's is made again at each call. Valid until the next
+    // not change during a backward); any other node's is made again at each call. Valid until the next
     // call for a non-parameter node, until the backward ends for a parameter.
     const Mat<T>& nt_operand(int id);
 

@@ -19,7 +19,7 @@
 #include "autograd/random.h"
 #include "bench/suites.h"
 #include "graph/reference.h"
-#include "rl/team_graph.h"
+#include "rl/policy/team_graph.h"
 
 #include <omp.h>
 

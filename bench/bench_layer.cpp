@@ -19,9 +19,9 @@
 #include "io/file.h"
 #include "io/json.h"
 #include "layers/hetgat.h"
-#include "rl/commnet.h"
-#include "rl/hetnet.h"
-#include "rl/team_graph.h"
+#include "rl/policy/commnet.h"
+#include "rl/policy/hetnet.h"
+#include "rl/policy/team_graph.h"
 
 #include <functional>
 #include <map>

@@ -23,7 +23,7 @@
 // as the most env-steps/s one thread could reach with them.
 #include "autograd/tape.h"
 #include "bench/suites.h"
-#include "rl/mahac.h"
+#include "rl/train/trainer.h"
 
 #include <Eigen/Dense>
 

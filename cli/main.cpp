@@ -6,12 +6,12 @@
 #include "cli/env_options.h"
 #include "cli/train.h"
 #include "dist/mpi_comm.h"
-#include "rl/learned_policy.h"
+#include "rl/policy/learned_policy.h"
 #include "env/eval_set.h"
 #include "env/render.h"
 #include "io/file.h"
 #include "io/metadata.h"
-#include "rl/evaluate.h"
+#include "rl/eval/evaluate.h"
 
 #include <CLI/CLI.hpp>
 #include <omp.h>

@@ -13,7 +13,7 @@
 #include "env/eval_set.h"
 #include "io/file.h"
 #include "io/json.h"
-#include "rl/learned_policy.h"
+#include "rl/policy/learned_policy.h"
 
 #include <nlohmann/json.hpp>
 

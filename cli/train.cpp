@@ -9,7 +9,7 @@
 #include "io/svg.h"
 #include "dist/comm.h"
 #include "env/eval_set.h"
-#include "rl/learned_policy.h"
+#include "rl/policy/learned_policy.h"
 
 #include <nlohmann/json.hpp>
 #include <omp.h>

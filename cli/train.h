@@ -4,8 +4,8 @@
 
 #include "io/safetensors.h"
 #include "io/svg.h"
-#include "rl/evaluate.h"
-#include "rl/mahac.h"
+#include "rl/eval/evaluate.h"
+#include "rl/train/trainer.h"
 
 #include <string>
 

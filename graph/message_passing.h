@@ -83,7 +83,7 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
 // GAT's attention from the features: gat_attention(g, r, head_dot(x_src, a_src, heads),
 // head_dot(x_dst, a_dst, heads), slope) as one op (the score terms never reach the tape).
 // x_src (N_src or U_r, K*F), x_dst (D_r, K*F), a_src and a_dst (1, K*F). HetGAT calls it once
-// per relation and step: a tape of 80 steps holds 1.6 k nodes fewer.
+// per relation.
 template <class T>
 Var<T> gat_attention_from_features(const HeteroGraph& g, int r, const Var<T>& x_src, const Var<T>& a_src,
                                    const Var<T>& x_dst, const Var<T>& a_dst, Eigen::Index heads, T slope);

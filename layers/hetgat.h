@@ -67,7 +67,7 @@ using BitNoise = std::function<void(int node_type, Mat<T>& noise)>;
 
 // The binarization of e (N, M) into bits: ste, or gumbel with `gumbel` the Linear(1 -> 2) of
 // the two logits and `noise` (N, M) their Gumbel difference (zeros: the deterministic bit).
-// Shared by HetGAT and by the baselines' quantized broadcast (rl/commnet.h).
+// Shared by HetGAT and by the baselines' quantized broadcast (rl/policy/commnet.h).
 template <class T>
 Var<T> binarize(Tape<T>& tape, const Var<T>& e, Binarize method, double tau, const Linear<T>& gumbel, const Mat<T>& noise);
 

@@ -1,6 +1,6 @@
 // CommNet and IC3Net baselines.
 #include "autograd/ops.h"
-#include "rl/commnet.h"
+#include "rl/policy/commnet.h"
 
 #include <catch2/catch.hpp>
 

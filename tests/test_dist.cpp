@@ -3,7 +3,7 @@
 // so the Trainer's job logic runs under the sanitizers and without mpirun.
 // tests/cli_mpi.sh runs the same over real MPI ranks.
 #include "dist/comm.h"
-#include "rl/mahac.h"
+#include "rl/train/trainer.h"
 
 #include <catch2/catch.hpp>
 #include <omp.h>

@@ -3,7 +3,7 @@
 #include "env/policies.h"
 #include "env/render.h"
 #include "io/file.h"
-#include "rl/evaluate.h"
+#include "rl/eval/evaluate.h"
 
 #include <catch2/catch.hpp>
 #include <omp.h>

@@ -5,8 +5,8 @@
 #include "cli/config_file.h"
 #include "io/file.h"
 #include "io/safetensors.h"
-#include "rl/mahac.h"
-#include "rl/model.h"
+#include "rl/train/trainer.h"
+#include "rl/policy/model.h"
 
 #include <catch2/catch.hpp>
 

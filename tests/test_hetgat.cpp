@@ -1,7 +1,7 @@
 // HetGAT against a naive per-edge implementation written from the equations.
 #include "autograd/gradcheck.h"
 #include "layers/hetgat.h"
-#include "rl/team_graph.h"
+#include "rl/policy/team_graph.h"
 
 #include <catch2/catch.hpp>
 

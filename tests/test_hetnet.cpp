@@ -1,8 +1,8 @@
 // Team graphs, the HetNet policy and its critics.
 #include "autograd/ops.h"
 #include "io/safetensors.h"
-#include "rl/hetnet.h"
-#include "rl/team_graph.h"
+#include "rl/policy/hetnet.h"
+#include "rl/policy/team_graph.h"
 
 #include <cstdio>
 #include <filesystem>

@@ -4,8 +4,8 @@
 #include "io/json.h"
 #include "io/metadata.h"
 #include "io/svg.h"
-#include "rl/mahac.h"
-#include "rl/model.h"
+#include "rl/train/trainer.h"
+#include "rl/policy/model.h"
 
 #include <catch2/catch.hpp>
 

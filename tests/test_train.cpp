@@ -1,8 +1,8 @@
 // MAHAC training: it learns, it is reproducible, and resume is exact.
-#include "rl/evaluate.h"
-#include "rl/learned_policy.h"
+#include "rl/eval/evaluate.h"
+#include "rl/policy/learned_policy.h"
 #include "io/safetensors.h"
-#include "rl/mahac.h"
+#include "rl/train/trainer.h"
 
 #include <catch2/catch.hpp>
 

@@ -1,0 +1,160 @@
+#include "rl/policy/model.h"
+
+#include "autograd/ops.h"
+#include "io/metadata.h"
+
+#include <stdexcept>
+
+namespace hn::rl {
+
+std::map<std::string, std::string> ModelConfig::to_metadata() const {
+    return {{"model", to_string(kind)},
+            {"critic", rl::to_string(hetnet.critic)},
+            {"encoder_hidden", std::to_string(hetnet.encoder_hidden)},
+            {"layers", std::to_string(hetnet.layers)},
+            {"heads", std::to_string(hetnet.heads)},
+            {"head_dim", std::to_string(hetnet.head_dim)},
+            {"state_out", std::to_string(hetnet.state_out)},
+            {"comm_range", io::format_double(hetnet.comm_range)},
+            {"comm", hetnet.comm ? "1" : "0"},
+            {"commnet_hidden", std::to_string(commnet.hidden)},
+            {"comm_coef", io::format_double(commnet.comm_coef)},
+            {"message_bits", std::to_string(message_bits())},
+            {"binarize", rl::to_string(hetnet.binarize)},
+            {"gumbel_tau", io::format_double(hetnet.gumbel_tau)}};
+}
+
+void ModelConfig::set_messages(int bits, layers::Binarize method, double tau) {
+    hetnet.message_bits = commnet.message_bits = bits;
+    hetnet.binarize = commnet.binarize = method;
+    hetnet.gumbel_tau = commnet.gumbel_tau = tau;
+}
+
+std::string ModelConfig::message_kind() const {
+    const int M = message_bits();
+    if (M == 0) return "real-valued (32-bit floats)";
+    return std::to_string(M) + " bits (" + rl::to_string(hetnet.binarize) + ")";
+}
+
+ModelConfig ModelConfig::from_metadata(const std::map<std::string, std::string>& m) {
+    ModelConfig c;
+    c.kind = io::meta_enum(m, "model", kModelNames);
+    c.hetnet.critic = io::meta_enum(m, "critic", kCriticNames);
+    c.hetnet.encoder_hidden = int(io::meta_int(m, "encoder_hidden", 1, 4096));
+    c.hetnet.layers = int(io::meta_int(m, "layers", 2, 3));
+    c.hetnet.heads = int(io::meta_int(m, "heads", 1, 64));
+    c.hetnet.head_dim = int(io::meta_int(m, "head_dim", 1, 1024));
+    c.hetnet.state_out = int(io::meta_int(m, "state_out", 1, 1024));
+    c.hetnet.comm_range = io::meta_double(m, "comm_range", -1e9, 1e9);
+    c.hetnet.comm = io::meta_int(m, "comm", 0, 1, 1) == 1;  // written since the ablation; before it, always on
+    c.commnet.hidden = int(io::meta_int(m, "commnet_hidden", 1, 4096));
+    c.commnet.comm_coef = io::meta_double(m, "comm_coef", -1e6, 1e6);
+    c.commnet.gated = c.kind == ModelKind::ic3net;
+    // written since binary messages; a file without them holds a real-valued model
+    const int bits = int(io::meta_int(m, "message_bits", 0, 64, 0));
+    const layers::Binarize method = io::meta_enum(m, "binarize", kBinarizeNames, layers::Binarize::gumbel);
+    const double tau = io::meta_double(m, "gumbel_tau", 1e-6, 1e6, 1.0);
+    c.set_messages(bits, method, tau);
+    return c;
+}
+
+Model::Model(const env::EnvConfig& env, const ModelConfig& cfg, uint64_t seed) : env_(env), cfg_(cfg) {
+    Rng rng(seed);
+    if (cfg.kind == ModelKind::hetnet) {
+        hetnet_ = std::make_unique<rl::HetNetPolicy>(params_, env, cfg.hetnet, rng);
+    } else {
+        cfg_.commnet.gated = cfg.kind == ModelKind::ic3net;
+        commnet_ = std::make_unique<rl::CommNetPolicy>(params_, env, cfg_.commnet, rng);
+    }
+}
+
+std::string Model::name() const {
+    const std::string bits = cfg_.message_bits() > 0 ? ", " + cfg_.message_kind() : "";
+    if (cfg_.kind == ModelKind::hetnet)
+        return std::string("hetnet (") + rl::to_string(cfg_.hetnet.critic) + " critic" +
+               (cfg_.hetnet.comm ? "" : ", no communication") + bits + ")";
+    return to_string(cfg_.kind) + (bits.empty() ? "" : " (" + bits.substr(2) + ")");
+}
+
+rl::PolicyMemory Model::initial_memory(Tape<float>& tape, int batch) {
+    return hetnet_ ? hetnet_->initial_memory(tape, batch) : commnet_->initial_memory(tape, batch);
+}
+
+rl::PolicyOutput Model::forward(Tape<float>& tape, const env::VecEnv& env, rl::PolicyMemory& memory,
+                                const rl::MessageNoise& noise) {
+    return hetnet_ ? hetnet_->forward(tape, env, memory, true, noise) : commnet_->forward(tape, env, memory, noise);
+}
+
+const std::vector<double>& Model::sent_bits() const { return hetnet_ ? hetnet_->sent_bits() : commnet_->sent_bits(); }
+const std::vector<double>& Model::real_bits() const { return hetnet_ ? hetnet_->real_bits() : commnet_->real_bits(); }
+
+void Model::restart(Tape<float>& tape, rl::PolicyMemory& memory, const std::vector<unsigned char>& restarted) const {
+    const int B = int(restarted.size()), C = env_.n_classes();
+    // rows of the state matrices: HetNet one per class (team-major), CommNet / IC3Net one over
+    // all agents, class-major; the gates follow CommNet's rows
+    auto row_of = [&](int c, int b, int j) {
+        int offset = 0;
+        if (!hetnet_)
+            for (int k = 0; k < c; ++k) offset += B * env_.count(k);
+        return offset + b * env_.count(c) + j;
+    };
+    std::vector<Matf> keep;
+    for (const auto& s : memory.lstm) keep.push_back(Matf::Ones(s.h.rows(), 1));
+    for (int b = 0; b < B; ++b) {
+        if (!restarted[size_t(b)]) continue;
+        for (int c = 0; c < C; ++c)
+            for (int j = 0; j < env_.count(c); ++j) {
+                const int row = row_of(c, b, j);
+                keep[hetnet_ ? size_t(c) : 0](row, 0) = 0.0f;
+                if (!memory.gates.empty()) memory.gates[size_t(row)] = 1.0f;
+            }
+    }
+    // the masks go on the tape even when no world restarted (a product with ones is exact): the
+    // tape then records the same op sequence every update, so each reused node finds a buffer of
+    // its shape; an op inserted at varying steps would shift every later node onto a buffer of
+    // another shape, and the update would spend a third of its time in malloc, free and page faults
+    for (size_t k = 0; k < memory.lstm.size(); ++k) {
+        if (memory.lstm[k].h.rows() == 0) continue;
+        Var<float> m = tape.constant(keep[k]);
+        memory.lstm[k] = {mul(memory.lstm[k].h, m), mul(memory.lstm[k].c, m)};
+    }
+}
+
+ValueTarget Model::value_target() const {
+    switch (cfg_.kind) {
+        case ModelKind::commnet: return ValueTarget::team_mean;
+        case ModelKind::ic3net: return ValueTarget::own;
+        case ModelKind::hetnet: break;
+    }
+    switch (cfg_.hetnet.critic) {
+        case rl::CriticKind::centralized: return ValueTarget::team_mean;
+        case rl::CriticKind::per_class: return ValueTarget::class_mean;
+        case rl::CriticKind::per_agent: return ValueTarget::own;
+    }
+    return ValueTarget::own;
+}
+
+std::pair<int, int> Model::value_of(int b, int cls, int j) const {
+    if (hetnet_ && cfg_.hetnet.critic == rl::CriticKind::centralized) return {0, b};
+    if (hetnet_ && cfg_.hetnet.critic == rl::CriticKind::per_class) return {cls, b};
+    return {cls, b * env_.count(cls) + j};  // one value per agent
+}
+
+rl::PolicyMemory carry_memory(Tape<float>& tape, const std::vector<Matf>& h, const std::vector<Matf>& c,
+                                  const std::vector<float>& gates) {
+    rl::PolicyMemory m;
+    for (size_t i = 0; i < h.size(); ++i) m.lstm.push_back({tape.constant(h[i]), tape.constant(c[i])});
+    m.gates = gates;
+    return m;
+}
+
+void memory_values(const rl::PolicyMemory& m, std::vector<Matf>& h, std::vector<Matf>& c) {
+    h.clear();
+    c.clear();
+    for (const auto& s : m.lstm) {
+        h.push_back(s.h.value());
+        c.push_back(s.c.value());
+    }
+}
+
+}  // namespace hn::rl

@@ -1,0 +1,75 @@
+// rl/policy/policy.h — what every policy (HetNet, CommNet, IC3Net) hands the
+// trainer: its recurrent memory between steps and one step's outputs.
+#pragma once
+
+#include "autograd/nn.h"
+#include "autograd/random.h"
+
+#include <unordered_map>
+#include <vector>
+
+namespace hn::rl {
+
+// Recurrent state, as Vars on the step's tape. HetNet: one LSTMState per
+// class, (B*n_c, H). CommNet / IC3Net: one shared LSTMState over all agents
+// (class-major rows) in lstm[0], and IC3Net's last gate actions in gates.
+struct PolicyMemory {
+    std::vector<LSTMState<float>> lstm;
+    std::vector<float> gates;  // IC3Net: (sum_c B*n_c), 1 = the agent communicates
+};
+
+// Where one forward's random messages come from (binary messages with Gumbel noise): the
+// draws of world w's agents are a function of (key, w, agent, bit), so a later pass that
+// replays a step with the same key sees the same bits, whatever the thread or process.
+struct MessageNoise {
+    bool sample = false;   // false: deterministic bits (1 iff P(bit = 1) > 1/2)
+    uint64_t key = 0;      // the step's key
+    int first_world = 0;   // the global index of the forward's world 0
+};
+
+// The key of step `t` of update `update` of a run seeded `seed` (training), or of step t of
+// an evaluation seeded `seed` (update = -1).
+inline uint64_t message_key(uint64_t seed, long update, long t) {
+    return mix64(mix64(seed ^ 0xB175B175B175ULL) ^ mix64(uint64_t(update) * 0x100000001B3ULL + uint64_t(t)));
+}
+
+// One logistic draw of `noise`: bit m of agent j (index within its class) of world w (the
+// forward's local index), for the message source `salt` (a layer and class).
+inline float message_draw(const MessageNoise& noise, uint64_t salt, int w, int j, int m) {
+    const uint64_t world = uint64_t(noise.first_world) + uint64_t(w);
+    return float(hashed_logistic(mix64(noise.key ^ mix64(salt)), (world << 32) | (uint64_t(j) << 8) | uint64_t(m)));
+}
+
+// The draws of recent forwards by (key, world offset, source): a PPO pass replaying a step
+// finds the rollout's draws here instead of drawing them again. Bounded: it forgets
+// everything once it holds `kCapacity` matrices (a few updates' worth).
+class NoiseCache {
+public:
+    static constexpr size_t kCapacity = 4096;
+    // The (rows, cols) draws of `source` for this forward, made by fill(L) when not held.
+    template <class Fill>
+    const Matf& draws(const MessageNoise& noise, uint64_t source, Eigen::Index rows, Eigen::Index cols, Fill fill) {
+        const uint64_t k = mix64(noise.key ^ mix64(source)) ^ mix64(uint64_t(noise.first_world) + 0x51ED);
+        auto it = cache_.find(k);
+        if (it != cache_.end() && it->second.rows() == rows && it->second.cols() == cols) return it->second;
+        if (cache_.size() >= kCapacity) cache_.clear();
+        Matf& m = cache_[k];
+        m.resize(rows, cols);
+        fill(m);
+        return m;
+    }
+
+private:
+    std::unordered_map<uint64_t, Matf> cache_;
+};
+
+// Samples a row's action from its log-probabilities (greedy: the most likely).
+int sample_action(const Matf& log_probs, Eigen::Index row, Rng& rng, bool greedy = false);
+
+struct PolicyOutput {
+    std::vector<Var<float>> log_probs;  // per class: (B*n_c, n_actions_c)
+    std::vector<Var<float>> values;     // HetNet: see rl/hetnet.h's critic table; CommNet: per class (B*n_c, 1)
+    Var<float> gate_log_probs;          // IC3Net only: (sum_c B*n_c, 2), class-major rows
+};
+
+}  // namespace hn::rl

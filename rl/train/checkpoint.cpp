@@ -1,0 +1,103 @@
+// rl/train/checkpoint.cpp — a Trainer's whole state in one safetensors file and back:
+// parameters, optimizer moments, counters, every world's generators.
+#include "rl/train/trainer.h"
+
+#include "io/metadata.h"
+#include "io/safetensors.h"
+#include "rl/train/shard.h"
+
+#include <cstdio>
+#include <limits>
+#include <memory>
+#include <stdexcept>
+#include <string>
+
+namespace hn::rl {
+
+void Trainer::save_checkpoint(const std::string& path) const {
+    std::vector<io::NamedTensor> ts;
+    const ParamStore<float>& ps = model_.params();
+    for (const Parameter<float>& p : ps) ts.push_back({p.name, p.value});
+    std::map<std::string, std::string> meta = cfg_.to_metadata();
+    meta["format_version"] = std::to_string(kCheckpointFormat);
+    meta["epochs_done"] = std::to_string(epochs_done_);
+    meta["env_steps_done"] = std::to_string(env_steps_);
+    optimizer_->save(ps, ts, meta);
+    meta["updates_done"] = std::to_string(updates_done_);
+    // this process's worlds' generators; the root gathers every process's
+    io::Metadata mine;
+    for (const auto& sh : shards_)
+        for (int b = 0; b < sh->venv.batch(); ++b) {
+            const std::string w = std::to_string(sh->first + b);
+            mine["rng.env." + w] = state_text(sh->venv.rng(b));
+            mine["rng.act." + w] = state_text(sh->act_rng[size_t(b)]);
+        }
+    const std::vector<std::string> all = comm_->gather(io::metadata_lines(mine), "the checkpoint's generators");
+    std::string error;
+    if (comm_->root()) {
+        for (const std::string& part : all) io::read_metadata_lines(part, meta);
+        try {
+            io::save_safetensors(path, ts, meta);
+        } catch (const std::exception& e) {
+            if (comm_->size() == 1) throw;
+            error = e.what();
+        }
+    }
+    dist::agree(*comm_, error, "the checkpoint's write");
+}
+
+void check_checkpoint_format(const std::map<std::string, std::string>& m) {
+    const long long format = io::meta_int(m, "format_version", 1, 1000000, 1);
+    if (format > kCheckpointFormat)
+        throw std::runtime_error("checkpoint: format version " + std::to_string(format) +
+                                 " is newer than this build reads (1 .. " + std::to_string(kCheckpointFormat) +
+                                 "): it was written by a later hetnet");
+}
+
+io::SafetensorsFile read_checkpoint(const std::string& path) {
+    io::SafetensorsFile f = io::load_safetensors(path);
+    if (!f.checksum_verified)
+        std::fprintf(stderr, "note: '%s' has no data checksum (written by an older version): its tensors load unverified\n",
+                     path.c_str());
+    check_checkpoint_format(f.metadata);
+    return f;
+}
+
+LoadedModel load_model(const std::string& path) {
+    io::SafetensorsFile f = read_checkpoint(path);
+    LoadedModel m;
+    m.cfg = TrainConfig::from_metadata(f.metadata);
+    m.model = std::make_unique<Model>(m.cfg.env, m.cfg.model, m.cfg.seed);
+    io::load_params(f, path, m.model->params(), "optim.");
+    return m;
+}
+
+void Trainer::load_checkpoint(const std::string& path) { load_checkpoint(read_checkpoint(path), path); }
+
+void Trainer::load_checkpoint(const io::SafetensorsFile& f, const std::string& path) {
+    check_checkpoint_format(f.metadata);
+    ParamStore<float>& ps = model_.params();
+    io::load_params(f, path, ps, "optim.");
+    optimizer_->load(f, path, ps);
+    epochs_done_ = int(io::meta_int(f.metadata, "epochs_done", 0, 1000000000));
+    env_steps_ = io::meta_int(f.metadata, "env_steps_done", 0, std::numeric_limits<long long>::max());
+    if (!f.metadata.count("rng.act.0"))
+        throw std::runtime_error("checkpoint: '" + path +
+                                 "' was written by an older version (one shared action generator); it can be "
+                                 "evaluated and rendered, but not resumed");
+    updates_done_ = io::meta_int(f.metadata, "updates_done", 0, std::numeric_limits<long long>::max());
+    for (const auto& sh : shards_) {
+        for (int b = 0; b < sh->venv.batch(); ++b) {
+            const std::string w = std::to_string(sh->first + b);
+            try {
+                set_state_text(sh->venv.rng(b), io::meta_string(f.metadata, "rng.env." + w));
+                set_state_text(sh->act_rng[size_t(b)], io::meta_string(f.metadata, "rng.act." + w));
+            } catch (const std::invalid_argument& e) {
+                throw std::runtime_error(std::string("checkpoint: ") + e.what());
+            }
+        }
+        for (size_t i = 0; i < ps.size(); ++i) sh->model.params()[i].value = ps[i].value;
+    }
+}
+
+}  // namespace hn::rl

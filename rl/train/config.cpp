@@ -1,0 +1,177 @@
+// rl/train/config.cpp — the training configuration: checkpoint metadata both
+// ways, validation, and the memory estimate.
+#include "rl/train/config.h"
+#include "rl/train/checkpoint.h"
+
+#include "io/metadata.h"
+
+#include <unistd.h>
+
+#include <iomanip>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+
+namespace hn::rl {
+
+std::map<std::string, std::string> env_metadata(const env::EnvConfig& e) {
+    return {{"env.dim", std::to_string(e.dim)},
+            {"env.vision", std::to_string(e.vision)},
+            {"env.predators", std::to_string(e.n_predators)},
+            {"env.capture", std::to_string(e.n_capture)},
+            {"env.max_steps", std::to_string(e.max_steps)},
+            {"env.reward", env::to_string(e.reward)},
+            {"env.capture_vision", std::to_string(e.capture_vision)}};
+}
+
+env::EnvConfig env_from_metadata(const std::map<std::string, std::string>& m) {
+    env::EnvConfig e;
+    e.dim = int(io::meta_int(m, "env.dim", 1, 100000));
+    e.vision = int(io::meta_int(m, "env.vision", 0, 100000));
+    e.n_predators = int(io::meta_int(m, "env.predators", 0, 100000));
+    e.n_capture = int(io::meta_int(m, "env.capture", 0, 100000));
+    e.max_steps = int(io::meta_int(m, "env.max_steps", 1, 100000000));
+    e.reward = io::meta_enum(m, "env.reward", env::kRewardNames);
+    e.capture_vision = int(io::meta_int(m, "env.capture_vision", -1, 100000));
+    e.validate();
+    return e;
+}
+
+// A schedule decays linearly to 0 ("linear", true) or stays constant ("none", false).
+constexpr io::EnumNames<bool, 2> kDecayNames{"schedule", {{{true, "linear"}, {false, "none"}}}};
+
+std::map<std::string, std::string> TrainConfig::to_metadata() const {
+    auto num = io::format_double;
+    std::map<std::string, std::string> m = model.to_metadata();
+    for (auto& [k, v] : env_metadata(env)) m[k] = v;
+    m["env"] = env_name;
+    m["seed"] = std::to_string(seed);
+    m["batch"] = std::to_string(batch);
+    m["rollout"] = to_string(rollout);
+    m["segment"] = std::to_string(segment);
+    m["lr_decay"] = kDecayNames.name(lr_decay);
+    m["entropy_decay"] = kDecayNames.name(entropy_decay);
+    m["epochs"] = std::to_string(epochs);
+    m["updates_per_epoch"] = std::to_string(updates_per_epoch);
+    m["optimizer"] = to_string(optimizer);
+    m["lr"] = num(lr);
+    m["gamma"] = num(gamma);
+    m["gae_lambda"] = num(gae_lambda);
+    m["policy_coef"] = num(policy_coef);
+    m["value_coef"] = num(value_coef);
+    m["entropy_coef"] = num(entropy_coef);
+    m["grad_clip"] = num(grad_clip);
+    m["detach_every"] = std::to_string(detach_every);
+    m["checkpoint_every"] = std::to_string(checkpoint_every);
+    m["ppo_epochs"] = std::to_string(ppo_epochs);
+    m["ppo_clip"] = num(ppo_clip);
+    return m;
+}
+
+TrainConfig TrainConfig::from_metadata(const std::map<std::string, std::string>& m) {
+    check_checkpoint_format(m);
+    TrainConfig c;
+    c.model = ModelConfig::from_metadata(m);
+    c.env = env_from_metadata(m);
+    c.env_name = io::meta_string(m, "env");
+    c.seed = io::meta_u64(m, "seed");
+    c.batch = int(io::meta_int(m, "batch", 1, 100000));
+    // written since the segment rollouts; a checkpoint without them played whole episodes
+    c.rollout = io::meta_enum(m, "rollout", kRolloutNames, RolloutKind::episodes);
+    c.segment = int(io::meta_int(m, "segment", 0, 100000, 0));
+    c.lr_decay = io::meta_enum(m, "lr_decay", kDecayNames, false);
+    c.entropy_decay = io::meta_enum(m, "entropy_decay", kDecayNames, false);
+    c.epochs = int(io::meta_int(m, "epochs", 1, 1000000000));
+    c.updates_per_epoch = int(io::meta_int(m, "updates_per_epoch", 1, 100000));
+    c.optimizer = io::meta_enum(m, "optimizer", kOptimizerNames);
+    c.lr = io::meta_double(m, "lr", 1e-12, 1e6);
+    c.gamma = io::meta_double(m, "gamma", 0, 1);
+    c.gae_lambda = io::meta_double(m, "gae_lambda", 0, 1);
+    c.policy_coef = io::meta_double(m, "policy_coef", -1e6, 1e6);
+    c.value_coef = io::meta_double(m, "value_coef", -1e6, 1e6);
+    c.entropy_coef = io::meta_double(m, "entropy_coef", -1e6, 1e6);
+    c.grad_clip = io::meta_double(m, "grad_clip", 1e-12, 1e30);
+    c.detach_every = int(io::meta_int(m, "detach_every", 1, 1000000000));
+    c.checkpoint_every = int(io::meta_int(m, "checkpoint_every", 1, 1000000000));
+    // written since PPO; a checkpoint without them took one step per rollout
+    c.ppo_epochs = int(io::meta_int(m, "ppo_epochs", 1, 100, 1));
+    c.ppo_clip = io::meta_double(m, "ppo_clip", 1e-6, 10, 0.2);
+    try {
+        c.validate();
+    } catch (const std::invalid_argument& e) {
+        throw std::runtime_error(std::string("checkpoint: ") + e.what());
+    }
+    return c;
+}
+
+
+namespace {
+double physical_memory_bytes() {
+    const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGE_SIZE);
+    return pages > 0 && page > 0 ? double(pages) * double(page) : 0.0;
+}
+}  // namespace
+
+void TrainConfig::validate(int threads, int processes) const {
+    auto need_range = [](const char* name, double v, double lo, double hi) {
+        if (!(v >= lo && v <= hi)) {  // also refuses NaN
+            std::ostringstream os;
+            os << "training: " << name << " = " << v << " is not allowed (" << lo << " .. " << hi << ")";
+            throw std::invalid_argument(os.str());
+        }
+    };
+    need_range("batch", batch, 1, 100000);
+    if (batch < processes)  // every process plays at least one world
+        throw std::invalid_argument("training: --batch " + std::to_string(batch) + " is smaller than the job's " +
+                                    std::to_string(processes) + " processes; give every process at least one world");
+    need_range("epochs", epochs, 1, 1e9);
+    need_range("updates_per_epoch", updates_per_epoch, 1, 100000);
+    need_range("segment", segment, 0, 100000);
+    need_range("lr", lr, 1e-12, 1e6);
+    need_range("gamma", gamma, 0, 1);
+    need_range("gae_lambda", gae_lambda, 0, 1);
+    need_range("policy_coef", policy_coef, -1e6, 1e6);
+    need_range("value_coef", value_coef, -1e6, 1e6);
+    need_range("entropy_coef", entropy_coef, -1e6, 1e6);
+    need_range("grad_clip", grad_clip, 1e-12, 1e30);
+    need_range("detach_every", detach_every, 1, 1e9);
+    need_range("checkpoint_every", checkpoint_every, 1, 1e9);
+    need_range("ppo_epochs", ppo_epochs, 1, 100);
+    need_range("ppo_clip", ppo_clip, 1e-6, 10);
+    need_range("comm_range", model.hetnet.comm_range, -1e9, 1e9);
+    env.validate();
+    const double need = memory_estimate(threads), limit = 0.5 * physical_memory_bytes();
+    if (limit > 0 && need > limit) {
+        std::ostringstream os;
+        os << std::fixed << std::setprecision(1) << "training: this run would need about " << need / double(1 << 30) << " GiB (model, batch of "
+           << batch << " worlds and one update's tape), more than half of this machine's "
+           << 2 * limit / double(1 << 30) << " GiB; give a smaller --batch, --segment, model or grid";
+        throw std::invalid_argument(os.str());
+    }
+}
+
+double TrainConfig::memory_estimate(int threads) const {
+    const double C = env.n_classes(), n = env.n_agents(), W = std::max(env.obs_width(0), env.obs_width(1));
+    const int T = segment > 0 && rollout == RolloutKind::segments ? segment : env.max_steps;
+    double params = 0, per_agent_step = 0;  // floats
+    if (model.kind == ModelKind::hetnet) {
+        const double H = model.hetnet.encoder_hidden, KF = double(model.hetnet.heads) * model.hetnet.head_dim;
+        const double L = model.hetnet.layers, wide = std::max(H, KF);
+        params = C * (W * H + 8 * H * H) + L * (C + 1) * wide * KF * 2;
+        // the observation copy, encoder and LSTM activations, and per layer the projections,
+        // attention scores of about n edges per agent and messages
+        per_agent_step = W + 24 * H + L * (8 * KF + 4 * model.hetnet.heads * n);
+    } else {
+        const double H = model.commnet.hidden;
+        params = W * H + 12 * H * H;
+        per_agent_step = W + 30 * H;
+    }
+    const double shards = std::max(1, std::min(threads, batch));
+    const double param_bytes = 4.0 * params * (4 + 2 * shards);  // value, grad, two moments; a replica per shard
+    // the worlds' observations (PPO: also a copy per step of the rollout, for the replays)
+    const double env_bytes = 4.0 * double(batch) * n * W * 2 * (ppo_epochs > 1 ? T + 1 : 1);
+    const double tape_bytes = 4.0 * 2 * double(T + 1) * double(batch) * n * per_agent_step;  // values and gradients
+    return param_bytes + env_bytes + tape_bytes;
+}
+
+}  // namespace hn::rl

@@ -1,0 +1,90 @@
+#!/usr/bin/env python3
+"""The README's results table from committed runs.csv files (hetnet reproduce's output).
+
+Usage: scripts/results_table.py RUNS.csv [RUNS.csv ...]
+Prints a Markdown table: per method, mean +- std over seeds (standard error) of the average
+steps on each env and start set, the bits per agent-step each agent sent (mean over seeds; a
+file written before the bandwidth was counted has no bits column, and its rows show the figure
+the model's message layout implies, marked *), and how many seeds each cell holds.
+"""
+import csv
+import math
+import sys
+from collections import defaultdict
+
+NAMES = {
+    "hetnet-centralized": "HetNet, centralized critic",
+    "hetnet-per-class": "HetNet, per-class critic",
+    "hetnet-per-agent": "HetNet, per-agent critic",
+    "ic3net": "IC3Net",
+    "commnet": "CommNet",
+    "hetnet-no-comm": "HetNet without communication (ablation)",
+}
+# bits per agent-step of the real-valued models at the presets (docs/method.md, section 3),
+# for files from before the bandwidth was counted; IC3Net sends only while its gate is on
+IMPLIED = {"pp": {"hetnet": 2688, "commnet": 2048, "ic3net": None, "hetnet-no-comm": 0},
+           "pcp": {"hetnet": 4565, "commnet": 2048, "ic3net": None, "hetnet-no-comm": 0}}
+
+
+def name_of(key):
+    for base, name in NAMES.items():
+        if key == base:
+            return name
+        if key.startswith(base + "-b"):
+            rest = key[len(base) + 2:]
+            method = "ste" if rest.endswith("-ste") else "gumbel"
+            bits = rest[:-4] if rest.endswith("-ste") else rest
+            return f"{name}, {bits}-bit messages ({method})"
+    return key
+
+
+def implied_bits(env, key):
+    if key == "hetnet-no-comm":
+        return 0
+    if key.startswith("hetnet"):
+        return IMPLIED[env]["hetnet"]
+    return IMPLIED[env].get(key)
+
+
+def main(paths):
+    steps = defaultdict(list)   # (method, env, starts) -> [avg_steps per seed]
+    bits = defaultdict(list)    # (method, env) -> [bits per agent-step, our starts]
+    order = []
+    for path in paths:
+        with open(path) as f:
+            for row in csv.DictReader(f):
+                m = row["method"]
+                if m not in order:
+                    order.append(m)
+                steps[(m, row["env"], row["starts"])].append(float(row["avg_steps"]))
+                b = row.get("bits_per_agent_step")
+                if row["starts"] == "ours" and b not in (None, "", "-1"):
+                    bits[(m, row["env"])].append(float(b))
+
+    def cell(m, env, starts):
+        v = steps.get((m, env, starts), [])
+        if not v:
+            return "(not run)"
+        mean = sum(v) / len(v)
+        sd = math.sqrt(sum((x - mean) ** 2 for x in v) / (len(v) - 1)) if len(v) > 1 else 0.0
+        text = f"{mean:.2f} +- {sd:.2f} (se {sd / math.sqrt(len(v)):.2f})"
+        return text if len(v) >= 3 else text + f" [{len(v)} seed{'s' if len(v) > 1 else ''}]"
+
+    def bits_cell(m, env):
+        v = bits.get((m, env))
+        if v:
+            return f"{sum(v) / len(v):.0f}"
+        b = implied_bits(env, m)
+        return "gated, <= 2048*" if b is None else f"{b}*"
+
+    print("| method | bits per agent-step, PP / PCP | PP, our starts | PP, published | PCP, our starts | PCP, published |")
+    print("|---|---|---|---|---|---|")
+    for m in order:
+        print(f"| {name_of(m)} | {bits_cell(m, 'pp')} / {bits_cell(m, 'pcp')} | {cell(m, 'pp', 'ours')} | "
+              f"{cell(m, 'pp', 'published')} | {cell(m, 'pcp', 'ours')} | {cell(m, 'pcp', 'published')} |")
+
+
+if __name__ == "__main__":
+    if len(sys.argv) < 2:
+        sys.exit(__doc__)
+    main(sys.argv[1:])
