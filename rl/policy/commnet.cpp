@@ -102,7 +102,8 @@ PolicyOutput CommNetPolicy::forward(Tape<float>& tape, const env::VecEnv& env, P
                     for (int b = 0; b < B; ++b)
                         for (int j = 0; j < env_.count(c); ++j, ++row)
                             for (Eigen::Index m = 0; m < D.cols(); ++m)
-                                D(row, m) = message_draw(noise, 0, b, env_.first_agent(c) + j, int(m));
+                                D(row, m) = message_odds(noise, 0, b, env_.first_agent(c) + j, int(m));
+                logistic_draws(D);
             });
         last_bits_ = layers::binarize(tape, e, cfg_.binarize, cfg_.gumbel_tau, bit_gumbel_, L);
         said = bit_decoder_.forward(tape, last_bits_);

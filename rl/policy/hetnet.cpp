@@ -140,7 +140,8 @@ PolicyOutput HetNetPolicy::forward(Tape<float>& tape, const env::VecEnv& env, Po
                 L = noise_cache_.draws(noise, source, L.rows(), L.cols(), [&](Matf& D) {
                     for (Eigen::Index row = 0; row < D.rows(); ++row)
                         for (Eigen::Index m = 0; m < D.cols(); ++m)
-                            D(row, m) = message_draw(noise, source, int(row / n), int(row % n), int(m));
+                            D(row, m) = message_odds(noise, source, int(row / n), int(row % n), int(m));
+                    logistic_draws(D);
                 });
             };
             std::vector<Var<float>> sent;

@@ -33,12 +33,17 @@ inline uint64_t message_key(uint64_t seed, long update, long t) {
     return mix64(mix64(seed ^ 0xB175B175B175ULL) ^ mix64(uint64_t(update) * 0x100000001B3ULL + uint64_t(t)));
 }
 
-// One logistic draw of `noise`: bit m of agent j (index within its class) of world w (the
-// forward's local index), for the message source `salt` (a layer and class).
-inline float message_draw(const MessageNoise& noise, uint64_t salt, int w, int j, int m) {
+// The odds u / (1 - u) of one uniform draw of `noise`: bit m of agent j (index within its
+// class) of world w (the forward's local index), for the message source `salt` (a layer and
+// class). Its log is a standard logistic draw; logistic_draws takes the logs of a whole
+// matrix of them at once (vectorised: the draws cost a small part of a forward).
+inline float message_odds(const MessageNoise& noise, uint64_t salt, int w, int j, int m) {
     const uint64_t world = uint64_t(noise.first_world) + uint64_t(w);
-    return float(hashed_logistic(mix64(noise.key ^ mix64(salt)), (world << 32) | (uint64_t(j) << 8) | uint64_t(m)));
+    const double u = hashed_uniform(mix64(noise.key ^ mix64(salt)), (world << 32) | (uint64_t(j) << 8) | uint64_t(m));
+    return float(u / (1.0 - u));
 }
+// Odds to logistic draws, in place.
+inline void logistic_draws(Matf& odds) { odds = odds.array().log().matrix(); }
 
 // The draws of recent forwards by (key, world offset, source): a PPO pass replaying a step
 // finds the rollout's draws here instead of drawing them again. Bounded: it forgets
