@@ -221,7 +221,7 @@ Method parse_method(const std::string& key) {
             b.binarize = layers::Binarize::ste;
             rest.resize(rest.size() - 4);
         }
-        const bool digits = !rest.empty() && rest.size() <= 2 && std::all_of(rest.begin(), rest.end(), ::isdigit);
+        const bool digits = !rest.empty() && rest.size() <= 2 && std::all_of(rest.begin(), rest.end(), [](char ch) { return ch >= '0' && ch <= '9'; });
         b.bits = digits ? std::atoi(rest.c_str()) : 0;
         if (b.bits < 1 || b.bits > 64)
             throw std::invalid_argument("method '" + key + "': the bits after '-b' must be a whole number from 1 to 64");
