@@ -76,12 +76,14 @@ if(HETNET_SANITIZE)
 endif()
 
 # ---------------------------------------------------------------- the library
-# The published evaluation starts, compiled in (env/eval_set.h).
-file(READ env/eval_sets/published_pcp_5x5.csv HETNET_PUBLISHED_PCP)
-file(READ env/eval_sets/published_pp_5x5.csv HETNET_PUBLISHED_PP)
+# The published evaluation starts, compiled in (env/presets.h).
+set(HETNET_PUBLISHED_ENTRIES "")
+foreach(set_name pcp_5x5 pp_5x5 pcp_10x10 pcp_20x20)
+  file(READ env/eval_sets/published_${set_name}.csv set_text)
+  string(APPEND HETNET_PUBLISHED_ENTRIES "        {\"${set_name}\", R\"csv(${set_text})csv\"},\n")
+  set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS env/eval_sets/published_${set_name}.csv)
+endforeach()
 configure_file(env/published_starts.cpp.in published_starts.cpp @ONLY)
-set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS
-  env/eval_sets/published_pcp_5x5.csv env/eval_sets/published_pp_5x5.csv)
 if(HETNET_NATIVE)
   # -march=native for this build's libraries, programs and tests: the installed package's
   # interface carries no CPU flags (a consumer compiles for its own target), but libraries
@@ -130,6 +132,7 @@ add_library(hetnetmarl
   env/vec_env.cpp
   env/policies.cpp
   env/eval_set.cpp
+  env/presets.cpp
   env/render.cpp
   rl/policy/policy.cpp
   rl/policy/team_graph.cpp

@@ -8,6 +8,7 @@
 #include "dist/mpi_comm.h"
 #include "rl/policy/learned_policy.h"
 #include "env/eval_set.h"
+#include "env/presets.h"
 #include "env/render.h"
 #include "io/file.h"
 #include "io/metadata.h"
@@ -97,7 +98,7 @@ ChosenPolicy choose_policy(const std::string& checkpoint, bool greedy, bool gree
         c.policy = std::make_unique<rl::LearnedPolicy>(*c.model.model, seed, greedy, greedy_bits);
     } else {
         c.env = env.config();
-        c.env_name = rl::preset_name(c.env);
+        c.env_name = env::preset_name(c.env);
         c.policy = make_policy(ref);
     }
     return c;
@@ -332,12 +333,12 @@ int main(int argc, char** argv) {
 
     cli::ReproduceOptions rp;
     auto* repro_cmd = app.add_subcommand("reproduce", "train CommNet, IC3Net, HetNet (3 critics) and HetNet without "
-                                                      "communication on PP and PCP for several seeds; evaluate each on "
+                                                      "communication on PP and PCP (or the larger presets) for several seeds; evaluate each on "
                                                       "both start sets; write table.md, results.json, runs.csv and curves");
     repro_cmd->add_option("--out", rp.out, "output directory (new, or one this command wrote before: finished runs are kept, unfinished ones resumed)")->required();
     repro_cmd->add_option("--envs", rp.envs, "environments, comma-separated")
         ->delimiter(',')
-        ->check(CLI::IsMember({"pp", "pcp"}))
+        ->check(CLI::IsMember(env::preset_names()))
         ->capture_default_str();
     repro_cmd->add_option("--seeds", rp.seeds, "seeds per method and env")->capture_default_str()->check(CLI::Range(1, 100));
     repro_cmd->add_option("--methods", rp.methods,
@@ -410,7 +411,7 @@ int main(int argc, char** argv) {
             tr.epochs_given = train_cmd->count("--epochs") > 0;
             tr.eval_given = train_cmd->count("--starts") + train_cmd->count("--eval-episodes") > 0;
             tc.env = tr_env.config();
-            tc.env_name = tr_env.preset_name();
+            tc.env_name = tr_env.name();
             if (tc.model.kind != rl::ModelKind::hetnet) {  // the baselines' published loss, unless told otherwise
                 if (train_cmd->count("--lambda") == 0) tc.gae_lambda = 1.0;
                 if (train_cmd->count("--value-coef") == 0) tc.value_coef = 0.01;

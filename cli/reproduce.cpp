@@ -1,4 +1,5 @@
-// cli/reproduce.cpp — `hetnet reproduce`: the paper's Table 1 with our runs.
+// cli/reproduce.cpp — `hetnet reproduce`: the paper's Table 1 with our runs (or the
+// same table on the larger presets).
 //
 // Every (env, method, seed) is one `train` run in OUT/ENV/METHOD/seedK, then
 // evaluated on both start sets (ours and the published ones); its numbers go
@@ -11,6 +12,7 @@
 
 #include "dist/comm.h"
 #include "env/eval_set.h"
+#include "env/presets.h"
 #include "io/file.h"
 #include "io/json.h"
 #include "rl/policy/learned_policy.h"
@@ -21,6 +23,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cctype>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -61,7 +64,21 @@ struct Run {
     std::string error;
 };
 
-env::EnvConfig preset(const std::string& name) { return name == "pp" ? env::EnvConfig::pp() : env::EnvConfig::pcp(); }
+env::EnvConfig preset(const std::string& name) { return env::preset(name).config; }
+
+// The paper's Table 1 (5x5, vision 0): reward and steps, mean +- std, on PP and PCP.
+struct PaperRow {
+    const char* method;
+    const char* cells[2][2];  // [pp, pcp][reward, steps]; "" where the paper has no number
+};
+const PaperRow kPaper[] = {
+    {"CommNet (paper)", {{"-0.33 +- 0.01", "9.53 +- 0.05"}, {"-0.40 +- 0.01", "11.03 +- 0.08"}}},
+    {"IC3Net (paper)", {{"-0.33 +- 0.00", "9.43 +- 0.12"}, {"-0.40 +- 0.02", "11.23 +- 0.63"}}},
+    {"HetNet, centralized critic (paper)", {{"-0.30 +- 0.03", "8.10 +- 0.35"}, {"-0.38 +- 0.01", "10.01 +- 0.39"}}},
+    {"HetNet, per-class / per-agent critic (paper)", {{"", ""}, {"", "9.81"}}},
+};
+// The paper's best HetNet on an env (the curves' reference line), or < 0 where it has none.
+double paper_hetnet_steps(const std::string& env) { return env == "pp" ? 8.10 : env == "pcp" ? 10.01 : -1.0; }
 
 // The columns of result.csv and runs.csv; a file of 11 columns (before the bandwidth was
 // counted) is read with the bits unknown (-1).
@@ -253,7 +270,8 @@ int run_reproduce(const ReproduceOptions& opt) {
     std::vector<const Method*> methods;
     for (const Method& m : method_list) methods.push_back(&m);
     for (const std::string& e : opt.envs)
-        if (e != "pp" && e != "pcp") throw dist::JobError("reproduce: unknown env '" + e + "' (allowed: pp, pcp)");
+        if (!env::find_preset(e))
+            throw dist::JobError("reproduce: unknown env '" + e + "' (allowed: " + env::preset_list() + ")");
 
     // the recipe, recorded; a re-run must use the same one
     const rl::TrainConfig& base = opt.base;
@@ -419,7 +437,7 @@ int run_reproduce(const ReproduceOptions& opt) {
     // ---- the table, per start set, in the paper's layout
     std::map<std::string, std::map<std::string, rl::EvalResult>> refs;  // set -> "env/policy"
     for (const std::string& set : kSets)
-        for (const std::string& e : {std::string("pp"), std::string("pcp")}) {
+        for (const std::string& e : opt.envs) {
             const env::EnvConfig cfg = preset(e);
             const auto starts = env::load_starts(set, cfg, set == "ours" ? opt.eval_episodes : 0);
             env::SearchPolicy search;
@@ -460,10 +478,30 @@ int run_reproduce(const ReproduceOptions& opt) {
         else std::snprintf(b, sizeof b, "%.1f (%.0fx fewer)", sent, real / sent);
         return std::string(b);
     };
+    bool paper_setting = true;  // every env one of the paper's two
+    std::string limits, files, published_files;
+    for (const std::string& e : opt.envs) {
+        const env::EnvConfig cfg = preset(e);
+        const env::PublishedSet* pub = env::published_set(cfg);
+        paper_setting = paper_setting && (e == "pp" || e == "pcp");
+        const std::string dims = std::to_string(cfg.dim) + "x" + std::to_string(cfg.dim);
+        limits += (limits.empty() ? "" : " / ") + std::to_string(base.segment > 0 ? base.segment : cfg.max_steps);
+        files += std::string(files.empty() ? "" : ", ") + (cfg.n_capture ? "pcp_" : "pp_") + dims + ".csv";
+        published_files += std::string(published_files.empty() ? "" : ", ") + "published_" + pub->name + ".csv";
+    }
+    auto upper = [](std::string e) {
+        for (char& ch : e) ch = char(std::toupper(static_cast<unsigned char>(ch)));
+        return e;
+    };
     std::ostringstream md;
-    md << "# Reproduction of the paper's Table 1 (5x5 grid, vision 0, max 80 steps)\n\n"
-       << "Each method: " << opt.seeds << " seeds x " << base.epochs << " epochs x " << base.updates_per_epoch
-       << " updates x " << base.batch << " worlds x " << (base.segment > 0 ? base.segment : 80)
+    if (paper_setting) md << "# Reproduction of the paper's Table 1 (5x5 grid, vision 0, max 80 steps)\n\n";
+    else {
+        md << "# HetNet and its baselines beyond the paper's grid (vision 0)\n\n";
+        for (const std::string& e : opt.envs) md << "- " << upper(e) << ": " << env::preset(e).summary << "\n";
+        md << "\n";
+    }
+    md << "Each method: " << opt.seeds << " seeds x " << base.epochs << " epochs x " << base.updates_per_epoch
+       << " updates x " << base.batch << " worlds x " << limits
        << " steps (segments), the same recipe and budget for every method (`reproduce.json`), except that CommNet "
        << "and IC3Net keep their published loss (Monte-Carlo returns, value weight 0.01; with HetNet's GAE and "
        << "value weight 0.5 their shared trunk did not learn). Cells: mean +- std over seeds "
@@ -473,28 +511,46 @@ int run_reproduce(const ReproduceOptions& opt) {
        << "binary messages sampled, as trained), and how many times fewer than the same model with real-valued "
        << "messages.\n\n";
     for (const std::string& set : kSets) {
-        md << "## " << (set == "ours" ? "Our fixed evaluation episodes (first " + std::to_string(opt.eval_episodes) + " of env/eval_sets/*_5x5.csv)"
-                                      : std::string("The published starts (env/eval_sets/published_*_5x5.csv, 100 episodes)"))
-           << "\n\n| method | PP reward | PP steps | PP bits per agent-step | PCP reward | PCP steps | PCP bits per agent-step |\n"
-           << "|---|---|---|---|---|---|---|\n";
-        for (const Method* m : methods)
-            md << "| " << m->name << " | " << cell(set, m, "pp", false) << " | " << cell(set, m, "pp", true) << " | "
-               << bits_cell(set, m, "pp") << " | " << cell(set, m, "pcp", false) << " | " << cell(set, m, "pcp", true)
-               << " | " << bits_cell(set, m, "pcp") << " |\n";
-        for (const char* p : {"search", "oracle", "random"}) {
-            const auto& a = refs[set][std::string("pp/") + p];
-            const auto& b = refs[set][std::string("pcp/") + p];
-            char line[256];
-            std::snprintf(line, sizeof line, "| %s (reference) | %.2f | %.2f | | %.2f | %.2f | |\n",
-                          std::string(p) == "search" ? "search team: perfect communication, simple plan"
-                          : std::string(p) == "oracle" ? "oracle: knows the prey's cell" : "random",
-                          a.avg_reward, a.avg_steps, b.avg_reward, b.avg_steps);
-            md << line;
+        md << "## "
+           << (set == "ours" ? "Our fixed evaluation episodes (first " + std::to_string(opt.eval_episodes) + " of env/eval_sets/" + files + ")"
+                             : "The published starts (env/eval_sets/" + published_files + ", 100 episodes)")
+           << "\n\n| method |";
+        for (const std::string& e : opt.envs) md << " " << upper(e) << " reward | " << upper(e) << " steps | " << upper(e) << " bits per agent-step |";
+        md << "\n|---|";
+        for (size_t k = 0; k < opt.envs.size(); ++k) md << "---|---|---|";
+        md << "\n";
+        for (const Method* m : methods) {
+            md << "| " << m->name << " |";
+            for (const std::string& e : opt.envs)
+                md << " " << cell(set, m, e, false) << " | " << cell(set, m, e, true) << " | " << bits_cell(set, m, e) << " |";
+            md << "\n";
         }
-        md << "| CommNet (paper) | -0.33 +- 0.01 | 9.53 +- 0.05 | | -0.40 +- 0.01 | 11.03 +- 0.08 | |\n"
-           << "| IC3Net (paper) | -0.33 +- 0.00 | 9.43 +- 0.12 | | -0.40 +- 0.02 | 11.23 +- 0.63 | |\n"
-           << "| HetNet, centralized critic (paper) | -0.30 +- 0.03 | 8.10 +- 0.35 | | -0.38 +- 0.01 | 10.01 +- 0.39 | |\n"
-           << "| HetNet, per-class / per-agent critic (paper) | | | | | 9.81 | |\n\n";
+        for (const char* p : {"search", "oracle", "random"}) {
+            md << "| "
+               << (std::string(p) == "search"   ? "search team: perfect communication, simple plan"
+                   : std::string(p) == "oracle" ? "oracle: knows the prey's cell"
+                                                : "random")
+               << " (reference) |";
+            for (const std::string& e : opt.envs) {
+                const rl::EvalResult& r = refs[set][e + "/" + p];
+                char b[96];
+                std::snprintf(b, sizeof b, " %.2f | %.2f | |", r.avg_reward, r.avg_steps);
+                md << b;
+            }
+            md << "\n";
+        }
+        const bool any_paper_env = std::any_of(opt.envs.begin(), opt.envs.end(), [&](const std::string& e) { return e == "pp" || e == "pcp"; });
+        if (any_paper_env)
+            for (const PaperRow& row : kPaper) {
+                md << "| " << row.method << " |";
+                for (const std::string& e : opt.envs) {
+                    const int k = e == "pp" ? 0 : e == "pcp" ? 1 : -1;
+                    if (k < 0) md << " | | |";
+                    else md << " " << row.cells[k][0] << " | " << row.cells[k][1] << " | |";
+                }
+                md << "\n";
+            }
+        md << "\n";
     }
     int failed = 0;
     for (const Run& r : runs) failed += !r.ok;
@@ -546,7 +602,7 @@ int run_reproduce(const ReproduceOptions& opt) {
             mean.name = m->name;
             chart.series.push_back(mean);
         }
-        chart.hlines.push_back({"paper HetNet", e == "pp" ? 8.10 : 10.01});
+        if (paper_hetnet_steps(e) > 0) chart.hlines.push_back({"paper HetNet", paper_hetnet_steps(e)});
         chart.hlines.push_back({"search team", refs["ours"][e + "/search"].avg_steps});
         chart.hlines.push_back({"oracle", refs["ours"][e + "/oracle"].avg_steps});
         io::write_file_atomic(opt.out + "/curves_" + e + ".svg", chart.svg(900, 480));

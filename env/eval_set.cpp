@@ -1,5 +1,6 @@
 #include "env/eval_set.h"
 
+#include "env/presets.h"
 #include "io/file.h"
 
 #include <cerrno>
@@ -115,12 +116,14 @@ std::vector<StartConfig> load_starts(const std::string& spec, const EnvConfig& c
     if (spec == "ours") {
         return eval_starts(cfg, episodes > 0 ? episodes : 100);
     } else if (spec == "published") {
-        const bool pcp = cfg.n_predators == 2 && cfg.n_capture == 1, pp = cfg.n_predators == 3 && cfg.n_capture == 0;
-        if (cfg.dim != 5 || !(pp || pcp))
-            throw std::invalid_argument("--starts published: the published starts are for the 5x5 PP (3 predators) and "
-                                        "PCP (2 predators + 1 capture agent) teams only");
-        name = pcp ? "published starts (PCP)" : "published starts (PP)";
-        all = parse_starts_csv(published_starts_csv(pcp), cfg, name);
+        const PublishedSet* set = published_set(cfg);
+        if (!set)
+            throw std::invalid_argument("--starts published: there are published starts for " + published_sets_list() +
+                                        " only, not for a " + std::to_string(cfg.dim) + "x" + std::to_string(cfg.dim) +
+                                        " grid with " + std::to_string(cfg.n_predators) + " predators + " +
+                                        std::to_string(cfg.n_capture) + " capture");
+        name = std::string("published starts (") + set->name + ")";
+        all = parse_starts_csv(published_starts_csv(set->name), cfg, name);
     } else {
         std::string text;
         try {

@@ -4,9 +4,9 @@
 // own: episode k of a team is the k-th draw of sample_start() from an Rng
 // seeded with kEvalSeed and the team's shape (grid size, agents per class).
 // Every evaluation uses these, so methods are compared on identical episodes.
-// The lists for the two presets are committed as CSV in env/eval_sets/
-// (pp_5x5.csv, pcp_5x5.csv; 1000 episodes each, written by
-// `hetnet eval-set --env pp|pcp`), and a test checks that this generator still
+// The lists for the presets are committed as CSV in env/eval_sets/
+// (pp_5x5.csv, pcp_5x5.csv, pcp_10x10.csv, ...; 1000 episodes each, written by
+// `hetnet eval-set --env NAME`), and a test checks that this generator still
 // produces exactly them. CSV columns: episode, prey_row, prey_col, then
 // row,col per agent (predators first).
 #pragma once
@@ -32,12 +32,10 @@ std::string eval_set_csv(const EnvConfig& cfg, const std::vector<StartConfig>& s
 std::vector<StartConfig> parse_starts_csv(const std::string& text, const EnvConfig& cfg, const std::string& source);
 
 // A start set by name: "ours" (the first `episodes` of eval_starts), "published"
-// (the 100 starts published with the official code: 5x5 PP or PCP teams only,
-// compiled in), or the path of a CSV file (at most 16 MiB). episodes <= 0: all of
-// the set (100 for "ours"); otherwise the first `episodes`, which the set must have.
+// (the 100 starts published with the official code for this grid and team size,
+// compiled in: env/presets.h), or the path of a CSV file (at most 16 MiB).
+// episodes <= 0: all of the set (100 for "ours"); otherwise the first `episodes`,
+// which the set must have.
 std::vector<StartConfig> load_starts(const std::string& spec, const EnvConfig& cfg, int episodes = 0);
-
-// The published sets' text (generated from env/eval_sets/published_*_5x5.csv).
-const char* published_starts_csv(bool capture_team);
 
 }  // namespace hn::env

@@ -1,5 +1,6 @@
 // Predator-Prey / Predator-Capture-Prey: every rule of docs/method.md section 6.
 #include "env/eval_set.h"
+#include "env/presets.h"
 #include "env/policies.h"
 #include "env/render.h"
 #include "io/file.h"
@@ -10,6 +11,7 @@
 
 #include <deque>
 #include <set>
+#include <tuple>
 
 using namespace hn;
 using namespace hn::env;
@@ -377,18 +379,22 @@ TEST_CASE("the oracle finishes every evaluation episode in the brute-force minim
         }
         brute /= kEvalSetSize;
         OraclePolicy oracle;
-        rl::EvalResult r = rl::evaluate(cfg, oracle, kEvalSetSize, 1, rl::preset_name(cfg));
+        rl::EvalResult r = rl::evaluate(cfg, oracle, kEvalSetSize, 1, env::preset_name(cfg));
         INFO(r.summary());
         REQUIRE(r.success_rate == 1.0);
         REQUIRE(r.avg_steps == Approx(brute).epsilon(1e-12));
         RandomPolicy random;
-        rl::EvalResult rr = rl::evaluate(cfg, random, 100, 1, rl::preset_name(cfg));
+        rl::EvalResult rr = rl::evaluate(cfg, random, 100, 1, env::preset_name(cfg));
         REQUIRE(rr.avg_steps > 3 * r.avg_steps);  // the two reference points are far apart
     }
 }
 
 TEST_CASE("the committed evaluation sets are what the generator produces", "[env][evalset]") {
-    for (auto [cfg, file] : {std::pair{EnvConfig::pp(), "pp_5x5.csv"}, {EnvConfig::pcp(), "pcp_5x5.csv"}}) {
+    for (const Preset& p : presets()) {
+        const EnvConfig& cfg = p.config;
+        const std::string file = std::string(cfg.n_capture ? "pcp_" : "pp_") + std::to_string(cfg.dim) + "x" +
+                                 std::to_string(cfg.dim) + ".csv";
+        INFO(p.name << ": " << file);
         const std::string committed = io::read_file(std::string(HETNET_SOURCE_DIR) + "/env/eval_sets/" + file);
         REQUIRE(committed == eval_set_csv(cfg, eval_starts(cfg, kEvalSetSize)));
     }
@@ -508,5 +514,81 @@ TEST_CASE("start files: our CSV round-trips, the published sets load, bad rows a
     REQUIRE_THROWS_WITH(load_starts("published", EnvConfig::pcp(), 101), Catch::Contains("has 100"));
     EnvConfig big = cfg;
     big.dim = 6;
-    REQUIRE_THROWS_WITH(load_starts("published", big), Catch::Contains("5x5 PP"));
+    REQUIRE_THROWS_WITH(load_starts("published", big), Catch::Contains("not for a 6x6 grid with 2 predators + 1 capture"));
+}
+
+TEST_CASE("presets: one table, every name round-trips, unknown names are refused with the list", "[env][presets]") {
+    REQUIRE(presets().size() == 6);
+    for (const Preset& p : presets()) {
+        INFO(p.name);
+        REQUIRE_NOTHROW(p.config.validate());
+        REQUIRE(preset_name(p.config) == p.name);
+        REQUIRE(&preset(p.name) == &p);
+        REQUIRE(p.config.vision == 0);
+        REQUIRE(p.config.capture_vision == -1);
+    }
+    REQUIRE(preset("pcp10").config.n_predators == 3);
+    REQUIRE(preset("pcp10").config.n_capture == 2);
+    REQUIRE(preset("pcp20").config.max_steps == 200);
+    REQUIRE(preset("pp20").config.n_predators == 10);
+    EnvConfig odd = EnvConfig::pcp();
+    odd.dim = 7;
+    REQUIRE(preset_name(odd) == "custom");
+    REQUIRE(find_preset("pcp30") == nullptr);
+    REQUIRE_THROWS_WITH(preset("pcp30"), "unknown environment 'pcp30' (known: pp, pcp, pp10, pcp10, pp20 or pcp20)");
+}
+
+TEST_CASE("the published 10x10 and 20x20 sets: 100 starts in distinct rows and columns, read by both teams",
+          "[env][evalset][presets]") {
+    for (const char* name : {"pcp10", "pcp20"}) {
+        const EnvConfig& cfg = preset(name).config;
+        EnvConfig all_p = cfg;  // the PP team of the same size reads the capture agents as predators
+        all_p.n_predators = cfg.n_agents();
+        all_p.n_capture = 0;
+        REQUIRE(preset_name(all_p) == "pp" + std::string(name).substr(3));  // pp10, pp20
+        const auto pub = load_starts("published", cfg);
+        const auto pub_p = load_starts("published", all_p);
+        REQUIRE(pub.size() == 100);
+        REQUIRE(pub_p.size() == 100);
+        for (size_t k = 0; k < pub.size(); ++k) {
+            REQUIRE(pub[k].prey == pub_p[k].prey);
+            REQUIRE(pub[k].agents == pub_p[k].agents);
+            std::vector<Cell> all = pub[k].agents;
+            all.push_back(pub[k].prey);
+            REQUIRE(int(all.size()) == cfg.n_agents() + 1);
+            for (size_t i = 0; i < all.size(); ++i)
+                for (size_t j = 0; j < i; ++j) {
+                    REQUIRE(all[i][0] != all[j][0]);
+                    REQUIRE(all[i][1] != all[j][1]);
+                }
+        }
+    }
+    // the first published 10x10 start, as the source file has it (entity order P0 P1 P2 A0 A1, prey)
+    const auto first = load_starts("published", preset("pcp10").config, 1)[0];
+    REQUIRE(first.prey == Cell{4, 4});
+    REQUIRE(first.agents == std::vector<Cell>{{9, 6}, {1, 1}, {6, 5}, {7, 9}, {5, 0}});
+    // a team of another size has no published set, and says which sizes do
+    EnvConfig four = preset("pcp10").config;
+    four.n_capture = 1;
+    REQUIRE_THROWS_WITH(load_starts("published", four), Catch::Contains("10x10 with 5 agents") &&
+                                                            Catch::Contains("not for a 10x10 grid with 3 predators + 1 capture"));
+}
+
+TEST_CASE("the search team on the published large sets: as the published reference team, every episode finished",
+          "[env][search][presets]") {
+    // the reference: a greedy perfectly-communicating search team averages 27.78 +- 0.91 steps on the
+    // 10x10 set and 55.55 +- 1.81 on the 20x20 set; ours must agree within that standard error
+    for (auto [name, want, se] : {std::tuple{"pcp10", 27.78, 0.91}, {"pcp20", 55.55, 1.81}}) {
+        const EnvConfig& cfg = preset(name).config;
+        SearchPolicy search;
+        OraclePolicy oracle;
+        const auto starts = load_starts("published", cfg);
+        const rl::EvalResult s = rl::evaluate(cfg, search, starts, 1, name, "published");
+        const rl::EvalResult o = rl::evaluate(cfg, oracle, starts, 1, name, "published");
+        INFO(name << ": search " << s.avg_steps << ", oracle " << o.avg_steps);
+        REQUIRE(s.success_rate == 1.0);
+        REQUIRE(o.success_rate == 1.0);
+        REQUIRE(s.avg_steps == Approx(want).margin(se));
+        REQUIRE(o.avg_steps < 0.5 * s.avg_steps);  // vision 0 on a big grid: the search is most of the episode
+    }
 }

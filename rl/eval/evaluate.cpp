@@ -8,15 +8,6 @@
 
 namespace hn::rl {
 
-std::string preset_name(const env::EnvConfig& c) {
-    auto same_team = [&](const env::EnvConfig& p) {
-        return c.dim == p.dim && c.n_predators == p.n_predators && c.n_capture == p.n_capture;
-    };
-    if (same_team(env::EnvConfig::pp())) return "pp";
-    if (same_team(env::EnvConfig::pcp())) return "pcp";
-    return "custom";
-}
-
 EvalResult evaluate(const env::EnvConfig& cfg, env::Policy& policy, int episodes, uint64_t seed,
                     const std::string& env_name) {
     return evaluate(cfg, policy, env::eval_starts(cfg, episodes), seed, env_name, "ours");

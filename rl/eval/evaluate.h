@@ -14,7 +14,7 @@
 namespace hn::rl {
 
 struct EvalResult {
-    std::string env;       // "pp", "pcp" or "custom"
+    std::string env;       // a preset's name (env/presets.h) or "custom"
     std::string policy;
     std::string starts = "ours";  // which start set: ours, published, or a file
     int episodes = 0;
@@ -40,8 +40,5 @@ EvalResult evaluate(const env::EnvConfig& cfg, env::Policy& policy, int episodes
 // The same on the given starts (one episode each), recorded as set `starts_name`.
 EvalResult evaluate(const env::EnvConfig& cfg, env::Policy& policy, const std::vector<env::StartConfig>& starts,
                     uint64_t seed, const std::string& env_name, const std::string& starts_name);
-
-// "pp" for the PP preset's team, "pcp" for PCP's, else "custom".
-std::string preset_name(const env::EnvConfig& cfg);
 
 }  // namespace hn::rl
