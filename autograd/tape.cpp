@@ -2,8 +2,12 @@
 
 #include "autograd/gemm.h"
 
+#include <atomic>
+#include <cmath>
 #include <chrono>
 #include <cstdint>
+#include <stdexcept>
+#include <string>
 
 namespace hn {
 
@@ -186,6 +190,53 @@ const Mat<T>& Tape<T>::nt_operand(int id) {
     return c.value;
 }
 
+namespace {
+std::atomic<int> anomaly_guards{0};
+
+// "(2, 3) = nan"
+template <class T>
+std::string first_bad(const Mat<T>& m) {
+    for (Eigen::Index c = 0; c < m.cols(); ++c)
+        for (Eigen::Index r = 0; r < m.rows(); ++r)
+            if (!std::isfinite(m(r, c)))
+                return "(" + std::to_string(r) + ", " + std::to_string(c) + ") = " + std::to_string(double(m(r, c)));
+    return "";
+}
+}  // namespace
+
+DetectAnomaly::DetectAnomaly() { ++anomaly_guards; }
+DetectAnomaly::~DetectAnomaly() { --anomaly_guards; }
+bool DetectAnomaly::on() { return anomaly_guards.load(std::memory_order_relaxed) > 0; }
+
+template <class T>
+void Tape<T>::check_forward_finite(int last) const {
+    for (int i = 0; i <= last; ++i) {
+        const Node<T>& n = node(i);
+        if (n.val().allFinite()) continue;
+        const bool leaf = n.in[0] < 0 && n.in_list.empty();
+        throw AnomalyError(std::string("anomaly: the forward value of node ") + std::to_string(i) + " '" + n.op + "' (" +
+                           std::to_string(n.val().rows()) + "x" + std::to_string(n.val().cols()) + ") is not finite at " +
+                           first_bad(n.val()) +
+                           (leaf ? ": an input holds it" : "; its inputs are finite, so this op made it"));
+    }
+}
+
+template <class T>
+void Tape<T>::check_sent_finite(int id, const Node<T>& n) {
+    auto check = [&](int k, int in) {
+        if (in < 0) return;
+        const Node<T>& x = node(in);
+        const Mat<T>* g = x.ext_grad ? x.ext_grad : x.grad_ready ? &x.grad : nullptr;
+        if (!g || g->allFinite()) return;
+        throw AnomalyError(std::string("anomaly: the backward of node ") + std::to_string(id) + " '" + n.op +
+                           "' sent a non-finite gradient to its input " + std::to_string(k) + " (node " +
+                           std::to_string(in) + " '" + x.op + "'), at " + first_bad(*g) +
+                           "; the gradient it received was finite");
+    };
+    for (int k = 0; k < 3; ++k) check(k, n.in[k]);
+    for (size_t k = 0; k < n.in_list.size(); ++k) check(int(k), n.in_list[k]);
+}
+
 template <class T>
 void Tape<T>::backward(const Var<T>& root) {
     check_owned(root, "backward");
@@ -199,6 +250,16 @@ void Tape<T>::backward(const Var<T>& root, const Eigen::Ref<const Mat<T>>& seed)
         throw ShapeError("backward: seed " + shape_str(seed) + " does not match root " +
                          shape_str(root.value()));
     if (!needs_grad(root.id())) return;  // nothing on the path requires a gradient
+    if (swept_gen_ == gen_)
+        throw std::logic_error("backward: this tape was swept already since its last clear(); a second sweep would "
+                               "add every gradient again (the intermediate nodes hold the first one's). Record the "
+                               "forward again on a cleared tape for another backward");
+    const bool anomaly = DetectAnomaly::on();
+    if (anomaly) {
+        check_forward_finite(root.id());
+        if (!seed.allFinite()) throw AnomalyError("anomaly: backward's seed is not finite at " + first_bad(Mat<T>(seed)));
+    }
+    swept_gen_ = gen_;
     ++sweep_;  // the parameters' cached operands are remade once in this sweep
     grad_of(root.id()) += seed;
     if (profiling_) {
@@ -216,6 +277,7 @@ void Tape<T>::backward(const Var<T>& root, const Eigen::Ref<const Mat<T>>& seed)
         } else {
             n.backward(*this, n);
         }
+        if (anomaly) check_sent_finite(i, n);
     }
 }
 

@@ -31,6 +31,7 @@
 #include <initializer_list>
 #include <map>
 #include <memory>
+#include <stdexcept>
 #include <string>
 #include <type_traits>
 #include <unordered_map>
@@ -107,6 +108,28 @@ private:
     uint32_t gen_ = 0;
 };
 
+// An op produced, or sent back, a non-finite value while anomaly detection was on.
+struct AnomalyError : std::runtime_error {
+    using std::runtime_error::runtime_error;
+};
+
+// Anomaly detection, for every tape in the process while one of these lives (off by default;
+// off, it costs backward() one atomic load):
+//   { hn::DetectAnomaly on; ... tape.backward(loss); }  // throws AnomalyError naming the op
+// backward() first checks the forward's values in the order they were recorded and names the
+// first node whose value is not finite (an input leaf holding a NaN, or the op that made one
+// from finite inputs); then, during the sweep, the first op whose backward sends a non-finite
+// gradient to one of its inputs (a parameter's included). For debugging: each check reads
+// every value and gradient once.
+class DetectAnomaly {
+public:
+    DetectAnomaly();
+    ~DetectAnomaly();
+    DetectAnomaly(const DetectAnomaly&) = delete;
+    DetectAnomaly& operator=(const DetectAnomaly&) = delete;
+    static bool on();
+};
+
 template <class T>
 class Tape {
 public:
@@ -152,7 +175,9 @@ public:
     const Mat<T>& nt_operand(int id);
 
     // Reverse-mode sweep from `root`, seeded with ones (the usual case: a
-    // (1,1) loss) or with an explicit seed of root's shape.
+    // (1,1) loss) or with an explicit seed of root's shape. One sweep per recording:
+    // a second backward() before clear() throws std::logic_error (it would add every
+    // gradient again: the intermediate nodes still hold the first sweep's).
     void backward(const Var<T>& root);
     void backward(const Var<T>& root, const Eigen::Ref<const Mat<T>>& seed);
 
@@ -204,6 +229,9 @@ private:
     std::unordered_map<const Mat<T>*, CachedOperand> operands_;  // by parameter value
     Mat<T> operand_scratch_;  // a non-parameter node's operand
     uint64_t sweep_ = 0;      // backward() calls so far
+    uint32_t swept_gen_ = 0;  // the generation the last backward() swept
+    void check_forward_finite(int last) const;            // DetectAnomaly: nodes 0..last
+    void check_sent_finite(int id, const Node<T>& n);     // DetectAnomaly: n's inputs' gradients
 };
 
 // Turns gradients off on a tape for its scope (inference), and back to what they were:

@@ -239,6 +239,9 @@ def main():
     if not os.path.exists(JEMALLOC):
         sys.exit(f"compare_torch: {JEMALLOC} is missing (Debian's libjemalloc2); bench/compare_torch.sh installs it")
 
+    sys.path.insert(0, here)
+    from torch_bench import describe_blas, require_fast_blas
+    blas = require_fast_blas("compare_torch", dict(os.environ, LD_PRELOAD=JEMALLOC, PYTHONPATH=here))
     fault_us = page_fault_us()
     with tempfile.TemporaryDirectory() as tmp:
         ours_json = os.path.join(tmp, "ours.json")
@@ -275,6 +278,7 @@ def main():
                                          for k, v in ours.items() if k[0] in cases}, torch_rows)
 
     print(f"\ntorch {torch_version}, jemalloc preloaded; page fault on this machine: {fault_us:.2f} us per 4 KiB page")
+    print(f"PyTorch's BLAS: {describe_blas(blas)}")
     print("every PyTorch figure (median ms of warm runs): HetGAT layer forward+backward / weighted aggregation (d=64)")
     print(f"{'case':<20} {'thr':>3} {'allocator':<9} {'gather':>12} {'scatter':>12} {'layer ms':>10} {'agg ms':>9}")
     for r in torch_rows:
@@ -282,9 +286,8 @@ def main():
               f"{r['fwd_bwd_ms']:>10.2f} {r['agg_ms']:>9.3f}")
     print_summary(summary)
     if args.json:
-        sys.path.insert(0, here)
         from torch_bench import write_json
-        write_json(args.json, {"torch": torch_version, "threads": threads, "page_fault_us_per_4k": fault_us,
+        write_json(args.json, {"torch": torch_version, "blas": blas, "threads": threads, "page_fault_us_per_4k": fault_us,
                                "settings": SETTINGS, "summary": summary, "torch_rows": torch_rows})
 
 

@@ -30,7 +30,8 @@ import subprocess
 import sys
 import tempfile
 
-from torch_bench import bench_arguments, ours_env, preload_jemalloc_retained, time_runs, write_json  # noqa: E402
+from torch_bench import (bench_arguments, describe_blas, ours_env, preload_jemalloc_retained,  # noqa: E402
+                         require_fast_blas, time_runs, write_json)
 
 preload_jemalloc_retained()
 
@@ -161,6 +162,7 @@ def main():
         sys.exit(f"compare_torch_minibatch.py: --threads '{args.threads}' is not a list of counts from 1 to 256")
     if not os.access(args.bench, os.X_OK):
         sys.exit(f"compare_torch_minibatch.py: {args.bench} not found; build first (bench/compare_torch.sh does)")
+    blas = require_fast_blas("compare_torch_minibatch")
     with tempfile.TemporaryDirectory() as tmp:
         ours_json = os.path.join(tmp, "ours.json")
         subprocess.run([args.bench, "minibatch", "--threads", args.threads, "--dump", tmp, "--json", ours_json,
@@ -186,6 +188,7 @@ def main():
     table = []
     print(f"\nPyTorch {torch.__version__} (jemalloc, memory retained) vs ours, one sampled batch of 1024 seeds "
           f"({sum(r[2].numel() for b in blocks for r in b['rels'])} edges in its two blocks):")
+    print(f"PyTorch's BLAS: {describe_blas(blas)}")
     print("| model | threads | PyTorch ms | ours, same batch ms | speed-up | ours with sampling ms |")
     print("|---|---|---|---|---|---|")
     for r in theirs:
@@ -194,7 +197,7 @@ def main():
         table.append(dict(r, ours_fixed_ms=fixed, ours_with_sampling_ms=sampled, speedup=ratio))
         print(f"| {r['model']} | {r['threads']} | {r['ms_per_step']:.2f} | {fixed:.2f} | {ratio:.2f}x | {sampled:.2f} |")
     if args.json:
-        write_json(args.json, {"torch": torch.__version__, "malloc_conf": os.environ.get("MALLOC_CONF", ""),
+        write_json(args.json, {"torch": torch.__version__, "blas": blas, "malloc_conf": os.environ.get("MALLOC_CONF", ""),
                                "rows": table, "ours": ours})
         print(f"wrote {args.json}")
 

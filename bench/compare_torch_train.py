@@ -1,7 +1,8 @@
 #!/usr/bin/python3
 """Side by side with PyTorch: the HetNet training step, per env-step.
 
-The same policy as `hetnet train --env pcp` (vision 0, per-class critic):
+The same policy as `hetnet train --env pcp` (vision 0, per-class critic; `--team pcp10`: the 10x10
+team of 3 predators + 2 capture agents, against our `team5_10x10_hetnet_per_class_complete` case):
 per class Linear(29, 64) -> ReLU -> LSTMCell(64, 64); two HetGAT layers over
 the team graph (P, A and two state nodes per team; relations p2p, p2a, a2p,
 p2s, a2s; 4 heads x 16 concatenated, then 4 heads averaged to 5 / 6 / 8
@@ -28,7 +29,8 @@ import subprocess
 import sys
 import tempfile
 
-from torch_bench import RETAIN, bench_arguments, ours_env, preload_jemalloc_retained, time_runs, write_json  # noqa: E402
+from torch_bench import (RETAIN, bench_arguments, describe_blas, ours_env, preload_jemalloc_retained,  # noqa: E402
+                         require_fast_blas, time_runs, write_json)
 
 preload_jemalloc_retained()
 
@@ -39,26 +41,39 @@ import torch.nn.functional as F  # noqa: E402
 
 warnings.filterwarnings("ignore", message="scatter_reduce")
 
-B, T, H, K, FH, OBS = 32, 40, 64, 4, 16, 29
-N_P, N_A = 2, 1
+B, T, H, K, FH = 32, 40, 64, 4, 16
 OUT = {"P": 5, "A": 6, "S": 8}
+# the team (--team): grid side, predators, capture agents, and our bench case of the same team
+TEAMS = {"pcp": (5, 2, 1, "pcp_v0_hetnet_per_class_segments_fresh"),
+         "pcp10": (10, 3, 2, "team5_10x10_hetnet_per_class_complete")}
+DIM, N_P, N_A, OURS_CASE = TEAMS["pcp"]
+OBS = DIM * DIM + 4  # vision 0: one cell, its position one-hot and 4 class counts
+
+
+def set_team(name):
+    global DIM, N_P, N_A, OURS_CASE, OBS
+    DIM, N_P, N_A, OURS_CASE = TEAMS[name]
+    OBS = DIM * DIM + 4
 
 
 def team_relations():
-    """(name, src type, dst type, src ids, dst ids) for B teams; S has 2 nodes per team (fed by P, by A)."""
-    rel = {k: ([], []) for k in ("p2p", "p2a", "a2p", "p2s", "a2s")}
+    """(name, src type, dst type, src ids, dst ids) for B teams, every ordered pair of distinct agents
+    by class (relations without an edge left out); S has 2 nodes per team (fed by P, by A)."""
+    count = {"P": N_P, "A": N_A}
+    rel = {}
     for b in range(B):
-        ps, a = [N_P * b + j for j in range(N_P)], b
-        for u in ps:
-            for v in ps:
-                if u != v:
-                    rel["p2p"][0].append(u), rel["p2p"][1].append(v)
-            rel["p2a"][0].append(u), rel["p2a"][1].append(a)
-            rel["a2p"][0].append(a), rel["a2p"][1].append(u)
-            rel["p2s"][0].append(u), rel["p2s"][1].append(2 * b)
-        rel["a2s"][0].append(a), rel["a2s"][1].append(2 * b + 1)
-    types = {"p2p": ("P", "P"), "p2a": ("P", "A"), "a2p": ("A", "P"), "p2s": ("P", "S"), "a2s": ("A", "S")}
-    return [(k, *types[k], torch.tensor(s), torch.tensor(d)) for k, (s, d) in rel.items()]
+        for s_t in ("P", "A"):
+            for d_t in ("P", "A"):
+                for i in range(count[s_t]):
+                    for j in range(count[d_t]):
+                        if s_t == d_t and i == j:
+                            continue
+                        e = rel.setdefault((s_t.lower() + "2" + d_t.lower(), s_t, d_t), ([], []))
+                        e[0].append(count[s_t] * b + i), e[1].append(count[d_t] * b + j)
+            for i in range(count[s_t]):
+                e = rel.setdefault((s_t.lower() + "2s", s_t, "S"), ([], []))
+                e[0].append(count[s_t] * b + i), e[1].append(2 * b + (0 if s_t == "P" else 1))
+    return [(k, s_t, d_t, torch.tensor(s), torch.tensor(d)) for (k, s_t, d_t), (s, d) in rel.items()]
 
 
 class HetGAT(torch.nn.Module):
@@ -105,7 +120,7 @@ class HetNetPolicy(torch.nn.Module):
         self.gat1 = HetGAT({"P": H, "A": H, "S": 4}, {"P": FH, "A": FH, "S": FH}, rels, counts, last=False)
         self.gat2 = HetGAT({"P": K * FH, "A": K * FH, "S": K * FH}, OUT, rels, counts, last=True)
         self.critic = torch.nn.ModuleDict({c: torch.nn.Linear(OUT["S"], 1) for c in ("P", "A")})
-        self.state_in = torch.tensor([[N_P, N_A, 5.0, 0.0]]).repeat(2 * B, 1)
+        self.state_in = torch.tensor([[float(N_P), float(N_A), float(DIM), 0.0]]).repeat(2 * B, 1)
 
     def step(self, obs, mem):
         h = {}
@@ -127,9 +142,9 @@ def make_update(policy, opt, gen):
     # fixed inputs: one-hot cell positions (vision 0), actions, advantages and returns
     def onehot(rows, blind):
         o = torch.zeros(rows, OBS)
-        o[torch.arange(rows), torch.randint(0, 25, (rows,), generator=gen)] = 1.0
+        o[torch.arange(rows), torch.randint(0, DIM * DIM, (rows,), generator=gen)] = 1.0
         if blind:
-            o[:, 25:] = -1.0
+            o[:, DIM * DIM:] = -1.0
         return o
     obs = [{"P": onehot(B * N_P, False), "A": onehot(B * N_A, True)} for _ in range(T)]
     acts = [{"P": torch.randint(0, 5, (B * N_P, 1), generator=gen), "A": torch.randint(0, 6, (B * N_A, 1), generator=gen)}
@@ -174,7 +189,10 @@ def main():
     ap.add_argument("--cpu", type=int, default=None,
                     help="run both sides on this one CPU (with --threads 1): on a virtual machine whose cores run at "
                          "different speeds, both figures of a ratio then come from the same core")
+    ap.add_argument("--team", default="pcp", choices=sorted(TEAMS),
+                    help="pcp: 5x5, 2 predators + 1 capture agent (default); pcp10: 10x10, 3 + 2")
     args = ap.parse_args()
+    set_team(args.team)
     threads = [int(x) for x in args.threads.split(",")]
     if args.rounds < 1:
         ap.error(f"--rounds {args.rounds}: need at least 1")
@@ -189,7 +207,8 @@ def main():
         med, runs = time_torch(threads[0])
         write_json(args.torch_worker, {"med": med, "runs": runs})
         return
-    case = "pcp_v0_hetnet_per_class_segments_fresh"
+    blas = require_fast_blas("compare_torch_train")
+    case = OURS_CASE
     # each round times ours, then PyTorch at every thread count: a ratio per round from
     # measurements a few seconds apart (this VM's speed drifts by 10-25% over minutes)
     rounds = []
@@ -206,7 +225,7 @@ def main():
             for th in threads:
                 out = os.path.join(tmp, f"torch-{th}.json")
                 env = dict(os.environ, OPENBLAS_NUM_THREADS=str(th), OMP_NUM_THREADS=str(th))
-                subprocess.run([sys.executable, os.path.abspath(__file__), "--threads", str(th), "--torch-worker", out],
+                subprocess.run([sys.executable, os.path.abspath(__file__), "--threads", str(th), "--team", args.team, "--torch-worker", out],
                                check=True, env=env)
                 with open(out) as f:
                     w = json.load(f)
@@ -220,9 +239,11 @@ def main():
             if args.rounds > 1:
                 print(f"round {k + 1}/{args.rounds}: " + ", ".join(f"{r['threads']} thread(s) {r['speedup']:.1f}x" for r in rows),
                       file=sys.stderr)
-    print(f"HetNet training step (PCP, vision 0, per-class critic; {B} teams x {T} steps per update), median update")
+    print(f"HetNet training step ({args.team}: {DIM}x{DIM}, {N_P} predators + {N_A} capture agents, vision 0, per-class critic; "
+          f"{B} teams x {T} steps per update), median update")
     print(f"torch {torch.__version__}, LD_PRELOAD={os.environ.get('LD_PRELOAD', '')}, MALLOC_CONF={os.environ.get('MALLOC_CONF', '')}"
           " (ours: without the preload)" + (f"; both on CPU {args.cpu}" if args.cpu is not None else ""))
+    print(f"PyTorch's BLAS: {describe_blas(blas)}")
     print(f"{'round':>5} {'threads':>7} {'torch ms':>9} {'torch steps/s':>14} {'ours steps/s':>13} {'speedup':>8}")
     for rows in rounds:
         for r in rows:
@@ -237,7 +258,7 @@ def main():
             print(f"{th} thread(s): median {statistics.median(ratios):.1f}x over {len(rounds)} rounds "
                   f"({min(ratios):.1f}-{max(ratios):.1f}x)")
     if args.json:
-        write_json(args.json, {"torch": torch.__version__, "malloc_conf": RETAIN, "ours_env": "no LD_PRELOAD", "cpu": args.cpu,
+        write_json(args.json, {"torch": torch.__version__, "blas": blas, "malloc_conf": RETAIN, "ours_env": "no LD_PRELOAD", "cpu": args.cpu,
                                "results": [r for rows in rounds for r in rows],
                                "rounds": len(rounds), "summary": summary})
 

@@ -57,3 +57,89 @@ def write_json(path, obj):
     with open(tmp, "w") as f:
         json.dump(obj, f, indent=2)
     os.replace(tmp, path)
+
+
+def unpin_openblas_core():
+    """Removes OPENBLAS_CORETYPE from this process's environment (and so from every PyTorch
+    process it starts): a core type set there pins OpenBLAS to that kernel (e.g. Haswell on an
+    AVX-512 machine), which is not PyTorch at its best. Returns what was removed, or None."""
+    return os.environ.pop("OPENBLAS_CORETYPE", None)
+
+
+def blas_in_use():
+    """The BLAS this process's PyTorch runs its products on, read from the libraries mapped into
+    the process after one product: {"kind": "openblas" | "mkl" | "reference" | "unknown",
+    "library": path, "core": OpenBLAS's kernel (openblas_get_corename), "config":
+    openblas_get_config, "coretype_env": OPENBLAS_CORETYPE as set in the environment}."""
+    import ctypes
+    import torch
+    a = torch.ones(256, 256)
+    float((a @ a).sum())
+    libs = []
+    with open("/proc/self/maps") as f:
+        for line in f:
+            parts = line.split()
+            if len(parts) >= 6 and parts[5].startswith("/"):
+                name = os.path.basename(parts[5])
+                if ("blas" in name or "mkl" in name) and parts[5] not in libs:
+                    libs.append(parts[5])
+    info = {"kind": "unknown", "library": ", ".join(libs) or "(none mapped)", "core": "", "config": "",
+            "coretype_env": os.environ.get("OPENBLAS_CORETYPE", "")}
+    openblas = [p for p in libs if "openblas" in p]
+    if openblas:
+        info["kind"], info["library"] = "openblas", openblas[0]
+        for path in openblas:
+            try:
+                lib = ctypes.CDLL(path)
+                lib.openblas_get_corename.restype = ctypes.c_char_p
+                lib.openblas_get_config.restype = ctypes.c_char_p
+                info["core"] = lib.openblas_get_corename().decode()
+                info["config"] = lib.openblas_get_config().decode()
+                break
+            except (OSError, AttributeError):
+                continue
+    elif any("mkl" in os.path.basename(p) for p in libs):
+        info["kind"] = "mkl"
+    elif any(os.path.basename(p).startswith("libblas.so") for p in libs):
+        info["kind"] = "reference"  # Debian's libblas3: the Netlib reference implementation
+    return info
+
+
+def describe_blas(info):
+    text = {"openblas": "OpenBLAS", "mkl": "MKL", "reference": "the reference BLAS (Netlib)",
+            "unknown": "an unidentified BLAS"}[info["kind"]] + f" ({info['library']})"
+    if info["core"]:
+        text += f", core {info['core']}"
+    if info["coretype_env"]:
+        text += f" pinned by OPENBLAS_CORETYPE={info['coretype_env']}"
+    return text
+
+
+def require_fast_blas(script, env=None):
+    """Unpins OpenBLAS's core (unpin_openblas_core), probes the BLAS PyTorch loads under `env`
+    (the workers' environment), prints it, and exits when it is the reference BLAS or unidentified:
+    a ratio against that is not PyTorch at its best. Returns the probe's dict for the JSON."""
+    import subprocess
+    removed = unpin_openblas_core()
+    if removed:
+        print(f"{script}: OPENBLAS_CORETYPE={removed} was set; unset for PyTorch, so OpenBLAS picks this CPU's kernel",
+              flush=True)
+    if env is not None:
+        env = {k: v for k, v in env.items() if k != "OPENBLAS_CORETYPE"}
+    here = os.path.dirname(os.path.abspath(__file__))
+    probe = subprocess.run([sys.executable, os.path.join(here, "torch_bench.py"), "--blas"], env=env,
+                           capture_output=True, text=True)
+    if probe.returncode != 0:
+        sys.exit(f"{script}: could not load PyTorch to see its BLAS ({sys.executable}): "
+                 f"{probe.stderr.strip().splitlines()[-1] if probe.stderr.strip() else 'exit ' + str(probe.returncode)}")
+    info = json.loads(probe.stdout)
+    print(f"{script}: PyTorch's BLAS: {describe_blas(info)}", flush=True)
+    if info["kind"] in ("reference", "unknown"):
+        sys.exit(f"{script}: PyTorch runs on {describe_blas(info)}, which is not PyTorch at its best; no ratio is "
+                 "printed against it. Install OpenBLAS (apt-get install libopenblas0-pthread; bench/compare_torch.sh "
+                 "does) and run again.")
+    return info
+
+
+if __name__ == "__main__" and sys.argv[1:] == ["--blas"]:
+    print(json.dumps(blas_in_use()))

@@ -106,8 +106,10 @@ ChosenPolicy choose_policy(const std::string& checkpoint, bool greedy, bool gree
 
 int run_eval(const EvalOptions& opt) {
     set_threads(opt.threads);
+    std::unique_ptr<io::DirLock> lock;  // writing into a run directory: not while a run holds it
     if (!opt.json_path.empty()) {  // refuse before the work, not after it
         io::check_replaceable(opt.json_path);
+        lock = io::lock_if_run_dir(opt.json_path);
         if (!opt.checkpoint.empty()) io::check_distinct(opt.json_path, "--json-out", opt.checkpoint, "--checkpoint");
         io::check_distinct(opt.json_path, "--json-out", opt.starts, "--starts");
     }
@@ -157,8 +159,10 @@ int run_eval_set(const EvalSetOptions& opt) {
     if (opt.out.empty()) {
         if (std::fputs(csv.c_str(), stdout) < 0 || std::fflush(stdout) != 0)
             throw std::runtime_error(std::string("eval-set: cannot write to standard output: ") + std::strerror(errno));
-    } else
+    } else {
+        const auto lock = io::lock_if_run_dir(opt.out);  // a run directory: not while a run holds it
         io::write_file_atomic(opt.out, csv);
+    }
     return 0;
 }
 
@@ -170,6 +174,29 @@ const CLI::Validator kPositive(
         return !v.empty() && *end == '\0' && std::isfinite(x) && x > 0 ? std::string() : "'" + v + "' is not a positive number";
     },
     "POSITIVE", "POSITIVE");
+
+// A finite number in [lo, hi] (CLI::Range lets NaN through: every comparison with it is false),
+// or any finite number when lo > hi.
+std::string short_number(double x) {
+    char b[32];
+    std::snprintf(b, sizeof b, "%g", x);
+    return b;
+}
+
+CLI::Validator finite_in(double lo, double hi) {
+    const std::string what = lo > hi ? "FINITE" : "[" + short_number(lo) + " - " + short_number(hi) + "]";
+    return CLI::Validator(
+        [lo, hi](std::string& v) {
+            char* end = nullptr;
+            const double x = std::strtod(v.c_str(), &end);
+            if (v.empty() || *end != '\0' || !std::isfinite(x)) return "'" + v + "' is not a finite number";
+            if (lo <= hi && (x < lo || x > hi))
+                return "'" + v + "' is outside [" + short_number(lo) + ", " + short_number(hi) + "]";
+            return std::string();
+        },
+        what, "FINITE");
+}
+const CLI::Validator kFinite = finite_in(1.0, 0.0);
 
 // The training recipe's options, shared by train and reproduce.
 void bind_recipe(CLI::App* app, rl::TrainConfig& cfg) {
@@ -185,12 +212,12 @@ void bind_recipe(CLI::App* app, rl::TrainConfig& cfg) {
     app->add_flag("--lr-decay,!--no-lr-decay", cfg.lr_decay, "decay the learning rate linearly to 0 over the run (default), or keep it constant");
     cli::add_enum(app, "--optimizer", cfg.optimizer, rl::kOptimizerNames, "adam or rmsprop (alpha 0.97, eps 1e-6)");
     app->add_option("--lr", cfg.lr, "learning rate")->capture_default_str()->check(kPositive);
-    app->add_option("--gamma", cfg.gamma, "discount")->capture_default_str()->check(CLI::Range(0.0, 1.0));
+    app->add_option("--gamma", cfg.gamma, "discount")->capture_default_str()->check(finite_in(0.0, 1.0));
     app->add_option("--lambda", cfg.gae_lambda, "GAE lambda (1 = Monte-Carlo returns; CommNet and IC3Net default to 1, their published loss)")
-        ->capture_default_str()->check(CLI::Range(0.0, 1.0));
-    app->add_option("--policy-coef", cfg.policy_coef, "weight of the policy loss")->capture_default_str();
-    app->add_option("--value-coef", cfg.value_coef, "weight of the value loss (CommNet and IC3Net default to 0.01, their published loss)")->capture_default_str();
-    app->add_option("--entropy-coef", cfg.entropy_coef, "weight of the entropy bonus")->capture_default_str();
+        ->capture_default_str()->check(finite_in(0.0, 1.0));
+    app->add_option("--policy-coef", cfg.policy_coef, "weight of the policy loss")->capture_default_str()->check(kFinite);
+    app->add_option("--value-coef", cfg.value_coef, "weight of the value loss (CommNet and IC3Net default to 0.01, their published loss)")->capture_default_str()->check(kFinite);
+    app->add_option("--entropy-coef", cfg.entropy_coef, "weight of the entropy bonus")->capture_default_str()->check(kFinite);
     app->add_option("--grad-clip", cfg.grad_clip, "global gradient-norm clip")->capture_default_str()->check(kPositive);
     app->add_option("--detach-every", cfg.detach_every, "truncate backprop through the LSTMs every k steps")
         ->capture_default_str()->check(CLI::Range(1, 100000));
@@ -199,7 +226,7 @@ void bind_recipe(CLI::App* app, rl::TrainConfig& cfg) {
                     "steps per rollout, each replaying it through the current policy (the authors' HetNet-PPO: 5)")
         ->capture_default_str()->check(CLI::Range(1, 100));
     app->add_option("--ppo-clip", cfg.ppo_clip, "PPO: the ratio pi/pi_old of a taken action is clipped to 1 +- this")
-        ->capture_default_str()->check(CLI::Range(1e-6, 10.0));
+        ->capture_default_str()->check(finite_in(1e-6, 10.0));
     app->add_option("--checkpoint-every", cfg.checkpoint_every, "epochs between checkpoints")->capture_default_str()->check(CLI::Range(1, 1000000));
     app->add_option("--layers", cfg.model.hetnet.layers, "HetGAT layers: 2 or 3")->capture_default_str()->check(CLI::Range(2, 3));
     app->add_option_function<int>(
@@ -312,7 +339,7 @@ int main(int argc, char** argv) {
                           "follow an N-epoch schedule, so both step up at the resume)")
         ->excludes("--out");
     bind_recipe(train_cmd, tc);
-    train_cmd->add_option("--comm-range", tc.model.hetnet.comm_range, "communication range in cells (< 0: everyone)")->capture_default_str();
+    train_cmd->add_option("--comm-range", tc.model.hetnet.comm_range, "communication range in cells (< 0: everyone)")->capture_default_str()->check(kFinite);
     train_cmd->add_flag("--no-comm{false}", tc.model.hetnet.comm,
                         "HetNet without agent-to-agent edges (the ablation: each agent hears only itself)");
     train_cmd->add_option("--message-bits", tc.model.hetnet.message_bits,
@@ -329,7 +356,7 @@ int main(int argc, char** argv) {
     double mpi_timeout = 300;
     const char* timeout_help = "under mpirun: seconds a process waits for the slowest one before the job is stopped "
                                "(a dead or hung process is then named)";
-    train_cmd->add_option("--mpi-timeout", mpi_timeout, timeout_help)->capture_default_str()->check(CLI::Range(1.0, 1e6));
+    train_cmd->add_option("--mpi-timeout", mpi_timeout, timeout_help)->capture_default_str()->check(finite_in(1.0, 1e6));
 
     cli::ReproduceOptions rp;
     auto* repro_cmd = app.add_subcommand("reproduce", "train CommNet, IC3Net, HetNet (3 critics) and HetNet without "
@@ -360,7 +387,7 @@ int main(int argc, char** argv) {
     repro_cmd->add_option("--jobs", rp.jobs, "runs trained at the same time")->capture_default_str()->check(CLI::Range(1, 256));
     repro_cmd->add_option("--threads", rp.threads, "threads of each run")->capture_default_str()->check(CLI::Range(1, 256));
     bind_recipe(repro_cmd, rp.base);
-    repro_cmd->add_option("--mpi-timeout", mpi_timeout, timeout_help)->capture_default_str()->check(CLI::Range(1.0, 1e6));
+    repro_cmd->add_option("--mpi-timeout", mpi_timeout, timeout_help)->capture_default_str()->check(finite_in(1.0, 1e6));
     repro_cmd->add_option("--eval-episodes", rp.eval_episodes, "evaluation episodes per run on our set (the published set: all 100)")->capture_default_str()->check(CLI::Range(1, env::kEvalSetSize));
 
     strict_values(app);

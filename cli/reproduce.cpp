@@ -28,7 +28,6 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -134,11 +133,11 @@ bool parse_result(Run& r, const std::string& text) {
 
 // Reads the result.csv of a finished run; false if it is missing or not whole.
 bool read_result(Run& r) {
-    std::ifstream f(r.dir + "/result.csv");
-    if (!f) return false;
-    std::stringstream text;
-    text << f.rdbuf();
-    return parse_result(r, text.str());
+    const std::string path = r.dir + "/result.csv";
+    std::error_code ec;
+    if (!fs::exists(fs::symlink_status(path, ec))) return false;
+    // anything but the regular file a run wrote (a link, a FIFO) is refused, never waited on
+    return parse_result(r, io::read_file(path, 1 << 20, io::Links::refuse));
 }
 
 // The work queue's messages under mpirun: a process asks the root for a run (telling

@@ -21,7 +21,6 @@
 #include <cstdio>
 #include <filesystem>
 #include <memory>
-#include <fstream>
 #include <sstream>
 #include <stdexcept>
 #include <thread>
@@ -42,34 +41,44 @@ std::string csv_row(const rl::EpochStats& e) {
     return b;
 }
 
-// Rewrites a CSV of ours keeping the header and the rows whose first column (the epoch) is <= last.
-void keep_rows_up_to(const std::string& path, int last) {
-    std::ifstream f(path);
-    if (!f) return;
-    std::string line, kept;
-    bool header = true, dropped = false;
-    while (std::getline(f, line)) {
-        if (header || std::atoi(line.c_str()) <= last) kept += line + "\n";
-        else dropped = true;
-        header = false;
-    }
-    f.close();
-    if (dropped) io::write_file_atomic(path, kept);
-}
+constexpr std::uintmax_t kMaxCsvBytes = std::uintmax_t(256) << 20;
+const char* kTimingHeader = "epoch,seconds,env_steps_per_s,act_s,env_s,loss_s,backward_s,optim_s";
+const char* kCurveHeader = "epoch,env_steps,avg_steps,se_steps,success_rate";
 
-// A log.csv written before the clip_fraction column (its header is kLogHeader less the
-// last column) gains it, as 0 on every row: those runs took one step per rollout.
-void add_clip_fraction_column(const std::string& path) {
-    std::ifstream f(path);
-    std::string line, text;
-    if (!f || !std::getline(f, line)) return;
-    const std::string header = kLogHeader;
-    if (line != header.substr(0, header.rfind(','))) return;
-    text = header + "\n";
-    while (std::getline(f, line))
-        if (!line.empty()) text += line + ",0\n";
-    f.close();
-    io::write_file_atomic(path, text);
+// A run's CSV (read as the run's own file: regular, not through a link) made to match its
+// checkpoint before a resume appends to it: `header` first (restored if a full disk or an
+// old build lost it; a log of the build before the clip_fraction column gains it, as 0: those
+// runs took one step per rollout), then the rows whose epoch is <= last (the ones written
+// after the checkpoint are played again). A missing file is written with its header alone.
+void match_checkpoint(const std::string& path, const std::string& header, int last) {
+    std::error_code ec;
+    if (!fs::exists(fs::symlink_status(path, ec))) {
+        io::write_file_atomic(path, header + "\n");
+        return;
+    }
+    std::istringstream in(io::read_file(path, kMaxCsvBytes, io::Links::refuse));
+    const std::string old_log = header.substr(0, header.rfind(','));
+    const bool is_log = header == kLogHeader;
+    std::string line, text = header + "\n", was;
+    bool first = true, old_columns = false;
+    while (std::getline(in, line)) {
+        was += line + "\n";
+        if (first) {
+            first = false;
+            if (line == header) continue;
+            if (is_log && line == old_log) {
+                old_columns = true;
+                continue;
+            }
+            if (line.rfind("epoch", 0) == 0)
+                throw std::runtime_error("'" + path + "' has the header '" + line.substr(0, 200) + "', not this build's '" +
+                                         header + "'; it is not this run's file");
+        }
+        if (line.empty()) continue;
+        if (std::atoi(line.c_str()) > last) continue;
+        text += line + (old_columns ? ",0" : "") + "\n";
+    }
+    if (text != was) io::write_file_atomic(path, text);
 }
 
 std::string duration(double s) {
@@ -126,7 +135,9 @@ void write_config_json(const std::string& dir, const rl::TrainConfig& cfg, int t
 // Columns `xcol` and `ycol` of a CSV written by us (header line, then numbers).
 io::Series read_curve(const std::string& path, const std::string& name, int xcol, int ycol) {
     io::Series s{name, {}, {}};
-    std::ifstream f(path);
+    std::error_code ec;
+    if (!fs::exists(fs::symlink_status(path, ec))) return s;  // no curve (yet)
+    std::istringstream f(io::read_file(path, kMaxCsvBytes, io::Links::refuse));
     std::string line;
     std::getline(f, line);
     while (std::getline(f, line)) {
@@ -233,24 +244,24 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
         if (load) trainer.load_checkpoint(checkpoint, ckpt);
         if (root) {
             // rows written after the last checkpoint (a run killed between two) are played again: drop them
-            for (const char* name : {"/log.csv", "/timing.csv", "/eval_curve.csv"})
-                keep_rows_up_to(dir + name, trainer.epochs_done());
-            add_clip_fraction_column(dir + "/log.csv");
+            match_checkpoint(dir + "/log.csv", kLogHeader, trainer.epochs_done());
+            match_checkpoint(dir + "/timing.csv", kTimingHeader, trainer.epochs_done());
+            match_checkpoint(dir + "/eval_curve.csv", kCurveHeader, trainer.epochs_done());
             write_config_json(dir, cfg, threads, comm.size(), starts_spec, eval_episodes, trainer.epochs_done());
         }
     }
     const std::string log_path = dir + "/log.csv", timing_path = dir + "/timing.csv";
     const std::string curve_path = dir + "/eval_curve.csv";
-    std::ofstream log, timing, curve;
+    io::AppendFile log, timing, curve;
     if (root) {
-        if (!resuming || !fs::exists(log_path)) {
+        if (!resuming) {
             io::write_file_atomic(log_path, std::string(kLogHeader) + "\n");
-            io::write_file_atomic(timing_path, "epoch,seconds,env_steps_per_s,act_s,env_s,loss_s,backward_s,optim_s\n");
+            io::write_file_atomic(timing_path, std::string(kTimingHeader) + "\n");
+            io::write_file_atomic(curve_path, std::string(kCurveHeader) + "\n");
         }
-        if (!fs::exists(curve_path)) io::write_file_atomic(curve_path, "epoch,env_steps,avg_steps,se_steps,success_rate\n");
-        log.open(log_path, std::ios::app);
-        timing.open(timing_path, std::ios::app);
-        curve.open(curve_path, std::ios::app);
+        log = io::AppendFile(log_path);
+        timing = io::AppendFile(timing_path);
+        curve = io::AppendFile(curve_path);
     }
     // the learning curve: the policy on the evaluation starts at every checkpoint
     auto evaluate_now = [&]() {
@@ -290,26 +301,32 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
             return stop(ex.what(), !job);  // in a job: a fault of this process alone (the others time out)
         }
         std::string error;
-        if (root) {
-            log << csv_row(e) << "\n" << std::flush;
+        const bool checkpoint_now = e.epoch % cfg.checkpoint_every == 0 || e.epoch == cfg.epochs;
+        if (root) try {
+            std::ostringstream t;
             const rl::PhaseTimes& pt = e.mean.time;
-            timing << e.epoch << "," << e.seconds << "," << double(e.mean.env_steps) / e.seconds << "," << pt.act << ","
-                   << pt.env << "," << pt.loss << "," << pt.backward << "," << pt.optim << "\n" << std::flush;
-            if (!log || !timing) error = "cannot append to " + log_path + " or " + timing_path + " (disk full?)";
+            t << e.epoch << "," << e.seconds << "," << double(e.mean.env_steps) / e.seconds << "," << pt.act << ","
+              << pt.env << "," << pt.loss << "," << pt.backward << "," << pt.optim << "\n";
+            log.append(csv_row(e) + "\n");
+            timing.append(t.str());
+            if (checkpoint_now) {
+                // the curve's row before the checkpoint: a kill between the two leaves a row past the
+                // checkpoint, which the resume trims and plays again (never a checkpoint without its row)
+                const rl::EvalResult r = evaluate_now();
+                std::ostringstream c;
+                c << e.epoch << "," << e.env_steps << "," << r.avg_steps << "," << r.se_steps << "," << r.success_rate << "\n";
+                curve.append(c.str());
+            }
+        } catch (const std::exception& ex) {
+            error = ex.what();
         }
-        if (e.epoch % cfg.checkpoint_every == 0 || e.epoch == cfg.epochs) {
+        if (checkpoint_now) {
             // the root's trouble with its files, made every process's: the job stops together
             if (!(error = dist::shared_error(comm, error, "the epoch's log")).empty()) return stop(error, true);
             try {
                 trainer.save_checkpoint(ckpt);  // every process: the root gathers the worlds' generators
             } catch (const std::exception& ex) {
                 return stop(ex.what(), true);
-            }
-            if (root) {
-                const rl::EvalResult r = evaluate_now();
-                curve << e.epoch << "," << e.env_steps << "," << r.avg_steps << "," << r.se_steps << "," << r.success_rate
-                      << "\n" << std::flush;
-                if (!curve) error = "cannot append to " + curve_path + " (disk full?)";
             }
         }
         if (!(error = dist::shared_error(comm, error, "the epoch's files")).empty()) return stop(error, true);
@@ -322,7 +339,6 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
     }
     if (!root) return 0;  // the root evaluates and writes the results
     if (tty) std::fprintf(stderr, "\n");
-    log.close();
     // the learning curve and the evaluation on the fixed episodes
     io::LineChart chart{cfg.env_name + ": " + trainer.model().name(), "env-steps", "avg steps per episode", {}, {}};
     chart.series.push_back(read_curve(log_path, "training episodes", 1, 3));

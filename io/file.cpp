@@ -61,10 +61,17 @@ void write_file_atomic(const std::string& path, const std::string& content) {
     }
 }
 
-std::string read_file(const std::string& path, std::uintmax_t max_bytes) {
+std::string read_file(const std::string& path, std::uintmax_t max_bytes, Links links) {
     // O_NONBLOCK: opening a FIFO must not wait for a writer; fstat then refuses it
-    const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
-    if (fd < 0) throw std::runtime_error("cannot read '" + path + "': " + std::strerror(errno));
+    const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC | (links == Links::refuse ? O_NOFOLLOW : 0));
+    if (fd < 0) {
+        const int e = errno;
+        struct stat lst {};
+        if (links == Links::refuse && ::lstat(path.c_str(), &lst) == 0 && S_ISLNK(lst.st_mode))
+            throw std::runtime_error("cannot read '" + path + "': it is a symbolic link; a run directory's files are "
+                                     "read only as the regular files it wrote");
+        throw std::runtime_error("cannot read '" + path + "': " + std::strerror(e));
+    }
     struct Closer {
         int fd;
         ~Closer() { ::close(fd); }
@@ -94,6 +101,72 @@ std::string read_file(const std::string& path, std::uintmax_t max_bytes) {
                                      " bytes allowed while being read");
     }
     return out;
+}
+
+AppendFile::AppendFile(const std::string& path) : path_(path) {
+    fd_ = ::open(path.c_str(), O_WRONLY | O_APPEND | O_NOFOLLOW | O_NONBLOCK | O_CLOEXEC);
+    if (fd_ < 0) {
+        const int e = errno;
+        struct stat lst {};
+        if (::lstat(path.c_str(), &lst) == 0 && S_ISLNK(lst.st_mode))
+            throw std::runtime_error("cannot append to '" + path + "': it is a symbolic link; only the regular file "
+                                     "the run wrote is appended to");
+        throw std::runtime_error("cannot append to '" + path + "': " + std::strerror(e));
+    }
+    struct stat st {};
+    if (::fstat(fd_, &st) != 0 || !S_ISREG(st.st_mode)) {
+        const std::string what = ::fstat(fd_, &st) != 0 ? std::strerror(errno) : "it is " + std::string(kind_of(st.st_mode));
+        ::close(fd_);
+        fd_ = -1;
+        throw std::runtime_error("cannot append to '" + path + "': " + what + ", not a regular file");
+    }
+    ::fcntl(fd_, F_SETFL, ::fcntl(fd_, F_GETFL) & ~O_NONBLOCK);
+}
+
+AppendFile::~AppendFile() {
+    if (fd_ >= 0) ::close(fd_);
+}
+
+AppendFile::AppendFile(AppendFile&& o) noexcept : fd_(o.fd_), path_(std::move(o.path_)) { o.fd_ = -1; }
+
+AppendFile& AppendFile::operator=(AppendFile&& o) noexcept {
+    if (this != &o) {
+        if (fd_ >= 0) ::close(fd_);
+        fd_ = o.fd_;
+        path_ = std::move(o.path_);
+        o.fd_ = -1;
+    }
+    return *this;
+}
+
+void AppendFile::append(const std::string& text) {
+    if (fd_ < 0) throw std::logic_error("AppendFile: '" + path_ + "' is not open");
+    size_t done = 0;
+    while (done < text.size()) {
+        const ssize_t n = ::write(fd_, text.data() + done, text.size() - done);
+        if (n < 0 && errno == EINTR) continue;
+        if (n <= 0) {
+            const int e = n < 0 ? errno : ENOSPC;
+            if (done > 0) {  // a partial row: cut the file back to the last whole one
+                struct stat st {};
+                if (::fstat(fd_, &st) == 0 && st.st_size >= off_t(done)) {
+                    if (::ftruncate(fd_, st.st_size - off_t(done)) != 0) {
+                        // nothing more to do: the resume trims rows past the checkpoint
+                    }
+                }
+            }
+            throw std::runtime_error("cannot append to '" + path_ + "': " + std::strerror(e));
+        }
+        done += size_t(n);
+    }
+}
+
+std::unique_ptr<DirLock> lock_if_run_dir(const std::string& file) {
+    std::filesystem::path dir = std::filesystem::path(file).parent_path();
+    if (dir.empty()) dir = ".";
+    std::error_code ec;
+    if (!std::filesystem::exists(dir / DirLock::kName, ec)) return nullptr;
+    return std::make_unique<DirLock>(dir.string());
 }
 
 DirLock::DirLock(const std::string& dir) {

@@ -7,20 +7,46 @@
 // refused, never turned into a regular file.
 //
 // read_file reads regular files only (a FIFO or /dev/zero would block or never
-// end) and at most max_bytes.
+// end) and at most max_bytes; with Links::refuse (a run directory's own files) a
+// symbolic link in the file's place is refused too.
+//
+// AppendFile appends to a run directory's CSVs on the same terms: a regular file
+// only, not through a link, never blocking on a FIFO; a write that cannot be made
+// whole (a full disk) throws, naming the file, so no row is lost in silence.
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <string>
 
 namespace hn::io {
 
 inline constexpr std::uintmax_t kMaxReadBytes = std::uintmax_t(1) << 30;  // 1 GiB
 
+enum class Links { follow, refuse };
+
 void write_file_atomic(const std::string& path, const std::string& content);
 // Throws std::runtime_error naming the path when it cannot be read, is not a
-// regular file, or is larger than max_bytes.
-std::string read_file(const std::string& path, std::uintmax_t max_bytes = kMaxReadBytes);
+// regular file (or, with Links::refuse, is a symbolic link), or is larger than max_bytes.
+std::string read_file(const std::string& path, std::uintmax_t max_bytes = kMaxReadBytes, Links links = Links::follow);
+
+class AppendFile {
+public:
+    AppendFile() = default;
+    // The file must exist (write its header with write_file_atomic first).
+    explicit AppendFile(const std::string& path);
+    ~AppendFile();
+    AppendFile(AppendFile&& o) noexcept;
+    AppendFile& operator=(AppendFile&& o) noexcept;
+    AppendFile(const AppendFile&) = delete;
+    AppendFile& operator=(const AppendFile&) = delete;
+    void append(const std::string& text);  // all of it, or std::runtime_error
+    const std::string& path() const { return path_; }
+
+private:
+    int fd_ = -1;
+    std::string path_;
+};
 // Throws std::invalid_argument when `path` exists and is anything but a regular file.
 void check_replaceable(const std::string& path);
 // Throws std::invalid_argument when the output `out` is the same file as the input `in`
@@ -41,6 +67,11 @@ public:
 private:
     int fd_ = -1;
 };
+
+// The lock of the run directory `file` is in, when that directory is one (it holds a
+// DirLock file): a command writing a file there waits for no one and is refused while a
+// training run holds it. nullptr when the directory is not a run directory.
+std::unique_ptr<DirLock> lock_if_run_dir(const std::string& file);
 
 // True when `dir` holds nothing but, at most, its DirLock file (a run refused before it
 // wrote anything leaves only that).

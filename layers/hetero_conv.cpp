@@ -51,6 +51,7 @@ HeteroConv<T>::HeteroConv(std::shared_ptr<const graph::Schema> schema, Aggregate
     if (!schema_) throw std::invalid_argument("HeteroConv: no schema");
     schema_->freeze();
     layers_.resize(static_cast<size_t>(schema_->num_edge_types()));
+    skipped_.assign(static_cast<size_t>(schema_->num_edge_types()), 0);
 }
 
 template <class T>
@@ -59,14 +60,32 @@ void HeteroConv<T>::add(const std::string& src, const std::string& relation, con
     const int r = schema_->edge_type(src, relation, dst);  // throws naming the known ones
     if (!layer) throw std::invalid_argument("HeteroConv: no layer given for " + schema_->edge_type_str(r));
     if (layers_[size_t(r)]) throw std::invalid_argument("HeteroConv: " + schema_->edge_type_str(r) + " has a layer already");
+    if (skipped_[size_t(r)]) throw std::invalid_argument("HeteroConv: " + schema_->edge_type_str(r) + " was skipped; it cannot also have a layer");
     layers_[size_t(r)] = std::move(layer);
+}
+
+template <class T>
+void HeteroConv<T>::skip(const std::string& src, const std::string& relation, const std::string& dst) {
+    const int r = schema_->edge_type(src, relation, dst);  // throws naming the known ones
+    if (layers_[size_t(r)]) throw std::invalid_argument("HeteroConv: " + schema_->edge_type_str(r) + " has a layer; it cannot also be skipped");
+    skipped_[size_t(r)] = 1;
 }
 
 template <class T>
 graph::NodeData<T> HeteroConv<T>::forward(Tape<T>& tape, const graph::HeteroGraph& g, const graph::NodeData<T>& h) const {
     graph::require_schema(g, schema_, "HeteroConv");
-    const std::vector<Var<T>> x = graph::by_type(g, h, "HeteroConv");
     const graph::Schema& s = g.schema();
+    for (int r = 0; r < s.num_edge_types(); ++r) {
+        if (layers_[size_t(r)] || skipped_[size_t(r)]) continue;
+        const int dst = s.edge_type(r).dst;
+        bool reached = false;  // does another relation with a layer reach the destination type?
+        for (int q : s.edge_types_into(dst)) reached = reached || layers_[size_t(q)];
+        throw std::invalid_argument("HeteroConv: " + s.edge_type_str(r) + " has no layer" +
+                                    (reached ? "" : " (and no other relation into '" + s.node_type_name(dst) +
+                                                        "' has one: it would be missing from the output)") +
+                                    "; add() a layer for it, or skip() it to leave it out on purpose");
+    }
+    const std::vector<Var<T>> x = graph::by_type(g, h, "HeteroConv");
     graph::NodeData<T> out;
     for (int t = 0; t < s.num_node_types(); ++t) {
         std::vector<Var<T>> parts;

@@ -80,12 +80,19 @@ public:
     // The layer of relation (src, relation, dst); the relation must be in the schema, once.
     void add(const std::string& src, const std::string& relation, const std::string& dst,
              std::shared_ptr<const RelationLayer<T>> layer);
+    // Leaves the relation out on purpose: its edges carry nothing, and a node type that only
+    // such relations reach is not in the output.
+    void skip(const std::string& src, const std::string& relation, const std::string& dst);
+    // Every relation of the schema needs a layer or a skip(): forward() refuses a relation
+    // with neither, naming it (a forgotten relation would otherwise drop its messages, and
+    // perhaps its destination type, without a word).
     graph::NodeData<T> forward(Tape<T>& tape, const graph::HeteroGraph& g, const graph::NodeData<T>& h) const;
 
 private:
     std::shared_ptr<const graph::Schema> schema_;
     Aggregate how_;
     std::vector<std::shared_ptr<const RelationLayer<T>>> layers_;  // per edge type; null: none
+    std::vector<unsigned char> skipped_;                           // per edge type: left out on purpose
 };
 
 extern template class SAGEConv<float>;

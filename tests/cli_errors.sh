@@ -41,9 +41,8 @@ expect_error "--lr: '0' is not a positive number" "$hetnet" train --lr 0 --out "
 expect_error "--seed: an empty value is not allowed" "$hetnet" train --seed '' --out "$tmp/a"
 expect_error "--capture-vision: an empty value is not allowed" "$hetnet" train --capture-vision '' --out "$tmp/a"
 expect_error "is not a whole number from 0 to 18446744073709551615" "$hetnet" train --seed 18446744073709551616 --out "$tmp/a"
-expect_error "comm_range = nan is not allowed" "$hetnet" train --comm-range nan --out "$tmp/a"
 expect_error "--ppo-epochs: Value 0 not in range 1 to 100" "$hetnet" train --ppo-epochs 0 --out "$tmp/a"
-expect_error "--ppo-clip: Value 0 not in range" "$hetnet" train --ppo-clip 0 --out "$tmp/a"
+expect_error "--ppo-clip: '0' is outside" "$hetnet" train --ppo-clip 0 --out "$tmp/a"
 # binary messages
 expect_error "--message-bits: Value 65 not in range 0 to 64" "$hetnet" train --message-bits 65 --out "$tmp/a"
 expect_error "--message-bits: Value -1 not in range 0 to 64" "$hetnet" train --message-bits -1 --out "$tmp/a"
@@ -65,5 +64,15 @@ expect_error "--epochs 1 is less than the run's 2 epochs" "$hetnet" train --resu
 expect_error "--dim excludes --checkpoint" "$hetnet" eval --checkpoint "$tmp/done/checkpoint.safetensors" --dim 4
 expect_error "--env excludes --checkpoint" "$hetnet" render --checkpoint "$tmp/done/checkpoint.safetensors" --env pcp
 [ "$(wc -l <"$tmp/done/log.csv")" -eq 3 ] || { echo "FAIL: a refused resume changed the log"; fails=$((fails + 1)); }
+# every floating-point option refuses NaN and infinities (a range check alone lets NaN through)
+expect_error "--mpi-timeout: 'nan' is not a finite number" "$hetnet" train --mpi-timeout nan --out "$tmp/f1"
+expect_error "--mpi-timeout: 'nan' is not a finite number" "$hetnet" reproduce --mpi-timeout nan --out "$tmp/f2"
+expect_error "--gamma: 'nan' is not a finite number" "$hetnet" train --gamma nan --out "$tmp/f3"
+expect_error "--lambda: '1.5' is outside" "$hetnet" train --lambda 1.5 --out "$tmp/f4"
+expect_error "--entropy-coef: 'inf' is not a finite number" "$hetnet" train --entropy-coef inf --out "$tmp/f5"
+expect_error "--value-coef: '-nan' is not a finite number" "$hetnet" reproduce --value-coef -nan --out "$tmp/f6"
+expect_error "--comm-range: 'nan' is not a finite number" "$hetnet" train --comm-range nan --out "$tmp/f7"
+expect_error "--ppo-clip: '0.1junk' is not a finite number" "$hetnet" train --ppo-clip 0.1junk --out "$tmp/f8"
+for d in f1 f2 f3 f4 f5 f6 f7 f8; do [ ! -e "$tmp/$d" ] || { echo "FAIL: a refused option left $tmp/$d"; fails=$((fails + 1)); }; done
 if [ "$fails" -eq 0 ]; then echo "all CLI error checks passed"; fi
 exit "$fails"

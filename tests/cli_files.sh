@@ -28,6 +28,7 @@ expect_error "would need about" "$hetnet" train --dim 64 --vision 16 --out "$tmp
 [ -e "$tmp/big" ] && fail "a refused run left its directory"
 
 "$hetnet" train "${tiny[@]}" --epochs 2 --out "$tmp/run" >/dev/null 2>&1 || fail "the tiny run did not train"
+cp -r "$tmp/run" "$tmp/early0"  # a finished 2-epoch run, to resume with odd files
 ckpt="$tmp/run/checkpoint.safetensors"
 cp "$ckpt" "$tmp/ckpt.copy"
 
@@ -69,6 +70,40 @@ target=400
 epochs=$(tail -n +2 "$tmp/run/log.csv" | cut -d, -f1 | tr '\n' ' ')
 want=$(seq -s ' ' 1 "$target")
 [ "$epochs" = "$want " ] || fail "log epochs after kill and resume: '$epochs', expected '$want '"
+# the learning curve has one row per checkpoint, none lost to the kill, none twice
+curve=$(tail -n +2 "$tmp/run/eval_curve.csv" | cut -d, -f1 | tr '\n' ' ')
+[ "$curve" = "2 $(seq -s ' ' 10 10 "$target") " ] || fail "eval_curve epochs after kill and resume: '$curve'"
+
+# a run holds its directory against any other command writing a file into it
+cp -r "$tmp/early0" "$tmp/held"
+"$hetnet" train --resume "$tmp/held" --epochs 1000000 --quiet >/dev/null 2>&1 &
+bg=$!
+for _ in $(seq 100); do
+    [ "$(cat "$tmp/held/.lock" 2>/dev/null)" = "$bg" ] && break
+    sleep 0.1
+done
+cp "$tmp/held/config.json" "$tmp/held.config"
+expect_error "is in use by another hetnet process (pid $bg)" "$hetnet" eval --env pp --episodes 2 --json-out "$tmp/held/config.json"
+expect_error "is in use by another hetnet process (pid $bg)" "$hetnet" eval-set --env pp --episodes 2 --out "$tmp/held/log.csv"
+kill -9 "$bg" 2>/dev/null
+wait "$bg" 2>/dev/null
+head -1 "$tmp/held/log.csv" | grep -q "^epoch," || fail "eval-set replaced the log of a running train"
+
+# a run directory's own files: a FIFO, a symbolic link or a device in their place is refused at
+# once on resume (never waited on, never written through), and a lost header is restored
+for f in log.csv timing.csv eval_curve.csv; do
+    rm -rf "$tmp/odd" && cp -r "$tmp/early0" "$tmp/odd"
+    rm "$tmp/odd/$f" && mkfifo "$tmp/odd/$f"
+    expect_error "$f': it is a FIFO" timeout 20 "$hetnet" train --resume "$tmp/odd" --epochs 3
+    rm "$tmp/odd/$f" && echo "epoch" >"$tmp/outside.csv" && ln -s "$tmp/outside.csv" "$tmp/odd/$f"
+    expect_error "$f': it is a symbolic link" "$hetnet" train --resume "$tmp/odd" --epochs 3
+    [ "$(cat "$tmp/outside.csv")" = "epoch" ] || fail "a resume wrote through a symlink in place of $f"
+done
+rm -rf "$tmp/odd" && cp -r "$tmp/early0" "$tmp/odd"
+tail -n +2 "$tmp/odd/timing.csv" >"$tmp/odd/t" && mv "$tmp/odd/t" "$tmp/odd/timing.csv"
+"$hetnet" train --resume "$tmp/odd" --epochs 3 --quiet >/dev/null 2>"$tmp/err" || fail "resume with a headerless timing.csv: $(cat "$tmp/err")"
+[ "$(head -1 "$tmp/odd/timing.csv" | cut -d, -f1-2)" = "epoch,seconds" ] || fail "timing.csv's header was not restored"
+[ "$(tail -n +2 "$tmp/odd/timing.csv" | cut -d, -f1 | tr '\n' ' ')" = "1 2 3 " ] || fail "timing rows: $(cat "$tmp/odd/timing.csv")"
 
 # killed before its first checkpoint: --resume starts it over from its config.json
 "$hetnet" train "${tiny[@]}" --epochs 3 --out "$tmp/early" >/dev/null 2>&1 || fail "the early run did not train"

@@ -193,7 +193,7 @@ TEST_CASE("HeteroConv: SAGE and GAT relation layers, aggregated by sum, mean or 
     }
 }
 
-TEST_CASE("HeteroConv refuses a relation twice, an unknown relation, unequal widths and a missing input",
+TEST_CASE("HeteroConv refuses a relation twice, an unknown relation, unequal widths, a missing input and a forgotten relation",
           "[hetero_conv][errors]") {
     HeteroGraph g = two_type_graph(2);
     ParamStore<float> ps;
@@ -204,13 +204,26 @@ TEST_CASE("HeteroConv refuses a relation twice, an unknown relation, unequal wid
     REQUIRE_THROWS_WITH(conv.add("user", "buys", "item", sage), "HeteroConv: (user, buys, item) has a layer already");
     REQUIRE_THROWS_WITH(conv.add("user", "likes", "item", sage), Catch::StartsWith("schema: unknown edge type"));
     conv.add("item", "similar", "item", std::make_shared<SAGEConv<float>>(ps, "w", 2, 2, 5, rng));
+    conv.skip("item", "bought_by", "user");
     Tape<float> t;
     REQUIRE_THROWS_WITH(conv.forward(t, g, NodeData<float>{{"user", t.constant(Matf::Ones(5, 3))}, {"item", t.constant(Matf::Ones(4, 2))}}),
                         "HeteroConv: the relations into 'item' give different widths (4 and 5)");
     HeteroConv<float> one(g.schema_ptr(), Aggregate::max);
     one.add("user", "buys", "item", sage);
+    const NodeData<float> both{{"user", t.constant(Matf::Ones(5, 3))}, {"item", t.constant(Matf::Ones(4, 2))}};
+    // a relation forgotten is refused by name, and so is the destination type it would drop
+    REQUIRE_THROWS_WITH(one.forward(t, g, both),
+                        "HeteroConv: (item, bought_by, user) has no layer (and no other relation into 'user' has one: "
+                        "it would be missing from the output); add() a layer for it, or skip() it to leave it out on purpose");
+    one.skip("item", "bought_by", "user");
+    REQUIRE_THROWS_WITH(one.forward(t, g, both),
+                        "HeteroConv: (item, similar, item) has no layer; add() a layer for it, or skip() it to leave it out on purpose");
+    one.skip("item", "similar", "item");
     REQUIRE_THROWS_WITH(one.forward(t, g, NodeData<float>{{"item", t.constant(Matf::Ones(4, 2))}}),
                         "HeteroConv: (user, buys, item) needs the input of node type 'user'");
-    NodeData<float> only_item = one.forward(t, g, NodeData<float>{{"user", t.constant(Matf::Ones(5, 3))}, {"item", t.constant(Matf::Ones(4, 2))}});
-    REQUIRE(only_item.size() == 1);  // no relation into user has a layer
+    NodeData<float> only_item = one.forward(t, g, both);
+    REQUIRE(only_item.size() == 1);  // every relation into user skipped, as asked
+    REQUIRE(only_item.count("item") == 1);
+    REQUIRE_THROWS_WITH(one.add("item", "similar", "item", sage), "HeteroConv: (item, similar, item) was skipped; it cannot also have a layer");
+    REQUIRE_THROWS_WITH(one.skip("user", "buys", "item"), "HeteroConv: (user, buys, item) has a layer; it cannot also be skipped");
 }

@@ -4,6 +4,9 @@
 
 #include <catch2/catch.hpp>
 
+#include <cmath>
+#include <limits>
+
 using namespace hn;
 
 TEST_CASE("backward is a reverse loop: a 200k-node chain needs no recursion", "[tape]") {
@@ -237,4 +240,70 @@ TEST_CASE("op states are destroyed with their tape", "[tape]") {
         REQUIRE(Counted::alive == 1);
     }
     REQUIRE(Counted::alive == 0);
+}
+
+TEST_CASE("a second backward on one recording is refused, and a cleared tape sweeps again", "[tape][errors]") {
+    Tape<double> t;
+    Parameter<double> p("p", Matd::Constant(1, 1, 3.0));
+    auto y = mul(t.param(p), t.param(p));  // p^2 -> 2p
+    t.backward(y);
+    REQUIRE(p.grad(0, 0) == 6.0);
+    REQUIRE_THROWS_WITH(t.backward(y), Catch::StartsWith("backward: this tape was swept already since its last clear()"));
+    auto z = add(y, t.param(p));  // more ops on the same recording: still one sweep
+    REQUIRE_THROWS_AS(t.backward(z), std::logic_error);
+    REQUIRE(p.grad(0, 0) == 6.0);  // nothing was added by the refused sweeps
+    t.clear();
+    p.grad.setZero();
+    t.backward(mul(t.param(p), t.param(p)));
+    REQUIRE(p.grad(0, 0) == 6.0);  // the same gradient again, not 5x or 4x it
+}
+
+TEST_CASE("DetectAnomaly names a NaN input, the op that makes a NaN, and a backward that sends one", "[tape][errors]") {
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    Parameter<double> p("p", Matd::Constant(2, 2, 1.0));
+    {   // off (the default): a NaN runs through without a word
+        Tape<double> t;
+        Matd x = Matd::Ones(2, 2);
+        x(1, 0) = nan;
+        REQUIRE_NOTHROW(t.backward(sum(matmul(t.constant(x), t.param(p)))));
+        REQUIRE_FALSE(DetectAnomaly::on());
+    }
+    DetectAnomaly on;
+    REQUIRE(DetectAnomaly::on());
+    {   // a NaN in an input leaf
+        Tape<double> t;
+        Matd x = Matd::Ones(2, 2);
+        x(1, 0) = nan;
+        auto xc = t.constant(x);  // node 0
+        auto loss = sum(matmul(xc, t.param(p)));
+        REQUIRE_THROWS_WITH(t.backward(loss), "anomaly: the forward value of node 0 'constant' (2x2) is not finite at "
+                                              "(1, 0) = nan: an input holds it");
+    }
+    {   // an op that makes -inf from finite inputs: log(0)
+        Tape<double> t;
+        auto pv = t.param(p);                   // node 0
+        auto one = t.constant(Matd::Ones(2, 2));  // node 1
+        auto loss = sum(log(sub(pv, one)));       // sub: node 2, log: node 3
+        REQUIRE_THROWS_WITH(t.backward(loss), Catch::StartsWith("anomaly: the forward value of node 3 'log' (2x2) is not "
+                                                                "finite at (0, 0) = -inf; its inputs are finite"));
+    }
+    {   // finite forward, infinite gradient: d log(x) / dx = 1/x at a tiny x
+        Tape<double> t;
+        Parameter<double> q("q", Matd::Constant(1, 1, 1e-310));
+        auto loss = sum(log(t.param(q)));
+        REQUIRE(std::isfinite(loss.value()(0, 0)));
+        REQUIRE_THROWS_WITH(t.backward(loss), Catch::StartsWith("anomaly: the backward of node 1 'log' sent a non-finite "
+                                                                "gradient to its input 0 (node 0 'param')"));
+    }
+    {   // a non-finite seed
+        Tape<double> t;
+        auto y = relu(t.param(p));
+        REQUIRE_THROWS_WITH(t.backward(y, Matd::Constant(2, 2, nan)), Catch::StartsWith("anomaly: backward's seed is not finite"));
+    }
+    {   // and a finite step passes untouched
+        Tape<double> t;
+        p.grad.setZero();
+        REQUIRE_NOTHROW(t.backward(sum(tanh(matmul(t.param(p), t.param(p))))));
+        REQUIRE(p.grad.allFinite());
+    }
 }
