@@ -479,12 +479,17 @@ int run_reproduce(const ReproduceOptions& opt) {
     };
     bool paper_setting = true;  // every env one of the paper's two
     std::string limits, files, published_files;
+    std::vector<int> limit_list;
     for (const std::string& e : opt.envs) {
         const env::EnvConfig cfg = preset(e);
         const env::PublishedSet* pub = env::published_set(cfg);
         paper_setting = paper_setting && (e == "pp" || e == "pcp");
         const std::string dims = std::to_string(cfg.dim) + "x" + std::to_string(cfg.dim);
-        limits += (limits.empty() ? "" : " / ") + std::to_string(base.segment > 0 ? base.segment : cfg.max_steps);
+        const int limit = base.segment > 0 ? base.segment : cfg.max_steps;
+        if (std::find(limit_list.begin(), limit_list.end(), limit) == limit_list.end()) {
+            limit_list.push_back(limit);
+            limits += (limits.empty() ? "" : " / ") + std::to_string(limit);
+        }
         files += std::string(files.empty() ? "" : ", ") + (cfg.n_capture ? "pcp_" : "pp_") + dims + ".csv";
         published_files += std::string(published_files.empty() ? "" : ", ") + "published_" + pub->name + ".csv";
     }

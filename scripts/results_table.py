@@ -74,6 +74,8 @@ def main(paths):
         v = bits.get((m, env))
         if v:
             return f"{sum(v) / len(v):.0f}"
+        if not steps.get((m, env, "ours")):
+            return "-"  # not run on this env
         b = implied_bits(env, m)
         return "gated, <= 2048*" if b is None else f"{b}*"
 
