@@ -134,6 +134,7 @@ add_library(hetnetmarl
   env/eval_set.cpp
   env/presets.cpp
   env/render.cpp
+  env/fire_commander.cpp
   rl/policy/policy.cpp
   rl/policy/team_graph.cpp
   rl/policy/hetnet.cpp

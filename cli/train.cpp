@@ -121,6 +121,7 @@ void write_config_json(const std::string& dir, const rl::TrainConfig& cfg, int t
     o.add("omp_wait_policy", wait ? wait : "(default)");  // OpenMP's, for kernels run outside the shards
     o.add("shard_wait", threads > 1 ? WorkerPool::wait_policy() + " (rl: one pool thread per shard)"
                                     : std::string("(one shard)"));
+    o.add("memory_estimate_gib", cfg.memory_estimate(threads) / double(1 << 30));  // the bound a run is refused by
     o.add("eval_starts", starts);
     o.add("eval_episodes", eval_episodes);
     if (resumed_from >= 0) o.add("resumed_from_epoch", resumed_from);
@@ -273,10 +274,10 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
         const int t = trainer.shards();
         const std::string per = std::to_string(t) + (t == 1 ? " thread" : " threads");
         const std::string where = job ? std::to_string(comm.size()) + " processes x " + per : per;
-        std::fprintf(stderr, "training %s on %s (vision %d, seed %llu, %s, %zu parameters) -> %s\n",
+        std::fprintf(stderr, "training %s on %s (vision %d, seed %llu, %s, %zu parameters, memory at most about %.2f GiB) -> %s\n",
                      trainer.model().name().c_str(), cfg.env_name.c_str(), cfg.env.vision,
                      static_cast<unsigned long long>(cfg.seed), where.c_str(), trainer.model().params().num_scalars(),
-                     dir.c_str());
+                     cfg.memory_estimate(threads) / double(1 << 30), dir.c_str());
     }
     const auto start = std::chrono::steady_clock::now();
     const int first = trainer.epochs_done();

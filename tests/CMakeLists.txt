@@ -11,6 +11,7 @@ add_executable(hetnet-tests
   test_nn.cpp
   test_optim.cpp
   test_env.cpp
+  test_fire.cpp
   test_graph.cpp
   test_hetgat.cpp
   test_checkpoint.cpp
