@@ -116,6 +116,7 @@ add_library(hetnetgraph
   graph/reference.cpp
   graph/graph_file.cpp
   graph/sampling.cpp
+  graph/metrics.cpp
   graph/transform.cpp
   layers/hetgat.cpp
   layers/rgcn.cpp

@@ -22,6 +22,7 @@
 #include "autograd/ops.h"
 #include "autograd/optim.h"
 #include "examples/debian_archive.h"
+#include "graph/metrics.h"
 #include "layers/hetgat.h"
 
 #include <algorithm>
@@ -39,33 +40,15 @@ struct Score {
     double accuracy = 0, macro_f1 = 0;
 };
 
+// Accuracy and macro-F1 on the rows idx (graph/metrics.h).
 Score score(const std::vector<int>& pred, const std::vector<int>& truth, const std::vector<int>& idx, int classes) {
-    std::vector<long> tp(size_t(classes), 0), fp(size_t(classes), 0), fn(size_t(classes), 0);
-    long ok = 0;
-    for (int i : idx) {
-        const int p = pred[size_t(i)], t = truth[size_t(i)];
-        if (p == t) ++ok, ++tp[size_t(t)];
-        else ++fp[size_t(p)], ++fn[size_t(t)];
-    }
-    double f1 = 0;
-    int counted = 0;
-    for (int c = 0; c < classes; ++c) {
-        if (tp[size_t(c)] + fp[size_t(c)] + fn[size_t(c)] == 0) continue;
-        f1 += 2.0 * double(tp[size_t(c)]) / double(2 * tp[size_t(c)] + fp[size_t(c)] + fn[size_t(c)]);
-        ++counted;
-    }
-    return {idx.empty() ? 0.0 : double(ok) / double(idx.size()), counted ? f1 / counted : 0.0};
+    std::vector<int> p, t;
+    for (int i : idx) p.push_back(pred[size_t(i)]), t.push_back(truth[size_t(i)]);
+    const graph::metrics::ClassScores s = graph::metrics::classification(p, t, classes);
+    return {s.accuracy, s.macro_f1};
 }
 
-std::vector<int> argmax_rows(const Matf& m) {
-    std::vector<int> out(size_t(m.rows()));
-    for (Eigen::Index r = 0; r < m.rows(); ++r) {
-        Eigen::Index c;
-        m.row(r).maxCoeff(&c);
-        out[size_t(r)] = int(c);
-    }
-    return out;
-}
+using graph::metrics::argmax_rows;
 
 // Full-batch training of `logits` (tape -> (P, classes)) on the train rows; returns the
 // test score at the epoch of the best validation accuracy.

@@ -12,6 +12,7 @@ add_executable(hetnet-tests
   test_optim.cpp
   test_env.cpp
   test_fire.cpp
+  test_metrics.cpp
   test_graph.cpp
   test_hetgat.cpp
   test_checkpoint.cpp
