@@ -125,6 +125,7 @@ add_library(hetnetgraph
   io/json.cpp
   io/file.cpp
   io/metadata.cpp
+  io/parse.cpp
   io/safetensors.cpp
   io/svg.cpp
 )

@@ -51,13 +51,26 @@ std::vector<std::string> expand_config(int argc, char** argv, const std::string&
         std::istringstream f(text);
         std::string line;
         for (int n = 1; std::getline(f, line); ++n) {
-            line = trim(line.substr(0, line.find('#')));
+            const std::string where = "--config: " + path + ":" + std::to_string(n) + ": ";
+            if (line.find('\0') != std::string::npos)
+                throw std::runtime_error(where + "a NUL byte; a config file is text ('name = value' lines)");
+            // a comment starts at a '#' outside quotes
+            char open = 0;
+            size_t hash = std::string::npos;
+            for (size_t k = 0; k < line.size() && hash == std::string::npos; ++k) {
+                const char ch = line[k];
+                if (open) open = ch == open ? 0 : open;
+                else if (ch == '"' || ch == '\'') open = ch;
+                else if (ch == '#') hash = k;
+            }
+            line = trim(line.substr(0, hash));
             if (line.empty() || line == "[" + sub + "]") continue;
             const size_t eq = line.find('=');
-            if (eq == std::string::npos)
-                throw std::runtime_error("--config: " + path + ":" + std::to_string(n) + ": expected 'name = value', got '" +
-                                         shorten(line) + "'");
+            if (eq == std::string::npos || trim(line.substr(0, eq)).empty())
+                throw std::runtime_error(where + "expected 'name = value', got '" + shorten(line) + "'");
             const std::string key = "--" + trim(line.substr(0, eq));
+            if (key == "--config")
+                throw std::runtime_error(where + "a config file cannot read another ('config = ...'); give both with --config");
             std::string value = trim(line.substr(eq + 1));
             if (value.size() >= 2 && (value.front() == '"' || value.front() == '\'') && value.back() == value.front())
                 value = value.substr(1, value.size() - 2);

@@ -169,9 +169,8 @@ int run_eval_set(const EvalSetOptions& opt) {
 // > 0, said in a few words (CLI::PositiveNumber prints the largest double in full)
 const CLI::Validator kPositive(
     [](std::string& v) {
-        char* end = nullptr;
-        const double x = std::strtod(v.c_str(), &end);
-        return !v.empty() && *end == '\0' && std::isfinite(x) && x > 0 ? std::string() : "'" + v + "' is not a positive number";
+        double x = 0;
+        return io::parse_finite(v, x) && x > 0 ? std::string() : io::quote(v) + " is not a positive number";
     },
     "POSITIVE", "POSITIVE");
 
@@ -187,11 +186,10 @@ CLI::Validator finite_in(double lo, double hi) {
     const std::string what = lo > hi ? "FINITE" : "[" + short_number(lo) + " - " + short_number(hi) + "]";
     return CLI::Validator(
         [lo, hi](std::string& v) {
-            char* end = nullptr;
-            const double x = std::strtod(v.c_str(), &end);
-            if (v.empty() || *end != '\0' || !std::isfinite(x)) return "'" + v + "' is not a finite number";
+            double x = 0;
+            if (!io::parse_finite(v, x)) return io::quote(v) + " is not a finite number";
             if (lo <= hi && (x < lo || x > hi))
-                return "'" + v + "' is outside [" + short_number(lo) + ", " + short_number(hi) + "]";
+                return io::quote(v) + " is outside [" + short_number(lo) + ", " + short_number(hi) + "]";
             return std::string();
         },
         what, "FINITE");

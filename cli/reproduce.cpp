@@ -14,6 +14,7 @@
 #include "env/eval_set.h"
 #include "env/presets.h"
 #include "io/file.h"
+#include "io/parse.h"
 #include "io/json.h"
 #include "rl/policy/learned_policy.h"
 
@@ -113,17 +114,13 @@ bool parse_result(Run& r, const std::string& text) {
         e.env = c[0];
         e.policy = c[1];
         e.starts = c[3];
-        e.episodes = std::atoi(c[4].c_str());
-        e.avg_steps = std::atof(c[5].c_str());
-        e.se_steps = std::atof(c[6].c_str());
-        e.success_rate = std::atof(c[7].c_str());
-        e.avg_reward = std::atof(c[8].c_str());
-        e.se_reward = std::atof(c[9].c_str());
-        r.seconds = std::atof(c[10].c_str());
-        if (c.size() == 13) {
-            e.bits_per_agent_step = std::atof(c[11].c_str());
-            e.real_bits_per_agent_step = std::atof(c[12].c_str());
-        }
+        long long episodes = 0;
+        double* numbers[] = {&e.avg_steps, &e.se_steps, &e.success_rate, &e.avg_reward, &e.se_reward, &r.seconds,
+                             &e.bits_per_agent_step, &e.real_bits_per_agent_step};
+        if (!io::parse_long(c[4], episodes) || episodes < 1) return false;
+        e.episodes = int(episodes);
+        for (size_t k = 5; k < c.size(); ++k)
+            if (!io::parse_finite(c[k], *numbers[k - 5])) return false;  // a result not whole: not finished
         r.eval[e.starts] = e;
     }
     for (const std::string& set : kSets)

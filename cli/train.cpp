@@ -5,6 +5,7 @@
 #include "io/file.h"
 #include "io/json.h"
 #include "io/metadata.h"
+#include "io/parse.h"
 #include "io/safetensors.h"
 #include "io/svg.h"
 #include "dist/comm.h"
@@ -75,7 +76,11 @@ void match_checkpoint(const std::string& path, const std::string& header, int la
                                          header + "'; it is not this run's file");
         }
         if (line.empty()) continue;
-        if (std::atoi(line.c_str()) > last) continue;
+        long long epoch = 0;
+        if (!io::parse_long(line.substr(0, line.find(',')), epoch))
+            throw std::runtime_error("'" + path + "' has a row that does not start with an epoch: " + io::quote(line) +
+                                     "; it is not this run's file");
+        if (epoch > last) continue;
         text += line + (old_columns ? ",0" : "") + "\n";
     }
     if (text != was) io::write_file_atomic(path, text);
@@ -145,8 +150,9 @@ io::Series read_curve(const std::string& path, const std::string& name, int xcol
         std::vector<double> v;
         std::stringstream ss(line);
         std::string cell;
-        while (std::getline(ss, cell, ',')) v.push_back(std::atof(cell.c_str()));
-        if (int(v.size()) > std::max(xcol, ycol)) {
+        double x = 0;
+        while (std::getline(ss, cell, ',')) v.push_back(io::parse_finite(cell, x) ? x : std::nan(""));
+        if (int(v.size()) > std::max(xcol, ycol) && std::isfinite(v[size_t(xcol)]) && std::isfinite(v[size_t(ycol)])) {
             s.x.push_back(v[size_t(xcol)]);
             s.y.push_back(v[size_t(ycol)]);
         }

@@ -2,6 +2,7 @@
 
 #include "env/presets.h"
 #include "io/file.h"
+#include "io/parse.h"
 
 #include <cerrno>
 #include <cstdlib>
@@ -78,12 +79,10 @@ std::vector<StartConfig> parse_starts_csv(const std::string& text, const EnvConf
         std::vector<long> v;
         for (int k = 0; k < columns; ++k) {
             const std::string& c = cells[size_t(k)];
-            char* end = nullptr;
-            errno = 0;
-            const long x = std::strtol(c.c_str(), &end, 10);
-            if (c.empty() || *end != '\0' || errno != 0)
-                fail(k + 1, "'" + c + "' is not a whole number");
-            v.push_back(x);
+            long long x = 0;
+            if (!io::parse_long(c, x) || x < -1000000000LL || x > 1000000000LL)
+                fail(k + 1, io::quote(c) + " is not a whole number");
+            v.push_back(long(x));
         }
         StartConfig s;
         std::vector<Cell> cells_of(size_t(n) + 1);

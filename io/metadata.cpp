@@ -9,8 +9,7 @@
 namespace hn::io {
 
 [[noreturn]] void bad_metadata(const std::string& key, const std::string& value, const std::string& why) {
-    std::string shown = value.size() > 40 ? value.substr(0, 37) + "..." : value;
-    throw std::runtime_error("checkpoint: metadata '" + key + "' = '" + shown + "' " + why);
+    throw std::runtime_error("checkpoint: metadata " + quote(key) + " = " + quote(value) + " " + why);
 }
 
 std::string format_double(double v) {
@@ -28,25 +27,14 @@ const std::string& meta_string(const Metadata& m, const std::string& key) {
 
 long long meta_int(const Metadata& m, const std::string& key, long long lo, long long hi) {
     const std::string& v = meta_string(m, key);
-    char* end = nullptr;
-    errno = 0;
-    const long long x = v.empty() || std::isspace(static_cast<unsigned char>(v[0])) ? 0 : std::strtoll(v.c_str(), &end, 10);
-    if (v.empty() || end == nullptr || *end != '\0' || errno == ERANGE) bad_metadata(key, v, "is not a whole number");
+    long long x = 0;
+    if (!parse_long(v, x)) bad_metadata(key, v, "is not a whole number");
     if (x < lo || x > hi) bad_metadata(key, v, "is outside " + std::to_string(lo) + " .. " + std::to_string(hi));
     return x;
 }
 
 long long meta_int(const Metadata& m, const std::string& key, long long lo, long long hi, long long dflt) {
     return m.count(key) ? meta_int(m, key, lo, hi) : dflt;
-}
-
-bool parse_u64(const std::string& s, uint64_t& out) {
-    if (s.empty() || s.find_first_not_of("0123456789") != std::string::npos) return false;
-    errno = 0;
-    const unsigned long long x = std::strtoull(s.c_str(), nullptr, 10);
-    if (errno == ERANGE) return false;
-    out = x;
-    return true;
 }
 
 uint64_t meta_u64(const Metadata& m, const std::string& key) {
@@ -58,10 +46,13 @@ uint64_t meta_u64(const Metadata& m, const std::string& key) {
 
 double meta_double(const Metadata& m, const std::string& key, double lo, double hi) {
     const std::string& v = meta_string(m, key);
-    char* end = nullptr;
-    const double x = v.empty() || std::isspace(static_cast<unsigned char>(v[0])) ? 0 : std::strtod(v.c_str(), &end);
-    if (v.empty() || end == nullptr || *end != '\0') bad_metadata(key, v, "is not a number");
-    if (!std::isfinite(x)) bad_metadata(key, v, "is not finite");
+    double x = 0;
+    if (!parse_finite(v, x)) {
+        char* end = nullptr;
+        const bool number = !v.empty() && v.find('\0') == std::string::npos && !std::isspace(static_cast<unsigned char>(v[0])) &&
+                            (std::strtod(v.c_str(), &end), end == v.c_str() + v.size());
+        bad_metadata(key, v, number ? "is not finite" : "is not a number");
+    }
     if (!(x >= lo && x <= hi)) {
         std::ostringstream os;
         os << "is outside " << lo << " .. " << hi;

@@ -7,6 +7,7 @@
 #pragma once
 
 #include "io/enum_names.h"
+#include "io/parse.h"  // parse_u64, parse_long, parse_finite, quote
 
 #include <cstdint>
 #include <map>
@@ -15,10 +16,6 @@
 namespace hn::io {
 
 using Metadata = std::map<std::string, std::string>;
-
-// Whole-string decimal 0 .. 2^64-1 (digits only: no sign, space or exponent); false otherwise.
-// The one reader of seeds, for the command line and for checkpoints alike.
-bool parse_u64(const std::string& s, uint64_t& out);
 
 // The value of `key`; throws std::runtime_error when it is missing.
 const std::string& meta_string(const Metadata& m, const std::string& key);

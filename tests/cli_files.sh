@@ -21,6 +21,21 @@ expect_error "more than the 1048576 allowed" "$hetnet" train --config "$tmp/big.
 printf 'epochs = 3\n%s\n' "$(head -c 5000 /dev/zero | tr '\0' 'y')" >"$tmp/long.conf"
 expect_error "expected 'name = value', got 'yyy" "$hetnet" train --config "$tmp/long.conf" --out "$tmp/a"
 [ "$(wc -c <"$tmp/err")" -lt 400 ] || fail "a 5000-byte config line was echoed whole"
+# a config file's values: whole strings (a NUL byte is refused, not an end), '#' inside quotes is
+# part of the value, no nameless line, no config within a config
+printf 'lr = 0.001\0junk\n' >"$tmp/nul.conf"
+expect_error "nul.conf:1: a NUL byte" "$hetnet" train --config "$tmp/nul.conf" --out "$tmp/a"
+printf 'out = "%s/o#1"\nepochs = 1\nupdates = 1\nbatch = 2\nenv = pp\ndim = 3\npredators = 1\nmax-steps = 5\neval-episodes = 2\nquiet = true\n' "$tmp" >"$tmp/hash.conf"
+"$hetnet" train --config "$tmp/hash.conf" >/dev/null 2>"$tmp/err" || fail "a '#' inside a quoted value: $(cat "$tmp/err")"
+[ -s "$tmp/o#1/log.csv" ] || fail "the run directory named with a '#' was not made"
+printf ' = 3\n' >"$tmp/nameless.conf"
+expect_error "nameless.conf:1: expected 'name = value', got '= 3'" "$hetnet" train --config "$tmp/nameless.conf" --out "$tmp/a"
+printf 'config = %s/hash.conf\n' "$tmp" >"$tmp/nested.conf"
+expect_error "nested.conf:1: a config file cannot read another" "$hetnet" train --config "$tmp/nested.conf" --out "$tmp/a"
+[ -e "$tmp/a" ] && fail "a refused config left the run directory $tmp/a"
+# the same for a start file's cells
+printf 'episode,prey_row,prey_col,P0_row,P0_col,P1_row,P1_col,A0_row,A0_col\n0,1\0x,1,2,2,3,3,4,4\n' >"$tmp/nul.csv"
+expect_error "column 2: '1.x00x' is not a whole number" "$hetnet" eval --env pcp --starts "$tmp/nul.csv"
 
 # a run too big for the machine is refused before its directory exists
 expect_error "would need about" "$hetnet" train --batch 100000 --out "$tmp/big"

@@ -74,3 +74,26 @@ TEST_CASE("metadata numbers are written with 17 digits and read back exactly", "
     }
     REQUIRE(format_double(-1.0) == "-1");
 }
+
+TEST_CASE("numbers are read whole: an embedded NUL, trailing junk, a leading space or overflow is refused", "[io][parse]") {
+    using namespace std::string_literals;
+    double d = 0;
+    long long l = 0;
+    uint64_t u = 0;
+    REQUIRE(parse_finite("0.001", d));
+    REQUIRE(d == 0.001);
+    REQUIRE(parse_long("-42", l));
+    REQUIRE(l == -42);
+    for (const std::string& bad : {"0.001\0junk"s, "0.001junk"s, " 1"s, ""s, "1 "s, "nan"s, "inf"s, "1e999"s})
+        REQUIRE_FALSE(parse_finite(bad, d));
+    for (const std::string& bad : {"5\0"s, "5x"s, " 5"s, "99999999999999999999"s, "1.0"s}) REQUIRE_FALSE(parse_long(bad, l));
+    REQUIRE_FALSE(parse_u64("-1", u));
+    REQUIRE_FALSE(parse_u64("1\0"s, u));
+    // in a checkpoint's metadata, every numeric key alike
+    const Metadata m = {{"lr", "0.001\0junk"s}, {"batch", "32\0"s}, {"bad", "\x1b[31m"s}};
+    REQUIRE_THROWS_WITH(meta_double(m, "lr", 0, 1), "checkpoint: metadata 'lr' = '0.001\\x00junk' is not a number");
+    REQUIRE_THROWS_WITH(meta_int(m, "batch", 1, 100), "checkpoint: metadata 'batch' = '32\\x00' is not a whole number");
+    // a message quotes its input escaped and cut short
+    REQUIRE_THROWS_WITH(meta_int(m, "bad", 1, 2), "checkpoint: metadata 'bad' = '\\x1b[31m' is not a whole number");
+    REQUIRE(quote(std::string(100000, 'x')).size() == 40 + 5);
+}
