@@ -5,8 +5,10 @@
 
 #include "io/metadata.h"
 
+#include <sys/resource.h>
 #include <unistd.h>
 
+#include <cstdio>
 #include <iomanip>
 #include <sstream>
 #include <stdexcept>
@@ -106,9 +108,39 @@ TrainConfig TrainConfig::from_metadata(const std::map<std::string, std::string>&
 
 
 namespace {
-double physical_memory_bytes() {
+// The memory this process may use, and what bounds it: the machine's physical memory, the
+// address-space limit (ulimit -v) and the control group's limit (cgroup v2 memory.max, or v1
+// memory.limit_in_bytes), whichever is smallest. 0 when none can be read.
+struct MemoryLimit {
+    double bytes = 0;
+    const char* what = "physical memory";
+};
+
+double cgroup_limit_bytes() {
+    for (const char* path : {"/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"}) {
+        std::FILE* f = std::fopen(path, "r");
+        if (!f) continue;
+        char buf[64] = {0};
+        const size_t n = std::fread(buf, 1, sizeof buf - 1, f);
+        std::fclose(f);
+        std::string v(buf, n);
+        while (!v.empty() && (v.back() == '\n' || v.back() == ' ')) v.pop_back();
+        uint64_t x = 0;
+        if (io::parse_u64(v, x) && x > 0 && x < (uint64_t(1) << 62)) return double(x);  // "max" or a huge v1 value: none
+    }
+    return 0;
+}
+
+MemoryLimit memory_limit() {
+    MemoryLimit m;
     const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGE_SIZE);
-    return pages > 0 && page > 0 ? double(pages) * double(page) : 0.0;
+    if (pages > 0 && page > 0) m.bytes = double(pages) * double(page);
+    struct rlimit rl {};
+    if (::getrlimit(RLIMIT_AS, &rl) == 0 && rl.rlim_cur != RLIM_INFINITY && (m.bytes == 0 || double(rl.rlim_cur) < m.bytes))
+        m = {double(rl.rlim_cur), "address-space limit (ulimit -v)"};
+    const double cg = cgroup_limit_bytes();
+    if (cg > 0 && (m.bytes == 0 || cg < m.bytes)) m = {cg, "control group's memory limit"};
+    return m;
 }
 }  // namespace
 
@@ -140,12 +172,13 @@ void TrainConfig::validate(int threads, int processes) const {
     need_range("ppo_clip", ppo_clip, 1e-6, 10);
     need_range("comm_range", model.hetnet.comm_range, -1e9, 1e9);
     env.validate();
-    const double need = memory_estimate(threads), limit = 0.5 * physical_memory_bytes();
+    const MemoryLimit have = memory_limit();
+    const double need = memory_estimate(threads), limit = 0.5 * have.bytes;
     if (limit > 0 && need > limit) {
         std::ostringstream os;
         os << std::fixed << std::setprecision(1) << "training: this run would need about " << need / double(1 << 30) << " GiB (model, batch of "
-           << batch << " worlds and one update's tape), more than half of this machine's "
-           << 2 * limit / double(1 << 30) << " GiB; give a smaller --batch, --segment, model or grid";
+           << batch << " worlds and one update's tape), more than half of the " << 2 * limit / double(1 << 30)
+           << " GiB this process may use (its " << have.what << "); give a smaller --batch, --segment, model or grid";
         throw std::invalid_argument(os.str());
     }
 }
