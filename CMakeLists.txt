@@ -107,6 +107,7 @@ add_library(hetnetgraph
   autograd/ops_binary.cpp
   autograd/nn.cpp
   autograd/optim.cpp
+  autograd/schedule.cpp
   autograd/random.cpp
   autograd/parallel.cpp
   graph/schema.cpp

@@ -1,5 +1,6 @@
 // Optimizer steps against values computed by hand from PyTorch's formulas.
 #include "autograd/optim.h"
+#include "autograd/schedule.h"
 
 #include <catch2/catch.hpp>
 
@@ -92,4 +93,68 @@ TEST_CASE("AdamW decays the weights before the Adam step (decoupled), as torch.o
     z[0].grad(0, 0) = 0.0;
     still.step(z);
     REQUIRE(z[0].value(0, 0) == Approx(3.0 * (1 - 0.1)).epsilon(1e-12));
+}
+
+TEST_CASE("learning-rate schedules: each factor as its formula, warm-up first, on any optimizer", "[optim][schedule]") {
+    REQUIRE(LrSchedule::constant().factor(0) == 1.0);
+    REQUIRE(LrSchedule::constant().factor(12345) == 1.0);
+    const LrSchedule st = LrSchedule::step(10, 0.5);
+    REQUIRE(st.factor(0) == 1.0);
+    REQUIRE(st.factor(9) == 1.0);
+    REQUIRE(st.factor(10) == 0.5);
+    REQUIRE(st.factor(25) == 0.25);
+    const LrSchedule co = LrSchedule::cosine(100, 0.1);
+    REQUIRE(co.factor(0) == Approx(1.0));
+    REQUIRE(co.factor(50) == Approx(0.1 + 0.9 * 0.5));
+    REQUIRE(co.factor(100) == Approx(0.1));
+    REQUIRE(co.factor(1000) == Approx(0.1));  // held at the end
+    for (long long s = 0; s < 100; ++s) REQUIRE(co.factor(s + 1) <= co.factor(s));
+    const LrSchedule li = LrSchedule::linear(4, 0.0);
+    REQUIRE(li.factor(0) == 1.0);
+    REQUIRE(li.factor(1) == 0.75);
+    REQUIRE(li.factor(4) == 0.0);
+    const LrSchedule wu = LrSchedule::cosine(10).with_warmup(5);
+    REQUIRE(wu.factor(0) == Approx(0.2));  // (0 + 1) / 5 of the schedule's first value
+    REQUIRE(wu.factor(4) == Approx(1.0));
+    REQUIRE(wu.factor(5) == Approx(1.0));   // the schedule starts after the warm-up
+    REQUIRE(wu.factor(10) == Approx(LrSchedule::cosine(10).factor(5)));
+    Adam<float> adam;
+    RMSprop<float> rms;
+    wu.apply(adam, 1e-3, 0);
+    wu.apply(rms, 1e-4, 10);
+    REQUIRE(adam.lr == Approx(2e-4));
+    REQUIRE(rms.lr == Approx(1e-4 * LrSchedule::cosine(10).factor(5)));
+    REQUIRE_THROWS_WITH(LrSchedule::step(0, 0.5), Catch::StartsWith("LrSchedule: step: the period must be at least 1 step"));
+    REQUIRE_THROWS_WITH(LrSchedule::cosine(10, 1.5), "LrSchedule: cosine: the final factor must be in [0, 1]");
+    REQUIRE_THROWS_WITH(LrSchedule::step(3, std::nan("")), "LrSchedule: step: gamma must be a positive number");
+    REQUIRE_THROWS_WITH(co.factor(-1), Catch::StartsWith("LrSchedule: factor: step -1"));
+}
+
+TEST_CASE("early stopping: stops after `patience` checks without gain and gives back the best parameters", "[optim][schedule]") {
+    ParamStore<float> ps;
+    Parameter<float>& w = ps.add("w", Matf::Constant(2, 2, 0.0f));
+    EarlyStopping<float> stop(2, /*min_delta=*/0.01);
+    const std::vector<double> metric = {0.5, 0.7, 0.705, std::nan(""), 0.69};
+    std::vector<bool> said;
+    for (size_t k = 0; k < metric.size(); ++k) {
+        w.value.setConstant(float(k));  // the parameters at check k
+        said.push_back(stop.update(metric[k], ps));
+        if (said.back()) break;
+    }
+    // 0.705 is not 0.01 better than 0.7; NaN is no gain: stop at the fourth check
+    REQUIRE(said == std::vector<bool>{false, false, false, true});
+    REQUIRE(stop.best() == 0.7);
+    REQUIRE(stop.best_call() == 1);
+    stop.restore(ps);
+    REQUIRE(w.value(0, 0) == 1.0f);
+    EarlyStopping<float> lower(1, 0.0, /*higher_is_better=*/false);
+    REQUIRE_FALSE(lower.update(2.0, ps));
+    REQUIRE_FALSE(lower.update(1.0, ps));
+    REQUIRE(lower.update(1.5, ps));
+    ParamStore<float> other;
+    other.add("v", Matf::Zero(2, 2));
+    REQUIRE_THROWS_WITH(stop.restore(other), Catch::Contains("is 'v', the kept one 'w'"));
+    REQUIRE_THROWS_WITH(EarlyStopping<float>(0), "EarlyStopping: patience must be at least 1 (got 0)");
+    EarlyStopping<float> fresh(3);
+    REQUIRE_THROWS_AS(fresh.restore(ps), std::logic_error);
 }
