@@ -170,6 +170,8 @@ std::map<std::string, std::string> load_params(const SafetensorsFile& f, const s
         if (!t) bad(path, "has no tensor '" + p.name + "' that the model needs (does it belong to another model or env?)");
         if (t->value.rows() != p.value.rows() || t->value.cols() != p.value.cols())
             bad(path, "tensor '" + p.name + "' is " + shape_str(t->value) + " but the model's is " + shape_str(p.value));
+        if (!t->value.allFinite())  // a valid checksum says the bytes are as written, not that they are numbers
+            bad(path, "tensor '" + p.name + "' holds a value that is not finite (NaN or infinite): it cannot be used");
     }
     if (f.tensors.size() != params.size())
         for (const NamedTensor& t : f.tensors) {

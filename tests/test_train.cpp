@@ -1,14 +1,20 @@
 // MAHAC training: it learns, it is reproducible, and resume is exact.
 #include "rl/eval/evaluate.h"
 #include "rl/policy/learned_policy.h"
+#include "io/file.h"
 #include "io/safetensors.h"
 #include "rl/train/trainer.h"
 
 #include <catch2/catch.hpp>
 
+#include <nlohmann/json.hpp>
+
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
+#include <functional>
+#include <limits>
 
 using namespace hn;
 using namespace hn::rl;
@@ -604,4 +610,70 @@ TEST_CASE("a checkpoint from before binary messages loads as a real-valued model
     bad = c.to_metadata();
     bad["binarize"] = "dither";
     REQUIRE_THROWS_WITH(TrainConfig::from_metadata(bad), Catch::Contains("gumbel"));
+}
+
+TEST_CASE("a checkpoint's fields are checked against each other and its tensors must be numbers",
+          "[train][checkpoint][errors]") {
+    const TrainConfig cfg = tiny();
+    Trainer t(cfg);
+    t.epoch();
+    const std::string path = (std::filesystem::temp_directory_path() / "hetnet-test-fields.safetensors").string();
+    t.save_checkpoint(path);
+    const io::SafetensorsFile good = io::load_safetensors(path);
+    auto edited = [&](const std::function<void(io::SafetensorsFile&)>& edit) {
+        io::SafetensorsFile f = good;
+        edit(f);
+        io::save_safetensors(path, f.tensors, f.metadata);  // a valid checksum over the edited data
+    };
+    auto resume_error = [&]() {
+        Trainer u(cfg);
+        try {
+            u.load_checkpoint(path);
+        } catch (const std::exception& e) {
+            return std::string(e.what());
+        }
+        return std::string("loaded");
+    };
+    edited([](io::SafetensorsFile&) {});
+    REQUIRE(resume_error() == "loaded");
+    edited([&](io::SafetensorsFile& f) { f.metadata["epochs_done"] = std::to_string(cfg.epochs + 1); });
+    REQUIRE_THAT(resume_error(), Catch::Contains("epochs done of") && Catch::Contains("the counters disagree"));
+    edited([](io::SafetensorsFile& f) { f.metadata["updates_done"] = "7"; });
+    REQUIRE_THAT(resume_error(), Catch::Contains("7 updates done, but 1 epochs of"));
+    edited([](io::SafetensorsFile& f) { f.metadata["env"] = ""; });
+    REQUIRE_THAT(resume_error(), Catch::Contains("its environment label is empty"));
+    // one optimizer moment removed: refused, never a silent restart of every moment
+    edited([](io::SafetensorsFile& f) {
+        for (size_t k = 0; k < f.tensors.size(); ++k)
+            if (f.tensors[k].name.rfind("optim.v.", 0) == 0) {
+                f.tensors.erase(f.tensors.begin() + long(k));
+                break;
+            }
+    });
+    REQUIRE_THAT(resume_error(), Catch::Contains("is missing while others are there"));
+    // a NaN parameter under a valid checksum: refused for resume and for evaluation alike
+    edited([](io::SafetensorsFile& f) {
+        for (io::NamedTensor& x : f.tensors)
+            if (x.name.rfind("optim.", 0) != 0) {
+                x.value(0, 0) = std::numeric_limits<float>::quiet_NaN();
+                break;
+            }
+    });
+    REQUIRE_THAT(resume_error(), Catch::Contains("holds a value that is not finite"));
+    REQUIRE_THROWS_WITH(load_model(path), Catch::Contains("holds a value that is not finite"));
+    // today's format without its data checksum: edited by hand, refused
+    t.save_checkpoint(path);
+    std::string bytes = io::read_file(path);
+    uint64_t n = 0;
+    std::memcpy(&n, bytes.data(), 8);
+    nlohmann::ordered_json header = nlohmann::ordered_json::parse(bytes.substr(8, size_t(n)));  // the tensors in data order
+    header["__metadata__"].erase(io::kDataChecksumKey);
+    std::string text = header.dump();
+    while ((text.size() + 8) % 8) text += ' ';
+    const uint64_t m = text.size();
+    std::string out(8, '\0');
+    std::memcpy(out.data(), &m, 8);
+    io::write_file_atomic(path, out + text + bytes.substr(8 + size_t(n)));
+    REQUIRE_THAT(resume_error(), Catch::Contains("its data checksum (data_crc32) is missing"));
+    std::remove(path.c_str());
 }

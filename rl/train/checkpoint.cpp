@@ -54,12 +54,36 @@ void check_checkpoint_format(const std::map<std::string, std::string>& m) {
                                  "): it was written by a later hetnet");
 }
 
+// The fields checked against each other (each is range-checked where it is read).
+void check_checkpoint_fields(const io::SafetensorsFile& f, const std::string& path) {
+    const io::Metadata& m = f.metadata;
+    auto bad = [&](const std::string& why) { throw std::runtime_error("checkpoint '" + path + "': " + why); };
+    const long long format = io::meta_int(m, "format_version", 1, 1000000, 1);
+    if (format >= 2 && !f.checksum_verified)  // every file of format 2 was written with one
+        bad("its data checksum (" + std::string(io::kDataChecksumKey) + ") is missing; every file of format " +
+            std::to_string(format) + " has one, so it was edited or damaged");
+    if (m.count("epochs") && m.count("epochs_done")) {
+        const long long epochs = io::meta_int(m, "epochs", 1, 1000000), done = io::meta_int(m, "epochs_done", 0, 1000000000);
+        if (done > epochs)
+            bad("it has " + std::to_string(done) + " epochs done of " + std::to_string(epochs) + ": the counters disagree");
+        if (m.count("updates_done") && m.count("updates_per_epoch")) {
+            const long long per = io::meta_int(m, "updates_per_epoch", 1, 100000);
+            const long long updates = io::meta_int(m, "updates_done", 0, std::numeric_limits<long long>::max());
+            if (updates != done * per)
+                bad("it has " + std::to_string(updates) + " updates done, but " + std::to_string(done) + " epochs of " +
+                    std::to_string(per) + " make " + std::to_string(done * per) + ": the counters disagree");
+        }
+    }
+    if (m.count("env") && m.at("env").empty()) bad("its environment label is empty");
+}
+
 io::SafetensorsFile read_checkpoint(const std::string& path) {
     io::SafetensorsFile f = io::load_safetensors(path);
+    check_checkpoint_format(f.metadata);
+    check_checkpoint_fields(f, path);
     if (!f.checksum_verified)
         std::fprintf(stderr, "note: '%s' has no data checksum (written by an older version): its tensors load unverified\n",
                      path.c_str());
-    check_checkpoint_format(f.metadata);
     return f;
 }
 

@@ -3,6 +3,7 @@
 #include "rl/train/config.h"
 #include "rl/train/checkpoint.h"
 
+#include "env/presets.h"
 #include "io/metadata.h"
 
 #include <sys/resource.h>
@@ -76,6 +77,9 @@ TrainConfig TrainConfig::from_metadata(const std::map<std::string, std::string>&
     c.model = ModelConfig::from_metadata(m);
     c.env = env_from_metadata(m);
     c.env_name = io::meta_string(m, "env");
+    // a preset's label on another grid or team (what builds before the presets table wrote for
+    // `--env pp --dim 6`) is read as what it is: custom
+    if (env::find_preset(c.env_name) && env::preset_name(c.env) != c.env_name) c.env_name = "custom";
     c.seed = io::meta_u64(m, "seed");
     c.batch = int(io::meta_int(m, "batch", 1, 100000));
     // written since the segment rollouts; a checkpoint without them played whole episodes

@@ -9,14 +9,23 @@ namespace hn::rl {
 namespace {
 
 // The buffers `names` of every parameter from f (each optim.<name>.<parameter>), into
-// bufs[k]; false when the file has none (saved before the first step).
+// bufs[k]; false when the file has none at all (saved before the first step). Some but not
+// all of them, or a non-finite one, is a damaged file: refused, never a silent restart.
 bool load_buffers(const io::SafetensorsFile& f, const std::string& path, const ParamStore<float>& ps,
                   const std::vector<std::string>& names, std::vector<std::vector<Matf>*> bufs) {
     std::vector<std::vector<Matf>> got(names.size());
+    bool any = false;
+    for (const io::NamedTensor& t : f.tensors) any = any || t.name.rfind("optim.", 0) == 0;
+    if (!any) return false;
     for (const Parameter<float>& p : ps)
         for (size_t k = 0; k < names.size(); ++k) {
             const io::NamedTensor* t = f.find("optim." + names[k] + "." + p.name);
-            if (!t) return false;
+            if (!t)
+                throw std::runtime_error("checkpoint '" + path + "': the optimizer state 'optim." + names[k] + "." + p.name +
+                                         "' is missing while others are there: the file is damaged");
+            if (!t->value.allFinite())
+                throw std::runtime_error("checkpoint '" + path + "': the optimizer state '" + t->name +
+                                         "' holds a value that is not finite");
             if (t->value.rows() != p.value.rows() || t->value.cols() != p.value.cols())  // refused now, not an epoch later
                 throw std::runtime_error("checkpoint '" + path + "': optimizer state '" + t->name + "' is " +
                                          shape_str(t->value) + " but its parameter is " + shape_str(p.value));
