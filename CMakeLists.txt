@@ -228,10 +228,10 @@ add_executable(example-your-own-gnn examples/your_own_gnn.cpp)
 target_link_libraries(example-your-own-gnn PRIVATE hetnetgraph)
 target_compile_options(example-your-own-gnn PRIVATE ${HETNET_WARNINGS})
 add_executable(example-debian-sections examples/debian_sections.cpp examples/debian_archive.cpp)
-target_link_libraries(example-debian-sections PRIVATE hetnetgraph)
+target_link_libraries(example-debian-sections PRIVATE hetnetgraph CLI11::CLI11)
 target_compile_options(example-debian-sections PRIVATE ${HETNET_WARNINGS})
 add_executable(example-debian-links examples/debian_links.cpp examples/debian_archive.cpp)
-target_link_libraries(example-debian-links PRIVATE hetnetgraph)
+target_link_libraries(example-debian-links PRIVATE hetnetgraph CLI11::CLI11)
 target_compile_options(example-debian-links PRIVATE ${HETNET_WARNINGS})
 
 # ---------------------------------------------------------------- tests

@@ -1,5 +1,7 @@
 #include "examples/debian_archive.h"
 
+#include "io/parse.h"
+
 #include "io/file.h"
 
 #include <malloc.h>
@@ -171,11 +173,7 @@ Archive parse_archive(const std::string& text) {
             a.package_x(p, int(hash3(std::string_view(padded).substr(size_t(i), 3)) % kNameBuckets)) += 1.0f / float(n3);
         const std::string size(trim(field_of(s, "Installed-Size")));
         double kib = 0;
-        try {
-            kib = size.empty() ? 0.0 : std::stod(size);
-        } catch (const std::exception&) {
-            kib = 0;  // a malformed size counts as unknown
-        }
+        if (!hn::io::parse_finite(size, kib) || kib < 0) kib = 0;  // missing, malformed, "inf" or negative: unknown
         a.package_x(p, kNameBuckets) = float(std::log1p(std::max(0.0, kib)) / 10.0);
         const std::string prio(trim(field_of(s, "Priority")));
         for (size_t k = 0; k < priorities.size(); ++k)

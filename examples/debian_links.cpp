@@ -25,6 +25,9 @@
 #include "autograd/ops.h"
 #include "autograd/optim.h"
 #include "examples/debian_archive.h"
+#include "io/parse.h"
+
+#include <CLI/CLI.hpp>
 #include "graph/sampling.h"
 #include "graph/transform.h"
 #include "layers/rgcn.h"
@@ -32,7 +35,6 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
-#include <cstring>
 #include <functional>
 #include <set>
 #include <string>
@@ -66,32 +68,20 @@ int main(int argc, char** argv) {
     std::string path;
     int steps = 300, batch = 512, threads = 1;
     uint64_t seed = 1;
-    for (int i = 1; i < argc; ++i) {
-        auto value = [&](const char* opt) -> std::string {
-            if (i + 1 >= argc) {
-                std::fprintf(stderr, "example-debian-links: %s needs a value\n", opt);
-                std::exit(2);
-            }
-            return argv[++i];
-        };
-        try {
-            if (!std::strcmp(argv[i], "--steps")) steps = std::stoi(value("--steps"));
-            else if (!std::strcmp(argv[i], "--batch")) batch = std::stoi(value("--batch"));
-            else if (!std::strcmp(argv[i], "--seed")) seed = std::stoull(value("--seed"));
-            else if (!std::strcmp(argv[i], "--threads")) threads = std::stoi(value("--threads"));
-            else if (argv[i][0] == '-') {
-                std::fprintf(stderr, "usage: example-debian-links ARCHIVE [--steps N] [--batch B] [--seed S] [--threads T]\n");
-                return std::strcmp(argv[i], "-h") && std::strcmp(argv[i], "--help") ? 2 : 0;
-            } else path = argv[i];
-        } catch (const std::logic_error&) {
-            std::fprintf(stderr, "example-debian-links: bad value for %s\n", argv[i - 1]);
-            return 2;
-        }
-    }
-    if (path.empty() || steps < 1 || batch < 1 || threads < 1) {
-        std::fprintf(stderr, "example-debian-links: need an archive file, and --steps, --batch, --threads >= 1\n");
-        return 2;
-    }
+    CLI::App app("example-debian-links: link prediction (which package depends on which) on the Debian archive");
+    app.add_option("archive", path, "the output of `apt-cache dumpavail`")->required()->check(CLI::ExistingFile);
+    app.add_option("--steps", steps, "training steps")->capture_default_str()->check(CLI::Range(1, 1000000));
+    app.add_option("--batch", batch, "positive edges per step")->capture_default_str()->check(CLI::Range(1, 1000000));
+    app.add_option("--seed", seed, "seed of the split, the sampling and the initialisation")
+        ->capture_default_str()
+        ->check(CLI::Validator(
+            [](std::string& v) {
+                uint64_t x = 0;  // CLI11 alone reads "-1" as 2^64 - 1
+                return hn::io::parse_u64(v, x) ? std::string() : "'" + v + "' is not a whole number from 0 to 2^64 - 1";
+            },
+            "UINT"));
+    app.add_option("--threads", threads, "OpenMP threads")->capture_default_str()->check(CLI::Range(1, 256));
+    CLI11_PARSE(app, argc, argv);
     const debian::Archive a = debian::start_example("example-debian-links", path, threads);
     const graph::HeteroGraph& full = a.graph;
     const graph::Schema& s = full.schema();

@@ -23,12 +23,14 @@
 #include "autograd/optim.h"
 #include "examples/debian_archive.h"
 #include "graph/metrics.h"
+#include "io/parse.h"
 #include "layers/hetgat.h"
+
+#include <CLI/CLI.hpp>
 
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
-#include <cstring>
 #include <functional>
 #include <string>
 
@@ -87,41 +89,35 @@ Score train(const char* name, ParamStore<float>& params, const std::function<Var
     return at_best;
 }
 
-[[noreturn]] void usage(const char* why) {
-    std::fprintf(stderr, "example-debian-sections: %s\nusage: example-debian-sections ARCHIVE [--epochs N] [--mlp-epochs M] [--seed S] [--threads T] [--min-gain X]\n"
-                         "  ARCHIVE: the output of `apt-cache dumpavail`\n", why);
-    std::exit(2);
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
     std::string path;
-    int epochs = 100, mlp_epochs = 1000;
+    int epochs = 100, mlp_epochs = 1000, threads = 1;
     uint64_t seed = 1;
     double min_gain = -1.0;
-    int threads = 1;
-    for (int i = 1; i < argc; ++i) {
-        auto value = [&](const char* opt) {
-            if (i + 1 >= argc) usage((std::string(opt) + " needs a value").c_str());
-            return std::string(argv[++i]);
-        };
-        try {
-            if (!std::strcmp(argv[i], "--epochs")) epochs = std::stoi(value("--epochs"));
-            else if (!std::strcmp(argv[i], "--mlp-epochs")) mlp_epochs = std::stoi(value("--mlp-epochs"));
-            else if (!std::strcmp(argv[i], "--seed")) seed = std::stoull(value("--seed"));
-            else if (!std::strcmp(argv[i], "--min-gain")) min_gain = std::stod(value("--min-gain"));
-            else if (!std::strcmp(argv[i], "--threads")) threads = std::stoi(value("--threads"));
-            else if (!std::strcmp(argv[i], "-h") || !std::strcmp(argv[i], "--help")) usage("help");
-            else if (argv[i][0] == '-') usage((std::string("unknown option ") + argv[i]).c_str());
-            else path = argv[i];
-        } catch (const std::logic_error&) {
-            usage((std::string("bad value for ") + argv[i - 1]).c_str());
-        }
-    }
-    if (path.empty()) usage("no archive file given");
-    if (epochs < 1 || mlp_epochs < 1) usage("--epochs and --mlp-epochs must be at least 1");
-    if (threads < 1) usage("--threads must be at least 1");
+    CLI::App app("example-debian-sections: predict each Debian package's Section from the archive's graph");
+    app.add_option("archive", path, "the output of `apt-cache dumpavail`")->required()->check(CLI::ExistingFile);
+    app.add_option("--epochs", epochs, "HetGAT's epochs")->capture_default_str()->check(CLI::Range(1, 1000000));
+    app.add_option("--mlp-epochs", mlp_epochs, "the MLP's epochs")->capture_default_str()->check(CLI::Range(1, 1000000));
+    app.add_option("--seed", seed, "seed of the split and the initialisation")
+        ->capture_default_str()
+        ->check(CLI::Validator(
+            [](std::string& v) {
+                uint64_t x = 0;  // CLI11 alone reads "-1" as 2^64 - 1
+                return hn::io::parse_u64(v, x) ? std::string() : "'" + v + "' is not a whole number from 0 to 2^64 - 1";
+            },
+            "UINT"));
+    app.add_option("--threads", threads, "OpenMP threads")->capture_default_str()->check(CLI::Range(1, 256));
+    app.add_option("--min-gain", min_gain, "exit 1 unless HetGAT's test accuracy beats the MLP's by this much (< 0: no check)")
+        ->capture_default_str()
+        ->check(CLI::Validator(
+            [](std::string& v) {
+                double x = 0;  // CLI::Range alone would let NaN through
+                return io::parse_finite(v, x) && x >= -1 && x <= 1 ? std::string() : "'" + v + "' is not a number in [-1, 1]";
+            },
+            "[-1, 1]"));
+    CLI11_PARSE(app, argc, argv);
     const debian::Archive a = debian::start_example("example-debian-sections", path, threads);
     const graph::HeteroGraph& g = a.graph;
     const int P = g.num_nodes(0), C = static_cast<int>(a.sections.size());
