@@ -28,6 +28,8 @@ void check_name(const std::string& path, const std::string& what, const std::str
 }
 
 constexpr std::string_view kChecksum = "checksum fnv1a64 ";
+// save_graph's second line: a file that has it and lacks the checksum line was cut short
+constexpr std::string_view kSavedMark = "# saved by save_graph: the last line is the checksum of the lines above it";
 
 // When the text's last line is "checksum fnv1a64 HEX", checks it against the bytes
 // before it and drops it; a text without one (written by hand) is returned whole.
@@ -37,7 +39,12 @@ std::string verified(const std::string& path, std::string text) {
     const size_t start = text.rfind('\n', end == 0 ? 0 : end - 1);
     const size_t line = start == std::string::npos ? 0 : start + 1;
     const std::string_view last(text.data() + line, end - line);
-    if (last.substr(0, kChecksum.size()) != kChecksum) return text;
+    if (last.substr(0, kChecksum.size()) != kChecksum) {
+        if (text.find(kSavedMark) != std::string::npos)
+            throw std::runtime_error(path + ": its checksum line is missing, though save_graph wrote it: the file was cut "
+                                            "short (or edited); it is refused rather than read as a smaller graph");
+        return text;  // written by hand
+    }
     const std::string want(last.substr(kChecksum.size()));
     if (want != io::hex(io::fnv1a64(text.data(), line), 16))
         throw std::runtime_error(path + ": the checksum line does not match the content above it (fnv1a64 " +
@@ -103,7 +110,7 @@ private:
 void save_graph(const std::string& path, const HeteroGraph& g) {
     require_graph(g, "save_graph");
     const Schema& s = g.schema();
-    std::string out = std::string(kMagic) + " " + std::to_string(kVersion) + "\n";
+    std::string out = std::string(kMagic) + " " + std::to_string(kVersion) + "\n" + std::string(kSavedMark) + "\n";
     for (int t = 0; t < s.num_node_types(); ++t) {
         check_name(path, "node type", s.node_type_name(t));
         out += "node " + s.node_type_name(t) + " " + std::to_string(g.num_nodes(t)) + "\n";

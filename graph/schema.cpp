@@ -5,9 +5,12 @@
 namespace hn::graph {
 
 int Schema::find_node_type(const std::string& name) const {
-    for (size_t i = 0; i < node_types_.size(); ++i)
-        if (node_types_[i] == name) return static_cast<int>(i);
-    return -1;
+    const auto it = node_index_.find(name);
+    return it == node_index_.end() ? -1 : it->second;
+}
+
+std::string Schema::edge_key(int src, const std::string& relation, int dst) {
+    return std::to_string(src) + ' ' + std::to_string(dst) + ' ' + relation;
 }
 
 void Schema::require_open(const std::string& what) const {
@@ -35,6 +38,7 @@ int Schema::add_node_type(const std::string& name) {
     if (name.empty()) throw std::invalid_argument("schema: a node type needs a name");
     if (find_node_type(name) >= 0) throw std::invalid_argument("schema: node type '" + name + "' already exists");
     node_types_.push_back(name);
+    node_index_[name] = int(node_types_.size()) - 1;
     into_.emplace_back();
     return num_node_types() - 1;
 }
@@ -43,7 +47,8 @@ int Schema::node_type(const std::string& name) const {
     const int t = find_node_type(name);
     if (t >= 0) return t;
     std::string known;
-    for (const std::string& n : node_types_) known += (known.empty() ? "" : ", ") + n;
+    for (size_t i = 0; i < node_types_.size() && i < 20; ++i) known += (known.empty() ? "" : ", ") + node_types_[i];
+    if (node_types_.size() > 20) known += ", ... (" + std::to_string(node_types_.size()) + " in all)";
     throw std::invalid_argument("schema: unknown node type '" + name + "' (known: " + (known.empty() ? "none" : known) +
                                 ")");
 }
@@ -52,10 +57,10 @@ int Schema::add_edge_type(const std::string& src, const std::string& relation, c
     require_open("edge type (" + src + ", " + relation + ", " + dst + ")");
     const int s = node_type(src), d = node_type(dst);
     if (relation.empty()) throw std::invalid_argument("schema: an edge type needs a relation name");
-    for (const EdgeType& e : edge_types_)
-        if (e.src == s && e.dst == d && e.name == relation)
-            throw std::invalid_argument("schema: edge type (" + src + ", " + relation + ", " + dst + ") already exists");
+    if (edge_index_.count(edge_key(s, relation, d)))
+        throw std::invalid_argument("schema: edge type (" + src + ", " + relation + ", " + dst + ") already exists");
     edge_types_.push_back({s, relation, d});
+    edge_index_[edge_key(s, relation, d)] = int(edge_types_.size()) - 1;
     const int r = num_edge_types() - 1;
     into_[static_cast<size_t>(d)].push_back(r);
     return r;
@@ -74,10 +79,8 @@ std::string Schema::edge_type_str(int r) const {
 
 int Schema::edge_type(const std::string& src, const std::string& relation, const std::string& dst) const {
     const int s = node_type(src), d = node_type(dst);
-    for (int r = 0; r < num_edge_types(); ++r)
-        if (edge_types_[static_cast<size_t>(r)].src == s && edge_types_[static_cast<size_t>(r)].dst == d &&
-            edge_types_[static_cast<size_t>(r)].name == relation)
-            return r;
+    const auto it = edge_index_.find(edge_key(s, relation, d));
+    if (it != edge_index_.end()) return it->second;
     throw std::invalid_argument("schema: unknown edge type (" + src + ", " + relation + ", " + dst + ")");
 }
 

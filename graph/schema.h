@@ -10,6 +10,7 @@
 #pragma once
 
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 namespace hn::graph {
@@ -57,6 +58,10 @@ private:
     mutable bool frozen_ = false;
     std::vector<std::string> node_types_;
     std::vector<EdgeType> edge_types_;
+    // lookups by name in constant time (a schema read from a file may declare many types)
+    std::unordered_map<std::string, int> node_index_;
+    std::unordered_map<std::string, int> edge_index_;  // key: edge_key(src, relation, dst)
+    static std::string edge_key(int src, const std::string& relation, int dst);
     std::vector<std::vector<int>> into_;
 };
 

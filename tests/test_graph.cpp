@@ -685,9 +685,13 @@ TEST_CASE("graph files: a saved graph carries a checksum; an edited or truncated
     const std::string why = load_error(edited);
     REQUIRE(why.find("the checksum line does not match the content above it") != std::string::npos);
     REQUIRE(why.find("the file was edited or damaged after it was saved") != std::string::npos);
-    // a truncated file (the checksum line lost with the last edges) fails on its declared counts
+    // a truncated file (the checksum line lost with the last edges), and one cut exactly at a
+    // relation's start (every count above it whole): both refused, never read as a smaller graph
     const std::string cut = text.substr(0, text.rfind("\n", text.rfind("checksum") - 2) + 1);
-    REQUIRE(load_error(cut).find("edges, the file has") != std::string::npos);
+    REQUIRE(load_error(cut).find("its checksum line is missing, though save_graph wrote it") != std::string::npos);
+    const size_t second = text.find("\nedge ", text.find("\nedge ") + 1);
+    REQUIRE(second != std::string::npos);
+    REQUIRE(load_error(text.substr(0, second + 1)).find("the file was cut short") != std::string::npos);
     // the untouched file loads
     REQUIRE(load_error(text) == "(loaded)");
 }
