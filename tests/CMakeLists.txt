@@ -27,10 +27,9 @@ add_executable(hetnet-tests
   test_blocks.cpp
   test_generic_ops.cpp
   test_parallel.cpp
-  ${PROJECT_SOURCE_DIR}/cli/config_file.cpp  # the config-file reader, fuzzed in-process
-  ${PROJECT_SOURCE_DIR}/examples/debian_archive.cpp  # the Debian archive reader of the example
 )
-target_link_libraries(hetnet-tests PRIVATE hetnet_catch_main hetnetmarl Catch2::Catch2)
+# the config-file reader (fuzzed in-process) and the Debian example's archive reader
+target_link_libraries(hetnet-tests PRIVATE hetnet_catch_main hetnetmarl hetnetcliconfig example-debian-archive Catch2::Catch2)
 target_compile_definitions(hetnet-tests PRIVATE HETNET_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_compile_options(hetnet-tests PRIVATE ${HETNET_WARNINGS})
 catch_discover_tests(hetnet-tests)
