@@ -218,10 +218,17 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
             cfg.validate(threads, comm.size());  // the checkpoint's batch against this job's processes
             starts = env::load_starts(starts_spec, cfg.env, eval_episodes);
         } else {
+            std::error_code ec;
+            const fs::file_status st = fs::symlink_status(dir, ec);
+            if (fs::is_symlink(st) && !fs::exists(dir, ec))
+                throw std::invalid_argument("train: --out '" + dir + "' is a symbolic link to nothing; choose another --out");
             if (fs::exists(dir) && !(fs::is_directory(dir) && io::holds_nothing_but_lock(dir)))
                 throw std::invalid_argument("train: output directory '" + dir +
                                             "' already exists and is not empty; choose another --out, or --resume it");
-            fs::create_directories(dir);
+            fs::create_directories(dir, ec);
+            if (ec || !fs::is_directory(dir))
+                throw std::invalid_argument("train: cannot make the output directory '" + dir + "': " +
+                                            (ec ? ec.message() : std::string("something else is in its place")));
             lock = std::make_unique<io::DirLock>(dir);
             // a second `train --out` on the same new directory may have passed the check above first
             if (!io::holds_nothing_but_lock(dir))

@@ -81,8 +81,11 @@ SafetensorsFile load_safetensors(const std::string& path) {
     };
     try {
         header = nlohmann::ordered_json::parse(raw.begin() + 8, raw.begin() + 8 + static_cast<std::ptrdiff_t>(n), no_repeats);
-    } catch (const std::exception& e) {
-        bad(path, std::string("header is not valid JSON (") + e.what() + ")");
+    } catch (const nlohmann::json::parse_error& e) {
+        bad(path, "header is not valid JSON (the parser stopped at byte " + std::to_string(std::min<uint64_t>(e.byte, n)) +
+                      " of its " + std::to_string(n) + ")");
+    } catch (const std::exception&) {
+        bad(path, "header is not valid JSON");
     }
     if (!repeated.empty()) bad(path, "header names '" + repeated + "' twice");
     if (!header.is_object()) bad(path, "header is not a JSON object");

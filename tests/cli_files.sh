@@ -50,6 +50,11 @@ cp -r "$tmp/run" "$tmp/early0"  # a finished 2-epoch run, to resume with odd fil
 ckpt="$tmp/run/checkpoint.safetensors"
 cp "$ckpt" "$tmp/ckpt.copy"
 
+# a dangling symbolic link as --out: one line, nothing made where it points
+ln -s "$tmp/nowhere/run" "$tmp/dangling"
+expect_error "is a symbolic link to nothing" "$hetnet" train "${tiny[@]}" --epochs 1 --out "$tmp/dangling"
+[ -e "$tmp/nowhere" ] && fail "train --out on a dangling link made its target"
+
 # outputs: never an input, never anything but a regular file
 expect_error "is the same file as --checkpoint" "$hetnet" eval --checkpoint "$ckpt" --json-out "$ckpt"
 ln -s "$ckpt" "$tmp/link.json"
