@@ -4,6 +4,7 @@
 #include <cmath>
 #include <stdexcept>
 #include <string>
+#include <unordered_set>
 
 namespace hn::graph {
 namespace {
@@ -109,6 +110,128 @@ std::vector<EdgeList> with_reverses(const HeteroGraph& g, const std::vector<Edge
             if (s.edge_type(k).src == et.dst && s.edge_type(k).dst == et.src && s.edge_type(k).name == twin) r = k;
         if (r >= 0) out.push_back({r, el.dst, el.src});
     }
+    return out;
+}
+
+}  // namespace hn::graph
+
+namespace hn::graph {
+
+std::vector<int> in_degrees(const HeteroGraph& g, int r) {
+    require_graph(g, "in_degrees");
+    g.schema().check_edge_type("in_degrees", r);
+    const Relation& rel = g.relation(r);
+    std::vector<int> d(size_t(g.num_nodes(rel.dst_type)), 0);
+    for (int j : rel.dst) ++d[size_t(j)];
+    return d;
+}
+
+std::vector<int> out_degrees(const HeteroGraph& g, int r) {
+    require_graph(g, "out_degrees");
+    g.schema().check_edge_type("out_degrees", r);
+    const Relation& rel = g.relation(r);
+    std::vector<int> d(size_t(g.num_nodes(rel.src_type)), 0);
+    for (int u : rel.src) ++d[size_t(u)];
+    return d;
+}
+
+HeteroGraph to_simple(const HeteroGraph& g) {
+    require_graph(g, "to_simple");
+    std::vector<EdgeList> out;
+    for (int r = 0; r < g.schema().num_edge_types(); ++r) {
+        const EdgeList given = given_edges(g, r);
+        EdgeList kept;
+        kept.edge_type = r;
+        std::unordered_set<uint64_t> seen;
+        for (size_t e = 0; e < given.src.size(); ++e) {
+            const uint64_t key = (uint64_t(uint32_t(given.src[e])) << 32) | uint32_t(given.dst[e]);
+            if (!seen.insert(key).second) continue;
+            kept.src.push_back(given.src[e]);
+            kept.dst.push_back(given.dst[e]);
+        }
+        out.push_back(std::move(kept));
+    }
+    return HeteroGraph(g.schema_ptr(), g.num_nodes(), std::move(out));
+}
+
+EdgeList from_csr(int r, const std::vector<int>& indptr, const std::vector<int>& indices, int num_destinations) {
+    auto bad = [](const std::string& what) { throw std::invalid_argument("from_csr: " + what); };
+    if (indptr.empty() || indptr[0] != 0) bad("indptr must start at 0 (it has " + std::to_string(indptr.size()) + " entries)");
+    if (num_destinations < 0) bad("a negative number of destinations");
+    for (size_t u = 0; u + 1 < indptr.size(); ++u)
+        if (indptr[u + 1] < indptr[u])
+            bad("indptr decreases at source " + std::to_string(u) + " (" + std::to_string(indptr[u]) + " then " +
+                std::to_string(indptr[u + 1]) + ")");
+    if (size_t(indptr.back()) != indices.size())
+        bad("indptr ends at " + std::to_string(indptr.back()) + " but there are " + std::to_string(indices.size()) + " indices");
+    EdgeList el;
+    el.edge_type = r;
+    for (size_t u = 0; u + 1 < indptr.size(); ++u)
+        for (int p = indptr[u]; p < indptr[u + 1]; ++p) {
+            const int j = indices[size_t(p)];
+            if (j < 0 || j >= num_destinations)
+                bad("index " + std::to_string(p) + " is " + std::to_string(j) + ", outside [0, " +
+                    std::to_string(num_destinations) + ")");
+            el.src.push_back(int(u));
+            el.dst.push_back(j);
+        }
+    return el;
+}
+
+int NamedGraph::id(const std::string& type, const std::string& name) const {
+    const auto t = index.find(type);
+    if (t == index.end()) throw std::invalid_argument("NamedGraph: no node type '" + type + "'");
+    const auto n = t->second.find(name);
+    if (n == t->second.end()) throw std::invalid_argument("NamedGraph: no node '" + name + "' of type '" + type + "'");
+    return n->second;
+}
+
+NamedGraph from_named_edges(const std::vector<NamedEdges>& relations,
+                            const std::map<std::string, std::vector<std::string>>& isolated) {
+    NamedGraph out;
+    auto schema = std::make_shared<Schema>();
+    std::vector<std::string> type_order;
+    auto type_of = [&](const std::string& t) {
+        if (schema->find_node_type(t) < 0) {
+            schema->add_node_type(t);
+            type_order.push_back(t);
+            out.names[t];
+            out.index[t];
+        }
+        return t;
+    };
+    auto id_of = [&](const std::string& t, const std::string& name) {
+        auto& idx = out.index[t];
+        const auto it = idx.find(name);
+        if (it != idx.end()) return it->second;
+        const int id = int(out.names[t].size());
+        idx.emplace(name, id);
+        out.names[t].push_back(name);
+        return id;
+    };
+    for (const auto& [t, names] : isolated) {
+        type_of(t);
+        for (const std::string& n : names) id_of(t, n);
+    }
+    std::vector<EdgeList> edges;
+    for (const NamedEdges& ne : relations) {
+        if (ne.src.size() != ne.dst.size())
+            throw std::invalid_argument("from_named_edges: (" + ne.src_type + ", " + ne.relation + ", " + ne.dst_type + ") has " +
+                                        std::to_string(ne.src.size()) + " sources and " + std::to_string(ne.dst.size()) +
+                                        " destinations");
+        type_of(ne.src_type);
+        type_of(ne.dst_type);
+        EdgeList el;
+        el.edge_type = schema->add_edge_type(ne.src_type, ne.relation, ne.dst_type);  // refuses a repeat
+        for (size_t e = 0; e < ne.src.size(); ++e) {
+            el.src.push_back(id_of(ne.src_type, ne.src[e]));
+            el.dst.push_back(id_of(ne.dst_type, ne.dst[e]));
+        }
+        edges.push_back(std::move(el));
+    }
+    std::vector<int> counts;
+    for (const std::string& t : type_order) counts.push_back(int(out.names[t].size()));
+    out.graph = HeteroGraph(schema, std::move(counts), std::move(edges));
     return out;
 }
 

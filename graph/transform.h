@@ -9,12 +9,19 @@
 //   negative_edges         k uniform (source, destination) pairs of relation r per positive
 //                          edge given, optionally none that is an edge of r
 //   split_ids              a seeded shuffle of 0..n-1 cut into train / validation / test
+//   in_degrees/out_degrees one relation's degree of every destination / source node
+//   to_simple              each relation's parallel edges kept once (the first of each pair)
+//   from_csr               one relation's edges from CSR arrays (indptr over sources)
+//   from_named_edges       a graph from edge lists whose nodes are names (string ids), with
+//                          the names of every node id kept, and the way back
 #pragma once
 
 #include "autograd/random.h"
 #include "graph/hetero_graph.h"
 
 #include <array>
+#include <map>
+#include <string>
 #include <vector>
 
 namespace hn::graph {
@@ -41,5 +48,32 @@ struct Split {
 };
 // fractions: train and validation (test gets the rest); each in [0, 1], summing to at most 1.
 Split split_ids(int n, double train, double validation, Rng& rng);
+
+// (num_nodes of r's destination type): edges of r into each node; (of its source type): out of each.
+std::vector<int> in_degrees(const HeteroGraph& g, int r);
+std::vector<int> out_degrees(const HeteroGraph& g, int r);
+
+HeteroGraph to_simple(const HeteroGraph& g);
+
+// Edges of relation r from CSR arrays over its sources: indptr (num_sources + 1, from 0, not
+// decreasing), indices (indptr.back()) the destinations; every id checked against the counts.
+EdgeList from_csr(int r, const std::vector<int>& indptr, const std::vector<int>& indices, int num_destinations);
+
+struct NamedEdges {
+    std::string src_type, relation, dst_type;
+    std::vector<std::string> src, dst;  // (E) each: node names
+};
+struct NamedGraph {
+    HeteroGraph graph;
+    std::map<std::string, std::vector<std::string>> names;  // node type -> the name of each id
+    // The id of a node by its type and name; std::invalid_argument naming both when unknown.
+    int id(const std::string& type, const std::string& name) const;
+    std::map<std::string, std::map<std::string, int>> index;  // node type -> name -> id
+};
+// Node ids in the order names are first met (sources before destinations, edge by edge); a
+// node type appears when a relation names it. Types listed in `isolated` are added even
+// without edges (with their names, if given there).
+NamedGraph from_named_edges(const std::vector<NamedEdges>& relations,
+                            const std::map<std::string, std::vector<std::string>>& isolated = {});
 
 }  // namespace hn::graph

@@ -943,3 +943,47 @@ TEST_CASE("negative_edges draws uniform non-edges; split_ids cuts a seeded shuff
     for (int i = 0; i < 10; ++i) REQUIRE(all[size_t(i)] == i);
     REQUIRE_THROWS_WITH(split_ids(10, 0.8, 0.3, a), Catch::Contains("must be in [0, 1] and sum to at most 1"));
 }
+
+TEST_CASE("building graphs: named edges with their id maps, CSR arrays, degrees, parallel edges removed",
+          "[graph][build]") {
+    NamedEdges writes{"author", "writes", "paper", {"ann", "bob", "ann", "cid"}, {"p1", "p1", "p2", "p3"}};
+    NamedEdges cites{"paper", "cites", "paper", {"p2", "p3", "p3", "p4"}, {"p1", "p1", "p1", "p2"}};
+    const NamedGraph ng = from_named_edges({writes, cites}, {{"venue", {"icml"}}});
+    const HeteroGraph& g = ng.graph;
+    const Schema& s = g.schema();
+    REQUIRE(s.num_node_types() == 3);
+    REQUIRE(g.num_nodes(s.node_type("author")) == 3);
+    REQUIRE(g.num_nodes(s.node_type("paper")) == 4);
+    REQUIRE(g.num_nodes(s.node_type("venue")) == 1);  // isolated, but asked for
+    REQUIRE(ng.names.at("paper") == std::vector<std::string>{"p1", "p2", "p3", "p4"});  // first met first
+    REQUIRE(ng.id("author", "cid") == 2);
+    REQUIRE_THROWS_WITH(ng.id("author", "dan"), "NamedGraph: no node 'dan' of type 'author'");
+    REQUIRE_THROWS_WITH(ng.id("editor", "x"), "NamedGraph: no node type 'editor'");
+    const int w = s.edge_type("author", "writes", "paper"), c = s.edge_type("paper", "cites", "paper");
+    const EdgeList back = given_edges(g, w);
+    for (size_t e = 0; e < writes.src.size(); ++e) {  // every edge maps back to its names
+        REQUIRE(ng.names.at("author")[size_t(back.src[e])] == writes.src[e]);
+        REQUIRE(ng.names.at("paper")[size_t(back.dst[e])] == writes.dst[e]);
+    }
+    REQUIRE(in_degrees(g, c) == std::vector<int>{3, 1, 0, 0});   // p1 cited three times, p2 once
+    REQUIRE(out_degrees(g, c) == std::vector<int>{0, 1, 2, 1});  // p3 cites twice
+    REQUIRE(out_degrees(g, w) == std::vector<int>{2, 1, 1});
+    // p3 -> p1 is there twice: to_simple keeps it once, everything else as it was
+    const HeteroGraph simple = to_simple(g);
+    REQUIRE(simple.num_edges(c) == 3);
+    REQUIRE(simple.num_edges(w) == 4);
+    REQUIRE(given_edges(simple, c).src == std::vector<int>{1, 2, 3});
+    REQUIRE(given_edges(simple, c).dst == std::vector<int>{0, 0, 1});
+    REQUIRE_THROWS_WITH(from_named_edges({writes, writes}), Catch::Contains("already exists"));
+    NamedEdges uneven = writes;
+    uneven.dst.pop_back();
+    REQUIRE_THROWS_WITH(from_named_edges({uneven}), "from_named_edges: (author, writes, paper) has 4 sources and 3 destinations");
+    // CSR over the sources: 0 -> {1, 2}, 1 -> {}, 2 -> {0}
+    const EdgeList csr = from_csr(c, {0, 2, 2, 3}, {1, 2, 0}, 4);
+    REQUIRE(csr.src == std::vector<int>{0, 0, 2});
+    REQUIRE(csr.dst == std::vector<int>{1, 2, 0});
+    REQUIRE_THROWS_WITH(from_csr(c, {0, 2, 1}, {1, 2}, 4), "from_csr: indptr decreases at source 1 (2 then 1)");
+    REQUIRE_THROWS_WITH(from_csr(c, {0, 2}, {1, 9}, 4), "from_csr: index 1 is 9, outside [0, 4)");
+    REQUIRE_THROWS_WITH(from_csr(c, {1, 2}, {1}, 4), Catch::StartsWith("from_csr: indptr must start at 0"));
+    REQUIRE_THROWS_WITH(from_csr(c, {0, 3}, {1}, 4), "from_csr: indptr ends at 3 but there are 1 indices");
+}
