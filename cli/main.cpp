@@ -5,6 +5,7 @@
 #include "cli/config_file.h"
 #include "cli/env_options.h"
 #include "cli/train.h"
+#include "cli/validators.h"
 #include "dist/mpi_comm.h"
 #include "rl/policy/learned_policy.h"
 #include "env/eval_set.h"
@@ -166,35 +167,9 @@ int run_eval_set(const EvalSetOptions& opt) {
     return 0;
 }
 
-// > 0, said in a few words (CLI::PositiveNumber prints the largest double in full)
-const CLI::Validator kPositive(
-    [](std::string& v) {
-        double x = 0;
-        return io::parse_finite(v, x) && x > 0 ? std::string() : io::quote(v) + " is not a positive number";
-    },
-    "POSITIVE", "POSITIVE");
-
-// A finite number in [lo, hi] (CLI::Range lets NaN through: every comparison with it is false),
-// or any finite number when lo > hi.
-std::string short_number(double x) {
-    char b[32];
-    std::snprintf(b, sizeof b, "%g", x);
-    return b;
-}
-
-CLI::Validator finite_in(double lo, double hi) {
-    const std::string what = lo > hi ? "FINITE" : "[" + short_number(lo) + " - " + short_number(hi) + "]";
-    return CLI::Validator(
-        [lo, hi](std::string& v) {
-            double x = 0;
-            if (!io::parse_finite(v, x)) return io::quote(v) + " is not a finite number";
-            if (lo <= hi && (x < lo || x > hi))
-                return io::quote(v) + " is outside [" + short_number(lo) + ", " + short_number(hi) + "]";
-            return std::string();
-        },
-        what, "FINITE");
-}
-const CLI::Validator kFinite = finite_in(1.0, 0.0);
+const CLI::Validator kPositive = cli::positive();
+const CLI::Validator kFinite = cli::finite();
+using cli::finite_in;
 
 // The training recipe's options, shared by train and reproduce.
 void bind_recipe(CLI::App* app, rl::TrainConfig& cfg) {
@@ -250,12 +225,7 @@ void bind_recipe(CLI::App* app, rl::TrainConfig& cfg) {
 void strict_values(CLI::App& app) {
     const CLI::Validator not_empty(
         [](std::string& v) { return v.empty() ? std::string("an empty value is not allowed") : std::string(); }, "", "");
-    const CLI::Validator seed(
-        [](std::string& v) {
-            uint64_t x = 0;
-            return io::parse_u64(v, x) ? std::string() : "'" + v + "' is not a whole number from 0 to 18446744073709551615";
-        },
-        "", "");
+    const CLI::Validator seed = cli::seed_value();
     for (CLI::App* sub : app.get_subcommands({}))
         for (CLI::Option* o : sub->get_options()) {
             if (o->get_type_size() == 0) continue;  // a flag

@@ -24,8 +24,8 @@
 //           layer, no graph; the same decoder, batches, steps and negatives
 #include "autograd/ops.h"
 #include "autograd/optim.h"
+#include "cli/validators.h"
 #include "examples/debian_archive.h"
-#include "io/parse.h"
 
 #include <CLI/CLI.hpp>
 #include "graph/sampling.h"
@@ -74,12 +74,7 @@ int main(int argc, char** argv) {
     app.add_option("--batch", batch, "positive edges per step")->capture_default_str()->check(CLI::Range(1, 1000000));
     app.add_option("--seed", seed, "seed of the split, the sampling and the initialisation")
         ->capture_default_str()
-        ->check(CLI::Validator(
-            [](std::string& v) {
-                uint64_t x = 0;  // CLI11 alone reads "-1" as 2^64 - 1
-                return hn::io::parse_u64(v, x) ? std::string() : "'" + v + "' is not a whole number from 0 to 2^64 - 1";
-            },
-            "UINT"));
+        ->check(hn::cli::seed_value());
     app.add_option("--threads", threads, "OpenMP threads")->capture_default_str()->check(CLI::Range(1, 256));
     CLI11_PARSE(app, argc, argv);
     const debian::Archive a = debian::start_example("example-debian-links", path, threads);

@@ -21,9 +21,9 @@
 // accuracy beats the MLP's by X or more (the tests run a small sample with 0).
 #include "autograd/ops.h"
 #include "autograd/optim.h"
+#include "cli/validators.h"
 #include "examples/debian_archive.h"
 #include "graph/metrics.h"
-#include "io/parse.h"
 #include "layers/hetgat.h"
 
 #include <CLI/CLI.hpp>
@@ -102,21 +102,11 @@ int main(int argc, char** argv) {
     app.add_option("--mlp-epochs", mlp_epochs, "the MLP's epochs")->capture_default_str()->check(CLI::Range(1, 1000000));
     app.add_option("--seed", seed, "seed of the split and the initialisation")
         ->capture_default_str()
-        ->check(CLI::Validator(
-            [](std::string& v) {
-                uint64_t x = 0;  // CLI11 alone reads "-1" as 2^64 - 1
-                return hn::io::parse_u64(v, x) ? std::string() : "'" + v + "' is not a whole number from 0 to 2^64 - 1";
-            },
-            "UINT"));
+        ->check(hn::cli::seed_value());
     app.add_option("--threads", threads, "OpenMP threads")->capture_default_str()->check(CLI::Range(1, 256));
     app.add_option("--min-gain", min_gain, "exit 1 unless HetGAT's test accuracy beats the MLP's by this much (< 0: no check)")
         ->capture_default_str()
-        ->check(CLI::Validator(
-            [](std::string& v) {
-                double x = 0;  // CLI::Range alone would let NaN through
-                return io::parse_finite(v, x) && x >= -1 && x <= 1 ? std::string() : "'" + v + "' is not a number in [-1, 1]";
-            },
-            "[-1, 1]"));
+        ->check(hn::cli::finite_in(-1.0, 1.0));
     CLI11_PARSE(app, argc, argv);
     const debian::Archive a = debian::start_example("example-debian-sections", path, threads);
     const graph::HeteroGraph& g = a.graph;

@@ -12,7 +12,7 @@ for prog in "$sections" "$links"; do
     expect_error "archive: File does not exist" "$prog" "$tmp/no-such-archive"
 done
 expect_error "--epochs: Value 5x not in range" "$sections" "$sample" --epochs 5x
-expect_error "--min-gain: 'nan' is not a number" "$sections" "$sample" --min-gain nan
+expect_error "--min-gain: 'nan' is not a finite number" "$sections" "$sample" --min-gain nan
 expect_error "--steps: Value 0 not in range" "$links" "$sample" --steps 0
 if [ "$fails" -eq 0 ]; then echo "all example error checks passed"; fi
 exit "$fails"

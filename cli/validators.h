@@ -1,0 +1,57 @@
+// cli/validators.h — CLI11 checks of option values that read the whole string with
+// io/parse.h (CLI11's own Range lets NaN through, its unsigned reader takes "-1" as 2^64 - 1).
+// Used by hetnet and by the example programs alike.
+#pragma once
+
+#include "io/parse.h"
+
+#include <CLI/CLI.hpp>
+
+#include <cstdio>
+#include <string>
+
+namespace hn::cli {
+
+inline std::string short_number(double x) {
+    char b[32];
+    std::snprintf(b, sizeof b, "%g", x);
+    return b;
+}
+
+// A finite number in [lo, hi], or any finite number when lo > hi.
+inline CLI::Validator finite_in(double lo, double hi) {
+    const std::string what = lo > hi ? "FINITE" : "[" + short_number(lo) + " - " + short_number(hi) + "]";
+    return CLI::Validator(
+        [lo, hi](std::string& v) {
+            double x = 0;
+            if (!io::parse_finite(v, x)) return io::quote(v) + " is not a finite number";
+            if (lo <= hi && (x < lo || x > hi))
+                return io::quote(v) + " is outside [" + short_number(lo) + ", " + short_number(hi) + "]";
+            return std::string();
+        },
+        what, "FINITE");
+}
+
+inline CLI::Validator finite() { return finite_in(1.0, 0.0); }
+
+// > 0, said in a few words (CLI::PositiveNumber prints the largest double in full).
+inline CLI::Validator positive() {
+    return CLI::Validator(
+        [](std::string& v) {
+            double x = 0;
+            return io::parse_finite(v, x) && x > 0 ? std::string() : io::quote(v) + " is not a positive number";
+        },
+        "POSITIVE", "POSITIVE");
+}
+
+// A seed: a whole number from 0 to 2^64 - 1, digits only.
+inline CLI::Validator seed_value() {
+    return CLI::Validator(
+        [](std::string& v) {
+            uint64_t x = 0;
+            return io::parse_u64(v, x) ? std::string() : io::quote(v) + " is not a whole number from 0 to 18446744073709551615";
+        },
+        "", "");
+}
+
+}  // namespace hn::cli
