@@ -501,7 +501,7 @@ int run_reproduce(const ReproduceOptions& opt) {
         for (const std::string& e : opt.envs) md << "- " << upper(e) << ": " << env::preset(e).summary << "\n";
         md << "\n";
     }
-    md << "Each method: " << opt.seeds << " seeds x " << base.epochs << " epochs x " << base.updates_per_epoch
+    md << "Each method: " << opt.seeds << (opt.seeds == 1 ? " seed x " : " seeds x ") << base.epochs << " epochs x " << base.updates_per_epoch
        << " updates x " << base.batch << " worlds x " << limits
        << " steps (segments), the same recipe and budget for every method (`reproduce.json`), except that CommNet "
        << "and IC3Net keep their published loss (Monte-Carlo returns, value weight 0.01; with HetNet's GAE and "
