@@ -202,7 +202,8 @@ add_executable(hetnet cli/main.cpp cli/train.cpp cli/reproduce.cpp)
 target_link_libraries(hetnet PRIVATE hetnetmarl hetnetdist hetnetcliconfig CLI11::CLI11)
 target_compile_options(hetnet PRIVATE ${HETNET_WARNINGS})
 target_compile_definitions(hetnet PRIVATE HETNET_VERSION="${PROJECT_VERSION}"
-  HETNET_BUILD_TYPE="${CMAKE_BUILD_TYPE}" HETNET_NATIVE_STR="$<IF:$<BOOL:${HETNET_NATIVE}>,on,off>")
+  HETNET_BUILD_TYPE="${CMAKE_BUILD_TYPE}" HETNET_NATIVE_STR="$<IF:$<BOOL:${HETNET_NATIVE}>,on,off>"
+  HETNET_SANITIZED=$<BOOL:${HETNET_SANITIZE}>)
 
 if(HETNET_BENCH)
   add_executable(hetnet-bench

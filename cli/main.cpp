@@ -60,6 +60,7 @@ int run_info(const InfoOptions& opt) {
     std::printf("compiler: %s\n", __VERSION__);
     std::printf("build: %s, native=%s, xsmm=%s\n", HETNET_BUILD_TYPE, HETNET_NATIVE_STR,
                 gemm::using_xsmm() ? "on (float products through libxsmm)" : "off (Eigen's products)");
+    std::printf("sanitizers: %s\n", HETNET_SANITIZED ? "address and undefined behaviour (a test build)" : "off");
     std::printf("threads: %d (hardware: %u)\n", omp_get_max_threads(), std::thread::hardware_concurrency());
     std::printf("mpi: %s\n", dist::mpi_built() ? "built in (mpirun -np N hetnet train|reproduce)" : "not built in");
     return 0;

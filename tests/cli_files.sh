@@ -40,9 +40,12 @@ expect_error "column 2: '1.x00x' is not a whole number" "$hetnet" eval --env pcp
 # a run too big for the machine is refused before its directory exists
 expect_error "would need about" "$hetnet" train --batch 100000 --out "$tmp/big"
 expect_error "would need about" "$hetnet" train --dim 64 --vision 16 --out "$tmp/big"
-# ... and so is one too big for the address space the process is given (ulimit -v: 4 GB)
-expect_error "its address-space limit" bash -c 'ulimit -v 4000000 && exec "$0" "$@"' "$hetnet" train --env pcp20 \
-    --batch 128 --ppo-epochs 5 --out "$tmp/big"
+# ... and so is one too big for the address space the process is given (ulimit -v: 4 GB; not
+# under AddressSanitizer, which reserves terabytes of address space for its shadow memory)
+if "$hetnet" info | grep -q "^sanitizers: off"; then
+    expect_error "its address-space limit" bash -c 'ulimit -v 4000000 && exec "$0" "$@"' "$hetnet" train --env pcp20 \
+        --batch 128 --ppo-epochs 5 --out "$tmp/big"
+fi
 [ -e "$tmp/big" ] && fail "a refused run left its directory"
 
 "$hetnet" train "${tiny[@]}" --epochs 2 --out "$tmp/run" >/dev/null 2>&1 || fail "the tiny run did not train"
