@@ -184,6 +184,9 @@ void bind_recipe(CLI::App* app, rl::TrainConfig& cfg) {
     app->add_flag("--entropy-decay,!--no-entropy-decay", cfg.entropy_decay,
                   "decay the entropy weight linearly to 0 over the run (default), or keep it constant");
     app->add_flag("--lr-decay,!--no-lr-decay", cfg.lr_decay, "decay the learning rate linearly to 0 over the run (default), or keep it constant");
+    // a flag and its negation given together (on the command line or in a config file) are a
+    // contradiction, not "the last one wins"
+    for (const char* name : {"--entropy-decay", "--lr-decay"}) app->get_option(name)->multi_option_policy(CLI::MultiOptionPolicy::Throw);
     cli::add_enum(app, "--optimizer", cfg.optimizer, rl::kOptimizerNames, "adam or rmsprop (alpha 0.97, eps 1e-6)");
     app->add_option("--lr", cfg.lr, "learning rate")->capture_default_str()->check(kPositive);
     app->add_option("--gamma", cfg.gamma, "discount")->capture_default_str()->check(finite_in(0.0, 1.0));

@@ -73,6 +73,9 @@ expect_error "--entropy-coef: 'inf' is not a finite number" "$hetnet" train --en
 expect_error "--value-coef: '-nan' is not a finite number" "$hetnet" reproduce --value-coef -nan --out "$tmp/f6"
 expect_error "--comm-range: 'nan' is not a finite number" "$hetnet" train --comm-range nan --out "$tmp/f7"
 expect_error "--ppo-clip: '0.1junk' is not a finite number" "$hetnet" train --ppo-clip 0.1junk --out "$tmp/f8"
-for d in f1 f2 f3 f4 f5 f6 f7 f8; do [ ! -e "$tmp/$d" ] || { echo "FAIL: a refused option left $tmp/$d"; fails=$((fails + 1)); }; done
+# a flag and its negation together are a contradiction, refused (not "the last one wins")
+expect_error "--lr-decay: At Most 1 required but received 2" "$hetnet" train --lr-decay --no-lr-decay --out "$tmp/f9"
+expect_error "--entropy-decay: At Most 1 required but received 2" "$hetnet" reproduce --no-entropy-decay --entropy-decay --out "$tmp/f10"
+for d in f1 f2 f3 f4 f5 f6 f7 f8 f9 f10; do [ ! -e "$tmp/$d" ] || { echo "FAIL: a refused option left $tmp/$d"; fails=$((fails + 1)); }; done
 if [ "$fails" -eq 0 ]; then echo "all CLI error checks passed"; fi
 exit "$fails"

@@ -28,6 +28,8 @@ expect_error "nul.conf:1: a NUL byte" "$hetnet" train --config "$tmp/nul.conf" -
 printf 'out = "%s/o#1"\nepochs = 1\nupdates = 1\nbatch = 2\nenv = pp\ndim = 3\npredators = 1\nmax-steps = 5\neval-episodes = 2\nquiet = true\n' "$tmp" >"$tmp/hash.conf"
 "$hetnet" train --config "$tmp/hash.conf" >/dev/null 2>"$tmp/err" || fail "a '#' inside a quoted value: $(cat "$tmp/err")"
 [ -s "$tmp/o#1/log.csv" ] || fail "the run directory named with a '#' was not made"
+printf 'lr-decay = true\nno-lr-decay = true\n' >"$tmp/both.conf"
+expect_error "--lr-decay: At Most 1 required but received 2" "$hetnet" train --config "$tmp/both.conf" --out "$tmp/a"
 printf ' = 3\n' >"$tmp/nameless.conf"
 expect_error "nameless.conf:1: expected 'name = value', got '= 3'" "$hetnet" train --config "$tmp/nameless.conf" --out "$tmp/a"
 printf 'config = %s/hash.conf\n' "$tmp" >"$tmp/nested.conf"
