@@ -44,6 +44,30 @@ Var<T> GATConv<T>::forward(Tape<T>& tape, const graph::HeteroGraph& g, int r, co
     return add(graph::sorted::u_mul_e_sum<T>(g, {r}, {ws}, {alpha}), tape.param(*bias_));
 }
 
+template <class T>
+GATv2Conv<T>::GATv2Conv(ParamStore<T>& store, const std::string& name, int in_src, int in_dst, int heads, int head_dim,
+                        Rng& rng, double negative_slope)
+    : src_(store, name + ".src", in_src, heads * head_dim, rng, false),
+      dst_(store, name + ".dst", in_dst, heads * head_dim, rng, false),
+      heads_(heads),
+      slope_(static_cast<T>(negative_slope)) {
+    if (heads < 1 || head_dim < 1) throw std::invalid_argument("GATv2Conv '" + name + "': heads and head_dim must be positive");
+    const int KF = heads * head_dim;
+    a_ = &store.add(name + ".a", xavier_normal<T>(1, KF, KF, head_dim, rng, std::sqrt(2.0)));
+    bias_ = &store.add(name + ".b", Mat<T>::Zero(1, KF));
+}
+
+template <class T>
+Var<T> GATv2Conv<T>::forward(Tape<T>& tape, const graph::HeteroGraph& g, int r, const Var<T>& h_src,
+                             const Var<T>& h_dst) const {
+    const Var<T> ws = src_.forward(tape, h_src);  // (N_s, KF)
+    const Var<T> wd = dst_.forward(tape, h_dst);  // (N_d, KF)
+    // per edge: <a^k, leaky_relu(ws[u]^k + wd[j]^k)>, then softmax over each destination's edges
+    const Var<T> z = leaky_relu(graph::u_add_v(g, r, ws, wd), slope_);  // (E, KF)
+    const Var<T> alpha = graph::edge_softmax(g, r, head_dot(z, tape.param(*a_), heads_));  // (E, K)
+    return add(graph::u_mul_e_sum<T>(g, {r}, {ws}, {alpha}), tape.param(*bias_));
+}
+
 // ---------------------------------------------------------------- HeteroConv
 template <class T>
 HeteroConv<T>::HeteroConv(std::shared_ptr<const graph::Schema> schema, Aggregate how)
@@ -116,6 +140,8 @@ template class SAGEConv<float>;
 template class SAGEConv<double>;
 template class GATConv<float>;
 template class GATConv<double>;
+template class GATv2Conv<float>;
+template class GATv2Conv<double>;
 template class HeteroConv<float>;
 template class HeteroConv<double>;
 

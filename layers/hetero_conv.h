@@ -9,9 +9,9 @@
 // For each destination type, the results of its relations (each (D_t, out), D_t =
 // g.num_dst_nodes(t): N_t, or on a block its destinations; h_dst is the leading
 // D_t rows of the type's input) are
-// combined by sum, mean or elementwise max; a type that no registered relation
-// ends at gets no output. Relations without a layer are ignored; a relation
-// with no edges in the graph still runs its layer (its messages are zero, so a
+// combined by sum, mean or elementwise max. Every relation of the schema needs a layer
+// or an explicit skip() (a type that only skipped relations reach gets no output); a
+// relation with no edges in the graph still runs its layer (its messages are zero, so a
 // SAGEConv still contributes its self term). Every relation of one destination
 // type must produce the same width.
 //
@@ -20,6 +20,10 @@
 //   GATConv   out = concat_k sum_{u -> j} alpha^k_{uj} (h_u W_src)^k + b, alpha = softmax_j of
 //             leaky_relu(<a_src^k, (h_u W_src)^k> + <a_dst^k, (h_j W_dst)^k>)   (GAT on one relation;
 //             on a block W_src runs on the sources the relation reads, graph::used_rows)
+//   GATv2Conv out = concat_k sum_{u -> j} alpha^k_{uj} (h_u W_src)^k + b, alpha = softmax_j of
+//             <a^k, leaky_relu((h_u W_src)^k + (h_j W_dst)^k)>: the attention after the
+//             nonlinearity, so its ranking of neighbours can depend on the destination
+//             (Brody et al. 2022, "How attentive are graph attention networks?"; DGL's GATv2Conv)
 #pragma once
 
 #include "autograd/nn.h"
@@ -71,6 +75,22 @@ private:
     T slope_ = T(0.2);
 };
 
+template <class T>
+class GATv2Conv : public RelationLayer<T> {
+public:
+    GATv2Conv(ParamStore<T>& store, const std::string& name, int in_src, int in_dst, int heads, int head_dim, Rng& rng,
+              double negative_slope = 0.2);
+    Var<T> forward(Tape<T>& tape, const graph::HeteroGraph& g, int r, const Var<T>& h_src,
+                   const Var<T>& h_dst) const override;
+
+private:
+    Linear<T> src_, dst_;  // in -> heads * head_dim, no bias
+    Parameter<T>* a_ = nullptr;
+    Parameter<T>* bias_ = nullptr;
+    int heads_ = 1;
+    T slope_ = T(0.2);
+};
+
 enum class Aggregate { sum, mean, max };
 
 template <class T>
@@ -99,6 +119,8 @@ extern template class SAGEConv<float>;
 extern template class SAGEConv<double>;
 extern template class GATConv<float>;
 extern template class GATConv<double>;
+extern template class GATv2Conv<float>;
+extern template class GATv2Conv<double>;
 extern template class HeteroConv<float>;
 extern template class HeteroConv<double>;
 

@@ -268,6 +268,10 @@ TEST_CASE("R-GCN, HeteroConv(SAGE) and HeteroConv(GAT) on blocks compute the see
     two_convs(Aggregate::sum, Aggregate::mean, 5, [](ParamStore<double>& ps, const std::string& n, int in, int out, Rng& rng) {
         return std::make_shared<GATConv<double>>(ps, n, in, in, out == 6 ? 2 : 1, 3, rng);
     });
+    // GATv2Conv: the attention after the nonlinearity, on every source row of the block
+    two_convs(Aggregate::max, Aggregate::sum, 6, [](ParamStore<double>& ps, const std::string& n, int in, int out, Rng& rng) {
+        return std::make_shared<GATv2Conv<double>>(ps, n, in, in, out == 6 ? 2 : 1, 3, rng);
+    });
 }
 
 TEST_CASE("gradcheck: HetGAT on a sampled block, through its source features", "[layers][blocks][grad]") {

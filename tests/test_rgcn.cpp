@@ -227,3 +227,49 @@ TEST_CASE("HeteroConv refuses a relation twice, an unknown relation, unequal wid
     REQUIRE_THROWS_WITH(one.add("item", "similar", "item", sage), "HeteroConv: (item, similar, item) was skipped; it cannot also have a layer");
     REQUIRE_THROWS_WITH(one.skip("user", "buys", "item"), "HeteroConv: (user, buys, item) has a layer; it cannot also be skipped");
 }
+
+TEST_CASE("GATv2Conv: against its equation edge by edge, and gradcheck", "[hetero_conv][grad]") {
+    HeteroGraph g = two_type_graph(11);
+    const int r = g.schema().edge_type("user", "buys", "item");
+    const int heads = 2, F = 3;
+    ParamStore<double> ps;
+    Rng rng(5);
+    GATv2Conv<double> conv(ps, "v2", 3, 2, heads, F, rng, 0.2);
+    Parameter<double> hu("hu", Matd::Random(5, 3)), hi("hi", Matd::Random(4, 2));
+    Tape<double> t;
+    const Matd out = conv.forward(t, g, r, t.constant(hu.value), t.constant(hi.value)).value();
+    // the equation, by hand: alpha_uj^k = softmax_j <a^k, leaky_relu(W_s h_u + W_d h_j)^k>
+    const Matd Ws = ps.find("v2.src.W")->value, Wd = ps.find("v2.dst.W")->value;
+    const Matd a = ps.find("v2.a")->value, b = ps.find("v2.b")->value;
+    const Matd xs = hu.value * Ws, xd = hi.value * Wd;
+    const EdgeList el = given_edges(g, r);
+    Matd want = b.replicate(4, 1);
+    for (int j = 0; j < 4; ++j)
+        for (int k = 0; k < heads; ++k) {
+            std::vector<double> score;
+            std::vector<int> from;
+            for (size_t e = 0; e < el.src.size(); ++e) {
+                if (el.dst[e] != j) continue;
+                double s = 0;
+                for (int f = 0; f < F; ++f) {
+                    const double z = xs(el.src[e], k * F + f) + xd(j, k * F + f);
+                    s += a(0, k * F + f) * (z > 0 ? z : 0.2 * z);
+                }
+                score.push_back(s);
+                from.push_back(el.src[e]);
+            }
+            double mx = -1e300, den = 0;
+            for (double s : score) mx = std::max(mx, s);
+            for (double s : score) den += std::exp(s - mx);
+            for (size_t q = 0; q < score.size(); ++q)
+                for (int f = 0; f < F; ++f) want(j, k * F + f) += std::exp(score[q] - mx) / den * xs(from[q], k * F + f);
+        }
+    REQUIRE((out - want).cwiseAbs().maxCoeff() < 1e-12);
+    REQUIRE(out.row(3).isApprox(b));  // the item nobody buys: only the bias
+    std::vector<Parameter<double>*> probe = {&hu, &hi};
+    for (auto& p : ps) probe.push_back(&p);
+    auto res = gradcheck([&](Tape<double>& tp) { return conv.forward(tp, g, r, tp.param(hu), tp.param(hi)); }, probe);
+    INFO(res.message);
+    REQUIRE(res.ok);
+    REQUIRE_THROWS_WITH(GATv2Conv<double>(ps, "bad", 3, 2, 0, 3, rng), "Linear 'bad.src': sizes must be positive, got in=3 out=0");
+}
