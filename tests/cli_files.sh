@@ -6,6 +6,13 @@
 set -u
 hetnet="$1"
 source "$(dirname "$0")/cli_lib.sh"
+# waits (up to 10 s) until process PID holds the lock of run directory DIR
+wait_for_lock() {
+    for _ in $(seq 100); do
+        [ "$(cat "$1/.lock" 2>/dev/null)" = "$2" ] && return 0
+        sleep 0.1
+    done
+}
 tiny=(--env pp --dim 3 --predators 1 --max-steps 10 --hidden 8 --heads 2 --head-dim 4 --batch 2 --updates 1
       --eval-episodes 5 --quiet)
 
@@ -77,10 +84,7 @@ fi
 # one writer per run directory: a second one is refused, naming the first's pid
 "$hetnet" train --resume "$tmp/run" --epochs 400 --quiet >/dev/null 2>&1 &
 bg=$!
-for _ in $(seq 100); do
-    [ "$(cat "$tmp/run/.lock" 2>/dev/null)" = "$bg" ] && break
-    sleep 0.1
-done
+wait_for_lock "$tmp/run" "$bg"
 expect_error "is in use by another hetnet process (pid $bg)" "$hetnet" train --resume "$tmp/run"
 # kill it past its first checkpoint (epoch 10), which records the new target of 400 epochs
 for _ in $(seq 300); do
@@ -106,10 +110,7 @@ curve=$(tail -n +2 "$tmp/run/eval_curve.csv" | cut -d, -f1 | tr '\n' ' ')
 cp -r "$tmp/early0" "$tmp/held"
 "$hetnet" train --resume "$tmp/held" --epochs 1000000 --quiet >/dev/null 2>&1 &
 bg=$!
-for _ in $(seq 100); do
-    [ "$(cat "$tmp/held/.lock" 2>/dev/null)" = "$bg" ] && break
-    sleep 0.1
-done
+wait_for_lock "$tmp/held" "$bg"
 cp "$tmp/held/config.json" "$tmp/held.config"
 expect_error "is in use by another hetnet process (pid $bg)" "$hetnet" eval --env pp --episodes 2 --json-out "$tmp/held/config.json"
 expect_error "is in use by another hetnet process (pid $bg)" "$hetnet" eval-set --env pp --episodes 2 --out "$tmp/held/log.csv"
