@@ -4,7 +4,6 @@
 #include "io/file.h"
 #include "io/parse.h"
 
-#include <cerrno>
 #include <cstdlib>
 #include <sstream>
 #include <stdexcept>

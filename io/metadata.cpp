@@ -1,8 +1,6 @@
 #include "io/metadata.h"
 
-#include <cerrno>
 #include <cmath>
-#include <cstdlib>
 #include <sstream>
 #include <stdexcept>
 
@@ -47,12 +45,8 @@ uint64_t meta_u64(const Metadata& m, const std::string& key) {
 double meta_double(const Metadata& m, const std::string& key, double lo, double hi) {
     const std::string& v = meta_string(m, key);
     double x = 0;
-    if (!parse_finite(v, x)) {
-        char* end = nullptr;
-        const bool number = !v.empty() && v.find('\0') == std::string::npos && !std::isspace(static_cast<unsigned char>(v[0])) &&
-                            (std::strtod(v.c_str(), &end), end == v.c_str() + v.size());
-        bad_metadata(key, v, number ? "is not finite" : "is not a number");
-    }
+    if (!parse_number(v, x)) bad_metadata(key, v, "is not a number");
+    if (!std::isfinite(x)) bad_metadata(key, v, "is not finite");
     if (!(x >= lo && x <= hi)) {
         std::ostringstream os;
         os << "is outside " << lo << " .. " << hi;

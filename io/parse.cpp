@@ -34,11 +34,18 @@ bool parse_u64(const std::string& s, uint64_t& out) {
     return true;
 }
 
-bool parse_finite(const std::string& s, double& out) {
+bool parse_number(const std::string& s, double& out) {
     if (!plain(s)) return false;
     char* end = nullptr;
     const double x = std::strtod(s.c_str(), &end);
-    if (end != s.c_str() + s.size() || !std::isfinite(x)) return false;
+    if (end != s.c_str() + s.size()) return false;
+    out = x;
+    return true;
+}
+
+bool parse_finite(const std::string& s, double& out) {
+    double x = 0;
+    if (!parse_number(s, x) || !std::isfinite(x)) return false;
     out = x;
     return true;
 }
