@@ -138,6 +138,10 @@ add_library(hetnetmarl
   env/presets.cpp
   env/render.cpp
   env/fire_commander.cpp
+  env/game.cpp
+  env/games.cpp
+  env/grid_game.cpp
+  env/fire_game.cpp
   rl/policy/policy.cpp
   rl/policy/team_graph.cpp
   rl/policy/hetnet.cpp
@@ -232,6 +236,9 @@ target_compile_options(example-node-classification PRIVATE ${HETNET_WARNINGS})
 add_executable(example-your-own-gnn examples/your_own_gnn.cpp)
 target_link_libraries(example-your-own-gnn PRIVATE hetnetgraph)
 target_compile_options(example-your-own-gnn PRIVATE ${HETNET_WARNINGS})
+add_executable(example-your-own-game examples/your_own_game.cpp)
+target_link_libraries(example-your-own-game PRIVATE hetnetmarl)
+target_compile_options(example-your-own-game PRIVATE ${HETNET_WARNINGS})
 # the Debian archive reader, shared by the two Debian examples and the tests
 add_library(example-debian-archive STATIC examples/debian_archive.cpp)
 target_link_libraries(example-debian-archive PUBLIC hetnetgraph)

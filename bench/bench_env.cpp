@@ -1,10 +1,12 @@
 // Suite "env": environment throughput, B worlds stepped together with
 // random actions (pre-drawn, so the policy's cost is not counted).
 //
-// Before timing, the batch is checked against the single-world reference
-// (step_world + encode_obs on a copy) for a few steps.
+// Before timing, a grid batch is checked against the single-world reference
+// (step_world + encode_obs on a copy) for a few steps. FireCommander (fc) runs
+// through the same VecEnv.
 #include "bench/suites.h"
 #include "env/policies.h"
+#include "env/presets.h"
 
 #include <stdexcept>
 
@@ -12,9 +14,9 @@ namespace hn::bench {
 namespace {
 
 void check_against_single_worlds(const env::EnvConfig& cfg) {
-    env::VecEnv venv(cfg, 8, 3, /*auto_reset=*/false);
+    env::VecEnv venv(env::GridGame(cfg), 8, 3, /*auto_reset=*/false);
     std::vector<env::World> ref;
-    for (int b = 0; b < 8; ++b) ref.push_back(venv.world(b));
+    for (int b = 0; b < 8; ++b) ref.push_back(env::as_grid(venv.world(b), "the env bench").world());
     env::RandomPolicy pol;
     std::vector<int> actions;
     std::vector<float> r(static_cast<size_t>(cfg.n_agents()));
@@ -44,13 +46,15 @@ void check_against_single_worlds(const env::EnvConfig& cfg) {
 
 void run_env_suite(Report& report, const BenchOptions& opt) {
     const int B = opt.quick ? 64 : 512;
-    for (auto [name, cfg] : {std::pair{"pcp", env::EnvConfig::pcp()}, {"pp", env::EnvConfig::pp()}}) {
+    for (const char* name : {"pcp", "pp", "fc"}) {
         const std::string case_name = std::string("step_") + name + "_b" + std::to_string(B);
         if (!opt.selected(case_name)) continue;
-        check_against_single_worlds(cfg);
+        const env::GamePtr game = env::preset(name).game();
+        if (env::preset(name).grid()) check_against_single_worlds(env::preset(name).config);
+        const env::Team& team = game->team();
         for (int threads : opt.threads) {
             set_threads(threads);
-            env::VecEnv venv(cfg, B, 7, /*auto_reset=*/true);
+            env::VecEnv venv(*game, B, 7, /*auto_reset=*/true);
             env::RandomPolicy pol;
             std::vector<std::vector<int>> action_bank(64);
             for (auto& a : action_bank) pol.act(venv, a);
@@ -59,7 +63,7 @@ void run_env_suite(Report& report, const BenchOptions& opt) {
             Timing t = time_runs([&] {
                 for (int s = 0; s < steps_per_run; ++s) venv.step(action_bank[k++ % action_bank.size()]);
             }, opt.timing);
-            const double agent_steps = double(steps_per_run) * B * cfg.n_agents();
+            const double agent_steps = double(steps_per_run) * B * team.n_agents();
             report.add({"env", case_name,
                         {{"batch", std::to_string(B)}, {"threads", std::to_string(threads)}},
                         {{"env_steps_per_s", steps_per_run * B / t.median_s},

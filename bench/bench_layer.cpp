@@ -15,6 +15,7 @@
 // bench/compare_torch.py, which times the PyTorch reference on them.
 #include "autograd/ops.h"
 #include "bench/suites.h"
+#include "env/grid_game.h"
 #include "graph/message_passing.h"
 #include "io/file.h"
 #include "io/json.h"
@@ -277,12 +278,12 @@ void run_layer_suite(Report& report, const BenchOptions& opt) {
     // whole policies on 500 batched PCP teams, and on 32 (a training shard's worlds at the
     // default batch: there each op's fixed cost weighs most)
     for (int B : {500, 32}) {
-        env::VecEnv venv(env::EnvConfig::pcp(), B, 1);
+        env::VecEnv venv(env::GridGame(env::EnvConfig::pcp()), B, 1);
         const std::string teams = "_policy_pcp_B" + std::to_string(B);
         if (opt.selected("hetnet" + teams)) {
             ParamStore<float> params;
             Rng rng(1);
-            rl::HetNetPolicy pol(params, venv.config(), rl::HetNetConfig{}, rng);
+            rl::HetNetPolicy pol(params, venv.team(), rl::HetNetConfig{}, rng);
             run_policy_case(report, opt, "hetnet" + teams, pol, params, venv);
         }
         for (bool gated : {false, true}) {
@@ -292,7 +293,7 @@ void run_layer_suite(Report& report, const BenchOptions& opt) {
             Rng rng(1);
             rl::CommNetConfig cfg;
             cfg.gated = gated;
-            rl::CommNetPolicy pol(params, venv.config(), cfg, rng);
+            rl::CommNetPolicy pol(params, venv.team(), cfg, rng);
             run_policy_case(report, opt, name, pol, params, venv);
         }
     }

@@ -63,11 +63,11 @@ struct GemmWork {
 };
 
 GemmWork gemm_work_per_env_step(const rl::TrainConfig& cfg, int steps, const TimingOptions& timing) {
-    rl::Model model(cfg.env, cfg.model, cfg.seed);
-    env::VecEnv venv(cfg.env, cfg.batch, 1, true);
+    rl::Model model(cfg.game->team(), cfg.model, cfg.seed);
+    env::VecEnv venv(*cfg.game, cfg.batch, 1, true);
     Tape<float> tape;
     rl::PolicyMemory mem = model.initial_memory(tape, cfg.batch);
-    std::vector<int> stay(size_t(cfg.batch * cfg.env.n_agents()), env::STAY);
+    std::vector<int> stay(size_t(cfg.batch * cfg.game->team().n_agents()), env::STAY);
     for (int t = 0; t < steps; ++t) {
         model.forward(tape, venv, mem);
         venv.step(stay);
@@ -103,8 +103,7 @@ double median(std::vector<double> v) {
 void cpu_speed_rows(Report& report, const BenchOptions& opt, const char* when) {
     rl::TrainConfig cfg;
     cfg.batch = std::max(1, opt.train_batch / 2);
-    cfg.env = env::EnvConfig::pcp();
-    cfg.env.vision = 0;
+    cfg.game = env::GridGame::make(env::EnvConfig::pcp());
     cfg.model.kind = rl::ModelKind::hetnet;
     cfg.model.hetnet.critic = rl::CriticKind::per_class;
     cfg.epochs = 1000000;  // no decay, no end
@@ -141,7 +140,7 @@ void time_case(Report& report, const BenchOptions& opt, const std::string& name,
         for (int e = 0; e < pretrain_epochs; ++e) trainer.epoch();
         // the check: an update plays what its rollout kind implies
         const rl::UpdateStats first = trainer.update();
-        const long expect = cfg.rollout == rl::RolloutKind::segments ? long(cfg.batch) * cfg.env.max_steps
+        const long expect = cfg.rollout == rl::RolloutKind::segments ? long(cfg.batch) * cfg.game->max_steps()
                                                                    : std::lround(first.avg_steps * first.episodes);
         if (first.env_steps != expect || first.episodes < 1)
             throw std::runtime_error("train bench: " + name + " played " + std::to_string(first.env_steps) +
@@ -151,7 +150,7 @@ void time_case(Report& report, const BenchOptions& opt, const std::string& name,
     std::vector<std::vector<rl::UpdateStats>> runs(nt);
     TimingOptions to = opt.timing;
     // (a team of 20 or more agents: each update takes seconds, and 3 of them hold still)
-    to.min_runs = std::max(to.min_runs, opt.quick || cfg.env.n_agents() >= 20 ? 3 : 8);
+    to.min_runs = std::max(to.min_runs, opt.quick || cfg.game->team().n_agents() >= 20 ? 3 : 8);
     to.min_seconds = std::max(to.min_seconds, opt.quick ? 0.0 : 1.5) * double(nt);
     time_runs(
         [&] {
@@ -201,11 +200,11 @@ void time_case(Report& report, const BenchOptions& opt, const std::string& name,
                      {"total_ms", median(total) * 1e3},
                      {"cores_used", median(cores)}}});
         if (!team_rows) continue;
-        const double n = cfg.env.n_agents(), T = cfg.env.max_steps;
+        const double n = cfg.game->team().n_agents(), T = cfg.game->max_steps();
         report.add({"train_team", name,
                     {{"threads", std::to_string(threads)},
                      {"batch", std::to_string(cfg.batch)},
-                     {"agents", std::to_string(cfg.env.n_agents())},
+                     {"agents", std::to_string(cfg.game->team().n_agents())},
                      {"graph", cfg.model.hetnet.comm_range < 0 || cfg.model.kind != rl::ModelKind::hetnet ? "complete" : "range3"}},
                     {{"env_steps_per_s", sps},
                      {"agent_steps_per_s", sps * n},
@@ -260,8 +259,9 @@ void run_train_suite(Report& report, const BenchOptions& opt) {
             if (!opt.selected(name)) continue;
             rl::TrainConfig cfg;
             cfg.batch = opt.train_batch;
-            cfg.env = env::EnvConfig::pcp();
-            cfg.env.vision = v.vision;
+            env::EnvConfig grid = env::EnvConfig::pcp();
+            grid.vision = v.vision;
+            cfg.game = env::GridGame::make(grid);
             cfg.model.kind = m.kind;
             cfg.model.hetnet.critic = m.critic;
             cfg.rollout = v.rollout;
@@ -283,9 +283,11 @@ void run_train_suite(Report& report, const BenchOptions& opt) {
                 if (!opt.selected(name)) continue;
                 rl::TrainConfig cfg;
                 cfg.batch = opt.train_batch;
-                cfg.env.dim = 10;
-                cfg.env.n_predators = n * 3 / 5;
-                cfg.env.n_capture = n - cfg.env.n_predators;
+                env::EnvConfig grid;
+                grid.dim = 10;
+                grid.n_predators = n * 3 / 5;
+                grid.n_capture = n - grid.n_predators;
+                cfg.game = env::GridGame::make(grid);
                 cfg.model.kind = m.kind;
                 cfg.model.hetnet.critic = m.critic;
                 cfg.model.hetnet.comm_range = range;

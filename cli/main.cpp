@@ -35,14 +35,14 @@ namespace {
 
 using namespace hn;
 
-enum class RefPolicy { oracle, search, random };
-const std::map<std::string, RefPolicy> kPolicies = {
-    {"oracle", RefPolicy::oracle}, {"search", RefPolicy::search}, {"random", RefPolicy::random}};
+// A reference policy's name; "" = the game's first (grid: oracle, fc: search).
+using RefPolicy = std::string;
+const char* const kPolicyHelp =
+    "reference policy: oracle (knows the prey's cell; the default on the grid), search (perfect communication, a "
+    "simple plan; the default on fc) or random";
 
-std::unique_ptr<env::Policy> make_policy(RefPolicy p) {
-    if (p == RefPolicy::oracle) return std::make_unique<env::OraclePolicy>();
-    if (p == RefPolicy::search) return std::make_unique<env::SearchPolicy>();
-    return std::make_unique<env::RandomPolicy>();
+std::unique_ptr<env::Policy> make_policy(const RefPolicy& p, const env::Game& game) {
+    return env::reference_policy(p.empty() ? env::reference_policies(game).front() : p, game);
 }
 
 void set_threads(int threads) {
@@ -72,7 +72,7 @@ struct EvalOptions {
     std::string checkpoint;
     bool greedy = false;
     bool greedy_bits = false;
-    RefPolicy policy = RefPolicy::oracle;
+    RefPolicy policy;
     int episodes = 0;  // 0: 100 of ours, or all of another set
     std::string starts = "ours";
     uint64_t seed = 1;
@@ -86,7 +86,7 @@ struct EvalOptions {
 struct ChosenPolicy {
     rl::LoadedModel model;
     std::unique_ptr<env::Policy> policy;
-    env::EnvConfig env;
+    env::GamePtr game;
     std::string env_name;
 };
 
@@ -95,13 +95,13 @@ ChosenPolicy choose_policy(const std::string& checkpoint, bool greedy, bool gree
     ChosenPolicy c;
     if (!checkpoint.empty()) {
         c.model = rl::load_model(checkpoint);
-        c.env = c.model.cfg.env;
+        c.game = c.model.cfg.game;
         c.env_name = c.model.cfg.env_name;
         c.policy = std::make_unique<rl::LearnedPolicy>(*c.model.model, seed, greedy, greedy_bits);
     } else {
-        c.env = env.config();
-        c.env_name = env::preset_name(c.env);
-        c.policy = make_policy(ref);
+        c.game = env.game();
+        c.env_name = env::preset_name(*c.game);
+        c.policy = make_policy(ref, *c.game);
     }
     return c;
 }
@@ -116,8 +116,8 @@ int run_eval(const EvalOptions& opt) {
         io::check_distinct(opt.json_path, "--json-out", opt.starts, "--starts");
     }
     ChosenPolicy c = choose_policy(opt.checkpoint, opt.greedy, opt.greedy_bits, opt.seed, opt.env, opt.policy);
-    const auto starts = env::load_starts(opt.starts, c.env, opt.episodes);
-    const rl::EvalResult r = rl::evaluate(c.env, *c.policy, starts, opt.seed, c.env_name, opt.starts);
+    const auto starts = env::load_starts(*c.game, opt.starts, opt.episodes);
+    const rl::EvalResult r = rl::evaluate(*c.game, *c.policy, starts, opt.seed, c.env_name, opt.starts);
     if (opt.json_stdout)
         std::printf("%s\n", r.to_json().c_str());
     else
@@ -132,7 +132,7 @@ struct RenderOptions {
     std::string checkpoint;
     bool greedy = false;
     bool greedy_bits = false;
-    RefPolicy policy = RefPolicy::oracle;
+    RefPolicy policy;
     int episode = 0;
     std::string starts = "ours";
     uint64_t seed = 1;
@@ -140,8 +140,8 @@ struct RenderOptions {
 
 int run_render(const RenderOptions& opt) {
     ChosenPolicy c = choose_policy(opt.checkpoint, opt.greedy, opt.greedy_bits, opt.seed, opt.env, opt.policy);
-    const auto starts = env::load_starts(opt.starts, c.env, opt.episode + 1);
-    env::EpisodeRecord rec = env::record_episode(c.env, starts.back(), *c.policy, opt.seed);
+    const auto starts = env::load_starts(*c.game, opt.starts, opt.episode + 1);
+    env::EpisodeRecord rec = env::record_episode(*c.game, starts.back(), *c.policy, opt.seed);
     std::printf("%s policy, evaluation episode %d of %s starts (%s)\n\n", c.policy->name().c_str(), opt.episode,
                 opt.starts.c_str(), c.env_name.c_str());
     env::render_episode(rec, std::cout);
@@ -156,8 +156,8 @@ struct EvalSetOptions {
 };
 
 int run_eval_set(const EvalSetOptions& opt) {
-    const env::EnvConfig cfg = opt.env.config();
-    const std::string csv = env::eval_set_csv(cfg, env::eval_starts(cfg, opt.episodes));
+    const env::GamePtr game = opt.env.game();
+    const std::string csv = game->starts_csv(game->eval_starts(opt.episodes));
     if (opt.out.empty()) {
         if (std::fputs(csv.c_str(), stdout) < 0 || std::fflush(stdout) != 0)
             throw std::runtime_error(std::string("eval-set: cannot write to standard output: ") + std::strerror(errno));
@@ -254,7 +254,7 @@ int main(int argc, char** argv) {
     EvalOptions ev;
     auto* eval_cmd = app.add_subcommand("eval", "evaluate a policy on the fixed evaluation episodes");
     ev.env.bind(eval_cmd);
-    cli::add_enum(eval_cmd, "--policy", ev.policy, kPolicies, "reference policy: oracle (knows the prey's cell), search (perfect communication, simple plan) or random");
+    eval_cmd->add_option("--policy", ev.policy, kPolicyHelp)->check(CLI::IsMember({"oracle", "search", "random"}));
     auto* ev_ck = eval_cmd->add_option("--checkpoint", ev.checkpoint, "evaluate this trained model (its env is in the file)")
                       ->check(CLI::ExistingFile);
     eval_cmd->add_flag("--greedy", ev.greedy, "take each agent's most likely action instead of sampling");
@@ -275,7 +275,7 @@ int main(int argc, char** argv) {
     RenderOptions rd;
     auto* render_cmd = app.add_subcommand("render", "play one evaluation episode and draw it in the terminal");
     rd.env.bind(render_cmd);
-    cli::add_enum(render_cmd, "--policy", rd.policy, kPolicies, "reference policy: oracle (knows the prey's cell), search (perfect communication, simple plan) or random");
+    render_cmd->add_option("--policy", rd.policy, kPolicyHelp)->check(CLI::IsMember({"oracle", "search", "random"}));
     auto* rd_ck = render_cmd->add_option("--checkpoint", rd.checkpoint, "play this trained model (its env is in the file)")
                       ->check(CLI::ExistingFile)->excludes("--policy");
     rd.env.exclude_with(rd_ck);
@@ -409,7 +409,7 @@ int main(int argc, char** argv) {
             tc.model.set_messages(tc.model.hetnet.message_bits, tc.model.hetnet.binarize, tc.model.hetnet.gumbel_tau);
             tr.epochs_given = train_cmd->count("--epochs") > 0;
             tr.eval_given = train_cmd->count("--starts") + train_cmd->count("--eval-episodes") > 0;
-            tc.env = tr_env.config();
+            tc.game = tr_env.game();
             tc.env_name = tr_env.name();
             if (tc.model.kind != rl::ModelKind::hetnet) {  // the baselines' published loss, unless told otherwise
                 if (train_cmd->count("--lambda") == 0) tc.gae_lambda = 1.0;

@@ -64,7 +64,17 @@ struct Run {
     std::string error;
 };
 
-env::EnvConfig preset(const std::string& name) { return env::preset(name).config; }
+env::GamePtr preset(const std::string& name) { return env::preset(name).game(); }
+
+// Whether env `e` has start set `set`: ours always, published where the game has one.
+bool has_set(const std::string& e, const std::string& set) {
+    if (set == "ours") return true;
+    try {
+        return !preset(e)->published_starts().empty();
+    } catch (const std::invalid_argument&) {
+        return false;
+    }
+}
 
 // The paper's Table 1 (5x5, vision 0): reward and steps, mean +- std, on PP and PCP.
 struct PaperRow {
@@ -91,6 +101,7 @@ std::string result_csv(const Run& r) {
     os.precision(9);
     os << kResultHeader << "\n";
     for (const std::string& set : kSets) {
+        if (!r.eval.count(set)) continue;  // a game without that set
         const rl::EvalResult& e = r.eval.at(set);
         os << r.env << "," << r.method->key << "," << r.seed << "," << set << "," << e.episodes << "," << e.avg_steps
            << "," << e.se_steps << "," << e.success_rate << "," << e.avg_reward << "," << e.se_reward << ","
@@ -124,7 +135,7 @@ bool parse_result(Run& r, const std::string& text) {
         r.eval[e.starts] = e;
     }
     for (const std::string& set : kSets)
-        if (!r.eval.count(set)) return false;
+        if (has_set(r.env, set) && !r.eval.count(set)) return false;
     return true;
 }
 
@@ -325,7 +336,7 @@ int run_reproduce(const ReproduceOptions& opt) {
             TrainOptions t;
             t.cfg = base;
             t.cfg.env_name = r.env;
-            t.cfg.env = preset(r.env);
+            t.cfg.game = preset(r.env);
             t.cfg.model.kind = r.method->kind;
             t.cfg.model.hetnet.critic = r.method->critic;
             t.cfg.model.hetnet.comm = r.method->comm;
@@ -351,8 +362,9 @@ int run_reproduce(const ReproduceOptions& opt) {
             r.eval["ours"] = ours;
             rl::LoadedModel lm = rl::load_model(r.dir + "/checkpoint.safetensors");
             rl::LearnedPolicy policy(*lm.model, lm.cfg.seed);
-            r.eval["published"] = rl::evaluate(lm.cfg.env, policy, env::load_starts("published", lm.cfg.env),
-                                               lm.cfg.seed, r.env, "published");
+            if (has_set(r.env, "published"))
+                r.eval["published"] = rl::evaluate(*lm.cfg.game, policy, env::load_starts(*lm.cfg.game, "published"),
+                                                   lm.cfg.seed, r.env, "published");
             r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
             io::write_file_atomic(r.dir + "/result.csv", result_csv(r));
             r.ok = true;
@@ -434,17 +446,15 @@ int run_reproduce(const ReproduceOptions& opt) {
     std::map<std::string, std::map<std::string, rl::EvalResult>> refs;  // set -> "env/policy"
     for (const std::string& set : kSets)
         for (const std::string& e : opt.envs) {
-            const env::EnvConfig cfg = preset(e);
-            const auto starts = env::load_starts(set, cfg, set == "ours" ? opt.eval_episodes : 0);
-            env::SearchPolicy search;
-            env::OraclePolicy oracle;
-            env::RandomPolicy random;
-            refs[set][e + "/search"] = rl::evaluate(cfg, search, starts, 1, e, set);
-            refs[set][e + "/oracle"] = rl::evaluate(cfg, oracle, starts, 1, e, set);
-            refs[set][e + "/random"] = rl::evaluate(cfg, random, starts, 1, e, set);
+            if (!has_set(e, set)) continue;
+            const env::GamePtr game = preset(e);
+            const auto starts = env::load_starts(*game, set, set == "ours" ? opt.eval_episodes : 0);
+            for (const std::string& p : env::reference_policies(*game))
+                refs[set][e + "/" + p] = rl::evaluate(*game, *env::reference_policy(p, *game), starts, 1, e, set);
         }
     auto cell = [&](const std::string& set, const Method* m, const std::string& e, bool steps) {
         std::vector<double> v;
+        if (!has_set(e, set)) return std::string("-");
         for (const Run& r : runs)
             if (r.ok && r.method == m && r.env == e) v.push_back(steps ? r.eval.at(set).avg_steps : r.eval.at(set).avg_reward);
         if (v.empty()) return std::string("(not run)");
@@ -461,7 +471,7 @@ int run_reproduce(const ReproduceOptions& opt) {
         double sent = 0, real = 0;
         int n = 0;
         for (const Run& r : runs)
-            if (r.ok && r.method == m && r.env == e && r.eval.at(set).bits_per_agent_step >= 0) {
+            if (r.ok && r.method == m && r.env == e && r.eval.count(set) && r.eval.at(set).bits_per_agent_step >= 0) {
                 sent += r.eval.at(set).bits_per_agent_step;
                 real += r.eval.at(set).real_bits_per_agent_step;
                 ++n;
@@ -478,17 +488,25 @@ int run_reproduce(const ReproduceOptions& opt) {
     std::string limits, files, published_files;
     std::vector<int> limit_list;
     for (const std::string& e : opt.envs) {
-        const env::EnvConfig cfg = preset(e);
-        const env::PublishedSet* pub = env::published_set(cfg);
+        const env::GamePtr game = preset(e);
         paper_setting = paper_setting && (e == "pp" || e == "pcp");
-        const std::string dims = std::to_string(cfg.dim) + "x" + std::to_string(cfg.dim);
-        const int limit = base.segment > 0 ? base.segment : cfg.max_steps;
+        const int limit = base.segment > 0 ? base.segment : game->max_steps();
         if (std::find(limit_list.begin(), limit_list.end(), limit) == limit_list.end()) {
             limit_list.push_back(limit);
             limits += (limits.empty() ? "" : " / ") + std::to_string(limit);
         }
+        const env::GridGame* grid = dynamic_cast<const env::GridGame*>(game.get());
+        if (!grid) {
+            const auto st = game->settings();
+            const std::string d = st.count("dim") ? st.at("dim") : "";
+            files += std::string(files.empty() ? "" : ", ") + e + (d.empty() ? "" : "_" + d + "x" + d) + ".csv";
+            continue;
+        }
+        const env::EnvConfig& cfg = grid->config();
+        const std::string dims = std::to_string(cfg.dim) + "x" + std::to_string(cfg.dim);
         files += std::string(files.empty() ? "" : ", ") + (cfg.n_capture ? "pcp_" : "pp_") + dims + ".csv";
-        published_files += std::string(published_files.empty() ? "" : ", ") + "published_" + pub->name + ".csv";
+        if (const env::PublishedSet* pub = env::published_set(cfg))
+            published_files += std::string(published_files.empty() ? "" : ", ") + "published_" + pub->name + ".csv";
     }
     auto upper = [](std::string e) {
         for (char& ch : e) ch = char(std::toupper(static_cast<unsigned char>(ch)));
@@ -497,7 +515,7 @@ int run_reproduce(const ReproduceOptions& opt) {
     std::ostringstream md;
     if (paper_setting) md << "# Reproduction of the paper's Table 1 (5x5 grid, vision 0, max 80 steps)\n\n";
     else {
-        md << "# HetNet and its baselines beyond the paper's grid (vision 0)\n\n";
+        md << "# HetNet and its baselines beyond the paper's setting\n\n";
         for (const std::string& e : opt.envs) md << "- " << upper(e) << ": " << env::preset(e).summary << "\n";
         md << "\n";
     }
@@ -533,6 +551,10 @@ int run_reproduce(const ReproduceOptions& opt) {
                                                 : "random")
                << " (reference) |";
             for (const std::string& e : opt.envs) {
+                if (!refs[set].count(e + "/" + p)) {  // a set or policy this game does not have
+                    md << " - | - | |";
+                    continue;
+                }
                 const rl::EvalResult& r = refs[set][e + "/" + p];
                 char b[96];
                 std::snprintf(b, sizeof b, " %.2f | %.2f | |", r.avg_reward, r.avg_steps);
@@ -565,6 +587,7 @@ int run_reproduce(const ReproduceOptions& opt) {
         std::string one = result_csv(r);
         csv += one.substr(one.find('\n') + 1);
         for (const std::string& set : kSets) {
+            if (!r.eval.count(set)) continue;
             io::JsonObject o;
             o.add("env", r.env).add("method", r.method->key).add("seed", r.seed).add("seconds", r.seconds);
             o.add_raw("eval", r.eval.at(set).to_json());
@@ -583,7 +606,7 @@ int run_reproduce(const ReproduceOptions& opt) {
     io::write_file_atomic(opt.out + "/results.json", results.str() + "\n");
     // learning curves: per env, one line per method (mean over its seeds, epoch by epoch)
     for (const std::string& e : opt.envs) {
-        io::LineChart chart{e + ", vision 0: average steps on the evaluation starts (ours; mean over seeds)",
+        io::LineChart chart{e + " (" + env::preset(e).summary + "): average steps on the evaluation starts (ours; mean over seeds)",
                             "env-steps", "avg steps per episode", {}, {}};
         for (const Method* m : methods) {
             io::Series mean{m->name, {}, {}};
@@ -604,8 +627,9 @@ int run_reproduce(const ReproduceOptions& opt) {
             chart.series.push_back(mean);
         }
         if (paper_hetnet_steps(e) > 0) chart.hlines.push_back({"paper HetNet", paper_hetnet_steps(e)});
-        chart.hlines.push_back({"search team", refs["ours"][e + "/search"].avg_steps});
-        chart.hlines.push_back({"oracle", refs["ours"][e + "/oracle"].avg_steps});
+        for (const char* p : {"search", "oracle"})
+            if (refs["ours"].count(e + "/" + p))
+                chart.hlines.push_back({std::string(p) == "search" ? "search team" : "oracle", refs["ours"][e + "/" + p].avg_steps});
         io::write_file_atomic(opt.out + "/curves_" + e + ".svg", chart.svg(900, 480));
     }
     std::printf("%s\nwrote %s/table.md, results.json, runs.csv and curves_*.svg\n", md.str().c_str(), opt.out.c_str());

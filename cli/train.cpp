@@ -179,12 +179,12 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
     io::SafetensorsFile checkpoint;     // the run's last checkpoint, when resuming one
     std::string starts_spec = opt.starts;  // the evaluation: a resume keeps the run's own unless told
     int eval_episodes = opt.eval_episodes;
-    std::vector<env::StartConfig> starts;  // the evaluation's (the root's only)
+    std::vector<env::Start> starts;  // the evaluation's (the root's only)
     std::string setup_error;
     if (root) try {
         if (!resuming) {  // refused before the run directory exists
             cfg.validate(threads, comm.size());
-            starts = env::load_starts(starts_spec, cfg.env, eval_episodes);
+            starts = env::load_starts(*cfg.game, starts_spec, eval_episodes);
         }
         if (resuming) {
             if (!fs::is_directory(dir)) throw std::invalid_argument("train: '" + dir + "' is not a run directory: nothing to resume");
@@ -216,7 +216,7 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
                 cfg.epochs = epochs;
             }
             cfg.validate(threads, comm.size());  // the checkpoint's batch against this job's processes
-            starts = env::load_starts(starts_spec, cfg.env, eval_episodes);
+            starts = env::load_starts(*cfg.game, starts_spec, eval_episodes);
         } else {
             std::error_code ec;
             const fs::file_status st = fs::symlink_status(dir, ec);
@@ -280,15 +280,17 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
     // the learning curve: the policy on the evaluation starts at every checkpoint
     auto evaluate_now = [&]() {
         rl::LearnedPolicy p(trainer.model(), cfg.seed);
-        return rl::evaluate(cfg.env, p, starts, cfg.seed, cfg.env_name, starts_spec);
+        return rl::evaluate(*cfg.game, p, starts, cfg.seed, cfg.env_name, starts_spec);
     };
     const bool tty = isatty(STDERR_FILENO) && !opt.quiet;
     if (!opt.silent && root) {
         const int t = trainer.shards();
         const std::string per = std::to_string(t) + (t == 1 ? " thread" : " threads");
         const std::string where = job ? std::to_string(comm.size()) + " processes x " + per : per;
-        std::fprintf(stderr, "training %s on %s (vision %d, seed %llu, %s, %zu parameters, memory at most about %.2f GiB) -> %s\n",
-                     trainer.model().name().c_str(), cfg.env_name.c_str(), cfg.env.vision,
+        const auto settings = cfg.game->settings();
+        const std::string vision = settings.count("vision") ? "vision " + settings.at("vision") + ", " : "";
+        std::fprintf(stderr, "training %s on %s (%sseed %llu, %s, %zu parameters, memory at most about %.2f GiB) -> %s\n",
+                     trainer.model().name().c_str(), cfg.env_name.c_str(), vision.c_str(),
                      static_cast<unsigned long long>(cfg.seed), where.c_str(), trainer.model().params().num_scalars(),
                      cfg.memory_estimate(threads) / double(1 << 30), dir.c_str());
     }
@@ -358,10 +360,12 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
     chart.series.push_back(read_curve(log_path, "training episodes", 1, 3));
     chart.series.push_back(read_curve(curve_path, "evaluation starts (" + starts_spec + ")", 1, 2));
     rl::EvalResult r = evaluate_now();
-    env::OraclePolicy oracle;
-    env::SearchPolicy search;
-    chart.hlines.push_back({"oracle", rl::evaluate(cfg.env, oracle, starts, 1, cfg.env_name, starts_spec).avg_steps});
-    chart.hlines.push_back({"search team", rl::evaluate(cfg.env, search, starts, 1, cfg.env_name, starts_spec).avg_steps});
+    for (const std::string& name : env::reference_policies(*cfg.game)) {  // the reference teams' levels
+        if (name == "random") continue;
+        const auto ref = env::reference_policy(name, *cfg.game);
+        const double level = rl::evaluate(*cfg.game, *ref, starts, 1, cfg.env_name, starts_spec).avg_steps;
+        chart.hlines.push_back({name == "search" ? "search team" : name, level});
+    }
     chart.hlines.push_back({"eval", r.avg_steps});
     io::write_file_atomic(dir + "/curve.svg", chart.svg());
     io::write_file_atomic(dir + "/eval.json", r.to_json() + "\n");

@@ -1,7 +1,5 @@
 #include "env/eval_set.h"
 
-#include "env/presets.h"
-#include "io/file.h"
 #include "io/parse.h"
 
 #include <cstdlib>
@@ -106,38 +104,6 @@ std::vector<StartConfig> parse_starts_csv(const std::string& text, const EnvConf
     }
     if (starts.empty()) throw std::invalid_argument(source + ": no start configurations in it");
     return starts;
-}
-
-std::vector<StartConfig> load_starts(const std::string& spec, const EnvConfig& cfg, int episodes) {
-    std::vector<StartConfig> all;
-    std::string name = spec;
-    if (spec == "ours") {
-        return eval_starts(cfg, episodes > 0 ? episodes : 100);
-    } else if (spec == "published") {
-        const PublishedSet* set = published_set(cfg);
-        if (!set)
-            throw std::invalid_argument("--starts published: there are published starts for " + published_sets_list() +
-                                        " only, not for a " + std::to_string(cfg.dim) + "x" + std::to_string(cfg.dim) +
-                                        " grid with " + std::to_string(cfg.n_predators) + " predators + " +
-                                        std::to_string(cfg.n_capture) + " capture");
-        name = std::string("published starts (") + set->name + ")";
-        all = parse_starts_csv(published_starts_csv(set->name), cfg, name);
-    } else {
-        std::string text;
-        try {
-            text = io::read_file(spec, 16 << 20);
-        } catch (const std::exception& e) {
-            throw std::invalid_argument(std::string("--starts: ") + e.what() +
-                                        " (allowed: ours, published, or a CSV file of at most 16 MiB)");
-        }
-        all = parse_starts_csv(text, cfg, spec);
-    }
-    if (episodes <= 0) return all;
-    if (episodes > int(all.size()))
-        throw std::invalid_argument(name + " has " + std::to_string(all.size()) + " start configurations; " +
-                                    std::to_string(episodes) + " were asked for");
-    all.resize(size_t(episodes));
-    return all;
 }
 
 }  // namespace hn::env

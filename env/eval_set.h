@@ -18,8 +18,6 @@
 
 namespace hn::env {
 
-constexpr uint64_t kEvalSeed = 20220501;
-constexpr int kEvalSetSize = 1000;
 
 // The first `episodes` evaluation starts for cfg's team (episodes <= kEvalSetSize).
 std::vector<StartConfig> eval_starts(const EnvConfig& cfg, int episodes = kEvalSetSize);
@@ -31,11 +29,6 @@ std::string eval_set_csv(const EnvConfig& cfg, const std::vector<StartConfig>& s
 // throw std::invalid_argument("SOURCE: line L, column C: what is wrong").
 std::vector<StartConfig> parse_starts_csv(const std::string& text, const EnvConfig& cfg, const std::string& source);
 
-// A start set by name: "ours" (the first `episodes` of eval_starts), "published"
-// (the 100 starts published with the official code for this grid and team size,
-// compiled in: env/presets.h), or the path of a CSV file (at most 16 MiB).
-// episodes <= 0: all of the set (100 for "ours"); otherwise the first `episodes`,
-// which the set must have.
-std::vector<StartConfig> load_starts(const std::string& spec, const EnvConfig& cfg, int episodes = 0);
+// Start sets by name (ours, published, a file) for any game: env::load_starts (env/game.h).
 
 }  // namespace hn::env

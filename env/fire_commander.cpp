@@ -82,7 +82,7 @@ FireStart sample_fire_start(const FireConfig& cfg, Rng& rng) {
     }
     for (int k = 0; k < cfg.dim; ++k) s.speeds.push_back(s.wind_speed + 2.0 * rng.normal());
     for (int k = 0; k < cfg.dim; ++k) s.directions.push_back(s.wind_direction + 2.0 * rng.normal());
-    s.fire_seed = rng.next_u64();
+    s.fire_seed = rng.next_u64() >> 11;  // 53 bits: exact in a start file's numbers
     return s;
 }
 

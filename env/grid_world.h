@@ -32,6 +32,7 @@
 #include "io/enum_names.h"
 
 #include "autograd/random.h"
+#include "env/game.h"
 
 #include <array>
 #include <string>
@@ -84,8 +85,6 @@ struct EnvConfig {
                obs_width(1) == other.obs_width(1);
     }
 };
-
-using Cell = std::array<int, 2>;  // (row, col)
 
 // Where an episode starts: the prey and every agent, all on distinct cells.
 struct StartConfig {

@@ -18,9 +18,21 @@
 //                 Deterministic.
 //   RandomPolicy  uniform over each agent's class actions, drawn from the
 //                 env's per-environment Rng (so it is thread-count independent).
+//                 Any game.
+//   FireSearchPolicy  FireCommander's reference team: the perception agents
+//                 sweep (each walks to the cell the team has gone longest
+//                 without seeing, not claimed by a teammate; nearest first,
+//                 ties to the lowest cell index) and share at once what they
+//                 see; an action agent walks to the nearest discovered burning
+//                 cell, preferring one under a live front, and DOUSEs on it;
+//                 with nothing discovered it waits at the centre. Deterministic.
+// Oracle and search are for the grid world; their act() refuses another game.
 #pragma once
 
+#include "env/grid_game.h"
 #include "env/vec_env.h"
+
+#include <memory>
 
 #include <string>
 #include <vector>
@@ -42,6 +54,11 @@ public:
     // How its messages are sent, in words ("" when nothing is counted).
     virtual std::string messages() const { return ""; }
 };
+
+// A reference policy by name for `game`: random (any game), oracle and search (grid),
+// search (fire). std::invalid_argument naming what the game has otherwise.
+std::unique_ptr<Policy> reference_policy(const std::string& name, const Game& game);
+std::vector<std::string> reference_policies(const Game& game);
 
 // The oracle's action for one agent of one world.
 int oracle_action(const World& w, const EnvConfig& cfg, int agent);
@@ -75,6 +92,20 @@ class RandomPolicy : public Policy {
 public:
     std::string name() const override { return "random"; }
     void act(VecEnv& env, std::vector<int>& actions) override;
+};
+
+class FireSearchPolicy : public Policy {
+public:
+    std::string name() const override { return "search"; }
+    void begin_episodes(const VecEnv& env) override;
+    void act(VecEnv& env, std::vector<int>& actions) override;
+
+private:
+    struct Memory {
+        std::vector<int> last_seen;  // (dim*dim): the step a P agent's window last covered it; -1 never
+        int t = -1;
+    };
+    std::vector<Memory> memory_;
 };
 
 }  // namespace hn::env

@@ -1,5 +1,8 @@
 #include "env/presets.h"
 
+#include "env/fire_game.h"
+#include "env/grid_game.h"
+
 #include <stdexcept>
 
 namespace hn::env {
@@ -33,6 +36,8 @@ const std::vector<Preset>& presets() {
         {"pcp10", "10x10, 3 predators + 2 capture agents, 80 steps", team(10, 3, 2, 80)},
         {"pp20", "20x20, 10 predators, 200 steps", team(20, 10, 0, 200)},
         {"pcp20", "20x20, 6 predators + 4 capture agents, 200 steps", team(20, 6, 4, 200)},
+        {"fc", "FireCommander, 5x5, 2 perception + 1 action agent, one fire, vision 1, 300 steps", EnvConfig{}, "fire",
+         fire::FireConfig{}},
     };
     return table;
 }
@@ -61,9 +66,23 @@ const Preset& preset(std::string_view name) {
     throw std::invalid_argument("unknown environment '" + std::string(name) + "' (known: " + preset_list() + ")");
 }
 
+GamePtr Preset::game() const { return grid() ? GridGame::make(config) : FireGame::make(fire); }
+
+std::string preset_name(const Game& game) {
+    if (const auto* g = dynamic_cast<const GridGame*>(&game)) return preset_name(g->config());
+    if (const auto* f = dynamic_cast<const FireGame*>(&game)) {
+        const fire::FireConfig& c = f->config();
+        for (const Preset& p : presets())
+            if (!p.grid() && c.dim == p.fire.dim && c.n_perception == p.fire.n_perception &&
+                c.n_action == p.fire.n_action && c.n_fires == p.fire.n_fires)
+                return p.name;
+    }
+    return "custom";
+}
+
 std::string preset_name(const EnvConfig& c) {
     for (const Preset& p : presets())
-        if (c.dim == p.config.dim && c.n_predators == p.config.n_predators && c.n_capture == p.config.n_capture)
+        if (p.grid() && c.dim == p.config.dim && c.n_predators == p.config.n_predators && c.n_capture == p.config.n_capture)
             return p.name;
     return "custom";
 }

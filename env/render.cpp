@@ -23,33 +23,35 @@ std::string render_frame(const World& w, const EnvConfig& cfg) {
 }
 
 void render_episode(const EpisodeRecord& rec, std::ostream& os) {
-    static const char* names[] = {"UP", "RIGHT", "DOWN", "LEFT", "STAY", "CAPTURE"};
     for (size_t t = 0; t < rec.frames.size(); ++t) {
         os << "step " << t;
         if (t > 0) {
             os << "  actions:";
-            for (int a : rec.actions[t - 1]) os << " " << names[a];
+            for (const std::string& a : rec.actions[t - 1]) os << " " << a;
         }
-        os << "\n" << render_frame(rec.frames[t], rec.cfg) << "\n";
+        os << "\n" << rec.frames[t] << "\n";
     }
-    const World& last = rec.frames.back();
-    os << (success(last) ? "success" : "failure") << " after " << last.t << " steps\n";
+    os << (rec.success ? "success" : "failure") << " after " << rec.steps << " steps\n";
 }
 
-EpisodeRecord record_episode(const EnvConfig& cfg, const StartConfig& start, Policy& policy, uint64_t seed) {
-    VecEnv env(cfg, 1, seed, /*auto_reset=*/false);
+EpisodeRecord record_episode(const Game& game, const Start& start, Policy& policy, uint64_t seed) {
+    VecEnv env(game, 1, seed, /*auto_reset=*/false);
     env.reset({start});
     policy.begin_episodes(env);
     EpisodeRecord rec;
-    rec.cfg = cfg;
-    rec.frames.push_back(env.world(0));
+    const Team& team = env.team();
+    rec.frames.push_back(env.world(0).render());
     std::vector<int> actions;
     while (!env.all_over()) {
         policy.act(env, actions);
         env.step(actions);
-        rec.actions.push_back(actions);
-        rec.frames.push_back(env.world(0));
+        std::vector<std::string> named;
+        for (int i = 0; i < team.n_agents(); ++i) named.push_back(env.world(0).action_name(team.class_of(i), actions[size_t(i)]));
+        rec.actions.push_back(std::move(named));
+        rec.frames.push_back(env.world(0).render());
     }
+    rec.success = env.world(0).success();
+    rec.steps = env.world(0).steps();
     return rec;
 }
 

@@ -6,77 +6,108 @@
 
 namespace hn::env {
 
-VecEnv::VecEnv(const EnvConfig& cfg, int batch, uint64_t seed, bool auto_reset, int first)
-    : cfg_(cfg), batch_(batch), auto_reset_(auto_reset) {
-    cfg_.validate();
+VecEnv::VecEnv(const Game& game, int batch, uint64_t seed, bool auto_reset, int first)
+    : team_(game.team()), batch_(batch), auto_reset_(auto_reset) {
+    team_.validate();
     if (batch < 1) throw std::invalid_argument("environment: batch = " + std::to_string(batch) + " (need at least 1)");
-    const size_t B = static_cast<size_t>(batch);
-    worlds_.resize(B);
-    counts_.resize(B);
+    const size_t B = static_cast<size_t>(batch), n = static_cast<size_t>(team_.n_agents());
+    for (size_t b = 0; b < B; ++b) worlds_.push_back(game.clone());
     for (size_t b = 0; b < B; ++b) rngs_.emplace_back(seed * 0x9E3779B97F4A7C15ULL + static_cast<uint64_t>(first) + b + 1);
-    for (int c = 0; c < cfg_.n_classes(); ++c) obs_.emplace_back(Matf::Zero(batch * cfg_.count(c), cfg_.obs_width(c)));
-    rewards_ = Matf::Zero(batch, cfg_.n_agents());
-    done_.assign(B * static_cast<size_t>(cfg_.n_agents()), 0);
+    for (int c = 0; c < team_.n_classes(); ++c) obs_.emplace_back(Matf::Zero(batch * team_.count(c), team_.obs_width(c)));
+    rewards_ = Matf::Zero(batch, team_.n_agents());
+    done_.assign(B * n, 0);
     ended_.assign(B, 0);
+    episode_reward_.assign(B * n, 0.0f);
     last_stats_.resize(B);
     reset();
 }
 
+VecEnv::VecEnv(const VecEnv& o)
+    : team_(o.team_), batch_(o.batch_), auto_reset_(o.auto_reset_), rngs_(o.rngs_), obs_(o.obs_), rewards_(o.rewards_),
+      done_(o.done_), ended_(o.ended_), episode_reward_(o.episode_reward_), finished_(o.finished_),
+      last_stats_(o.last_stats_) {
+    for (const auto& w : o.worlds_) worlds_.push_back(w->clone());
+}
+
+VecEnv& VecEnv::operator=(const VecEnv& o) {
+    if (this != &o) *this = VecEnv(o);
+    return *this;
+}
+
 void VecEnv::reset() {
-    std::vector<StartConfig> starts;
-    for (int b = 0; b < batch_; ++b) starts.push_back(sample_start(cfg_, rngs_[static_cast<size_t>(b)]));
+    std::vector<Start> starts;
+    for (int b = 0; b < batch_; ++b) starts.push_back(world(b).draw_start(rngs_[static_cast<size_t>(b)]));
     reset(starts);
 }
 
-void VecEnv::reset(const std::vector<StartConfig>& starts) {
+void VecEnv::reset(const std::vector<Start>& starts) {
     if (static_cast<int>(starts.size()) != batch_)
         throw std::invalid_argument("environment: " + std::to_string(starts.size()) + " start configurations for " +
                                     std::to_string(batch_) + " environments");
-    for (int b = 0; b < batch_; ++b) reset_world(worlds_[static_cast<size_t>(b)], cfg_, starts[static_cast<size_t>(b)]);
+    for (int b = 0; b < batch_; ++b) worlds_[static_cast<size_t>(b)]->reset(starts[static_cast<size_t>(b)]);
     rewards_.setZero();
     std::fill(done_.begin(), done_.end(), 0);
     std::fill(ended_.begin(), ended_.end(), 0);
+    std::fill(episode_reward_.begin(), episode_reward_.end(), 0.0f);
     finished_.clear();
     hn::parallel_for(batch_, long(batch_) * 256, [&](int b) { encode(b); });
 }
 
 void VecEnv::encode(int b) {
-    const World& w = worlds_[static_cast<size_t>(b)];
-    auto& counts = counts_[static_cast<size_t>(b)];
-    count_agents(w, cfg_, counts);
-    for (int c = 0; c < cfg_.n_classes(); ++c) {
+    const Game& w = world(b);
+    for (int c = 0; c < team_.n_classes(); ++c) {
         Matf& o = obs_[static_cast<size_t>(c)];
-        for (int j = 0; j < cfg_.count(c); ++j)
-            encode_obs(w, cfg_, counts, cfg_.first_agent(c) + j, o.row(b * cfg_.count(c) + j).data());
+        for (int j = 0; j < team_.count(c); ++j) w.observe(team_.first_agent(c) + j, o.row(b * team_.count(c) + j).data());
     }
 }
 
+Cell VecEnv::position(int b, int agent) const {
+    Cell c{};
+    if (!world(b).position(agent, c))
+        throw std::invalid_argument("environment: the " + world(b).kind() + " game has no agent positions");
+    return c;
+}
+
 void VecEnv::step(const std::vector<int>& actions) {
-    const int n = cfg_.n_agents();
+    const int n = team_.n_agents();
     if (static_cast<int>(actions.size()) != batch_ * n)
         throw std::invalid_argument("environment: got " + std::to_string(actions.size()) + " actions for " +
                                     std::to_string(batch_) + " environments x " + std::to_string(n) + " agents");
-    for (int b = 0; b < batch_; ++b) check_actions(cfg_, actions.data() + static_cast<size_t>(b * n));
+    for (int b = 0; b < batch_; ++b)
+        for (int i = 0; i < n; ++i) {
+            const int a = actions[static_cast<size_t>(b * n + i)], c = team_.class_of(i);
+            if (a < 0 || a >= team_.n_actions(c))
+                throw std::invalid_argument("environment: agent " + std::to_string(i) + " (class " + team_.class_name(c) +
+                                            ") got action " + std::to_string(a) + "; allowed 0.." +
+                                            std::to_string(team_.n_actions(c) - 1));
+        }
     hn::parallel_for(batch_, long(batch_) * 256, [&](int b) {
-        World& w = worlds_[static_cast<size_t>(b)];
+        Game& w = *worlds_[static_cast<size_t>(b)];
         float* r = rewards_.row(b).data();
+        float* ep = episode_reward_.data() + static_cast<size_t>(b * n);
         ended_[static_cast<size_t>(b)] = 0;
-        if (w.over) {  // only without auto-reset: frozen until reset()
+        if (w.over()) {  // only without auto-reset: frozen until reset()
             for (int i = 0; i < n; ++i) r[i] = 0.0f;
             return;
         }
-        step_world(w, cfg_, actions.data() + static_cast<size_t>(b * n), r);
-        for (int i = 0; i < n; ++i) done_[static_cast<size_t>(b * n + i)] = w.done[static_cast<size_t>(i)];
-        if (w.over) {
+        w.step(actions.data() + static_cast<size_t>(b * n), r);
+        for (int i = 0; i < n; ++i) {
+            done_[static_cast<size_t>(b * n + i)] = w.done(i);
+            ep[i] += r[i];
+        }
+        if (w.over()) {
             ended_[static_cast<size_t>(b)] = 1;
             EpisodeStats& s = last_stats_[static_cast<size_t>(b)];  // read before an auto-reset wipes them
             s.env = b;
-            s.steps = w.t;
-            s.success = success(w);
+            s.steps = w.steps();
+            s.success = w.success();
             float total = 0;
-            for (float x : w.episode_reward) total += x;
+            for (int i = 0; i < n; ++i) total += ep[i];
             s.mean_reward = total / static_cast<float>(n);
-            if (auto_reset_) reset_world(w, cfg_, sample_start(cfg_, rngs_[static_cast<size_t>(b)]));
+            if (auto_reset_) {
+                w.reset(w.draw_start(rngs_[static_cast<size_t>(b)]));
+                for (int i = 0; i < n; ++i) ep[i] = 0.0f;
+            }
         }
         encode(b);
     });
@@ -86,8 +117,8 @@ void VecEnv::step(const std::vector<int>& actions) {
 }
 
 bool VecEnv::all_over() const {
-    for (const World& w : worlds_)
-        if (!w.over) return false;
+    for (const auto& w : worlds_)
+        if (!w->over()) return false;
     return true;
 }
 

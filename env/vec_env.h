@@ -1,4 +1,4 @@
-// env/vec_env.h — B grid worlds stepped together.
+// env/vec_env.h — B worlds of any game (env/game.h) stepped together.
 //
 // Layout (env-major everywhere): agent j of env b has flat index b*n + j
 // (n = agents per team); its observation is row b*count(c) + (j - first(c))
@@ -17,7 +17,9 @@
 #pragma once
 
 #include "autograd/tensor.h"
-#include "env/grid_world.h"
+#include "env/game.h"
+
+#include <memory>
 
 #include <vector>
 
@@ -32,41 +34,48 @@ struct EpisodeStats {
 
 class VecEnv {
 public:
-    VecEnv(const EnvConfig& cfg, int batch, uint64_t seed, bool auto_reset = true, int first = 0);
+    // One clone of `game` per world.
+    VecEnv(const Game& game, int batch, uint64_t seed, bool auto_reset = true, int first = 0);
+    VecEnv(const VecEnv& o);
+    VecEnv& operator=(const VecEnv& o);
+    VecEnv(VecEnv&&) = default;
+    VecEnv& operator=(VecEnv&&) = default;
 
-    void reset();                                        // every env from a fresh random start
-    void reset(const std::vector<StartConfig>& starts);  // env b from starts[b] (starts.size() == batch)
+    void reset();                                   // every env from a fresh random start
+    void reset(const std::vector<Start>& starts);   // env b from starts[b] (starts.size() == batch)
     // actions: (batch * n_agents), env-major. Invalid actions throw before anything changes.
     void step(const std::vector<int>& actions);
 
-    const EnvConfig& config() const { return cfg_; }
+    const Team& team() const { return team_; }
     int batch() const { return batch_; }
+    int max_steps() const { return worlds_[0]->max_steps(); }
     const Matf& obs(int cls) const { return obs_[static_cast<size_t>(cls)]; }  // (batch*count(cls), obs_width(cls))
     const Matf& rewards() const { return rewards_; }  // (batch, n_agents): the last step's rewards
-    bool done(int b, int agent) const { return done_[static_cast<size_t>(b * cfg_.n_agents() + agent)] != 0; }
+    bool done(int b, int agent) const { return done_[static_cast<size_t>(b * team_.n_agents() + agent)] != 0; }
     bool ended(int b) const { return ended_[static_cast<size_t>(b)] != 0; }  // did env b's episode end in the last step
-    bool over(int b) const { return worlds_[static_cast<size_t>(b)].over; }
+    bool over(int b) const { return world(b).over(); }
     bool all_over() const;
     const std::vector<EpisodeStats>& finished() const { return finished_; }  // episodes ended in the last step
-    const World& world(int b) const { return worlds_[static_cast<size_t>(b)]; }
-    Cell position(int b, int agent) const { return world(b).pos[static_cast<size_t>(agent)]; }
-    int time_step(int b) const { return world(b).t; }
+    const Game& world(int b) const { return *worlds_[static_cast<size_t>(b)]; }
+    // The agent's cell; std::invalid_argument when the game has no positions.
+    Cell position(int b, int agent) const;
+    int time_step(int b) const { return world(b).steps(); }
     Rng& rng(int b) { return rngs_[static_cast<size_t>(b)]; }
     const Rng& rng(int b) const { return rngs_[static_cast<size_t>(b)]; }
 
 private:
     void encode(int b);  // writes env b's observation rows
-    EnvConfig cfg_;
+    Team team_;
     int batch_;
     bool auto_reset_;
-    std::vector<World> worlds_;
+    std::vector<std::unique_ptr<Game>> worlds_;
     std::vector<Rng> rngs_;
     std::vector<Matf> obs_;                    // one per class
     Matf rewards_;
     std::vector<unsigned char> done_, ended_;  // (batch*n), (batch)
+    std::vector<float> episode_reward_;        // (batch*n): summed over the episode so far
     std::vector<EpisodeStats> finished_;
-    std::vector<EpisodeStats> last_stats_;        // per env, written when its episode ends
-    std::vector<std::vector<unsigned char>> counts_;  // per env: agent counts per cell
+    std::vector<EpisodeStats> last_stats_;     // per env, written when its episode ends
 };
 
 }  // namespace hn::env

@@ -12,6 +12,7 @@ add_executable(hetnet-tests
   test_optim.cpp
   test_env.cpp
   test_fire.cpp
+  test_game.cpp
   test_metrics.cpp
   test_graph.cpp
   test_hetgat.cpp
@@ -46,6 +47,7 @@ add_test(NAME cli_train_resume_eval COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli
 # The reuse example trains to its accuracy threshold.
 add_test(NAME example_node_classification COMMAND example-node-classification)
 add_test(NAME example_your_own_gnn COMMAND example-your-own-gnn)
+add_test(NAME example_your_own_game COMMAND example-your-own-game)
 # The Debian example on the committed sample of `apt-cache dumpavail` (the real format).
 add_test(NAME example_debian_sections
          COMMAND example-debian-sections ${PROJECT_SOURCE_DIR}/examples/data/dumpavail_sample.txt --epochs 30 --mlp-epochs 100)

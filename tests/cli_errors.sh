@@ -6,8 +6,8 @@ hetnet="$1"
 source "$(dirname "$0")/cli_lib.sh"
 expect_error "not in {commnet,hetnet,ic3net}" "$hetnet" train --model foo --out "$tmp/a"
 expect_error "not in {centralized,per-agent,per-class}" "$hetnet" train --critic none --out "$tmp/a"
-expect_error "xyz not in {pp,pcp,pp10,pcp10,pp20,pcp20}" "$hetnet" eval --env xyz
-expect_error "pcp30 not in {pp,pcp,pp10,pcp10,pp20,pcp20}" "$hetnet" reproduce --out "$tmp/r30" --envs pcp30
+expect_error "xyz not in {pp,pcp,pp10,pcp10,pp20,pcp20,fc}" "$hetnet" eval --env xyz
+expect_error "pcp30 not in {pp,pcp,pp10,pcp10,pp20,pcp20,fc}" "$hetnet" reproduce --out "$tmp/r30" --envs pcp30
 expect_error "episodes" "$hetnet" eval --episodes 0
 expect_error "agents + prey must fit" "$hetnet" train --predators 30 --out "$tmp/a"
 mkdir -p "$tmp/full" && echo keep >"$tmp/full/precious.txt"
@@ -31,7 +31,7 @@ expect_error "no start configurations" "$hetnet" eval --env pcp --starts "$tmp/e
 expect_error "cannot read" "$hetnet" eval --env pcp --starts "$tmp/missing.csv"
 expect_error "there are published starts for 5x5 with 3 agents" "$hetnet" eval --env pcp --dim 6 --starts published
 expect_error "has 100 start configurations; 101 were asked for" "$hetnet" eval --env pp --starts published --episodes 101
-expect_error "not in {oracle,random,search}" "$hetnet" eval --policy nobody
+expect_error "not in {oracle,search,random}" "$hetnet" eval --policy nobody
 expect_error "not in {episodes,segments}" "$hetnet" train --rollout forever --out "$tmp/a"
 expect_error "hetnet-no-comm" "$hetnet" reproduce --out "$tmp/r" --methods nothing
 # settings outside their range, and what a resumed run may not change

@@ -1,5 +1,6 @@
 // CommNet and IC3Net baselines.
 #include "autograd/ops.h"
+#include "env/grid_game.h"
 #include "rl/policy/commnet.h"
 
 #include <catch2/catch.hpp>
@@ -23,12 +24,12 @@ Matf predator0_after_two_steps(CommNetPolicy& pol, const env::VecEnv& venv, bool
 TEST_CASE("CommNet / IC3Net: shapes, masked actions, gradients", "[commnet]") {
     for (bool gated : {false, true}) {
         INFO((gated ? "IC3Net" : "CommNet"));
-        env::VecEnv venv(env::EnvConfig::pcp(), 5, 2);
+        env::VecEnv venv(env::GridGame(env::EnvConfig::pcp()), 5, 2);
         ParamStore<float> ps;
         Rng rng(3);
         CommNetConfig cfg;
         cfg.gated = gated;
-        CommNetPolicy pol(ps, venv.config(), cfg, rng);
+        CommNetPolicy pol(ps, venv.team(), cfg, rng);
         Tape<float> tape;
         PolicyMemory mem = pol.initial_memory(tape, 5);
         pol.forward(tape, venv, mem);
@@ -55,16 +56,17 @@ TEST_CASE("CommNet / IC3Net: shapes, masked actions, gradients", "[commnet]") {
 
 TEST_CASE("CommNet hears teammates; IC3Net with its gates off does not", "[commnet]") {
     env::EnvConfig ec = env::EnvConfig::pcp();
-    env::VecEnv a(ec, 1, 5), b(ec, 1, 5);
-    a.reset({env::StartConfig{{0, 0}, {{0, 4}, {1, 4}, {4, 0}}}});
-    b.reset({env::StartConfig{{0, 0}, {{0, 4}, {1, 4}, {4, 1}}}});  // only the capture agent moved
+    const env::GridGame game(ec);
+    env::VecEnv a(game, 1, 5), b(game, 1, 5);
+    a.reset({env::GridGame::to_start(env::StartConfig{{0, 0}, {{0, 4}, {1, 4}, {4, 0}}})});
+    b.reset({env::GridGame::to_start(env::StartConfig{{0, 0}, {{0, 4}, {1, 4}, {4, 1}}})});  // only the capture agent moved
     REQUIRE(a.obs(0).row(0) == b.obs(0).row(0));
     for (bool gated : {false, true}) {
         ParamStore<float> ps;
         Rng rng(8);
         CommNetConfig cfg;
         cfg.gated = gated;
-        CommNetPolicy pol(ps, ec, cfg, rng);
+        CommNetPolicy pol(ps, game.team(), cfg, rng);
         REQUIRE_FALSE(predator0_after_two_steps(pol, a, true).isApprox(predator0_after_two_steps(pol, b, true)));
         if (gated) REQUIRE(predator0_after_two_steps(pol, a, false) == predator0_after_two_steps(pol, b, false));
     }

@@ -93,7 +93,8 @@ private:
 
 TrainConfig small() {
     TrainConfig c;
-    c.env = env::EnvConfig::pcp();
+    env::EnvConfig grid = env::EnvConfig::pcp();
+    c.game = env::GridGame::make(grid);
     c.env_name = "pcp";
     c.model.hetnet.encoder_hidden = 16;
     c.model.hetnet.heads = 2;

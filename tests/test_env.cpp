@@ -18,6 +18,21 @@ using namespace hn::env;
 
 namespace {
 
+// The grid's starts by name (env::load_starts through the grid game), as cells.
+std::vector<StartConfig> grid_load(const std::string& spec, const EnvConfig& cfg, int episodes = 0) {
+    const GridGame game(cfg);
+    std::vector<StartConfig> v;
+    for (const Start& s : load_starts(game, spec, episodes)) v.push_back(game.from_start(s));
+    return v;
+}
+
+rl::EvalResult eval_on(const EnvConfig& cfg, Policy& policy, const std::vector<StartConfig>& starts, uint64_t seed,
+                       const std::string& name, const std::string& set) {
+    std::vector<Start> v;
+    for (const StartConfig& s : starts) v.push_back(GridGame::to_start(s));
+    return rl::evaluate(GridGame(cfg), policy, v, seed, name, set);
+}
+
 // A PCP world (P0, P1, A0) with the given cells.
 World make_world(const EnvConfig& cfg, Cell prey, std::vector<Cell> agents) {
     World w;
@@ -176,7 +191,7 @@ TEST_CASE("the episode ends when every P reached the prey and every A captured",
 TEST_CASE("a failed episode ends at max_steps and counts max_steps", "[env]") {
     EnvConfig cfg = EnvConfig::pcp();
     cfg.max_steps = 7;
-    VecEnv venv(cfg, 1, 3, /*auto_reset=*/false);
+    VecEnv venv(GridGame(cfg), 1, 3, /*auto_reset=*/false);
     std::vector<int> stay(3, STAY);
     int steps = 0;
     while (!venv.all_over()) {
@@ -238,8 +253,8 @@ TEST_CASE("blinding does not leak into the predators' views", "[env][obs]") {
     EnvConfig cfg = EnvConfig::pcp();
     cfg.vision = 2;  // the easy variant: a 5x5 window
     World w = make_world(cfg, {0, 2}, {{0, 0}, {1, 1}, {0, 1}});
-    VecEnv venv(cfg, 1, 1, false);
-    venv.reset({StartConfig{{0, 2}, {{0, 0}, {1, 1}, {0, 1}}}});
+    VecEnv venv(GridGame(cfg), 1, 1, false);
+    venv.reset({GridGame::to_start(StartConfig{{0, 2}, {{0, 0}, {1, 1}, {0, 1}}})});
     // the predators' rows in the batch are exactly the single-world encoding, which has no -1 anywhere
     for (int p = 0; p < 2; ++p) {
         auto row = observe(w, cfg, p);
@@ -284,7 +299,7 @@ TEST_CASE("a batch gives identical results at 1 and 2 threads", "[env][determini
         omp_set_num_threads(threads);
         EnvConfig cfg = EnvConfig::pcp();
         cfg.vision = 2;  // wide windows: more of each observation to compare
-        VecEnv venv(cfg, 64, 99);
+        VecEnv venv(GridGame(cfg), 64, 99);
         RandomPolicy pol;
         std::vector<int> actions;
         std::vector<float> trace;
@@ -311,7 +326,7 @@ TEST_CASE("a batch gives identical results at 1 and 2 threads", "[env][determini
 TEST_CASE("auto-reset records the finished episode and starts a new one", "[env]") {
     EnvConfig cfg = EnvConfig::pp();
     cfg.max_steps = 3;
-    VecEnv venv(cfg, 2, 5, /*auto_reset=*/true);
+    VecEnv venv(GridGame(cfg), 2, 5, /*auto_reset=*/true);
     std::vector<int> stay(6, STAY);
     venv.step(stay);
     venv.step(stay);
@@ -327,7 +342,7 @@ TEST_CASE("auto-reset records the finished episode and starts a new one", "[env]
 }
 
 TEST_CASE("bad input: wrong action count, bad config, bad start are refused with a reason", "[env][errors]") {
-    VecEnv venv(EnvConfig::pcp(), 2, 1);
+    VecEnv venv(GridGame(EnvConfig::pcp()), 2, 1);
     REQUIRE_THROWS_WITH(venv.step({0, 0, 0}), "environment: got 3 actions for 2 environments x 3 agents");
     EnvConfig c = EnvConfig::pcp();
     c.dim = 1;
@@ -379,12 +394,12 @@ TEST_CASE("the oracle finishes every evaluation episode in the brute-force minim
         }
         brute /= kEvalSetSize;
         OraclePolicy oracle;
-        rl::EvalResult r = rl::evaluate(cfg, oracle, kEvalSetSize, 1, env::preset_name(cfg));
+        rl::EvalResult r = rl::evaluate(GridGame(cfg), oracle, kEvalSetSize, 1, env::preset_name(cfg));
         INFO(r.summary());
         REQUIRE(r.success_rate == 1.0);
         REQUIRE(r.avg_steps == Approx(brute).epsilon(1e-12));
         RandomPolicy random;
-        rl::EvalResult rr = rl::evaluate(cfg, random, 100, 1, env::preset_name(cfg));
+        rl::EvalResult rr = rl::evaluate(GridGame(cfg), random, 100, 1, env::preset_name(cfg));
         REQUIRE(rr.avg_steps > 3 * r.avg_steps);  // the two reference points are far apart
     }
 }
@@ -405,9 +420,10 @@ TEST_CASE("the committed evaluation sets are what the generator produces", "[env
 TEST_CASE("render draws every frame of a recorded episode", "[env][render]") {
     EnvConfig cfg = EnvConfig::pcp();
     OraclePolicy oracle;
-    EpisodeRecord rec = record_episode(cfg, StartConfig{{2, 2}, {{2, 0}, {0, 2}, {4, 2}}}, oracle, 1);
+    EpisodeRecord rec =
+        record_episode(GridGame(cfg), GridGame::to_start(StartConfig{{2, 2}, {{2, 0}, {0, 2}, {4, 2}}}), oracle, 1);
     REQUIRE(rec.frames.size() == 4u);  // start + 3 steps (A needs 2 moves + CAPTURE)
-    REQUIRE(render_frame(rec.frames[0], cfg) ==
+    REQUIRE(rec.frames[0] ==
             ".    .    P    .    .    \n"
             ".    .    .    .    .    \n"
             "P    .    X    .    .    \n"
@@ -426,10 +442,10 @@ TEST_CASE("the search team finishes every episode, between the oracle and random
         OraclePolicy oracle;
         RandomPolicy random;
         const auto starts = eval_starts(cfg, 200);
-        const rl::EvalResult s = rl::evaluate(cfg, search, starts, 1, "x", "ours");
-        const rl::EvalResult s2 = rl::evaluate(cfg, search, starts, 2, "x", "ours");
-        const rl::EvalResult o = rl::evaluate(cfg, oracle, starts, 1, "x", "ours");
-        const rl::EvalResult r = rl::evaluate(cfg, random, starts, 1, "x", "ours");
+        const rl::EvalResult s = eval_on(cfg, search, starts, 1, "x", "ours");
+        const rl::EvalResult s2 = eval_on(cfg, search, starts, 2, "x", "ours");
+        const rl::EvalResult o = eval_on(cfg, oracle, starts, 1, "x", "ours");
+        const rl::EvalResult r = eval_on(cfg, random, starts, 1, "x", "ours");
         REQUIRE(s.success_rate == 1.0);
         REQUIRE(s.avg_steps == s2.avg_steps);  // deterministic
         REQUIRE(s.avg_steps > o.avg_steps + 1.0);  // it must search: vision 0 hides the prey
@@ -437,7 +453,7 @@ TEST_CASE("the search team finishes every episode, between the oracle and random
         // with vision 2 a predator sees almost the whole grid: search is nearly the oracle
         EnvConfig wide = cfg;
         wide.vision = 2;
-        const rl::EvalResult sw = rl::evaluate(wide, search, starts, 1, "x", "ours");
+        const rl::EvalResult sw = eval_on(wide, search, starts, 1, "x", "ours");
         REQUIRE(sw.avg_steps < s.avg_steps);
         REQUIRE(sw.avg_steps < o.avg_steps + 1.0);
     }
@@ -446,9 +462,10 @@ TEST_CASE("the search team finishes every episode, between the oracle and random
 TEST_CASE("the search team does not know where an unseen prey is", "[env][search]") {
     EnvConfig cfg = EnvConfig::pcp();  // vision 0
     // the same agents; the prey in one of two cells nobody stands on
-    VecEnv a(cfg, 1, 1, false), b(cfg, 1, 1, false);
-    a.reset({StartConfig{{4, 4}, {{0, 0}, {0, 4}, {2, 2}}}});
-    b.reset({StartConfig{{4, 0}, {{0, 0}, {0, 4}, {2, 2}}}});
+    const GridGame game(cfg);
+    VecEnv a(game, 1, 1, false), b(game, 1, 1, false);
+    a.reset({GridGame::to_start(StartConfig{{4, 4}, {{0, 0}, {0, 4}, {2, 2}}})});
+    b.reset({GridGame::to_start(StartConfig{{4, 0}, {{0, 0}, {0, 4}, {2, 2}}})});
     SearchPolicy sa, sb;
     sa.begin_episodes(a);
     sb.begin_episodes(b);
@@ -459,8 +476,8 @@ TEST_CASE("the search team does not know where an unseen prey is", "[env][search
     // once a predator's window covers the prey, everyone heads there
     EnvConfig seeing = cfg;
     seeing.vision = 1;
-    VecEnv c(seeing, 1, 1, false);
-    c.reset({StartConfig{{0, 1}, {{0, 0}, {4, 4}, {2, 1}}}});
+    VecEnv c(GridGame(seeing), 1, 1, false);
+    c.reset({GridGame::to_start(StartConfig{{0, 1}, {{0, 0}, {4, 4}, {2, 1}}})});
     SearchPolicy sc;
     sc.begin_episodes(c);
     std::vector<int> xc;
@@ -477,9 +494,9 @@ TEST_CASE("start files: our CSV round-trips, the published sets load, bad rows a
         REQUIRE(back[k].prey == ours[k].prey);
         REQUIRE(back[k].agents == ours[k].agents);
     }
-    REQUIRE(load_starts("ours", cfg).size() == 100);
+    REQUIRE(grid_load("ours", cfg).size() == 100);
     for (EnvConfig c : {EnvConfig::pp(), EnvConfig::pcp()}) {
-        const auto pub = load_starts("published", c);
+        const auto pub = grid_load("published", c);
         REQUIRE(pub.size() == 100);
         // as the source says: no two entities share a row or a column; the oracle's 5.77 / 5.33
         for (const StartConfig& s : pub) {
@@ -493,7 +510,7 @@ TEST_CASE("start files: our CSV round-trips, the published sets load, bad rows a
         }
         OraclePolicy oracle;
         const double want = c.n_capture ? 5.77 : 5.33;
-        REQUIRE(rl::evaluate(c, oracle, pub, 1, "x", "published").avg_steps == Approx(want).margin(0.005));
+        REQUIRE(eval_on(c, oracle, pub, 1, "x", "published").avg_steps == Approx(want).margin(0.005));
     }
     auto bad = [&](const std::string& text) {
         try {
@@ -511,16 +528,18 @@ TEST_CASE("start files: our CSV round-trips, the published sets load, bad rows a
     REQUIRE(bad("0,1,1,2,2,2,2,4,4\n") == "f.csv: line 1, column 6: P0 and P1 share the cell (2, 2)");
     REQUIRE(bad("episode,prey_row\n") == "f.csv: no start configurations in it");
     REQUIRE(bad("0,1,1,2,2,3,3,4,4\r\n") == "accepted");  // Windows line ends are fine
-    REQUIRE_THROWS_WITH(load_starts("published", EnvConfig::pcp(), 101), Catch::Contains("has 100"));
+    REQUIRE_THROWS_WITH(grid_load("published", EnvConfig::pcp(), 101), Catch::Contains("has 100"));
     EnvConfig big = cfg;
     big.dim = 6;
-    REQUIRE_THROWS_WITH(load_starts("published", big), Catch::Contains("not for a 6x6 grid with 2 predators + 1 capture"));
+    REQUIRE_THROWS_WITH(grid_load("published", big), Catch::Contains("not for a 6x6 grid with 2 predators + 1 capture"));
 }
 
 TEST_CASE("presets: one table, every name round-trips, unknown names are refused with the list", "[env][presets]") {
-    REQUIRE(presets().size() == 6);
+    REQUIRE(presets().size() == 7);
     for (const Preset& p : presets()) {
         INFO(p.name);
+        REQUIRE(preset_name(*p.game()) == p.name);
+        if (!p.grid()) continue;  // fc: FireCommander
         REQUIRE_NOTHROW(p.config.validate());
         REQUIRE(preset_name(p.config) == p.name);
         REQUIRE(&preset(p.name) == &p);
@@ -535,7 +554,7 @@ TEST_CASE("presets: one table, every name round-trips, unknown names are refused
     odd.dim = 7;
     REQUIRE(preset_name(odd) == "custom");
     REQUIRE(find_preset("pcp30") == nullptr);
-    REQUIRE_THROWS_WITH(preset("pcp30"), "unknown environment 'pcp30' (known: pp, pcp, pp10, pcp10, pp20 or pcp20)");
+    REQUIRE_THROWS_WITH(preset("pcp30"), "unknown environment 'pcp30' (known: pp, pcp, pp10, pcp10, pp20, pcp20 or fc)");
 }
 
 TEST_CASE("the published 10x10 and 20x20 sets: 100 starts in distinct rows and columns, read by both teams",
@@ -546,8 +565,8 @@ TEST_CASE("the published 10x10 and 20x20 sets: 100 starts in distinct rows and c
         all_p.n_predators = cfg.n_agents();
         all_p.n_capture = 0;
         REQUIRE(preset_name(all_p) == "pp" + std::string(name).substr(3));  // pp10, pp20
-        const auto pub = load_starts("published", cfg);
-        const auto pub_p = load_starts("published", all_p);
+        const auto pub = grid_load("published", cfg);
+        const auto pub_p = grid_load("published", all_p);
         REQUIRE(pub.size() == 100);
         REQUIRE(pub_p.size() == 100);
         for (size_t k = 0; k < pub.size(); ++k) {
@@ -564,13 +583,13 @@ TEST_CASE("the published 10x10 and 20x20 sets: 100 starts in distinct rows and c
         }
     }
     // the first published 10x10 start, as the source file has it (entity order P0 P1 P2 A0 A1, prey)
-    const auto first = load_starts("published", preset("pcp10").config, 1)[0];
+    const auto first = grid_load("published", preset("pcp10").config, 1)[0];
     REQUIRE(first.prey == Cell{4, 4});
     REQUIRE(first.agents == std::vector<Cell>{{9, 6}, {1, 1}, {6, 5}, {7, 9}, {5, 0}});
     // a team of another size has no published set, and says which sizes do
     EnvConfig four = preset("pcp10").config;
     four.n_capture = 1;
-    REQUIRE_THROWS_WITH(load_starts("published", four), Catch::Contains("10x10 with 5 agents") &&
+    REQUIRE_THROWS_WITH(grid_load("published", four), Catch::Contains("10x10 with 5 agents") &&
                                                             Catch::Contains("not for a 10x10 grid with 3 predators + 1 capture"));
 }
 
@@ -582,9 +601,9 @@ TEST_CASE("the search team on the published large sets: as the published referen
         const EnvConfig& cfg = preset(name).config;
         SearchPolicy search;
         OraclePolicy oracle;
-        const auto starts = load_starts("published", cfg);
-        const rl::EvalResult s = rl::evaluate(cfg, search, starts, 1, name, "published");
-        const rl::EvalResult o = rl::evaluate(cfg, oracle, starts, 1, name, "published");
+        const auto starts = grid_load("published", cfg);
+        const rl::EvalResult s = eval_on(cfg, search, starts, 1, name, "published");
+        const rl::EvalResult o = eval_on(cfg, oracle, starts, 1, name, "published");
         INFO(name << ": search " << s.avg_steps << ", oracle " << o.avg_steps);
         REQUIRE(s.success_rate == 1.0);
         REQUIRE(o.success_rate == 1.0);

@@ -26,9 +26,10 @@ std::string tmp_path(const std::string& name) {
 
 TrainConfig small() {
     TrainConfig c;
-    c.env = env::EnvConfig::pcp();
-    c.env.dim = 3;
-    c.env.max_steps = 6;
+    env::EnvConfig grid = env::EnvConfig::pcp();
+    grid.dim = 3;
+    grid.max_steps = 6;
+    c.game = env::GridGame::make(grid);
     c.env_name = "fuzz";
     c.model.hetnet.encoder_hidden = 4;
     c.model.hetnet.heads = 2;
@@ -97,7 +98,7 @@ TEST_CASE("fuzz: thousands of damaged checkpoints load or are refused in one lin
             // what `eval --checkpoint` does, then what `train --resume` does
             const io::SafetensorsFile f = io::load_safetensors(path);
             const TrainConfig c = TrainConfig::from_metadata(f.metadata);
-            Model m(c.env, c.model, c.seed);
+            Model m(c.game->team(), c.model, c.seed);
             io::load_params(f, path, m.params(), "optim.");
             Trainer t(c);
             t.load_checkpoint(path);

@@ -1,5 +1,6 @@
 // Team graphs, the HetNet policy and its critics.
 #include "autograd/ops.h"
+#include "env/grid_game.h"
 #include "io/safetensors.h"
 #include "rl/policy/hetnet.h"
 #include "rl/policy/team_graph.h"
@@ -73,12 +74,12 @@ TEST_CASE("team graphs by communication range keep only agents within reach", "[
 TEST_CASE("HetNet: per-class policies and every critic have the documented shapes", "[hetnet]") {
     for (CriticKind ck : {CriticKind::centralized, CriticKind::per_class, CriticKind::per_agent}) {
         INFO("critic " << to_string(ck));
-        env::VecEnv venv(env::EnvConfig::pcp(), 4, 1);
+        env::VecEnv venv(env::GridGame(env::EnvConfig::pcp()), 4, 1);
         ParamStore<float> ps;
         Rng rng(1);
         HetNetConfig cfg;
         cfg.critic = ck;
-        HetNetPolicy pol(ps, venv.config(), cfg, rng);
+        HetNetPolicy pol(ps, venv.team(), cfg, rng);
         Tape<float> tape;
         PolicyMemory mem = pol.initial_memory(tape, 4);
         PolicyOutput out = pol.forward(tape, venv, mem);
@@ -121,12 +122,12 @@ TEST_CASE("HetNet: per-class policies and every critic have the documented shape
 
 TEST_CASE("HetNet: dropping the state summary node leaves every action distribution unchanged", "[hetnet]") {
     for (int layers : {2, 3}) {
-        env::VecEnv venv(env::EnvConfig::pcp(), 6, 3);
+        env::VecEnv venv(env::GridGame(env::EnvConfig::pcp()), 6, 3);
         ParamStore<float> ps;
         Rng rng(2);
         HetNetConfig cfg;
         cfg.layers = layers;
-        HetNetPolicy pol(ps, venv.config(), cfg, rng);
+        HetNetPolicy pol(ps, venv.team(), cfg, rng);
         auto with = run_policy(pol, venv, true);
         auto without = run_policy(pol, venv, false);
         REQUIRE(with.size() == without.size());
@@ -136,17 +137,18 @@ TEST_CASE("HetNet: dropping the state summary node leaves every action distribut
 
 TEST_CASE("HetNet: agents communicate over the graph, and a range of 0 cuts them off", "[hetnet]") {
     env::EnvConfig ec = env::EnvConfig::pcp();
-    env::VecEnv a(ec, 1, 5), b(ec, 1, 5);
+    const env::GridGame game(ec);
+    env::VecEnv a(game, 1, 5), b(game, 1, 5);
     // same start except the capture agent's cell
     env::StartConfig s1{{0, 0}, {{0, 4}, {1, 4}, {4, 0}}}, s2{{0, 0}, {{0, 4}, {1, 4}, {4, 1}}};
-    a.reset({s1});
-    b.reset({s2});
+    a.reset({env::GridGame::to_start(s1)});
+    b.reset({env::GridGame::to_start(s2)});
     for (double range : {-1.0, 0.0}) {
         ParamStore<float> ps;
         Rng rng(4);
         HetNetConfig cfg;
         cfg.comm_range = range;
-        HetNetPolicy pol(ps, ec, cfg, rng);
+        HetNetPolicy pol(ps, game.team(), cfg, rng);
         auto la = run_policy(pol, a, true, 1), lb = run_policy(pol, b, true, 1);
         // predator 0's own observation is identical in both (prey and capture agent are outside its window)
         REQUIRE(a.obs(0).row(0) == b.obs(0).row(0));
@@ -159,16 +161,17 @@ TEST_CASE("HetNet: agents communicate over the graph, and a range of 0 cuts them
 
 TEST_CASE("HetNet without communication: no agent hears another, while the critic still hears all", "[hetnet]") {
     env::EnvConfig ec = env::EnvConfig::pcp();
-    env::VecEnv a(ec, 1, 5), b(ec, 1, 5);
+    const env::GridGame game(ec);
+    env::VecEnv a(game, 1, 5), b(game, 1, 5);
     env::StartConfig s1{{0, 0}, {{0, 4}, {1, 4}, {4, 0}}}, s2{{0, 0}, {{0, 4}, {1, 4}, {4, 1}}};
-    a.reset({s1});
-    b.reset({s2});
+    a.reset({env::GridGame::to_start(s1)});
+    b.reset({env::GridGame::to_start(s2)});
     for (bool comm : {true, false}) {
         ParamStore<float> ps;
         Rng rng(4);
         HetNetConfig cfg;
         cfg.comm = comm;
-        HetNetPolicy pol(ps, ec, cfg, rng);
+        HetNetPolicy pol(ps, game.team(), cfg, rng);
         Tape<float> tape;
         PolicyMemory ma = pol.initial_memory(tape, 1);
         PolicyOutput oa = pol.forward(tape, a, ma);
@@ -183,28 +186,28 @@ TEST_CASE("HetNet without communication: no agent hears another, while the criti
 }
 
 TEST_CASE("HetNet runs on PP (no capture agents) and refuses a mismatched environment", "[hetnet][errors]") {
-    env::VecEnv pp(env::EnvConfig::pp(), 3, 1);
+    env::VecEnv pp(env::GridGame(env::EnvConfig::pp()), 3, 1);
     ParamStore<float> ps;
     Rng rng(1);
-    HetNetPolicy pol(ps, pp.config(), HetNetConfig{}, rng);
+    HetNetPolicy pol(ps, pp.team(), HetNetConfig{}, rng);
     auto lp = run_policy(pol, pp, true);
     REQUIRE(lp[0].rows() == 9);
     REQUIRE(lp[1].rows() == 0);
-    env::VecEnv pcp(env::EnvConfig::pcp(), 3, 1);
+    env::VecEnv pcp(env::GridGame(env::EnvConfig::pcp()), 3, 1);
     Tape<float> tape;
     PolicyMemory mem = pol.initial_memory(tape, 3);
     REQUIRE_THROWS_WITH(pol.forward(tape, pcp, mem), "HetNet: the environment's team or observation size differs from the model's");
     HetNetConfig bad;
     bad.layers = 4;
     ParamStore<float> ps2;
-    REQUIRE_THROWS_WITH(HetNetPolicy(ps2, pp.config(), bad, rng), "HetNet: layers = 4 is not allowed (2 or 3)");
+    REQUIRE_THROWS_WITH(HetNetPolicy(ps2, pp.team(), bad, rng), "HetNet: layers = 4 is not allowed (2 or 3)");
 }
 
 TEST_CASE("HetNet: a saved checkpoint restores the same policy bit for bit", "[hetnet][checkpoint]") {
-    env::VecEnv venv(env::EnvConfig::pcp(), 3, 9);
+    env::VecEnv venv(env::GridGame(env::EnvConfig::pcp()), 3, 9);
     ParamStore<float> a, b;
     Rng r1(1), r2(2);
-    HetNetPolicy pa(a, venv.config(), HetNetConfig{}, r1), pb(b, venv.config(), HetNetConfig{}, r2);
+    HetNetPolicy pa(a, venv.team(), HetNetConfig{}, r1), pb(b, venv.team(), HetNetConfig{}, r2);
     const std::string path = (std::filesystem::temp_directory_path() / "hetnet-test-policy.safetensors").string();
     io::save_params(path, a);
     REQUIRE_FALSE(run_policy(pa, venv, true)[0] == run_policy(pb, venv, true)[0]);

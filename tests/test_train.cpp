@@ -21,14 +21,23 @@ using namespace hn::rl;
 
 namespace {
 
+// Changes the grid world of a run's settings.
+template <class Edit>
+void set_grid(TrainConfig& c, Edit edit) {
+    env::EnvConfig e = env::as_grid(*c.game, "the test").config();
+    edit(e);
+    c.game = env::GridGame::make(e);
+}
+
 // A tiny task: one predator on a 3x3 grid, 12 steps.
 TrainConfig tiny(ModelKind kind = ModelKind::hetnet) {
     TrainConfig c;
-    c.env = env::EnvConfig::pp();
-    c.env.dim = 3;
-    c.env.vision = 1;
-    c.env.n_predators = 1;
-    c.env.max_steps = 12;
+    env::EnvConfig grid = env::EnvConfig::pp();
+    grid.dim = 3;
+    grid.vision = 1;
+    grid.n_predators = 1;
+    grid.max_steps = 12;
+    c.game = env::GridGame::make(grid);
     c.env_name = "tiny";
     c.model.kind = kind;
     c.model.hetnet.encoder_hidden = 16;
@@ -43,7 +52,7 @@ TrainConfig tiny(ModelKind kind = ModelKind::hetnet) {
     return c;
 }
 
-double eval_steps(Model& m, const env::EnvConfig& e) {
+double eval_steps(Model& m, const env::Game& e) {
     LearnedPolicy p(m, 3);
     return evaluate(e, p, 200, 3, "tiny").avg_steps;
 }
@@ -59,11 +68,11 @@ bool same_params(const ParamStore<float>& a, const ParamStore<float>& b) {
 TEST_CASE("training measurably beats the untrained policy, and the reversed gradient does not", "[train]") {
     const TrainConfig cfg = tiny();
     env::RandomPolicy random;
-    const double random_steps = evaluate(cfg.env, random, 200, 3, "tiny").avg_steps;
+    const double random_steps = evaluate(*cfg.game, random, 200, 3, "tiny").avg_steps;
     Trainer good(cfg);
-    const double before = eval_steps(good.model(), cfg.env);
+    const double before = eval_steps(good.model(), *cfg.game);
     for (int e = 0; e < 24; ++e) good.epoch();
-    const double after = eval_steps(good.model(), cfg.env);
+    const double after = eval_steps(good.model(), *cfg.game);
     INFO("random " << random_steps << ", untrained " << before << ", trained " << after);
     REQUIRE(after < 0.7 * random_steps);
     REQUIRE(after < 0.7 * before);
@@ -71,7 +80,7 @@ TEST_CASE("training measurably beats the untrained policy, and the reversed grad
     flipped.policy_coef = -1.0;  // the policy gradient with its sign reversed
     Trainer bad(flipped);
     for (int e = 0; e < 24; ++e) bad.epoch();
-    const double worse = eval_steps(bad.model(), cfg.env);
+    const double worse = eval_steps(bad.model(), *cfg.game);
     INFO("reversed " << worse);
     REQUIRE(worse > 1.3 * after);
 }
@@ -106,7 +115,7 @@ TEST_CASE("a resumed run equals the uninterrupted run bit for bit", "[train][che
                           Case{3, OptimizerKind::adam, ModelKind::hetnet, 8}, Case{1, OptimizerKind::adam, ModelKind::ic3net, 8}}) {
         INFO("ppo " << c.ppo << ", model " << to_string(c.kind) << ", bits " << c.bits);
         TrainConfig cfg = tiny(c.kind);
-        cfg.env.n_predators = c.bits > 0 ? 2 : 1;  // with bits: a team that sends them
+        set_grid(cfg, [&](env::EnvConfig& e) { e.n_predators = c.bits > 0 ? 2 : 1; });  // with bits: a team that sends them
         cfg.optimizer = c.opt;
         cfg.ppo_epochs = c.ppo;
         cfg.model.set_messages(c.bits, layers::Binarize::gumbel, 1.0);
@@ -141,7 +150,7 @@ TEST_CASE("the training configuration round-trips through checkpoint metadata", 
     TrainConfig d = TrainConfig::from_metadata(c.to_metadata());
     REQUIRE(d.to_metadata() == c.to_metadata());
     REQUIRE(d.lr == c.lr);
-    REQUIRE(d.env.dim == 3);
+    REQUIRE(env::as_grid(*d.game, "test").config().dim == 3);
     REQUIRE(d.ppo_epochs == 5);
     REQUIRE(d.ppo_clip == 0.3);
     // a checkpoint from before PPO took one step per rollout
@@ -161,7 +170,7 @@ TEST_CASE("PPO: a replay through unchanged parameters reproduces the rollout exa
             INFO("model " << int(k) << ", rollout " << to_string(rollout) << ", bits " << bits);
             TrainConfig cfg = tiny(k);
             cfg.model.set_messages(bits, layers::Binarize::gumbel, 1.0);
-            cfg.env.n_predators = 2;  // a team, so that messages (and IC3Net's gates) matter
+            set_grid(cfg, [&](env::EnvConfig& e) { e.n_predators = 2; });  // a team, so that messages (and IC3Net's gates) matter
             cfg.rollout = rollout;
             cfg.ppo_epochs = 3;
             // steps of 1e-12 leave every parameter's float as it was, so each replay sees the
@@ -187,9 +196,9 @@ TEST_CASE("PPO learns the tiny task, and its runs are reproducible at a thread c
     cfg.ppo_epochs = 4;
     cfg.lr = 3e-3;
     Trainer t(cfg);
-    const double before = eval_steps(t.model(), cfg.env);
+    const double before = eval_steps(t.model(), *cfg.game);
     for (int e = 0; e < 12; ++e) t.epoch();
-    const double after = eval_steps(t.model(), cfg.env);
+    const double after = eval_steps(t.model(), *cfg.game);
     INFO("untrained " << before << ", trained with PPO " << after);
     REQUIRE(after < 0.7 * before);
     Trainer a(cfg, 2), b(cfg, 2);
@@ -376,10 +385,10 @@ TEST_CASE("the learning rate decays linearly to 0 over the run when asked", "[tr
 TEST_CASE("restart zeroes exactly the recurrent state of the teams that began a new episode", "[train][rollout]") {
     for (ModelKind k : {ModelKind::hetnet, ModelKind::commnet, ModelKind::ic3net}) {
         TrainConfig cfg = tiny(k);
-        cfg.env.n_predators = 2;
-        cfg.env.n_capture = 1;
-        Model model(cfg.env, cfg.model, 1);
-        env::VecEnv venv(cfg.env, 3, 1);
+        set_grid(cfg, [&](env::EnvConfig& e) { e.n_predators = 2; });
+        set_grid(cfg, [&](env::EnvConfig& e) { e.n_capture = 1; });
+        Model model(cfg.game->team(), cfg.model, 1);
+        env::VecEnv venv(*cfg.game, 3, 1);
         Tape<float> tape;
         rl::PolicyMemory mem = model.initial_memory(tape, 3);
         model.forward(tape, venv, mem);
@@ -394,7 +403,7 @@ TEST_CASE("restart zeroes exactly the recurrent state of the teams that began a 
             for (Eigen::Index row = 0; row < h.rows(); ++row) {
                 // which team a row belongs to: HetNet per class (team-major); CommNet class-major
                 int team = -1;
-                if (k == ModelKind::hetnet) team = int(row) / cfg.env.count(int(q));
+                if (k == ModelKind::hetnet) team = int(row) / cfg.game->team().count(int(q));
                 else team = row < 3 * 2 ? int(row) / 2 : int(row - 6);
                 INFO("model " << to_string(k) << ", state " << q << ", row " << row);
                 if (team == 1) {
@@ -497,12 +506,12 @@ Model pcp_model(ModelKind kind, int bits, bool comm = true, layers::Binarize met
     mc.kind = kind;
     mc.hetnet.comm = comm;
     mc.set_messages(bits, method, 1.0);
-    return Model(env::EnvConfig::pcp(), mc, 3);
+    return Model(env::GridGame(env::EnvConfig::pcp()).team(), mc, 3);
 }
 
 EvalResult eval_bits(Model& m, bool greedy_bits = false) {
     LearnedPolicy p(m, 4, false, greedy_bits);
-    return evaluate(env::EnvConfig::pcp(), p, 20, 4, "pcp");
+    return evaluate(env::GridGame(env::EnvConfig::pcp()), p, 20, 4, "pcp");
 }
 
 }  // namespace
@@ -541,7 +550,7 @@ TEST_CASE("bandwidth: the bits each agent sends per step, counted from what the 
     REQUIRE(ri.real_bits_per_agent_step == Approx(ri.bits_per_agent_step * 64 * 32.0 / 8.0));
     // the reference teams count nothing
     env::SearchPolicy search;
-    const EvalResult rs = evaluate(env::EnvConfig::pcp(), search, 5, 4, "pcp");
+    const EvalResult rs = evaluate(env::GridGame(env::EnvConfig::pcp()), search, 5, 4, "pcp");
     REQUIRE(rs.bits_per_agent_step == -1.0);
     REQUIRE(rs.to_json().find("\"bits_per_agent_step\": null") != std::string::npos);
 }
@@ -549,11 +558,11 @@ TEST_CASE("bandwidth: the bits each agent sends per step, counted from what the 
 TEST_CASE("binary HetNet: the bits every receiver reads are exactly 0 or 1, drawn by key", "[train][binary]") {
     for (layers::Binarize method : {layers::Binarize::gumbel, layers::Binarize::ste}) {
         const Model m = pcp_model(ModelKind::hetnet, 8, true, method);
-        env::VecEnv venv(env::EnvConfig::pcp(), 6, 5);
+        env::VecEnv venv(env::GridGame(env::EnvConfig::pcp()), 6, 5);
         ModelConfig mc = m.config();
         ParamStore<float> ps;
         Rng rng(3);
-        HetNetPolicy pol(ps, env::EnvConfig::pcp(), mc.hetnet, rng);
+        HetNetPolicy pol(ps, env::GridGame(env::EnvConfig::pcp()).team(), mc.hetnet, rng);
         auto forward = [&](const MessageNoise& noise) {
             Tape<float> tape;
             PolicyMemory mem = pol.initial_memory(tape, 6);

@@ -1,6 +1,5 @@
 #include "rl/eval/evaluate.h"
 
-#include "env/eval_set.h"
 #include "io/json.h"
 
 #include <cmath>
@@ -8,15 +7,15 @@
 
 namespace hn::rl {
 
-EvalResult evaluate(const env::EnvConfig& cfg, env::Policy& policy, int episodes, uint64_t seed,
+EvalResult evaluate(const env::Game& game, env::Policy& policy, int episodes, uint64_t seed,
                     const std::string& env_name) {
-    return evaluate(cfg, policy, env::eval_starts(cfg, episodes), seed, env_name, "ours");
+    return evaluate(game, policy, game.eval_starts(episodes), seed, env_name, "ours");
 }
 
-EvalResult evaluate(const env::EnvConfig& cfg, env::Policy& policy, const std::vector<env::StartConfig>& starts,
+EvalResult evaluate(const env::Game& game, env::Policy& policy, const std::vector<env::Start>& starts,
                     uint64_t seed, const std::string& env_name, const std::string& starts_name) {
     const int episodes = int(starts.size());
-    env::VecEnv venv(cfg, episodes, seed, /*auto_reset=*/false);
+    env::VecEnv venv(game, episodes, seed, /*auto_reset=*/false);
     venv.reset(starts);
     policy.begin_episodes(venv);
     std::vector<env::EpisodeStats> stats;
@@ -32,7 +31,7 @@ EvalResult evaluate(const env::EnvConfig& cfg, env::Policy& policy, const std::v
                 if (venv.over(b)) continue;
                 bits += sent.at(size_t(b));
                 real_bits += real.at(size_t(b));
-                agent_steps += cfg.n_agents();
+                agent_steps += venv.team().n_agents();
             }
         }
         venv.step(actions);

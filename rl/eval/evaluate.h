@@ -33,12 +33,12 @@ struct EvalResult {
     std::string summary() const;  // one human-readable line
 };
 
-// Plays the first `episodes` evaluation starts of cfg's team, all at once (one
-// env per episode), with `seed` seeding the envs' per-episode Rngs.
-EvalResult evaluate(const env::EnvConfig& cfg, env::Policy& policy, int episodes, uint64_t seed,
+// Plays the first `episodes` evaluation starts of the game (Game::eval_starts), all at once
+// (one world per episode), with `seed` seeding the worlds' per-episode Rngs.
+EvalResult evaluate(const env::Game& game, env::Policy& policy, int episodes, uint64_t seed,
                     const std::string& env_name);
 // The same on the given starts (one episode each), recorded as set `starts_name`.
-EvalResult evaluate(const env::EnvConfig& cfg, env::Policy& policy, const std::vector<env::StartConfig>& starts,
+EvalResult evaluate(const env::Game& game, env::Policy& policy, const std::vector<env::Start>& starts,
                     uint64_t seed, const std::string& env_name, const std::string& starts_name);
 
 }  // namespace hn::rl

@@ -9,7 +9,7 @@
 
 namespace hn::rl {
 
-CommNetPolicy::CommNetPolicy(ParamStore<float>& store, const env::EnvConfig& env, const CommNetConfig& cfg, Rng& rng)
+CommNetPolicy::CommNetPolicy(ParamStore<float>& store, const env::Team& env, const CommNetConfig& cfg, Rng& rng)
     : env_(env), cfg_(cfg) {
     env_.validate();
     for (int c = 0; c < env_.n_classes(); ++c) width_ = std::max(width_, env_.obs_width(c));
@@ -69,7 +69,7 @@ const graph::HeteroGraph& CommNetPolicy::graph_for(int B) {
 
 PolicyOutput CommNetPolicy::forward(Tape<float>& tape, const env::VecEnv& env, PolicyMemory& memory,
                                     const MessageNoise& noise) {
-    if (!env_.same_shapes(env.config()))
+    if (!(env_ == env.team()))
         throw std::invalid_argument("CommNet: the environment's team or observation size differs from the model's");
     const int B = env.batch(), C = env_.n_classes(), n = env_.n_agents();
     const graph::HeteroGraph& g = graph_for(B);

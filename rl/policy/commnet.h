@@ -40,7 +40,7 @@ struct CommNetConfig {
 
 class CommNetPolicy {
 public:
-    CommNetPolicy(ParamStore<float>& store, const env::EnvConfig& env, const CommNetConfig& cfg, Rng& rng);
+    CommNetPolicy(ParamStore<float>& store, const env::Team& env, const CommNetConfig& cfg, Rng& rng);
 
     PolicyMemory initial_memory(Tape<float>& tape, int batch) const;
     PolicyOutput forward(Tape<float>& tape, const env::VecEnv& env, PolicyMemory& memory, const MessageNoise& noise = {});
@@ -54,7 +54,7 @@ public:
 
 private:
     const graph::HeteroGraph& graph_for(int batch);
-    env::EnvConfig env_;
+    env::Team env_;
     CommNetConfig cfg_;
     int width_ = 0;  // the widest observation row
     Linear<float> encoder_, action_head_, value_head_, gate_head_;

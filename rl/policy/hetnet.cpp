@@ -6,7 +6,7 @@
 
 namespace hn::rl {
 
-HetNetPolicy::HetNetPolicy(ParamStore<float>& store, const env::EnvConfig& env, const HetNetConfig& cfg, Rng& rng)
+HetNetPolicy::HetNetPolicy(ParamStore<float>& store, const env::Team& env, const HetNetConfig& cfg, Rng& rng)
     : env_(env), cfg_(cfg) {
     env_.validate();
     if (cfg.layers < 2 || cfg.layers > 3)
@@ -36,7 +36,7 @@ HetNetPolicy::HetNetPolicy(ParamStore<float>& store, const env::EnvConfig& env, 
         layers::HetGATConfig g;
         g.heads = cfg.heads;
         for (int t = 0; t < schema_->num_node_types(); ++t) {
-            g.in_dim.push_back(l == 0 ? (t == S ? 4 : H) : KF);
+            g.in_dim.push_back(l == 0 ? (t == S ? C + 2 : H) : KF);
             g.out_dim.push_back(!last ? cfg.head_dim : (t == S ? cfg.state_out : env_.n_actions(t)));
         }
         g.merge = last ? layers::HeadMerge::mean : layers::HeadMerge::concat;
@@ -107,7 +107,7 @@ const graph::HeteroGraph& HetNetPolicy::graph_for(const env::VecEnv& env, bool w
 
 PolicyOutput HetNetPolicy::forward(Tape<float>& tape, const env::VecEnv& env, PolicyMemory& memory,
                                    bool with_state_node, const MessageNoise& noise) {
-    if (!env_.same_shapes(env.config()))
+    if (!(env_ == env.team()))
         throw std::invalid_argument("HetNet: the environment's team or observation size differs from the model's");
     const int B = env.batch(), C = env_.n_classes();
     const graph::HeteroGraph& g = graph_for(env, with_state_node);
@@ -120,12 +120,13 @@ PolicyOutput HetNetPolicy::forward(Tape<float>& tape, const env::VecEnv& env, Po
         h[size_t(c)] = memory.lstm[size_t(c)].h;
     }
     const int n_state = g.num_nodes(S);
-    Matf desc(n_state, 4);  // [n_P, n_A, dim, t / max_steps] of each S node's team
+    Matf desc(n_state, C + 2);  // [n per class..., size, t / max_steps] of each S node's team
     const int per_team = B > 0 ? n_state / B : 0;
     for (int k = 0; k < n_state; ++k) {
         const int b = per_team > 0 ? k / per_team : 0;
-        desc.row(k) << float(env_.n_predators), float(env_.n_capture), float(env_.dim),
-            float(env.time_step(b)) / float(env_.max_steps);
+        for (int c = 0; c < C; ++c) desc(k, c) = float(env_.count(c));
+        desc(k, C) = env.world(b).size();
+        desc(k, C + 1) = float(env.time_step(b)) / float(env.max_steps());
     }
     h[size_t(S)] = tape.constant(desc);
     last_bits_.clear();

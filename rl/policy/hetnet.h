@@ -6,7 +6,8 @@
 // LSTMCell, concatenated): one stream over the whole observation row; for the
 // blind A class the two are the same thing (its class channels are constant).
 // The State Summary Node S (one per team, or one per class with the
-// per-class critic) gets the team's descriptors [n_P, n_A, dim, t / max_steps]
+// per-class critic) gets the team's descriptors [agents of each class..., the world's size
+// (Game::size: the grid side), t / max_steps] ([n_P, n_A, dim, t / max_steps] in PP and PCP)
 // and receives only agent -> S edges, so dropping it changes no action.
 // Then `layers` HetGAT layers: hidden ones K heads x head_dim concatenated
 // with ReLU; the last one averages K heads into each class's action count
@@ -63,7 +64,7 @@ inline const char* to_string(layers::Binarize b) { return kBinarizeNames.name(b)
 
 class HetNetPolicy {
 public:
-    HetNetPolicy(ParamStore<float>& store, const env::EnvConfig& env, const HetNetConfig& cfg, Rng& rng);
+    HetNetPolicy(ParamStore<float>& store, const env::Team& env, const HetNetConfig& cfg, Rng& rng);
 
     // Also starts a new rollout: graphs kept for earlier steps' backward are released.
     PolicyMemory initial_memory(Tape<float>& tape, int batch);
@@ -80,12 +81,12 @@ public:
     const std::vector<std::vector<Var<float>>>& last_bits() const { return last_bits_; }
 
     const HetNetConfig& config() const { return cfg_; }
-    const env::EnvConfig& env_config() const { return env_; }
+    const env::Team& team() const { return env_; }
     const graph::Schema& schema() const { return *schema_; }
 
 private:
     const graph::HeteroGraph& graph_for(const env::VecEnv& env, bool with_state_node);
-    env::EnvConfig env_;
+    env::Team env_;
     HetNetConfig cfg_;
     rl::TeamLayout layout_;
     std::shared_ptr<graph::Schema> schema_;

@@ -13,13 +13,13 @@ void LearnedPolicy::begin_episodes(const env::VecEnv& env) {
 }
 
 void LearnedPolicy::act(env::VecEnv& env, std::vector<int>& actions) {
-    const env::EnvConfig& ec = env.config();
+    const env::Team& ec = env.team();
     const int B = env.batch(), n = ec.n_agents();
     tape_.clear();
     rl::PolicyMemory mem = carry_memory(tape_, h_, c_, gates_);
     const rl::MessageNoise noise{!greedy_bits_, message_key(seed_, -1, step_++), 0};
     rl::PolicyOutput out = model_.forward(tape_, env, mem, noise);
-    actions.assign(size_t(B * n), int(env::STAY));
+    actions.assign(size_t(B * n), 0);  // every agent of every team is written below
     for (int c = 0; c < ec.n_classes(); ++c) {
         const Matf& lp = out.log_probs[size_t(c)].value();
         for (int b = 0; b < B; ++b)

@@ -58,7 +58,7 @@ ModelConfig ModelConfig::from_metadata(const std::map<std::string, std::string>&
     return c;
 }
 
-Model::Model(const env::EnvConfig& env, const ModelConfig& cfg, uint64_t seed) : env_(env), cfg_(cfg) {
+Model::Model(const env::Team& env, const ModelConfig& cfg, uint64_t seed) : env_(env), cfg_(cfg) {
     Rng rng(seed);
     if (cfg.kind == ModelKind::hetnet) {
         hetnet_ = std::make_unique<rl::HetNetPolicy>(params_, env, cfg.hetnet, rng);

@@ -41,7 +41,7 @@ enum class ValueTarget { team_mean, class_mean, own };
 
 class Model {
 public:
-    Model(const env::EnvConfig& env, const ModelConfig& cfg, uint64_t seed);
+    Model(const env::Team& env, const ModelConfig& cfg, uint64_t seed);
 
     rl::PolicyMemory initial_memory(Tape<float>& tape, int batch);
     rl::PolicyOutput forward(Tape<float>& tape, const env::VecEnv& env, rl::PolicyMemory& memory,
@@ -63,11 +63,11 @@ public:
     ParamStore<float>& params() { return params_; }
     const ParamStore<float>& params() const { return params_; }
     const ModelConfig& config() const { return cfg_; }
-    const env::EnvConfig& env_config() const { return env_; }
+    const env::Team& team() const { return env_; }
     std::string name() const;  // "hetnet (per-class critic)", "commnet", ...
 
 private:
-    env::EnvConfig env_;
+    env::Team env_;
     ModelConfig cfg_;
     ParamStore<float> params_;
     std::unique_ptr<rl::HetNetPolicy> hetnet_;

@@ -91,7 +91,7 @@ LoadedModel load_model(const std::string& path) {
     io::SafetensorsFile f = read_checkpoint(path);
     LoadedModel m;
     m.cfg = TrainConfig::from_metadata(f.metadata);
-    m.model = std::make_unique<Model>(m.cfg.env, m.cfg.model, m.cfg.seed);
+    m.model = std::make_unique<Model>(m.cfg.game->team(), m.cfg.model, m.cfg.seed);
     io::load_params(f, path, m.model->params(), "optim.");
     return m;
 }

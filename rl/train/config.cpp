@@ -17,27 +17,19 @@
 
 namespace hn::rl {
 
-std::map<std::string, std::string> env_metadata(const env::EnvConfig& e) {
-    return {{"env.dim", std::to_string(e.dim)},
-            {"env.vision", std::to_string(e.vision)},
-            {"env.predators", std::to_string(e.n_predators)},
-            {"env.capture", std::to_string(e.n_capture)},
-            {"env.max_steps", std::to_string(e.max_steps)},
-            {"env.reward", env::to_string(e.reward)},
-            {"env.capture_vision", std::to_string(e.capture_vision)}};
+std::map<std::string, std::string> env_metadata(const env::Game& g) {
+    std::map<std::string, std::string> m{{"env.game", g.kind()}};
+    for (const auto& [k, v] : g.settings()) m["env." + k] = v;
+    return m;
 }
 
-env::EnvConfig env_from_metadata(const std::map<std::string, std::string>& m) {
-    env::EnvConfig e;
-    e.dim = int(io::meta_int(m, "env.dim", 1, 100000));
-    e.vision = int(io::meta_int(m, "env.vision", 0, 100000));
-    e.n_predators = int(io::meta_int(m, "env.predators", 0, 100000));
-    e.n_capture = int(io::meta_int(m, "env.capture", 0, 100000));
-    e.max_steps = int(io::meta_int(m, "env.max_steps", 1, 100000000));
-    e.reward = io::meta_enum(m, "env.reward", env::kRewardNames);
-    e.capture_vision = int(io::meta_int(m, "env.capture_vision", -1, 100000));
-    e.validate();
-    return e;
+env::GamePtr env_from_metadata(const std::map<std::string, std::string>& m) {
+    const std::string kind = m.count("env.game") ? io::meta_string(m, "env.game") : "grid";
+    try {
+        return env::make_game(kind, m, "env.");
+    } catch (const std::invalid_argument& e) {
+        throw std::runtime_error(std::string("checkpoint: ") + e.what());
+    }
 }
 
 // A schedule decays linearly to 0 ("linear", true) or stays constant ("none", false).
@@ -46,7 +38,7 @@ constexpr io::EnumNames<bool, 2> kDecayNames{"schedule", {{{true, "linear"}, {fa
 std::map<std::string, std::string> TrainConfig::to_metadata() const {
     auto num = io::format_double;
     std::map<std::string, std::string> m = model.to_metadata();
-    for (auto& [k, v] : env_metadata(env)) m[k] = v;
+    for (auto& [k, v] : env_metadata(*game)) m[k] = v;
     m["env"] = env_name;
     m["seed"] = std::to_string(seed);
     m["batch"] = std::to_string(batch);
@@ -75,11 +67,11 @@ TrainConfig TrainConfig::from_metadata(const std::map<std::string, std::string>&
     check_checkpoint_format(m);
     TrainConfig c;
     c.model = ModelConfig::from_metadata(m);
-    c.env = env_from_metadata(m);
+    c.game = env_from_metadata(m);
     c.env_name = io::meta_string(m, "env");
     // a preset's label on another grid or team (what builds before the presets table wrote for
     // `--env pp --dim 6`) is read as what it is: custom
-    if (env::find_preset(c.env_name) && env::preset_name(c.env) != c.env_name) c.env_name = "custom";
+    if (env::find_preset(c.env_name) && env::preset_name(*c.game) != c.env_name) c.env_name = "custom";
     c.seed = io::meta_u64(m, "seed");
     c.batch = int(io::meta_int(m, "batch", 1, 100000));
     // written since the segment rollouts; a checkpoint without them played whole episodes
@@ -175,7 +167,8 @@ void TrainConfig::validate(int threads, int processes) const {
     need_range("ppo_epochs", ppo_epochs, 1, 100);
     need_range("ppo_clip", ppo_clip, 1e-6, 10);
     need_range("comm_range", model.hetnet.comm_range, -1e9, 1e9);
-    env.validate();
+    if (!game) throw std::invalid_argument("training: no game");
+    game->team().validate();
     const MemoryLimit have = memory_limit();
     const double need = memory_estimate(threads), limit = 0.5 * have.bytes;
     if (limit > 0 && need > limit) {
@@ -188,8 +181,11 @@ void TrainConfig::validate(int threads, int processes) const {
 }
 
 double TrainConfig::memory_estimate(int threads) const {
-    const double C = env.n_classes(), n = env.n_agents(), W = std::max(env.obs_width(0), env.obs_width(1));
-    const int T = segment > 0 && rollout == RolloutKind::segments ? segment : env.max_steps;
+    const env::Team& team = game->team();
+    double W = 0;
+    for (int c = 0; c < team.n_classes(); ++c) W = std::max(W, double(team.obs_width(c)));
+    const double C = team.n_classes(), n = team.n_agents();
+    const int T = segment > 0 && rollout == RolloutKind::segments ? segment : game->max_steps();
     double params = 0, per_agent_step = 0;  // floats
     if (model.kind == ModelKind::hetnet) {
         const double H = model.hetnet.encoder_hidden, KF = double(model.hetnet.heads) * model.hetnet.head_dim;

@@ -4,6 +4,7 @@
 #pragma once
 
 #include "io/enum_names.h"
+#include "env/grid_game.h"
 #include "rl/policy/model.h"
 
 #include <map>
@@ -24,8 +25,8 @@ static_assert(kRolloutNames.size() == size_t(RolloutKind::episodes) + 1, "every 
 inline const char* to_string(RolloutKind k) { return kRolloutNames.name(k); }
 
 struct TrainConfig {
-    std::string env_name = "pcp";  // recorded only; the rules are in `env`
-    env::EnvConfig env = env::EnvConfig::pcp();
+    std::string env_name = "pcp";  // recorded only; the rules are in `game`
+    env::GamePtr game = env::GridGame::make(env::EnvConfig::pcp());  // a prototype world: any game (env/game.h)
     ModelConfig model;
     uint64_t seed = 1;
     int batch = 32;             // worlds per update, played together
@@ -65,7 +66,9 @@ struct TrainConfig {
     double memory_estimate(int threads = 1) const;
 };
 
-std::map<std::string, std::string> env_metadata(const env::EnvConfig& e);
-env::EnvConfig env_from_metadata(const std::map<std::string, std::string>& m);
+// The game as metadata ("env.game" = its kind, "env.<setting>" each setting) and back; a
+// checkpoint without "env.game" holds a grid world.
+std::map<std::string, std::string> env_metadata(const env::Game& g);
+env::GamePtr env_from_metadata(const std::map<std::string, std::string>& m);
 
 }  // namespace hn::rl

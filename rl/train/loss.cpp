@@ -13,7 +13,7 @@ namespace hn::rl {
 // Step 3: returns and advantages of the shard's rows, and its sums for the
 // batch-wide normalisation.
 void advantages(Shard& sh, const TrainConfig& cfg) {
-    const env::EnvConfig& ec = cfg.env;
+    const env::Team& ec = cfg.game->team();
     const Model& model = sh.model;
     const int B = sh.venv.batch(), C = ec.n_classes(), n = ec.n_agents(), T = int(sh.steps.size());
     const auto& steps = sh.steps;
@@ -110,7 +110,7 @@ float loss_and_backward(Shard& sh, const TrainConfig& cfg, int pass, double entr
                         const std::vector<double>& mean, const std::vector<double>& sd, double n_act, double n_val,
                         PhaseTimes& tm) {
     auto t0 = Clock::now();
-    const env::EnvConfig& ec = cfg.env;
+    const env::Team& ec = cfg.game->team();
     const Model& model = sh.model;
     const int B = sh.venv.batch(), C = ec.n_classes(), n = ec.n_agents(), T = int(sh.steps.size());
     Tape<float>& tape = sh.tape;

@@ -34,7 +34,7 @@ MessageNoise step_noise(const Shard& sh, const TrainConfig& cfg, long update, lo
 }  // namespace
 
 void rollout(Shard& sh, const TrainConfig& cfg, long update, PhaseTimes& tm) {
-    const env::EnvConfig& ec = cfg.env;
+    const env::Team& ec = cfg.game->team();
     Model& model = sh.model;
     env::VecEnv& venv = sh.venv;
     const int B = venv.batch(), C = ec.n_classes(), n = ec.n_agents();
@@ -55,7 +55,7 @@ void rollout(Shard& sh, const TrainConfig& cfg, long update, PhaseTimes& tm) {
         Shard::Step s;
         for (int b = 0; b < B; ++b) s.running.push_back(venv.over(b) ? 0 : 1);
         for (int b = 0; b < B; ++b)
-            for (int i = 0; i < n; ++i) s.acting.push_back(!venv.over(b) && !venv.world(b).done[size_t(i)]);
+            for (int i = 0; i < n; ++i) s.acting.push_back(!venv.over(b) && !venv.world(b).done(i));
         auto t0 = Clock::now();
         if (cfg.ppo_epochs > 1) sh.snapshots.push_back(venv);
         rl::PolicyOutput out = model.forward(sh.tape, venv, mem, step_noise(sh, cfg, update, t));
@@ -68,7 +68,7 @@ void rollout(Shard& sh, const TrainConfig& cfg, long update, PhaseTimes& tm) {
             for (int b = 0; b < B; ++b)
                 for (int j = 0; j < ec.count(c); ++j) {
                     const int row = b * ec.count(c) + j, agent = ec.first_agent(c) + j;
-                    const int a = venv.over(b) ? int(env::STAY) : sample_action(lp, row, sh.act_rng[size_t(b)]);
+                    const int a = venv.over(b) ? 0 : sample_action(lp, row, sh.act_rng[size_t(b)]);
                     picked[size_t(c)][size_t(row)] = a;
                     actions[size_t(b * n + agent)] = a;
                 }
@@ -94,7 +94,7 @@ void rollout(Shard& sh, const TrainConfig& cfg, long update, PhaseTimes& tm) {
             // statistics from each world's first episode: it began with the update, so with
             // segment >= max_steps it always ends inside it (an unbiased sample of episodes);
             // shorter segments count every episode that ends in them (biased to short ones)
-            if (segments && cfg.segment >= cfg.env.max_steps && first_over[size_t(e.env)]) continue;
+            if (segments && cfg.segment >= cfg.game->max_steps() && first_over[size_t(e.env)]) continue;
             first_over[size_t(e.env)] = 1;
             ++sh.st.episodes;
             sh.steps_sum += e.steps;

@@ -37,8 +37,8 @@ struct Shard {
     };
 
     Shard(const TrainConfig& cfg, int first, int count)
-        : first(first), model(cfg.env, cfg.model, cfg.seed),
-          venv(cfg.env, count, cfg.seed ^ 0xE57E5EEDULL, cfg.rollout == RolloutKind::segments, first) {
+        : first(first), model(cfg.game->team(), cfg.model, cfg.seed),
+          venv(*cfg.game, count, cfg.seed ^ 0xE57E5EEDULL, cfg.rollout == RolloutKind::segments, first) {
         for (int b = 0; b < count; ++b) act_rng.emplace_back(action_seed(cfg.seed, first + b));
     }
 

@@ -31,8 +31,8 @@ PhaseTimes& PhaseTimes::operator+=(const PhaseTimes& o) {
 }
 
 Trainer::Trainer(const TrainConfig& cfg, int threads, dist::Comm& comm)
-    : cfg_(cfg), comm_(&comm), model_((cfg.validate(threads, comm.size()), cfg.env), cfg.model, cfg.seed) {
-    if (cfg_.segment == 0) cfg_.segment = cfg.env.max_steps;
+    : cfg_(cfg), comm_(&comm), model_((cfg.validate(threads, comm.size()), cfg.game->team()), cfg.model, cfg.seed) {
+    if (cfg_.segment == 0) cfg_.segment = cfg.game->max_steps();
     const int R = comm.size(), r = comm.rank();
     // this process's worlds [lo, hi), then one shard per thread
     const int lo = cfg.batch * r / R, hi = cfg.batch * (r + 1) / R, L = hi - lo;
@@ -83,7 +83,7 @@ UpdateStats Trainer::update() {
     const auto t_update = Clock::now();
     const double cpu_update = thread_cpu_seconds();
     double worker_cpu = 0;
-    const int C = cfg_.env.n_classes(), S = int(shards_.size());
+    const int C = cfg_.game->team().n_classes(), S = int(shards_.size());
     std::vector<PhaseTimes> tm(static_cast<size_t>(S));
     // phase 1 (parallel): rollouts and each shard's advantages
     auto phase1 = [&](int k) {

@@ -1,0 +1,142 @@
+#include "env/grid_game.h"
+
+#include "env/eval_set.h"
+#include "env/presets.h"
+#include "env/render.h"
+#include "io/metadata.h"
+
+#include <cmath>
+
+namespace hn::env {
+
+GridGame::GridGame(const EnvConfig& cfg) : cfg_(cfg) {
+    cfg_.validate();
+    for (int c = 0; c < cfg_.n_classes(); ++c)
+        team_.classes.push_back({cfg_.class_name(c), cfg_.count(c), cfg_.obs_width(c), cfg_.n_actions(c)});
+    Rng rng(1);  // any start: a world is never read before its reset
+    reset(draw_start(rng));
+}
+
+std::map<std::string, std::string> GridGame::settings() const {
+    return {{"dim", std::to_string(cfg_.dim)},
+            {"vision", std::to_string(cfg_.vision)},
+            {"predators", std::to_string(cfg_.n_predators)},
+            {"capture", std::to_string(cfg_.n_capture)},
+            {"max_steps", std::to_string(cfg_.max_steps)},
+            {"reward", to_string(cfg_.reward)},
+            {"capture_vision", std::to_string(cfg_.capture_vision)}};
+}
+
+EnvConfig grid_config(const std::map<std::string, std::string>& m, const std::string& p) {
+    EnvConfig e;
+    e.dim = int(io::meta_int(m, p + "dim", 1, 100000));
+    e.vision = int(io::meta_int(m, p + "vision", 0, 100000));
+    e.n_predators = int(io::meta_int(m, p + "predators", 0, 100000));
+    e.n_capture = int(io::meta_int(m, p + "capture", 0, 100000));
+    e.max_steps = int(io::meta_int(m, p + "max_steps", 1, 100000000));
+    e.reward = io::meta_enum(m, p + "reward", kRewardNames);
+    e.capture_vision = int(io::meta_int(m, p + "capture_vision", -1, 100000));
+    e.validate();
+    return e;
+}
+
+const GridGame& as_grid(const Game& game, const std::string& what) {
+    const auto* g = dynamic_cast<const GridGame*>(&game);
+    if (!g) throw std::invalid_argument(what + " plays the grid world (pp, pcp, ...) only, not the " + game.kind() + " game");
+    return *g;
+}
+
+Start GridGame::to_start(const StartConfig& s) {
+    Start v{double(s.prey[0]), double(s.prey[1])};
+    for (const Cell& c : s.agents) v.push_back(c[0]), v.push_back(c[1]);
+    return v;
+}
+
+std::vector<std::string> GridGame::start_columns() const {
+    std::vector<std::string> cols{"prey_row", "prey_col"};
+    for (int i = 0; i < cfg_.n_agents(); ++i) {
+        const int c = cfg_.class_of(i);
+        const std::string who = std::string(cfg_.class_name(c)) + std::to_string(i - cfg_.first_agent(c));
+        cols.push_back(who + "_row");
+        cols.push_back(who + "_col");
+    }
+    return cols;
+}
+
+void GridGame::check_start(const Start& s) const {
+    Game::check_start(s);
+    std::vector<Cell> cells;
+    for (size_t k = 0; k < s.size(); k += 2) {
+        for (size_t d = 0; d < 2; ++d) {
+            const double x = s[k + d];
+            if (x != std::floor(x)) throw StartError(int(k + d), std::to_string(x) + " is not a whole number");
+            if (x < 0 || x >= cfg_.dim)
+                throw StartError(int(k + d), std::to_string(long(x)) + " is outside the " + std::to_string(cfg_.dim) + "x" +
+                                                 std::to_string(cfg_.dim) + " grid");
+        }
+        const Cell c{int(s[k]), int(s[k + 1])};
+        for (const Cell& o : cells)
+            if (o == c) throw StartError(int(k), "two entities share the cell (" + std::to_string(c[0]) + ", " + std::to_string(c[1]) + ")");
+        cells.push_back(c);
+    }
+}
+
+StartConfig GridGame::from_start(const Start& s) const {
+    check_start(s);
+    StartConfig c;
+    c.prey = {int(s[0]), int(s[1])};
+    for (size_t k = 2; k < s.size(); k += 2) c.agents.push_back({int(s[k]), int(s[k + 1])});
+    return c;
+}
+
+std::vector<Start> GridGame::eval_starts(int episodes) const {
+    std::vector<Start> v;
+    for (const StartConfig& s : env::eval_starts(cfg_, episodes)) v.push_back(to_start(s));
+    return v;
+}
+
+std::vector<Start> GridGame::published_starts() const {
+    const PublishedSet* set = published_set(cfg_);
+    if (!set)
+        throw std::invalid_argument("--starts published: there are published starts for " + published_sets_list() +
+                                    " only, not for a " + std::to_string(cfg_.dim) + "x" + std::to_string(cfg_.dim) +
+                                    " grid with " + std::to_string(cfg_.n_predators) + " predators + " +
+                                    std::to_string(cfg_.n_capture) + " capture");
+    std::vector<Start> v;
+    const std::string name = std::string("published starts (") + set->name + ")";
+    for (const StartConfig& s : parse_starts_csv(published_starts_csv(set->name), cfg_, name)) v.push_back(to_start(s));
+    return v;
+}
+
+std::string GridGame::starts_csv(const std::vector<Start>& starts) const {
+    std::vector<StartConfig> s;
+    for (const Start& x : starts) s.push_back(from_start(x));
+    return eval_set_csv(cfg_, s);
+}
+
+std::vector<Start> GridGame::parse_starts(const std::string& text, const std::string& source) const {
+    std::vector<Start> v;
+    for (const StartConfig& s : parse_starts_csv(text, cfg_, source)) v.push_back(to_start(s));
+    return v;
+}
+
+void GridGame::reset(const Start& start) {
+    reset_world(w_, cfg_, from_start(start));
+    count_agents(w_, cfg_, counts_);
+}
+
+void GridGame::step(const int* actions, float* rewards) {
+    step_world(w_, cfg_, actions, rewards);
+    count_agents(w_, cfg_, counts_);
+}
+
+void GridGame::observe(int agent, float* row) const { encode_obs(w_, cfg_, counts_, agent, row); }
+
+std::string GridGame::render() const { return render_frame(w_, cfg_); }
+
+std::string GridGame::action_name(int /*cls*/, int action) const {
+    static const char* names[] = {"UP", "RIGHT", "DOWN", "LEFT", "STAY", "CAPTURE"};
+    return action >= 0 && action < 6 ? names[action] : std::to_string(action);
+}
+
+}  // namespace hn::env
