@@ -204,6 +204,10 @@ void bind_recipe(CLI::App* app, rl::TrainConfig& cfg) {
         ->capture_default_str()->check(CLI::Range(1, 100));
     app->add_option("--ppo-clip", cfg.ppo_clip, "PPO: the ratio pi/pi_old of a taken action is clipped to 1 +- this")
         ->capture_default_str()->check(finite_in(1e-6, 10.0));
+    app->add_option("--reward-scale", cfg.reward_scale,
+                    "rewards are multiplied by this for learning (statistics and evaluations report the game's own); "
+                    "fc: 0.01 keeps its returns near PP's scale")
+        ->capture_default_str()->check(finite_in(1e-9, 1e9));
     app->add_option("--checkpoint-every", cfg.checkpoint_every, "epochs between checkpoints")->capture_default_str()->check(CLI::Range(1, 1000000));
     app->add_option("--layers", cfg.model.hetnet.layers, "HetGAT layers: 2 or 3")->capture_default_str()->check(CLI::Range(2, 3));
     app->add_option_function<int>(

@@ -51,24 +51,7 @@ std::vector<StartConfig> parse_starts_csv(const std::string& text, const EnvConf
     cfg.validate();
     const int n = cfg.n_agents(), columns = 3 + 2 * n;
     std::vector<StartConfig> starts;
-    std::istringstream in(text);
-    std::string line;
-    int line_no = 0;
-    while (std::getline(in, line)) {
-        ++line_no;
-        if (!line.empty() && line.back() == '\r') line.pop_back();
-        if (line.empty()) continue;
-        auto fail = [&](int col, const std::string& what) {
-            std::string where = source + ": line " + std::to_string(line_no);
-            if (col > 0) where += ", column " + std::to_string(col);
-            throw std::invalid_argument(where + ": " + what);
-        };
-        if (line_no == 1 && line.rfind("episode", 0) == 0) continue;  // the header
-        std::vector<std::string> cells;
-        std::stringstream ss(line);
-        std::string cell;
-        while (std::getline(ss, cell, ',')) cells.push_back(cell);
-        if (!line.empty() && line.back() == ',') cells.push_back("");
+    for_each_start_row(text, source, [&](const std::vector<std::string>& cells, const StartRowFail& fail) {
         if (int(cells.size()) != columns)
             fail(0, std::to_string(cells.size()) + " columns, expected " + std::to_string(columns) +
                         " (episode, prey row and column, then row and column of each of the " + std::to_string(n) +
@@ -101,8 +84,7 @@ std::vector<StartConfig> parse_starts_csv(const std::string& text, const EnvConf
         s.prey = cells_of[0];
         s.agents.assign(cells_of.begin() + 1, cells_of.end());
         starts.push_back(std::move(s));
-    }
-    if (starts.empty()) throw std::invalid_argument(source + ": no start configurations in it");
+    });
     return starts;
 }
 

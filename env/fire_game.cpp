@@ -8,8 +8,7 @@ namespace hn::env {
 
 FireGame::FireGame(const fire::FireConfig& cfg) : cfg_(cfg) {
     cfg_.validate();
-    for (int c = 0; c < cfg_.n_classes(); ++c)
-        team_.classes.push_back({cfg_.class_name(c), cfg_.count(c), cfg_.obs_width(c), cfg_.n_actions(c)});
+    team_ = team_of(cfg_);
     Rng rng(1);  // any start: a world is never read before its reset
     reset(draw_start(rng));
 }

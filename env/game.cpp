@@ -109,27 +109,35 @@ std::string Game::starts_csv(const std::vector<Start>& starts) const {
     return os.str();
 }
 
-std::vector<Start> Game::parse_starts(const std::string& text, const std::string& source) const {
-    const int columns = 1 + int(start_columns().size());
-    std::vector<Start> starts;
+void for_each_start_row(const std::string& text, const std::string& source, const StartRowFn& fn) {
     std::istringstream in(text);
     std::string line;
-    int line_no = 0;
+    int line_no = 0, rows = 0;
     while (std::getline(in, line)) {
         ++line_no;
         if (!line.empty() && line.back() == '\r') line.pop_back();
         if (line.empty()) continue;
+        if (line_no == 1 && line.rfind("episode", 0) == 0) continue;  // the header
         auto fail = [&](int col, const std::string& what) {
             std::string where = source + ": line " + std::to_string(line_no);
             if (col > 0) where += ", column " + std::to_string(col);
             throw std::invalid_argument(where + ": " + what);
         };
-        if (line_no == 1 && line.rfind("episode", 0) == 0) continue;  // the header
         std::vector<std::string> cells;
         std::stringstream ss(line);
         std::string cell;
         while (std::getline(ss, cell, ',')) cells.push_back(cell);
         if (line.back() == ',') cells.push_back("");
+        fn(cells, fail);
+        ++rows;
+    }
+    if (rows == 0) throw std::invalid_argument(source + ": no start configurations in it");
+}
+
+std::vector<Start> Game::parse_starts(const std::string& text, const std::string& source) const {
+    const int columns = 1 + int(start_columns().size());
+    std::vector<Start> starts;
+    for_each_start_row(text, source, [&](const std::vector<std::string>& cells, const StartRowFail& fail) {
         if (int(cells.size()) != columns)
             fail(0, std::to_string(cells.size()) + " columns, expected " + std::to_string(columns) +
                         " (episode, then the " + std::to_string(columns - 1) + " numbers of a " + kind() + " start)");
@@ -145,8 +153,7 @@ std::vector<Start> Game::parse_starts(const std::string& text, const std::string
             fail(e.index + 2, e.what());
         }
         starts.push_back(std::move(s));
-    }
-    if (starts.empty()) throw std::invalid_argument(source + ": no start configurations in it");
+    });
     return starts;
 }
 

@@ -138,6 +138,21 @@ struct StartError : std::invalid_argument {
     int index;  // which number of the start
 };
 
+// The rows of a start file, each split at its commas (the header and blank lines skipped):
+// fn(cells, fail) reads one; fail(column, why) throws std::invalid_argument("SOURCE: line L,
+// column C: why") (column 0: the line only). A file without a row is refused.
+using StartRowFail = std::function<void(int column, const std::string& why)>;
+using StartRowFn = std::function<void(const std::vector<std::string>& cells, const StartRowFail& fail)>;
+void for_each_start_row(const std::string& text, const std::string& source, const StartRowFn& fn);
+
+// The classes of a game whose settings name them (count, class_name, obs_width, n_actions per class).
+template <class Config>
+Team team_of(const Config& c) {
+    Team t;
+    for (int k = 0; k < c.n_classes(); ++k) t.classes.push_back({c.class_name(k), c.count(k), c.obs_width(k), c.n_actions(k)});
+    return t;
+}
+
 // A start set by name: "ours" (eval_starts), "published" (published_starts; refused when the
 // game has none), or the path of a CSV file (at most 16 MiB). episodes <= 0: all of the set
 // (100 for "ours"); otherwise the first `episodes`, which the set must have.

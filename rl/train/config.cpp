@@ -60,6 +60,7 @@ std::map<std::string, std::string> TrainConfig::to_metadata() const {
     m["checkpoint_every"] = std::to_string(checkpoint_every);
     m["ppo_epochs"] = std::to_string(ppo_epochs);
     m["ppo_clip"] = num(ppo_clip);
+    m["reward_scale"] = num(reward_scale);
     return m;
 }
 
@@ -94,6 +95,7 @@ TrainConfig TrainConfig::from_metadata(const std::map<std::string, std::string>&
     // written since PPO; a checkpoint without them took one step per rollout
     c.ppo_epochs = int(io::meta_int(m, "ppo_epochs", 1, 100, 1));
     c.ppo_clip = io::meta_double(m, "ppo_clip", 1e-6, 10, 0.2);
+    c.reward_scale = io::meta_double(m, "reward_scale", 1e-9, 1e9, 1.0);  // written since FireCommander
     try {
         c.validate();
     } catch (const std::invalid_argument& e) {
@@ -166,6 +168,7 @@ void TrainConfig::validate(int threads, int processes) const {
     need_range("checkpoint_every", checkpoint_every, 1, 1e9);
     need_range("ppo_epochs", ppo_epochs, 1, 100);
     need_range("ppo_clip", ppo_clip, 1e-6, 10);
+    need_range("reward_scale", reward_scale, 1e-9, 1e9);
     need_range("comm_range", model.hetnet.comm_range, -1e9, 1e9);
     if (!game) throw std::invalid_argument("training: no game");
     game->team().validate();

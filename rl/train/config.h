@@ -52,6 +52,10 @@ struct TrainConfig {
     // targets stay the rollout's).
     int ppo_epochs = 1;
     double ppo_clip = 0.2;
+    // Rewards are multiplied by this before returns and advantages (the statistics and
+    // evaluations report the game's own): keeps the value targets of a game with large
+    // rewards (FireCommander's -0.1 per burning cell per step, +10 a douse) near PP's scale.
+    double reward_scale = 1.0;
     int checkpoint_every = 10;  // epochs
     // Every setting as strings, for config.json and checkpoints, and back.
     std::map<std::string, std::string> to_metadata() const;

@@ -88,6 +88,7 @@ void rollout(Shard& sh, const TrainConfig& cfg, long update, PhaseTimes& tm) {
         }
         venv.step(actions);
         s.rewards = venv.rewards();
+        if (cfg.reward_scale != 1.0) s.rewards *= float(cfg.reward_scale);
         s.ended.assign(size_t(B), 0);
         for (int b = 0; b < B; ++b) s.ended[size_t(b)] = venv.ended(b);
         for (const env::EpisodeStats& e : venv.finished()) {
