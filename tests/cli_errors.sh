@@ -9,6 +9,13 @@ expect_error "not in {centralized,per-agent,per-class}" "$hetnet" train --critic
 expect_error "xyz not in {pp,pcp,pp10,pcp10,pp20,pcp20,fc}" "$hetnet" eval --env xyz
 expect_error "pcp30 not in {pp,pcp,pp10,pcp10,pp20,pcp20,fc}" "$hetnet" reproduce --out "$tmp/r30" --envs pcp30
 expect_error "episodes" "$hetnet" eval --episodes 0
+# FireCommander: the grid's options and its oracle are refused by name, and the other way round
+expect_error "--reward is the grid world's, not FireCommander's" "$hetnet" eval --env fc --reward mixed
+expect_error "--capture-vision is the grid world's" "$hetnet" train --env fc --capture-vision 1 --out "$tmp/a"
+expect_error "--fires is FireCommander's (--env fc)" "$hetnet" eval --env pcp --fires 2
+expect_error "the fire game's reference policies are search, random" "$hetnet" eval --env fc --policy oracle
+expect_error "agents + fires" "$hetnet" eval --env fc --fires 30
+expect_error "the fire game has no published start set" "$hetnet" eval --env fc --starts published
 expect_error "agents + prey must fit" "$hetnet" train --predators 30 --out "$tmp/a"
 mkdir -p "$tmp/full" && echo keep >"$tmp/full/precious.txt"
 expect_error "already exists and is not empty" "$hetnet" train --out "$tmp/full" --epochs 1

@@ -36,6 +36,15 @@ if "$hetnet" train "${small[@]}" --epochs 20 --lr 1e4 --grad-clip 1e30 --out "$t
 fi
 grep -q "training stopped in epoch" "$tmp/nan.err"
 ! ls "$tmp/nan" | grep -q tmp
+# FireCommander through the same trainer: train, resume bit for bit, evaluate, render
+fc=(--env fc --max-steps 12 --no-lr-decay --no-entropy-decay --hidden 8 --heads 2 --head-dim 4 --batch 4 --updates 2 --eval-episodes 5 --reward-scale 0.01 --quiet)
+"$hetnet" train "${fc[@]}" --epochs 2 --out "$tmp/fc" >/dev/null
+"$hetnet" train --resume "$tmp/fc" --epochs 3 --quiet >/dev/null
+"$hetnet" train "${fc[@]}" --epochs 3 --out "$tmp/fc3" >/dev/null
+cmp "$tmp/fc/log.csv" "$tmp/fc3/log.csv" || { echo "an fc resume should continue the run exactly"; exit 1; }
+grep -q '"env.game": "fire"' "$tmp/fc/config.json"
+"$hetnet" eval --checkpoint "$tmp/fc/checkpoint.safetensors" --episodes 5 --json | grep -q '"env": "fc"'
+"$hetnet" render --checkpoint "$tmp/fc/checkpoint.safetensors" --episode 1 | grep -q "burning"
 # the start sets: ours, the published ones and a file give their own episodes
 "$hetnet" eval --env pcp --policy search --starts published --json | grep -q '"episodes": 100'
 "$hetnet" eval --env pcp --policy oracle --starts published --json | grep -q '"avg_steps": 5.77'
