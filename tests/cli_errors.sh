@@ -16,6 +16,9 @@ expect_error "--fires is FireCommander's (--env fc)" "$hetnet" eval --env pcp --
 expect_error "the fire game's reference policies are search, random" "$hetnet" eval --env fc --policy oracle
 expect_error "agents + fires" "$hetnet" eval --env fc --fires 30
 expect_error "the fire game has no published start set" "$hetnet" eval --env fc --starts published
+# a start file of another game: its columns name what this game's rows hold
+expect_error "pcp_5x5.csv: line 2: 9 columns, expected 47 (episode, then the 46 numbers of a fire start)" "$hetnet" eval --env fc --starts "$(dirname "$0")/../env/eval_sets/pcp_5x5.csv"
+expect_error "fc_5x5.csv: line 2: 47 columns, expected 9" "$hetnet" eval --env pcp --starts "$(dirname "$0")/../env/eval_sets/fc_5x5.csv"
 expect_error "agents + prey must fit" "$hetnet" train --predators 30 --out "$tmp/a"
 mkdir -p "$tmp/full" && echo keep >"$tmp/full/precious.txt"
 expect_error "already exists and is not empty" "$hetnet" train --out "$tmp/full" --epochs 1
