@@ -249,6 +249,7 @@ int main(int argc, char** argv) {
     mallopt(M_TRIM_THRESHOLD, 1 << 30);
     mallopt(M_MMAP_THRESHOLD, 1 << 30);
     CLI::App app{"hetnet: heterogeneous graph attention networks for multi-agent communication"};
+    cli::one_line_errors(app, "hetnet");
     app.require_subcommand(1);
 
     InfoOptions info;

@@ -19,6 +19,12 @@ inline std::string short_number(double x) {
 }
 
 // A finite number in [lo, hi], or any finite number when lo > hi.
+// Option errors in one line on stderr, "PROGRAM: what was wrong" (CLI11's default adds a second
+// line pointing at --help). Call before adding subcommands: they inherit it.
+inline void one_line_errors(CLI::App& app, const std::string& program) {
+    app.failure_message([program](const CLI::App*, const CLI::Error& e) { return program + ": " + e.what() + "\n"; });
+}
+
 inline CLI::Validator finite_in(double lo, double hi) {
     const std::string what = lo > hi ? "FINITE" : "[" + short_number(lo) + " - " + short_number(hi) + "]";
     return CLI::Validator(

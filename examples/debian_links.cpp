@@ -69,6 +69,7 @@ int main(int argc, char** argv) {
     int steps = 300, batch = 512, threads = 1;
     uint64_t seed = 1;
     CLI::App app("example-debian-links: link prediction (which package depends on which) on the Debian archive");
+    hn::cli::one_line_errors(app, "example-debian-links");
     app.add_option("archive", path, "the output of `apt-cache dumpavail`")->required()->check(CLI::ExistingFile);
     app.add_option("--steps", steps, "training steps")->capture_default_str()->check(CLI::Range(1, 1000000));
     app.add_option("--batch", batch, "positive edges per step")->capture_default_str()->check(CLI::Range(1, 1000000));

@@ -97,6 +97,7 @@ int main(int argc, char** argv) {
     uint64_t seed = 1;
     double min_gain = -1.0;
     CLI::App app("example-debian-sections: predict each Debian package's Section from the archive's graph");
+    hn::cli::one_line_errors(app, "example-debian-sections");
     app.add_option("archive", path, "the output of `apt-cache dumpavail`")->required()->check(CLI::ExistingFile);
     app.add_option("--epochs", epochs, "HetGAT's epochs")->capture_default_str()->check(CLI::Range(1, 1000000));
     app.add_option("--mlp-epochs", mlp_epochs, "the MLP's epochs")->capture_default_str()->check(CLI::Range(1, 1000000));

@@ -9,6 +9,9 @@ expect_error "not in {centralized,per-agent,per-class}" "$hetnet" train --critic
 expect_error "xyz not in {pp,pcp,pp10,pcp10,pp20,pcp20,fc}" "$hetnet" eval --env xyz
 expect_error "pcp30 not in {pp,pcp,pp10,pcp10,pp20,pcp20,fc}" "$hetnet" reproduce --out "$tmp/r30" --envs pcp30
 expect_error "episodes" "$hetnet" eval --episodes 0
+# an option error is one line, the program's name first (no second line pointing at --help)
+[ "$("$hetnet" eval --env xyz 2>&1 >/dev/null)" = "hetnet: --env: xyz not in {pp,pcp,pp10,pcp10,pp20,pcp20,fc}" ] ||
+    fail "an option error should be one line: $("$hetnet" eval --env xyz 2>&1)"
 # FireCommander: the grid's options and its oracle are refused by name, and the other way round
 expect_error "--reward is the grid world's, not FireCommander's" "$hetnet" eval --env fc --reward mixed
 expect_error "--capture-vision is the grid world's" "$hetnet" train --env fc --capture-vision 1 --out "$tmp/a"

@@ -1,6 +1,6 @@
 # Shared by the CLI test scripts: a scratch directory, a failure count, and
 # expect_error "what it must say" command... : the command must exit non-zero
-# with that text in one line on stderr (two with CLI11's "Run with --help").
+# with that text on stderr, in at most two lines (a run's header line may come before its error).
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 fails=0
