@@ -94,15 +94,19 @@ std::string duration(double s) {
     return b;
 }
 
-// A run's config.json, parsed; an empty object when there is none or it is not valid JSON.
+// A run's config.json, parsed; an empty object when there is none. One that is there but is not
+// a JSON object is refused (a resume would otherwise forget the run's evaluation settings).
 nlohmann::json read_config_json(const std::string& path) {
     if (!fs::exists(path)) return nlohmann::json::object();
+    const std::string fix = "; restore it, or move it away to resume from the checkpoint alone";
+    nlohmann::json j;
     try {
-        nlohmann::json j = nlohmann::json::parse(io::read_file(path, 1 << 20));
-        return j.is_object() ? j : nlohmann::json::object();
-    } catch (const nlohmann::json::exception&) {
-        return nlohmann::json::object();
+        j = nlohmann::json::parse(io::read_file(path, 1 << 20));
+    } catch (const nlohmann::json::parse_error& e) {
+        throw std::invalid_argument("train: " + io::quote(path) + " is not valid JSON (at byte " + std::to_string(e.byte) + ")" + fix);
     }
+    if (!j.is_object()) throw std::invalid_argument("train: " + io::quote(path) + " is not a JSON object" + fix);
+    return j;
 }
 
 // The recipe recorded in a config.json (every setting is a string there, as in a

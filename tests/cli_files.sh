@@ -174,5 +174,15 @@ head -1 "$tmp/old/log.csv" | grep -q ',grad_norm,clip_fraction$' || fail "old lo
 [ "$(tail -n +2 "$tmp/old/log.csv" | awk -F, '{print NF}' | sort -u)" = "11" ] || fail "old log rows: $(cat "$tmp/old/log.csv")"
 [ "$(tail -n +2 "$tmp/old/log.csv" | cut -d, -f1 | tr '\n' ' ')" = "1 2 3 " ] || fail "old log epochs: $(cat "$tmp/old/log.csv")"
 
+# a run's config.json cut short or replaced: the resume says so instead of forgetting the
+# run's evaluation settings; moved away, the resume goes on from the checkpoint
+"$hetnet" train "${tiny[@]}" --epochs 2 --out "$tmp/cj" >/dev/null 2>&1 || fail "cj run"
+head -c 40 "$tmp/cj/config.json" >"$tmp/cut.json" && cp "$tmp/cut.json" "$tmp/cj/config.json"
+expect_error "config.json' is not valid JSON (at byte" "$hetnet" train --resume "$tmp/cj" --epochs 3 --quiet
+echo '[1, 2]' >"$tmp/cj/config.json"
+expect_error "config.json' is not a JSON object; restore it" "$hetnet" train --resume "$tmp/cj" --epochs 3 --quiet
+mv "$tmp/cj/config.json" "$tmp/cj.json"
+"$hetnet" train --resume "$tmp/cj" --epochs 3 --quiet >/dev/null 2>&1 || fail "a resume without config.json should go on"
+
 if [ "$fails" -eq 0 ]; then echo "all file checks passed"; fi
 exit "$fails"
