@@ -3,6 +3,8 @@
 // with one clear line (a std::exception), never crash, hang or leak. Run in
 // the sanitizer build (./test.sh --sanitize), this is the proof that holds.
 #include "cli/config_file.h"
+#include "env/presets.h"
+#include "graph/graph_file.h"
 #include "io/file.h"
 #include "io/safetensors.h"
 #include "rl/train/trainer.h"
@@ -136,4 +138,61 @@ TEST_CASE("fuzz: damaged config files expand or are refused in one line, never c
     REQUIRE(expanded > 100);
     REQUIRE(refused > 100);
     std::remove(path.c_str());
+}
+
+TEST_CASE("fuzz: damaged graph files load or are refused in one line, never crash", "[fuzz][graph]") {
+    auto schema = std::make_shared<graph::Schema>();
+    schema->add_node_type("paper");
+    schema->add_node_type("author");
+    const int writes = schema->add_edge_type("author", "writes", "paper");
+    const int cites = schema->add_edge_type("paper", "cites", "paper");
+    const graph::HeteroGraph g(schema, {4, 3}, {{writes, {0, 1, 2, 2}, {0, 1, 2, 3}}, {cites, {1, 2, 3}, {0, 0, 1}}});
+    const std::string path = tmp_path("graph.txt");
+    graph::save_graph(path, g);
+    std::string good = io::read_file(path);
+    good.resize(good.rfind("checksum"));  // a hand-written file: the parser itself reads every damage
+    Rng rng(11);
+    int loaded = 0, refused = 0;
+    for (int k = 0; k < 3000; ++k) {
+        put(path, mutate(good, good.size(), rng));
+        try {
+            const graph::HeteroGraph h = graph::load_graph(path);  // a graph, maybe not this one (no checksum)
+            graph::save_graph(path + ".again", h);  // and a whole one: it saves and loads back alike
+            const graph::HeteroGraph back = graph::load_graph(path + ".again");
+            REQUIRE(back.schema().num_node_types() == h.schema().num_node_types());
+            REQUIRE(back.schema().num_edge_types() == h.schema().num_edge_types());
+            for (int r = 0; r < h.schema().num_edge_types(); ++r) REQUIRE(back.num_edges(r) == h.num_edges(r));
+            ++loaded;
+        } catch (const std::exception& e) {
+            check_message(e, refused);
+        }
+    }
+    INFO("loaded " << loaded << ", refused " << refused);
+    REQUIRE(loaded > 50);
+    REQUIRE(refused > 500);
+    std::remove(path.c_str());
+    std::remove((path + ".again").c_str());
+}
+
+TEST_CASE("fuzz: damaged start files of both games are read or refused in one line, never crash", "[fuzz][starts]") {
+    for (const char* name : {"pcp", "fc"}) {
+        INFO(name);
+        const env::GamePtr game = env::preset(name).game();
+        const std::string good = game->starts_csv(game->eval_starts(3));
+        Rng rng(13);
+        int read = 0, refused = 0;
+        for (int k = 0; k < 2000; ++k) {
+            try {
+                const std::vector<env::Start> starts = game->parse_starts(mutate(good, good.size(), rng), "f.csv");
+                env::VecEnv venv(*game, int(starts.size()), 1, false);
+                venv.reset(starts);  // what was read is a start the game can play
+                ++read;
+            } catch (const std::exception& e) {
+                check_message(e, refused);
+            }
+        }
+        INFO("read " << read << ", refused " << refused);
+        REQUIRE(read > 50);
+        REQUIRE(refused > 200);
+    }
 }
