@@ -16,6 +16,7 @@
 #include <omp.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
@@ -51,7 +52,10 @@ const char* kCurveHeader = "epoch,env_steps,avg_steps,se_steps,success_rate";
 // old build lost it; a log of the build before the clip_fraction column gains it, as 0: those
 // runs took one step per rollout), then the rows whose epoch is <= last (the ones written
 // after the checkpoint are played again). A missing file is written with its header alone.
-void match_checkpoint(const std::string& path, const std::string& header, int last) {
+// What cannot be this run's file is refused, naming the fault: another header, a row cut short
+// or with a cell that is not a number, epochs out of order, and (`every_epoch`: log.csv and
+// timing.csv) an epoch up to the checkpoint's without its row.
+void match_checkpoint(const std::string& path, const std::string& header, int last, bool every_epoch) {
     std::error_code ec;
     if (!fs::exists(fs::symlink_status(path, ec))) {
         io::write_file_atomic(path, header + "\n");
@@ -60,8 +64,12 @@ void match_checkpoint(const std::string& path, const std::string& header, int la
     std::istringstream in(io::read_file(path, kMaxCsvBytes, io::Links::refuse));
     const std::string old_log = header.substr(0, header.rfind(','));
     const bool is_log = header == kLogHeader;
+    const auto columns = [](const std::string& l) { return 1 + std::count(l.begin(), l.end(), ','); };
+    const std::string fix = "; restore it, or move it away to resume without its rows up to the checkpoint";
+    auto refuse = [&](const std::string& why) { throw std::runtime_error(io::quote(path) + " " + why + fix); };
     std::string line, text = header + "\n", was;
     bool first = true, old_columns = false;
+    long long previous = 0;
     while (std::getline(in, line)) {
         was += line + "\n";
         if (first) {
@@ -81,8 +89,24 @@ void match_checkpoint(const std::string& path, const std::string& header, int la
             throw std::runtime_error("'" + path + "' has a row that does not start with an epoch: " + io::quote(line) +
                                      "; it is not this run's file");
         if (epoch > last) continue;
+        const std::string where = "row of epoch " + std::to_string(epoch);
+        if (columns(line) != columns(old_columns ? old_log : header))
+            refuse("has " + std::to_string(columns(line)) + " cells in its " + where + ", not " +
+                   std::to_string(columns(old_columns ? old_log : header)) + ": it was cut or edited");
+        std::stringstream cells(line);
+        for (std::string cell; std::getline(cells, cell, ',');) {
+            double x = 0;
+            if (!io::parse_number(cell, x)) refuse("has " + io::quote(cell) + " in its " + where + ", not a number");
+        }
+        if (epoch <= previous || (every_epoch && epoch != previous + 1))
+            refuse("has its " + where + " after the row of epoch " + std::to_string(previous) +
+                   (every_epoch ? " (one row per epoch, in order)" : " (epochs in order)"));
+        previous = epoch;
         text += line + (old_columns ? ",0" : "") + "\n";
     }
+    if (every_epoch && previous != last)
+        refuse("has rows up to epoch " + std::to_string(previous) + " but the checkpoint is at epoch " +
+               std::to_string(last) + ": it was cut or edited");
     if (text != was) io::write_file_atomic(path, text);
 }
 
@@ -262,9 +286,9 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
         if (load) trainer.load_checkpoint(checkpoint, ckpt);
         if (root) {
             // rows written after the last checkpoint (a run killed between two) are played again: drop them
-            match_checkpoint(dir + "/log.csv", kLogHeader, trainer.epochs_done());
-            match_checkpoint(dir + "/timing.csv", kTimingHeader, trainer.epochs_done());
-            match_checkpoint(dir + "/eval_curve.csv", kCurveHeader, trainer.epochs_done());
+            match_checkpoint(dir + "/log.csv", kLogHeader, trainer.epochs_done(), true);
+            match_checkpoint(dir + "/timing.csv", kTimingHeader, trainer.epochs_done(), true);
+            match_checkpoint(dir + "/eval_curve.csv", kCurveHeader, trainer.epochs_done(), false);
             write_config_json(dir, cfg, threads, comm.size(), starts_spec, eval_episodes, trainer.epochs_done());
         }
     }

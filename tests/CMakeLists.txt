@@ -41,6 +41,7 @@ add_test(NAME cli_unknown_subcommand COMMAND hetnet no-such-command)
 set_tests_properties(cli_unknown_subcommand PROPERTIES WILL_FAIL TRUE)
 add_test(NAME cli_errors COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_errors.sh $<TARGET_FILE:hetnet>)
 add_test(NAME cli_files COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_files.sh $<TARGET_FILE:hetnet>)
+add_test(NAME cli_fuzz_rundir COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_fuzz_rundir.sh $<TARGET_FILE:hetnet> 40)
 # A whole run through the CLI: train two tiny epochs, resume to three, evaluate the checkpoint.
 add_test(NAME cli_train_resume_eval COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_train.sh $<TARGET_FILE:hetnet>)
 
