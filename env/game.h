@@ -17,9 +17,10 @@
 //   done / over / success / steps   the agent's part is finished / the episode ended / won /
 //                     steps played (max_steps() on failure).
 //
-// Optional: position() (grid cells, for communication-range graphs), render() (a text frame),
-// action_name(), published_starts(), and the start-file format (start_columns(),
-// check_start(); the defaults read and write one CSV row of numbers per episode).
+// start_columns() names a start's numbers (the columns of a start file). Optional:
+// position() (grid cells, for communication-range graphs), render() (a text frame),
+// action_name(), size() (a feature of HetNet's state node), published_starts(), check_start()
+// and the start-file format (the defaults read and write one CSV row of numbers per episode).
 // The trainer, evaluation, `render`, `reproduce` and the benchmarks use nothing else.
 // examples/your_own_game.cpp is a complete game of its own in about a hundred lines.
 #pragma once
