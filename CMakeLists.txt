@@ -237,7 +237,7 @@ add_executable(example-your-own-gnn examples/your_own_gnn.cpp)
 target_link_libraries(example-your-own-gnn PRIVATE hetnetgraph)
 target_compile_options(example-your-own-gnn PRIVATE ${HETNET_WARNINGS})
 add_executable(example-your-own-game examples/your_own_game.cpp)
-target_link_libraries(example-your-own-game PRIVATE hetnetmarl)
+target_link_libraries(example-your-own-game PRIVATE hetnetmarl CLI11::CLI11)
 target_compile_options(example-your-own-game PRIVATE ${HETNET_WARNINGS})
 # the Debian archive reader, shared by the two Debian examples and the tests
 add_library(example-debian-archive STATIC examples/debian_archive.cpp)

@@ -8,13 +8,17 @@
 // Implementing env::Game (env/game.h) is all it takes: the rules of one world. VecEnv, the
 // trainer, evaluation, checkpoints and rendering work on it unchanged. register_game lets a
 // checkpoint of the game be loaded again (rl::load_model rebuilds the game from its settings).
-// Run: example-your-own-game [epochs]  (exit 1 if the team did not beat random play).
+// Run: example-your-own-game [--epochs N] [--doors K]  (exit 1 if the team did not beat random play).
+#include "cli/validators.h"
 #include "env/policies.h"
 #include "env/render.h"
 #include "rl/eval/evaluate.h"
 #include "rl/policy/learned_policy.h"
 #include "rl/train/checkpoint.h"
+#include "io/metadata.h"
 #include "rl/train/trainer.h"
+
+#include <CLI/CLI.hpp>
 
 #include <cstdio>
 #include <filesystem>
@@ -84,13 +88,18 @@ private:
 }  // namespace
 
 int main(int argc, char** argv) {
+    int epochs = 60, doors = 6;
+    CLI::App app("example-your-own-game: a game of your own (Doors), trained by the project's trainer");
+    cli::one_line_errors(app, "example-your-own-game");
+    app.add_option("--epochs", epochs, "training epochs")->capture_default_str()->check(CLI::Range(1, 100000));
+    app.add_option("--doors", doors, "doors in the corridor")->capture_default_str()->check(CLI::Range(2, 64));
+    CLI11_PARSE(app, argc, argv);
     try {
-        const int epochs = argc > 1 ? std::stoi(argv[1]) : 60;
-        env::register_game("doors", [](const std::map<std::string, std::string>& s) {
-            return std::make_shared<Doors>(std::stoi(s.at("doors")));
+        env::register_game("doors", [](const std::map<std::string, std::string>& s) {  // settings() read back
+            return std::make_shared<Doors>(int(io::meta_int(s, "doors", 2, 64)));
         });
         rl::TrainConfig cfg;  // HetNet with per-class critics, the project's defaults otherwise
-        cfg.game = std::make_shared<Doors>(6);
+        cfg.game = std::make_shared<Doors>(doors);
         cfg.env_name = "doors";
         cfg.epochs = epochs;
         cfg.batch = 32;

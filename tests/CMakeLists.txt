@@ -49,6 +49,8 @@ add_test(NAME cli_train_resume_eval COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli
 add_test(NAME example_node_classification COMMAND example-node-classification)
 add_test(NAME example_your_own_gnn COMMAND example-your-own-gnn)
 add_test(NAME example_your_own_game COMMAND example-your-own-game)
+add_test(NAME example_your_own_game_refuses COMMAND example-your-own-game --doors 1)
+set_tests_properties(example_your_own_game_refuses PROPERTIES WILL_FAIL TRUE)
 # The Debian example on the committed sample of `apt-cache dumpavail` (the real format).
 add_test(NAME example_debian_sections
          COMMAND example-debian-sections ${PROJECT_SOURCE_DIR}/examples/data/dumpavail_sample.txt --epochs 30 --mlp-epochs 100)
