@@ -85,6 +85,23 @@ TEST_CASE("training measurably beats the untrained policy, and the reversed grad
     REQUIRE(worse > 1.3 * after);
 }
 
+TEST_CASE("the reward scale changes what is learned from, not what is reported", "[train]") {
+    TrainConfig c = tiny();
+    Trainer a(c);
+    c.reward_scale = 100;
+    Trainer b(c);
+    const UpdateStats sa = a.update(), sb = b.update();  // the same rollout: the policies start equal
+    REQUIRE(sa.avg_reward == sb.avg_reward);           // the game's own rewards in the statistics
+    REQUIRE(sa.avg_steps == sb.avg_steps);
+    REQUIRE(sb.value_loss > 100 * sa.value_loss);       // value targets 100x: squared errors ~10^4x
+    REQUIRE_FALSE(same_params(a.model().params(), b.model().params()));
+    TrainConfig d = TrainConfig::from_metadata(c.to_metadata());
+    REQUIRE(d.reward_scale == 100);
+    auto m = tiny().to_metadata();
+    m.erase("reward_scale");  // a checkpoint from before the setting learned from the rewards as they were
+    REQUIRE(TrainConfig::from_metadata(m).reward_scale == 1);
+}
+
 TEST_CASE("the same seed gives the same run, a different seed another", "[train][determinism]") {
     for (ModelKind k : {ModelKind::hetnet, ModelKind::ic3net}) {
         Trainer a(tiny(k)), b(tiny(k));
@@ -432,6 +449,9 @@ TEST_CASE("settings outside their range are refused, from the command line or a 
     c = tiny();
     c.ppo_clip = 0;
     REQUIRE_THROWS_WITH(Trainer(c), Catch::Contains("ppo_clip = 0 is not allowed"));
+    c = tiny();
+    c.reward_scale = 0;
+    REQUIRE_THROWS_WITH(Trainer(c), Catch::Contains("reward_scale = 0 is not allowed"));
     auto m = tiny().to_metadata();
     m["checkpoint_every"] = "0";  // one flipped bit in "10"
     REQUIRE_THROWS_WITH(TrainConfig::from_metadata(m),
