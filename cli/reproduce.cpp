@@ -382,10 +382,14 @@ int run_reproduce(const ReproduceOptions& opt) {
         const int k = ++finished;
         const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
         std::lock_guard<std::mutex> lock(print);
-        if (r.ok)
-            std::fprintf(stderr, "  [%d/%zu] %s %s seed %d: %.2f steps (ours), %.2f (published) in %s; %s elapsed\n",
-                         k, runs.size(), r.env.c_str(), r.method->name.c_str(), r.seed, r.eval["ours"].avg_steps,
-                         r.eval["published"].avg_steps, slow(r.seconds).c_str(), slow(el).c_str());
+        if (r.ok) {
+            char published[64] = "";
+            if (r.eval.count("published"))
+                std::snprintf(published, sizeof published, ", %.2f (published)", r.eval.at("published").avg_steps);
+            std::fprintf(stderr, "  [%d/%zu] %s %s seed %d: %.2f steps (ours)%s in %s; %s elapsed\n", k, runs.size(),
+                         r.env.c_str(), r.method->name.c_str(), r.seed, r.eval.at("ours").avg_steps, published,
+                         slow(r.seconds).c_str(), slow(el).c_str());
+        }
         else
             std::fprintf(stderr, "  [%d/%zu] %s %s seed %d FAILED: %s\n", k, runs.size(), r.env.c_str(),
                          r.method->name.c_str(), r.seed, r.error.c_str());
