@@ -14,13 +14,14 @@
 // while rewards()/done()/ended() still describe the step that ended the old one.
 // auto_reset = false: an ended env stays over (its rows are frozen, rewards 0)
 // until reset(); all_over() tells when a batch of whole episodes is complete.
+// Actions are checked against the team's classes before any world moves. A copy clones
+// every world with its generator: a snapshot (PPO replays the rollout from them).
 #pragma once
 
 #include "autograd/tensor.h"
 #include "env/game.h"
 
 #include <memory>
-
 #include <vector>
 
 namespace hn::env {
