@@ -534,6 +534,8 @@ int run_reproduce(const ReproduceOptions& opt) {
        << "binary messages sampled, as trained), and how many times fewer than the same model with real-valued "
        << "messages.\n\n";
     for (const std::string& set : kSets) {
+        if (std::none_of(opt.envs.begin(), opt.envs.end(), [&](const std::string& e) { return has_set(e, set); }))
+            continue;  // no game here has this start set (FireCommander: no published one)
         md << "## "
            << (set == "ours" ? "Our fixed evaluation episodes (first " + std::to_string(opt.eval_episodes) + " of env/eval_sets/" + files + ")"
                              : "The published starts (env/eval_sets/" + published_files + ", 100 episodes)")
@@ -549,6 +551,8 @@ int run_reproduce(const ReproduceOptions& opt) {
             md << "\n";
         }
         for (const char* p : {"search", "oracle", "random"}) {
+            if (std::none_of(opt.envs.begin(), opt.envs.end(), [&](const std::string& e) { return refs[set].count(e + "/" + p) > 0; }))
+                continue;  // a reference team no game here has
             md << "| "
                << (std::string(p) == "search"   ? "search team: perfect communication, simple plan"
                    : std::string(p) == "oracle" ? "oracle: knows the prey's cell"
