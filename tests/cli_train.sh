@@ -68,6 +68,15 @@ done
 grep -q "The published starts" "$tmp/repro/table.md"
 grep -q "search team" "$tmp/repro/table.md"
 [ "$(grep -c '^pcp,' "$tmp/repro/runs.csv")" -eq 4 ]  # 2 runs x 2 start sets
+# FireCommander in reproduce: our set only (it has no published one), its own reference teams
+"$hetnet" reproduce --envs fc --methods hetnet-no-comm --seeds 1 --updates 1 --batch 2 --hidden 8 --heads 2 \
+    --head-dim 4 --eval-episodes 3 --epochs 1 --reward-scale 0.01 --out "$tmp/repro_fc" >/dev/null 2>"$tmp/fc.err" ||
+    { echo "reproduce --envs fc failed: $(cat "$tmp/fc.err")"; exit 1; }
+grep -q "first 3 of env/eval_sets/fc_5x5.csv" "$tmp/repro_fc/table.md"
+! grep -q "The published starts" "$tmp/repro_fc/table.md"
+! grep -q "oracle" "$tmp/repro_fc/table.md"
+[ "$(grep -c '^fc,' "$tmp/repro_fc/runs.csv")" -eq 1 ]  # one run x one start set
+! grep -q "(published)" "$tmp/fc.err"
 "$hetnet" reproduce "${tiny[@]}" --jobs 2 --out "$tmp/repro" >/dev/null 2>"$tmp/again.err"
 grep -q "(2 finished before)" "$tmp/again.err"
 ! grep -q "start " "$tmp/again.err"
