@@ -66,14 +66,21 @@ struct Run {
 
 env::GamePtr preset(const std::string& name) { return env::preset(name).game(); }
 
-// Whether env `e` has start set `set`: ours always, published where the game has one.
+// Whether env `e` has start set `set`: ours always, published where the game has one (asked
+// once per preset: reading a published set parses its CSV).
 bool has_set(const std::string& e, const std::string& set) {
     if (set == "ours") return true;
-    try {
-        return !preset(e)->published_starts().empty();
-    } catch (const std::invalid_argument&) {
-        return false;
-    }
+    static const std::map<std::string, bool> published = [] {
+        std::map<std::string, bool> m;
+        for (const env::Preset& p : env::presets()) try {
+                m[p.name] = !p.game()->published_starts().empty();
+            } catch (const std::invalid_argument&) {
+                m[p.name] = false;
+            }
+        return m;
+    }();
+    const auto it = published.find(e);
+    return it != published.end() && it->second;
 }
 
 // The paper's Table 1 (5x5, vision 0): reward and steps, mean +- std, on PP and PCP.
