@@ -37,7 +37,13 @@ CommNetPolicy::CommNetPolicy(ParamStore<float>& store, const env::Team& env, con
     schema_->add_edge_type("agent", "comm", "agent");
 }
 
-PolicyMemory CommNetPolicy::initial_memory(Tape<float>& tape, int batch) const {
+std::pair<int, int> CommNetPolicy::memory_row(int B, int c, int b, int j) const {
+    int offset = 0;
+    for (int k = 0; k < c; ++k) offset += B * env_.count(k);
+    return {0, offset + b * env_.count(c) + j};
+}
+
+PolicyMemory CommNetPolicy::initial_memory(Tape<float>& tape, int batch) {
     PolicyMemory m;
     m.lstm.push_back(lstm_.zero_state(tape, batch * env_.n_agents()));
     m.gates.assign(size_t(batch * env_.n_agents()), 1.0f);

@@ -38,17 +38,26 @@ struct CommNetConfig {
     double gumbel_tau = 1.0;
 };
 
-class CommNetPolicy {
+class CommNetPolicy : public TeamPolicy {
 public:
     CommNetPolicy(ParamStore<float>& store, const env::Team& env, const CommNetConfig& cfg, Rng& rng);
 
-    PolicyMemory initial_memory(Tape<float>& tape, int batch) const;
-    PolicyOutput forward(Tape<float>& tape, const env::VecEnv& env, PolicyMemory& memory, const MessageNoise& noise = {});
+    PolicyMemory initial_memory(Tape<float>& tape, int batch) override;
+    PolicyOutput forward(Tape<float>& tape, const env::VecEnv& env, PolicyMemory& memory,
+                         const MessageNoise& noise = {}) override;
     const CommNetConfig& config() const { return cfg_; }
     // What each team's agents broadcast in the last forward, in bits (IC3Net: only the agents
     // whose gate was on), and the same without quantization (H floats of 32 bits).
-    const std::vector<double>& sent_bits() const { return sent_bits_; }
-    const std::vector<double>& real_bits() const { return real_bits_; }
+    const std::vector<double>& sent_bits() const override { return sent_bits_; }
+    const std::vector<double>& real_bits() const override { return real_bits_; }
+    // One LSTM state over all agents, class-major rows (the gates' rows too).
+    std::pair<int, int> memory_row(int B, int c, int b, int j) const override;
+    // One value per agent (its row in its class's output).
+    std::pair<int, int> value_of(int b, int c, int j) const override { return {c, b * env_.count(c) + j}; }
+    // CommNet: the team's mean return; IC3Net: the agent's own.
+    ValueTarget value_target() const override { return cfg_.gated ? ValueTarget::own : ValueTarget::team_mean; }
+    bool gated() const override { return cfg_.gated; }
+    std::string name() const override { return cfg_.gated ? "ic3net" : "commnet"; }
     // The bits broadcast in the last forward (quantized models: (N, M), class-major rows).
     const Var<float>& last_bits() const { return last_bits_; }
 

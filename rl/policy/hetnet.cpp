@@ -54,6 +54,28 @@ HetNetPolicy::HetNetPolicy(ParamStore<float>& store, const env::Team& env, const
     }
 }
 
+std::string HetNetPolicy::name() const {
+    return std::string("hetnet (") + to_string(cfg_.critic) + " critic" + (cfg_.comm ? "" : ", no communication") + ")";
+}
+
+ValueTarget HetNetPolicy::value_target() const {
+    switch (cfg_.critic) {
+        case CriticKind::centralized: return ValueTarget::team_mean;
+        case CriticKind::per_class: return ValueTarget::class_mean;
+        case CriticKind::per_agent: return ValueTarget::own;
+    }
+    return ValueTarget::own;
+}
+
+std::pair<int, int> HetNetPolicy::value_of(int b, int c, int j) const {
+    switch (cfg_.critic) {
+        case CriticKind::centralized: return {0, b};
+        case CriticKind::per_class: return {c, b};
+        case CriticKind::per_agent: break;
+    }
+    return {c, b * env_.count(c) + j};  // one value per agent
+}
+
 PolicyMemory HetNetPolicy::initial_memory(Tape<float>& tape, int batch) {
     PolicyMemory m;
     for (int c = 0; c < env_.n_classes(); ++c) m.lstm.push_back(lstm_[size_t(c)].zero_state(tape, batch * env_.count(c)));

@@ -62,20 +62,30 @@ inline constexpr io::EnumNames<layers::Binarize, 2> kBinarizeNames{
 static_assert(kBinarizeNames.size() == size_t(layers::Binarize::ste) + 1, "every binarization has a name");
 inline const char* to_string(layers::Binarize b) { return kBinarizeNames.name(b); }
 
-class HetNetPolicy {
+class HetNetPolicy : public TeamPolicy {
 public:
     HetNetPolicy(ParamStore<float>& store, const env::Team& env, const HetNetConfig& cfg, Rng& rng);
 
     // Also starts a new rollout: graphs kept for earlier steps' backward are released.
-    PolicyMemory initial_memory(Tape<float>& tape, int batch);
+    PolicyMemory initial_memory(Tape<float>& tape, int batch) override;
     // One step for every team of `env`; `memory` is read and replaced by the new state.
     // with_state_node = false drops S (and its edges) from the graph: the actions must not change.
+    PolicyOutput forward(Tape<float>& tape, const env::VecEnv& env, PolicyMemory& memory, bool with_state_node,
+                         const MessageNoise& noise = {});
     PolicyOutput forward(Tape<float>& tape, const env::VecEnv& env, PolicyMemory& memory,
-                         bool with_state_node = true, const MessageNoise& noise = {});
+                         const MessageNoise& noise = {}) override {
+        return forward(tape, env, memory, true, noise);
+    }
     // What the agents of each team sent to each other in the last forward, in bits (all
     // layers; 0 without communication), and what the same model without bits would send.
-    const std::vector<double>& sent_bits() const { return sent_bits_; }
-    const std::vector<double>& real_bits() const { return real_bits_; }
+    const std::vector<double>& sent_bits() const override { return sent_bits_; }
+    const std::vector<double>& real_bits() const override { return real_bits_; }
+    // One LSTM state per class, team-major rows.
+    std::pair<int, int> memory_row(int, int c, int b, int j) const override { return {c, b * env_.count(c) + j}; }
+    // The critic's rows (the table above).
+    std::pair<int, int> value_of(int b, int c, int j) const override;
+    ValueTarget value_target() const override;
+    std::string name() const override;
     // The bits each class's rows transmitted in the last forward, per layer (binary models:
     // (B*n_c, M) of exact 0s and 1s; empty otherwise), for tests and inspection.
     const std::vector<std::vector<Var<float>>>& last_bits() const { return last_bits_; }

@@ -58,54 +58,51 @@ ModelConfig ModelConfig::from_metadata(const std::map<std::string, std::string>&
     return c;
 }
 
+// The one place a model kind becomes a policy.
+std::unique_ptr<TeamPolicy> make_policy(ParamStore<float>& store, const env::Team& team, ModelConfig& cfg, Rng& rng) {
+    switch (cfg.kind) {
+        case ModelKind::hetnet: return std::make_unique<HetNetPolicy>(store, team, cfg.hetnet, rng);
+        case ModelKind::commnet:
+        case ModelKind::ic3net:
+            cfg.commnet.gated = cfg.kind == ModelKind::ic3net;
+            return std::make_unique<CommNetPolicy>(store, team, cfg.commnet, rng);
+    }
+    throw std::invalid_argument("model: unknown kind");
+}
+
 Model::Model(const env::Team& env, const ModelConfig& cfg, uint64_t seed) : env_(env), cfg_(cfg) {
     Rng rng(seed);
-    if (cfg.kind == ModelKind::hetnet) {
-        hetnet_ = std::make_unique<rl::HetNetPolicy>(params_, env, cfg.hetnet, rng);
-    } else {
-        cfg_.commnet.gated = cfg.kind == ModelKind::ic3net;
-        commnet_ = std::make_unique<rl::CommNetPolicy>(params_, env, cfg_.commnet, rng);
-    }
+    policy_ = make_policy(params_, env, cfg_, rng);
 }
 
 std::string Model::name() const {
-    const std::string bits = cfg_.message_bits() > 0 ? ", " + cfg_.message_kind() : "";
-    if (cfg_.kind == ModelKind::hetnet)
-        return std::string("hetnet (") + rl::to_string(cfg_.hetnet.critic) + " critic" +
-               (cfg_.hetnet.comm ? "" : ", no communication") + bits + ")";
-    return to_string(cfg_.kind) + (bits.empty() ? "" : " (" + bits.substr(2) + ")");
+    const std::string name = policy_->name();
+    if (cfg_.message_bits() == 0) return name;
+    // "hetnet (per-class critic, 16 bits (gumbel))", "commnet (16 bits (gumbel))"
+    return name.back() == ')' ? name.substr(0, name.size() - 1) + ", " + cfg_.message_kind() + ")"
+                              : name + " (" + cfg_.message_kind() + ")";
 }
 
-rl::PolicyMemory Model::initial_memory(Tape<float>& tape, int batch) {
-    return hetnet_ ? hetnet_->initial_memory(tape, batch) : commnet_->initial_memory(tape, batch);
-}
+rl::PolicyMemory Model::initial_memory(Tape<float>& tape, int batch) { return policy_->initial_memory(tape, batch); }
 
 rl::PolicyOutput Model::forward(Tape<float>& tape, const env::VecEnv& env, rl::PolicyMemory& memory,
                                 const rl::MessageNoise& noise) {
-    return hetnet_ ? hetnet_->forward(tape, env, memory, true, noise) : commnet_->forward(tape, env, memory, noise);
+    return policy_->forward(tape, env, memory, noise);
 }
 
-const std::vector<double>& Model::sent_bits() const { return hetnet_ ? hetnet_->sent_bits() : commnet_->sent_bits(); }
-const std::vector<double>& Model::real_bits() const { return hetnet_ ? hetnet_->real_bits() : commnet_->real_bits(); }
+const std::vector<double>& Model::sent_bits() const { return policy_->sent_bits(); }
+const std::vector<double>& Model::real_bits() const { return policy_->real_bits(); }
 
 void Model::restart(Tape<float>& tape, rl::PolicyMemory& memory, const std::vector<unsigned char>& restarted) const {
     const int B = int(restarted.size()), C = env_.n_classes();
-    // rows of the state matrices: HetNet one per class (team-major), CommNet / IC3Net one over
-    // all agents, class-major; the gates follow CommNet's rows
-    auto row_of = [&](int c, int b, int j) {
-        int offset = 0;
-        if (!hetnet_)
-            for (int k = 0; k < c; ++k) offset += B * env_.count(k);
-        return offset + b * env_.count(c) + j;
-    };
     std::vector<Matf> keep;
     for (const auto& s : memory.lstm) keep.push_back(Matf::Ones(s.h.rows(), 1));
     for (int b = 0; b < B; ++b) {
         if (!restarted[size_t(b)]) continue;
         for (int c = 0; c < C; ++c)
             for (int j = 0; j < env_.count(c); ++j) {
-                const int row = row_of(c, b, j);
-                keep[hetnet_ ? size_t(c) : 0](row, 0) = 0.0f;
+                const auto [k, row] = policy_->memory_row(B, c, b, j);
+                keep[size_t(k)](row, 0) = 0.0f;
                 if (!memory.gates.empty()) memory.gates[size_t(row)] = 1.0f;
             }
     }
@@ -118,26 +115,6 @@ void Model::restart(Tape<float>& tape, rl::PolicyMemory& memory, const std::vect
         Var<float> m = tape.constant(keep[k]);
         memory.lstm[k] = {mul(memory.lstm[k].h, m), mul(memory.lstm[k].c, m)};
     }
-}
-
-ValueTarget Model::value_target() const {
-    switch (cfg_.kind) {
-        case ModelKind::commnet: return ValueTarget::team_mean;
-        case ModelKind::ic3net: return ValueTarget::own;
-        case ModelKind::hetnet: break;
-    }
-    switch (cfg_.hetnet.critic) {
-        case rl::CriticKind::centralized: return ValueTarget::team_mean;
-        case rl::CriticKind::per_class: return ValueTarget::class_mean;
-        case rl::CriticKind::per_agent: return ValueTarget::own;
-    }
-    return ValueTarget::own;
-}
-
-std::pair<int, int> Model::value_of(int b, int cls, int j) const {
-    if (hetnet_ && cfg_.hetnet.critic == rl::CriticKind::centralized) return {0, b};
-    if (hetnet_ && cfg_.hetnet.critic == rl::CriticKind::per_class) return {cls, b};
-    return {cls, b * env_.count(cls) + j};  // one value per agent
 }
 
 rl::PolicyMemory carry_memory(Tape<float>& tape, const std::vector<Matf>& h, const std::vector<Matf>& c,

@@ -33,12 +33,6 @@ struct ModelConfig {
     static ModelConfig from_metadata(const std::map<std::string, std::string>& m);
 };
 
-// Which return a value row predicts, for the agents it serves.
-//   team_mean  the mean return over the team's agents (centralized critic; CommNet)
-//   class_mean the mean return over the class's agents in the team (per-class critic)
-//   own        the agent's own return (per-agent critic; IC3Net)
-enum class ValueTarget { team_mean, class_mean, own };
-
 class Model {
 public:
     Model(const env::Team& env, const ModelConfig& cfg, uint64_t seed);
@@ -56,9 +50,12 @@ public:
 
     // For agent j of class c in team b: which entry of PolicyOutput::values
     // and which row of it is its baseline.
-    std::pair<int, int> value_of(int b, int cls, int j) const;
-    ValueTarget value_target() const;
-    bool gated() const { return cfg_.kind == ModelKind::ic3net; }
+    std::pair<int, int> value_of(int b, int cls, int j) const { return policy_->value_of(b, cls, j); }
+    ValueTarget value_target() const { return policy_->value_target(); }
+    bool gated() const { return policy_->gated(); }
+    // The policy itself (rl/hetnet.h, rl/commnet.h: HetNetPolicy, CommNetPolicy).
+    TeamPolicy& policy() { return *policy_; }
+    const TeamPolicy& policy() const { return *policy_; }
 
     ParamStore<float>& params() { return params_; }
     const ParamStore<float>& params() const { return params_; }
@@ -70,8 +67,7 @@ private:
     env::Team env_;
     ModelConfig cfg_;
     ParamStore<float> params_;
-    std::unique_ptr<rl::HetNetPolicy> hetnet_;
-    std::unique_ptr<rl::CommNetPolicy> commnet_;
+    std::unique_ptr<TeamPolicy> policy_;
 };
 
 // Copies memory's values onto `tape` as constants (after tape.clear()):

@@ -1,9 +1,14 @@
-// rl/policy/policy.h — what every policy (HetNet, CommNet, IC3Net) hands the
-// trainer: its recurrent memory between steps and one step's outputs.
+// rl/policy/policy.h — what every team policy (HetNet, CommNet, IC3Net) is to the
+// trainer: the TeamPolicy interface, its recurrent memory between steps and one step's
+// outputs.
 #pragma once
 
 #include "autograd/nn.h"
 #include "autograd/random.h"
+#include "env/vec_env.h"
+
+#include <string>
+#include <utility>
 
 #include <unordered_map>
 #include <vector>
@@ -75,6 +80,39 @@ struct PolicyOutput {
     std::vector<Var<float>> log_probs;  // per class: (B*n_c, n_actions_c)
     std::vector<Var<float>> values;     // HetNet: see rl/hetnet.h's critic table; CommNet: per class (B*n_c, 1)
     Var<float> gate_log_probs;          // IC3Net only: (sum_c B*n_c, 2), class-major rows
+};
+
+// Which return a value row predicts, for the agents it serves.
+//   team_mean  the mean return over the team's agents (centralized critic; CommNet)
+//   class_mean the mean return over the class's agents in the team (per-class critic)
+//   own        the agent's own return (per-agent critic; IC3Net)
+enum class ValueTarget { team_mean, class_mean, own };
+
+// A team policy with its critic, as the trainer and the evaluation drive it (rl::Model
+// holds one; rl/hetnet.h and rl/commnet.h are the two families). B teams are stepped at
+// once; class c's agent j of team b is row b*n_c + j of the class's outputs.
+class TeamPolicy {
+public:
+    virtual ~TeamPolicy() = default;
+    // The recurrent state of `batch` teams at the start of an episode; also starts a new rollout.
+    virtual PolicyMemory initial_memory(Tape<float>& tape, int batch) = 0;
+    // One step for every team of `env`; `memory` is read and replaced by the new state.
+    virtual PolicyOutput forward(Tape<float>& tape, const env::VecEnv& env, PolicyMemory& memory,
+                                 const MessageNoise& noise) = 0;
+    // Per team, the bits its agents sent each other in the last forward, and what the same
+    // policy with real-valued messages would have sent.
+    virtual const std::vector<double>& sent_bits() const = 0;
+    virtual const std::vector<double>& real_bits() const = 0;
+    // Where class c's agent j of team b (of B) lives in PolicyMemory: {entry of lstm, row}
+    // (the row of `gates` too, for a gated policy).
+    virtual std::pair<int, int> memory_row(int B, int c, int b, int j) const = 0;
+    // Which entry of PolicyOutput::values, and which row of it, is that agent's baseline.
+    virtual std::pair<int, int> value_of(int b, int c, int j) const = 0;
+    virtual ValueTarget value_target() const = 0;
+    // True if the policy also samples a gate action per agent (PolicyOutput::gate_log_probs).
+    virtual bool gated() const { return false; }
+    // "hetnet (per-class critic)", "commnet", ... (without the message kind)
+    virtual std::string name() const = 0;
 };
 
 }  // namespace hn::rl
