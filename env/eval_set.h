@@ -23,12 +23,9 @@ namespace hn::env {
 std::vector<StartConfig> eval_starts(const EnvConfig& cfg, int episodes = kEvalSetSize);
 std::string eval_set_csv(const EnvConfig& cfg, const std::vector<StartConfig>& starts);
 
-// Start configurations in that CSV layout (a header line, then one episode
-// per line), checked line by line against cfg: the column count for its team,
-// whole numbers, cells inside the grid, no two entities on one cell. Errors
-// throw std::invalid_argument("SOURCE: line L, column C: what is wrong").
-std::vector<StartConfig> parse_starts_csv(const std::string& text, const EnvConfig& cfg, const std::string& source);
-
-// Start sets by name (ours, published, a file) for any game: env::load_starts (env/game.h).
+// Reading that layout back (checked line by line: the column count for the team, whole
+// numbers, cells inside the grid, no two entities on one cell) is env::Game::parse_starts
+// (env/game.h, GridGame's check_start); start sets by name (ours, published, a file):
+// env::load_starts.
 
 }  // namespace hn::env

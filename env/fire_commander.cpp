@@ -119,16 +119,6 @@ void move_front(Front& f, double spread_rate, double speed, double direction, in
     f.y = std::clamp(f.y + C * std::cos(direction), 0.0, hi);
 }
 
-void check_fire_actions(const FireConfig& cfg, const int* actions) {
-    for (int i = 0; i < cfg.n_agents(); ++i) {
-        const int c = cfg.class_of(i), a = actions[i];
-        if (a < 0 || a >= cfg.n_actions(c))
-            throw std::invalid_argument("fire commander: agent " + std::to_string(i) + " (class " + cfg.class_name(c) +
-                                        ") got action " + std::to_string(a) + "; allowed 0.." +
-                                        std::to_string(cfg.n_actions(c) - 1));
-    }
-}
-
 void step_fire_world(FireWorld& w, const FireConfig& cfg, const int* actions, float* rewards) {
     if (w.over) throw std::logic_error("fire commander: step on a world that is over");
     const int n = cfg.n_agents(), D = cfg.dim;

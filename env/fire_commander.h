@@ -114,9 +114,7 @@ void reset_fire_world(FireWorld& w, const FireConfig& cfg, const FireStart& star
 // rate; clamped just inside the grid. For tests and for the step.
 void move_front(Front& f, double spread_rate, double speed, double direction, int dim);
 
-// Throws std::invalid_argument naming the agent whose action is outside [0, n_actions(class)).
-void check_fire_actions(const FireConfig& cfg, const int* actions);
-// Plays one step. actions: (n_agents), already checked; rewards: (n_agents) written.
+// Plays one step. actions: (n_agents), already checked (env::Team::check_actions); rewards: (n_agents) written.
 // Must not be called on a world that is over.
 void step_fire_world(FireWorld& w, const FireConfig& cfg, const int* actions, float* rewards);
 // Writes agent's observation into row (obs_width floats).

@@ -51,6 +51,16 @@ void Team::validate() const {
     if (n_agents() < 1) bad("no agent in any class");
 }
 
+void Team::check_actions(const int* actions, const char* who) const {
+    for (int i = 0; i < n_agents(); ++i) {
+        const int c = class_of(i), a = actions[i];
+        if (a < 0 || a >= n_actions(c))
+            throw std::invalid_argument(std::string(who) + ": agent " + std::to_string(i) + " (class " + class_name(c) +
+                                        ") got action " + std::to_string(a) + "; allowed 0.." +
+                                        std::to_string(n_actions(c) - 1));
+    }
+}
+
 bool Team::operator==(const Team& o) const {
     if (classes.size() != o.classes.size()) return false;
     for (size_t c = 0; c < classes.size(); ++c) {
@@ -139,8 +149,9 @@ std::vector<Start> Game::parse_starts(const std::string& text, const std::string
     std::vector<Start> starts;
     for_each_start_row(text, source, [&](const std::vector<std::string>& cells, const StartRowFail& fail) {
         if (int(cells.size()) != columns)
-            fail(0, std::to_string(cells.size()) + " columns, expected " + std::to_string(columns) +
-                        " (episode, then the " + std::to_string(columns - 1) + " numbers of a " + kind() + " start)");
+            fail(0, std::to_string(cells.size()) + " columns, expected " + std::to_string(columns) + " (episode, then the " +
+                        std::to_string(columns - 1) + " numbers of a " + kind() + " start: " + start_columns().front() +
+                        " .. " + start_columns().back() + ")");
         Start s;
         for (int k = 1; k < columns; ++k) {
             double x = 0;

@@ -68,6 +68,9 @@ struct Team {
     // a model built for one can act in the other.
     bool operator==(const Team& o) const;
     bool operator!=(const Team& o) const { return !(*this == o); }
+    // Throws std::invalid_argument("WHO: agent i (class P) got action a; allowed 0..k") for the
+    // first agent whose action is outside [0, n_actions(its class)). actions: (n_agents).
+    void check_actions(const int* actions, const char* who = "environment") const;
     std::string describe() const;  // "2 P (obs 29, 5 actions) + 1 A (obs 29, 6 actions)"
 };
 

@@ -6,6 +6,7 @@
 #include "io/metadata.h"
 
 #include <cmath>
+#include <cstdio>
 
 namespace hn::env {
 
@@ -64,18 +65,29 @@ std::vector<std::string> GridGame::start_columns() const {
 
 void GridGame::check_start(const Start& s) const {
     Game::check_start(s);
+    // entity k: the prey (k = 0) or agent k-1, named as its columns are
+    auto name = [&](size_t k) {
+        if (k == 0) return std::string("the prey");
+        const int i = int(k) - 1, c = cfg_.class_of(i);
+        return std::string(cfg_.class_name(c)) + std::to_string(i - cfg_.first_agent(c));
+    };
     std::vector<Cell> cells;
-    for (size_t k = 0; k < s.size(); k += 2) {
+    for (size_t k = 0; 2 * k < s.size(); ++k) {
         for (size_t d = 0; d < 2; ++d) {
-            const double x = s[k + d];
-            if (x != std::floor(x)) throw StartError(int(k + d), std::to_string(x) + " is not a whole number");
+            const double x = s[2 * k + d];
+            char text[32];
+            std::snprintf(text, sizeof text, "%.17g", x);
+            if (x != std::floor(x)) throw StartError(int(2 * k + d), std::string(text) + " is not a whole number");
             if (x < 0 || x >= cfg_.dim)
-                throw StartError(int(k + d), std::to_string(long(x)) + " is outside the " + std::to_string(cfg_.dim) + "x" +
-                                                 std::to_string(cfg_.dim) + " grid");
+                throw StartError(int(2 * k + d), std::string(text) + " is outside the " + std::to_string(cfg_.dim) + "x" +
+                                                     std::to_string(cfg_.dim) + " grid (0.." + std::to_string(cfg_.dim - 1) +
+                                                     ") for " + name(k));
         }
-        const Cell c{int(s[k]), int(s[k + 1])};
-        for (const Cell& o : cells)
-            if (o == c) throw StartError(int(k), "two entities share the cell (" + std::to_string(c[0]) + ", " + std::to_string(c[1]) + ")");
+        const Cell c{int(s[2 * k]), int(s[2 * k + 1])};
+        for (size_t o = 0; o < cells.size(); ++o)
+            if (cells[o] == c)
+                throw StartError(int(2 * k), name(o) + " and " + name(k) + " share the cell (" + std::to_string(c[0]) +
+                                                 ", " + std::to_string(c[1]) + ")");
         cells.push_back(c);
     }
 }
@@ -101,22 +113,13 @@ std::vector<Start> GridGame::published_starts() const {
                                     " only, not for a " + std::to_string(cfg_.dim) + "x" + std::to_string(cfg_.dim) +
                                     " grid with " + std::to_string(cfg_.n_predators) + " predators + " +
                                     std::to_string(cfg_.n_capture) + " capture");
-    std::vector<Start> v;
-    const std::string name = std::string("published starts (") + set->name + ")";
-    for (const StartConfig& s : parse_starts_csv(published_starts_csv(set->name), cfg_, name)) v.push_back(to_start(s));
-    return v;
+    return parse_starts(published_starts_csv(set->name), std::string("published starts (") + set->name + ")");
 }
 
 std::string GridGame::starts_csv(const std::vector<Start>& starts) const {
     std::vector<StartConfig> s;
     for (const Start& x : starts) s.push_back(from_start(x));
     return eval_set_csv(cfg_, s);
-}
-
-std::vector<Start> GridGame::parse_starts(const std::string& text, const std::string& source) const {
-    std::vector<Start> v;
-    for (const StartConfig& s : parse_starts_csv(text, cfg_, source)) v.push_back(to_start(s));
-    return v;
 }
 
 void GridGame::reset(const Start& start) {

@@ -29,7 +29,6 @@ public:
     std::vector<Start> eval_starts(int episodes) const override;
     std::vector<Start> published_starts() const override;  // throws when this grid and team have none
     std::string starts_csv(const std::vector<Start>& starts) const override;
-    std::vector<Start> parse_starts(const std::string& text, const std::string& source) const override;
 
     void reset(const Start& start) override;
     void step(const int* actions, float* rewards) override;

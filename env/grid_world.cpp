@@ -61,17 +61,6 @@ void reset_world(World& w, const EnvConfig& cfg, const StartConfig& start) {
     w.over = false;
 }
 
-void check_actions(const EnvConfig& cfg, const int* actions) {
-    for (int i = 0; i < cfg.n_agents(); ++i) {
-        const int cls = cfg.class_of(i);
-        const int a = actions[i];
-        if (a < 0 || a >= cfg.n_actions(cls))
-            throw std::invalid_argument("environment: action " + std::to_string(a) + " for agent " +
-                                        std::to_string(i) + " (class " + cfg.class_name(cls) +
-                                        ") is outside 0.." + std::to_string(cfg.n_actions(cls) - 1));
-    }
-}
-
 void step_world(World& w, const EnvConfig& cfg, const int* actions, float* rewards) {
     const int n = cfg.n_agents();
     for (int i = 0; i < n; ++i) {

@@ -79,11 +79,6 @@ struct EnvConfig {
 
     // Throws std::invalid_argument naming the bad field and its allowed range.
     void validate() const;
-    // Whether a model built for this config can act in `other`: the same team and observation widths.
-    bool same_shapes(const EnvConfig& other) const {
-        return n_predators == other.n_predators && n_capture == other.n_capture && obs_width(0) == other.obs_width(0) &&
-               obs_width(1) == other.obs_width(1);
-    }
 };
 
 // Where an episode starts: the prey and every agent, all on distinct cells.
@@ -107,11 +102,7 @@ struct World {
 
 void reset_world(World& w, const EnvConfig& cfg, const StartConfig& start);
 
-// Throws std::invalid_argument naming the agent whose action is outside
-// [0, n_actions(class)). actions: (n_agents).
-void check_actions(const EnvConfig& cfg, const int* actions);
-
-// Plays one step. actions: (n_agents), already checked by check_actions().
+// Plays one step. actions: (n_agents), already checked (env::Team::check_actions).
 // rewards: (n_agents) written. Must not be called on a world that is over.
 void step_world(World& w, const EnvConfig& cfg, const int* actions, float* rewards);
 

@@ -73,14 +73,7 @@ void VecEnv::step(const std::vector<int>& actions) {
     if (static_cast<int>(actions.size()) != batch_ * n)
         throw std::invalid_argument("environment: got " + std::to_string(actions.size()) + " actions for " +
                                     std::to_string(batch_) + " environments x " + std::to_string(n) + " agents");
-    for (int b = 0; b < batch_; ++b)
-        for (int i = 0; i < n; ++i) {
-            const int a = actions[static_cast<size_t>(b * n + i)], c = team_.class_of(i);
-            if (a < 0 || a >= team_.n_actions(c))
-                throw std::invalid_argument("environment: agent " + std::to_string(i) + " (class " + team_.class_name(c) +
-                                            ") got action " + std::to_string(a) + "; allowed 0.." +
-                                            std::to_string(team_.n_actions(c) - 1));
-        }
+    for (int b = 0; b < batch_; ++b) team_.check_actions(actions.data() + static_cast<size_t>(b * n));
     hn::parallel_for(batch_, long(batch_) * 256, [&](int b) {
         Game& w = *worlds_[static_cast<size_t>(b)];
         float* r = rewards_.row(b).data();

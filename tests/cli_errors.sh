@@ -20,7 +20,7 @@ expect_error "the fire game's reference policies are search, random" "$hetnet" e
 expect_error "agents + fires" "$hetnet" eval --env fc --fires 30
 expect_error "the fire game has no published start set" "$hetnet" eval --env fc --starts published
 # a start file of another game: its columns name what this game's rows hold
-expect_error "pcp_5x5.csv: line 2: 9 columns, expected 47 (episode, then the 46 numbers of a fire start)" "$hetnet" eval --env fc --starts "$(dirname "$0")/../env/eval_sets/pcp_5x5.csv"
+expect_error "pcp_5x5.csv: line 2: 9 columns, expected 47 (episode, then the 46 numbers of a fire start: P0_row .. fire_seed)" "$hetnet" eval --env fc --starts "$(dirname "$0")/../env/eval_sets/pcp_5x5.csv"
 expect_error "fc_5x5.csv: line 2: 47 columns, expected 9" "$hetnet" eval --env pcp --starts "$(dirname "$0")/../env/eval_sets/fc_5x5.csv"
 expect_error "agents + prey must fit" "$hetnet" train --predators 30 --out "$tmp/a"
 mkdir -p "$tmp/full" && echo keep >"$tmp/full/precious.txt"
@@ -34,7 +34,7 @@ expect_error "File does not exist" "$hetnet" eval --checkpoint "$tmp/missing.saf
 printf 'episode,prey_row,prey_col,P0_row,P0_col,P1_row,P1_col,A0_row,A0_col\n0,1,1,2,2,3,3\n' >"$tmp/cols.csv"
 expect_error "cols.csv: line 2: 7 columns, expected 9" "$hetnet" eval --env pcp --starts "$tmp/cols.csv"
 printf '0,1,1,2,2,3,3,4,x\n' >"$tmp/nan.csv"
-expect_error "nan.csv: line 1, column 9: 'x' is not a whole number" "$hetnet" eval --env pcp --starts "$tmp/nan.csv"
+expect_error "nan.csv: line 1, column 9: 'x' is not a finite number" "$hetnet" eval --env pcp --starts "$tmp/nan.csv"
 printf '0,1,1,2,2,3,3,4,5\n' >"$tmp/out.csv"
 expect_error "out.csv: line 1, column 9: 5 is outside the 5x5 grid" "$hetnet" eval --env pcp --starts "$tmp/out.csv"
 printf '0,1,1,2,2,1,1,4,4\n' >"$tmp/same.csv"

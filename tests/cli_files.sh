@@ -44,7 +44,7 @@ expect_error "nested.conf:1: a config file cannot read another" "$hetnet" train 
 [ -e "$tmp/a" ] && fail "a refused config left the run directory $tmp/a"
 # the same for a start file's cells
 printf 'episode,prey_row,prey_col,P0_row,P0_col,P1_row,P1_col,A0_row,A0_col\n0,1\0x,1,2,2,3,3,4,4\n' >"$tmp/nul.csv"
-expect_error "column 2: '1.x00x' is not a whole number" "$hetnet" eval --env pcp --starts "$tmp/nul.csv"
+expect_error "column 2: '1.x00x' is not a finite number" "$hetnet" eval --env pcp --starts "$tmp/nul.csv"
 
 # a run too big for the machine is refused before its directory exists
 expect_error "would need about" "$hetnet" train --batch 100000 --out "$tmp/big"

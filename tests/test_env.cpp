@@ -41,7 +41,7 @@ World make_world(const EnvConfig& cfg, Cell prey, std::vector<Cell> agents) {
 }
 
 std::vector<float> step(World& w, const EnvConfig& cfg, std::vector<int> actions) {
-    check_actions(cfg, actions.data());
+    team_of(cfg).check_actions(actions.data());
     std::vector<float> r(static_cast<size_t>(cfg.n_agents()));
     step_world(w, cfg, actions.data(), r.data());
     return r;
@@ -142,11 +142,11 @@ TEST_CASE("CAPTURE succeeds only on the prey's cell; a capture agent on the prey
 TEST_CASE("a predator may not CAPTURE: its actions are 0..4", "[env][errors]") {
     EnvConfig cfg = EnvConfig::pcp();
     std::vector<int> bad = {CAPTURE, STAY, STAY};
-    REQUIRE_THROWS_WITH(check_actions(cfg, bad.data()),
-                        "environment: action 5 for agent 0 (class P) is outside 0..4");
+    REQUIRE_THROWS_WITH(team_of(cfg).check_actions(bad.data()),
+                        "environment: agent 0 (class P) got action 5; allowed 0..4");
     std::vector<int> bad2 = {STAY, STAY, 6};
-    REQUIRE_THROWS_WITH(check_actions(cfg, bad2.data()),
-                        "environment: action 6 for agent 2 (class A) is outside 0..5");
+    REQUIRE_THROWS_WITH(team_of(cfg).check_actions(bad2.data()),
+                        "environment: agent 2 (class A) got action 6; allowed 0..5");
 }
 
 TEST_CASE("mixed rewards: -0.05 per agent per step until it is done, 0 from the step it is done", "[env]") {
@@ -488,11 +488,12 @@ TEST_CASE("the search team does not know where an unseen prey is", "[env][search
 TEST_CASE("start files: our CSV round-trips, the published sets load, bad rows are named", "[env][evalset][errors]") {
     const EnvConfig cfg = EnvConfig::pcp();
     const auto ours = eval_starts(cfg, 50);
-    const auto back = parse_starts_csv(eval_set_csv(cfg, ours), cfg, "mem");
+    const GridGame game(cfg);
+    const auto back = game.parse_starts(eval_set_csv(cfg, ours), "mem");
     REQUIRE(back.size() == ours.size());
     for (size_t k = 0; k < ours.size(); ++k) {
-        REQUIRE(back[k].prey == ours[k].prey);
-        REQUIRE(back[k].agents == ours[k].agents);
+        REQUIRE(game.from_start(back[k]).prey == ours[k].prey);
+        REQUIRE(game.from_start(back[k]).agents == ours[k].agents);
     }
     REQUIRE(grid_load("ours", cfg).size() == 100);
     for (EnvConfig c : {EnvConfig::pp(), EnvConfig::pcp()}) {
@@ -514,16 +515,17 @@ TEST_CASE("start files: our CSV round-trips, the published sets load, bad rows a
     }
     auto bad = [&](const std::string& text) {
         try {
-            parse_starts_csv(text, cfg, "f.csv");
+            game.parse_starts(text, "f.csv");
         } catch (const std::invalid_argument& e) {
             return std::string(e.what());
         }
         return std::string("accepted");
     };
-    REQUIRE(bad("0,1,1,2,2,3,3\n") == "f.csv: line 1: 7 columns, expected 9 (episode, prey row and column, then row "
-                                      "and column of each of the 3 agents of this team)");
-    REQUIRE(bad("episode\n0,1,1,2,2,3,3,4,4\n1,1,1,2,2,3,3,4,4.5\n") == "f.csv: line 3, column 9: '4.5' is not a whole number");
-    REQUIRE(bad("0,1,1,2,2,3,3,4,\n") == "f.csv: line 1, column 9: '' is not a whole number");
+    REQUIRE(bad("0,1,1,2,2,3,3\n") == "f.csv: line 1: 7 columns, expected 9 (episode, then the 8 numbers of a grid "
+                                      "start: prey_row .. A0_col)");
+    REQUIRE(bad("episode\n0,1,1,2,2,3,3,4,4\n1,1,1,2,2,3,3,4,4.5\n") == "f.csv: line 3, column 9: 4.5 is not a whole number");
+    REQUIRE(bad("0,1,1,2,2,3,3,4,\n") == "f.csv: line 1, column 9: '' is not a finite number");
+    REQUIRE(bad("0,1,1,2,2,3,3,4,5\n") == "f.csv: line 1, column 9: 5 is outside the 5x5 grid (0..4) for A0");
     REQUIRE(bad("0,1,-1,2,2,3,3,4,4\n") == "f.csv: line 1, column 3: -1 is outside the 5x5 grid (0..4) for the prey");
     REQUIRE(bad("0,1,1,2,2,2,2,4,4\n") == "f.csv: line 1, column 6: P0 and P1 share the cell (2, 2)");
     REQUIRE(bad("episode,prey_row\n") == "f.csv: no start configurations in it");

@@ -229,5 +229,6 @@ TEST_CASE("fire: bad configurations and actions are refused by name", "[fire][er
     REQUIRE_THROWS_WITH(cfg.validate(), Catch::StartsWith("fire commander: agents + fires = 26 is not allowed"));
     FireConfig ok;
     const int bad[3] = {STAY, DOUSE, STAY};  // a P agent cannot douse
-    REQUIRE_THROWS_WITH(check_fire_actions(ok, bad), "fire commander: agent 1 (class P) got action 5; allowed 0..4");
+    REQUIRE_THROWS_WITH(env::team_of(ok).check_actions(bad, "fire commander"),
+                        "fire commander: agent 1 (class P) got action 5; allowed 0..4");
 }
