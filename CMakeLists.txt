@@ -109,7 +109,7 @@ add_library(hetnetgraph
   autograd/optim.cpp
   autograd/schedule.cpp
   autograd/random.cpp
-  autograd/parallel.cpp
+  parallel/threads.cpp
   graph/schema.cpp
   graph/hetero_graph.cpp
   graph/message_passing.cpp
@@ -188,22 +188,22 @@ add_library(HetNet::core ALIAS hetnetcore)
 target_compile_definitions(hetnetgraph PUBLIC EIGEN_MAX_ALIGN_BYTES=64 EIGEN_MAX_STATIC_ALIGN_BYTES=64)
 
 # ---------------------------------------------------------------- programs
-# The job's processes (dist/): MPI when built with it, else one process.
+# The job's processes (parallel/comm.h): MPI when built with it, else one process.
 if(HETNET_WITH_MPI)
-  add_library(hetnetdist STATIC dist/mpi_comm.cpp)
-  target_link_libraries(hetnetdist PUBLIC MPI::MPI_CXX)
+  add_library(hetnetcomm STATIC parallel/mpi_comm.cpp)
+  target_link_libraries(hetnetcomm PUBLIC MPI::MPI_CXX)
 else()
-  add_library(hetnetdist STATIC dist/no_mpi.cpp)
+  add_library(hetnetcomm STATIC parallel/no_mpi.cpp)
 endif()
-target_include_directories(hetnetdist PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_compile_options(hetnetdist PRIVATE ${HETNET_WARNINGS})
+target_include_directories(hetnetcomm PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_options(hetnetcomm PRIVATE ${HETNET_WARNINGS})
 
 # the config-file reader, its own library: the program and the tests (which fuzz it) link it
 add_library(hetnetcliconfig STATIC cli/config_file.cpp)
 target_link_libraries(hetnetcliconfig PUBLIC hetnetgraph)
 target_compile_options(hetnetcliconfig PRIVATE ${HETNET_WARNINGS})
 add_executable(hetnet cli/main.cpp cli/train.cpp cli/reproduce.cpp)
-target_link_libraries(hetnet PRIVATE hetnetmarl hetnetdist hetnetcliconfig CLI11::CLI11)
+target_link_libraries(hetnet PRIVATE hetnetmarl hetnetcomm hetnetcliconfig CLI11::CLI11)
 target_compile_options(hetnet PRIVATE ${HETNET_WARNINGS})
 target_compile_definitions(hetnet PRIVATE HETNET_VERSION="${PROJECT_VERSION}"
   HETNET_BUILD_TYPE="${CMAKE_BUILD_TYPE}" HETNET_NATIVE_STR="$<IF:$<BOOL:${HETNET_NATIVE}>,on,off>"
@@ -267,12 +267,12 @@ install(TARGETS hetnet RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 foreach(dir ${HETNET_HEADER_DIRS})
   install(DIRECTORY ${dir}/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/hetnet/${dir}
           FILES_MATCHING PATTERN "*.h"
-          PATTERN "ops_detail.h" EXCLUDE
           PATTERN "relation_ops.h" EXCLUDE
           PATTERN "shard.h" EXCLUDE)
 endforeach()
-# dist/comm.h is the interface rl/train/trainer.h trains against; the MPI side stays in the program
-install(FILES dist/comm.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/hetnet/dist)
+# parallel/comm.h is the interface rl/train/trainer.h trains against (the MPI side stays in the
+# program), parallel/threads.h the thread helpers every kernel uses
+install(FILES parallel/comm.h parallel/threads.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/hetnet/parallel)
 install(EXPORT HetNetTargets NAMESPACE HetNet:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/HetNet)
 configure_package_config_file(cmake/HetNetConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/HetNetConfig.cmake
                               INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/HetNet)

@@ -1,6 +1,6 @@
 #include "autograd/gemm.h"
 
-#include "autograd/parallel.h"
+#include "parallel/threads.h"
 
 #include <algorithm>
 #include <cstdint>

@@ -1,14 +1,14 @@
 // autograd/ops.cpp — every op: checks, forward, and its backward beside it.
 #include "autograd/ops.h"
 #include "autograd/gemm.h"
-#include "autograd/ops_detail.h"
+#include "autograd/op_kit.h"
 
 #include <cmath>
 #include <string>
 
 namespace hn {
-using detail::fail;
-using detail::value_of;
+using kit::fail;
+using kit::value_of;
 
 namespace {
 
@@ -511,7 +511,7 @@ struct HeadDotState {
 };
 }  // namespace
 
-namespace detail {
+namespace kit {
 template <class T>
 void head_dot_forward(Mat<T>& y, const Mat<T>& x, const Mat<T>& w, Eigen::Index K, Mat<T>& blocks) {
     head_blocks(blocks, w, K, false);
@@ -539,12 +539,12 @@ template void head_dot_forward<float>(Matf&, const Matf&, const Matf&, Eigen::In
 template void head_dot_forward<double>(Matd&, const Matd&, const Matd&, Eigen::Index, Matd&);
 template void head_dot_backward<float>(const Matf&, const Matf&, const Matf&, Eigen::Index, Matf*, bool, Matf*, Matf&, Matf&);
 template void head_dot_backward<double>(const Matd&, const Matd&, const Matd&, Eigen::Index, Matd*, bool, Matd*, Matd&, Matd&);
-}  // namespace detail
+}  // namespace kit
 
 template <class T>
 Var<T> head_dot(const Var<T>& x, const Var<T>& w, Eigen::Index heads) {
     Tape<T>& t = x.tape();
-    if (!detail::head_dot_shapes_fit(x.value(), w.value(), heads))
+    if (!kit::head_dot_shapes_fit(x.value(), w.value(), heads))
         fail("head_dot", shape_str(x.value()) + " and " + shape_str(w.value()) + " with " + std::to_string(heads) +
                              " heads: need x (N, K*F), w (1, K*F), K >= 1");
     Var<T> out = t.push("head_dot", [](Tape<T>& t, Node<T>& n) {
@@ -552,11 +552,11 @@ Var<T> head_dot(const Var<T>& x, const Var<T>& w, Eigen::Index heads) {
         bool fresh = false;
         Mat<T>* dx = t.needs_grad(n.in[0]) ? &t.grad_slot(n.in[0], fresh) : nullptr;
         Mat<T>* dw = t.needs_grad(n.in[1]) ? &t.grad_of(n.in[1]) : nullptr;
-        detail::head_dot_backward(n.grad, t.value(n.in[0]), t.value(n.in[1]), n.grad.cols(), dx, fresh, dw, st.blocks,
+        kit::head_dot_backward(n.grad, t.value(n.in[0]), t.value(n.in[1]), n.grad.cols(), dx, fresh, dw, st.blocks,
                                   st.product);
     }, {x, w});
     Node<T>& n = t.node(out.id());
-    detail::head_dot_forward(n.value, x.value(), w.value(), heads, n.template save<HeadDotState<T>>().blocks);
+    kit::head_dot_forward(n.value, x.value(), w.value(), heads, n.template save<HeadDotState<T>>().blocks);
     return out;
 }
 

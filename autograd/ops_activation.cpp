@@ -1,15 +1,15 @@
 // autograd/ops_activation.cpp — elementwise activations and the row-wise
 // softmaxes: forward and backward side by side, as in ops.cpp.
 #include "autograd/ops.h"
-#include "autograd/ops_detail.h"
+#include "autograd/op_kit.h"
 
 #include <cmath>
 #include <string>
 #include <vector>
 
 namespace hn {
-using detail::fail;
-using detail::value_of;
+using kit::fail;
+using kit::value_of;
 
 // ---------------------------------------------------------------- activations
 namespace {
@@ -79,7 +79,7 @@ Var<T> leaky_relu(const Var<T>& a, T slope) {
         accumulate_map(t, n, [s](T g, T x, T) { return select_positive(x, g, s * g); });
     }, {a});
     t.node(out.id()).template save<Coefficient<T>>().value = slope;
-    map_into(value_of(out), a.value(), [slope](T x) { return detail::leaky_relu_value(x, slope); });
+    map_into(value_of(out), a.value(), [slope](T x) { return kit::leaky_relu_value(x, slope); });
     return out;
 }
 

@@ -1,14 +1,14 @@
 // autograd/ops_binary.cpp — bits from real scores (binary messages between
 // agents): forward and backward side by side, as in ops.cpp.
 #include "autograd/ops.h"
-#include "autograd/ops_detail.h"
+#include "autograd/op_kit.h"
 
 #include <cmath>
 #include <string>
 
 namespace hn {
-using detail::fail;
-using detail::value_of;
+using kit::fail;
+using kit::value_of;
 
 template <class T>
 Var<T> ste_bits(const Var<T>& x) {

@@ -1,5 +1,5 @@
 // hetnet-bench: the benchmark suites. `hetnet-bench --help` lists them.
-#include "autograd/parallel.h"
+#include "parallel/threads.h"
 #include "bench/suites.h"
 
 #include <algorithm>

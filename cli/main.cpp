@@ -6,7 +6,7 @@
 #include "cli/env_options.h"
 #include "cli/train.h"
 #include "cli/validators.h"
-#include "dist/mpi_comm.h"
+#include "parallel/mpi_comm.h"
 #include "rl/policy/learned_policy.h"
 #include "env/eval_set.h"
 #include "env/presets.h"
@@ -62,7 +62,7 @@ int run_info(const InfoOptions& opt) {
                 gemm::using_xsmm() ? "on (float products through libxsmm)" : "off (Eigen's products)");
     std::printf("sanitizers: %s\n", HETNET_SANITIZED ? "address and undefined behaviour (a test build)" : "off");
     std::printf("threads: %d (hardware: %u)\n", omp_get_max_threads(), std::thread::hardware_concurrency());
-    std::printf("mpi: %s\n", dist::mpi_built() ? "built in (mpirun -np N hetnet train|reproduce)" : "not built in");
+    std::printf("mpi: %s\n", parallel::mpi_built() ? "built in (mpirun -np N hetnet train|reproduce)" : "not built in");
     return 0;
 }
 
@@ -379,16 +379,16 @@ int main(int argc, char** argv) {
     std::vector<char*> cargs;
     for (std::string& a : args) cargs.push_back(a.data());
     // under mpirun every process parses the same arguments: rank 0 alone says what was wrong
-    const bool first_rank = dist::launcher_rank() <= 0;
+    const bool first_rank = parallel::launcher_rank() <= 0;
     try {
         app.parse(static_cast<int>(cargs.size()), cargs.data());
     } catch (const CLI::ParseError& e) {
         return first_rank ? app.exit(e) : e.get_exit_code();
     }
-    std::unique_ptr<dist::Comm> comm;  // the job's processes, when mpirun started this one
+    std::unique_ptr<parallel::Comm> comm;  // the job's processes, when mpirun started this one
     try {
         if (*train_cmd || *repro_cmd) {
-            comm = dist::launch(mpi_timeout);
+            comm = parallel::launch(mpi_timeout);
         } else if (!first_rank) {
             return 0;  // eval, render, info, eval-set run once: rank 0 does it
         }
@@ -431,7 +431,7 @@ int main(int argc, char** argv) {
         if (*eval_cmd) return run_eval(ev);
         if (*render_cmd) return run_render(rd);
         if (*set_cmd) return run_eval_set(es);
-    } catch (const dist::JobError& e) {  // raised on every rank alike: said once
+    } catch (const parallel::JobError& e) {  // raised on every rank alike: said once
         if (comm ? comm->root() : first_rank) std::fprintf(stderr, "hetnet: %s\n", e.what());
         return 1;
     } catch (const std::exception& e) {

@@ -10,7 +10,7 @@
 // another recipe is refused.
 #include "cli/train.h"
 
-#include "dist/comm.h"
+#include "parallel/comm.h"
 #include "env/eval_set.h"
 #include "env/presets.h"
 #include "io/file.h"
@@ -265,12 +265,12 @@ Method parse_method(const std::string& key) {
 }
 
 int run_reproduce(const ReproduceOptions& opt) {
-    dist::Comm& comm = opt.comm ? *opt.comm : dist::single_process();
+    parallel::Comm& comm = opt.comm ? *opt.comm : parallel::single_process();
     const bool root = comm.root(), job = comm.size() > 1;
-    if (opt.seeds < 1) throw dist::JobError("reproduce: seeds must be at least 1");
-    if (opt.jobs < 1) throw dist::JobError("reproduce: jobs must be at least 1");
+    if (opt.seeds < 1) throw parallel::JobError("reproduce: seeds must be at least 1");
+    if (opt.jobs < 1) throw parallel::JobError("reproduce: jobs must be at least 1");
     if (job && opt.jobs != 1)
-        throw dist::JobError("reproduce: under mpirun every process trains one run at a time; give more processes "
+        throw parallel::JobError("reproduce: under mpirun every process trains one run at a time; give more processes "
                              "(-np) instead of --jobs " + std::to_string(opt.jobs));
     std::vector<Method> method_list;  // in the order asked (default: the real-valued six)
     try {
@@ -279,13 +279,13 @@ int run_reproduce(const ReproduceOptions& opt) {
             if (std::none_of(method_list.begin(), method_list.end(), [&](const Method& m) { return m.key == k; }))
                 method_list.push_back(parse_method(k));
     } catch (const std::invalid_argument& e) {
-        throw dist::JobError(std::string("reproduce: ") + e.what());
+        throw parallel::JobError(std::string("reproduce: ") + e.what());
     }
     std::vector<const Method*> methods;
     for (const Method& m : method_list) methods.push_back(&m);
     for (const std::string& e : opt.envs)
         if (!env::find_preset(e))
-            throw dist::JobError("reproduce: unknown env '" + e + "' (allowed: " + env::preset_list() + ")");
+            throw parallel::JobError("reproduce: unknown env '" + e + "' (allowed: " + env::preset_list() + ")");
 
     // the recipe, recorded; a re-run must use the same one
     const rl::TrainConfig& base = opt.base;
@@ -311,7 +311,7 @@ int run_reproduce(const ReproduceOptions& opt) {
         if (!job) throw;
         setup_error = e.what();
     }
-    dist::agree(comm, setup_error, "the reproduction's set-up");
+    parallel::agree(comm, setup_error, "the reproduction's set-up");
 
     std::vector<Run> runs;
     // seed-major order: an interrupted reproduction has whole seeds of every cell

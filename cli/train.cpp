@@ -1,14 +1,14 @@
 #include "cli/train.h"
 
 #include "autograd/gemm.h"
-#include "autograd/parallel.h"
+#include "parallel/threads.h"
 #include "io/file.h"
 #include "io/json.h"
 #include "io/metadata.h"
 #include "io/parse.h"
 #include "io/safetensors.h"
 #include "io/svg.h"
-#include "dist/comm.h"
+#include "parallel/comm.h"
 #include "env/eval_set.h"
 #include "rl/policy/learned_policy.h"
 
@@ -191,7 +191,7 @@ io::Series read_curve(const std::string& path, const std::string& name, int xcol
 int run_train(const TrainOptions& opt, rl::EvalResult* result) {
     // Under mpirun the root alone touches the run directory; the others get the
     // configuration from it and (resuming) read the checkpoint themselves.
-    dist::Comm& comm = opt.comm ? *opt.comm : dist::single_process();
+    parallel::Comm& comm = opt.comm ? *opt.comm : parallel::single_process();
     const bool root = comm.root(), job = comm.size() > 1;
     if (opt.threads > 0) omp_set_num_threads(opt.threads);
     else if (job)  // every core of the machine, shared among the job's ranks on it (not each rank all of them)
@@ -200,7 +200,7 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
     rl::TrainConfig cfg = opt.cfg;
     const bool resuming = !opt.resume.empty();
     const std::string dir = resuming ? opt.resume : opt.out;
-    if (dir.empty()) throw dist::JobError("train: give --out DIR for a new run, or --resume DIR");
+    if (dir.empty()) throw parallel::JobError("train: give --out DIR for a new run, or --resume DIR");
     const std::string ckpt = dir + "/checkpoint.safetensors";
     std::unique_ptr<io::DirLock> lock;  // one writer per run directory, for the whole run
     bool fresh_start = false;           // resuming a run that never reached a checkpoint
@@ -270,7 +270,7 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
     }
     const bool load = resuming && !fresh_start;
     if (job) {
-        dist::agree(comm, setup_error, "the run's set-up");
+        parallel::agree(comm, setup_error, "the run's set-up");
         std::map<std::string, std::string> m = cfg.to_metadata();
         m["job.load_checkpoint"] = load ? "1" : "0";
         const std::string text = comm.broadcast(root ? io::metadata_lines(m) : "", "the run's configuration");
@@ -339,7 +339,7 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
         };
         try {
             e = trainer.epoch();
-        } catch (const dist::JobError& ex) {
+        } catch (const parallel::JobError& ex) {
             return stop(ex.what(), true);
         } catch (const std::exception& ex) {
             return stop(ex.what(), !job);  // in a job: a fault of this process alone (the others time out)
@@ -366,14 +366,14 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
         }
         if (checkpoint_now) {
             // the root's trouble with its files, made every process's: the job stops together
-            if (!(error = dist::shared_error(comm, error, "the epoch's log")).empty()) return stop(error, true);
+            if (!(error = parallel::shared_error(comm, error, "the epoch's log")).empty()) return stop(error, true);
             try {
                 trainer.save_checkpoint(ckpt);  // every process: the root gathers the worlds' generators
             } catch (const std::exception& ex) {
                 return stop(ex.what(), true);
             }
         }
-        if (!(error = dist::shared_error(comm, error, "the epoch's files")).empty()) return stop(error, true);
+        if (!(error = parallel::shared_error(comm, error, "the epoch's files")).empty()) return stop(error, true);
         const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
         const double eta = elapsed / double(e.epoch - first) * double(cfg.epochs - e.epoch);
         if (!opt.quiet && root)

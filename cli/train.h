@@ -22,7 +22,7 @@ struct TrainOptions {
     bool eval_given = false;  // with resume: --starts or --eval-episodes given (else the run's own, from config.json)
     bool quiet = false;      // no progress line
     bool silent = false;     // nothing on the terminal at all (reproduce's parallel runs)
-    dist::Comm* comm = nullptr;  // the job's processes (mpirun); nullptr: this one alone
+    parallel::Comm* comm = nullptr;  // the job's processes (mpirun); nullptr: this one alone
 };
 
 // Trains, writing DIR/config.json, log.csv, timing.csv, checkpoint.safetensors,
@@ -47,7 +47,7 @@ struct ReproduceOptions {
     int threads = 1;
     int eval_episodes = 100;
     rl::TrainConfig base;  // the recipe of every run (env, model and seed are set per run)
-    dist::Comm* comm = nullptr;  // under mpirun: the runs are shared out over its processes
+    parallel::Comm* comm = nullptr;  // under mpirun: the runs are shared out over its processes
 };
 int run_reproduce(const ReproduceOptions& opt);
 

@@ -1,6 +1,6 @@
 #include "env/vec_env.h"
 
-#include "autograd/parallel.h"
+#include "parallel/threads.h"
 
 #include <stdexcept>
 

@@ -3,8 +3,8 @@
 #include "graph/generic_ops.h"
 
 #include "autograd/ops.h"
-#include "autograd/ops_detail.h"
-#include "autograd/parallel.h"
+#include "autograd/op_kit.h"
+#include "parallel/threads.h"
 #include "graph/message_passing.h"
 #include "graph/relation_ops.h"
 
@@ -13,7 +13,7 @@
 #include <string>
 
 namespace hn::graph {
-using hn::detail::fail;
+using hn::kit::fail;
 using internal::check_rel;
 using internal::to_given;
 using internal::to_internal;
@@ -435,12 +435,27 @@ Var<T> grouped_softmax(const char* op, std::vector<int> ptr, std::vector<int> ro
 
 template <class T>
 Var<T> edge_softmax(const HeteroGraph& g, int r, const Var<T>& scores, GroupBy by) {
-    if (by == GroupBy::destination) return edge_softmax(g, r, scores);
-    const char* op = "edge_softmax(by source)";
+    const char* op = by == GroupBy::destination ? "edge_softmax" : "edge_softmax(by source)";
     check_rel(op, g, r);
     const Relation& rel = g.relation(r);
     check_shape(op, scores, rel.num_edges(), -1, "scores of " + g.schema().edge_type_str(r));
+    // by destination: the fused kernel over the CSR by destination (message_passing.cpp)
+    if (by == GroupBy::destination) return to_given(rel, sorted::edge_softmax(g, r, to_internal(rel, scores)));
     return to_given(rel, grouped_softmax(op, rel.out_ptr, rel.out_eid, to_internal(rel, scores)));
+}
+
+// gspmm's copy_u message under the names DGL gives it.
+template <class T>
+Var<T> copy_u_sum(const HeteroGraph& g, int r, const Var<T>& X) {
+    return internal::gspmm("copy_u_sum", g, r, Message::copy_u, Reduce::sum, X, Var<T>());
+}
+template <class T>
+Var<T> copy_u_mean(const HeteroGraph& g, int r, const Var<T>& X) {
+    return internal::gspmm("copy_u_mean", g, r, Message::copy_u, Reduce::mean, X, Var<T>());
+}
+template <class T>
+Var<T> copy_u_max(const HeteroGraph& g, int r, const Var<T>& X) {
+    return internal::gspmm("copy_u_max", g, r, Message::copy_u, Reduce::max, X, Var<T>());
 }
 
 template <class T>
@@ -498,7 +513,10 @@ std::vector<Var<T>> edge_softmax(const HeteroGraph& g, const std::vector<int>& r
     template Var<T> gspmm(const HeteroGraph&, int, Message, Reduce, const Var<T>&, const Var<T>&);                  \
     template Var<T> internal::gspmm(const char*, const HeteroGraph&, int, Message, Reduce, const Var<T>&, const Var<T>&); \
     template Var<T> edge_softmax(const HeteroGraph&, int, const Var<T>&, GroupBy);                                  \
-    template std::vector<Var<T>> edge_softmax(const HeteroGraph&, const std::vector<int>&, const std::vector<Var<T>>&);
+    template std::vector<Var<T>> edge_softmax(const HeteroGraph&, const std::vector<int>&, const std::vector<Var<T>>&); \
+    template Var<T> copy_u_sum(const HeteroGraph&, int, const Var<T>&);                                             \
+    template Var<T> copy_u_mean(const HeteroGraph&, int, const Var<T>&);                                            \
+    template Var<T> copy_u_max(const HeteroGraph&, int, const Var<T>&);
 HN_GENERIC_OPS(float)
 HN_GENERIC_OPS(double)
 

@@ -18,9 +18,10 @@
 //        the operand the message does not use may be an empty Var)
 //   reduce: sum, mean, max, min (a destination without edges gets 0; max and min send the
 //        gradient to the edge that won each entry, ties to the first in the internal order)
+//   copy_u_sum / copy_u_mean / copy_u_max(g, r, X)   gspmm's copy_u with sum / mean / max
 // Softmax over groups of edges, per column (e.g. per attention head):
-//   edge_softmax(g, r, scores, by)   by destination (message_passing.h's edge_softmax) or by
-//                                    source (the edges out of each node)
+//   edge_softmax(g, r, scores, by)   by destination (the default: the edges into each node) or
+//                                    by source (the edges out of each node)
 //   edge_softmax(g, rels, scores)    over all edges into each node of one type from every
 //                                    relation in rels (all into that type): one result per relation
 //
@@ -33,7 +34,8 @@
 // sources. gsddmm's gradient to a node side is the reduction kernel over the per-edge
 // gradient (copy_e, sum) from that side. tests/test_generic_ops.cpp composes each op from
 // gather_rows and scatter_add_rows (max and min from a plain loop) and holds the two to
-// each other and to finite differences.
+// each other and to finite differences. Softmax by destination runs the fused kernel of
+// message_passing.h (graph::sorted::edge_softmax); nothing in that family uses this one.
 #pragma once
 
 #include "autograd/tape.h"
@@ -55,9 +57,15 @@ Var<T> u_op_e(const HeteroGraph& g, int r, EdgeOp op, const Var<T>& X, const Var
 template <class T>
 Var<T> gspmm(const HeteroGraph& g, int r, Message msg, Reduce reduce, const Var<T>& X, const Var<T>& E);
 template <class T>
-Var<T> edge_softmax(const HeteroGraph& g, int r, const Var<T>& scores, GroupBy by);
+Var<T> edge_softmax(const HeteroGraph& g, int r, const Var<T>& scores, GroupBy by = GroupBy::destination);
 template <class T>
 std::vector<Var<T>> edge_softmax(const HeteroGraph& g, const std::vector<int>& rels, const std::vector<Var<T>>& scores);
+template <class T>
+Var<T> copy_u_sum(const HeteroGraph& g, int r, const Var<T>& X);
+template <class T>
+Var<T> copy_u_mean(const HeteroGraph& g, int r, const Var<T>& X);
+template <class T>
+Var<T> copy_u_max(const HeteroGraph& g, int r, const Var<T>& X);
 
 namespace internal {
 // gspmm under another op's name in its error messages (copy_u_sum and its kin are gspmm).

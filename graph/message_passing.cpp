@@ -1,12 +1,11 @@
 // graph/message_passing.cpp — the fused kernels, forward and backward together.
 #include "graph/message_passing.h"
 
-#include "graph/generic_ops.h"
 #include "graph/relation_ops.h"
 
-#include "autograd/parallel.h"
+#include "parallel/threads.h"
 
-#include "autograd/ops_detail.h"
+#include "autograd/op_kit.h"
 
 #include <algorithm>
 #include <cmath>
@@ -15,7 +14,7 @@
 #include <string>
 
 namespace hn::graph {
-using detail::fail;
+using kit::fail;
 
 namespace {
 
@@ -107,7 +106,7 @@ inline T dot(const T* __restrict x, const T* __restrict y, Eigen::Index n) {
 // y += w[k] * x over head k's F columns, for every head: one edge's weighted
 // message. Common head widths get a fixed trip count (fully vectorised).
 template <int F, class T>
-inline void add_message_fixed(T* __restrict y, const T* __restrict w, const T* __restrict x, Eigen::Index K) {
+inline void add_head_weighted_fixed(T* __restrict y, const T* __restrict w, const T* __restrict x, Eigen::Index K) {
     for (Eigen::Index k = 0; k < K; ++k) {
         const T wk = w[k];
 #pragma omp simd
@@ -116,12 +115,12 @@ inline void add_message_fixed(T* __restrict y, const T* __restrict w, const T* _
 }
 
 template <class T>
-inline void add_message(T* y, const T* w, const T* x, Eigen::Index K, Eigen::Index F) {
+inline void add_head_weighted(T* y, const T* w, const T* x, Eigen::Index K, Eigen::Index F) {
     switch (F) {
-        case 8: add_message_fixed<8>(y, w, x, K); return;
-        case 16: add_message_fixed<16>(y, w, x, K); return;
-        case 32: add_message_fixed<32>(y, w, x, K); return;
-        case 64: add_message_fixed<64>(y, w, x, K); return;
+        case 8: add_head_weighted_fixed<8>(y, w, x, K); return;
+        case 16: add_head_weighted_fixed<16>(y, w, x, K); return;
+        case 32: add_head_weighted_fixed<32>(y, w, x, K); return;
+        case 64: add_head_weighted_fixed<64>(y, w, x, K); return;
         default:
             for (Eigen::Index k = 0; k < K; ++k) axpy(y + k * F, w[k], x + k * F, F);
     }
@@ -376,7 +375,7 @@ void attention_forward(const Relation& rel, const int* src, Eigen::Index K, cons
         const T* rj = R + Eigen::Index(j) * K;
         for (int e = lo; e < hi; ++e) {
             const T* l = L + Eigen::Index(src[e]) * K;
-            for (Eigen::Index k = 0; k < K; ++k) out[e * K + k] = detail::leaky_relu_value(l[k] + rj[k], slope);
+            for (Eigen::Index k = 0; k < K; ++k) out[e * K + k] = kit::leaky_relu_value(l[k] + rj[k], slope);
         }
     });
 }
@@ -437,7 +436,7 @@ Var<T> gat_attention_from_features(const HeteroGraph& g, int r, const Var<T>& x_
     const SourceRows rows = source_rows(op, g, r, x_src, "source features");
     check_rows(op, x_dst, g.num_dst_nodes(rel.dst_type), Role{"destination features", g, r});
     auto check_side = [&](const char* side, const Var<T>& x, const Var<T>& a) {
-        if (!detail::head_dot_shapes_fit(x.value(), a.value(), heads))
+        if (!kit::head_dot_shapes_fit(x.value(), a.value(), heads))
             fail(op, std::string(side) + " features " + shape_str(x.value()) + " and attention vector " +
                          shape_str(a.value()) + " with " + std::to_string(heads) +
                          " heads: need x (N, K*F), a (1, K*F), K >= 1");
@@ -462,7 +461,7 @@ Var<T> gat_attention_from_features(const HeteroGraph& g, int r, const Var<T>& x_
             bool fresh = false;
             Mat<T>* dx = t.needs_grad(x) ? &t.grad_slot(x, fresh) : nullptr;
             Mat<T>* da = t.needs_grad(a) ? &t.grad_of(a) : nullptr;
-            detail::head_dot_backward(de, t.value(x), t.value(a), K, dx, fresh, da, s.blocks, s.product);
+            kit::head_dot_backward(de, t.value(x), t.value(a), K, dx, fresh, da, s.blocks, s.product);
         };
         if (need_src) chain(s.del, xs, as);
         if (need_dst) chain(s.der, xd, ad);
@@ -474,8 +473,8 @@ Var<T> gat_attention_from_features(const HeteroGraph& g, int r, const Var<T>& x_
     st.slope = slope;
     if (!st.terms) st.terms = std::make_unique<ScoreTerms<T>>();
     ScoreTerms<T>& s = *st.terms;
-    detail::head_dot_forward(s.el, x_src.value(), a_src.value(), heads, s.blocks);
-    detail::head_dot_forward(s.er, x_dst.value(), a_dst.value(), heads, s.blocks);
+    kit::head_dot_forward(s.el, x_src.value(), a_src.value(), heads, s.blocks);
+    kit::head_dot_forward(s.er, x_dst.value(), a_dst.value(), heads, s.blocks);
     attention_forward(rel, rows.src, heads, s.el.data(), s.er.data(), slope, n.value);
     return out;
 }
@@ -571,7 +570,7 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
                         }
                         const Eigen::Index e = out_eid[p];
                         const T* gj = G + Eigen::Index(out_dst[p]) * W;
-                        add_message(row, A + e * K, gj, K, F);
+                        add_head_weighted(row, A + e * K, gj, K, F);
                         if (DA) head_dots(DA + e * K, x, gj, K, F, fresh_a);
                     }
                 });
@@ -635,7 +634,7 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
                     if (p + kPrefetch < n_entries)
                         prefetch_row(views[size_t(ix.slot[size_t(p + kPrefetch)])].X + Eigen::Index(source_row(p + kPrefetch)) * width, width);
                     const View& v = views[size_t(ix.slot[size_t(p)])];
-                    add_message(y, v.A + Eigen::Index(ix.eid[size_t(p)]) * K, v.X + Eigen::Index(source_row(p)) * width, K, F);
+                    add_head_weighted(y, v.A + Eigen::Index(ix.eid[size_t(p)]) * K, v.X + Eigen::Index(source_row(p)) * width, K, F);
                 }
             });
         };
@@ -651,7 +650,7 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
                 const int hi = v.in_ptr[j + 1], last = v.in_ptr[N];
                 for (int e = v.in_ptr[j]; e < hi; ++e) {
                     if (e + kPrefetch < last) prefetch_row(v.X + Eigen::Index(v.src[e + kPrefetch]) * width, width);
-                    add_message(y, v.A + Eigen::Index(e) * K, v.X + Eigen::Index(v.src[e]) * width, K, F);
+                    add_head_weighted(y, v.A + Eigen::Index(e) * K, v.X + Eigen::Index(v.src[e]) * width, K, F);
                 }
             }
         });
@@ -660,21 +659,6 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
 }
 
 }  // namespace sorted
-
-// ---------------------------------------------------------------- copy_u_sum / mean / max
-// gspmm's copy_u message (generic_ops.h): one reduction kernel for every message and reduction.
-template <class T>
-Var<T> copy_u_sum(const HeteroGraph& g, int r, const Var<T>& X) {
-    return internal::gspmm("copy_u_sum", g, r, Message::copy_u, Reduce::sum, X, Var<T>());
-}
-template <class T>
-Var<T> copy_u_mean(const HeteroGraph& g, int r, const Var<T>& X) {
-    return internal::gspmm("copy_u_mean", g, r, Message::copy_u, Reduce::mean, X, Var<T>());
-}
-template <class T>
-Var<T> copy_u_max(const HeteroGraph& g, int r, const Var<T>& X) {
-    return internal::gspmm("copy_u_max", g, r, Message::copy_u, Reduce::max, X, Var<T>());
-}
 
 // ---------------------------------------------------------------- used_rows
 template <class T>
@@ -712,11 +696,6 @@ Var<T> u_add_v(const HeteroGraph& g, int r, const Var<T>& el, const Var<T>& er) 
 }
 
 template <class T>
-Var<T> edge_softmax(const HeteroGraph& g, int r, const Var<T>& scores) {
-    return sorted_to_given(g, r, sorted::edge_softmax(g, r, given_to_sorted("edge_softmax", g, r, scores, "scores")));
-}
-
-template <class T>
 Var<T> gat_attention(const HeteroGraph& g, int r, const Var<T>& el, const Var<T>& er, T slope) {
     return sorted_to_given(g, r, sorted::gat_attention(g, r, el, er, slope));
 }
@@ -730,16 +709,17 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
     return sorted::u_mul_e_sum(g, rels, X, as);
 }
 
-#define HN_INSTANTIATE_EDGE_OPS(T)                                                                               \
+#define HN_INSTANTIATE_GIVEN_ORDER(T)                                                                            \
     template Var<T> u_add_v(const HeteroGraph&, int, const Var<T>&, const Var<T>&);                              \
-    template Var<T> edge_softmax(const HeteroGraph&, int, const Var<T>&);                                        \
     template Var<T> gat_attention(const HeteroGraph&, int, const Var<T>&, const Var<T>&, T);                    \
     template Var<T> u_mul_e_sum(const HeteroGraph&, const std::vector<int>&, const std::vector<Var<T>>&,         \
                                 const std::vector<Var<T>>&);
 
 namespace sorted {
-HN_INSTANTIATE_EDGE_OPS(float)
-HN_INSTANTIATE_EDGE_OPS(double)
+HN_INSTANTIATE_GIVEN_ORDER(float)
+HN_INSTANTIATE_GIVEN_ORDER(double)
+template Var<float> edge_softmax(const HeteroGraph&, int, const Var<float>&);
+template Var<double> edge_softmax(const HeteroGraph&, int, const Var<double>&);
 template Var<float> u_mul_e_sum(const HeteroGraph&, const std::vector<int>&, const std::vector<Var<float>>&,
                                 const std::vector<Var<float>>&, const Var<float>&);
 template Var<double> u_mul_e_sum(const HeteroGraph&, const std::vector<int>&, const std::vector<Var<double>>&,
@@ -751,10 +731,7 @@ template Var<double> gat_attention_from_features(const HeteroGraph&, int, const 
 }  // namespace sorted
 
 #define HN_INSTANTIATE_MP(T)                                                                                     \
-    HN_INSTANTIATE_EDGE_OPS(T)                                                                                   \
-    template Var<T> copy_u_sum(const HeteroGraph&, int, const Var<T>&);                                          \
-    template Var<T> copy_u_mean(const HeteroGraph&, int, const Var<T>&);                                         \
-    template Var<T> copy_u_max(const HeteroGraph&, int, const Var<T>&);                                          \
+    HN_INSTANTIATE_GIVEN_ORDER(T)                                                                                \
     template Var<T> used_rows(const HeteroGraph&, int, const Var<T>&);
 
 HN_INSTANTIATE_MP(float)

@@ -14,7 +14,6 @@
 // per-edge tensors in the internal order and never permute.
 //
 //   u_add_v(g, r, el, er)      s[e] = el[src e] + er[dst e]          (N_src,K),(N_dst,K) -> (E_r,K)
-//   edge_softmax(g, r, s)      softmax of s over the edges into each destination, per head  -> (E_r,K)
 //   gat_attention(g, r, el, er, slope)
 //                              edge_softmax(leaky_relu(u_add_v(el, er), slope)), GAT's attention,
 //                              in one pass that never stores the scores          -> (E_r,K)
@@ -24,8 +23,12 @@
 //   sorted::gat_attention_from_features(g, r, x_src, a_src, x_dst, a_dst, K, slope)
 //                              gat_attention of head_dot(x_src, a_src) and head_dot(x_dst, a_dst),
 //                              one op (HetGAT's and GATConv's attention)      -> (E_r,K)
-//   copy_u_sum / copy_u_mean / copy_u_max(g, r, X)
-//                              sum / mean / elementwise max of X[src e] over the edges into j -> (N_dst, F)
+//   sorted::edge_softmax(g, r, s)  softmax of s over the edges into each destination, per head,
+//                              in the internal order (in the given order: generic_ops.h's
+//                              edge_softmax, which runs this kernel)                  -> (E_r,K)
+// This header also brings the generic family (generic_ops.h: gspmm and its copy_u_sum /
+// copy_u_mean / copy_u_max, gsddmm, edge_softmax in the given order), so one include holds
+// every message-passing op.
 //
 // Source-side tensors of gat_attention (el) and u_mul_e_sum (X) may instead have one
 // row per source the relation uses (g.used_sources(r).ids, in that order): a layer
@@ -43,6 +46,7 @@
 
 #include "autograd/ops.h"
 #include "autograd/tape.h"
+#include "graph/generic_ops.h"
 #include "graph/hetero_graph.h"
 
 #include <vector>
@@ -53,9 +57,6 @@ template <class T>
 Var<T> u_add_v(const HeteroGraph& g, int r, const Var<T>& el, const Var<T>& er);
 
 template <class T>
-Var<T> edge_softmax(const HeteroGraph& g, int r, const Var<T>& scores);
-
-template <class T>
 Var<T> gat_attention(const HeteroGraph& g, int r, const Var<T>& el, const Var<T>& er, T slope);
 
 // rels all end at the same node type; X[i] and a[i] belong to rels[i].
@@ -63,7 +64,7 @@ template <class T>
 Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std::vector<Var<T>>& X,
                    const std::vector<Var<T>>& a);
 
-// The same four ops on per-edge tensors in the internal order (row e = the
+// The same ops, and edge_softmax, on per-edge tensors in the internal order (row e = the
 // relation's e-th edge by destination: Relation::src[e], dst[e]).
 namespace sorted {
 template <class T>
@@ -88,13 +89,6 @@ template <class T>
 Var<T> gat_attention_from_features(const HeteroGraph& g, int r, const Var<T>& x_src, const Var<T>& a_src,
                                    const Var<T>& x_dst, const Var<T>& a_dst, Eigen::Index heads, T slope);
 }  // namespace sorted
-
-template <class T>
-Var<T> copy_u_sum(const HeteroGraph& g, int r, const Var<T>& X);
-template <class T>
-Var<T> copy_u_mean(const HeteroGraph& g, int r, const Var<T>& X);
-template <class T>
-Var<T> copy_u_max(const HeteroGraph& g, int r, const Var<T>& X);
 
 // The rows of the source tensor h (N_src rows) that relation r reads, to transform before
 // gat_attention / u_mul_e_sum: on a block, gather_rows(h, g.used_sources(r).ids) when they are

@@ -5,7 +5,7 @@
 #pragma once
 
 #include "autograd/ops.h"
-#include "autograd/ops_detail.h"
+#include "autograd/op_kit.h"
 #include "graph/hetero_graph.h"
 
 #include <string>
@@ -16,7 +16,7 @@ namespace hn::graph::internal {
 inline void check_rel(const char* op, const HeteroGraph& g, int r) {
     g.require_built(op);
     if (r < 0 || r >= g.schema().num_edge_types())
-        hn::detail::fail(op, "edge type id " + std::to_string(r) + " is outside [0, " +
+        hn::kit::fail(op, "edge type id " + std::to_string(r) + " is outside [0, " +
                                  std::to_string(g.schema().num_edge_types()) + ")");
 }
 

@@ -1,6 +1,6 @@
 #include "graph/sampling.h"
 
-#include "autograd/parallel.h"
+#include "parallel/threads.h"
 
 #include <algorithm>
 #include <stdexcept>

@@ -24,7 +24,7 @@ add_executable(hetnet-tests
   test_fuzz.cpp
   test_debian.cpp
   test_rgcn.cpp
-  test_dist.cpp
+  test_comm.cpp
   test_blocks.cpp
   test_generic_ops.cpp
   test_parallel.cpp

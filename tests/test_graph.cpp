@@ -3,7 +3,7 @@
 // central differences.
 #include "autograd/gradcheck.h"
 #include "autograd/ops.h"
-#include "autograd/parallel.h"
+#include "parallel/threads.h"
 #include "graph/graph_file.h"
 #include "graph/reference.h"
 #include "graph/sampling.h"

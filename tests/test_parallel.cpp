@@ -1,6 +1,6 @@
-// WorkerPool (autograd/parallel.h): every task once, on several threads, errors
+// WorkerPool (parallel/threads.h): every task once, on several threads, errors
 // carried back to the caller, kernels serial inside a task.
-#include "autograd/parallel.h"
+#include "parallel/threads.h"
 
 #include <catch2/catch.hpp>
 

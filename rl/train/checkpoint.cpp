@@ -43,7 +43,7 @@ void Trainer::save_checkpoint(const std::string& path) const {
             error = e.what();
         }
     }
-    dist::agree(*comm_, error, "the checkpoint's write");
+    parallel::agree(*comm_, error, "the checkpoint's write");
 }
 
 void check_checkpoint_format(const std::map<std::string, std::string>& m) {

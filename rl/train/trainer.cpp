@@ -1,7 +1,7 @@
 #include "rl/train/trainer.h"
 
 #include "autograd/ops.h"
-#include "autograd/parallel.h"
+#include "parallel/threads.h"
 #include "graph/message_passing.h"
 #include "io/checksum.h"
 #include "rl/train/shard.h"
@@ -30,7 +30,7 @@ PhaseTimes& PhaseTimes::operator+=(const PhaseTimes& o) {
     return *this;
 }
 
-Trainer::Trainer(const TrainConfig& cfg, int threads, dist::Comm& comm)
+Trainer::Trainer(const TrainConfig& cfg, int threads, parallel::Comm& comm)
     : cfg_(cfg), comm_(&comm), model_((cfg.validate(threads, comm.size()), cfg.game->team()), cfg.model, cfg.seed) {
     if (cfg_.segment == 0) cfg_.segment = cfg.game->max_steps();
     const int R = comm.size(), r = comm.rank();
@@ -163,7 +163,7 @@ UpdateStats Trainer::update() {
                 tot[kClipped] = check[1];
             }
         }
-        if (tot[kBad] > 0) throw dist::JobError("training: the loss became NaN or infinite (not finite)");
+        if (tot[kBad] > 0) throw parallel::JobError("training: the loss became NaN or infinite (not finite)");
         auto t0 = Clock::now();
         const double norm = step_parameters(lr);
         if (pass == 0) st.grad_norm = norm;
@@ -238,7 +238,7 @@ void Trainer::check_same_parameters() {
                       "): the processes no longer train one model; stopping (the last checkpoint is kept)";
             break;
         }
-    dist::agree(*comm_, verdict, "the parameter check's verdict");
+    parallel::agree(*comm_, verdict, "the parameter check's verdict");
 }
 
 EpochStats Trainer::epoch() {

@@ -35,14 +35,14 @@
 // (a "shard": its own replica of the model, tape and worlds), so each thread
 // runs whole rollouts and backward passes on its own: two hand-offs per update
 // (1 + K with PPO) to a pool of threads that sleep between them (WorkerPool,
-// autograd/parallel.h), so that on a busy machine an idle thread gives its
+// parallel/threads.h), so that on a busy machine an idle thread gives its
 // core away instead of spinning for it; gradients are summed in shard order and the
 // master parameters are copied back to every replica after the step.
 // Everything random comes from per-world seeded Rngs whose state is in the
 // checkpoint, so the same seed and thread count give the same run, a resumed
 // run continues exactly, and every world plays the same episodes whatever
 // the thread count (the gradients then differ only by float summation order).
-// Processes (dist::Comm, e.g. `mpirun -np N`): the batch is first split into one
+// Processes (parallel::Comm, e.g. `mpirun -np N`): the batch is first split into one
 // contiguous slice per process, then each slice into shards; the statistics and
 // the gradients are summed over the processes (one sum of a flat buffer per
 // update), and each process steps its own identical copy of the parameters. N
@@ -52,7 +52,7 @@
 #pragma once
 
 #include "autograd/optim.h"
-#include "dist/comm.h"
+#include "parallel/comm.h"
 #include "io/safetensors.h"
 #include "rl/train/checkpoint.h"
 #include "rl/train/config.h"
@@ -109,7 +109,7 @@ public:
     // the batch (world w is seeded as in a one-process run), gradients and statistics are
     // summed over them, and every process keeps identical parameters (compared by hash
     // after every epoch). The default is a one-process job.
-    explicit Trainer(const TrainConfig& cfg, int threads = 1, dist::Comm& comm = dist::single_process());
+    explicit Trainer(const TrainConfig& cfg, int threads = 1, parallel::Comm& comm = parallel::single_process());
     ~Trainer();
     UpdateStats update();
     EpochStats epoch();
@@ -133,14 +133,14 @@ public:
     uint64_t parameter_hash() const;
 
 private:
-    // Compares every process's parameter hash; throws dist::JobError on all when they differ.
+    // Compares every process's parameter hash; throws parallel::JobError on all when they differ.
     void check_same_parameters();
     // Sums the shards' gradients into the master (and over the processes), clips them,
     // takes one optimizer step at `lr` and copies the parameters back to every shard.
     // Returns the gradient norm before clipping.
     double step_parameters(double lr);
     TrainConfig cfg_;
-    dist::Comm* comm_;
+    parallel::Comm* comm_;
     Model model_;  // the master parameters; the shards hold replicas
     std::vector<std::unique_ptr<Shard>> shards_;
     std::unique_ptr<RunOptimizer> optimizer_;  // rl/train/optimizer.h

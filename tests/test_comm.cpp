@@ -1,8 +1,8 @@
-// Training over several processes, in one process: a dist::Comm whose ranks are
+// Training over several processes, in one process: a parallel::Comm whose ranks are
 // threads (the exchanges MPI does between processes, done through shared memory),
 // so the Trainer's job logic runs under the sanitizers and without mpirun.
 // tests/cli_mpi.sh runs the same over real MPI ranks.
-#include "dist/comm.h"
+#include "parallel/comm.h"
 #include "rl/train/trainer.h"
 
 #include <catch2/catch.hpp>
@@ -25,7 +25,7 @@ class ThreadGroup {
 public:
     explicit ThreadGroup(int n) : n_(n), sync_(n), posted_(size_t(n)), text_(size_t(n)) {}
 
-    class Rank final : public dist::Comm {
+    class Rank final : public parallel::Comm {
     public:
         Rank(ThreadGroup& g, int r) : g_(g), r_(r) {}
         int rank() const override { return r_; }
@@ -66,7 +66,7 @@ public:
     };
 
     // Runs body(comm) on every rank, each on its own thread; rethrows rank 0's exception.
-    void run(const std::function<void(dist::Comm&)>& body) {
+    void run(const std::function<void(parallel::Comm&)>& body) {
         std::vector<std::exception_ptr> errors(static_cast<size_t>(n_));
         std::vector<std::thread> ts;
         for (int r = 0; r < n_; ++r)
@@ -134,7 +134,7 @@ TEST_CASE("two ranks of one thread train exactly as one process of two threads",
         threads.save_checkpoint(want_ckpt);
         const std::string got_ckpt = temp_path("hetnet-test-dist-ranks.safetensors");
         ThreadGroup group(2);
-        group.run([&](dist::Comm& comm) {
+        group.run([&](parallel::Comm& comm) {
             Trainer t(cfg, 1, comm);
             REQUIRE(t.shards() == 1);
             t.epoch();
@@ -160,13 +160,13 @@ TEST_CASE("a job's checkpoint resumes with another number of ranks, and the run 
     straight.epoch();
     const std::string path = temp_path("hetnet-test-dist-resume.safetensors");
     ThreadGroup three(3);  // 6 worlds over 3 ranks, then resumed by 2 ranks, then by 1 process
-    three.run([&](dist::Comm& comm) {
+    three.run([&](parallel::Comm& comm) {
         Trainer t(cfg, 1, comm);
         t.epoch();
         t.save_checkpoint(path);
     });
     ThreadGroup two(2);
-    two.run([&](dist::Comm& comm) {
+    two.run([&](parallel::Comm& comm) {
         Trainer t(cfg, 1, comm);
         t.load_checkpoint(path);
         t.epoch();
@@ -189,7 +189,7 @@ TEST_CASE("a job's checkpoint resumes with another number of ranks, and the run 
 TEST_CASE("ranks whose parameters differ stop together, naming the rank", "[dist][train][errors]") {
     const TrainConfig cfg = small();
     ThreadGroup group(2);
-    REQUIRE_THROWS_WITH(group.run([&](dist::Comm& comm) {
+    REQUIRE_THROWS_WITH(group.run([&](parallel::Comm& comm) {
         Trainer t(cfg, 1, comm);
         if (comm.rank() == 1) t.model().params()[0].value(0, 0) += 1.0f;  // a silent corruption
         t.epoch();
@@ -201,6 +201,6 @@ TEST_CASE("a batch smaller than the ranks is refused on every rank", "[dist][tra
     TrainConfig cfg = small();
     cfg.batch = 2;
     ThreadGroup group(3);
-    REQUIRE_THROWS_WITH(group.run([&](dist::Comm& comm) { Trainer t(cfg, 1, comm); }),
+    REQUIRE_THROWS_WITH(group.run([&](parallel::Comm& comm) { Trainer t(cfg, 1, comm); }),
                         Catch::Contains("smaller than the job's 3 processes"));
 }

@@ -1,7 +1,7 @@
-// dist/mpi_comm.h — the job `mpirun -np N` started, as a dist::Comm.
+// parallel/mpi_comm.h — the job `mpirun -np N` started, as a parallel::Comm.
 //
-// The implementation (dist/mpi_comm.cpp) is built with MPI (-DHETNET_MPI=ON, or AUTO
-// with MPI found); without it, dist/no_mpi.cpp stands in and launch() refuses a job of
+// The implementation (parallel/mpi_comm.cpp) is built with MPI (-DHETNET_MPI=ON, or AUTO
+// with MPI found); without it, parallel/no_mpi.cpp stands in and launch() refuses a job of
 // several ranks. mpi.h stays out of this header. A plain `hetnet ...` never initialises
 // MPI: launch() looks for the launcher's environment first.
 //
@@ -12,12 +12,12 @@
 // from; when the root itself is missing, the others name it.
 #pragma once
 
-#include "dist/comm.h"
-#include "dist/launcher.h"
+#include "parallel/comm.h"
+#include "parallel/launcher.h"
 
 #include <memory>
 
-namespace hn::dist {
+namespace hn::parallel {
 
 // True when this build has MPI in it.
 bool mpi_built();
@@ -32,4 +32,4 @@ inline int launcher_rank() { return detail::launcher_rank_from_env(); }
 // without MPI (each would run the whole job alone).
 std::unique_ptr<Comm> launch(double timeout_s);
 
-}  // namespace hn::dist
+}  // namespace hn::parallel

@@ -1,10 +1,10 @@
-// dist/launcher.h — what an MPI launcher announces in a process's environment
-// (read before MPI is initialised, and in builds without MPI; behind dist/mpi_comm.h).
+// parallel/launcher.h — what an MPI launcher announces in a process's environment
+// (read before MPI is initialised, and in builds without MPI; behind parallel/mpi_comm.h).
 #pragma once
 
 #include <cstdlib>
 
-namespace hn::dist::detail {
+namespace hn::parallel::detail {
 
 // The first of these variables that is set, as a number; -1 when none is.
 inline int env_number(const char* const* names) {
@@ -23,4 +23,4 @@ inline int launcher_size_from_env() {
     return env_number(names);
 }
 
-}  // namespace hn::dist::detail
+}  // namespace hn::parallel::detail

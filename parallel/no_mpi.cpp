@@ -1,7 +1,7 @@
-// dist/no_mpi.cpp — dist/mpi_comm.h in a build without MPI: every job is one process.
-#include "dist/mpi_comm.h"
+// parallel/no_mpi.cpp — parallel/mpi_comm.h in a build without MPI: every job is one process.
+#include "parallel/mpi_comm.h"
 
-namespace hn::dist {
+namespace hn::parallel {
 
 bool mpi_built() { return false; }
 
@@ -14,4 +14,4 @@ std::unique_ptr<Comm> launch(double) {
     return nullptr;
 }
 
-}  // namespace hn::dist
+}  // namespace hn::parallel

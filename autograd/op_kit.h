@@ -1,5 +1,7 @@
-// autograd/ops_detail.h — helpers shared by the files that define ops
-// (ops.cpp, ops_activation.cpp, graph/message_passing.cpp): not part of the API.
+// autograd/op_kit.h — what a file that defines fused ops uses beside tape.h: the output
+// buffer of the node an op pushed, its error, and the arithmetic of leaky ReLU and head_dot
+// that fused kernels share with the plain ops. autograd's own op files and graph/'s kernels
+// use it, and so may a user's op (tape.h's push() says how an op is written).
 #pragma once
 
 #include "autograd/tape.h"
@@ -7,7 +9,7 @@
 #include <algorithm>
 #include <string>
 
-namespace hn::detail {
+namespace hn::kit {
 
 // The output buffer of the node behind v (the op writes its forward result here).
 template <class T>
@@ -44,4 +46,4 @@ void head_dot_backward(const Mat<T>& g, const Mat<T>& x, const Mat<T>& w, Eigen:
     throw ShapeError(std::string(op) + ": " + what);
 }
 
-}  // namespace hn::detail
+}  // namespace hn::kit

@@ -1,4 +1,4 @@
-// autograd/parallel.h — when a loop should open an OpenMP parallel region.
+// parallel/threads.h — when a loop should open an OpenMP parallel region.
 //
 // Opening a region costs futex round trips even when it ends up with one
 // thread (an `if` clause that is false still creates a team of one), and the

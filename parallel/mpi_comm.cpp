@@ -1,5 +1,5 @@
-// dist/mpi_comm.cpp — dist::Comm over MPI, with a deadline on every collective.
-#include "dist/mpi_comm.h"
+// parallel/mpi_comm.cpp — parallel::Comm over MPI, with a deadline on every collective.
+#include "parallel/mpi_comm.h"
 
 #include <mpi.h>
 
@@ -8,7 +8,7 @@
 #include <set>
 #include <thread>
 
-namespace hn::dist {
+namespace hn::parallel {
 namespace {
 
 using Clock = std::chrono::steady_clock;
@@ -188,4 +188,4 @@ std::unique_ptr<Comm> launch(double timeout_s) {
     return std::make_unique<MpiComm>(timeout_s);
 }
 
-}  // namespace hn::dist
+}  // namespace hn::parallel

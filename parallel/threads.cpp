@@ -1,4 +1,4 @@
-#include "autograd/parallel.h"
+#include "parallel/threads.h"
 
 #include <chrono>
 #include <utility>

@@ -1,9 +1,9 @@
-// dist/comm.h — the processes one job runs on, and the few things they exchange.
+// parallel/comm.h — the processes one job runs on, and the few things they exchange.
 //
 // A job is `size()` ranks; rank 0 is the root (it alone writes files and prints).
 // Training and sweeps are written against this interface; two implementations:
 //   SingleProcess  one rank, every exchange a no-op (what a plain `hetnet train` uses)
-//   MpiComm        the ranks `mpirun -np N` started (dist/mpi_comm.h, built with -DHETNET_MPI)
+//   MpiComm        the ranks `mpirun -np N` started (parallel/mpi_comm.h, built with -DHETNET_MPI)
 //
 // Every exchange names itself (`what`): a rank that does not arrive within the
 // job's timeout stops the whole job with a message naming that rank and exchange.
@@ -16,7 +16,7 @@
 #include <utility>
 #include <vector>
 
-namespace hn::dist {
+namespace hn::parallel {
 
 class Comm {
 public:
@@ -53,10 +53,10 @@ public:
     void sum(float*, size_t, const char*) override {}
     std::vector<std::string> gather(const std::string& mine, const char*) override { return {mine}; }
     std::string broadcast(const std::string& text, const char*) override { return text; }
-    void send(int, int, const std::string&) override { throw std::logic_error("dist: send in a one-process job"); }
-    std::string receive(int, int) override { throw std::logic_error("dist: receive in a one-process job"); }
+    void send(int, int, const std::string&) override { throw std::logic_error("parallel: send in a one-process job"); }
+    std::string receive(int, int) override { throw std::logic_error("parallel: receive in a one-process job"); }
     std::pair<int, std::string> receive_any(int) override {
-        throw std::logic_error("dist: receive_any in a one-process job");
+        throw std::logic_error("parallel: receive_any in a one-process job");
     }
 };
 
@@ -82,4 +82,4 @@ inline void agree(Comm& comm, const std::string& root_error, const char* what) {
     if (!e.empty()) throw JobError(e);
 }
 
-}  // namespace hn::dist
+}  // namespace hn::parallel
