@@ -117,6 +117,7 @@ add_library(hetnetgraph
   graph/reference.cpp
   graph/graph_file.cpp
   graph/sampling.cpp
+  graph/loader.cpp
   graph/metrics.cpp
   graph/transform.cpp
   layers/hetgat.cpp
@@ -236,6 +237,9 @@ target_compile_options(example-node-classification PRIVATE ${HETNET_WARNINGS})
 add_executable(example-your-own-gnn examples/your_own_gnn.cpp)
 target_link_libraries(example-your-own-gnn PRIVATE hetnetgraph)
 target_compile_options(example-your-own-gnn PRIVATE ${HETNET_WARNINGS})
+add_executable(example-minibatch-gnn examples/minibatch_gnn.cpp)
+target_link_libraries(example-minibatch-gnn PRIVATE hetnetgraph)
+target_compile_options(example-minibatch-gnn PRIVATE ${HETNET_WARNINGS})
 add_executable(example-your-own-game examples/your_own_game.cpp)
 target_link_libraries(example-your-own-game PRIVATE hetnetmarl CLI11::CLI11)
 target_compile_options(example-your-own-game PRIVATE ${HETNET_WARNINGS})

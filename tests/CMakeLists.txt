@@ -26,6 +26,7 @@ add_executable(hetnet-tests
   test_rgcn.cpp
   test_comm.cpp
   test_blocks.cpp
+  test_loader.cpp
   test_generic_ops.cpp
   test_parallel.cpp
 )
@@ -48,6 +49,7 @@ add_test(NAME cli_train_resume_eval COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli
 # The reuse example trains to its accuracy threshold.
 add_test(NAME example_node_classification COMMAND example-node-classification)
 add_test(NAME example_your_own_gnn COMMAND example-your-own-gnn)
+add_test(NAME example_minibatch_gnn COMMAND example-minibatch-gnn)
 add_test(NAME example_your_own_game COMMAND example-your-own-game)
 add_test(NAME example_your_own_game_refuses COMMAND example-your-own-game --doors 1)
 set_tests_properties(example_your_own_game_refuses PROPERTIES WILL_FAIL TRUE)
