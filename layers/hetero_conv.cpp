@@ -10,13 +10,66 @@ namespace hn::layers {
 
 // ---------------------------------------------------------------- SAGEConv
 template <class T>
-SAGEConv<T>::SAGEConv(ParamStore<T>& store, const std::string& name, int in_src, int in_dst, int out, Rng& rng)
-    : self_(store, name + ".self", in_dst, out, rng), neigh_(store, name + ".neigh", in_src, out, rng, false) {}
+SAGEConv<T>::SAGEConv(ParamStore<T>& store, const std::string& name, int in_src, int in_dst, int out, Rng& rng,
+                      SAGEAggregate aggregate)
+    : aggregate_(aggregate), self_(store, name + ".self", in_dst, out, rng), neigh_(store, name + ".neigh", in_src, out, rng, false) {
+    if (aggregate == SAGEAggregate::pool) pool_ = std::make_unique<Linear<T>>(store, name + ".pool", in_src, in_src, rng);
+}
 
 template <class T>
 Var<T> SAGEConv<T>::forward(Tape<T>& tape, const graph::HeteroGraph& g, int r, const Var<T>& h_src,
                             const Var<T>& h_dst) const {
-    return add(self_.forward(tape, h_dst), graph::copy_u_mean(g, r, neigh_.forward(tape, h_src)));
+    if (aggregate_ == SAGEAggregate::mean)
+        return add(self_.forward(tape, h_dst), graph::copy_u_mean(g, r, neigh_.forward(tape, h_src)));
+    // pool: the elementwise max of the transformed sources (0 for a destination without edges)
+    const Var<T> pooled = graph::copy_u_max(g, r, relu(pool_->forward(tape, h_src)));
+    return add(self_.forward(tape, h_dst), neigh_.forward(tape, pooled));
+}
+
+// ---------------------------------------------------------------- GCNConv
+template <class T>
+GCNConv<T>::GCNConv(ParamStore<T>& store, const std::string& name, int in_src, int out, Rng& rng)
+    : lin_(store, name + ".lin", in_src, out, rng, false) {
+    bias_ = &store.add(name + ".b", Mat<T>::Zero(1, out));
+}
+
+template <class T>
+Var<T> GCNConv<T>::forward(Tape<T>& tape, const graph::HeteroGraph& g, int r, const Var<T>& h_src,
+                           const Var<T>& h_dst) const {
+    (void)h_dst;
+    const graph::Relation& rel = g.relation(r);
+    // the edge weights 1 / sqrt(d_out(u) d_in(j)), in the order the edges were given
+    const int E = rel.num_edges();
+    Mat<T> w(E, 1);
+    for (int i = 0; i < E; ++i) {
+        const int e = rel.given_sorted ? i : rel.position[size_t(i)];  // its internal id
+        const int u = rel.src[size_t(e)], j = rel.dst[size_t(e)];
+        const int d_out = std::max(1, rel.out_ptr[size_t(u) + 1] - rel.out_ptr[size_t(u)]);
+        const int d_in = std::max(1, rel.in_degree(j));
+        w(i, 0) = T(1) / std::sqrt(T(d_out) * T(d_in));
+    }
+    const Var<T> x = lin_.forward(tape, h_src);
+    return add(graph::gspmm(g, r, graph::Message::u_mul_e, graph::Reduce::sum, x, tape.constant(w)), tape.param(*bias_));
+}
+
+// ---------------------------------------------------------------- GINConv
+template <class T>
+GINConv<T>::GINConv(ParamStore<T>& store, const std::string& name, int in, int hidden, int out, Rng& rng, bool learn_eps)
+    : name_(name), in_(in), fc1_(store, name + ".fc1", in, hidden, rng), fc2_(store, name + ".fc2", hidden, out, rng) {
+    if (learn_eps) eps_ = &store.add(name + ".eps", Mat<T>::Zero(1, 1));
+}
+
+template <class T>
+Var<T> GINConv<T>::forward(Tape<T>& tape, const graph::HeteroGraph& g, int r, const Var<T>& h_src,
+                           const Var<T>& h_dst) const {
+    if (h_src.cols() != in_ || h_dst.cols() != in_)
+        throw std::invalid_argument("GINConv '" + name_ + "': sources and destinations must both be " + std::to_string(in_) +
+                                    " wide, got " + std::to_string(h_src.cols()) + " and " + std::to_string(h_dst.cols()));
+    const Var<T> neighbours = graph::copy_u_sum(g, r, h_src);
+    // (1 + eps) h_j = h_j + eps h_j, eps a (1, 1) parameter broadcast over every entry
+    Var<T> self = h_dst;
+    if (eps_) self = add(h_dst, mul(h_dst, tape.param(*eps_)));
+    return fc2_.forward(tape, relu(fc1_.forward(tape, add(self, neighbours))));
 }
 
 // ---------------------------------------------------------------- GATConv
@@ -138,6 +191,10 @@ graph::NodeData<T> HeteroConv<T>::forward(Tape<T>& tape, const graph::HeteroGrap
 
 template class SAGEConv<float>;
 template class SAGEConv<double>;
+template class GCNConv<float>;
+template class GCNConv<double>;
+template class GINConv<float>;
+template class GINConv<double>;
 template class GATConv<float>;
 template class GATConv<double>;
 template class GATv2Conv<float>;

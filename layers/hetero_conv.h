@@ -17,6 +17,13 @@
 //
 // The relation layers provided:
 //   SAGEConv  out = h_dst W_self + mean_{u -> j} h_u W_neigh + b          (GraphSAGE, mean aggregator)
+//             pool: out = h_dst W_self + (max_{u -> j} relu(h_u W_pool + b_pool)) W_neigh + b
+//             (GraphSAGE's pooling aggregator, elementwise max; DGL's aggregator_type='pool')
+//   GCNConv   out = sum_{u -> j} h_u W / sqrt(d_out(u) d_in(j)) + b      (GCN's symmetric
+//             normalisation on one relation, degrees of that relation in the graph given, a
+//             degree 0 counted as 1; DGL's GraphConv(norm='both'))
+//   GINConv   out = MLP((1 + eps) h_j + sum_{u -> j} h_u), MLP = Linear -> ReLU -> Linear,
+//             eps learned (or fixed at 0) (Xu et al. 2019; sources and destinations of one width)
 //   GATConv   out = concat_k sum_{u -> j} alpha^k_{uj} (h_u W_src)^k + b, alpha = softmax_j of
 //             leaky_relu(<a_src^k, (h_u W_src)^k> + <a_dst^k, (h_j W_dst)^k>)   (GAT on one relation;
 //             on a block W_src runs on the sources the relation reads, graph::used_rows)
@@ -46,16 +53,48 @@ public:
                            const Var<T>& h_dst) const = 0;
 };
 
+enum class SAGEAggregate { mean, pool };
+
 template <class T>
 class SAGEConv : public RelationLayer<T> {
 public:
-    SAGEConv(ParamStore<T>& store, const std::string& name, int in_src, int in_dst, int out, Rng& rng);
+    SAGEConv(ParamStore<T>& store, const std::string& name, int in_src, int in_dst, int out, Rng& rng,
+             SAGEAggregate aggregate = SAGEAggregate::mean);
     Var<T> forward(Tape<T>& tape, const graph::HeteroGraph& g, int r, const Var<T>& h_src,
                    const Var<T>& h_dst) const override;
 
 private:
+    SAGEAggregate aggregate_;
     Linear<T> self_;   // in_dst -> out, with the bias
-    Linear<T> neigh_;  // in_src -> out, no bias
+    Linear<T> neigh_;  // in_src (pool: in_src) -> out, no bias
+    std::unique_ptr<Linear<T>> pool_;  // pool: in_src -> in_src, with its bias
+};
+
+template <class T>
+class GCNConv : public RelationLayer<T> {
+public:
+    GCNConv(ParamStore<T>& store, const std::string& name, int in_src, int out, Rng& rng);
+    Var<T> forward(Tape<T>& tape, const graph::HeteroGraph& g, int r, const Var<T>& h_src,
+                   const Var<T>& h_dst) const override;
+
+private:
+    Linear<T> lin_;  // in_src -> out, no bias
+    Parameter<T>* bias_ = nullptr;
+};
+
+template <class T>
+class GINConv : public RelationLayer<T> {
+public:
+    // in: the width of sources and destinations; hidden, out: the MLP's.
+    GINConv(ParamStore<T>& store, const std::string& name, int in, int hidden, int out, Rng& rng, bool learn_eps = true);
+    Var<T> forward(Tape<T>& tape, const graph::HeteroGraph& g, int r, const Var<T>& h_src,
+                   const Var<T>& h_dst) const override;
+
+private:
+    std::string name_;
+    int in_;
+    Linear<T> fc1_, fc2_;
+    Parameter<T>* eps_ = nullptr;  // (1, 1); null: eps = 0
 };
 
 template <class T>
@@ -117,6 +156,10 @@ private:
 
 extern template class SAGEConv<float>;
 extern template class SAGEConv<double>;
+extern template class GCNConv<float>;
+extern template class GCNConv<double>;
+extern template class GINConv<float>;
+extern template class GINConv<double>;
 extern template class GATConv<float>;
 extern template class GATConv<double>;
 extern template class GATv2Conv<float>;

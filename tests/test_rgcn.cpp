@@ -273,3 +273,89 @@ TEST_CASE("GATv2Conv: against its equation edge by edge, and gradcheck", "[heter
     REQUIRE(res.ok);
     REQUIRE_THROWS_WITH(GATv2Conv<double>(ps, "bad", 3, 2, 0, 3, rng), "Linear 'bad.src': sizes must be positive, got in=3 out=0");
 }
+
+namespace {
+// Every parameter of ps and the two inputs, for gradcheck.
+std::vector<Parameter<double>*> probe_of(ParamStore<double>& ps, Parameter<double>& a, Parameter<double>& b) {
+    std::vector<Parameter<double>*> probe = {&a, &b};
+    for (auto& p : ps) probe.push_back(&p);
+    return probe;
+}
+}  // namespace
+
+TEST_CASE("SAGEConv with the pooling aggregator: against its equation, and gradcheck", "[hetero_conv][grad]") {
+    HeteroGraph g = two_type_graph(12);
+    const int r = g.schema().edge_type("user", "buys", "item");
+    ParamStore<double> ps;
+    Rng rng(2);
+    SAGEConv<double> conv(ps, "sp", 3, 2, 4, rng, SAGEAggregate::pool);
+    Parameter<double> hu("hu", Matd::Random(5, 3)), hi("hi", Matd::Random(4, 2));
+    Tape<double> t;
+    const Matd out = conv.forward(t, g, r, t.constant(hu.value), t.constant(hi.value)).value();
+    const Matd P = ((hu.value * ps.find("sp.pool.W")->value).rowwise() + ps.find("sp.pool.b")->value.row(0)).cwiseMax(0.0);
+    const EdgeList el = given_edges(g, r);
+    Matd pooled = Matd::Zero(4, 3);
+    std::vector<bool> any(4, false);
+    for (size_t e = 0; e < el.src.size(); ++e) {
+        const int j = el.dst[e];
+        if (any[size_t(j)]) pooled.row(j) = pooled.row(j).cwiseMax(P.row(el.src[e]));
+        else pooled.row(j) = P.row(el.src[e]);
+        any[size_t(j)] = true;
+    }
+    const Matd want = (hi.value * ps.find("sp.self.W")->value).rowwise() + ps.find("sp.self.b")->value.row(0);
+    REQUIRE((out - (want + pooled * ps.find("sp.neigh.W")->value)).cwiseAbs().maxCoeff() < 1e-12);
+    REQUIRE(!any[3]);  // the item nobody buys: its self term only
+    auto res = gradcheck([&](Tape<double>& tp) { return conv.forward(tp, g, r, tp.param(hu), tp.param(hi)); }, probe_of(ps, hu, hi));
+    INFO(res.message);
+    REQUIRE(res.ok);
+}
+
+TEST_CASE("GCNConv: the symmetric normalisation edge by edge, and gradcheck", "[hetero_conv][grad]") {
+    HeteroGraph g = two_type_graph(13);
+    const int r = g.schema().edge_type("user", "buys", "item");
+    ParamStore<double> ps;
+    Rng rng(3);
+    GCNConv<double> conv(ps, "gcn", 3, 4, rng);
+    ps.find("gcn.b")->value.setRandom();
+    Parameter<double> hu("hu", Matd::Random(5, 3)), hi("hi", Matd::Random(4, 2));
+    Tape<double> t;
+    const Matd out = conv.forward(t, g, r, t.constant(hu.value), t.constant(hi.value)).value();
+    const EdgeList el = given_edges(g, r);
+    std::vector<int> d_out(5, 0), d_in(4, 0);
+    for (size_t e = 0; e < el.src.size(); ++e) ++d_out[size_t(el.src[e])], ++d_in[size_t(el.dst[e])];
+    const Matd X = hu.value * ps.find("gcn.lin.W")->value;
+    Matd want = ps.find("gcn.b")->value.replicate(4, 1);
+    for (size_t e = 0; e < el.src.size(); ++e)
+        want.row(el.dst[e]) += X.row(el.src[e]) / std::sqrt(double(d_out[size_t(el.src[e])]) * d_in[size_t(el.dst[e])]);
+    REQUIRE((out - want).cwiseAbs().maxCoeff() < 1e-12);
+    REQUIRE(out.row(3).isApprox(ps.find("gcn.b")->value));
+    auto res = gradcheck([&](Tape<double>& tp) { return conv.forward(tp, g, r, tp.param(hu), tp.param(hi)); }, probe_of(ps, hu, hi));
+    INFO(res.message);
+    REQUIRE(res.ok);
+}
+
+TEST_CASE("GINConv: MLP((1 + eps) h_j + sum of the sources), gradcheck, one width refused otherwise", "[hetero_conv][grad]") {
+    HeteroGraph g = two_type_graph(14);
+    const int r = g.schema().edge_type("item", "similar", "item");
+    for (bool learn : {true, false}) {
+        ParamStore<double> ps;
+        Rng rng(4);
+        GINConv<double> conv(ps, "gin", 3, 5, 2, rng, learn);
+        REQUIRE((ps.find("gin.eps") != nullptr) == learn);
+        if (learn) ps.find("gin.eps")->value(0, 0) = 0.3;
+        Parameter<double> hs("hs", Matd::Random(4, 3)), hd("hd", Matd::Random(4, 3));
+        Tape<double> t;
+        const Matd out = conv.forward(t, g, r, t.constant(hs.value), t.constant(hd.value)).value();
+        const EdgeList el = given_edges(g, r);
+        Matd z = (1.0 + (learn ? 0.3 : 0.0)) * hd.value;
+        for (size_t e = 0; e < el.src.size(); ++e) z.row(el.dst[e]) += hs.value.row(el.src[e]);
+        const Matd hid = ((z * ps.find("gin.fc1.W")->value).rowwise() + ps.find("gin.fc1.b")->value.row(0)).cwiseMax(0.0);
+        const Matd want = (hid * ps.find("gin.fc2.W")->value).rowwise() + ps.find("gin.fc2.b")->value.row(0);
+        REQUIRE((out - want).cwiseAbs().maxCoeff() < 1e-12);
+        auto res = gradcheck([&](Tape<double>& tp) { return conv.forward(tp, g, r, tp.param(hs), tp.param(hd)); }, probe_of(ps, hs, hd));
+        INFO(res.message);
+        REQUIRE(res.ok);
+        REQUIRE_THROWS_WITH(conv.forward(t, g, r, t.constant(Matd::Ones(4, 2)), t.constant(hd.value)),
+                            "GINConv 'gin': sources and destinations must both be 3 wide, got 2 and 3");
+    }
+}
