@@ -123,6 +123,7 @@ add_library(hetnetgraph
   layers/hetgat.cpp
   layers/rgcn.cpp
   layers/hetero_conv.cpp
+  layers/hgt.cpp
   io/checksum.cpp
   io/json.cpp
   io/file.cpp

@@ -50,6 +50,9 @@ template <class T> Var<T> tanh(const Var<T>& a);
 template <class T> Var<T> sigmoid(const Var<T>& a);
 // log(1 + e^x), computed as max(x, 0) + log1p(e^-|x|): no overflow for large |x|.
 template <class T> Var<T> softplus(const Var<T>& a);
+// x Phi(x), Phi the standard normal CDF (the exact form, as PyTorch's default gelu);
+// d/dx = Phi(x) + x phi(x).
+template <class T> Var<T> gelu(const Var<T>& a);
 // Binary cross-entropy of logits x against targets y (same shape), elementwise:
 // -y log sigmoid(x) - (1 - y) log(1 - sigmoid(x)) = max(x, 0) - x y + log1p(e^-|x|),
 // stable for any x; reduce it with sum or mean. d/dx = sigmoid(x) - y, d/dy = -x.

@@ -3,6 +3,8 @@
 #include "autograd/ops.h"
 #include "autograd/op_kit.h"
 
+#include <unsupported/Eigen/SpecialFunctions>  // the arrays' erf()
+
 #include <cmath>
 #include <string>
 #include <vector>
@@ -128,6 +130,20 @@ Var<T> softplus(const Var<T>& a) {
     }, {a});
     const auto x = a.value().array();
     value_of(out) = x.max(T(0)) + (-x.abs()).exp().log1p();
+    return out;
+}
+
+template <class T>
+Var<T> gelu(const Var<T>& a) {
+    Tape<T>& t = a.tape();
+    Var<T> out = t.push("gelu", [](Tape<T>& t, Node<T>& n) {
+        const auto x = t.value(n.in[0]).array();
+        const T inv_sqrt2 = T(0.70710678118654752440), inv_sqrt_2pi = T(0.39894228040143267794);
+        t.accumulate(n.in[0], n.grad.array() * (T(0.5) * (T(1) + (x * inv_sqrt2).erf()) +
+                                                x * inv_sqrt_2pi * (T(-0.5) * x.square()).exp()));
+    }, {a});
+    const auto x = a.value().array();
+    value_of(out) = T(0.5) * x * (T(1) + (x * T(0.70710678118654752440)).erf());
     return out;
 }
 
@@ -353,6 +369,7 @@ Var<T> dropout(const Var<T>& a, double p, Rng& rng, bool training) {
     template Var<T> tanh(const Var<T>&); \
     template Var<T> sigmoid(const Var<T>&); \
     template Var<T> softplus(const Var<T>&); \
+    template Var<T> gelu(const Var<T>&); \
     template Var<T> bce_with_logits(const Var<T>&, const Var<T>&); \
     template Var<T> lstm_c(const Var<T>&, const Var<T>&); \
     template Var<T> lstm_h(const Var<T>&, const Var<T>&); \

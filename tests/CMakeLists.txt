@@ -27,6 +27,7 @@ add_executable(hetnet-tests
   test_comm.cpp
   test_blocks.cpp
   test_loader.cpp
+  test_hgt.cpp
   test_generic_ops.cpp
   test_parallel.cpp
 )

@@ -281,6 +281,18 @@ TEST_CASE("gradcheck: activations", "[ops][grad]") {
     REQUIRE_GRADCHECK([&](Tape<double>& t) { return log(t.param(pos)); }, &pos);
 }
 
+TEST_CASE("gradcheck: gelu, which equals x Phi(x)", "[ops][grad]") {
+    auto a = rand_param("a", 4, 5, 43, -4.0, 4.0);
+    REQUIRE_GRADCHECK([&](Tape<double>& t) { return gelu(t.param(a)); }, &a);
+    Tape<double> t;
+    Matd ref(4, 5);
+    for (Eigen::Index i = 0; i < ref.size(); ++i) {
+        const double x = a.value.data()[i];
+        ref.data()[i] = x * 0.5 * std::erfc(-x / std::sqrt(2.0));
+    }
+    REQUIRE(gelu(t.param(a)).value().isApprox(ref, 1e-12));
+}
+
 TEST_CASE("gradcheck: softplus and bce_with_logits, which equal their definitions and stay finite for large logits",
           "[ops][grad]") {
     auto a = rand_param("a", 4, 5, 41, -4.0, 4.0), y = rand_param("y", 4, 5, 42, 0.0, 1.0);
@@ -500,6 +512,7 @@ TEST_CASE("NaN propagates through every elementwise and row op", "[ops][nan]") {
         {"tanh", [](const Var<float>& x) { return hn::tanh(x); }},
         {"sigmoid", [](const Var<float>& x) { return sigmoid(x); }},
         {"softplus", [](const Var<float>& x) { return softplus(x); }},
+        {"gelu", [](const Var<float>& x) { return gelu(x); }},
         {"bce_with_logits", [](const Var<float>& x) { return bce_with_logits(x, x); }},
         {"exp", [](const Var<float>& x) { return hn::exp(x); }},
         {"log", [](const Var<float>& x) { return hn::log(x); }},
