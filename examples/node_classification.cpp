@@ -1,6 +1,7 @@
 // examples/node_classification.cpp — the template for a heterogeneous GNN
-// task of your own: a typed graph, a two-layer HetGAT, Adam, full-batch
-// training. Nothing here is specific to multi-agent RL.
+// task of your own: a typed graph, a two-layer HetGAT (or, with the argument
+// `hgt`, two HGT layers and a linear read-out), Adam, full-batch training.
+// Nothing here is specific to multi-agent RL.
 //
 // The task is generated with a planted signal: papers belong to one of 3
 // topics, but a paper's own features are pure noise; each author's features
@@ -15,12 +16,19 @@
 #include "autograd/ops.h"
 #include "autograd/optim.h"
 #include "layers/hetgat.h"
+#include "layers/hgt.h"
 
 #include <cstdio>
+#include <string>
 
 using namespace hn;
 
-int main() {
+int main(int argc, char** argv) {
+    const bool hgt = argc == 2 && std::string(argv[1]) == "hgt";
+    if (argc > 2 || (argc == 2 && !hgt)) {
+        std::fprintf(stderr, "usage: example-node-classification [hgt]\n");
+        return 2;
+    }
     const int P = 3000, A = 300, D = 8, topics = 3;
     Rng rng(7);
     // ---- the data
@@ -66,14 +74,21 @@ int main() {
     l2.merge = layers::HeadMerge::mean;
     l2.activation = layers::Activation::none;
     layers::HetGATLayer<float> gat1(params, "gat1", *schema, l1, rng), gat2(params, "gat2", *schema, l2, rng);
+    // or: two HGT layers (16 wide, 4 heads; the second with its gated skip), then a Linear per paper
+    ParamStore<float> hgt_params;
+    layers::HGTLayer<float> hgt1(hgt_params, "hgt1", g.schema_ptr(), {D, 16, 4, false}, rng),
+        hgt2(hgt_params, "hgt2", g.schema_ptr(), {16, 16, 4, true}, rng);
+    Linear<float> readout(hgt_params, "readout", 16, topics, rng);
+    ParamStore<float>& trained = hgt ? hgt_params : params;
     Adam<float> opt;
     opt.lr = 0.01;
 
     Tape<float> tape;
     auto predict = [&] {
         // inputs and outputs named by node type: checked against the schema and the node counts
-        graph::NodeData<float> h = gat1.forward(tape, g, {{"paper", tape.borrow(paper_x)}, {"author", tape.borrow(author_x)}});
-        return log_softmax_rows(gat2.forward(tape, g, h).at("paper"));  // (P, topics)
+        const graph::NodeData<float> x = {{"paper", tape.borrow(paper_x)}, {"author", tape.borrow(author_x)}};
+        if (hgt) return log_softmax_rows(readout.forward(tape, hgt2.forward(tape, g, hgt1.forward(tape, g, x)).at("paper")));
+        return log_softmax_rows(gat2.forward(tape, g, gat1.forward(tape, g, x)).at("paper"));  // (P, topics)
     };
     auto accuracy = [&](const Matf& lp, const std::vector<int>& idx) {
         int ok = 0;
@@ -89,17 +104,17 @@ int main() {
     double test_acc = 0;
     for (int epoch = 1; epoch <= 60; ++epoch) {
         tape.clear();
-        params.zero_grad();
+        trained.zero_grad();
         Var<float> lp = predict();
         Var<float> loss = scale(mean(pick_cols(gather_rows(lp, train), train_topic)), -1.0f);  // NLL
         tape.backward(loss);
-        opt.step(params);
+        opt.step(trained);
         if (epoch % 10 == 0) {
             test_acc = accuracy(lp.value(), test);
             std::printf("epoch %3d  loss %.4f  train acc %.3f  test acc %.3f\n", epoch, loss.value()(0, 0),
                         accuracy(lp.value(), train), test_acc);
         }
     }
-    std::printf("held-out accuracy %.3f (chance %.3f)\n", test_acc, 1.0 / topics);
+    std::printf("%s: held-out accuracy %.3f (chance %.3f)\n", hgt ? "HGT" : "HetGAT", test_acc, 1.0 / topics);
     return test_acc >= 0.8 ? 0 : 1;
 }

@@ -49,6 +49,7 @@ add_test(NAME cli_train_resume_eval COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli
 
 # The reuse example trains to its accuracy threshold.
 add_test(NAME example_node_classification COMMAND example-node-classification)
+add_test(NAME example_node_classification_hgt COMMAND example-node-classification hgt)
 add_test(NAME example_your_own_gnn COMMAND example-your-own-gnn)
 add_test(NAME example_minibatch_gnn COMMAND example-minibatch-gnn)
 add_test(NAME example_your_own_game COMMAND example-your-own-game)
