@@ -11,7 +11,11 @@
 // weights share B bases, W_r = sum_b a_{r,b} V_b (a: (R, B), V_b: (in, out)),
 // which is what keeps the parameter count small on graphs with many
 // relations; num_bases = 0 gives each relation its own W_r. Every node type
-// has the same input and output width (project them first when they differ).
+// has the input width in_dim and the output width out_dim unless in_dims /
+// out_dims name another for it (W_r is then (in of s_r, out of t_r); the bases
+// need one width for all). `only` computes just the destination types it names:
+// the relations into other types are skipped, and the inputs of types that
+// neither those relations read nor `only` names may be missing.
 // Each W_r is formed on the tape (B small (in, out) products), then one GEMM
 // per relation: cheaper than mixing the (N_s, out) products h_s V_b.
 #pragma once
@@ -21,6 +25,7 @@
 #include "graph/node_data.h"
 #include "layers/hetgat.h"
 
+#include <map>
 #include <memory>
 #include <string>
 #include <vector>
@@ -28,10 +33,12 @@
 namespace hn::layers {
 
 struct RGCNConfig {
-    int in_dim = 0, out_dim = 0;  // the same for every node type
+    int in_dim = 0, out_dim = 0;  // every node type's, unless named below
     int num_bases = 0;            // 0: a full W_r per relation
     bool self_loop = true;        // the h_j W_0 + b term
     Activation activation = Activation::relu;
+    std::map<std::string, int> in_dims, out_dims;  // per node type name: its own widths
+    std::vector<std::string> only;                 // the output types (empty: every type)
 };
 
 template <class T>
@@ -40,11 +47,14 @@ public:
     RGCNLayer() = default;
     RGCNLayer(ParamStore<T>& store, const std::string& name, std::shared_ptr<const graph::Schema> schema,
               const RGCNConfig& cfg, Rng& rng);
-    // h[t]: (N_t, in_dim) for every node type; returns (D_t, out_dim) per type, D_t =
+    // h[t]: (N_t, in_dim(t)) for every node type (an empty Var for a type not needed);
+    // returns (D_t, out_dim(t)) per type computed (an empty Var for the others), D_t =
     // g.num_dst_nodes(t) (N_t but on a block, where only the destinations are computed).
     std::vector<Var<T>> forward(Tape<T>& tape, const graph::HeteroGraph& g, const std::vector<Var<T>>& h) const;
     graph::NodeData<T> forward(Tape<T>& tape, const graph::HeteroGraph& g, const graph::NodeData<T>& h) const;
     const RGCNConfig& config() const { return cfg_; }
+    int in_dim(int type) const { return in_[size_t(type)]; }
+    int out_dim(int type) const { return out_[size_t(type)]; }
     // W_r as a value (for inspection and tests): sum_b a_{r,b} V_b, or the relation's own W_r.
     Mat<T> relation_weight(int r) const;
 
@@ -56,6 +66,8 @@ private:
     std::vector<Parameter<T>*> V_;      // num_bases > 0: (in, out) per basis
     Parameter<T>* coef_ = nullptr;      // num_bases > 0: (R, B)
     std::vector<Linear<T>> self_;       // per node type, when self_loop
+    std::vector<int> in_, out_;         // per node type: the widths
+    std::vector<unsigned char> computed_;  // per node type: in the output
 };
 
 extern template class RGCNLayer<float>;

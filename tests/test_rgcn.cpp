@@ -43,7 +43,6 @@ HeteroGraph two_type_graph(uint64_t seed) {
 std::vector<Matd> naive_rgcn(const RGCNLayer<double>& layer, ParamStore<double>& ps, const HeteroGraph& g,
                              const std::vector<Matd>& h) {
     const Schema& s = g.schema();
-    const int out = layer.config().out_dim;
     std::vector<Matd> z;
     for (int t = 0; t < s.num_node_types(); ++t) {
         const std::string tn = s.node_type_name(t);
@@ -56,7 +55,7 @@ std::vector<Matd> naive_rgcn(const RGCNLayer<double>& layer, ParamStore<double>&
         const Relation& rel = g.relation(r);
         const Matd W = layer.relation_weight(r);
         for (int j = 0; j < g.num_nodes(rel.dst_type); ++j) {
-            Matd acc = Matd::Zero(1, out);
+            Matd acc = Matd::Zero(1, layer.out_dim(rel.dst_type));
             int deg = 0;
             for (int e = 0; e < rel.num_edges(); ++e)
                 if (rel.dst[size_t(e)] == j) acc += h[size_t(rel.src_type)].row(rel.src[size_t(e)]) * W, ++deg;
@@ -358,4 +357,62 @@ TEST_CASE("GINConv: MLP((1 + eps) h_j + sum of the sources), gradcheck, one widt
         REQUIRE_THROWS_WITH(conv.forward(t, g, r, t.constant(Matd::Ones(4, 2)), t.constant(hd.value)),
                             "GINConv 'gin': sources and destinations must both be 3 wide, got 2 and 3");
     }
+}
+
+TEST_CASE("R-GCN with a width per node type, and only the types asked for", "[rgcn][grad]") {
+    HeteroGraph g = two_type_graph(7);
+    RGCNConfig cfg;
+    cfg.in_dims = {{"user", 3}, {"item", 2}};
+    cfg.out_dims = {{"user", 4}, {"item", 5}};
+    ParamStore<double> ps;
+    Rng rng(3);
+    RGCNLayer<double> layer(ps, "rgcn", g.schema_ptr(), cfg, rng);
+    REQUIRE(ps.find("rgcn.W.user-buys-item")->value.rows() == 3);
+    REQUIRE(ps.find("rgcn.W.user-buys-item")->value.cols() == 5);
+    std::vector<Matd> h = {Matd::Random(5, 3), Matd::Random(4, 2)};
+    Tape<double> t;
+    const NodeData<double> out = layer.forward(t, g, NodeData<double>{{"user", t.constant(h[0])}, {"item", t.constant(h[1])}});
+    const std::vector<Matd> want = naive_rgcn(layer, ps, g, h);
+    REQUIRE((out.at("user").value() - want[0]).cwiseAbs().maxCoeff() < 1e-12);
+    REQUIRE((out.at("item").value() - want[1]).cwiseAbs().maxCoeff() < 1e-12);
+    Parameter<double> hu("hu", h[0]), hi("hi", h[1]);
+    std::vector<Parameter<double>*> probe = {&hu, &hi};
+    for (auto& p : ps) probe.push_back(&p);
+    for (const char* type : {"user", "item"}) {
+        auto res = gradcheck([&](Tape<double>& tp) {
+            return layer.forward(tp, g, NodeData<double>{{"user", tp.param(hu)}, {"item", tp.param(hi)}}).at(type);
+        }, probe);
+        INFO(type << ": " << res.message);
+        REQUIRE(res.ok);
+    }
+    // only the item rows: the same values, no user output
+    RGCNConfig items = cfg;
+    items.only = {"item"};
+    ParamStore<double> ps2;
+    Rng rng2(3);
+    RGCNLayer<double> item_layer(ps2, "rgcn", g.schema_ptr(), items, rng2);
+    const NodeData<double> only = item_layer.forward(t, g, NodeData<double>{{"user", t.constant(h[0])}, {"item", t.constant(h[1])}});
+    REQUIRE(only.size() == 1);
+    REQUIRE((only.at("item").value() - want[1]).cwiseAbs().maxCoeff() < 1e-12);
+    // without a self term, the users' rows read only the items: the user input may be absent
+    RGCNConfig users = cfg;
+    users.only = {"user"};
+    users.self_loop = false;
+    RGCNLayer<double> user_layer(ps2, "users", g.schema_ptr(), users, rng2);
+    REQUIRE(user_layer.forward(t, g, NodeData<double>{{"item", t.constant(h[1])}}).at("user").cols() == 4);
+    REQUIRE_THROWS_WITH(user_layer.forward(t, g, NodeData<double>{{"user", t.constant(h[0])}}),
+                        "R-GCN 'users': the input of node type 'item' is missing, need (4x2)");
+    // refusals
+    RGCNConfig bad = cfg;
+    bad.num_bases = 2;
+    REQUIRE_THROWS_WITH(RGCNLayer<double>(ps2, "b", g.schema_ptr(), bad, rng2),
+                        "R-GCN 'b': num_bases needs one width for every node type ('user' has its own); use num_bases = 0");
+    bad = cfg;
+    bad.only = {"shop"};
+    REQUIRE_THROWS_WITH(RGCNLayer<double>(ps2, "c", g.schema_ptr(), bad, rng2),
+                        "R-GCN 'c': only names 'shop', no node type of the schema");
+    bad = cfg;
+    bad.out_dims["item"] = 0;
+    REQUIRE_THROWS_WITH(RGCNLayer<double>(ps2, "d", g.schema_ptr(), bad, rng2),
+                        "R-GCN 'd': out_dims['item'] = 0 must be positive");
 }
