@@ -1,6 +1,6 @@
 // examples/debian_links.cpp — link prediction with neighbour sampling and
-// negatives on the Debian package archive: which packages does a package
-// depend on?
+// negatives on the Debian package archive (graph::EdgeLoader, graph::metrics):
+// which packages does a package depend on?
 //
 //   apt-cache dumpavail > archive.txt
 //   build/example-debian-links archive.txt [--steps N] [--batch B] [--seed S] [--threads T]
@@ -8,15 +8,17 @@
 // The graph (examples/debian_archive.h) with 10% of the `depends` edges held
 // out for validation and 10% for test; those edges and their reverses
 // (`depended_by`) are removed from the graph the models see. Training: each
-// step takes B training edges (u depends on v) and B negatives (u, v') with v'
-// uniform among the packages (not an edge), samples the 2-hop neighbourhood
-// of their end points as two blocks (fanouts 10 then 5 per relation,
-// graph::sample_blocks; each layer computes only the rows the next one reads),
-// leaving out the batch's B true edges and their reverses (so the encoder never
-// reads the edge it is asked to score), and scores a pair by DistMult, <h_u, r, h_v> with a learned relation vector
-// r, under binary cross-entropy with logits. Evaluation: every test edge (u, v)
-// ranks v among v and 100 uniform non-edges (u, v'); MRR and Hits@10 over the
-// test edges, with the encoder run once over the whole graph in NoGrad mode.
+// step is a batch of the edge loader: B training edges (u depends on v, each
+// once per epoch, shuffled) and B negatives (u, v') with v' uniform among the
+// packages u does not depend on, and the 2-hop neighbourhood of their end points
+// as two blocks (fanouts 10 then 5 per relation; each layer computes only the
+// rows the next one reads) without the batch's B true edges and their reverses
+// (so the encoder never reads the edge it is asked to score); a pair's score is
+// DistMult, <h_u, r, h_v> with a learned relation vector r, under binary
+// cross-entropy with logits. Evaluation: every test edge (u, v) ranks v among v
+// and 100 uniform non-edges (u, v') of the whole archive; MRR and Hits@10
+// (graph::metrics::ranking, a tie counted against the edge), with the encoder
+// run once over the whole graph in NoGrad mode.
 //   R-GCN   the encoder: a 64-wide input per type (a Linear of the package
 //           features; an embedding per maintainer and per tag), then two R-GCN
 //           layers (4 bases)
@@ -27,10 +29,12 @@
 #include "cli/validators.h"
 #include "examples/debian_archive.h"
 
-#include <CLI/CLI.hpp>
-#include "graph/sampling.h"
+#include "graph/loader.h"
+#include "graph/metrics.h"
 #include "graph/transform.h"
 #include "layers/rgcn.h"
+
+#include <CLI/CLI.hpp>
 
 #include <algorithm>
 #include <chrono>
@@ -54,9 +58,9 @@ Var<float> distmult(const Var<float>& H, const std::vector<int>& u, const std::v
     return sum_rows(mul(mul(gather_rows(H, u), gather_rows(H, v)), r));  // (B, 1)
 }
 
-// A training step's embeddings: (tape, the seeds (package ids, the rows to return, in
-// order), the batch's true edges) -> (seeds, width).
-using Embed = std::function<Var<float>(Tape<float>&, const std::vector<int>&, const graph::EdgeList&)>;
+// A training step's embeddings: (tape, the batch) -> (the batch's package seeds, width), rows
+// in the order of b.seeds.seeds["package"].
+using Embed = std::function<Var<float>(Tape<float>&, const graph::EdgeBatch&)>;
 
 struct Ranking {
     double mrr = 0, hits10 = 0;
@@ -154,92 +158,76 @@ int main(int argc, char** argv) {
     std::vector<std::vector<int>> all_ids(3);
     for (int t = 0; t < 3; ++t)
         for (int i = 0; i < g.num_nodes(t); ++i) all_ids[size_t(t)].push_back(i);
-    auto is_edge = [&](int u, int v) {
-        const graph::Relation& r = full.relation(depends);
-        for (int e = r.in_ptr[size_t(v)]; e < r.in_ptr[size_t(v) + 1]; ++e)
-            if (r.src[size_t(e)] == u) return true;
-        return false;
-    };
-    // ---- ranking: each (u, v) against 100 non-edges (u, v'), on embeddings of the whole graph
+    // ---- ranking: each (u, v) against 100 non-edges (u, v') of the archive, on embeddings of the whole graph
     auto rank = [&](const std::function<Var<float>(Tape<float>&, const graph::HeteroGraph&, const std::vector<std::vector<int>>&)>& enc,
                     Parameter<float>& rel, const Pairs& eval, uint64_t eval_seed) {
         Tape<float> t;
         NoGrad<float> no_grad(t);
         const Matf H = enc(t, g, all_ids).value();
-        Rng er(eval_seed);
-        Ranking out;
-        for (size_t k = 0; k < eval.u.size(); ++k) {
-            const int u = eval.u[k];
-            const float pos = (H.row(u).array() * rel.value.row(0).array() * H.row(eval.v[k]).array()).sum();
-            int better = 0;
-            for (int n = 0; n < 100; ++n) {
-                int v2;
-                do v2 = int(er.below(uint64_t(P)));
-                while (is_edge(u, v2));
-                better += (H.row(u).array() * rel.value.row(0).array() * H.row(v2).array()).sum() >= pos;
-            }
-            out.mrr += 1.0 / (1 + better);
-            out.hits10 += better < 10;
+        graph::EdgeLoaderOptions o;
+        o.batch_size = int(eval.u.size());
+        o.shuffle = o.prefetch = false;
+        o.negatives = 100;
+        o.seed = eval_seed;
+        const graph::EdgeBatch b = graph::EdgeLoader(full, depends, eval.u, eval.v, {}, o).batch(0, 0);
+        auto score = [&](int u, int v) { return (H.row(u).array() * rel.value.row(0).array() * H.row(v).array()).sum(); };
+        const size_t Q = eval.u.size();
+        std::vector<float> pos(Q);
+        Matf neg(Eigen::Index(Q), 100);
+        for (size_t q = 0; q < Q; ++q) {
+            pos[q] = score(b.positives.src[q], b.positives.dst[q]);
+            for (int k = 0; k < 100; ++k) neg(Eigen::Index(q), k) = score(b.negatives.src[q * 100 + size_t(k)], b.negatives.dst[q * 100 + size_t(k)]);
         }
-        out.mrr /= double(eval.u.size());
-        out.hits10 /= double(eval.u.size());
-        return out;
+        const graph::metrics::RankScores r = graph::metrics::ranking(pos, neg, {10});
+        return Ranking{r.mrr, r.hits.at(10)};
     };
-    // ---- training: the same batches and negatives for both models (one generator each, same seed)
-    // sampled_edges: the count the embedding adds its sampled edges to (null: it samples none)
+    // ---- training: the same batches and negatives for both models (loaders of one seed)
+    // fanouts: none for the MLP (no blocks); sampled_edges: the count of the blocks' edges
     auto fit = [&](const char* name, ParamStore<float>& params, Parameter<float>& rel, const Embed& embed,
-                   const long* sampled_edges) {
+                   const std::vector<std::vector<int>>& fanouts, long* sampled_edges) {
         Adam<float> opt;
         opt.lr = 0.005;
         Tape<float> t;
-        Rng br(seed + 100);
+        graph::EdgeLoaderOptions o;
+        o.batch_size = batch;
+        o.seed = seed + 100;
+        graph::EdgeLoader loader(g, depends, train.u, train.v, fanouts, o);
         const auto t0 = std::chrono::steady_clock::now();
-        const bool sampled = sampled_edges != nullptr;
-        for (int step = 1; step <= steps; ++step) {
-            std::vector<int> u, v;
-            std::vector<float> label;
-            graph::EdgeList positives{depends, {}, {}};
-            for (int k = 0; k < batch; ++k) {
-                const size_t e = size_t(br.below(train.u.size()));
-                u.push_back(train.u[e]), v.push_back(train.v[e]), label.push_back(1.0f);
-                positives.src.push_back(train.u[e]), positives.dst.push_back(train.v[e]);
-                int v2;
-                do v2 = int(br.below(uint64_t(P)));
-                while (is_edge(train.u[e], v2));
-                u.push_back(train.u[e]), v.push_back(v2), label.push_back(0.0f);
+        int step = 0;
+        for (int epoch = 0; step < steps; ++epoch)
+            for (loader.start_epoch(epoch); step < steps;) {
+                const std::optional<graph::EdgeBatch> b = loader.next();
+                if (!b) break;
+                ++step;
+                const int B = int(b->positives.src.size());
+                std::vector<int> su = b->seeds.src_row[0], sv = b->seeds.dst_row[0];  // positives, then negatives
+                su.insert(su.end(), b->seeds.src_row[1].begin(), b->seeds.src_row[1].end());
+                sv.insert(sv.end(), b->seeds.dst_row[1].begin(), b->seeds.dst_row[1].end());
+                std::vector<float> y(size_t(2 * B), 0.0f);
+                std::fill(y.begin(), y.begin() + B, 1.0f);
+                if (sampled_edges)
+                    for (const graph::HeteroGraph& blk : b->blocks.blocks) *sampled_edges += blk.total_edges();
+                t.clear();
+                params.zero_grad();
+                Var<float> logits = distmult(embed(t, *b), su, sv, t.param(rel));
+                Var<float> loss = mean(bce_with_logits(logits, t.constant(Eigen::Map<const Matf>(y.data(), Eigen::Index(y.size()), 1))));
+                t.backward(loss);
+                opt.step(params);
+                if (step % std::max(1, steps / 5) == 0 || step == steps) {
+                    const double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+                    std::printf("  %-6s step %4d  loss %.3f  (%.1f s, %.0f ms/step%s)\n", name, step, loss.value()(0, 0), sec,
+                                1e3 * sec / step, sampled_edges ? (", " + std::to_string(*sampled_edges / step) + " sampled edges/step").c_str() : "");
+                    std::fflush(stdout);
+                }
             }
-            // the end points, each once: the seeds of the sample (its first local ids)
-            const graph::PairSeeds ps = graph::pair_seeds(g, {{depends, u, v}});
-            t.clear();
-            params.zero_grad();
-            Var<float> H = embed(t, ps.seeds.at("package"), positives);
-            Var<float> logits = distmult(H, ps.src_row[0], ps.dst_row[0], t.param(rel));
-            Var<float> loss = mean(bce_with_logits(logits, t.constant(Eigen::Map<const Matf>(label.data(), Eigen::Index(label.size()), 1))));
-            t.backward(loss);
-            opt.step(params);
-            if (step % std::max(1, steps / 5) == 0 || step == steps) {
-                const double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-                std::printf("  %-6s step %4d  loss %.3f  (%.1f s, %.0f ms/step%s)\n", name, step, loss.value()(0, 0), sec,
-                            1e3 * sec / step, sampled ? (", " + std::to_string(*sampled_edges / step) + " sampled edges/step").c_str() : "");
-                std::fflush(stdout);
-            }
-        }
     };
     fit("MLP", mlp_params, mlp_rel,
-        [&](Tape<float>& t, const std::vector<int>& seeds, const graph::EdgeList&) { return mlp(t, g, {seeds, {}, {}}); },
+        [&](Tape<float>& t, const graph::EdgeBatch& b) { return mlp(t, g, {b.seeds.seeds.at("package"), {}, {}}); }, {},
         nullptr);
-    // its own generator for the sampling, so both models see the same batches and negatives
-    Rng sampler(seed + 200);
     long sampled_edges = 0;
     const std::vector<int> fanout10(size_t(s.num_edge_types()), 10), fanout5(size_t(s.num_edge_types()), 5);
-    fit("R-GCN", rg_params, rg_rel,
-        [&](Tape<float>& t, const std::vector<int>& seeds, const graph::EdgeList& positives) {
-            const graph::Blocks b = graph::sample_blocks(g, {{"package", seeds}}, {fanout10, fanout5}, sampler,
-                                                         graph::with_reverses(g, {positives}));
-            for (const graph::HeteroGraph& blk : b.blocks) sampled_edges += blk.total_edges();
-            return rgcn_blocks(t, b);
-        },
-        &sampled_edges);
+    fit("R-GCN", rg_params, rg_rel, [&](Tape<float>& t, const graph::EdgeBatch& b) { return rgcn_blocks(t, b.blocks); },
+        {fanout10, fanout5}, &sampled_edges);
     const Ranking rm = rank(mlp, mlp_rel, test, seed + 7), rr = rank(rgcn, rg_rel, test, seed + 7);
     const Ranking vm = rank(mlp, mlp_rel, valid, seed + 8), vr = rank(rgcn, rg_rel, valid, seed + 8);
     std::printf("\n%zu test edges, each ranked against 100 non-edges; %d steps of %d positives + %d negatives, seed %llu\n",

@@ -17,7 +17,6 @@ void check_options(const char* who, const HeteroGraph& g, size_t n, const std::v
     if (opt.batch_size < 1)
         throw std::invalid_argument(std::string(who) + ": batch_size = " + std::to_string(opt.batch_size) +
                                     " is not allowed (at least 1)");
-    if (fanouts.empty()) throw std::invalid_argument(std::string(who) + ": no fanouts (one list per hop)");
     const size_t R = size_t(g.schema().num_edge_types());
     for (size_t h = 0; h < fanouts.size(); ++h)
         if (fanouts[h].size() != R)
@@ -114,7 +113,7 @@ NodeBatch NodeLoader::make(int epoch, int index, const std::vector<int>& order) 
     const auto [lo, hi] = batch_range(ids_.size(), opt_, index);
     for (size_t k = lo; k < hi; ++k) b.seeds.push_back(ids_[size_t(order[k])]);
     Rng rng = batch_rng(opt_, epoch, index);
-    b.blocks = sample_blocks(g_, {{type_, b.seeds}}, fanouts_, rng);
+    if (!fanouts_.empty()) b.blocks = sample_blocks(g_, {{type_, b.seeds}}, fanouts_, rng);
     return b;
 }
 
@@ -213,7 +212,7 @@ EdgeBatch EdgeLoader::make(int epoch, int index, const std::vector<int>& order) 
             }
         if (!present.src.empty()) exclude = with_reverses(g_, {present});
     }
-    b.blocks = sample_blocks(g_, b.seeds.seeds, fanouts_, rng, exclude);
+    if (!fanouts_.empty()) b.blocks = sample_blocks(g_, b.seeds.seeds, fanouts_, rng, exclude);
     return b;
 }
 

@@ -13,7 +13,8 @@
 //   for (edges.start_epoch(epoch); auto b = edges.next();)   // b->positives, b->negatives,
 //       ...                                                    // b->seeds (their rows), b->blocks
 //
-// What a batch holds is a function of (seed, epoch, batch index) alone: the same batches with
+// An empty fanouts list gives batches without blocks (an EdgeLoader's negatives for ranking
+// on embeddings of the whole graph, say). What a batch holds is a function of (seed, epoch, batch index) alone: the same batches with
 // prefetching on or off, at any thread count, whatever the consumer does between next() calls.
 // Epoch e's order is a shuffle drawn from (seed, e) (or the order given, shuffle = false); the
 // last, smaller batch is kept unless drop_last. Bad arguments (an unknown type or relation, ids

@@ -37,8 +37,8 @@ struct RGCNConfig {
     int num_bases = 0;            // 0: a full W_r per relation
     bool self_loop = true;        // the h_j W_0 + b term
     Activation activation = Activation::relu;
-    std::map<std::string, int> in_dims, out_dims;  // per node type name: its own widths
-    std::vector<std::string> only;                 // the output types (empty: every type)
+    std::map<std::string, int> in_dims = {}, out_dims = {};  // per node type name: its own widths
+    std::vector<std::string> only = {};                      // the output types (empty: every type)
 };
 
 template <class T>

@@ -32,12 +32,6 @@ HeteroGraph papers(uint64_t seed) {
     return add_reverse_relations(HeteroGraph(s, {P, A}, {cites, writes}));
 }
 
-std::vector<int> range(int n) {
-    std::vector<int> v;
-    for (int i = 0; i < n; ++i) v.push_back(i);
-    return v;
-}
-
 // What a batch's blocks hold, to compare two draws: every block's sources and edges.
 std::vector<std::vector<int>> fingerprint(const Blocks& b) {
     std::vector<std::vector<int>> out;
