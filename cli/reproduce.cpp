@@ -471,7 +471,9 @@ int run_reproduce(const ReproduceOptions& opt) {
         if (v.empty()) return std::string("(not run)");
         const Summary s = summarise(v);
         char b[128];
-        if (steps) std::snprintf(b, sizeof b, "%.2f +- %.2f (se %.2f)", s.mean, s.sd, s.se);
+        // one seed has no spread: its value alone (a "+- 0.00" would claim one)
+        if (s.n == 1) std::snprintf(b, sizeof b, "%.2f", s.mean);
+        else if (steps) std::snprintf(b, sizeof b, "%.2f +- %.2f (se %.2f)", s.mean, s.sd, s.se);
         else std::snprintf(b, sizeof b, "%.2f +- %.2f", s.mean, s.sd);
         std::string text(b);
         if (s.n < opt.seeds) text += " [" + std::to_string(s.n) + " of " + std::to_string(opt.seeds) + " seeds]";

@@ -66,7 +66,9 @@ def main(paths):
         if not v:
             return "(not run)"
         mean = sum(v) / len(v)
-        sd = math.sqrt(sum((x - mean) ** 2 for x in v) / (len(v) - 1)) if len(v) > 1 else 0.0
+        if len(v) == 1:  # one seed has no spread: its value alone
+            return f"{mean:.2f} [1 seed]"
+        sd = math.sqrt(sum((x - mean) ** 2 for x in v) / (len(v) - 1))
         text = f"{mean:.2f} +- {sd:.2f} (se {sd / math.sqrt(len(v)):.2f})"
         return text if len(v) >= 3 else text + f" [{len(v)} seed{'s' if len(v) > 1 else ''}]"
 

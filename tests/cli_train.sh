@@ -67,6 +67,9 @@ for f in table.md results.json runs.csv curves_pcp.svg reproduce.json pcp/hetnet
 done
 grep -q "The published starts" "$tmp/repro/table.md"
 grep -q "search team" "$tmp/repro/table.md"
+# one seed has no spread: a bare value, never "+- 0.00 (se 0.00)"
+! grep -q "(se 0.00)" "$tmp/repro/table.md"
+grep -Eq '^\| HetNet, per-class critic \| -?[0-9]+\.[0-9]{2} \| [0-9]+\.[0-9]{2} \|' "$tmp/repro/table.md"
 [ "$(grep -c '^pcp,' "$tmp/repro/runs.csv")" -eq 4 ]  # 2 runs x 2 start sets
 # FireCommander in reproduce: our set only (it has no published one), its own reference teams
 "$hetnet" reproduce --envs fc --methods hetnet-no-comm --seeds 1 --updates 1 --batch 2 --hidden 8 --heads 2 \
