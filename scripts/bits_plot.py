@@ -32,6 +32,8 @@ def main(out, paths):
     for (env, m), v in steps.items():
         if not (m == "commnet" or m == "hetnet-per-class" or m.startswith("hetnet-per-class-b")):
             continue
+        if m.endswith("-ste"):  # the plot is of Gumbel-Softmax bits; STE is in the table
+            continue
         x = sum(bits[(env, m)]) / len(bits[(env, m)]) if bits[(env, m)] else LAYOUT.get((env, m))
         if x is None:
             continue
