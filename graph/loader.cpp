@@ -59,18 +59,59 @@ std::pair<size_t, size_t> batch_range(size_t n, const LoaderOptions& opt, int in
     return {lo, std::min(n, lo + size_t(opt.batch_size))};
 }
 
-// The common part of next(): the batch at index (from the thread when it was drawn ahead), and
-// the one after it started on the thread.
-template <class Batch, class Make>
-std::optional<Batch> next_batch(std::future<Batch>& ahead, int& index, int batches, bool prefetch, Make make) {
-    if (index >= batches) return std::nullopt;
-    Batch b = ahead.valid() ? ahead.get() : make(index);
-    ++index;
-    if (prefetch && index < batches) ahead = std::async(std::launch::async, make, index);
+}  // namespace
+
+// ---------------------------------------------------------------- BatchQueue
+namespace detail {
+
+template <class Batch>
+BatchQueue<Batch>::BatchQueue(const char* who, size_t n, const LoaderOptions& opt, Make make)
+    : who_(who), n_(n), opt_(opt), make_(std::move(make)) {}
+
+template <class Batch>
+BatchQueue<Batch>::~BatchQueue() {
+    if (ahead_.valid()) ahead_.wait();
+}
+
+template <class Batch>
+int BatchQueue<Batch>::batches_per_epoch() const {
+    return batches_of(n_, opt_);
+}
+
+template <class Batch>
+void BatchQueue<Batch>::start_epoch(int epoch) {
+    if (ahead_.valid()) ahead_.wait(), ahead_ = {};  // it reads order_
+    epoch_ = epoch;
+    index_ = 0;
+    order_ = epoch_order(n_, opt_, epoch);
+}
+
+template <class Batch>
+std::optional<Batch> BatchQueue<Batch>::next() {
+    if (epoch_ < 0) throw std::logic_error(std::string(who_) + ": next() before start_epoch()");
+    const int batches = batches_per_epoch();
+    if (index_ >= batches) return std::nullopt;
+    // the batch at index_ (from the thread when it was drawn ahead), then the one after it
+    // started on the thread
+    Batch b = ahead_.valid() ? ahead_.get() : make_(epoch_, index_, order_);
+    ++index_;
+    if (opt_.prefetch && index_ < batches)
+        ahead_ = std::async(std::launch::async, [this, epoch = epoch_, index = index_] { return make_(epoch, index, order_); });
     return b;
 }
 
-}  // namespace
+template <class Batch>
+Batch BatchQueue<Batch>::batch(int epoch, int index) const {
+    if (index < 0 || index >= batches_per_epoch())
+        throw std::invalid_argument(std::string(who_) + ": batch " + std::to_string(index) + " is outside [0, " +
+                                    std::to_string(batches_per_epoch()) + ")");
+    return make_(epoch, index, epoch_order(n_, opt_, epoch));
+}
+
+template class BatchQueue<NodeBatch>;
+template class BatchQueue<EdgeBatch>;
+
+}  // namespace detail
 
 bool has_edge(const HeteroGraph& g, int r, int u, int v) {
     const Relation& rel = g.relation(r);
@@ -82,7 +123,8 @@ bool has_edge(const HeteroGraph& g, int r, int u, int v) {
 // ---------------------------------------------------------------- NodeLoader
 NodeLoader::NodeLoader(const HeteroGraph& g, const std::string& type, std::vector<int> ids,
                        std::vector<std::vector<int>> fanouts, LoaderOptions opt)
-    : g_(g), type_(type), ids_(std::move(ids)), fanouts_(std::move(fanouts)), opt_(opt) {
+    : g_(g), type_(type), ids_(std::move(ids)), fanouts_(std::move(fanouts)), opt_(opt),
+      queue_("NodeLoader", ids_.size(), opt_, [this](int e, int i, const std::vector<int>& o) { return make(e, i, o); }) {
     check_options("NodeLoader", g_, ids_.size(), fanouts_, opt_);
     const int t = g_.schema().find_node_type(type_);
     if (t < 0) throw std::invalid_argument("NodeLoader: no node type '" + type_ + "' in the schema");
@@ -91,19 +133,6 @@ NodeLoader::NodeLoader(const HeteroGraph& g, const std::string& type, std::vecto
     std::sort(sorted.begin(), sorted.end());
     const auto dup = std::adjacent_find(sorted.begin(), sorted.end());
     if (dup != sorted.end()) throw std::invalid_argument("NodeLoader: id " + std::to_string(*dup) + " is given twice");
-}
-
-NodeLoader::~NodeLoader() {
-    if (ahead_.valid()) ahead_.wait();
-}
-
-int NodeLoader::batches_per_epoch() const { return batches_of(ids_.size(), opt_); }
-
-void NodeLoader::start_epoch(int epoch) {
-    if (ahead_.valid()) ahead_.wait(), ahead_ = {};  // it reads order_
-    epoch_ = epoch;
-    index_ = 0;
-    order_ = epoch_order(ids_.size(), opt_, epoch);
 }
 
 NodeBatch NodeLoader::make(int epoch, int index, const std::vector<int>& order) const {
@@ -117,24 +146,11 @@ NodeBatch NodeLoader::make(int epoch, int index, const std::vector<int>& order) 
     return b;
 }
 
-NodeBatch NodeLoader::batch(int epoch, int index) const {
-    if (index < 0 || index >= batches_per_epoch())
-        throw std::invalid_argument("NodeLoader: batch " + std::to_string(index) + " is outside [0, " +
-                                    std::to_string(batches_per_epoch()) + ")");
-    return make(epoch, index, epoch_order(ids_.size(), opt_, epoch));
-}
-
-std::optional<NodeBatch> NodeLoader::next() {
-    if (epoch_ < 0) throw std::logic_error("NodeLoader: next() before start_epoch()");
-    const int epoch = epoch_;
-    return next_batch(ahead_, index_, batches_per_epoch(), opt_.prefetch,
-                      [this, epoch](int index) { return make(epoch, index, order_); });
-}
-
 // ---------------------------------------------------------------- EdgeLoader
 EdgeLoader::EdgeLoader(const HeteroGraph& g, int relation, std::vector<int> src, std::vector<int> dst,
                        std::vector<std::vector<int>> fanouts, EdgeLoaderOptions opt)
-    : g_(g), rel_(relation), src_(std::move(src)), dst_(std::move(dst)), fanouts_(std::move(fanouts)), opt_(opt) {
+    : g_(g), rel_(relation), src_(std::move(src)), dst_(std::move(dst)), fanouts_(std::move(fanouts)), opt_(opt),
+      queue_("EdgeLoader", src_.size(), opt_, [this](int e, int i, const std::vector<int>& o) { return make(e, i, o); }) {
     check_options("EdgeLoader", g_, src_.size(), fanouts_, opt_);
     g_.schema().check_edge_type("EdgeLoader", rel_);
     if (src_.size() != dst_.size())
@@ -146,19 +162,6 @@ EdgeLoader::EdgeLoader(const HeteroGraph& g, int relation, std::vector<int> src,
     const Relation& rel = g_.relation(rel_);
     check_ids("EdgeLoader", src_, g_.num_nodes(rel.src_type), "src");
     check_ids("EdgeLoader", dst_, g_.num_nodes(rel.dst_type), "dst");
-}
-
-EdgeLoader::~EdgeLoader() {
-    if (ahead_.valid()) ahead_.wait();
-}
-
-int EdgeLoader::batches_per_epoch() const { return batches_of(src_.size(), opt_); }
-
-void EdgeLoader::start_epoch(int epoch) {
-    if (ahead_.valid()) ahead_.wait(), ahead_ = {};
-    epoch_ = epoch;
-    index_ = 0;
-    order_ = epoch_order(src_.size(), opt_, epoch);
 }
 
 EdgeBatch EdgeLoader::make(int epoch, int index, const std::vector<int>& order) const {
@@ -214,20 +217,6 @@ EdgeBatch EdgeLoader::make(int epoch, int index, const std::vector<int>& order) 
     }
     if (!fanouts_.empty()) b.blocks = sample_blocks(g_, b.seeds.seeds, fanouts_, rng, exclude);
     return b;
-}
-
-EdgeBatch EdgeLoader::batch(int epoch, int index) const {
-    if (index < 0 || index >= batches_per_epoch())
-        throw std::invalid_argument("EdgeLoader: batch " + std::to_string(index) + " is outside [0, " +
-                                    std::to_string(batches_per_epoch()) + ")");
-    return make(epoch, index, epoch_order(src_.size(), opt_, epoch));
-}
-
-std::optional<EdgeBatch> EdgeLoader::next() {
-    if (epoch_ < 0) throw std::logic_error("EdgeLoader: next() before start_epoch()");
-    const int epoch = epoch_;
-    return next_batch(ahead_, index_, batches_per_epoch(), opt_.prefetch,
-                      [this, epoch](int index) { return make(epoch, index, order_); });
 }
 
 }  // namespace hn::graph

@@ -26,6 +26,7 @@
 #include "graph/hetero_graph.h"
 #include "graph/sampling.h"
 
+#include <functional>
 #include <future>
 #include <optional>
 #include <string>
@@ -41,6 +42,35 @@ struct LoaderOptions {
     bool prefetch = true;  // sample the next batch on a second thread while this one trains
 };
 
+namespace detail {
+// What both loaders share: batches_per_epoch, the epoch's order of the n items, and the next
+// batch drawn ahead on a second thread. make(epoch, index, order) draws one batch. A loader
+// holds it as its last member, so that it is destroyed first: it waits for a batch in flight
+// while the members that batch reads still exist.
+template <class Batch>
+class BatchQueue {
+public:
+    using Make = std::function<Batch(int epoch, int index, const std::vector<int>& order)>;
+    BatchQueue(const char* who, size_t n, const LoaderOptions& opt, Make make);
+    ~BatchQueue();
+    BatchQueue(const BatchQueue&) = delete;
+    BatchQueue& operator=(const BatchQueue&) = delete;
+    int batches_per_epoch() const;
+    void start_epoch(int epoch);
+    std::optional<Batch> next();
+    Batch batch(int epoch, int index) const;
+
+private:
+    const char* who_;
+    size_t n_;
+    LoaderOptions opt_;
+    Make make_;
+    int epoch_ = -1, index_ = 0;
+    std::vector<int> order_;  // epoch_'s order of the items
+    std::future<Batch> ahead_;
+};
+}  // namespace detail
+
 struct NodeBatch {
     int epoch = 0, index = 0;
     std::vector<int> seeds;  // full-graph ids of this batch's nodes (the last block's destinations)
@@ -53,17 +83,14 @@ public:
     // hop, as sample_blocks takes them.
     NodeLoader(const HeteroGraph& g, const std::string& type, std::vector<int> ids,
                std::vector<std::vector<int>> fanouts, LoaderOptions opt = {});
-    ~NodeLoader();
-    NodeLoader(const NodeLoader&) = delete;
-    NodeLoader& operator=(const NodeLoader&) = delete;
 
-    int batches_per_epoch() const;
+    int batches_per_epoch() const { return queue_.batches_per_epoch(); }
     // Begins epoch `epoch` (any order, any repeat: epoch e is always the same batches).
-    void start_epoch(int epoch);
+    void start_epoch(int epoch) { queue_.start_epoch(epoch); }
     // The epoch's next batch, or nothing at its end.
-    std::optional<NodeBatch> next();
+    std::optional<NodeBatch> next() { return queue_.next(); }
     // Batch `index` of epoch `epoch`, drawn here (what next() returns, without the thread).
-    NodeBatch batch(int epoch, int index) const;
+    NodeBatch batch(int epoch, int index) const { return queue_.batch(epoch, index); }
 
 private:
     HeteroGraph g_;
@@ -71,10 +98,8 @@ private:
     std::vector<int> ids_;
     std::vector<std::vector<int>> fanouts_;
     LoaderOptions opt_;
-    int epoch_ = -1, index_ = 0;
-    std::vector<int> order_;  // epoch_'s order of ids_
-    std::future<NodeBatch> ahead_;
     NodeBatch make(int epoch, int index, const std::vector<int>& order) const;
+    detail::BatchQueue<NodeBatch> queue_;  // last: destroyed first
 };
 
 // How negatives are drawn for a positive edge (u, v) of the relation:
@@ -104,14 +129,11 @@ public:
     // not be edges of g (held-out edges are not), but their ids must be in range.
     EdgeLoader(const HeteroGraph& g, int relation, std::vector<int> src, std::vector<int> dst,
                std::vector<std::vector<int>> fanouts, EdgeLoaderOptions opt = {});
-    ~EdgeLoader();
-    EdgeLoader(const EdgeLoader&) = delete;
-    EdgeLoader& operator=(const EdgeLoader&) = delete;
 
-    int batches_per_epoch() const;
-    void start_epoch(int epoch);
-    std::optional<EdgeBatch> next();
-    EdgeBatch batch(int epoch, int index) const;
+    int batches_per_epoch() const { return queue_.batches_per_epoch(); }
+    void start_epoch(int epoch) { queue_.start_epoch(epoch); }
+    std::optional<EdgeBatch> next() { return queue_.next(); }
+    EdgeBatch batch(int epoch, int index) const { return queue_.batch(epoch, index); }
 
 private:
     HeteroGraph g_;
@@ -119,10 +141,8 @@ private:
     std::vector<int> src_, dst_;
     std::vector<std::vector<int>> fanouts_;
     EdgeLoaderOptions opt_;
-    int epoch_ = -1, index_ = 0;
-    std::vector<int> order_;
-    std::future<EdgeBatch> ahead_;
     EdgeBatch make(int epoch, int index, const std::vector<int>& order) const;
+    detail::BatchQueue<EdgeBatch> queue_;  // last: destroyed first
 };
 
 // Whether (u, v) is an edge of relation r of g (a scan of u's out-edges).
