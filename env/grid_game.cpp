@@ -52,11 +52,18 @@ Start GridGame::to_start(const StartConfig& s) {
     return v;
 }
 
+namespace {
+// Agent i's name in start columns and messages: its class and its index in the class ("P0").
+std::string agent_name(const EnvConfig& cfg, int i) {
+    const int c = cfg.class_of(i);
+    return std::string(cfg.class_name(c)) + std::to_string(i - cfg.first_agent(c));
+}
+}  // namespace
+
 std::vector<std::string> GridGame::start_columns() const {
     std::vector<std::string> cols{"prey_row", "prey_col"};
     for (int i = 0; i < cfg_.n_agents(); ++i) {
-        const int c = cfg_.class_of(i);
-        const std::string who = std::string(cfg_.class_name(c)) + std::to_string(i - cfg_.first_agent(c));
+        const std::string who = agent_name(cfg_, i);
         cols.push_back(who + "_row");
         cols.push_back(who + "_col");
     }
@@ -66,11 +73,7 @@ std::vector<std::string> GridGame::start_columns() const {
 void GridGame::check_start(const Start& s) const {
     Game::check_start(s);
     // entity k: the prey (k = 0) or agent k-1, named as its columns are
-    auto name = [&](size_t k) {
-        if (k == 0) return std::string("the prey");
-        const int i = int(k) - 1, c = cfg_.class_of(i);
-        return std::string(cfg_.class_name(c)) + std::to_string(i - cfg_.first_agent(c));
-    };
+    auto name = [&](size_t k) { return k == 0 ? std::string("the prey") : agent_name(cfg_, int(k) - 1); };
     std::vector<Cell> cells;
     for (size_t k = 0; 2 * k < s.size(); ++k) {
         for (size_t d = 0; d < 2; ++d) {

@@ -52,15 +52,13 @@ PolicyMemory CommNetPolicy::initial_memory(Tape<float>& tape, int batch) {
 
 const graph::HeteroGraph& CommNetPolicy::graph_for(int B) {
     if (graph_batch_ == B) return graph_;
-    // node of (class c, team b, agent j): offset_c + b*n_c + j; edges between distinct teammates
+    // node of (class c, team b, agent j): its memory row; edges between distinct teammates
     const int C = env_.n_classes();
-    std::vector<int> offset(size_t(C) + 1, 0);
-    for (int c = 0; c < C; ++c) offset[size_t(c) + 1] = offset[size_t(c)] + B * env_.count(c);
     graph::EdgeList el{0, {}, {}};
     for (int b = 0; b < B; ++b) {
         std::vector<int> team;
         for (int c = 0; c < C; ++c)
-            for (int j = 0; j < env_.count(c); ++j) team.push_back(offset[size_t(c)] + b * env_.count(c) + j);
+            for (int j = 0; j < env_.count(c); ++j) team.push_back(memory_row(B, c, b, j).second);
         for (int u : team)
             for (int v : team)
                 if (u != v) {
@@ -68,7 +66,7 @@ const graph::HeteroGraph& CommNetPolicy::graph_for(int B) {
                     el.dst.push_back(v);
                 }
     }
-    graph_ = graph::HeteroGraph(schema_, {offset.back()}, {el});
+    graph_ = graph::HeteroGraph(schema_, {B * env_.n_agents()}, {el});
     graph_batch_ = B;
     return graph_;
 }
