@@ -222,6 +222,7 @@ if(HETNET_BENCH)
     bench/bench_train.cpp
     bench/bench_sampling.cpp
     bench/bench_minibatch.cpp
+    bench/bench_fullgraph.cpp
   )
   target_link_libraries(hetnet-bench PRIVATE hetnetmarl CLI11::CLI11)
   target_compile_options(hetnet-bench PRIVATE ${HETNET_WARNINGS})

@@ -69,6 +69,10 @@ template <class T> Var<T> log(const Var<T>& a);  // natural log; non-positive in
 // ---- row-wise normalisation: each row of (N,F) independently ----
 template <class T> Var<T> softmax_rows(const Var<T>& a);      // (N,F) -> (N,F), rows sum to 1
 template <class T> Var<T> log_softmax_rows(const Var<T>& a);  // (N,F) -> (N,F)
+// The classification loss: the mean over rows of -log softmax(logits row)[label], one fused
+// node (sum(pick_cols(log_softmax_rows(x), labels)) / -N in one pass, its backward in one).
+// (N,C) logits, N labels in [0, C) -> (1,1)
+template <class T> Var<T> cross_entropy_rows(const Var<T>& logits, const std::vector<int>& labels);
 // Each row to mean 0 and variance 1: (x - mean) / sqrt(var + eps), var biased (as
 // PyTorch's LayerNorm without its affine part; LayerNorm in nn.h adds it). (N,F) -> (N,F)
 template <class T> Var<T> layer_norm_rows(const Var<T>& a, T eps = T(1e-5));

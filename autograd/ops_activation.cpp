@@ -299,6 +299,51 @@ Var<T> log_softmax_rows(const Var<T>& a) {
     return out;
 }
 
+// ---------------------------------------------------------------- cross-entropy
+template <class T>
+struct RowProbs {
+    Mat<T> p;                 // (N, C): softmax of each row
+    std::vector<int> labels;  // (N)
+};
+
+template <class T>
+Var<T> cross_entropy_rows(const Var<T>& logits, const std::vector<int>& labels) {
+    const char* op = "cross_entropy_rows";
+    const Mat<T>& x = logits.value();
+    if (x.rows() == 0 || x.cols() == 0) fail(op, "logits " + shape_str(x) + " have no rows or no classes");
+    if (Eigen::Index(labels.size()) != x.rows())
+        fail(op, std::to_string(labels.size()) + " labels for logits " + shape_str(x) + ": need one per row");
+    for (size_t i = 0; i < labels.size(); ++i)
+        if (labels[i] < 0 || labels[i] >= x.cols())
+            fail(op, "label " + std::to_string(labels[i]) + " of row " + std::to_string(i) + " is outside [0, " +
+                         std::to_string(x.cols()) + ") (the logits' classes)");
+    Tape<T>& t = logits.tape();
+    Var<T> out = t.push(op, [](Tape<T>& t, Node<T>& n) {
+        // d logits = g / N * (softmax - onehot(label)), row by row
+        const RowProbs<T>& st = n.template saved<RowProbs<T>>();
+        const T scale = n.grad(0, 0) / T(st.p.rows());
+        Mat<T>& d = t.grad_of(n.in[0]);
+        d.noalias() += scale * st.p;
+        for (size_t i = 0; i < st.labels.size(); ++i) d(Eigen::Index(i), st.labels[i]) -= scale;
+    }, {logits});
+    Node<T>& n = t.node(out.id());
+    RowProbs<T>& st = n.template save<RowProbs<T>>();
+    st.labels = labels;
+    st.p.resize(x.rows(), x.cols());
+    double loss = 0;
+    for (Eigen::Index r = 0; r < x.rows(); ++r) {
+        const T m = x.row(r).maxCoeff();
+        auto p = st.p.row(r).array();
+        p = (x.row(r).array() - m).exp();
+        const T z = p.sum();
+        p /= z;
+        loss += double(m + std::log(z) - x(r, labels[size_t(r)]));  // -log softmax(x)[label]
+    }
+    n.value.resize(1, 1);
+    n.value(0, 0) = T(loss / double(x.rows()));
+    return out;
+}
+
 // ---------------------------------------------------------------- layer norm
 template <class T>
 struct RowScale {
@@ -376,7 +421,8 @@ Var<T> dropout(const Var<T>& a, double p, Rng& rng, bool training) {
     template Var<T> exp(const Var<T>&); \
     template Var<T> log(const Var<T>&); \
     template Var<T> softmax_rows(const Var<T>&); \
-    template Var<T> log_softmax_rows(const Var<T>&);
+    template Var<T> log_softmax_rows(const Var<T>&);                                              \
+    template Var<T> cross_entropy_rows(const Var<T>&, const std::vector<int>&);
 
 HN_INSTANTIATE_ACTIVATIONS(float)
 HN_INSTANTIATE_ACTIVATIONS(double)

@@ -36,7 +36,7 @@ int main(int argc, char** argv) {
         ->check(CLI::Range(1, 100000));
     app.add_option("--min-seconds", opt.timing.min_seconds, "and at least this much warm time per case")
         ->check(CLI::Range(0.0, 600.0));
-    app.add_option("--dump", opt.dump_dir, "write the layer cases' graphs to this folder (for bench/compare_torch.py)")
+    app.add_option("--dump", opt.dump_dir, "write the layer, minibatch and fullgraph cases' inputs to this folder (for bench/compare_torch*.py)")
         ->check(CLI::ExistingDirectory);
     app.add_flag("--quick", opt.quick, "small sizes and few runs: a smoke run, not a measurement");
     app.add_option("--train-batch", opt.train_batch, "worlds per update in the train suite (training's default: 32)")

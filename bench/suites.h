@@ -35,6 +35,7 @@ void run_layer_suite(Report& report, const BenchOptions& opt);
 void run_train_suite(Report& report, const BenchOptions& opt);
 void run_sampling_suite(Report& report, const BenchOptions& opt);
 void run_minibatch_suite(Report& report, const BenchOptions& opt);
+void run_fullgraph_suite(Report& report, const BenchOptions& opt);
 
 // The sampling suites' graph: types a and b of N nodes each, relations a->b, b->a,
 // a->a, b->b with 2.5 N random edges each (10 N in all); and `count` distinct random ids < N.
@@ -57,6 +58,9 @@ inline const std::vector<Suite>& all_suites() {
         {"minibatch", "a sampled mini-batch training step (sampling, 2 layers, loss, backward, Adam): R-GCN and "
                       "HetGAT on blocks and on the sampled subgraph, 1024 seeds, fanouts 10 then 5, 10 M edges",
          run_minibatch_suite},
+        {"fullgraph", "full-graph R-GCN training (forward, loss, backward, Adam) on a Debian-archive-sized graph: "
+                      "67 k nodes, 956 k edges, 10 relations, hidden 64",
+         run_fullgraph_suite},
     };
     return suites;
 }

@@ -7,6 +7,30 @@
 #include <stdexcept>
 
 namespace hn::layers {
+namespace {
+
+// What gathering one element of an edge's message costs against one multiply-add of a
+// GEMM, by where the rows it reads live: in cache (the tensor fits in 1 MiB) or beyond it,
+// where each row is a random read from memory (on the 2-core EPYC VM, one thread: ~70 G
+// multiply-adds/s, ~10 G gathered elements/s in cache, ~3 G from memory).
+template <class T>
+double edge_cost(double rows, double width) {
+    return rows * width * double(sizeof(T)) <= double(1 << 20) ? 6.0 : 20.0;
+}
+
+// (E_r, 1) in the internal edge order: 1 / the in-degree of each edge's destination (the mean).
+template <class T>
+Mat<T> mean_weights(const graph::Relation& rel) {
+    Mat<T> w(rel.num_edges(), 1);
+    const int D = int(rel.in_ptr.size()) - 1;
+    for (int j = 0; j < D; ++j) {
+        const int lo = rel.in_ptr[size_t(j)], hi = rel.in_ptr[size_t(j) + 1];
+        for (int e = lo; e < hi; ++e) w(e, 0) = T(1) / T(hi - lo);
+    }
+    return w;
+}
+
+}  // namespace
 
 template <class T>
 RGCNLayer<T>::RGCNLayer(ParamStore<T>& store, const std::string& name, std::shared_ptr<const graph::Schema> schema,
@@ -99,8 +123,10 @@ std::vector<Var<T>> RGCNLayer<T>::forward(Tape<T>& tape, const graph::HeteroGrap
         for (int b = 0; b < cfg_.num_bases; ++b) bases.push_back(tape.param(*V_[size_t(b)]));
     }
     // per destination type: the products sum_r mean_r(h) W_r (+ the self term) for one
-    // affine_sum, and the terms already transformed (relations multiplied before the mean)
-    std::vector<std::vector<Var<T>>> xs(static_cast<size_t>(NT)), ws(static_cast<size_t>(NT)), into(static_cast<size_t>(NT));
+    // affine_sum, and the relations multiplied before the mean (h_u W_r, their edge weights)
+    const size_t nt = static_cast<size_t>(NT);
+    std::vector<std::vector<Var<T>>> xs(nt), ws(nt), pre_x(nt), pre_w(nt);
+    std::vector<std::vector<int>> pre_rels(nt);
     for (int r = 0; r < R; ++r) {
         const int s = g.schema().edge_type(r).src, t = g.schema().edge_type(r).dst;
         if (g.num_edges(r) == 0 || !computed_[size_t(t)]) continue;
@@ -113,16 +139,27 @@ std::vector<Var<T>> RGCNLayer<T>::forward(Tape<T>& tape, const graph::HeteroGrap
             for (int b = 0; b < cfg_.num_bases; ++b) parts.push_back(mul(bases[size_t(b)], slice_cols(row, b, 1)));
             W = add_n(parts);  // (in, out)
         }
-        // mean_e(h_u) W = mean_e(h_u W): multiply before or after the mean, whichever does less
-        // work (on a block the destinations are fewer than the sources, so after, unless the
-        // layer narrows the features: the edges then carry the narrower rows)
+        // mean_e(h_u) W = mean_e(h_u W): the mean first or the product first, whichever costs
+        // less. Product first multiplies only the rows of the sources the relation uses (when
+        // they are under 3/4 of the type's: on a block, or where few nodes start such an edge),
+        // and every such relation into t is summed in one weighted aggregation (below).
         const double E = g.num_edges(r), Ns = g.num_nodes(s), Nd = g.num_dst_nodes(t);
+        const graph::UsedSources& used = g.used_sources(r);
+        const bool gather = 4L * used.size() < 3L * g.num_nodes(s);
+        const double U = gather ? used.size() : Ns;
         const double in = in_[size_t(s)], outw = out_[size_t(t)];
-        if (E * in + Nd * in * outw < Ns * in * outw + E * outw) {
+        // mean first: the edges gather rows of h (N_s x in), then a GEMM of N_d rows (merged with
+        // the others' into one); product first: the used rows gathered, a GEMM of U rows, and the
+        // edges gather rows of its (U x out) result
+        const double mean_first = edge_cost<T>(Ns, in) * E * in + Nd * in * outw;
+        const double product_first = (gather ? edge_cost<T>(Ns, in) * U * in : 0.0) + U * in * outw + edge_cost<T>(U, outw) * E * outw;
+        if (mean_first <= product_first) {
             xs[size_t(t)].push_back(graph::copy_u_mean(g, r, h[size_t(s)]));
             ws[size_t(t)].push_back(W);
         } else {
-            into[size_t(t)].push_back(graph::copy_u_mean(g, r, matmul(h[size_t(s)], W)));
+            pre_rels[size_t(t)].push_back(r);
+            pre_x[size_t(t)].push_back(matmul(gather ? gather_rows(h[size_t(s)], used.ids) : h[size_t(s)], W));
+            pre_w[size_t(t)].push_back(tape.constant(mean_weights<T>(g.relation(r))));
         }
     }
     std::vector<Var<T>> out(static_cast<size_t>(NT));
@@ -134,10 +171,12 @@ std::vector<Var<T>> RGCNLayer<T>::forward(Tape<T>& tape, const graph::HeteroGrap
             ws[size_t(t)].push_back(tape.param(self_[size_t(t)].weight()));
             if (self_[size_t(t)].has_bias()) bias = tape.param(self_[size_t(t)].bias());
         }
-        std::vector<Var<T>> terms = into[size_t(t)];
-        if (!xs[size_t(t)].empty()) terms.push_back(affine_sum(xs[size_t(t)], ws[size_t(t)], bias));
-        Var<T> z = terms.empty() ? tape.constant(Mat<T>::Zero(g.num_dst_nodes(t), out_[size_t(t)]))
-                                 : terms.size() == 1 ? terms[0] : add_n(terms);
+        Var<T> z;  // the self term and the relations multiplied after their mean
+        if (!xs[size_t(t)].empty()) z = affine_sum(xs[size_t(t)], ws[size_t(t)], bias);
+        // plus those multiplied before: each edge's message h_u W_r weighted 1 / deg_r(j)
+        if (!pre_rels[size_t(t)].empty())
+            z = graph::sorted::u_mul_e_sum(g, pre_rels[size_t(t)], pre_x[size_t(t)], pre_w[size_t(t)], z);
+        if (!z.valid()) z = tape.constant(Mat<T>::Zero(g.num_dst_nodes(t), out_[size_t(t)]));
         out[size_t(t)] = activate(cfg_.activation, z);
     }
     return out;

@@ -17,7 +17,13 @@
 // the relations into other types are skipped, and the inputs of types that
 // neither those relations read nor `only` names may be missing.
 // Each W_r is formed on the tape (B small (in, out) products), then one GEMM
-// per relation: cheaper than mixing the (N_s, out) products h_s V_b.
+// per relation: cheaper than mixing the (N_s, out) products h_s V_b. Per
+// relation the layer multiplies before or after the mean, whichever costs less:
+// after, the means of every such relation and the self term go through one
+// GEMM (affine_sum); before, only the rows of the sources the relation uses
+// are multiplied (when under 3/4 of the type's), and the messages of every such
+// relation into a type are summed in one weighted aggregation (u_mul_e_sum,
+// weights 1 / in-degree) on top of that GEMM's result, with no sum of terms.
 #pragma once
 
 #include "autograd/nn.h"

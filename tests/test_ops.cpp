@@ -351,6 +351,34 @@ TEST_CASE("gradcheck: row-wise softmax and log_softmax", "[ops][grad]") {
     REQUIRE_GRADCHECK([&](Tape<double>& t) { return log_softmax_rows(t.param(a)); }, &a);
 }
 
+TEST_CASE("cross_entropy_rows: the composed loss's value and gradient, gradcheck, stable, bad labels refused",
+          "[ops][grad]") {
+    auto a = rand_param("a", 6, 4, 11, -3.0, 3.0);
+    const std::vector<int> y = {0, 3, 1, 1, 2, 0};
+    REQUIRE_GRADCHECK([&](Tape<double>& t) { return cross_entropy_rows(t.param(a), y); }, &a);
+    // the same as the three ops it fuses, value and gradient
+    Tape<double> t1, t2;
+    a.grad.setZero();
+    auto fused = cross_entropy_rows(t1.param(a), y);
+    t1.backward(fused);
+    const Matd g1 = a.grad;
+    a.grad.setZero();
+    auto composed = scale(sum(pick_cols(log_softmax_rows(t2.param(a)), y)), -1.0 / 6.0);
+    t2.backward(composed);
+    REQUIRE(fused.value()(0, 0) == Approx(composed.value()(0, 0)).epsilon(1e-12));
+    REQUIRE(g1.isApprox(a.grad, 1e-12));
+    a.grad.setZero();
+    Tape<double> t;
+    Matd big(2, 3);
+    big << 1000, 1001, 1002, -1000, -1000, -1000;
+    auto l = cross_entropy_rows(t.constant(big), {2, 0});
+    REQUIRE(l.value()(0, 0) == Approx((std::log(1 + std::exp(-1.0) + std::exp(-2.0)) + std::log(3.0)) / 2));
+    REQUIRE_THROWS_WITH(cross_entropy_rows(t.constant(big), {2, 3}),
+                        Catch::Contains("cross_entropy_rows") && Catch::Contains("label 3 of row 1 is outside [0, 3)"));
+    REQUIRE_THROWS_WITH(cross_entropy_rows(t.constant(big), {-1, 0}), Catch::Contains("label -1 of row 0"));
+    REQUIRE_THROWS_WITH(cross_entropy_rows(t.constant(big), {0}), Catch::Contains("1 labels for logits (2x3): need one per row"));
+}
+
 TEST_CASE("softmax rows are stable for large inputs and sum to one", "[ops]") {
     Tape<double> t;
     Matd x(2, 3);

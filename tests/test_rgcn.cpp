@@ -119,6 +119,46 @@ TEST_CASE("R-GCN passes gradcheck for bases, coefficients, self loops and inputs
     }
 }
 
+TEST_CASE("R-GCN multiplying only the sources a relation uses: the equation and gradcheck hold", "[rgcn][grad]") {
+    // "similar" starts at 2 of the 8 items (under 3/4 of them): the layer multiplies just those
+    // rows, and sums the relations into a type in one weighted aggregation on the self term
+    auto sc = std::make_shared<Schema>();
+    sc->add_node_type("user");
+    sc->add_node_type("item");
+    sc->add_edge_type("user", "buys", "item");
+    sc->add_edge_type("item", "similar", "item");
+    Rng grng(9);
+    EdgeList buys{0, {}, {}}, sim{1, {}, {}};
+    for (int e = 0; e < 12; ++e) buys.src.push_back(int(grng.below(5))), buys.dst.push_back(int(grng.below(8)));
+    for (int e = 0; e < 10; ++e) sim.src.push_back(int(grng.below(2))), sim.dst.push_back(int(grng.below(8)));
+    const HeteroGraph g(sc, {5, 8}, {buys, sim});
+    REQUIRE(g.used_sources(1).size() == 2);
+    RGCNConfig cfg;
+    cfg.in_dim = 3;
+    cfg.out_dim = 2;  // narrowing: the product first
+    ParamStore<double> ps;
+    Rng rng(4);
+    RGCNLayer<double> layer(ps, "rgcn", g.schema_ptr(), cfg, rng);
+    Parameter<double> hu("hu", Matd::Random(5, 3)), hi("hi", Matd::Random(8, 3));
+    Tape<double> t;
+    t.set_profiling(true);
+    auto out = layer.forward(t, g, std::vector<Var<double>>{t.param(hu), t.param(hi)});
+    t.backward(sum(concat_rows<double>({out[0], out[1]})));
+    const auto& ops = t.profile();
+    REQUIRE(ops.count("gather_rows") == 1);  // the used items' rows, for "similar"
+    REQUIRE(ops.count("u_mul_e_sum") == 1);  // into item: both relations in one aggregation
+    const auto expect = naive_rgcn(layer, ps, g, {hu.value, hi.value});
+    for (int ty = 0; ty < 2; ++ty) REQUIRE(out[size_t(ty)].value().isApprox(expect[size_t(ty)], 1e-12));
+    std::vector<Parameter<double>*> probe = {&hu, &hi};
+    for (auto& p : ps) probe.push_back(&p);
+    auto r = gradcheck([&](Tape<double>& tp) {
+        auto o = layer.forward(tp, g, NodeData<double>{{"user", tp.param(hu)}, {"item", tp.param(hi)}});
+        return concat_rows<double>({o.at("user"), o.at("item")});
+    }, probe);
+    INFO(r.message);
+    REQUIRE(r.ok);
+}
+
 TEST_CASE("R-GCN refuses inputs of the wrong width and graphs of another schema", "[rgcn][errors]") {
     HeteroGraph g = two_type_graph(1);
     RGCNConfig cfg;
