@@ -124,6 +124,7 @@ add_library(hetnetgraph
   layers/rgcn.cpp
   layers/hetero_conv.cpp
   layers/hgt.cpp
+  layers/han.cpp
   io/checksum.cpp
   io/json.cpp
   io/file.cpp

@@ -235,4 +235,75 @@ NamedGraph from_named_edges(const std::vector<NamedEdges>& relations,
     return out;
 }
 
+HeteroGraph metapath_graph(const HeteroGraph& g, const std::vector<Metapath>& paths) {
+    require_graph(g, "metapath_graph");
+    const Schema& sc = g.schema();
+    auto bad = [](const std::string& what) { throw std::invalid_argument("metapath_graph: " + what); };
+    if (paths.empty()) bad("no metapath given");
+    auto schema = std::make_shared<Schema>();
+    for (int t = 0; t < sc.num_node_types(); ++t) schema->add_node_type(sc.node_type_name(t));
+    std::vector<std::vector<int>> chains;  // per metapath: its relation ids
+    for (const Metapath& mp : paths) {
+        if (mp.relations.empty()) bad("metapath '" + mp.name + "' has no relations");
+        for (size_t k = 0; k < chains.size(); ++k)
+            if (paths[k].name == mp.name) bad("two metapaths are named '" + mp.name + "'");
+        std::vector<int> chain;
+        int at = -1;  // the node type the walk is at (-1: anywhere, before the first relation)
+        for (const std::string& rel : mp.relations) {
+            std::vector<int> match;
+            for (int r = 0; r < sc.num_edge_types(); ++r)
+                if (sc.edge_type(r).name == rel && (at < 0 || sc.edge_type(r).src == at)) match.push_back(r);
+            const std::string where = "metapath '" + mp.name + "': relation '" + rel + "'";
+            if (match.empty()) {
+                bool named = false;
+                for (int r = 0; r < sc.num_edge_types(); ++r) named = named || sc.edge_type(r).name == rel;
+                if (!named) bad(where + " is not in the schema (" + sc.str() + ")");
+                bad(where + " does not start at " + sc.node_type_name(at) + ", where the walk is after '" +
+                    sc.edge_type(chain.back()).name + "'");
+            }
+            if (match.size() > 1)
+                bad(where + " names " + std::to_string(match.size()) + " edge types (" + sc.edge_type_str(match[0]) + ", " +
+                    sc.edge_type_str(match[1]) + (match.size() > 2 ? ", ..." : "") + "); start the path where only one begins");
+            chain.push_back(match[0]);
+            at = sc.edge_type(match[0]).dst;
+        }
+        schema->add_edge_type(sc.node_type_name(sc.edge_type(chain.front()).src), mp.name,
+                              sc.node_type_name(sc.edge_type(chain.back()).dst));
+        chains.push_back(std::move(chain));
+    }
+    std::vector<EdgeList> edges;
+    for (size_t m = 0; m < chains.size(); ++m) {
+        const std::vector<int>& chain = chains[m];
+        EdgeList el;
+        el.edge_type = int(m);
+        const int start = sc.edge_type(chain.front()).src;
+        // per type a stamp per node: reached at step (u, k) when stamp == the step's number
+        std::vector<std::vector<long>> stamp(size_t(sc.num_node_types()));
+        for (int t = 0; t < sc.num_node_types(); ++t) stamp[size_t(t)].assign(size_t(g.num_nodes(t)), -1);
+        long step = 0;
+        std::vector<int> frontier, next;
+        for (int u = 0; u < g.num_nodes(start); ++u) {
+            frontier.assign(1, u);
+            for (int r : chain) {
+                const Relation& rel = g.relation(r);
+                std::vector<long>& seen = stamp[size_t(rel.dst_type)];
+                ++step;
+                next.clear();
+                for (int x : frontier)
+                    for (int p = rel.out_ptr[size_t(x)]; p < rel.out_ptr[size_t(x) + 1]; ++p) {
+                        const int v = rel.out_dst[size_t(p)];
+                        if (seen[size_t(v)] != step) seen[size_t(v)] = step, next.push_back(v);
+                    }
+                frontier.swap(next);
+                if (frontier.empty()) break;
+            }
+            std::sort(frontier.begin(), frontier.end());
+            for (int v : frontier) el.src.push_back(u), el.dst.push_back(v);
+        }
+        sort_by_destination(el);  // stable: by destination, then source
+        edges.push_back(std::move(el));
+    }
+    return HeteroGraph(schema, g.num_nodes(), std::move(edges));
+}
+
 }  // namespace hn::graph

@@ -14,6 +14,8 @@
 //   from_csr               one relation's edges from CSR arrays (indptr over sources)
 //   from_named_edges       a graph from edge lists whose nodes are names (string ids), with
 //                          the names of every node id kept, and the way back
+//   metapath_graph         one relation per metapath (a chain of relations, as HAN reads a
+//                          graph): u -> v once for every pair a walk along the chain joins
 #pragma once
 
 #include "autograd/random.h"
@@ -75,5 +77,19 @@ struct NamedGraph {
 // without edges (with their names, if given there).
 NamedGraph from_named_edges(const std::vector<NamedEdges>& relations,
                             const std::map<std::string, std::vector<std::string>>& isolated = {});
+
+// A metapath: a name and the relations a walk follows, by name, in order (e.g. "PAP":
+// {"written_by", "writes"}); each relation is the one of that name that starts where the
+// previous one ended (the first: the one of that name, which must then be unique).
+struct Metapath {
+    std::string name;
+    std::vector<std::string> relations;
+};
+// A graph with g's node types and node counts and one relation per metapath, (first source
+// type, name, last destination type), holding u -> v once for every pair a walk from u along
+// the metapath's relations reaches (u itself when a walk returns to it: HAN counts a node among
+// its metapath neighbours). Edges ordered by destination, then source. std::invalid_argument
+// names an unknown relation, a chain that does not join, an empty path, a repeated name.
+HeteroGraph metapath_graph(const HeteroGraph& g, const std::vector<Metapath>& paths);
 
 }  // namespace hn::graph

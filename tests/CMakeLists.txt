@@ -28,6 +28,7 @@ add_executable(hetnet-tests
   test_blocks.cpp
   test_loader.cpp
   test_hgt.cpp
+  test_han.cpp
   test_generic_ops.cpp
   test_parallel.cpp
 )
