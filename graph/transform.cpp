@@ -306,4 +306,73 @@ HeteroGraph metapath_graph(const HeteroGraph& g, const std::vector<Metapath>& pa
     return HeteroGraph(schema, g.num_nodes(), std::move(edges));
 }
 
+Homogeneous to_homogeneous(const HeteroGraph& g) {
+    require_graph(g, "to_homogeneous");
+    const Schema& sc = g.schema();
+    Homogeneous h;
+    h.type_offset.assign(size_t(sc.num_node_types()) + 1, 0);
+    for (int t = 0; t < sc.num_node_types(); ++t) {
+        h.type_offset[size_t(t) + 1] = h.type_offset[size_t(t)] + g.num_nodes(t);
+        for (int n = 0; n < g.num_nodes(t); ++n) h.node_type.push_back(t), h.node_id.push_back(n);
+    }
+    EdgeList all{0, {}, {}};
+    for (int r = 0; r < sc.num_edge_types(); ++r) {
+        const EdgeList el = given_edges(g, r);
+        const int so = h.type_offset[size_t(sc.edge_type(r).src)], d0 = h.type_offset[size_t(sc.edge_type(r).dst)];
+        for (size_t e = 0; e < el.src.size(); ++e) {
+            all.src.push_back(so + el.src[e]);
+            all.dst.push_back(d0 + el.dst[e]);
+            h.edge_type.push_back(r);
+            h.edge_id.push_back(int(e));
+        }
+    }
+    auto schema = std::make_shared<Schema>();
+    schema->add_node_type("node");
+    schema->add_edge_type("node", "edge", "node");
+    h.graph = HeteroGraph(schema, {h.type_offset.back()}, {std::move(all)});
+    return h;
+}
+
+HeteroGraph to_heterogeneous(const HeteroGraph& homogeneous, std::shared_ptr<const Schema> schema,
+                             const std::vector<int>& node_type, const std::vector<int>& edge_type) {
+    require_graph(homogeneous, "to_heterogeneous");
+    auto bad = [](const std::string& what) { throw std::invalid_argument("to_heterogeneous: " + what); };
+    if (!schema) bad("no schema");
+    const Schema& hs = homogeneous.schema();
+    if (hs.num_node_types() != 1 || hs.num_edge_types() != 1)
+        bad("the graph has " + std::to_string(hs.num_node_types()) + " node types and " + std::to_string(hs.num_edge_types()) +
+            " relations; a homogeneous graph has one of each (" + hs.str() + ")");
+    const int N = homogeneous.num_nodes(0);
+    const EdgeList el = given_edges(homogeneous, 0);
+    if (int(node_type.size()) != N)
+        bad(std::to_string(node_type.size()) + " node types given for " + std::to_string(N) + " nodes");
+    if (edge_type.size() != el.src.size())
+        bad(std::to_string(edge_type.size()) + " relations given for " + std::to_string(el.src.size()) + " edges");
+    std::vector<int> counts(static_cast<size_t>(schema->num_node_types()), 0), local(static_cast<size_t>(N));
+    for (int n = 0; n < N; ++n) {
+        const int t = node_type[size_t(n)];
+        if (t < 0 || t >= schema->num_node_types())
+            bad("node " + std::to_string(n) + " has type " + std::to_string(t) + ", outside [0, " +
+                std::to_string(schema->num_node_types()) + ") (" + schema->str() + ")");
+        local[size_t(n)] = counts[size_t(t)]++;
+    }
+    std::vector<EdgeList> edges(size_t(schema->num_edge_types()));
+    for (int r = 0; r < schema->num_edge_types(); ++r) edges[size_t(r)].edge_type = r;
+    for (size_t e = 0; e < el.src.size(); ++e) {
+        const int r = edge_type[e];
+        if (r < 0 || r >= schema->num_edge_types())
+            bad("edge " + std::to_string(e) + " has relation " + std::to_string(r) + ", outside [0, " +
+                std::to_string(schema->num_edge_types()) + ")");
+        const EdgeType& et = schema->edge_type(r);
+        const int u = el.src[e], v = el.dst[e];
+        if (node_type[size_t(u)] != et.src || node_type[size_t(v)] != et.dst)
+            bad("edge " + std::to_string(e) + " (" + std::to_string(u) + " -> " + std::to_string(v) + ") joins a " +
+                schema->node_type_name(node_type[size_t(u)]) + " to a " + schema->node_type_name(node_type[size_t(v)]) +
+                ", but its relation is " + schema->edge_type_str(r));
+        edges[size_t(r)].src.push_back(local[size_t(u)]);
+        edges[size_t(r)].dst.push_back(local[size_t(v)]);
+    }
+    return HeteroGraph(std::move(schema), counts, std::move(edges));
+}
+
 }  // namespace hn::graph

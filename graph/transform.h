@@ -16,6 +16,8 @@
 //                          the names of every node id kept, and the way back
 //   metapath_graph         one relation per metapath (a chain of relations, as HAN reads a
 //                          graph): u -> v once for every pair a walk along the chain joins
+//   to_homogeneous         one node type and one relation holding every node and edge, with
+//                          each one's type and id in g; to_heterogeneous the way back
 #pragma once
 
 #include "autograd/random.h"
@@ -91,5 +93,25 @@ struct Metapath {
 // its metapath neighbours). Edges ordered by destination, then source. std::invalid_argument
 // names an unknown relation, a chain that does not join, an empty path, a repeated name.
 HeteroGraph metapath_graph(const HeteroGraph& g, const std::vector<Metapath>& paths);
+
+// g as one node type "node" and one relation (node, edge, node), for a homogeneous model:
+// type t's nodes are ids [type_offset[t], type_offset[t+1]) in type order, node n of type t
+// is type_offset[t] + n; the edges are relation 0's in the order given, then relation 1's, ...
+struct Homogeneous {
+    HeteroGraph graph;
+    std::vector<int> type_offset;         // (node types + 1)
+    std::vector<int> node_type, node_id;  // per node: its type in g and its id there
+    std::vector<int> edge_type, edge_id;  // per edge (the order given): its relation in g and
+                                          // its position in that relation's given order
+};
+Homogeneous to_homogeneous(const HeteroGraph& g);
+// The way back: a graph of `schema` from a one-relation graph whose node n has type
+// node_type[n] and edge i relation edge_type[i]; type t's nodes get ids in the order they
+// come in `homogeneous`, each relation's edges the order given. std::invalid_argument names an
+// edge whose ends are not of its relation's types, a type or relation id outside the schema,
+// and labels of the wrong count. to_heterogeneous(h.graph, g.schema_ptr(), h.node_type,
+// h.edge_type) of h = to_homogeneous(g) is g again.
+HeteroGraph to_heterogeneous(const HeteroGraph& homogeneous, std::shared_ptr<const Schema> schema,
+                             const std::vector<int>& node_type, const std::vector<int>& edge_type);
 
 }  // namespace hn::graph

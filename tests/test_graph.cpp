@@ -987,3 +987,37 @@ TEST_CASE("building graphs: named edges with their id maps, CSR arrays, degrees,
     REQUIRE_THROWS_WITH(from_csr(c, {1, 2}, {1}, 4), Catch::StartsWith("from_csr: indptr must start at 0"));
     REQUIRE_THROWS_WITH(from_csr(c, {0, 3}, {1}, 4), "from_csr: indptr ends at 3 but there are 1 indices");
 }
+
+TEST_CASE("to_homogeneous and to_heterogeneous: one node type and one relation, every id mapped, and back",
+          "[graph][build]") {
+    NamedEdges writes{"author", "writes", "paper", {"ann", "bob", "ann"}, {"p1", "p1", "p2"}};
+    NamedEdges cites{"paper", "cites", "paper", {"p2", "p3"}, {"p1", "p1"}};
+    const HeteroGraph g = from_named_edges({writes, cites}).graph;  // author: ann, bob; paper: p1, p2, p3
+    const Homogeneous h = to_homogeneous(g);
+    REQUIRE(h.graph.schema().str() == "node types node; edge types (node, edge, node)");
+    REQUIRE(h.type_offset == std::vector<int>{0, 2, 5});
+    REQUIRE(h.node_type == std::vector<int>{0, 0, 1, 1, 1});
+    REQUIRE(h.node_id == std::vector<int>{0, 1, 0, 1, 2});
+    const EdgeList all = given_edges(h.graph, 0);
+    REQUIRE(all.src == std::vector<int>{0, 1, 0, 3, 4});  // writes (authors 0, 1), then cites (papers from 2)
+    REQUIRE(all.dst == std::vector<int>{2, 2, 3, 2, 2});
+    REQUIRE(h.edge_type == std::vector<int>{0, 0, 0, 1, 1});
+    REQUIRE(h.edge_id == std::vector<int>{0, 1, 2, 0, 1});
+    const HeteroGraph back = to_heterogeneous(h.graph, g.schema_ptr(), h.node_type, h.edge_type);
+    REQUIRE(back.num_nodes() == g.num_nodes());
+    for (int r = 0; r < 2; ++r) {
+        REQUIRE(given_edges(back, r).src == given_edges(g, r).src);
+        REQUIRE(given_edges(back, r).dst == given_edges(g, r).dst);
+    }
+    std::vector<int> wrong = h.edge_type;
+    wrong[0] = 1;  // an author -> paper edge labelled cites
+    REQUIRE_THROWS_WITH(to_heterogeneous(h.graph, g.schema_ptr(), h.node_type, wrong),
+                        "to_heterogeneous: edge 0 (0 -> 2) joins a author to a paper, but its relation is (paper, cites, paper)");
+    wrong[0] = 7;
+    REQUIRE_THROWS_WITH(to_heterogeneous(h.graph, g.schema_ptr(), h.node_type, wrong),
+                        Catch::Contains("edge 0 has relation 7, outside [0, 2)"));
+    REQUIRE_THROWS_WITH(to_heterogeneous(h.graph, g.schema_ptr(), {0, 0}, h.edge_type),
+                        "to_heterogeneous: 2 node types given for 5 nodes");
+    REQUIRE_THROWS_WITH(to_heterogeneous(g, g.schema_ptr(), h.node_type, h.edge_type),
+                        Catch::Contains("a homogeneous graph has one of each"));
+}
