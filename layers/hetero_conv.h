@@ -27,6 +27,9 @@
 //   GATConv   out = concat_k sum_{u -> j} alpha^k_{uj} (h_u W_src)^k + b, alpha = softmax_j of
 //             leaky_relu(<a_src^k, (h_u W_src)^k> + <a_dst^k, (h_j W_dst)^k>)   (GAT on one relation;
 //             on a block W_src runs on the sources the relation reads, graph::used_rows)
+//   GINEConv  out = MLP((1 + eps) h_j + sum_{u -> j} relu(h_u + e_uj W_e)), e_uj the edge's features
+//             (Hu et al. 2020, "Strategies for pre-training graph neural networks"; PyG's GINEConv)
+//   GATConv with edge_dim > 0: the score also has <a_edge^k, (e_uj W_edge)^k> (PyG's edge_dim)
 //   GATv2Conv out = concat_k sum_{u -> j} alpha^k_{uj} (h_u W_src)^k + b, alpha = softmax_j of
 //             <a^k, leaky_relu((h_u W_src)^k + (h_j W_dst)^k)>: the attention after the
 //             nonlinearity, so its ranking of neighbours can depend on the destination
@@ -37,6 +40,7 @@
 #include "graph/hetero_graph.h"
 #include "graph/node_data.h"
 
+#include <map>
 #include <memory>
 #include <string>
 #include <vector>
@@ -51,7 +55,17 @@ public:
     // h_src (N_src, in_src), h_dst (N_dst, in_dst) -> (N_dst, out)
     virtual Var<T> forward(Tape<T>& tape, const graph::HeteroGraph& g, int r, const Var<T>& h_src,
                            const Var<T>& h_dst) const = 0;
+    // The width of the edge features the layer reads: 0 (the default) for none. A layer that
+    // reads them is run with forward_with_edges, never with forward.
+    virtual int edge_dim() const { return 0; }
+    // e: relation r's edge features (E_r, edge_dim()), in the order its edges were given.
+    virtual Var<T> forward_with_edges(Tape<T>& tape, const graph::HeteroGraph& g, int r, const Var<T>& h_src,
+                                      const Var<T>& h_dst, const Var<T>& e) const;
 };
+
+// Edge features by edge type id, for the relation layers that read them.
+template <class T>
+using EdgeFeatures = std::map<int, Var<T>>;
 
 enum class SAGEAggregate { mean, pool };
 
@@ -98,20 +112,48 @@ private:
 };
 
 template <class T>
-class GATConv : public RelationLayer<T> {
+class GINEConv : public RelationLayer<T> {
 public:
-    GATConv(ParamStore<T>& store, const std::string& name, int in_src, int in_dst, int heads, int head_dim, Rng& rng,
-            double negative_slope = 0.2);
+    // in: the width of sources and destinations; edge_dim: the edge features'; hidden, out: the MLP's.
+    GINEConv(ParamStore<T>& store, const std::string& name, int in, int edge_dim, int hidden, int out, Rng& rng,
+             bool learn_eps = true);
     Var<T> forward(Tape<T>& tape, const graph::HeteroGraph& g, int r, const Var<T>& h_src,
-                   const Var<T>& h_dst) const override;
+                   const Var<T>& h_dst) const override;  // refuses: GINE needs edge features
+    int edge_dim() const override { return edge_dim_; }
+    Var<T> forward_with_edges(Tape<T>& tape, const graph::HeteroGraph& g, int r, const Var<T>& h_src,
+                              const Var<T>& h_dst, const Var<T>& e) const override;
 
 private:
+    std::string name_;
+    int in_, edge_dim_;
+    Linear<T> edge_, fc1_, fc2_;   // edge: edge_dim -> in
+    Parameter<T>* eps_ = nullptr;  // (1, 1); null: eps = 0
+};
+
+template <class T>
+class GATConv : public RelationLayer<T> {
+public:
+    // edge_dim > 0: the score also has <a_edge^k, (e_uj W_edge)^k>, from edge features e
+    // (E_r, edge_dim), and the layer runs with them only (forward_with_edges)
+    GATConv(ParamStore<T>& store, const std::string& name, int in_src, int in_dst, int heads, int head_dim, Rng& rng,
+            double negative_slope = 0.2, int edge_dim = 0);
+    Var<T> forward(Tape<T>& tape, const graph::HeteroGraph& g, int r, const Var<T>& h_src,
+                   const Var<T>& h_dst) const override;
+    int edge_dim() const override { return edge_dim_; }
+    Var<T> forward_with_edges(Tape<T>& tape, const graph::HeteroGraph& g, int r, const Var<T>& h_src,
+                              const Var<T>& h_dst, const Var<T>& e) const override;
+
+private:
+    std::string name_;
     Linear<T> src_, dst_;  // in -> heads * head_dim, no bias
     Parameter<T>* a_src_ = nullptr;
     Parameter<T>* a_dst_ = nullptr;
     Parameter<T>* bias_ = nullptr;
     int heads_ = 1;
     T slope_ = T(0.2);
+    int edge_dim_ = 0;
+    std::unique_ptr<Linear<T>> edge_;  // edge_dim > 0: edge_dim -> heads * head_dim, no bias
+    Parameter<T>* a_edge_ = nullptr;
 };
 
 template <class T>
@@ -145,7 +187,10 @@ public:
     // Every relation of the schema needs a layer or a skip(): forward() refuses a relation
     // with neither, naming it (a forgotten relation would otherwise drop its messages, and
     // perhaps its destination type, without a word).
-    graph::NodeData<T> forward(Tape<T>& tape, const graph::HeteroGraph& g, const graph::NodeData<T>& h) const;
+    // e: the edge features of the relations whose layers read them (edge_dim() > 0), by edge
+    // type id; refused for a relation whose layer reads none, and required for one whose does.
+    graph::NodeData<T> forward(Tape<T>& tape, const graph::HeteroGraph& g, const graph::NodeData<T>& h,
+                               const EdgeFeatures<T>& e = {}) const;
 
 private:
     std::shared_ptr<const graph::Schema> schema_;
@@ -154,12 +199,16 @@ private:
     std::vector<unsigned char> skipped_;                           // per edge type: left out on purpose
 };
 
+extern template class RelationLayer<float>;
+extern template class RelationLayer<double>;
 extern template class SAGEConv<float>;
 extern template class SAGEConv<double>;
 extern template class GCNConv<float>;
 extern template class GCNConv<double>;
 extern template class GINConv<float>;
 extern template class GINConv<double>;
+extern template class GINEConv<float>;
+extern template class GINEConv<double>;
 extern template class GATConv<float>;
 extern template class GATConv<double>;
 extern template class GATv2Conv<float>;

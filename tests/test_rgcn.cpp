@@ -456,3 +456,88 @@ TEST_CASE("R-GCN with a width per node type, and only the types asked for", "[rg
     REQUIRE_THROWS_WITH(RGCNLayer<double>(ps2, "d", g.schema_ptr(), bad, rng2),
                         "R-GCN 'd': out_dims['item'] = 0 must be positive");
 }
+
+TEST_CASE("Edge features: GINEConv and GATConv(edge_dim) against their equations edge by edge, gradcheck, HeteroConv's refusals",
+          "[hetero_conv][grad]") {
+    HeteroGraph g = two_type_graph(13);
+    const int buys = g.schema().edge_type("user", "buys", "item");
+    const int E = g.num_edges(buys);
+    const EdgeList el = given_edges(g, buys);
+    Parameter<double> hu("hu", Matd::Random(5, 3)), hi("hi", Matd::Random(4, 3)), ef("ef", Matd::Random(E, 2));
+    ParamStore<double> ps;
+    Rng rng(6);
+    GINEConv<double> gine(ps, "gine", 3, 2, 4, 2, rng);
+    GATConv<double> gat(ps, "gat", 3, 3, 2, 2, rng, 0.2, 2);
+    auto P = [&](const std::string& n) { return ps.find(n)->value; };
+    Tape<double> t;
+    {  // GINE: MLP((1 + eps) h_j + sum_u relu(h_u + e W_e + b_e))
+        ps.find("gine.eps")->value(0, 0) = 0.3;
+        const Matd out = gine.forward_with_edges(t, g, buys, t.constant(hu.value), t.constant(hi.value), t.constant(ef.value)).value();
+        Matd agg = 1.3 * hi.value;
+        for (int e = 0; e < E; ++e) {
+            Matd m = hu.value.row(el.src[size_t(e)]) + ef.value.row(e) * P("gine.edge.W") + P("gine.edge.b");
+            agg.row(el.dst[size_t(e)]) += m.cwiseMax(0.0);
+        }
+        Matd h1 = agg * P("gine.fc1.W");
+        h1.rowwise() += P("gine.fc1.b").row(0);
+        Matd want = h1.cwiseMax(0.0) * P("gine.fc2.W");
+        want.rowwise() += P("gine.fc2.b").row(0);
+        REQUIRE(out.isApprox(want, 1e-12));
+    }
+    {  // GAT with edges: alpha = softmax_j leaky_relu(<a_s, W_s h_u> + <a_d, W_d h_j> + <a_e, W_e e_uj>) per head
+        const Matd out = gat.forward_with_edges(t, g, buys, t.constant(hu.value), t.constant(hi.value), t.constant(ef.value)).value();
+        const Matd xs = hu.value * P("gat.src.W"), xd = hi.value * P("gat.dst.W"), xe = ef.value * P("gat.edge.W");
+        const Matd as = P("gat.a_src"), ad = P("gat.a_dst"), ae = P("gat.a_edge");
+        Matd want = P("gat.b").replicate(4, 1);
+        for (int j = 0; j < 4; ++j)
+            for (int k = 0; k < 2; ++k) {
+                std::vector<std::pair<int, double>> sc;
+                for (int e = 0; e < E; ++e) {
+                    if (el.dst[size_t(e)] != j) continue;
+                    double s = 0;
+                    for (int f = 0; f < 2; ++f) {
+                        const int c = k * 2 + f;
+                        s += as(0, c) * xs(el.src[size_t(e)], c) + ad(0, c) * xd(j, c) + ae(0, c) * xe(e, c);
+                    }
+                    sc.push_back({el.src[size_t(e)], s > 0 ? s : 0.2 * s});
+                }
+                double mx = -1e300, den = 0;
+                for (auto& [u, s] : sc) mx = std::max(mx, s);
+                for (auto& [u, s] : sc) den += std::exp(s - mx);
+                for (auto& [u, s] : sc)
+                    for (int f = 0; f < 2; ++f) want(j, k * 2 + f) += std::exp(s - mx) / den * xs(u, k * 2 + f);
+            }
+        REQUIRE(out.isApprox(want, 1e-12));
+    }
+    std::vector<Parameter<double>*> probe = {&hu, &hi, &ef};
+    for (auto& p : ps) probe.push_back(&p);
+    auto r = gradcheck([&](Tape<double>& tp) {
+        return concat_cols<double>({gine.forward_with_edges(tp, g, buys, tp.param(hu), tp.param(hi), tp.param(ef)),
+                                    gat.forward_with_edges(tp, g, buys, tp.param(hu), tp.param(hi), tp.param(ef))});
+    }, probe);
+    INFO(r.message);
+    REQUIRE(r.ok);
+    // HeteroConv: the features reach the layer that reads them, and are refused elsewhere
+    ParamStore<float> pf;
+    HeteroConv<float> conv(g.schema_ptr(), Aggregate::sum);
+    conv.add("user", "buys", "item", std::make_shared<GINEConv<float>>(pf, "g", 3, 2, 4, 4, rng));
+    conv.add("item", "similar", "item", std::make_shared<SAGEConv<float>>(pf, "s", 3, 3, 4, rng));
+    conv.skip("item", "bought_by", "user");
+    Tape<float> tf;
+    const NodeData<float> x{{"user", tf.constant(Matf::Ones(5, 3))}, {"item", tf.constant(Matf::Ones(4, 3))}};
+    const int sim = g.schema().edge_type("item", "similar", "item");
+    REQUIRE(conv.forward(tf, g, x, {{buys, tf.constant(Matf::Ones(E, 2))}}).at("item").cols() == 4);
+    REQUIRE_THROWS_WITH(conv.forward(tf, g, x),
+                        "HeteroConv: the layer of (user, buys, item) reads 2 edge features per edge; none given");
+    REQUIRE_THROWS_WITH(conv.forward(tf, g, x, {{buys, tf.constant(Matf::Ones(E, 3))}}),
+                        "HeteroConv: the edge features of (user, buys, item) are (" + std::to_string(E) + "x3), need (" +
+                            std::to_string(E) + "x2) (one row per edge, as given)");
+    REQUIRE_THROWS_WITH(conv.forward(tf, g, x, {{buys, tf.constant(Matf::Ones(E, 2))}, {sim, tf.constant(Matf::Ones(5, 2))}}),
+                        "HeteroConv: edge features given for (item, similar, item), whose layer reads none");
+    REQUIRE_THROWS_WITH(conv.forward(tf, g, x, {{buys, tf.constant(Matf::Ones(E, 2))}, {9, tf.constant(Matf::Ones(1, 1))}}),
+                        Catch::Contains("edge type id 9, outside [0, 3)"));
+    REQUIRE_THROWS_WITH(GINEConv<float>(pf, "bad", 3, 0, 4, 4, rng), Catch::Contains("edge_dim must be positive"));
+    REQUIRE(pf.find("bad.edge.W") == nullptr);  // refused before any parameter was added
+    REQUIRE_THROWS_WITH(GINEConv<float>(pf, "g2", 3, 2, 4, 4, rng).forward(tf, g, buys, x.at("user"), x.at("item")),
+                        Catch::Contains("needs relation (user, buys, item)'s edge features"));
+}
