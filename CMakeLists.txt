@@ -108,6 +108,7 @@ add_library(hetnetgraph
   autograd/nn.cpp
   autograd/optim.cpp
   autograd/schedule.cpp
+  autograd/module.cpp
   autograd/random.cpp
   parallel/threads.cpp
   graph/schema.cpp

@@ -1,5 +1,6 @@
 // ParamStore, Linear and LSTMCell.
 #include "autograd/gradcheck.h"
+#include "autograd/module.h"
 #include "autograd/nn.h"
 
 #include <catch2/catch.hpp>
@@ -221,4 +222,78 @@ TEST_CASE("NoGrad: parameters and ops record values only, backward sends nothing
     REQUIRE(s[1].grad.isZero());
     t.backward(sum(lin.forward(t, t.constant(x))));  // and gradients flow again
     REQUIRE_FALSE(s[0].grad.isZero());
+}
+
+TEST_CASE("state_dict and load_state_dict: by name, a module by its prefix, strict refusals that change nothing",
+          "[nn][module]") {
+    Rng rng(1);
+    ParamStore<float> a, b;
+    Linear<float> a1(a, "enc.fc", 3, 4, rng), a2(a, "head", 4, 2, rng);
+    Linear<float> b1(b, "enc.fc", 3, 4, rng), b2(b, "head", 4, 2, rng);
+    const StateDict<float> sd = state_dict(a);
+    REQUIRE(sd.size() == 4);
+    REQUIRE(state_dict(a, "enc").size() == 2);  // enc.fc.W, enc.fc.b
+    REQUIRE(state_dict(a, "en").empty());       // a prefix is a whole module name
+    REQUIRE(load_state_dict(b, sd).missing.empty());
+    for (size_t i = 0; i < a.size(); ++i) REQUIRE(b[i].value == a[i].value);
+    // strict: a missing value or an unknown name is refused, and nothing is loaded
+    ParamStore<float> c;
+    Linear<float> c1(c, "enc.fc", 3, 4, rng), c2(c, "head", 4, 2, rng);
+    const Matf before = c[0].value;
+    StateDict<float> partial = state_dict(a, "enc");
+    partial["decoder.W"] = Matf::Zero(1, 1);
+    REQUIRE_THROWS_WITH(load_state_dict(c, partial),
+                        "load_state_dict: 2 parameter(s) without a value (the first: 'head.W'); 1 name(s) without a parameter "
+                        "(the first: 'decoder.W'); nothing loaded (load_state_dict(..., false) loads what matches)");
+    REQUIRE(c[0].value == before);
+    const LoadReport r = load_state_dict(c, partial, false);  // not strict: what matches, and a report
+    REQUIRE(r.missing == std::vector<std::string>{"head.W", "head.b"});
+    REQUIRE(r.unexpected == std::vector<std::string>{"decoder.W"});
+    REQUIRE(c[0].value == a[0].value);
+    StateDict<float> wrong = sd;
+    wrong["head.W"] = Matf::Zero(2, 4);
+    const Matf head = c[2].value;
+    REQUIRE_THROWS_WITH(load_state_dict(c, wrong, false),
+                        "load_state_dict: 'head.W' is (2x4) in the dict but (4x2) in the model; nothing loaded");
+    REQUIRE(c[2].value == head);
+}
+
+TEST_CASE("summary: tensors and parameters per module, at a depth", "[nn][module]") {
+    Rng rng(1);
+    ParamStore<float> ps;
+    Linear<float> l1(ps, "enc.fc", 3, 4, rng), l2(ps, "enc.out", 4, 4, rng, false), l3(ps, "head", 4, 2, rng);
+    REQUIRE(summary(ps) ==
+            "module  tensors   parameters\n"
+            "enc           3           32\n"
+            "head          2           10\n"
+            "total         5           42\n");
+    REQUIRE(summary(ps, 2) ==
+            "module   tensors   parameters\n"
+            "enc.fc         2           16\n"
+            "enc.out        1           16\n"
+            "head.W         1            8\n"
+            "head.b         1            2\n"
+            "total          5           42\n");
+    REQUIRE_THROWS_WITH(summary(ps, 0), "summary: depth must be 1 or more, got 0");
+}
+
+TEST_CASE("Dropout follows its Mode: dropped and rescaled while training, the identity in evaluation", "[nn][module]") {
+    Rng rng(3);
+    Mode mode;
+    Dropout<float> drop(0.5, mode, rng);
+    Tape<float> t;
+    const Var<float> x = t.constant(Matf::Ones(20, 20));
+    const Matf y = drop.forward(x).value();
+    int zeros = 0;
+    for (Eigen::Index i = 0; i < y.size(); ++i) {
+        REQUIRE((y.data()[i] == 0.0f || y.data()[i] == 2.0f));
+        zeros += y.data()[i] == 0.0f;
+    }
+    REQUIRE(zeros > 150);
+    REQUIRE(zeros < 250);
+    mode.eval();
+    REQUIRE(drop.forward(x).value() == Matf::Ones(20, 20));
+    mode.train();
+    REQUIRE(drop.forward(x).value() != Matf::Ones(20, 20));
+    REQUIRE_THROWS_WITH(Dropout<float>(1.0, mode, rng), "Dropout: p = 1.000000 is outside [0, 1)");
 }
