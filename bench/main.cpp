@@ -1,6 +1,7 @@
 // hetnet-bench: the benchmark suites. `hetnet-bench --help` lists them.
 #include "parallel/threads.h"
 #include "bench/suites.h"
+#include "cli/validators.h"
 
 #include <algorithm>
 #include <CLI/CLI.hpp>
@@ -21,6 +22,7 @@ int main(int argc, char** argv) {
     CLI::App app{"hetnet-bench: throughput of the HetNet framework's kernels, layers and environments.\n"
                  "Every case is checked against its reference before it is timed; figures are medians of\n"
                  "warm runs (the cold first run is reported separately)."};
+    hn::cli::one_line_errors(app, "hetnet-bench");
     BenchOptions opt;
     std::vector<std::string> suites;
     std::string json_path;
@@ -46,6 +48,7 @@ int main(int argc, char** argv) {
                    "run N threads of other load (each spinning on arithmetic) for the whole run: a machine shared "
                    "with N busy processes")
         ->capture_default_str()->check(CLI::Range(0, 64));
+    hn::cli::decimal_integers(app);
     CLI11_PARSE(app, argc, argv);
     if (opt.quick) {
         opt.timing.min_runs = 3;

@@ -380,6 +380,7 @@ int main(int argc, char** argv) {
     for (std::string& a : args) cargs.push_back(a.data());
     // under mpirun every process parses the same arguments: rank 0 alone says what was wrong
     const bool first_rank = parallel::launcher_rank() <= 0;
+    cli::decimal_integers(app);
     try {
         app.parse(static_cast<int>(cargs.size()), cargs.data());
     } catch (const CLI::ParseError& e) {

@@ -25,6 +25,27 @@ inline void one_line_errors(CLI::App& app, const std::string& program) {
     app.failure_message([program](const CLI::App*, const CLI::Error& e) { return program + ": " + e.what() + "\n"; });
 }
 
+// Every whole-number option of app and of its subcommands (CLI11's INT and UINT options)
+// reads decimal digits only: CLI11's own reader takes "010" as 8 (octal), "0x10" as 16 and
+// " 5" as 5. Call once every option is added, before parsing (config-file values pass the
+// same checks).
+inline void decimal_integers(CLI::App& app) {
+    const CLI::Validator decimal(
+        [](std::string& v) {
+            const size_t digits = v.size() - (!v.empty() && v[0] == '-' ? 1 : 0);
+            const std::string d = v.substr(v.size() - digits);
+            if (d.empty() || d.find_first_not_of("0123456789") != std::string::npos || (d.size() > 1 && d[0] == '0'))
+                return io::quote(v) + " is not a whole number in decimal digits (no leading zeros, sign or spaces)";
+            return std::string();
+        },
+        "", "DECIMAL");
+    for (CLI::Option* opt : app.get_options()) {
+        const std::string type = opt->get_type_name();
+        if (type.rfind("INT", 0) == 0 || type.rfind("UINT", 0) == 0) opt->check(decimal);
+    }
+    for (CLI::App* sub : app.get_subcommands([](CLI::App*) { return true; })) decimal_integers(*sub);
+}
+
 inline CLI::Validator finite_in(double lo, double hi) {
     const std::string what = lo > hi ? "FINITE" : "[" + short_number(lo) + " - " + short_number(hi) + "]";
     return CLI::Validator(

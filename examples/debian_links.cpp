@@ -81,6 +81,7 @@ int main(int argc, char** argv) {
         ->capture_default_str()
         ->check(hn::cli::seed_value());
     app.add_option("--threads", threads, "OpenMP threads")->capture_default_str()->check(CLI::Range(1, 256));
+    hn::cli::decimal_integers(app);
     CLI11_PARSE(app, argc, argv);
     const debian::Archive a = debian::start_example("example-debian-links", path, threads);
     const graph::HeteroGraph& full = a.graph;

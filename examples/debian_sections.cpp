@@ -108,6 +108,7 @@ int main(int argc, char** argv) {
     app.add_option("--min-gain", min_gain, "exit 1 unless HetGAT's test accuracy beats the MLP's by this much (< 0: no check)")
         ->capture_default_str()
         ->check(hn::cli::finite_in(-1.0, 1.0));
+    hn::cli::decimal_integers(app);
     CLI11_PARSE(app, argc, argv);
     const debian::Archive a = debian::start_example("example-debian-sections", path, threads);
     const graph::HeteroGraph& g = a.graph;

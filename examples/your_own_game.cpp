@@ -93,6 +93,7 @@ int main(int argc, char** argv) {
     cli::one_line_errors(app, "example-your-own-game");
     app.add_option("--epochs", epochs, "training epochs")->capture_default_str()->check(CLI::Range(1, 100000));
     app.add_option("--doors", doors, "doors in the corridor")->capture_default_str()->check(CLI::Range(2, 64));
+    cli::decimal_integers(app);
     CLI11_PARSE(app, argc, argv);
     try {
         env::register_game("doors", [](const std::map<std::string, std::string>& s) {  // settings() read back

@@ -35,7 +35,8 @@ bool parse_u64(const std::string& s, uint64_t& out) {
 }
 
 bool parse_number(const std::string& s, double& out) {
-    if (!plain(s)) return false;
+    // decimal only: strtod also reads hexadecimal ("0x10" is 16), which no value here means
+    if (!plain(s) || s.find_first_of("xX") != std::string::npos) return false;
     char* end = nullptr;
     const double x = std::strtod(s.c_str(), &end);
     if (end != s.c_str() + s.size()) return false;

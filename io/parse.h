@@ -15,7 +15,7 @@ namespace hn::io {
 
 bool parse_long(const std::string& s, long long& out);  // decimal, an optional '-'
 bool parse_u64(const std::string& s, uint64_t& out);    // decimal digits only: 0 .. 2^64-1
-bool parse_number(const std::string& s, double& out);   // strtod's syntax, inf and nan included
+bool parse_number(const std::string& s, double& out);   // strtod's decimal syntax, inf and nan included (no hexadecimal)
 bool parse_finite(const std::string& s, double& out);   // the same, finite only
 
 std::string quote(const std::string& v, size_t max = 40);

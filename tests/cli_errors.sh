@@ -55,6 +55,16 @@ expect_error "--seed: an empty value is not allowed" "$hetnet" train --seed '' -
 expect_error "--capture-vision: an empty value is not allowed" "$hetnet" train --capture-vision '' --out "$tmp/a"
 expect_error "is not a whole number from 0 to 18446744073709551615" "$hetnet" train --seed 18446744073709551616 --out "$tmp/a"
 expect_error "--ppo-epochs: Value 0 not in range 1 to 100" "$hetnet" train --ppo-epochs 0 --out "$tmp/a"
+# whole numbers in decimal: CLI11 alone reads 010 as 8 and 0x10 as 16
+expect_error "--epochs: '010' is not a whole number in decimal digits" "$hetnet" train --epochs 010 --out "$tmp/a"
+expect_error "--epochs: '0x10' is not a whole number in decimal digits" "$hetnet" train --epochs 0x10 --out "$tmp/a"
+expect_error "--seeds: ' 3' is not a whole number in decimal digits" "$hetnet" reproduce --seeds ' 3' --out "$tmp/a"
+printf 'epochs = 010\n' > "$tmp/octal.toml"
+expect_error "--epochs: '010' is not a whole number in decimal digits" "$hetnet" train --config "$tmp/octal.toml" --out "$tmp/a"
+bench="$(dirname "$hetnet")/hetnet-bench"  # not in a build without the benchmarks
+if [ -x "$bench" ]; then
+    expect_error "hetnet-bench: --threads: '02' is not a whole number in decimal digits" "$bench" --threads 1,02
+fi
 expect_error "--ppo-clip: '0' is outside" "$hetnet" train --ppo-clip 0 --out "$tmp/a"
 # binary messages
 expect_error "--message-bits: Value 65 not in range 0 to 64" "$hetnet" train --message-bits 65 --out "$tmp/a"

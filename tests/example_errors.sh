@@ -9,6 +9,7 @@ source "$(dirname "$0")/cli_lib.sh"
 for prog in "$sections" "$links"; do
     expect_error "'-1' is not a whole number from 0" "$prog" "$sample" --seed -1
     expect_error "--threads: Value 100000 not in range 1 to 256" "$prog" "$sample" --threads 100000
+    expect_error "--threads: '0x2' is not a whole number in decimal digits" "$prog" "$sample" --threads 0x2
     expect_error "archive: File does not exist" "$prog" "$tmp/no-such-archive"
 done
 expect_error "--epochs: Value 5x not in range" "$sections" "$sample" --epochs 5x

@@ -84,8 +84,10 @@ TEST_CASE("numbers are read whole: an embedded NUL, trailing junk, a leading spa
     REQUIRE(d == 0.001);
     REQUIRE(parse_long("-42", l));
     REQUIRE(l == -42);
-    for (const std::string& bad : {"0.001\0junk"s, "0.001junk"s, " 1"s, ""s, "1 "s, "nan"s, "inf"s, "1e999"s})
+    for (const std::string& bad : {"0.001\0junk"s, "0.001junk"s, " 1"s, ""s, "1 "s, "nan"s, "inf"s, "1e999"s, "0x10"s, "0X1p3"s})
         REQUIRE_FALSE(parse_finite(bad, d));
+    REQUIRE_FALSE(parse_number("0x10", d));  // decimal only (strtod would read 16)
+    REQUIRE(parse_number("nan", d));         // a log's NaN loss is a number to read back
     for (const std::string& bad : {"5\0"s, "5x"s, " 5"s, "99999999999999999999"s, "1.0"s}) REQUIRE_FALSE(parse_long(bad, l));
     REQUIRE_FALSE(parse_u64("-1", u));
     REQUIRE_FALSE(parse_u64("1\0"s, u));
