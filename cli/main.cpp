@@ -6,6 +6,7 @@
 #include "cli/env_options.h"
 #include "cli/train.h"
 #include "cli/validators.h"
+#include "io/parse.h"
 #include "parallel/mpi_comm.h"
 #include "rl/policy/learned_policy.h"
 #include "env/eval_set.h"
@@ -140,10 +141,15 @@ struct RenderOptions {
 
 int run_render(const RenderOptions& opt) {
     ChosenPolicy c = choose_policy(opt.checkpoint, opt.greedy, opt.greedy_bits, opt.seed, opt.env, opt.policy);
-    const auto starts = env::load_starts(*c.game, opt.starts, opt.episode + 1);
+    std::vector<env::Start> starts;
+    try {
+        starts = env::load_starts(*c.game, opt.starts, opt.episode + 1);
+    } catch (const std::invalid_argument& e) {  // a set shorter than the episode asked for
+        throw std::invalid_argument("render --episode " + std::to_string(opt.episode) + ": " + e.what());
+    }
     env::EpisodeRecord rec = env::record_episode(*c.game, starts.back(), *c.policy, opt.seed);
     std::printf("%s policy, evaluation episode %d of %s starts (%s)\n\n", c.policy->name().c_str(), opt.episode,
-                opt.starts.c_str(), c.env_name.c_str());
+                io::printable(opt.starts).c_str(), c.env_name.c_str());
     env::render_episode(rec, std::cout);
     return 0;
 }
@@ -286,8 +292,10 @@ int main(int argc, char** argv) {
     rd.env.exclude_with(rd_ck);
     render_cmd->add_flag("--greedy", rd.greedy, "take each agent's most likely action instead of sampling");
     render_cmd->add_flag("--greedy-bits", rd.greedy_bits, greedy_bits_help)->needs(rd_ck);
-    render_cmd->add_option("--episode", rd.episode, "which episode of the start set (from 0)")->capture_default_str()
-        ->check(CLI::Range(0, 1000000));
+    render_cmd->add_option("--episode", rd.episode, "which episode of the start set (from 0; a set holds at most " +
+                                                        std::to_string(env::kEvalSetSize) + ")")
+        ->capture_default_str()
+        ->check(CLI::Range(0, env::kEvalSetSize - 1));
     render_cmd->add_option("--starts", rd.starts, "start set: ours, published or a CSV file")->capture_default_str();
     render_cmd->add_option("--seed", rd.seed, "seed of the policy's action sampling")->capture_default_str();
 

@@ -332,7 +332,7 @@ int run_reproduce(const ReproduceOptions& opt) {
             if (read_result(r)) r.ok = true, ++done_before;
     if (root)
         std::fprintf(stderr, "reproduce: %zu runs (%d finished before), %d at a time, %d thread(s) each -> %s\n",
-                     runs.size(), done_before, job ? comm.size() : opt.jobs, opt.threads, opt.out.c_str());
+                     runs.size(), done_before, job ? comm.size() : opt.jobs, opt.threads, io::printable(opt.out).c_str());
     std::atomic<size_t> next{0};
     std::atomic<int> finished{done_before};
     const auto t_start = std::chrono::steady_clock::now();
@@ -649,7 +649,8 @@ int run_reproduce(const ReproduceOptions& opt) {
                 chart.hlines.push_back({std::string(p) == "search" ? "search team" : "oracle", refs["ours"][e + "/" + p].avg_steps});
         io::write_file_atomic(opt.out + "/curves_" + e + ".svg", chart.svg(900, 480));
     }
-    std::printf("%s\nwrote %s/table.md, results.json, runs.csv and curves_*.svg\n", md.str().c_str(), opt.out.c_str());
+    std::printf("%s\nwrote %s/table.md, results.json, runs.csv and curves_*.svg\n", md.str().c_str(),
+                io::printable(opt.out).c_str());
     if (failed && !opt.table_only) {
         std::fprintf(stderr, "reproduce: %d run(s) failed; run the same command again to retry them\n", failed);
         return 1;

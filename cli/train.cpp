@@ -233,7 +233,8 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
                 cfg = recipe_of(config);
                 fresh_start = true;
                 if (!opt.silent)
-                    std::fprintf(stderr, "%s has no checkpoint yet: starting the run over from its config.json\n", dir.c_str());
+                    std::fprintf(stderr, "%s has no checkpoint yet: starting the run over from its config.json\n",
+                                 io::printable(dir).c_str());
             } else {
                 throw std::invalid_argument("train: '" + ckpt + "' does not exist: nothing to resume");
             }
@@ -320,7 +321,7 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
         std::fprintf(stderr, "training %s on %s (%sseed %llu, %s, %zu parameters, memory at most about %.2f GiB) -> %s\n",
                      trainer.model().name().c_str(), cfg.env_name.c_str(), vision.c_str(),
                      static_cast<unsigned long long>(cfg.seed), where.c_str(), trainer.model().params().num_scalars(),
-                     cfg.memory_estimate(threads) / double(1 << 30), dir.c_str());
+                     cfg.memory_estimate(threads) / double(1 << 30), io::printable(dir).c_str());
     }
     const auto start = std::chrono::steady_clock::now();
     const int first = trainer.epochs_done();
@@ -400,7 +401,7 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
     if (result) *result = r;
     if (!opt.silent)
         std::printf("%s\nresults in %s: config.json, log.csv, timing.csv, eval_curve.csv, checkpoint.safetensors, curve.svg, eval.json\n",
-                    r.summary().c_str(), dir.c_str());
+                    r.summary().c_str(), io::printable(dir).c_str());
     return 0;
 }
 

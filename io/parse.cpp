@@ -51,8 +51,8 @@ bool parse_finite(const std::string& s, double& out) {
     return true;
 }
 
-std::string quote(const std::string& v, size_t max) {
-    std::string out = "'";
+std::string printable(const std::string& v, size_t max) {
+    std::string out;
     size_t shown = 0;
     for (unsigned char ch : v) {
         if (shown == max) {
@@ -68,7 +68,9 @@ std::string quote(const std::string& v, size_t max) {
         }
         ++shown;
     }
-    return out + "'";
+    return out;
 }
+
+std::string quote(const std::string& v, size_t max) { return "'" + printable(v, max) + "'"; }
 
 }  // namespace hn::io

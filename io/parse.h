@@ -19,5 +19,7 @@ bool parse_number(const std::string& s, double& out);   // strtod's decimal synt
 bool parse_finite(const std::string& s, double& out);   // the same, finite only
 
 std::string quote(const std::string& v, size_t max = 40);
+// The same without the quotes, for a path a message shows in full (up to `max` characters).
+std::string printable(const std::string& v, size_t max = 1024);
 
 }  // namespace hn::io

@@ -61,6 +61,14 @@ expect_error "--epochs: '0x10' is not a whole number in decimal digits" "$hetnet
 expect_error "--seeds: ' 3' is not a whole number in decimal digits" "$hetnet" reproduce --seeds ' 3' --out "$tmp/a"
 printf 'epochs = 010\n' > "$tmp/octal.toml"
 expect_error "--epochs: '010' is not a whole number in decimal digits" "$hetnet" train --config "$tmp/octal.toml" --out "$tmp/a"
+expect_error "--episode: Value 1000 not in range 0 to 999" "$hetnet" render --env pcp --policy random --episode 1000
+expect_error "render --episode 150: the published starts has 100 start configurations; 151 were asked for" \
+    "$hetnet" render --env pp --policy random --starts published --episode 150
+# a path with a terminal escape and a newline is shown escaped, not sent to the terminal
+"$hetnet" train --env pcp --epochs 1 --updates 1 --batch 2 --eval-episodes 1 --threads 1 --out "$tmp/"$'e\e[31m\nx' \
+    >"$tmp/out" 2>"$tmp/err" || fail "training into a path with an escape failed: $(head -c 300 "$tmp/err")"
+grep -q 'e\\x1b\[31m\\x0ax' "$tmp/out" || fail "the path was not shown escaped: $(cat "$tmp/out")"
+if grep -q $'\e' "$tmp/out" "$tmp/err"; then fail "an escape character reached the output"; fi
 bench="$(dirname "$hetnet")/hetnet-bench"  # not in a build without the benchmarks
 if [ -x "$bench" ]; then
     expect_error "hetnet-bench: --threads: '02' is not a whole number in decimal digits" "$bench" --threads 1,02

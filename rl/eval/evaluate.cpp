@@ -1,6 +1,7 @@
 #include "rl/eval/evaluate.h"
 
 #include "io/json.h"
+#include "io/parse.h"
 
 #include <cmath>
 #include <cstdio>
@@ -97,7 +98,8 @@ double EvalResult::bandwidth_ratio() const {
 std::string EvalResult::summary() const {
     char buf[1024];
     std::snprintf(buf, sizeof buf, "%s on %s, %d episodes (%s starts): avg steps %.2f +- %.2f, success %.1f%%, avg reward %.3f +- %.3f",
-                  policy.c_str(), env.c_str(), episodes, starts.c_str(), avg_steps, se_steps, 100.0 * success_rate, avg_reward,
+                  policy.c_str(), env.c_str(), episodes, io::printable(starts, 200).c_str(), avg_steps, se_steps,
+                  100.0 * success_rate, avg_reward,
                   se_reward);
     std::string line = buf;
     if (bits_per_agent_step >= 0) {
