@@ -48,6 +48,7 @@ std::vector<std::string> expand_config(int argc, char** argv, const std::string&
         } catch (const std::exception& e) {
             throw std::runtime_error(std::string("--config: ") + e.what());
         }
+        if (text.rfind("\xEF\xBB\xBF", 0) == 0) text.erase(0, 3);  // a UTF-8 byte-order mark, as some editors write
         std::istringstream f(text);
         std::string line;
         for (int n = 1; std::getline(f, line); ++n) {
@@ -68,18 +69,22 @@ std::vector<std::string> expand_config(int argc, char** argv, const std::string&
             const size_t eq = line.find('=');
             if (eq == std::string::npos || trim(line.substr(0, eq)).empty())
                 throw std::runtime_error(where + "expected 'name = value', got '" + shorten(line) + "'");
-            const std::string key = "--" + trim(line.substr(0, eq));
+            const std::string name = trim(line.substr(0, eq));
+            if (name.find_first_not_of("abcdefghijklmnopqrstuvwxyz0123456789-") != std::string::npos)
+                throw std::runtime_error(where + "'" + shorten(name) +
+                                         "' is not an option name (lower-case letters, digits and '-', as after '--')");
+            const std::string key = "--" + name;
             if (key == "--config")
                 throw std::runtime_error(where + "a config file cannot read another ('config = ...'); give both with --config");
             std::string value = trim(line.substr(eq + 1));
             if (value.size() >= 2 && (value.front() == '"' || value.front() == '\'') && value.back() == value.front())
                 value = value.substr(1, value.size() - 2);
+            if (value.empty())
+                throw std::runtime_error(where + "'" + name + "' has no value (a flag takes true or false)");
             if (given.count(key)) continue;  // the command line wins
-            if (value == "true") out.push_back(key);
-            else if (value != "false") {
-                out.push_back(key);
-                out.push_back(value);
-            }
+            // one argument "--name=value": a flag reads true / false (and yes / no, 1 / 0) itself,
+            // and an option that is not a flag refuses "false" instead of losing the line
+            out.push_back(key + "=" + value);
         }
     }
     return out;

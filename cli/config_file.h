@@ -2,7 +2,7 @@
 //
 // The file holds one option a line as `name = value` (the long option names
 // without "--"; `#` starts a comment; a `[train]` section header is allowed;
-// values may be quoted; flags take true/false). Options given on the command
+// values may be quoted; flags take true/false; a UTF-8 byte-order mark is skipped). Options given on the command
 // line win over the file's. The file's options are spliced into the argument
 // list before parsing, so they go through exactly the same checks.
 #pragma once
