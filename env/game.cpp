@@ -138,6 +138,11 @@ void for_each_start_row(const std::string& text, const std::string& source, cons
         std::string cell;
         while (std::getline(ss, cell, ',')) cells.push_back(cell);
         if (line.back() == ',') cells.push_back("");
+        // the episode column numbers the rows from 0, in order (what eval-set writes): a row
+        // moved, repeated or left out is refused rather than read as another episode
+        if (cells.empty() || cells[0] != std::to_string(rows))
+            fail(1, "episode " + io::quote(cells.empty() ? "" : cells[0]) + ", expected " + std::to_string(rows) +
+                        " (episodes numbered from 0, one row each, in order)");
         fn(cells, fail);
         ++rows;
     }

@@ -158,6 +158,13 @@ TEST_CASE("fire game: bad start files are refused at the line and column", "[gam
     REQUIRE_THROWS_WITH(game.parse_starts(line2([](auto& c) { c.back() = "0.5"; }), "f.csv"),
                         Catch::Contains("column 47: the fire seed is a whole number"));
     REQUIRE_THROWS_WITH(game.parse_starts("episode\n", "f.csv"), "f.csv: no start configurations in it");
+    // the episode column counts the rows from 0: a row moved or repeated is refused
+    REQUIRE_THROWS_WITH(game.parse_starts(line2([](auto& c) { c[0] = "3"; }), "f.csv"),
+                        "f.csv: line 2, column 1: episode '3', expected 0 (episodes numbered from 0, one row each, in order)");
+    const std::string both = game.starts_csv(game.eval_starts(2));
+    const std::string first_twice = both.substr(0, both.rfind('\n', both.size() - 2) + 1) +
+                                    both.substr(both.find('\n') + 1, both.find('\n', both.find('\n') + 1) - both.find('\n'));
+    REQUIRE_THROWS_WITH(game.parse_starts(first_twice, "f.csv"), Catch::Contains("line 3, column 1: episode '0', expected 1"));
     REQUIRE_THROWS_WITH(load_starts(game, "published"), Catch::Contains("the fire game has no published start set"));
 }
 
