@@ -117,7 +117,19 @@ std::string result_csv(const Run& r) {
     return os.str();
 }
 
-// Parses a result.csv's text (from result_csv()); false if it is not whole.
+// The most steps an episode of env `e` lasts (asked once per preset).
+int episode_limit(const std::string& e) {
+    static const std::map<std::string, int> limit = [] {
+        std::map<std::string, int> m;
+        for (const env::Preset& p : env::presets()) m[p.name] = p.game()->max_steps();
+        return m;
+    }();
+    const auto it = limit.find(e);
+    return it == limit.end() ? 0 : it->second;
+}
+
+// Parses a result.csv's text (from result_csv()); false if it is not whole or not this run's:
+// every row of r's env, method and seed, a known start set once, every figure in its range.
 bool parse_result(Run& r, const std::string& text) {
     std::istringstream f(text);
     std::string line;
@@ -135,10 +147,18 @@ bool parse_result(Run& r, const std::string& text) {
         long long episodes = 0;
         double* numbers[] = {&e.avg_steps, &e.se_steps, &e.success_rate, &e.avg_reward, &e.se_reward, &r.seconds,
                              &e.bits_per_agent_step, &e.real_bits_per_agent_step};
-        if (!io::parse_long(c[4], episodes) || episodes < 1) return false;
+        if (!io::parse_long(c[4], episodes) || episodes < 1 || episodes > env::kEvalSetSize) return false;
         e.episodes = int(episodes);
         for (size_t k = 5; k < c.size(); ++k)
             if (!io::parse_finite(c[k], *numbers[k - 5])) return false;  // a result not whole: not finished
+        if (e.env != r.env || e.policy != r.method->key || c[2] != std::to_string(r.seed) ||
+            std::find(kSets.begin(), kSets.end(), e.starts) == kSets.end() || r.eval.count(e.starts))
+            return false;  // another run's row, or a set twice
+        const double limit = episode_limit(r.env);
+        if (e.avg_steps < 0 || e.avg_steps > limit || e.se_steps < 0 || e.se_steps > limit || e.success_rate < 0 ||
+            e.success_rate > 1 || e.se_reward < 0 || r.seconds < 0 || (c.size() == 13 && (e.bits_per_agent_step < 0 ||
+                                                                                         e.real_bits_per_agent_step < 0)))
+            return false;  // a figure no evaluation gives
         r.eval[e.starts] = e;
     }
     for (const std::string& set : kSets)
@@ -328,8 +348,15 @@ int run_reproduce(const ReproduceOptions& opt) {
     std::mutex print;
     int done_before = 0;
     if (root)
-        for (Run& r : runs)
-            if (read_result(r)) r.ok = true, ++done_before;
+        for (Run& r : runs) {
+            if (read_result(r)) {
+                r.ok = true, ++done_before;
+            } else if (std::error_code ec; fs::exists(fs::symlink_status(r.dir + "/result.csv", ec))) {
+                r.eval.clear();
+                std::fprintf(stderr, "reproduce: %s/result.csv is cut, edited or another run's: that run is finished again\n",
+                             io::printable(r.dir).c_str());
+            }
+        }
     if (root)
         std::fprintf(stderr, "reproduce: %zu runs (%d finished before), %d at a time, %d thread(s) each -> %s\n",
                      runs.size(), done_before, job ? comm.size() : opt.jobs, opt.threads, io::printable(opt.out).c_str());

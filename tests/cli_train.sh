@@ -71,6 +71,14 @@ grep -q "search team" "$tmp/repro/table.md"
 ! grep -q "(se 0.00)" "$tmp/repro/table.md"
 grep -Eq '^\| HetNet, per-class critic \| -?[0-9]+\.[0-9]{2} \| [0-9]+\.[0-9]{2} \|' "$tmp/repro/table.md"
 [ "$(grep -c '^pcp,' "$tmp/repro/runs.csv")" -eq 4 ]  # 2 runs x 2 start sets
+# a result.csv edited out of range (or another run's) is not taken as finished: that run is finished again
+cp -r "$tmp/repro" "$tmp/repro_edit"
+sed -i 's/^\(pcp,hetnet-no-comm,1,ours,[0-9]*\),[0-9.]*,/\1,1e300,/' "$tmp/repro_edit/pcp/hetnet-no-comm/seed1/result.csv"
+"$hetnet" reproduce "${tiny[@]}" --out "$tmp/repro_edit" >/dev/null 2>"$tmp/edit.err"
+grep -q "hetnet-no-comm/seed1/result.csv is cut, edited or another run's" "$tmp/edit.err" ||
+    { echo "an edited result.csv was taken: $(cat "$tmp/edit.err")"; exit 1; }
+grep -q "1 finished before" "$tmp/edit.err"
+! grep -q "e+300" "$tmp/repro_edit/table.md"
 # FireCommander in reproduce: our set only (it has no published one), its own reference teams
 "$hetnet" reproduce --envs fc --methods hetnet-no-comm --seeds 1 --updates 1 --batch 2 --hidden 8 --heads 2 \
     --head-dim 4 --eval-episodes 3 --epochs 1 --reward-scale 0.01 --out "$tmp/repro_fc" >/dev/null 2>"$tmp/fc.err" ||
