@@ -381,7 +381,7 @@ int main(int argc, char** argv) {
     try {
         args = cli::expand_config(argc, argv, "train");
     } catch (const std::exception& e) {
-        std::fprintf(stderr, "hetnet: %s\n", e.what());
+        std::fprintf(stderr, "hetnet: %s\n", io::printable(e.what(), 2000).c_str());
         return 2;
     }
     std::vector<char*> cargs;
@@ -441,11 +441,12 @@ int main(int argc, char** argv) {
         if (*render_cmd) return run_render(rd);
         if (*set_cmd) return run_eval_set(es);
     } catch (const parallel::JobError& e) {  // raised on every rank alike: said once
-        if (comm ? comm->root() : first_rank) std::fprintf(stderr, "hetnet: %s\n", e.what());
+        if (comm ? comm->root() : first_rank) std::fprintf(stderr, "hetnet: %s\n", io::printable(e.what(), 2000).c_str());
         return 1;
     } catch (const std::exception& e) {
-        if (comm && comm->size() > 1) std::fprintf(stderr, "hetnet: rank %d: %s\n", comm->rank(), e.what());
-        else std::fprintf(stderr, "hetnet: %s\n", e.what());
+        if (comm && comm->size() > 1)
+            std::fprintf(stderr, "hetnet: rank %d: %s\n", comm->rank(), io::printable(e.what(), 2000).c_str());
+        else std::fprintf(stderr, "hetnet: %s\n", io::printable(e.what(), 2000).c_str());
         return 1;
     }
     return 0;

@@ -20,9 +20,11 @@ inline std::string short_number(double x) {
 
 // A finite number in [lo, hi], or any finite number when lo > hi.
 // Option errors in one line on stderr, "PROGRAM: what was wrong" (CLI11's default adds a second
-// line pointing at --help). Call before adding subcommands: they inherit it.
+// line pointing at --help), the input CLI11 quotes escaped and the line cut at 600 characters
+// (a terminal escape or a 100 KB value is not echoed). Call before adding subcommands: they inherit it.
 inline void one_line_errors(CLI::App& app, const std::string& program) {
-    app.failure_message([program](const CLI::App*, const CLI::Error& e) { return program + ": " + e.what() + "\n"; });
+    app.failure_message(
+        [program](const CLI::App*, const CLI::Error& e) { return program + ": " + io::printable(e.what(), 600) + "\n"; });
 }
 
 // Every whole-number option of app and of its subcommands (CLI11's INT and UINT options)

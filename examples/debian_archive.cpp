@@ -193,7 +193,7 @@ Archive start_example(const char* program, const std::string& path, int threads)
     try {
         return parse_archive(hn::io::read_file(path));
     } catch (const std::exception& e) {
-        std::fprintf(stderr, "%s: %s\n", program, e.what());
+        std::fprintf(stderr, "%s: %s\n", program, hn::io::printable(e.what(), 2000).c_str());
         std::exit(1);
     }
 }

@@ -69,6 +69,11 @@ expect_error "render --episode 150: the published starts has 100 start configura
     >"$tmp/out" 2>"$tmp/err" || fail "training into a path with an escape failed: $(head -c 300 "$tmp/err")"
 grep -q 'e\\x1b\[31m\\x0ax' "$tmp/out" || fail "the path was not shown escaped: $(cat "$tmp/out")"
 if grep -q $'\e' "$tmp/out" "$tmp/err"; then fail "an escape character reached the output"; fi
+# an option's message escapes what it quotes and stays short
+expect_error '--env: \\x1b\[31mX not in' "$hetnet" train --env $'\e[31mX' --out "$tmp/a"
+if grep -q $'\e' "$tmp/err"; then fail "a terminal escape in an option's value reached stderr"; fi
+expect_error "--env: aaaa" "$hetnet" train --env "$(head -c 100000 /dev/zero | tr '\0' a)" --out "$tmp/a"
+[ "$(wc -c <"$tmp/err")" -lt 700 ] || fail "a 100 KB option value was echoed whole ($(wc -c <"$tmp/err") bytes)"
 bench="$(dirname "$hetnet")/hetnet-bench"  # not in a build without the benchmarks
 if [ -x "$bench" ]; then
     expect_error "hetnet-bench: --threads: '02' is not a whole number in decimal digits" "$bench" --threads 1,02
