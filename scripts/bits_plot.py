@@ -3,8 +3,8 @@
 
 Usage: scripts/bits_plot.py OUT.svg RUNS.csv [RUNS.csv ...]
 One line per env (HetNet per-class: its binary methods and its real-valued one), mean over seeds
-on our starts with +- one standard deviation, the x axis logarithmic; CommNet and IC3Net as
-single points. Real-valued rows from before the bandwidth was counted take the figure of their
+on our starts with +- one standard deviation, the x axis logarithmic; CommNet (real-valued and
+each -bM) as single points (IC3Net is left out: its gate makes its bits a result, not a setting). Real-valued rows from before the bandwidth was counted take the figure of their
 message layout (docs/method.md, section 3).
 """
 import csv
@@ -30,7 +30,8 @@ def main(out, paths):
                 bits[key].append(float(b))
     pts = defaultdict(list)  # env -> [(bits, mean, sd, label)]
     for (env, m), v in steps.items():
-        if not (m == "commnet" or m == "hetnet-per-class" or m.startswith("hetnet-per-class-b")):
+        commnet = m == "commnet" or m.startswith("commnet-b")
+        if not (commnet or m == "hetnet-per-class" or m.startswith("hetnet-per-class-b")):
             continue
         if m.endswith("-ste"):  # the plot is of Gumbel-Softmax bits; STE is in the table
             continue
@@ -39,7 +40,7 @@ def main(out, paths):
             continue
         mean = sum(v) / len(v)
         sd = math.sqrt(sum((y - mean) ** 2 for y in v) / (len(v) - 1)) if len(v) > 1 else 0
-        pts[env].append((x, mean, sd, "CommNet" if m == "commnet" else "HetNet"))
+        pts[env].append((x, mean, sd, "CommNet" if commnet else "HetNet"))
     W, H, L, R, T, B = 760, 420, 70, 150, 40, 60
     xs = [p[0] for e in pts.values() for p in e]
     ys = [p[1] + s * p[2] for e in pts.values() for p in e for s in (-1, 1)]
