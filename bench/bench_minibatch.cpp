@@ -11,7 +11,8 @@
 //   fixed     one batch of blocks sampled once and its input features gathered once,
 //             trained on every step (no sampling, no feature gather): the step
 //             bench/compare_torch_minibatch.py times in PyTorch (--dump DIR writes that batch)
-// Models: R-GCN (32 -> 32 -> 8, 2 bases) and HetGAT (32 -> 4 heads x 8 -> 8).
+// Models: R-GCN (32 -> 32 -> 8, 2 bases), HetGAT (32 -> 4 heads x 8 -> 8), HGT (32 -> 32, 4
+// heads, gated skip -> 8) and GATv2 per relation summed (HeteroConv, 32 -> 4 heads x 8, elu -> 8).
 // Checked first: one output row per seed, a finite loss, a gradient that is not zero.
 #include "bench/suites.h"
 
@@ -20,12 +21,15 @@
 #include "io/file.h"
 #include "io/json.h"
 #include "graph/sampling.h"
+#include "layers/hetero_conv.h"
 #include "layers/hetgat.h"
+#include "layers/hgt.h"
 #include "layers/rgcn.h"
 
 #include <cmath>
 #include <functional>
 #include <map>
+#include <memory>
 #include <stdexcept>
 
 namespace hn::bench {
@@ -77,7 +81,7 @@ void run_minibatch_suite(Report& report, const BenchOptions& opt) {
     const int N = opt.quick ? 20000 : 1000000, kSeeds = 1024, kIn = 32, kClasses = 8;
     // fixed: one batch of blocks sampled once and trained on again and again (no sampling in
     // the step): what the PyTorch reference times on the same dumped batch
-    const std::vector<std::string> models = {"rgcn", "hetgat"}, kinds = {"blocks", "subgraph", "fixed"};
+    const std::vector<std::string> models = {"rgcn", "hetgat", "hgt", "gatv2"}, kinds = {"blocks", "subgraph", "fixed"};
     bool any = false;
     for (const auto& m : models)
         for (const auto& k : kinds) any = any || opt.selected("minibatch_" + m + "_" + k);
@@ -113,8 +117,31 @@ void run_minibatch_suite(Report& report, const BenchOptions& opt) {
         Rng init(5);
         layers::RGCNLayer<float> r1, r2;
         layers::HetGATLayer<float> h1, h2;
+        std::unique_ptr<layers::HGTLayer<float>> t1, t2;
+        std::unique_ptr<layers::HeteroConv<float>> v1, v2;
         Layers layers;
-        if (model == "rgcn") {
+        if (model == "hgt") {
+            t1 = std::make_unique<layers::HGTLayer<float>>(ps, "t1", g.schema_ptr(), layers::HGTConfig{kIn, 32, 4, true}, init);
+            t2 = std::make_unique<layers::HGTLayer<float>>(ps, "t2", g.schema_ptr(), layers::HGTConfig{32, kClasses, 4, false},
+                                                           init);
+            layers = [&](Tape<float>& t, const graph::HeteroGraph& g1, const graph::HeteroGraph& g2,
+                         const graph::NodeData<float>& h) { return t2->forward(t, g2, t1->forward(t, g1, h)); };
+        } else if (model == "gatv2") {
+            v1 = std::make_unique<layers::HeteroConv<float>>(g.schema_ptr(), layers::Aggregate::sum);
+            v2 = std::make_unique<layers::HeteroConv<float>>(g.schema_ptr(), layers::Aggregate::sum);
+            for (int r = 0; r < g.schema().num_edge_types(); ++r) {
+                const graph::EdgeType& et = g.schema().edge_type(r);
+                const std::string src = g.schema().node_type_name(et.src), dst = g.schema().node_type_name(et.dst);
+                v1->add(src, et.name, dst, std::make_shared<layers::GATv2Conv<float>>(ps, "v1." + et.name, kIn, kIn, 4, 8, init));
+                v2->add(src, et.name, dst, std::make_shared<layers::GATv2Conv<float>>(ps, "v2." + et.name, 32, 32, 1, kClasses, init));
+            }
+            layers = [&](Tape<float>& t, const graph::HeteroGraph& g1, const graph::HeteroGraph& g2,
+                         const graph::NodeData<float>& h) {
+                graph::NodeData<float> mid = v1->forward(t, g1, h);
+                for (auto& [type, x] : mid) x = elu(x);
+                return v2->forward(t, g2, mid);
+            };
+        } else if (model == "rgcn") {
             r1 = layers::RGCNLayer<float>(ps, "r1", g.schema_ptr(), {kIn, 32, 2, true, layers::Activation::relu}, init);
             r2 = layers::RGCNLayer<float>(ps, "r2", g.schema_ptr(), {32, kClasses, 2, true, layers::Activation::none}, init);
             layers = [&](Tape<float>& t, const graph::HeteroGraph& g1, const graph::HeteroGraph& g2,

@@ -17,6 +17,8 @@ it, and an oversized pool on a busy machine made PyTorch 20-40x slower here).
           each relation's in-edges, a self term h_j W_0 + b
   HetGAT  32 -> 4 heads x 8 (concat, elu) -> 1 head x 8: per relation W_r,
           a_src, a_dst, softmax over each destination's in-edges; a self term
+  HGT     32 -> 32 (4 heads, gated skip) -> 8 (layers/hgt.h's equations)
+  GATv2   GATv2Conv per relation, summed: 32 -> 4 heads x 8 (elu) -> 1 head x 8
 
 One step: forward on the two blocks, cross-entropy on the seeds, backward,
 Adam. PyTorch's step has no sampling; the headline compares it with our
@@ -38,6 +40,8 @@ preload_jemalloc_retained()
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 import torch.nn.functional as F  # noqa: E402
+
+MODELS = ("rgcn", "hetgat", "hgt", "gatv2")
 
 
 def load(dir_):
@@ -115,6 +119,84 @@ class HetGAT(torch.nn.Module):
         return [self.act(o) for o in out]
 
 
+def softmax_by(dst, e, d):
+    """Softmax of the edge scores e (E, K) over the edges into each of d destinations."""
+    k = e.shape[1]
+    m = torch.zeros(d, k).scatter_reduce(0, dst.unsqueeze(1).expand(-1, k), e, reduce="amax", include_self=False).detach()
+    ex = (e - m.index_select(0, dst)).exp()
+    return ex / torch.zeros(d, k).index_add_(0, dst, ex).index_select(0, dst)
+
+
+class HGT(torch.nn.Module):
+    """layers/hgt.h's equations: per-type K, Q, V and A, per relation block-diagonal attention and
+    message matrices per head and a prior, one softmax over every relation's edges into a type,
+    gelu, and the gated skip when the widths agree."""
+
+    def __init__(self, n_types, rel_types, d_in, d, heads, skip):
+        super().__init__()
+        self.K, self.dk, self.skip = heads, d // heads, skip
+        self.k = torch.nn.ModuleList([torch.nn.Linear(d_in, d) for _ in range(n_types)])
+        self.q = torch.nn.ModuleList([torch.nn.Linear(d_in, d) for _ in range(n_types)])
+        self.v = torch.nn.ModuleList([torch.nn.Linear(d_in, d) for _ in range(n_types)])
+        self.a = torch.nn.ModuleList([torch.nn.Linear(d, d) for _ in range(n_types)])
+        self.att = torch.nn.Parameter(torch.randn(len(rel_types), heads, self.dk, self.dk) / self.dk ** 0.5)
+        self.msg = torch.nn.Parameter(torch.randn(len(rel_types), heads, self.dk, self.dk) / self.dk ** 0.5)
+        self.pri = torch.nn.Parameter(torch.ones(len(rel_types), heads))
+        self.gate = torch.nn.Parameter(torch.ones(n_types))
+
+    def forward(self, block, h):
+        K, dk = self.K, self.dk
+        keys = [self.k[t](x).view(-1, K, dk) for t, x in enumerate(h)]
+        vals = [self.v[t](x).view(-1, K, dk) for t, x in enumerate(h)]
+        out = []
+        for t, d in enumerate(block["num_dst"]):
+            x_dst = h[t][:d]
+            q = self.q[t](x_dst).view(-1, K, dk)
+            scores, msgs, dsts = [], [], []
+            for r, (s, tt, src, dst) in enumerate(block["rels"]):
+                if tt != t:
+                    continue
+                kr = torch.einsum("nki,kij->nkj", keys[s], self.att[r])  # each head's K_i W_att^{r,i}
+                scores.append((kr.index_select(0, src) * q.index_select(0, dst)).sum(-1) * self.pri[r] / dk ** 0.5)
+                msgs.append(torch.einsum("nki,kij->nkj", vals[s], self.msg[r]).index_select(0, src))
+                dsts.append(dst)
+            dst_all = torch.cat(dsts)
+            alpha = softmax_by(dst_all, torch.cat(scores), d)  # across the relations
+            z = torch.zeros(d, K, dk).index_add_(0, dst_all, torch.cat(msgs) * alpha.unsqueeze(-1)).view(d, K * dk)
+            o = self.a[t](F.gelu(z))
+            if self.skip:
+                beta = torch.sigmoid(self.gate[t])
+                o = o * beta + x_dst * (1 - beta)
+            out.append(o)
+        return out
+
+
+class GATv2(torch.nn.Module):
+    """GATv2Conv per relation (layers/hetero_conv.h), summed into each type."""
+
+    def __init__(self, rel_types, d_in, heads, head_dim):
+        super().__init__()
+        kf = heads * head_dim
+        self.K, self.F = heads, head_dim
+        self.src = torch.nn.ModuleList([torch.nn.Linear(d_in, kf, bias=False) for _ in rel_types])
+        self.dst = torch.nn.ModuleList([torch.nn.Linear(d_in, kf, bias=False) for _ in rel_types])
+        self.a = torch.nn.Parameter(torch.randn(len(rel_types), heads, head_dim) * 0.3)
+        self.b = torch.nn.Parameter(torch.zeros(len(rel_types), kf))
+
+    def forward(self, block, h):
+        K, Fh = self.K, self.F
+        out = [None] * len(block["num_dst"])
+        for r, (s, t, src, dst) in enumerate(block["rels"]):
+            d = block["num_dst"][t]
+            ws, wd = self.src[r](h[s]), self.dst[r](h[t][:d])
+            z = F.leaky_relu(ws.index_select(0, src) + wd.index_select(0, dst), 0.2).view(-1, K, Fh)
+            alpha = softmax_by(dst, (z * self.a[r]).sum(-1), d)
+            msg = (ws.index_select(0, src).view(-1, K, Fh) * alpha.unsqueeze(-1)).view(-1, K * Fh)
+            o = torch.zeros(d, K * Fh).index_add_(0, dst, msg) + self.b[r]
+            out[t] = o if out[t] is None else out[t] + o
+        return out
+
+
 def torch_rows(meta, blocks, x, y, threads, min_runs):
     import warnings
     warnings.filterwarnings("ignore", message="scatter_reduce")
@@ -122,20 +204,27 @@ def torch_rows(meta, blocks, x, y, threads, min_runs):
     n_types, rel_types = len(blocks[0]["num_src"]), [(s, t) for s, t, _, _ in blocks[0]["rels"]]
     for th in threads:
         torch.set_num_threads(th)
-        for name in ("rgcn", "hetgat"):
+        for name in MODELS:
             torch.manual_seed(5)
+            act = lambda v: v
             if name == "rgcn":
                 layers = [RGCN(n_types, len(rel_types), meta["in"], 32, 2, torch.relu),
                           RGCN(n_types, len(rel_types), 32, meta["classes"], 2, lambda v: v)]
-            else:
+            elif name == "hetgat":
                 layers = [HetGAT(n_types, rel_types, meta["in"], 4, 8, F.elu),
                           HetGAT(n_types, rel_types, 32, 1, meta["classes"], lambda v: v)]
+            elif name == "hgt":
+                layers = [HGT(n_types, rel_types, meta["in"], 32, 4, True),
+                          HGT(n_types, rel_types, 32, meta["classes"], 4, False)]
+            else:
+                layers = [GATv2(rel_types, meta["in"], 4, 8), GATv2(rel_types, 32, 1, meta["classes"])]
+                act = F.elu
             params = [p for layer in layers for p in layer.parameters()]
             opt = torch.optim.Adam(params, lr=1e-3)
 
             def step():
                 opt.zero_grad(set_to_none=True)
-                h = layers[1](blocks[1], layers[0](blocks[0], x))
+                h = layers[1](blocks[1], [act(v) for v in layers[0](blocks[0], x)])
                 loss = F.cross_entropy(h[1], y)
                 loss.backward()
                 opt.step()
@@ -189,13 +278,20 @@ def main():
     print(f"\nPyTorch {torch.__version__} (jemalloc, memory retained) vs ours, one sampled batch of 1024 seeds "
           f"({sum(r[2].numel() for b in blocks for r in b['rels'])} edges in its two blocks):")
     print(f"PyTorch's BLAS: {describe_blas(blas)}")
-    print("| model | threads | PyTorch ms | ours, same batch ms | speed-up | ours with sampling ms |")
-    print("|---|---|---|---|---|---|")
+    # PyTorch may run slower on more threads (on the 2-core VM it did): the last column but one holds
+    # ours against its fastest figure for the model at this thread count or fewer
+    print("| model | threads | PyTorch ms | ours, same batch ms | speed-up | vs PyTorch's fastest at <= this many threads "
+          "| ours with sampling ms |")
+    print("|---|---|---|---|---|---|---|")
     for r in theirs:
         fixed, sampled = our_ms(r["model"], "fixed", r["threads"]), our_ms(r["model"], "blocks", r["threads"])
         ratio = r["ms_per_step"] / fixed if fixed else float("nan")
-        table.append(dict(r, ours_fixed_ms=fixed, ours_with_sampling_ms=sampled, speedup=ratio))
-        print(f"| {r['model']} | {r['threads']} | {r['ms_per_step']:.2f} | {fixed:.2f} | {ratio:.2f}x | {sampled:.2f} |")
+        fewer = min(q["ms_per_step"] for q in theirs if q["model"] == r["model"] and q["threads"] <= r["threads"])
+        ratio_fewer = fewer / fixed if fixed else float("nan")
+        table.append(dict(r, ours_fixed_ms=fixed, ours_with_sampling_ms=sampled, speedup=ratio,
+                          torch_fastest_at_most_these_threads_ms=fewer, speedup_vs_fastest_at_most_these_threads=ratio_fewer))
+        print(f"| {r['model']} | {r['threads']} | {r['ms_per_step']:.2f} | {fixed:.2f} | {ratio:.2f}x | {ratio_fewer:.2f}x "
+              f"| {sampled:.2f} |")
     if args.json:
         write_json(args.json, {"torch": torch.__version__, "blas": blas, "malloc_conf": os.environ.get("MALLOC_CONF", ""),
                                "rows": table, "ours": ours})

@@ -55,8 +55,8 @@ inline const std::vector<Suite>& all_suites() {
         {"sampling", "the neighbour sampler: 1024 seeds, 2 hops, fanouts 10 then 5, on a 1 M-node, 10 M-edge typed graph: "
                      "sampled edges/s",
          run_sampling_suite},
-        {"minibatch", "a sampled mini-batch training step (sampling, 2 layers, loss, backward, Adam): R-GCN and "
-                      "HetGAT on blocks and on the sampled subgraph, 1024 seeds, fanouts 10 then 5, 10 M edges",
+        {"minibatch", "a sampled mini-batch training step (sampling, 2 layers, loss, backward, Adam): R-GCN, HetGAT, "
+                      "HGT and GATv2 on blocks and on the sampled subgraph, 1024 seeds, fanouts 10 then 5, 10 M edges",
          run_minibatch_suite},
         {"fullgraph", "full-graph R-GCN training (forward, loss, backward, Adam) on a Debian-archive-sized graph: "
                       "67 k nodes, 956 k edges, 10 relations, hidden 64",
