@@ -29,12 +29,10 @@ Usage: bench/compare_torch.sh --fullgraph [--threads 1,2] [--json FILE]
 import argparse
 import json
 import os
-import subprocess
 import sys
-import tempfile
 
-from torch_bench import (bench_arguments, describe_blas, ours_env, preload_jemalloc_retained,  # noqa: E402
-                         require_fast_blas, time_runs, write_json)
+from torch_bench import (bench_arguments, describe_blas, parse_threads, preload_jemalloc_retained,  # noqa: E402
+                         side_by_side, time_runs, write_json)
 
 preload_jemalloc_retained()
 
@@ -185,29 +183,8 @@ def main():
         meta, rels, x, y, train = load(args.worker)
         write_json(args.out, torch_rows(meta, rels, x, y, train, [int(args.threads)], args.min_runs))
         return
-    try:
-        threads = [int(t) for t in args.threads.split(",")]
-        assert threads and all(1 <= t <= 256 for t in threads)
-    except (ValueError, AssertionError):
-        sys.exit(f"compare_torch_fullgraph.py: --threads '{args.threads}' is not a list of counts from 1 to 256")
-    if not os.access(args.bench, os.X_OK):
-        sys.exit(f"compare_torch_fullgraph.py: {args.bench} not found; build first (bench/compare_torch.sh does)")
-    blas = require_fast_blas("compare_torch_fullgraph")
-    with tempfile.TemporaryDirectory() as tmp:
-        ours_json = os.path.join(tmp, "ours.json")
-        subprocess.run([args.bench, "fullgraph", "--threads", args.threads, "--dump", tmp, "--json", ours_json,
-                        "--min-runs", str(args.min_runs)], check=True, stdout=sys.stderr, env=ours_env())
-        with open(ours_json) as f:
-            ours = json.load(f)["results"]
-        meta = load(tmp)[0]
-        theirs = []
-        for th in threads:
-            out = os.path.join(tmp, f"torch{th}.json")
-            env = dict(os.environ, OPENBLAS_NUM_THREADS=str(th), OMP_NUM_THREADS=str(th))
-            subprocess.run([sys.executable, os.path.abspath(__file__), "--worker", tmp, "--threads", str(th),
-                            "--min-runs", str(args.min_runs), "--out", out], check=True, env=env)
-            with open(out) as f:
-                theirs += json.load(f)
+    blas, ours, theirs, meta = side_by_side("compare_torch_fullgraph", "fullgraph", args, lambda d: load(d)[0])
+    threads = parse_threads("compare_torch_fullgraph", args.threads)
 
     def our_ms(th):
         for r in ours:

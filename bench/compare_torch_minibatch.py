@@ -28,12 +28,10 @@ Usage: bench/compare_torch.sh --minibatch [--threads 1,2] [--json FILE]
 import argparse
 import json
 import os
-import subprocess
 import sys
-import tempfile
 
-from torch_bench import (bench_arguments, describe_blas, ours_env, preload_jemalloc_retained,  # noqa: E402
-                         require_fast_blas, time_runs, write_json)
+from torch_bench import (bench_arguments, describe_blas, preload_jemalloc_retained, side_by_side,  # noqa: E402
+                         time_runs, write_json)
 
 preload_jemalloc_retained()
 
@@ -244,30 +242,7 @@ def main():
         meta, blocks, x, y = load(args.worker)
         write_json(args.out, torch_rows(meta, blocks, x, y, [int(args.threads)], args.min_runs))
         return
-    try:
-        threads = [int(t) for t in args.threads.split(",")]
-        assert threads and all(1 <= t <= 256 for t in threads)
-    except (ValueError, AssertionError):
-        sys.exit(f"compare_torch_minibatch.py: --threads '{args.threads}' is not a list of counts from 1 to 256")
-    if not os.access(args.bench, os.X_OK):
-        sys.exit(f"compare_torch_minibatch.py: {args.bench} not found; build first (bench/compare_torch.sh does)")
-    blas = require_fast_blas("compare_torch_minibatch")
-    with tempfile.TemporaryDirectory() as tmp:
-        ours_json = os.path.join(tmp, "ours.json")
-        subprocess.run([args.bench, "minibatch", "--threads", args.threads, "--dump", tmp, "--json", ours_json,
-                        "--min-runs", str(args.min_runs)], check=True, stdout=sys.stderr, env=ours_env())
-        with open(ours_json) as f:
-            ours = json.load(f)["results"]
-        meta, blocks, x, y = load(tmp)
-        theirs = []
-        for th in threads:  # OpenBLAS keeps its own thread pool: sized per process (a busy
-            # machine makes a pool larger than the thread count 10-50x slower)
-            out = os.path.join(tmp, f"torch{th}.json")
-            env = dict(os.environ, OPENBLAS_NUM_THREADS=str(th), OMP_NUM_THREADS=str(th))
-            subprocess.run([sys.executable, os.path.abspath(__file__), "--worker", tmp, "--threads", str(th),
-                            "--min-runs", str(args.min_runs), "--out", out], check=True, env=env)
-            with open(out) as f:
-                theirs += json.load(f)
+    blas, ours, theirs, (meta, blocks, x, y) = side_by_side("compare_torch_minibatch", "minibatch", args, load)
 
     def our_ms(model, kind, th):
         for r in ours:

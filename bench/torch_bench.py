@@ -38,6 +38,49 @@ def bench_arguments(doc, script_dir):
     return ap
 
 
+def parse_threads(script, text):
+    """--threads as a list of counts from 1 to 256, or an exit naming the script and the value."""
+    try:
+        threads = [int(t) for t in text.split(",")]
+        assert threads and all(1 <= t <= 256 for t in threads)
+    except (ValueError, AssertionError):
+        sys.exit(f"{script}.py: --threads '{text}' is not a list of counts from 1 to 256")
+    return threads
+
+
+def side_by_side(script, suite, args, inspect):
+    """The run both compare_torch_minibatch.py and compare_torch_fullgraph.py make: `hetnet-bench
+    SUITE --dump DIR` (our figures, and the inputs dumped), then the calling script once per thread
+    count as a worker on DIR (PyTorch, in a process whose OpenBLAS pool has that many threads:
+    OPENBLAS_NUM_THREADS; torch.set_num_threads does not size it, and an oversized pool on a busy
+    machine made PyTorch 10-50x slower). The script's worker mode takes --worker DIR --threads T
+    --min-runs N --out FILE and writes its rows there. Returns (blas, our rows, their rows,
+    inspect(DIR))."""
+    import subprocess
+    import tempfile
+    threads = parse_threads(script, args.threads)
+    if not os.access(args.bench, os.X_OK):
+        sys.exit(f"{script}.py: {args.bench} not found; build first (bench/compare_torch.sh does)")
+    blas = require_fast_blas(script)
+    caller = os.path.abspath(sys.argv[0])
+    with tempfile.TemporaryDirectory() as tmp:
+        ours_json = os.path.join(tmp, "ours.json")
+        subprocess.run([args.bench, suite, "--threads", args.threads, "--dump", tmp, "--json", ours_json,
+                        "--min-runs", str(args.min_runs)], check=True, stdout=sys.stderr, env=ours_env())
+        with open(ours_json) as f:
+            ours = json.load(f)["results"]
+        seen = inspect(tmp)
+        theirs = []
+        for th in threads:
+            out = os.path.join(tmp, f"torch{th}.json")
+            env = dict(os.environ, OPENBLAS_NUM_THREADS=str(th), OMP_NUM_THREADS=str(th))
+            subprocess.run([sys.executable, caller, "--worker", tmp, "--threads", str(th), "--min-runs", str(args.min_runs),
+                            "--out", out], check=True, env=env)
+            with open(out) as f:
+                theirs += json.load(f)
+    return blas, ours, theirs, seen
+
+
 def time_runs(fn, min_runs=5, min_seconds=0.3):
     """One cold run, then warm runs until both minimums are met: (cold s, median warm s, warm runs)."""
     t0 = time.perf_counter()
