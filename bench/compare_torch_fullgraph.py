@@ -26,13 +26,12 @@ thread count (OPENBLAS_NUM_THREADS). The headline ratio is against the fastest
 formulation at each thread count.
 Usage: bench/compare_torch.sh --fullgraph [--threads 1,2] [--json FILE]
 """
-import argparse
 import json
 import os
 import sys
 
-from torch_bench import (bench_arguments, describe_blas, parse_threads, preload_jemalloc_retained,  # noqa: E402
-                         side_by_side, time_runs, write_json)
+from torch_bench import (describe_blas, parse_threads, preload_jemalloc_retained,  # noqa: E402
+                         side_by_side, side_by_side_arguments, time_runs, write_json)
 
 preload_jemalloc_retained()
 
@@ -174,11 +173,7 @@ def torch_rows(meta, rels, x, y, train, threads, min_runs):
 
 
 def main():
-    ap = bench_arguments(__doc__, os.path.dirname(os.path.abspath(__file__)))
-    ap.add_argument("--min-runs", type=int, default=5, help="warm runs per figure, at least (default 5)")
-    ap.add_argument("--worker", help=argparse.SUPPRESS)  # internal: the dumped graph's folder
-    ap.add_argument("--out", help=argparse.SUPPRESS)
-    args = ap.parse_args()
+    args = side_by_side_arguments(__doc__, os.path.dirname(os.path.abspath(__file__)), 5).parse_args()
     if args.worker:  # one thread count, in a process whose OpenBLAS pool has that many threads
         meta, rels, x, y, train = load(args.worker)
         write_json(args.out, torch_rows(meta, rels, x, y, train, [int(args.threads)], args.min_runs))

@@ -25,13 +25,12 @@ Adam. PyTorch's step has no sampling; the headline compares it with our
 "fixed" step (the same work); our step with sampling is shown beside it.
 Usage: bench/compare_torch.sh --minibatch [--threads 1,2] [--json FILE]
 """
-import argparse
 import json
 import os
 import sys
 
-from torch_bench import (bench_arguments, describe_blas, preload_jemalloc_retained, side_by_side,  # noqa: E402
-                         time_runs, write_json)
+from torch_bench import (describe_blas, preload_jemalloc_retained, side_by_side,  # noqa: E402
+                         side_by_side_arguments, time_runs, write_json)
 
 preload_jemalloc_retained()
 
@@ -233,11 +232,7 @@ def torch_rows(meta, blocks, x, y, threads, min_runs):
 
 
 def main():
-    ap = bench_arguments(__doc__, os.path.dirname(os.path.abspath(__file__)))
-    ap.add_argument("--min-runs", type=int, default=10, help="warm runs per figure, at least (default 10)")
-    ap.add_argument("--worker", help=argparse.SUPPRESS)  # internal: the dumped batch's folder
-    ap.add_argument("--out", help=argparse.SUPPRESS)
-    args = ap.parse_args()
+    args = side_by_side_arguments(__doc__, os.path.dirname(os.path.abspath(__file__)), 10).parse_args()
     if args.worker:  # one thread count, in a process whose OpenBLAS pool has that many threads
         meta, blocks, x, y = load(args.worker)
         write_json(args.out, torch_rows(meta, blocks, x, y, [int(args.threads)], args.min_runs))

@@ -38,6 +38,17 @@ def bench_arguments(doc, script_dir):
     return ap
 
 
+def side_by_side_arguments(doc, script_dir, min_runs):
+    """bench_arguments and what side_by_side's worker mode reads: --min-runs, and the internal
+    --worker DIR and --out FILE."""
+    import argparse
+    ap = bench_arguments(doc, script_dir)
+    ap.add_argument("--min-runs", type=int, default=min_runs, help=f"warm runs per figure, at least (default {min_runs})")
+    ap.add_argument("--worker", help=argparse.SUPPRESS)  # internal: the dumped inputs' folder
+    ap.add_argument("--out", help=argparse.SUPPRESS)
+    return ap
+
+
 def parse_threads(script, text):
     """--threads as a list of counts from 1 to 256, or an exit naming the script and the value."""
     try:
