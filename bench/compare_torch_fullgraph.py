@@ -31,7 +31,8 @@ import os
 import sys
 
 from torch_bench import (describe_blas, parse_threads, preload_jemalloc_retained,  # noqa: E402
-                         side_by_side, side_by_side_arguments, time_runs, write_json)
+                         side_by_side, side_by_side_arguments, time_runs, write_comparison,
+                         write_json)
 
 preload_jemalloc_retained()
 
@@ -211,10 +212,7 @@ def main():
         table.append({"threads": th, "torch": rows, "torch_best": best["formulation"], "torch_best_ms": best["ms_per_step"],
                       "ours_ms": mine, "speedup": ratio, "torch_fastest_at_most_these_threads_ms": fewer["ms_per_step"],
                       "speedup_vs_fastest_at_most_these_threads": ratio_fewer})
-    if args.json:
-        write_json(args.json, {"torch": torch.__version__, "blas": blas, "malloc_conf": os.environ.get("MALLOC_CONF", ""),
-                               "rows": table, "ours": ours})
-        print(f"wrote {args.json}")
+    write_comparison(args.json, blas, table, ours)
 
 
 if __name__ == "__main__":

@@ -30,7 +30,8 @@ import os
 import sys
 
 from torch_bench import (describe_blas, preload_jemalloc_retained, side_by_side,  # noqa: E402
-                         side_by_side_arguments, time_runs, write_json)
+                         side_by_side_arguments, time_runs, write_comparison,
+                         write_json)
 
 preload_jemalloc_retained()
 
@@ -262,10 +263,7 @@ def main():
                           torch_fastest_at_most_these_threads_ms=fewer, speedup_vs_fastest_at_most_these_threads=ratio_fewer))
         print(f"| {r['model']} | {r['threads']} | {r['ms_per_step']:.2f} | {fixed:.2f} | {ratio:.2f}x | {ratio_fewer:.2f}x "
               f"| {sampled:.2f} |")
-    if args.json:
-        write_json(args.json, {"torch": torch.__version__, "blas": blas, "malloc_conf": os.environ.get("MALLOC_CONF", ""),
-                               "rows": table, "ours": ours})
-        print(f"wrote {args.json}")
+    write_comparison(args.json, blas, table, ours)
 
 
 if __name__ == "__main__":

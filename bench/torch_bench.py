@@ -49,6 +49,17 @@ def side_by_side_arguments(doc, script_dir, min_runs):
     return ap
 
 
+def write_comparison(path, blas, rows, ours):
+    """A side-by-side's JSON: PyTorch's version and BLAS, the allocator setting, the compared rows
+    and our raw figures; nothing when path is empty."""
+    if not path:
+        return
+    import torch
+    write_json(path, {"torch": torch.__version__, "blas": blas, "malloc_conf": os.environ.get("MALLOC_CONF", ""),
+                      "rows": rows, "ours": ours})
+    print(f"wrote {path}")
+
+
 def parse_threads(script, text):
     """--threads as a list of counts from 1 to 256, or an exit naming the script and the value."""
     try:
