@@ -436,7 +436,14 @@ Var<T> gather_rows(const Var<T>& x, const std::vector<int>& idx) {
     n.template save<IndexList>().idx = idx;
     const Mat<T>& X = x.value();
     n.value.resize(static_cast<Eigen::Index>(idx.size()), X.cols());
-    for (size_t e = 0; e < idx.size(); ++e) n.value.row(static_cast<Eigen::Index>(e)) = X.row(idx[e]);
+    const size_t row_bytes = size_t(X.cols()) * sizeof(T);
+    for (size_t e = 0; e < idx.size(); ++e) {
+        if (e + 8 < idx.size()) {  // rows picked at random from a large tensor: ask for later ones meanwhile
+            const char* ahead = reinterpret_cast<const char*>(X.data() + Eigen::Index(idx[e + 8]) * X.cols());
+            for (size_t b = 0; b < row_bytes; b += 64) __builtin_prefetch(ahead + b);
+        }
+        n.value.row(static_cast<Eigen::Index>(e)) = X.row(idx[e]);
+    }
     return out;
 }
 

@@ -37,6 +37,9 @@ public:
         for (auto [t, id] : set_) map_[size_t(t)][size_t(id)] = -1;
         set_.clear();
     }
+    // Asks for id's entry ahead of its reach(): the map spans the whole graph's ids, so each
+    // lookup is a random read from memory.
+    void prefetch(int t, int id) const { __builtin_prefetch(map_[size_t(t)].data() + id, 1); }
 
 private:
     static std::vector<std::vector<int>>& scratch() {
@@ -216,13 +219,16 @@ Blocks sample_blocks(const HeteroGraph& g, const std::map<std::string, std::vect
                 const Relation& rel = g.relation(r);
                 const int D = static_cast<int>(dst[size_t(t)].size()), f = fanout[size_t(r)];
                 std::vector<int> at(static_cast<size_t>(D) + 1, 0);  // picks of destination lj: [at[lj], at[lj+1])
+                constexpr int kAhead = 16;  // the reads below are random: ask for later ones meanwhile
                 for (int lj = 0; lj < D; ++lj) {
+                    if (lj + kAhead < D) __builtin_prefetch(rel.in_ptr.data() + dst[size_t(t)][size_t(lj + kAhead)]);
                     const int j = dst[size_t(t)][size_t(lj)];
                     const int deg = rel.in_degree(j) - excluded_into(rel, j, excluded[size_t(r)]);
                     at[size_t(lj) + 1] = at[size_t(lj)] + (f < 0 ? deg : std::min(deg, f));
                 }
                 std::vector<int> picked(static_cast<size_t>(at.back()));  // full-graph source ids
                 hn::parallel_for_dynamic(D, 8L * at.back(), [&](int lj) {
+                    if (lj + 4 < D) __builtin_prefetch(rel.src.data() + rel.in_ptr[size_t(dst[size_t(t)][size_t(lj + 4)])]);
                     thread_local std::vector<int> pick;
                     Rng own(hop_seed ^ (0x9E3779B97F4A7C15ULL * (uint64_t(r) * 0x100000001ULL + uint64_t(lj) + 1)));
                     int k = at[size_t(lj)];
@@ -233,8 +239,10 @@ Blocks sample_blocks(const HeteroGraph& g, const std::map<std::string, std::vect
                 el.edge_type = r;
                 el.src.reserve(picked.size());
                 el.dst.reserve(picked.size());
+                const int P = at.back();
                 for (int lj = 0; lj < D; ++lj)
                     for (int k = at[size_t(lj)]; k < at[size_t(lj) + 1]; ++k) {
+                        if (k + kAhead < P) local.prefetch(rel.src_type, picked[size_t(k + kAhead)]);
                         el.src.push_back(local.reach(rel.src_type, picked[size_t(k)], src).first);
                         el.dst.push_back(lj);
                     }
@@ -243,8 +251,13 @@ Blocks sample_blocks(const HeteroGraph& g, const std::map<std::string, std::vect
         // the next hop's destinations are these sources, at the same local ids
         local.reset();
         std::vector<std::vector<int>> next(static_cast<size_t>(NT));
-        for (int t = 0; t < NT; ++t)
-            for (int id : src[size_t(t)]) local.reach(t, id, next);
+        for (int t = 0; t < NT; ++t) {
+            const std::vector<int>& ids = src[size_t(t)];
+            for (size_t k = 0; k < ids.size(); ++k) {
+                if (k + 16 < ids.size()) local.prefetch(t, ids[k + 16]);
+                local.reach(t, ids[k], next);
+            }
+        }
         dst = std::move(next);
         out.src_ids.push_back(std::move(src));
     }
