@@ -53,6 +53,12 @@ add_test(NAME example_node_classification COMMAND example-node-classification)
 add_test(NAME example_node_classification_hgt COMMAND example-node-classification hgt)
 add_test(NAME example_your_own_gnn COMMAND example-your-own-gnn)
 add_test(NAME example_minibatch_gnn COMMAND example-minibatch-gnn)
+# The graph benchmarks' own checks (each case is verified before it is timed: a loss that falls,
+# outputs of the right shape, a gradient), on small sizes; not a measurement.
+if(TARGET hetnet-bench)
+  add_test(NAME bench_graph_cases_checked
+           COMMAND hetnet-bench fullgraph minibatch --quick --threads 1 --min-runs 1 --min-seconds 0)
+endif()
 add_test(NAME example_your_own_game COMMAND example-your-own-game)
 add_test(NAME example_your_own_game_refuses COMMAND example-your-own-game --doors 1)
 set_tests_properties(example_your_own_game_refuses PROPERTIES WILL_FAIL TRUE)
