@@ -174,19 +174,29 @@ Sample sample_neighbors(const HeteroGraph& g, const std::map<std::string, std::v
     std::vector<EdgeList> edges(static_cast<size_t>(R));
     for (int r = 0; r < R; ++r) edges[size_t(r)].edge_type = r;
     std::vector<int> pick;
+    std::vector<std::pair<int, int>> picked;  // (source node, destination local id), in pick order
+    constexpr int kAhead = 16;                // the lookups are random reads: ask for later ones meanwhile
     for (const std::vector<int>& fanout : fanouts) {
         std::vector<std::vector<int>> next(static_cast<size_t>(NT));
         for (int t = 0; t < NT; ++t)
             for (int r : s.edge_types_into(t)) {
                 const Relation& rel = g.relation(r);
-                for (int lj : frontier[size_t(t)])
+                const std::vector<int>& front = frontier[size_t(t)];
+                picked.clear();
+                for (size_t k = 0; k < front.size(); ++k) {
+                    if (k + kAhead < front.size())
+                        __builtin_prefetch(rel.in_ptr.data() + out.node_ids[size_t(t)][size_t(front[k + kAhead])]);
+                    const int lj = front[k];
                     pick_in_edges(rel, out.node_ids[size_t(t)][size_t(lj)], fanout[size_t(r)], excluded[size_t(r)], rng, pick,
-                                  [&](int e) {
-                        auto [lu, fresh] = local.reach(rel.src_type, rel.src[size_t(e)], out.node_ids);
-                        if (fresh) next[size_t(rel.src_type)].push_back(lu);
-                        edges[size_t(r)].src.push_back(lu);
-                        edges[size_t(r)].dst.push_back(lj);
-                    });
+                                  [&](int e) { picked.push_back({rel.src[size_t(e)], lj}); });
+                }
+                for (size_t k = 0; k < picked.size(); ++k) {  // local ids in the same order as picked
+                    if (k + kAhead < picked.size()) local.prefetch(rel.src_type, picked[k + kAhead].first);
+                    auto [lu, fresh] = local.reach(rel.src_type, picked[k].first, out.node_ids);
+                    if (fresh) next[size_t(rel.src_type)].push_back(lu);
+                    edges[size_t(r)].src.push_back(lu);
+                    edges[size_t(r)].dst.push_back(picked[k].second);
+                }
             }
         frontier = std::move(next);
     }
