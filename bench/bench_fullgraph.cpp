@@ -6,7 +6,7 @@
 // Graph (generated, seeded; the archive's counts of 2026-12): 64,000 packages, 2,250
 // maintainers, 600 tags; depends 253 k, recommends 29 k, suggests 23 k edges between
 // packages, each package maintained by one maintainer, 109 k tag edges, and every
-// relation reversed (956 k edges in all). As in the archive, only some packages start
+// relation reversed (959 k edges in all). As in the archive, only some packages start
 // edges of a relation (86% depend on something, 15% recommend, 16% suggest, 47% carry
 // tags), uniformly among those, and targets follow Zipf's law (weight 1/rank^s, s = 1
 // for dependencies, 0.9 for the rest): one package (libc6) receives 22 k dependencies,

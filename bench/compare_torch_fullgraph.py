@@ -2,7 +2,7 @@
 """Side by side with PyTorch: full-graph R-GCN training on a Debian-archive-sized graph.
 
 `hetnet-bench fullgraph --dump DIR` generates the graph (64 k packages, 2,250
-maintainers, 600 tags, 10 relations, 956 k edges; bench/bench_fullgraph.cpp),
+maintainers, 600 tags, 10 relations, 959 k edges; bench/bench_fullgraph.cpp),
 writes it with the package features and labels, and times our step. This
 script trains the same model on the same graph in plain PyTorch:
 

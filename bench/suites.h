@@ -59,7 +59,7 @@ inline const std::vector<Suite>& all_suites() {
                       "HGT and GATv2 on blocks and on the sampled subgraph, 1024 seeds, fanouts 10 then 5, 10 M edges",
          run_minibatch_suite},
         {"fullgraph", "full-graph R-GCN training (forward, loss, backward, Adam) on a Debian-archive-sized graph: "
-                      "67 k nodes, 956 k edges, 10 relations, hidden 64",
+                      "67 k nodes, 959 k edges, 10 relations, hidden 64",
          run_fullgraph_suite},
     };
     return suites;
