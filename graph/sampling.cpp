@@ -50,6 +50,9 @@ private:
     std::vector<std::pair<int, int>> set_;  // (type, id) set since the last reset
 };
 
+// How many random reads ahead the samplers ask for (the in-edge ranges, the local-id entries).
+constexpr int kAhead = 16;
+
 void check_fanouts(const char* who, const std::vector<std::vector<int>>& fanouts, int R) {
     for (size_t h = 0; h < fanouts.size(); ++h)
         if (static_cast<int>(fanouts[h].size()) != R)
@@ -175,7 +178,6 @@ Sample sample_neighbors(const HeteroGraph& g, const std::map<std::string, std::v
     for (int r = 0; r < R; ++r) edges[size_t(r)].edge_type = r;
     std::vector<int> pick;
     std::vector<std::pair<int, int>> picked;  // (source node, destination local id), in pick order
-    constexpr int kAhead = 16;                // the lookups are random reads: ask for later ones meanwhile
     for (const std::vector<int>& fanout : fanouts) {
         std::vector<std::vector<int>> next(static_cast<size_t>(NT));
         for (int t = 0; t < NT; ++t)
@@ -229,7 +231,6 @@ Blocks sample_blocks(const HeteroGraph& g, const std::map<std::string, std::vect
                 const Relation& rel = g.relation(r);
                 const int D = static_cast<int>(dst[size_t(t)].size()), f = fanout[size_t(r)];
                 std::vector<int> at(static_cast<size_t>(D) + 1, 0);  // picks of destination lj: [at[lj], at[lj+1])
-                constexpr int kAhead = 16;  // the reads below are random: ask for later ones meanwhile
                 for (int lj = 0; lj < D; ++lj) {
                     if (lj + kAhead < D) __builtin_prefetch(rel.in_ptr.data() + dst[size_t(t)][size_t(lj + kAhead)]);
                     const int j = dst[size_t(t)][size_t(lj)];
@@ -264,7 +265,7 @@ Blocks sample_blocks(const HeteroGraph& g, const std::map<std::string, std::vect
         for (int t = 0; t < NT; ++t) {
             const std::vector<int>& ids = src[size_t(t)];
             for (size_t k = 0; k < ids.size(); ++k) {
-                if (k + 16 < ids.size()) local.prefetch(t, ids[k + 16]);
+                if (k + kAhead < ids.size()) local.prefetch(t, ids[k + kAhead]);
                 local.reach(t, ids[k], next);
             }
         }
