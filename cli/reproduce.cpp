@@ -66,21 +66,35 @@ struct Run {
 
 env::GamePtr preset(const std::string& name) { return env::preset(name).game(); }
 
-// Whether env `e` has start set `set`: ours always, published where the game has one (asked
-// once per preset: reading a published set parses its CSV).
-bool has_set(const std::string& e, const std::string& set) {
-    if (set == "ours") return true;
-    static const std::map<std::string, bool> published = [] {
-        std::map<std::string, bool> m;
-        for (const env::Preset& p : env::presets()) try {
-                m[p.name] = !p.game()->published_starts().empty();
+// What reproduce asks of each preset's game, asked once (reading a published set parses its CSV).
+struct PresetFacts {
+    bool published = false;  // it has a published start set
+    int max_steps = 0;       // its episode limit
+};
+const PresetFacts* preset_facts(const std::string& e) {
+    static const std::map<std::string, PresetFacts> facts = [] {
+        std::map<std::string, PresetFacts> m;
+        for (const env::Preset& p : env::presets()) {
+            const env::GamePtr game = p.game();
+            PresetFacts& f = m[p.name];
+            f.max_steps = game->max_steps();
+            try {
+                f.published = !game->published_starts().empty();
             } catch (const std::invalid_argument&) {
-                m[p.name] = false;
+                f.published = false;
             }
+        }
         return m;
     }();
-    const auto it = published.find(e);
-    return it != published.end() && it->second;
+    const auto it = facts.find(e);
+    return it == facts.end() ? nullptr : &it->second;
+}
+
+// Whether env `e` has start set `set`: ours always, published where the game has one.
+bool has_set(const std::string& e, const std::string& set) {
+    if (set == "ours") return true;
+    const PresetFacts* f = preset_facts(e);
+    return f && f->published;
 }
 
 // The paper's Table 1 (5x5, vision 0): reward and steps, mean +- std, on PP and PCP.
@@ -117,15 +131,10 @@ std::string result_csv(const Run& r) {
     return os.str();
 }
 
-// The most steps an episode of env `e` lasts (asked once per preset).
+// The most steps an episode of env `e` lasts (0 for an env that is no preset).
 int episode_limit(const std::string& e) {
-    static const std::map<std::string, int> limit = [] {
-        std::map<std::string, int> m;
-        for (const env::Preset& p : env::presets()) m[p.name] = p.game()->max_steps();
-        return m;
-    }();
-    const auto it = limit.find(e);
-    return it == limit.end() ? 0 : it->second;
+    const PresetFacts* f = preset_facts(e);
+    return f ? f->max_steps : 0;
 }
 
 // Parses a result.csv's text (from result_csv()); false if it is not whole or not this run's:
