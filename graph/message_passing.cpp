@@ -7,11 +7,16 @@
 
 #include "autograd/op_kit.h"
 
+#if defined(__AVX512F__)
+#include <immintrin.h>
+#endif
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <memory>
 #include <string>
+#include <type_traits>
 
 namespace hn::graph {
 using kit::fail;
@@ -103,86 +108,162 @@ inline T dot(const T* __restrict x, const T* __restrict y, Eigen::Index n) {
     return s;
 }
 
-// y += w[k] * x over head k's F columns, for every head: one edge's weighted
-// message. Common head widths get a fixed trip count (fully vectorised).
-template <int F, class T>
-inline void add_head_weighted_fixed(T* __restrict y, const T* __restrict w, const T* __restrict x, Eigen::Index K) {
-    for (Eigen::Index k = 0; k < K; ++k) {
-        const T wk = w[k];
-#pragma omp simd
-        for (int f = 0; f < F; ++f) y[k * F + f] += wk * x[k * F + f];
+// The head width F of a per-head kernel as a compile-time constant where it is a common one
+// (8, 16, 32, 64: fixed trip counts, fully vectorised), else 0 (the width read at run time).
+// A kernel dispatches once, around its edge loop, not once per edge: the per-edge helpers
+// below then inline into the loop.
+template <int F>
+using HeadWidth = std::integral_constant<int, F>;
+
+template <class Body>
+inline void with_head_width(Eigen::Index F, Body&& body) {
+    switch (F) {
+        case 8: body(HeadWidth<8>{}); return;
+        case 16: body(HeadWidth<16>{}); return;
+        case 32: body(HeadWidth<32>{}); return;
+        case 64: body(HeadWidth<64>{}); return;
+        default: body(HeadWidth<0>{});
     }
 }
 
-template <class T>
-inline void add_head_weighted(T* y, const T* w, const T* x, Eigen::Index K, Eigen::Index F) {
-    switch (F) {
-        case 8: add_head_weighted_fixed<8>(y, w, x, K); return;
-        case 16: add_head_weighted_fixed<16>(y, w, x, K); return;
-        case 32: add_head_weighted_fixed<32>(y, w, x, K); return;
-        case 64: add_head_weighted_fixed<64>(y, w, x, K); return;
-        default:
-            for (Eigen::Index k = 0; k < K; ++k) axpy(y + k * F, w[k], x + k * F, F);
+// The head count K the same way, for the per-destination loops over a row's K scores
+// (1, 2, 4, 8 at compile time, else 0).
+template <class Body>
+inline void with_heads(Eigen::Index K, Body&& body) {
+    switch (K) {
+        case 1: body(HeadWidth<1>{}); return;
+        case 2: body(HeadWidth<2>{}); return;
+        case 4: body(HeadWidth<4>{}); return;
+        case 8: body(HeadWidth<8>{}); return;
+        default: body(HeadWidth<0>{});
     }
 }
+
+// y += w[k] * x over head k's F columns, for every head: one edge's weighted message.
+// FW is the width as with_head_width gives it (0: F at run time).
+template <int FW, class T>
+[[gnu::always_inline]] inline void add_head_weighted(T* __restrict y, const T* __restrict w, const T* __restrict x,
+                                                     Eigen::Index K, Eigen::Index F) {
+    if constexpr (FW > 0) {
+        for (Eigen::Index k = 0; k < K; ++k) {
+            const T wk = w[k];
+#pragma omp simd
+            for (int f = 0; f < FW; ++f) y[k * FW + f] += wk * x[k * FW + f];
+        }
+    } else {
+        for (Eigen::Index k = 0; k < K; ++k) axpy(y + k * F, w[k], x + k * F, F);
+    }
+}
+
+#if defined(__AVX512F__)
+// Four heads of 16 floats at once: d[k] (=|+=) <x, g> for k = 0..3, each sum in the order the
+// 16-lane loop below gives on AVX-512 (the products rounded, then added lane by lane from lane
+// 0, starting at 0): the same bits, but the four heads' lanes transposed so that one 4-wide
+// add serves all four, where the scalar reduction takes four times the instructions.
+[[gnu::always_inline]] inline void head_dots_4x16(float* d, const float* __restrict x, const float* __restrict g,
+                                                  bool fresh) {
+    const __m512 p0 = _mm512_mul_ps(_mm512_loadu_ps(x), _mm512_loadu_ps(g));
+    const __m512 p1 = _mm512_mul_ps(_mm512_loadu_ps(x + 16), _mm512_loadu_ps(g + 16));
+    const __m512 p2 = _mm512_mul_ps(_mm512_loadu_ps(x + 32), _mm512_loadu_ps(g + 32));
+    const __m512 p3 = _mm512_mul_ps(_mm512_loadu_ps(x + 48), _mm512_loadu_ps(g + 48));
+    // per 128-bit chunk c: q[4c + i] = (p0, p1, p2, p3)[4c + i], in u_i's chunk c
+    const __m512 t01l = _mm512_unpacklo_ps(p0, p1), t01h = _mm512_unpackhi_ps(p0, p1);
+    const __m512 t23l = _mm512_unpacklo_ps(p2, p3), t23h = _mm512_unpackhi_ps(p2, p3);
+    const __m512 u[4] = {_mm512_shuffle_ps(t01l, t23l, 0x44), _mm512_shuffle_ps(t01l, t23l, 0xEE),
+                         _mm512_shuffle_ps(t01h, t23h, 0x44), _mm512_shuffle_ps(t01h, t23h, 0xEE)};
+    __m128 sum = _mm_setzero_ps();
+    for (int i = 0; i < 4; ++i) sum = _mm_add_ps(sum, _mm512_castps512_ps128(u[i]));
+    for (int i = 0; i < 4; ++i) sum = _mm_add_ps(sum, _mm512_extractf32x4_ps(u[i], 1));
+    for (int i = 0; i < 4; ++i) sum = _mm_add_ps(sum, _mm512_extractf32x4_ps(u[i], 2));
+    for (int i = 0; i < 4; ++i) sum = _mm_add_ps(sum, _mm512_extractf32x4_ps(u[i], 3));
+    _mm_storeu_ps(d, fresh ? sum : _mm_add_ps(_mm_loadu_ps(d), sum));
+}
+#endif
 
 // d[k] (=|+=) <x, g> over head k's F columns, for every head.
-template <int F, class T>
-inline void head_dots_fixed(T* d, const T* __restrict x, const T* __restrict g, Eigen::Index K, bool fresh) {
+template <int FW, class T>
+[[gnu::always_inline]] inline void head_dots(T* d, const T* __restrict x, const T* __restrict g, Eigen::Index K,
+                                             Eigen::Index F, bool fresh) {
+#if defined(__AVX512F__)
+    if constexpr (FW == 16 && std::is_same_v<T, float>) {
+        Eigen::Index k = 0;
+        for (; k + 4 <= K; k += 4) head_dots_4x16(d + k, x + k * 16, g + k * 16, fresh);
+        for (; k < K; ++k) {
+            T s = 0;
+#pragma omp simd reduction(+ : s)
+            for (int f = 0; f < 16; ++f) s += x[k * 16 + f] * g[k * 16 + f];
+            d[k] = fresh ? s : d[k] + s;
+        }
+        return;
+    }
+#endif
     for (Eigen::Index k = 0; k < K; ++k) {
         T s = 0;
+        if constexpr (FW > 0) {
 #pragma omp simd reduction(+ : s)
-        for (int f = 0; f < F; ++f) s += x[k * F + f] * g[k * F + f];
+            for (int f = 0; f < FW; ++f) s += x[k * FW + f] * g[k * FW + f];
+        } else {
+            s = dot(x + k * F, g + k * F, F);
+        }
         d[k] = fresh ? s : d[k] + s;
     }
 }
 
-template <class T>
-inline void head_dots(T* d, const T* x, const T* g, Eigen::Index K, Eigen::Index F, bool fresh) {
-    switch (F) {
-        case 8: head_dots_fixed<8>(d, x, g, K, fresh); return;
-        case 16: head_dots_fixed<16>(d, x, g, K, fresh); return;
-        case 32: head_dots_fixed<32>(d, x, g, K, fresh); return;
-        case 64: head_dots_fixed<64>(d, x, g, K, fresh); return;
-        default:
-            for (Eigen::Index k = 0; k < K; ++k) {
-                const T v = dot(x + k * F, g + k * F, F);
-                d[k] = fresh ? v : d[k] + v;
-            }
-    }
-}
 
 // O (E_r, K) = the softmax over the edges into each destination, per head, of
-// the scores that scores(j, lo, hi, O) writes into rows [lo, hi) of O for
-// destination j (edges lo..hi-1 of rel, the internal order). Destinations
-// without edges own no rows.
+// the scores that scores(j, lo, hi, O, KW) writes into rows [lo, hi) of O for
+// destination j (edges lo..hi-1 of rel, the internal order; KW the head count as
+// with_heads gives it). Destinations without edges own no rows.
 template <class T, class Scores>
 void softmax_by_destination(const Relation& rel, Eigen::Index K, Mat<T>& Out, Scores scores) {
     Out.resize(rel.num_edges(), K);
     T* O = Out.data();
     const int N = static_cast<int>(rel.in_ptr.size()) - 1;
     const long work = long(rel.num_edges()) * K;
-    // pass 1: the scores, less each destination's max (per head), so exp never overflows
-    hn::parallel_for(N, work, [&](int j) {
-        const int lo = rel.in_ptr[size_t(j)], hi = rel.in_ptr[size_t(j) + 1];
-        scores(j, lo, hi, O);
-        for (Eigen::Index k = 0; k < K; ++k) {
-            T m = -std::numeric_limits<T>::infinity();
-            for (int e = lo; e < hi; ++e) m = std::max(m, O[e * K + k]);
-            for (int e = lo; e < hi; ++e) O[e * K + k] -= m;
-        }
-    });
-    // pass 2: one vectorised exp over the whole (E, K) block
-    Out.array() = Out.array().exp();
-    // pass 3: normalise per destination and head
-    hn::parallel_for(N, work, [&](int j) {
-        const int lo = rel.in_ptr[size_t(j)], hi = rel.in_ptr[size_t(j) + 1];
-        for (Eigen::Index k = 0; k < K; ++k) {
-            T sum = 0;
-            for (int e = lo; e < hi; ++e) sum += O[e * K + k];
-            const T inv = T(1) / sum;
-            for (int e = lo; e < hi; ++e) O[e * K + k] *= inv;
-        }
+    with_heads(K, [&](auto KW) {
+        constexpr int KC = decltype(KW)::value;  // K at compile time, or 0
+        // pass 1: the scores, less each destination's max (per head), so exp never overflows;
+        // heads are the inner loop (a row's K scores are contiguous)
+        hn::parallel_for(N, work, [&](int j) {
+            const int lo = rel.in_ptr[size_t(j)], hi = rel.in_ptr[size_t(j) + 1];
+            scores(j, lo, hi, O, KW);
+            if constexpr (KC > 0) {
+                T m[KC];
+                for (int k = 0; k < KC; ++k) m[k] = -std::numeric_limits<T>::infinity();
+                for (int e = lo; e < hi; ++e)
+                    for (int k = 0; k < KC; ++k) m[k] = std::max(m[k], O[e * KC + k]);
+                for (int e = lo; e < hi; ++e)
+                    for (int k = 0; k < KC; ++k) O[e * KC + k] -= m[k];
+            } else {
+                for (Eigen::Index k = 0; k < K; ++k) {
+                    T m = -std::numeric_limits<T>::infinity();
+                    for (int e = lo; e < hi; ++e) m = std::max(m, O[e * K + k]);
+                    for (int e = lo; e < hi; ++e) O[e * K + k] -= m;
+                }
+            }
+        });
+        // pass 2: one vectorised exp over the whole (E, K) block
+        Out.array() = Out.array().exp();
+        // pass 3: normalise per destination and head
+        hn::parallel_for(N, work, [&](int j) {
+            const int lo = rel.in_ptr[size_t(j)], hi = rel.in_ptr[size_t(j) + 1];
+            if constexpr (KC > 0) {
+                T sum[KC];
+                for (int k = 0; k < KC; ++k) sum[k] = 0;
+                for (int e = lo; e < hi; ++e)
+                    for (int k = 0; k < KC; ++k) sum[k] += O[e * KC + k];
+                for (int k = 0; k < KC; ++k) sum[k] = T(1) / sum[k];
+                for (int e = lo; e < hi; ++e)
+                    for (int k = 0; k < KC; ++k) O[e * KC + k] *= sum[k];
+            } else {
+                for (Eigen::Index k = 0; k < K; ++k) {
+                    T sum = 0;
+                    for (int e = lo; e < hi; ++e) sum += O[e * K + k];
+                    const T inv = T(1) / sum;
+                    for (int e = lo; e < hi; ++e) O[e * K + k] *= inv;
+                }
+            }
+        });
     });
 }
 
@@ -276,7 +357,7 @@ Var<T> edge_softmax(const HeteroGraph& g, int r, const Var<T>& scores) {
     const Mat<T>& Sm = scores.value();
     const Eigen::Index K = Sm.cols();
     const T* S = Sm.data();
-    softmax_by_destination(rel, K, n.value, [&](int, int lo, int hi, T* O) {
+    softmax_by_destination(rel, K, n.value, [&](int, int lo, int hi, T* O, auto) {
         std::copy(S + lo * K, S + hi * K, O + lo * K);
     });
     return out;
@@ -371,11 +452,13 @@ void attention_backward(const Relation& rel, const int* src, T slope, Eigen::Ind
 // GAT's attention of relation r from its score terms L = el (rows of src) and R = er: into O (E_r, K).
 template <class T>
 void attention_forward(const Relation& rel, const int* src, Eigen::Index K, const T* L, const T* R, T slope, Mat<T>& O) {
-    softmax_by_destination(rel, K, O, [src, L, R, K, slope](int j, int lo, int hi, T* out) {
-        const T* rj = R + Eigen::Index(j) * K;
+    softmax_by_destination(rel, K, O, [src, L, R, K, slope](int j, int lo, int hi, T* out, auto KW) {
+        constexpr int KC = decltype(KW)::value;
+        const Eigen::Index k_n = KC > 0 ? KC : K;  // a constant trip count where K is a common one
+        const T* rj = R + Eigen::Index(j) * k_n;
         for (int e = lo; e < hi; ++e) {
-            const T* l = L + Eigen::Index(src[e]) * K;
-            for (Eigen::Index k = 0; k < K; ++k) out[e * K + k] = kit::leaky_relu_value(l[k] + rj[k], slope);
+            const T* l = L + Eigen::Index(src[e]) * k_n;
+            for (Eigen::Index k = 0; k < k_n; ++k) out[e * k_n + k] = kit::leaky_relu_value(l[k] + rj[k], slope);
         }
     });
 }
@@ -557,22 +640,24 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
                 const int* out_eid = rel.out_eid.data();
                 const int* out_dst = rel.out_dst.data();
                 const int* out_ptr = rows.out_ptr;
-                hn::parallel_for_dynamic(g_rows(t, xid), (need_a ? 2 : 1) * long(E) * W, [&](int u) {
-                    T* row = DX + Eigen::Index(u) * W;
-                    const T* x = X + Eigen::Index(u) * W;
-                    if (fresh_x) std::fill(row, row + W, T(0));
-                    const int hi = out_ptr[u + 1];
-                    for (int p = out_ptr[u]; p < hi; ++p) {
-                        if (p + kPrefetch < E) {
-                            prefetch_row(G + Eigen::Index(out_dst[p + kPrefetch]) * W, W);
-                            __builtin_prefetch(A + Eigen::Index(out_eid[p + kPrefetch]) * K);
-                            if (DA) __builtin_prefetch(DA + Eigen::Index(out_eid[p + kPrefetch]) * K, 1);
+                with_head_width(F, [&](auto FW) {
+                    hn::parallel_for_dynamic(g_rows(t, xid), (need_a ? 2 : 1) * long(E) * W, [&](int u) {
+                        T* row = DX + Eigen::Index(u) * W;
+                        const T* x = X + Eigen::Index(u) * W;
+                        if (fresh_x) std::fill(row, row + W, T(0));
+                        const int hi = out_ptr[u + 1];
+                        for (int p = out_ptr[u]; p < hi; ++p) {
+                            if (p + kPrefetch < E) {
+                                prefetch_row(G + Eigen::Index(out_dst[p + kPrefetch]) * W, W);
+                                __builtin_prefetch(A + Eigen::Index(out_eid[p + kPrefetch]) * K);
+                                if (DA) __builtin_prefetch(DA + Eigen::Index(out_eid[p + kPrefetch]) * K, 1);
+                            }
+                            const Eigen::Index e = out_eid[p];
+                            const T* gj = G + Eigen::Index(out_dst[p]) * W;
+                            add_head_weighted<decltype(FW)::value>(row, A + e * K, gj, K, F);
+                            if (DA) head_dots<decltype(FW)::value>(DA + e * K, x, gj, K, F, fresh_a);
                         }
-                        const Eigen::Index e = out_eid[p];
-                        const T* gj = G + Eigen::Index(out_dst[p]) * W;
-                        add_head_weighted(row, A + e * K, gj, K, F);
-                        if (DA) head_dots(DA + e * K, x, gj, K, F, fresh_a);
-                    }
+                    });
                 });
             }
             if (need_a && !need_x) {  // da[e,k] = <X[src e], g[dst e]> per head: edge-parallel, g[j] reused
@@ -580,10 +665,12 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
                 T* D = t.grad_slot(aid, fresh).data();
                 const T* X = t.value(xid).data();
                 const int* src = rows.src;
-                hn::parallel_for(E, long(E) * W, [&](int e) {
-                    if (e + kPrefetch < E) prefetch_row(X + Eigen::Index(src[e + kPrefetch]) * W, W);
-                    head_dots(D + Eigen::Index(e) * K, X + Eigen::Index(src[e]) * W,
-                              G + Eigen::Index(rel.dst[size_t(e)]) * W, K, F, fresh);
+                with_head_width(F, [&](auto FW) {
+                    hn::parallel_for(E, long(E) * W, [&](int e) {
+                        if (e + kPrefetch < E) prefetch_row(X + Eigen::Index(src[e + kPrefetch]) * W, W);
+                        head_dots<decltype(FW)::value>(D + Eigen::Index(e) * K, X + Eigen::Index(src[e]) * W,
+                                      G + Eigen::Index(rel.dst[size_t(e)]) * W, K, F, fresh);
+                    });
                 });
             }
         }
@@ -624,7 +711,7 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
         // every relation into the type: one merged list per destination, whatever R is
         const DstIndex& ix = g.into(dst_type);
         const int n_entries = ix.ptr.back();
-        auto merged = [&](auto source_row) {  // source_row(p): the row entry p reads in its relation's X
+        auto merged = [&](auto source_row, auto FW) {  // source_row(p): the row entry p reads in its relation's X
             hn::parallel_for_dynamic(N, E_total * width, [&](int j) {
                 T* y = Y + Eigen::Index(j) * width;
                 start_row(y, j);
@@ -634,25 +721,29 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
                     if (p + kPrefetch < n_entries)
                         prefetch_row(views[size_t(ix.slot[size_t(p + kPrefetch)])].X + Eigen::Index(source_row(p + kPrefetch)) * width, width);
                     const View& v = views[size_t(ix.slot[size_t(p)])];
-                    add_head_weighted(y, v.A + Eigen::Index(ix.eid[size_t(p)]) * K, v.X + Eigen::Index(source_row(p)) * width, K, F);
+                    add_head_weighted<decltype(FW)::value>(y, v.A + Eigen::Index(ix.eid[size_t(p)]) * K, v.X + Eigen::Index(source_row(p)) * width, K, F);
                 }
             });
         };
-        if (any_used)  // some relation's X has a row per used source: through that relation's ids
-            merged([&](int p) { return views[size_t(ix.slot[size_t(p)])].src[ix.eid[size_t(p)]]; });
-        else
-            merged([&](int p) { return ix.src[size_t(p)]; });
+        with_head_width(F, [&](auto FW) {
+            if (any_used)  // some relation's X has a row per used source: through that relation's ids
+                merged([&](int p) { return views[size_t(ix.slot[size_t(p)])].src[ix.eid[size_t(p)]]; }, FW);
+            else
+                merged([&](int p) { return ix.src[size_t(p)]; }, FW);
+        });
     } else {
-        hn::parallel_for_dynamic(N, E_total * width, [&](int j) {
-            T* y = Y + Eigen::Index(j) * width;
-            start_row(y, j);
-            for (const View& v : views) {
-                const int hi = v.in_ptr[j + 1], last = v.in_ptr[N];
-                for (int e = v.in_ptr[j]; e < hi; ++e) {
-                    if (e + kPrefetch < last) prefetch_row(v.X + Eigen::Index(v.src[e + kPrefetch]) * width, width);
-                    add_head_weighted(y, v.A + Eigen::Index(e) * K, v.X + Eigen::Index(v.src[e]) * width, K, F);
+        with_head_width(F, [&](auto FW) {
+            hn::parallel_for_dynamic(N, E_total * width, [&](int j) {
+                T* y = Y + Eigen::Index(j) * width;
+                start_row(y, j);
+                for (const View& v : views) {
+                    const int hi = v.in_ptr[j + 1], last = v.in_ptr[N];
+                    for (int e = v.in_ptr[j]; e < hi; ++e) {
+                        if (e + kPrefetch < last) prefetch_row(v.X + Eigen::Index(v.src[e + kPrefetch]) * width, width);
+                        add_head_weighted<decltype(FW)::value>(y, v.A + Eigen::Index(e) * K, v.X + Eigen::Index(v.src[e]) * width, K, F);
+                    }
                 }
-            }
+            });
         });
     }
     return out;

@@ -258,6 +258,73 @@ TEST_CASE("fused kernels equal their naive references, values and gradients, acr
     }
 }
 
+TEST_CASE("float u_mul_e_sum at the vectorised head widths equals the double reference; on AVX-512 the "
+          "weights' gradient sums each head in lane order", "[graph][mp][float]") {
+    // The float kernels take fixed-width paths for F = 8, 16, 32, 64 (and four heads of 16 at
+    // once on AVX-512), which the double tests above never reach.
+    HeteroGraph g = random_graph(40, 37, 29, 300, 5);
+    const std::vector<int> rels = {0, 1};  // (A, ab, B) and (C, cb, B), both into B
+    for (int K : {1, 3, 4, 5, 8}) {
+        for (int F : {7, 8, 16, 32, 64}) {
+            INFO("heads " << K << " x width " << F);
+            const Parameter<double> Xd[2] = {rnd("XA", g.num_nodes(0), K * F, 11), rnd("XC", g.num_nodes(2), K * F, 12)};
+            const Parameter<double> Ad[2] = {rnd("a0", g.num_edges(0), K, 13), rnd("a1", g.num_edges(1), K, 14)};
+            const Matd Gd = rnd("G", g.num_nodes(1), K * F, 15).value;
+            // the double reference on the float inputs' exact values
+            auto f2d = [](const Matd& m) { return Matd(m.cast<float>().cast<double>()); };
+            Tape<double> td;
+            std::vector<Var<double>> xd, ad;
+            for (int i = 0; i < 2; ++i) {
+                xd.push_back(td.constant(f2d(Xd[i].value)));
+                ad.push_back(td.constant(f2d(Ad[i].value)));
+            }
+            Parameter<double> PX[2] = {{"x0", f2d(Xd[0].value)}, {"x1", f2d(Xd[1].value)}};
+            Parameter<double> PA[2] = {{"a0", f2d(Ad[0].value)}, {"a1", f2d(Ad[1].value)}};
+            Var<double> ref = reference::u_mul_e_sum<double>(g, rels, {td.param(PX[0]), td.param(PX[1])},
+                                                             {td.param(PA[0]), td.param(PA[1])});
+            td.backward(ref, f2d(Gd));
+            Tape<float> tf;
+            Parameter<float> QX[2] = {{"x0", Xd[0].value.cast<float>()}, {"x1", Xd[1].value.cast<float>()}};
+            Parameter<float> QA[2] = {{"a0", Ad[0].value.cast<float>()}, {"a1", Ad[1].value.cast<float>()}};
+            Var<float> out = u_mul_e_sum<float>(g, rels, {tf.param(QX[0]), tf.param(QX[1])},
+                                               {tf.param(QA[0]), tf.param(QA[1])});
+            const Matf Gf = Gd.cast<float>();
+            tf.backward(out, Gf);
+            auto close = [](const Matf& a, const Matd& b) {  // float rounding of sums of a few hundred terms
+                REQUIRE(a.rows() == b.rows());
+                REQUIRE(a.cols() == b.cols());
+                const double tol = 1e-5 * std::max(1.0, b.cwiseAbs().maxCoeff());
+                return (a.cast<double>() - b).cwiseAbs().maxCoeff() <= tol;
+            };
+            REQUIRE(close(out.value(), ref.value()));
+            for (int i = 0; i < 2; ++i) {
+                REQUIRE(close(QX[i].grad, PX[i].grad));
+                REQUIRE(close(QA[i].grad, PA[i].grad));
+            }
+#if defined(__AVX512F__)
+            if (F == 16) {  // d a[e, k] = ((0 + p_0) + p_1) + ... + p_15, p_f = X[src e, kF+f] G[dst e, kF+f] rounded
+                for (int i = 0; i < 2; ++i) {
+                    const Relation& rel = g.relation(rels[size_t(i)]);
+                    const Matf Xf = QX[i].value;
+                    for (int e = 0; e < rel.num_edges(); ++e) {
+                        const int ie = rel.position[size_t(e)];  // the internal id of given edge e
+                        const int u = rel.src[size_t(ie)], j = rel.dst[size_t(ie)];
+                        for (int k = 0; k < K; ++k) {
+                            volatile float acc = 0.0f;  // volatile: no fused multiply-add, no reordering
+                            for (int f = 0; f < 16; ++f) {
+                                volatile float p = Xf(u, k * 16 + f) * Gf(j, k * 16 + f);
+                                acc = acc + p;
+                            }
+                            REQUIRE(QA[i].grad(e, k) == acc);
+                        }
+                    }
+                }
+            }
+#endif
+        }
+    }
+}
+
 TEST_CASE("fused kernels equal their references on two threads (their parallel passes)", "[graph][mp][threads]") {
     // 6000 edges a relation x 4 heads: above hn::kParallelWork, so every kernel splits its loops
     HeteroGraph g = random_graph(300, 400, 200, 6000, 31);
