@@ -108,35 +108,27 @@ inline T dot(const T* __restrict x, const T* __restrict y, Eigen::Index n) {
     return s;
 }
 
-// The head width F of a per-head kernel as a compile-time constant where it is a common one
-// (8, 16, 32, 64: fixed trip counts, fully vectorised), else 0 (the width read at run time).
+// A size of a per-head kernel (the head width F, the head count K) as a compile-time constant
+// where it is a common one (fixed trip counts, fully vectorised), else 0 (read at run time).
 // A kernel dispatches once, around its edge loop, not once per edge: the per-edge helpers
 // below then inline into the loop.
 template <int F>
 using HeadWidth = std::integral_constant<int, F>;
 
-template <class Body>
-inline void with_head_width(Eigen::Index F, Body&& body) {
-    switch (F) {
-        case 8: body(HeadWidth<8>{}); return;
-        case 16: body(HeadWidth<16>{}); return;
-        case 32: body(HeadWidth<32>{}); return;
-        case 64: body(HeadWidth<64>{}); return;
-        default: body(HeadWidth<0>{});
-    }
+template <int... Common, class Body>
+inline void with_constant(Eigen::Index n, Body&& body) {
+    const bool common = ((n == Common ? (body(HeadWidth<Common>{}), true) : false) || ...);
+    if (!common) body(HeadWidth<0>{});
 }
 
-// The head count K the same way, for the per-destination loops over a row's K scores
-// (1, 2, 4, 8 at compile time, else 0).
+// F in 8, 16, 32, 64; K in 1, 2, 4, 8 (the per-destination loops over a row's K scores).
+template <class Body>
+inline void with_head_width(Eigen::Index F, Body&& body) {
+    with_constant<8, 16, 32, 64>(F, body);
+}
 template <class Body>
 inline void with_heads(Eigen::Index K, Body&& body) {
-    switch (K) {
-        case 1: body(HeadWidth<1>{}); return;
-        case 2: body(HeadWidth<2>{}); return;
-        case 4: body(HeadWidth<4>{}); return;
-        case 8: body(HeadWidth<8>{}); return;
-        default: body(HeadWidth<0>{});
-    }
+    with_constant<1, 2, 4, 8>(K, body);
 }
 
 // y += w[k] * x over head k's F columns, for every head: one edge's weighted message.
