@@ -241,9 +241,14 @@ std::string recipe_difference(const std::string& old_text, const std::vector<std
 std::unique_ptr<io::DirLock> prepare_output(const std::string& out, const std::vector<std::pair<std::string, std::string>>& recipe,
                                             const std::string& recipe_text) {
     const std::string recipe_path = out + "/reproduce.json";
-    if (fs::exists(out) && !fs::is_directory(out))
-        throw std::invalid_argument("reproduce: '" + out + "' exists and is not a directory; choose another --out");
-    fs::create_directories(out);
+    std::error_code ec;
+    const fs::file_status st = io::output_dir_status(out, "reproduce: --out");
+    if (fs::exists(st) && !fs::is_directory(out, ec))
+        throw std::invalid_argument("reproduce: '" + io::printable(out) + "' exists and is not a directory; choose another --out");
+    fs::create_directories(out, ec);
+    if (ec || !fs::is_directory(out, ec))
+        throw std::invalid_argument("reproduce: cannot make the output directory '" + io::printable(out) + "': " +
+                                    (ec ? ec.message() : std::string("something else is in its place")));
     auto lock = std::make_unique<io::DirLock>(out);
     io::remove_stale_temps(out);
     if (!io::holds_nothing_but_lock(out)) {

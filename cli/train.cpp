@@ -248,15 +248,16 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
             starts = env::load_starts(*cfg.game, starts_spec, eval_episodes);
         } else {
             std::error_code ec;
-            const fs::file_status st = fs::symlink_status(dir, ec);
+            const fs::file_status st = io::output_dir_status(dir, "train: --out");
             if (fs::is_symlink(st) && !fs::exists(dir, ec))
-                throw std::invalid_argument("train: --out '" + dir + "' is a symbolic link to nothing; choose another --out");
-            if (fs::exists(dir) && !(fs::is_directory(dir) && io::holds_nothing_but_lock(dir)))
-                throw std::invalid_argument("train: output directory '" + dir +
+                throw std::invalid_argument("train: --out '" + io::printable(dir) +
+                                            "' is a symbolic link to nothing; choose another --out");
+            if (fs::exists(st) && !(fs::is_directory(dir, ec) && io::holds_nothing_but_lock(dir)))
+                throw std::invalid_argument("train: output directory '" + io::printable(dir) +
                                             "' already exists and is not empty; choose another --out, or --resume it");
             fs::create_directories(dir, ec);
             if (ec || !fs::is_directory(dir))
-                throw std::invalid_argument("train: cannot make the output directory '" + dir + "': " +
+                throw std::invalid_argument("train: cannot make the output directory '" + io::printable(dir) + "': " +
                                             (ec ? ec.message() : std::string("something else is in its place")));
             lock = std::make_unique<io::DirLock>(dir);
             // a second `train --out` on the same new directory may have passed the check above first

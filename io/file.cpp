@@ -1,4 +1,5 @@
 #include "io/file.h"
+#include "io/parse.h"
 
 #include <fcntl.h>
 #include <sys/file.h>
@@ -29,10 +30,32 @@ const char* kind_of(mode_t m) {
 
 void check_replaceable(const std::string& path) {
     struct stat st {};
-    if (::lstat(path.c_str(), &st) != 0) return;  // nothing there yet
-    if (!S_ISREG(st.st_mode))
-        throw std::invalid_argument("refusing to replace '" + path + "': it is " + kind_of(st.st_mode) +
-                                    "; only regular files are written");
+    if (::lstat(path.c_str(), &st) == 0) {
+        if (!S_ISREG(st.st_mode))
+            throw std::invalid_argument("refusing to replace '" + printable(path) + "': it is " + kind_of(st.st_mode) +
+                                        "; only regular files are written");
+        return;
+    }
+    const int e = errno;
+    if (e != ENOENT)  // a name too long, a loop of links, a file where a folder should be
+        throw std::invalid_argument("cannot write '" + printable(path) + "': " + std::strerror(e));
+    // nothing there yet: its folder must be one, or the write fails after the work is done
+    const std::filesystem::path parent = std::filesystem::path(path).parent_path();
+    const std::string folder = parent.empty() ? std::string(".") : parent.string();
+    if (::stat(folder.c_str(), &st) != 0)
+        throw std::invalid_argument("cannot write '" + printable(path) + "': its folder '" + printable(folder) +
+                                    "': " + std::strerror(errno));
+    if (!S_ISDIR(st.st_mode))
+        throw std::invalid_argument("cannot write '" + printable(path) + "': its folder '" + printable(folder) +
+                                    "' is " + kind_of(st.st_mode));
+}
+
+std::filesystem::file_status output_dir_status(const std::string& dir, const std::string& who) {
+    std::error_code ec;
+    const std::filesystem::file_status st = std::filesystem::symlink_status(dir, ec);
+    if (ec && ec != std::errc::no_such_file_or_directory)
+        throw std::invalid_argument(who + " '" + printable(dir) + "': " + ec.message());
+    return st;
 }
 
 void check_distinct(const std::string& out, const char* what, const std::string& in, const char* in_what) {

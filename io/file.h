@@ -16,6 +16,7 @@
 #pragma once
 
 #include <cstdint>
+#include <filesystem>
 #include <memory>
 #include <string>
 
@@ -47,8 +48,13 @@ private:
     int fd_ = -1;
     std::string path_;
 };
-// Throws std::invalid_argument when `path` exists and is anything but a regular file.
+// Throws std::invalid_argument when `path` exists and is anything but a regular file, or does not
+// exist and its folder is not one (missing, a file, a loop of links; its name too long).
 void check_replaceable(const std::string& path);
+// The status of an output directory's path, not following a final link (not found: the
+// status says so); any other failure (a name too long, a loop of links, a file where a folder
+// should be) throws std::invalid_argument "<who> '<path>': <reason>".
+std::filesystem::file_status output_dir_status(const std::string& dir, const std::string& who);
 // Throws std::invalid_argument when the output `out` is the same file as the input `in`
 // (what = "--json-out", in_what = "--checkpoint").
 void check_distinct(const std::string& out, const char* what, const std::string& in, const char* in_what);

@@ -83,6 +83,16 @@ ln -s "$ckpt" "$tmp/link.json"
 expect_error "is a symbolic link" "$hetnet" eval --checkpoint "$ckpt" --json-out "$tmp/link.json"
 cmp -s "$ckpt" "$tmp/ckpt.copy" || fail "eval overwrote its checkpoint"
 [ -L "$tmp/link.json" ] || fail "the symlink given as --json-out was replaced"
+# an output that cannot be written is refused before the work, not after it: no result line
+expect_error "its folder '$tmp/nodir': No such file or directory" "$hetnet" eval --checkpoint "$ckpt" --json-out "$tmp/nodir/e.json"
+[ -s "$tmp/out" ] && fail "eval evaluated before refusing a --json-out in a missing folder: $(head -c 200 "$tmp/out")"
+expect_error "cannot write '$ckpt/x.csv': Not a directory" "$hetnet" eval-set --env pcp --out "$ckpt/x.csv"
+long=$(head -c 300 /dev/zero | tr '\0' 'n')
+expect_error "train: --out '$tmp/$long': File name too long" "$hetnet" train "${tiny[@]}" --epochs 1 --out "$tmp/$long"
+expect_error "reproduce: --out '$tmp/$long': File name too long" "$hetnet" reproduce --out "$tmp/$long" --envs pp --seeds 1 --methods commnet
+expect_error "reproduce: --out '$ckpt/r': Not a directory" "$hetnet" reproduce --out "$ckpt/r" --envs pp --seeds 1 --methods commnet
+ln -s loop2 "$tmp/loop1" && ln -s loop1 "$tmp/loop2"
+expect_error "train: --out '$tmp/loop1/run': Too many levels of symbolic links" "$hetnet" train "${tiny[@]}" --epochs 1 --out "$tmp/loop1/run"
 expect_error "is a FIFO; only regular files are written" "$hetnet" eval-set --env pcp --out "$tmp/fifo"
 [ -p "$tmp/fifo" ] || fail "the FIFO given as --out was replaced"
 expect_error "is a character device" "$hetnet" eval-set --env pcp --out /dev/null
