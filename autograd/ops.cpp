@@ -2,6 +2,7 @@
 #include "autograd/ops.h"
 #include "autograd/gemm.h"
 #include "autograd/op_kit.h"
+#include "parallel/threads.h"
 
 #include <cmath>
 #include <string>
@@ -430,20 +431,34 @@ Var<T> gather_rows(const Var<T>& x, const std::vector<int>& idx) {
     Var<T> out = t.push("gather_rows", [](Tape<T>& t, Node<T>& n) {
         const std::vector<int>& rows = n.template saved<IndexList>().idx;
         Mat<T>& gx = t.grad_of(n.in[0]);
-        for (size_t e = 0; e < rows.size(); ++e) gx.row(rows[e]) += n.grad.row(static_cast<Eigen::Index>(e));
+        const long work = long(rows.size()) * long(gx.cols());
+        if (!hn::parallel_pays(work)) {
+            for (size_t e = 0; e < rows.size(); ++e) gx.row(rows[e]) += n.grad.row(static_cast<Eigen::Index>(e));
+            return;
+        }
+        // rows may repeat: each thread owns a range of gx's rows and adds, in index order, the
+        // entries that land there (every thread reads the index list; the rows are the work),
+        // so each row sums its entries in the same order as the serial loop
+#pragma omp parallel
+        {
+            const Eigen::Index nt = omp_get_num_threads(), me = omp_get_thread_num();
+            const Eigen::Index lo = gx.rows() * me / nt, hi = gx.rows() * (me + 1) / nt;
+            for (size_t e = 0; e < rows.size(); ++e)
+                if (rows[e] >= lo && rows[e] < hi) gx.row(rows[e]) += n.grad.row(static_cast<Eigen::Index>(e));
+        }
     }, {x});
     Node<T>& n = t.node(out.id());
     n.template save<IndexList>().idx = idx;
     const Mat<T>& X = x.value();
     n.value.resize(static_cast<Eigen::Index>(idx.size()), X.cols());
     const size_t row_bytes = size_t(X.cols()) * sizeof(T);
-    for (size_t e = 0; e < idx.size(); ++e) {
-        if (e + 8 < idx.size()) {  // rows picked at random from a large tensor: ask for later ones meanwhile
-            const char* ahead = reinterpret_cast<const char*>(X.data() + Eigen::Index(idx[e + 8]) * X.cols());
+    hn::parallel_for(static_cast<int>(idx.size()), long(idx.size()) * long(X.cols()), [&](int e) {
+        if (size_t(e) + 8 < idx.size()) {  // rows picked at random from a large tensor: ask for later ones meanwhile
+            const char* ahead = reinterpret_cast<const char*>(X.data() + Eigen::Index(idx[size_t(e) + 8]) * X.cols());
             for (size_t b = 0; b < row_bytes; b += 64) __builtin_prefetch(ahead + b);
         }
-        n.value.row(static_cast<Eigen::Index>(e)) = X.row(idx[e]);
-    }
+        n.value.row(static_cast<Eigen::Index>(e)) = X.row(idx[size_t(e)]);
+    });
     return out;
 }
 

@@ -2,9 +2,11 @@
 // softmaxes: forward and backward side by side, as in ops.cpp.
 #include "autograd/ops.h"
 #include "autograd/op_kit.h"
+#include "parallel/threads.h"
 
 #include <unsupported/Eigen/SpecialFunctions>  // the arrays' erf()
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 #include <vector>
@@ -17,14 +19,27 @@ using kit::value_of;
 namespace {
 // out[i] = f(in[i]), a plain loop the compiler vectorises (Eigen's select()
 // with a comparison does not, and branches on random signs mispredict).
+// body(lo, hi) over [0, n) in blocks of 4096 elements, shared by the threads when the tensor is
+// large enough to pay for it (each element is computed by one thread, as it would be serially).
+template <class B>
+void for_blocks(Eigen::Index n, B&& body) {
+    constexpr Eigen::Index kBlock = 4096;
+    const int blocks = static_cast<int>((n + kBlock - 1) / kBlock);
+    hn::parallel_for(blocks, long(n) * 4, [&](int b) {
+        const Eigen::Index lo = Eigen::Index(b) * kBlock;
+        body(lo, std::min(n, lo + kBlock));
+    });
+}
+
 template <class T, class F>
 void map_into(Mat<T>& out, const Mat<T>& in, F f) {
     out.resize(in.rows(), in.cols());
     const T* x = in.data();
     T* y = out.data();
-    const Eigen::Index n = in.size();
+    for_blocks(in.size(), [&](Eigen::Index lo, Eigen::Index hi) {
 #pragma omp simd
-    for (Eigen::Index i = 0; i < n; ++i) y[i] = f(x[i]);
+        for (Eigen::Index i = lo; i < hi; ++i) y[i] = f(x[i]);
+    });
 }
 
 // x > 0 ? a : b for finite a and b, as arithmetic: GCC 12 turns the select of two computed
@@ -45,14 +60,15 @@ void accumulate_map(Tape<T>& t, Node<T>& n, F f) {
     const T* x = t.value(n.in[0]).data();
     const T* y = n.value.data();
     T* o = d.data();
-    const Eigen::Index m = d.size();
-    if (fresh) {
+    for_blocks(d.size(), [&](Eigen::Index lo, Eigen::Index hi) {
+        if (fresh) {
 #pragma omp simd
-        for (Eigen::Index i = 0; i < m; ++i) o[i] = f(g[i], x[i], y[i]);
-    } else {
+            for (Eigen::Index i = lo; i < hi; ++i) o[i] = f(g[i], x[i], y[i]);
+        } else {
 #pragma omp simd
-        for (Eigen::Index i = 0; i < m; ++i) o[i] += f(g[i], x[i], y[i]);
-    }
+            for (Eigen::Index i = lo; i < hi; ++i) o[i] += f(g[i], x[i], y[i]);
+        }
+    });
 }
 }  // namespace
 
@@ -323,22 +339,27 @@ Var<T> cross_entropy_rows(const Var<T>& logits, const std::vector<int>& labels) 
         const RowProbs<T>& st = n.template saved<RowProbs<T>>();
         const T scale = n.grad(0, 0) / T(st.p.rows());
         Mat<T>& d = t.grad_of(n.in[0]);
-        d.noalias() += scale * st.p;
-        for (size_t i = 0; i < st.labels.size(); ++i) d(Eigen::Index(i), st.labels[i]) -= scale;
+        hn::parallel_for(int(d.rows()), long(d.size()) * 2, [&](int r) {
+            d.row(r).noalias() += scale * st.p.row(r);
+            d(r, st.labels[size_t(r)]) -= scale;
+        });
     }, {logits});
     Node<T>& n = t.node(out.id());
     RowProbs<T>& st = n.template save<RowProbs<T>>();
     st.labels = labels;
     st.p.resize(x.rows(), x.cols());
-    double loss = 0;
-    for (Eigen::Index r = 0; r < x.rows(); ++r) {
+    // rows on the threads, each row's -log softmax(x)[label] kept; summed in row order after
+    std::vector<double> terms(size_t(x.rows()));
+    hn::parallel_for(int(x.rows()), long(x.size()) * 8, [&](int r) {
         const T m = x.row(r).maxCoeff();
         auto p = st.p.row(r).array();
         p = (x.row(r).array() - m).exp();
         const T z = p.sum();
         p /= z;
-        loss += double(m + std::log(z) - x(r, labels[size_t(r)]));  // -log softmax(x)[label]
-    }
+        terms[size_t(r)] = double(m + std::log(z) - x(r, labels[size_t(r)]));
+    });
+    double loss = 0;
+    for (const double v : terms) loss += v;
     n.value.resize(1, 1);
     n.value(0, 0) = T(loss / double(x.rows()));
     return out;

@@ -153,6 +153,33 @@ TEST_CASE("matmul and affine on tall inputs split their rows over two threads: t
     omp_set_num_threads(saved);
 }
 
+TEST_CASE("row gathers, the cross-entropy and elementwise maps on two threads give the one-thread bits",
+          "[ops][threads]") {
+    // sizes above hn::kParallelWork, so each op takes its shared path; repeated gather indices
+    // (several entries adding into one gradient row) included
+    const Eigen::Index N = 3000, C = 24;
+    auto x = rand_param("x", N, C, 4);
+    Rng rng(9);
+    std::vector<int> idx(5000), labels(5000);
+    for (int& i : idx) i = int(rng.below(uint64_t(N / 10)));  // about 17 entries per gathered row
+    for (int& l : labels) l = int(rng.below(uint64_t(C)));
+    auto run = [&](int threads) {
+        const int saved = omp_get_max_threads();
+        omp_set_num_threads(threads);
+        x.grad.setZero();
+        Tape<double> t;
+        Var<double> g = gather_rows(t.param(x), idx);               // (5000, C)
+        Var<double> loss = cross_entropy_rows(add(relu(g), tanh(g)), labels);
+        t.backward(loss);
+        omp_set_num_threads(saved);
+        return std::make_pair(loss.value()(0, 0), Matd(x.grad));
+    };
+    const auto one = run(1), two = run(2);
+    REQUIRE(one.first == two.first);
+    REQUIRE(one.second.cwiseNotEqual(two.second).count() == 0);
+    REQUIRE(one.second.cwiseAbs().maxCoeff() > 0);
+}
+
 TEST_CASE("gemm: float products (libxsmm's kernels when built with them) equal double Eigen products", "[ops][gemm]") {
     INFO("libxsmm: " << (gemm::using_xsmm() ? "on" : "off"));
     // rows across the 64-row blocks and their tails; widths from 1 to wider than the kernels take
