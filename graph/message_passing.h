@@ -23,6 +23,9 @@
 //   sorted::gat_attention_from_features(g, r, x_src, a_src, x_dst, a_dst, K, slope)
 //                              gat_attention of head_dot(x_src, a_src) and head_dot(x_dst, a_dst),
 //                              one op (HetGAT's and GATConv's attention)      -> (E_r,K)
+//   sorted::gatv2_attention(g, r, ws, wd, a, K, slope)
+//                              GATv2's: softmax over j's edges of <a^k, leaky(ws[u]^k + wd[j]^k)>,
+//                              head by head, one op (GATv2Conv's attention)     -> (E_r,K)
 //   sorted::edge_softmax(g, r, s)  softmax of s over the edges into each destination, per head,
 //                              in the internal order (in the given order: generic_ops.h's
 //                              edge_softmax, which runs this kernel)                  -> (E_r,K)
@@ -88,6 +91,12 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
 template <class T>
 Var<T> gat_attention_from_features(const HeteroGraph& g, int r, const Var<T>& x_src, const Var<T>& a_src,
                                    const Var<T>& x_dst, const Var<T>& a_dst, Eigen::Index heads, T slope);
+// GATv2's attention (Brody et al.): per edge e = (u -> j) and head k, s_ek = <a^k,
+// leaky_relu(ws[u]^k + wd[j]^k)>, softmax over j's edges. ws (N_src, K*F), wd (D_r, K*F),
+// a (1, K*F). Nothing per edge and width reaches the tape: the backward recomputes ws[u] + wd[j].
+template <class T>
+Var<T> gatv2_attention(const HeteroGraph& g, int r, const Var<T>& ws, const Var<T>& wd, const Var<T>& a,
+                       Eigen::Index heads, T slope);
 }  // namespace sorted
 
 // The rows of the source tensor h (N_src rows) that relation r reads, to transform before

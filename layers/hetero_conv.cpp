@@ -1,13 +1,9 @@
 #include "layers/hetero_conv.h"
 
-#include "autograd/op_kit.h"
 #include "autograd/ops.h"
 #include "graph/message_passing.h"
-#include "parallel/threads.h"
 
 #include <cmath>
-#include <limits>
-#include <omp.h>
 #include <stdexcept>
 
 namespace hn::layers {
@@ -177,142 +173,6 @@ GATv2Conv<T>::GATv2Conv(ParamStore<T>& store, const std::string& name, int in_sr
     bias_ = &store.add(name + ".b", Mat<T>::Zero(1, KF));
 }
 
-namespace {
-
-// One edge and head of GATv2's attention backward, over the head's F columns: with
-// x = ws[u] + wd[j], dz = d a leaky_relu'(x) goes to dx (the edge's part of the sources'
-// gradient) and to dwd[j]; d leaky_relu(x) to da. Branch-free, so it vectorises.
-template <class T>
-inline void gatv2_edge_backward(const T* __restrict wsu, const T* __restrict wdj, const T* __restrict a, T d, T slope,
-                                Eigen::Index n, T* __restrict dx, T* __restrict dwd, T* __restrict da) {
-#pragma omp simd
-    for (Eigen::Index c = 0; c < n; ++c) {
-        const T x = wsu[c] + wdj[c];
-        const T pos = T(x > T(0));
-        const T dz = d * a[c] * (slope + (T(1) - slope) * pos);
-        dx[c] = dz;
-        dwd[c] += dz;
-        da[c] += d * kit::leaky_relu_value(x, slope);
-    }
-}
-
-struct GATv2State {
-    graph::HeteroGraph graph;
-    int rel = -1;
-    Eigen::Index heads = 1;
-    double slope = 0.2;
-};
-
-// GATv2's attention in one op, in the internal edge order: per edge e = (u -> j) and head k,
-// s_ek = <a^k, leaky_relu(ws[u]^k + wd[j]^k)>, and alpha = the softmax of s over the edges into
-// each destination, per head. Nothing per edge and width reaches the tape (the composed form
-// keeps ws[u] + wd[j] and its leaky ReLU, each (E, K F)); the backward recomputes them.
-// ws (N_src, K F), wd (N_dst, K F), a (1, K F) -> (E_r, K).
-template <class T>
-Var<T> gatv2_attention(const graph::HeteroGraph& g, int r, const Var<T>& ws, const Var<T>& wd, const Var<T>& a,
-                       Eigen::Index K, T slope) {
-    Tape<T>& t = ws.tape();
-    const graph::Relation& rel = g.relation(r);
-    const Eigen::Index W = ws.cols(), F = W / K;
-    Var<T> out = t.push("gatv2_attention", [](Tape<T>& t, Node<T>& n) {
-        const GATv2State& st = n.template saved<GATv2State>();
-        const graph::Relation& rel = st.graph.relation(st.rel);
-        const Mat<T>& WS = t.value(n.in[0]);
-        const Mat<T>& WD = t.value(n.in[1]);
-        const Mat<T>& A = t.value(n.in[2]);
-        const Mat<T>& alpha = n.value;
-        const Eigen::Index K = st.heads, Wd = WS.cols(), Fh = Wd / K;
-        const T sl = T(st.slope);
-        const int E = rel.num_edges(), D = int(rel.in_ptr.size()) - 1;
-        const bool gs = t.needs_grad(n.in[0]), gd = t.needs_grad(n.in[1]), ga = t.needs_grad(n.in[2]);
-        Mat<T> dx(gs ? E : 0, Wd);          // per edge: dL/d(ws[u] + wd[j]), for the sources' pass
-        Mat<T>* dwd = gd ? &t.grad_of(n.in[1]) : nullptr;
-        std::vector<Mat<T>> da_part;         // per thread: dL/da
-        const int threads = hn::parallel_pays(long(E) * Wd) ? omp_get_max_threads() : 1;
-        if (ga) da_part.assign(size_t(threads), Mat<T>::Zero(1, Wd));
-        const T* ws_data = WS.data();
-        const T* wd_data = WD.data();
-        const T* a_data = A.data();
-        const T* g_data = n.grad.data();
-        const T* al_data = alpha.data();
-        hn::parallel_for(threads, long(E) * Wd, [&](int part) {
-            std::vector<T> ds(static_cast<size_t>(K));
-            // where a gradient nobody needs goes: this thread's scratch rows, so every edge runs one loop
-            std::vector<T> scratch_dx(static_cast<size_t>(Wd)), scratch_dwd(static_cast<size_t>(Wd)), scratch_da(static_cast<size_t>(Wd));
-            T* dap = ga ? da_part[size_t(part)].data() : scratch_da.data();
-            for (int j = int(long(D) * part / threads); j < int(long(D) * (part + 1) / threads); ++j) {
-                const int lo = rel.in_ptr[size_t(j)], hi = rel.in_ptr[size_t(j) + 1];
-                for (Eigen::Index k = 0; k < K; ++k) {  // the softmax's backward: sum over the group of g alpha
-                    T sum = 0;
-                    for (int e = lo; e < hi; ++e) sum += g_data[e * K + k] * al_data[e * K + k];
-                    ds[size_t(k)] = sum;
-                }
-                const T* wdj = wd_data + Eigen::Index(j) * Wd;
-                T* dwdj = gd ? dwd->data() + Eigen::Index(j) * Wd : scratch_dwd.data();
-                for (int e = lo; e < hi; ++e) {
-                    const T* wsu = ws_data + Eigen::Index(rel.src[size_t(e)]) * Wd;
-                    T* dxe = gs ? dx.data() + Eigen::Index(e) * Wd : scratch_dx.data();
-                    for (Eigen::Index k = 0; k < K; ++k) {
-                        const T d = al_data[e * K + k] * (g_data[e * K + k] - ds[size_t(k)]);  // dL/ds_ek
-                        const Eigen::Index c0 = k * Fh;
-                        gatv2_edge_backward(wsu + c0, wdj + c0, a_data + c0, d, sl, Fh, dxe + c0, dwdj + c0, dap + c0);
-                    }
-                }
-            }
-        });
-        if (ga) {
-            Mat<T>& da = t.grad_of(n.in[2]);
-            for (const Mat<T>& p : da_part) da += p;
-        }
-        if (gs) {  // each source sums its out-edges' parts (the CSR by source: no two threads share a row)
-            Mat<T>& dws = t.grad_of(n.in[0]);
-            const int Ns = int(rel.out_ptr.size()) - 1;
-            hn::parallel_for_dynamic(Ns, long(E) * Wd, [&](int u) {
-                T* row = dws.data() + Eigen::Index(u) * Wd;
-                for (int p = rel.out_ptr[size_t(u)]; p < rel.out_ptr[size_t(u) + 1]; ++p) {
-                    const T* part = dx.data() + Eigen::Index(rel.out_eid[size_t(p)]) * Wd;
-                    for (Eigen::Index c = 0; c < Wd; ++c) row[c] += part[c];
-                }
-            });
-        }
-    }, {ws, wd, a});
-    Node<T>& n = t.node(out.id());
-    GATv2State& st = n.template save<GATv2State>();
-    st.graph = g;
-    st.rel = r;
-    st.heads = K;
-    st.slope = double(slope);
-    Mat<T>& alpha = n.value;
-    alpha.resize(rel.num_edges(), K);
-    const Mat<T>& WS = ws.value();
-    const Mat<T>& WD = wd.value();
-    const Mat<T>& A = a.value();
-    const int D = int(rel.in_ptr.size()) - 1;
-    hn::parallel_for_dynamic(D, long(rel.num_edges()) * W, [&](int j) {
-        const int lo = rel.in_ptr[size_t(j)], hi = rel.in_ptr[size_t(j) + 1];
-        for (int e = lo; e < hi; ++e) {
-            const int u = rel.src[size_t(e)];
-            for (Eigen::Index k = 0; k < K; ++k) {
-                T sum = 0;
-                for (Eigen::Index f = 0; f < F; ++f) {
-                    const Eigen::Index c = k * F + f;
-                    sum += A(0, c) * kit::leaky_relu_value(WS(u, c) + WD(j, c), slope);
-                }
-                alpha(e, k) = sum;
-            }
-        }
-        for (Eigen::Index k = 0; k < K; ++k) {  // the softmax over the group, per head
-            T m = -std::numeric_limits<T>::infinity(), z = 0;
-            for (int e = lo; e < hi; ++e) m = std::max(m, alpha(e, k));
-            for (int e = lo; e < hi; ++e) z += (alpha(e, k) = std::exp(alpha(e, k) - m));
-            for (int e = lo; e < hi; ++e) alpha(e, k) /= z;
-        }
-    });
-    return out;
-}
-
-}  // namespace
-
 template <class T>
 Var<T> GATv2Conv<T>::forward(Tape<T>& tape, const graph::HeteroGraph& g, int r, const Var<T>& h_src,
                              const Var<T>& h_dst) const {
@@ -322,7 +182,7 @@ Var<T> GATv2Conv<T>::forward(Tape<T>& tape, const graph::HeteroGraph& g, int r, 
         throw std::invalid_argument("GATv2Conv: the inputs do not match relation " + g.schema().edge_type_str(r));
     // per edge: <a^k, leaky_relu(ws[u]^k + wd[j]^k)>, then softmax over each destination's edges,
     // one fused op in the internal edge order (the tests hold it to the equation edge by edge)
-    const Var<T> alpha = gatv2_attention(g, r, ws, wd, tape.param(*a_), heads_, slope_);  // (E, K)
+    const Var<T> alpha = graph::sorted::gatv2_attention(g, r, ws, wd, tape.param(*a_), heads_, slope_);  // (E, K)
     return add(graph::sorted::u_mul_e_sum<T>(g, {r}, {ws}, {alpha}), tape.param(*bias_));
 }
 

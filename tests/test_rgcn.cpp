@@ -2,6 +2,7 @@
 // relation layers (against the layers run alone), and gradchecks.
 #include "autograd/gradcheck.h"
 #include "autograd/ops.h"
+#include "graph/message_passing.h"
 #include "layers/hetero_conv.h"
 #include "layers/rgcn.h"
 
@@ -311,6 +312,14 @@ TEST_CASE("GATv2Conv: against its equation edge by edge, and gradcheck", "[heter
     INFO(res.message);
     REQUIRE(res.ok);
     REQUIRE_THROWS_WITH(GATv2Conv<double>(ps, "bad", 3, 2, 0, 3, rng), "Linear 'bad.src': sizes must be positive, got in=3 out=0");
+    // the fused op itself, given tensors of the wrong shapes
+    Tape<double> t2;
+    const Var<double> ws = t2.constant(Matd::Random(5, 6)), wd = t2.constant(Matd::Random(4, 6));
+    REQUIRE_THROWS_WITH(graph::sorted::gatv2_attention(g, r, ws, wd, t2.constant(Matd::Random(1, 5)), 2, 0.2),
+                        "gatv2_attention: source (5x6), destination (4x6) and attention (1x5) with 2 heads: need "
+                        "(N_s, K*F), (N_d, K*F) and (1, K*F), K >= 1");
+    REQUIRE_THROWS_WITH(graph::sorted::gatv2_attention(g, r, wd, wd, t2.constant(Matd::Random(1, 6)), 2, 0.2),
+                        "gatv2_attention: source features of (user, buys, item) is (4x6) but needs 5 rows");
 }
 
 namespace {
