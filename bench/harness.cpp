@@ -239,8 +239,9 @@ double op_profile(Report& report, const std::string& suite, const std::string& n
     tape.clear();
     double graph_s = 0, dense_s = 0;
     for (const auto& [op, tm] : tape.profile()) {
-        const bool is_graph = op == "u_add_v" || op == "edge_softmax" || op == "gat_attention" || op == "u_mul_e_sum" ||
-                              op.rfind("copy_u", 0) == 0 || op == "add_n";
+        const bool is_graph = op == "u_add_v" || op == "edge_softmax" || op.rfind("gat_attention", 0) == 0 ||
+                              op == "gatv2_attention" || op == "u_mul_e_sum" || op == "u_mean_sum" ||
+                              op.rfind("copy_u", 0) == 0 || op == "gspmm" || op == "gsddmm" || op == "add_n";
         (is_graph ? graph_s : dense_s) += tm.forward_s + tm.backward_s;
         report.add({suite, name + ":" + op, {{"threads", std::to_string(threads)}},
                     {{"calls_per_step", double(tm.calls) / steps},

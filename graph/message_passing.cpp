@@ -697,12 +697,27 @@ Var<T> gatv2_attention(const HeteroGraph& g, int r, const Var<T>& ws, const Var<
 
 // ---------------------------------------------------------------- u_mul_e_sum
 namespace {
-// Inputs (in_list): X[0..R), then a[0..R), then the base when given.
+// Inputs (in_list): X[0..R), then a[0..R) (not for the mean), then the base when given.
 struct OnRelations {
     HeteroGraph graph;
     std::vector<int> rels;
     Eigen::Index heads = 0;
+    bool mean = false;  // weights 1 / deg_r(j), made in the kernel: no a
 };
+
+// The weight of edge e (into j) of a relation's view: its row of a, or for the mean 1 / the
+// in-degree of j, written into tmp (the same value mean weights as a tensor would hold).
+template <class T>
+inline const T* edge_weight(const T* A, const int* in_ptr, int j, Eigen::Index e, Eigen::Index K, T& tmp) {
+    if (A) return A + e * K;
+    tmp = T(1) / T(in_ptr[j + 1] - in_ptr[j]);
+    return &tmp;
+}
+
+// u_mul_e_sum, or with mean the sum over the relations of each one's mean (no weight tensors).
+template <class T>
+Var<T> weighted_sum(const HeteroGraph& g, const std::vector<int>& rels, const std::vector<Var<T>>& X,
+                    const std::vector<Var<T>>& a, const Var<T>& base, bool mean);
 }  // namespace
 
 template <class T>
@@ -714,15 +729,27 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
 template <class T>
 Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std::vector<Var<T>>& X,
                    const std::vector<Var<T>>& a, const Var<T>& base) {
-    const char* op = "u_mul_e_sum";
+    return weighted_sum(g, rels, X, a, base, false);
+}
+
+template <class T>
+Var<T> u_mean_sum(const HeteroGraph& g, const std::vector<int>& rels, const std::vector<Var<T>>& X, const Var<T>& base) {
+    return weighted_sum(g, rels, X, {}, base, true);
+}
+
+namespace {
+template <class T>
+Var<T> weighted_sum(const HeteroGraph& g, const std::vector<int>& rels, const std::vector<Var<T>>& X,
+                    const std::vector<Var<T>>& a, const Var<T>& base, bool mean) {
+    const char* op = mean ? "u_mean_sum" : "u_mul_e_sum";
     if (rels.empty()) fail(op, "needs at least one relation");
-    if (X.size() != rels.size() || a.size() != rels.size())
-        fail(op, std::to_string(rels.size()) + " relations but " + std::to_string(X.size()) + " feature and " +
-                     std::to_string(a.size()) + " weight tensors");
+    if (X.size() != rels.size() || (!mean && a.size() != rels.size()))
+        fail(op, std::to_string(rels.size()) + " relations but " + std::to_string(X.size()) + " feature" +
+                     (mean ? std::string(" tensors") : " and " + std::to_string(a.size()) + " weight tensors"));
     g.require_built(op);
     for (int r : rels) check_rel(op, g, r);
     const int dst_type = g.relation(rels[0]).dst_type;
-    const Eigen::Index K = a[0].cols(), width = X[0].cols();
+    const Eigen::Index K = mean ? 1 : a[0].cols(), width = X[0].cols();
     if (K <= 0 || width % K != 0)
         fail(op, "features " + shape_str(X[0].value()) + " do not split into " + std::to_string(K) + " heads");
     std::vector<SourceRows> rows;
@@ -734,6 +761,12 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
             fail(op, rs() + " does not end at " + g.schema().node_type_name(dst_type) + " like the first relation");
         rows.push_back(source_rows(op, g, rels[i], X[i], "features"));
         any_used = any_used || rows.back().src != rel.src.data();
+        if (mean) {
+            if (X[i].cols() != width)
+                fail(op, "features " + shape_str(X[i].value()) + " of " + rs() + " differ in width from the first relation's " +
+                             shape_str(X[0].value()));
+            continue;
+        }
         check_rows(op, a[i], rel.num_edges(), Role{"edge weights", g, rels[i]});
         if (X[i].cols() != width || a[i].cols() != K)
             fail(op, "features " + shape_str(X[i].value()) + " and weights " + shape_str(a[i].value()) + " of " + rs() +
@@ -745,22 +778,23 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
         fail(op, "the base " + shape_str(base.value()) + " is not " + shape_str(N, width) +
                      " (a row per destination, the features' width)");
     std::vector<Var<T>> inputs = X;
-    inputs.insert(inputs.end(), a.begin(), a.end());
+    if (!mean) inputs.insert(inputs.end(), a.begin(), a.end());
     if (base.valid()) inputs.push_back(base);
     Tape<T>& t = X[0].tape();
     Var<T> out = t.push_n(op, [](Tape<T>& t, Node<T>& n) {
         const OnRelations& st = n.template saved<OnRelations>();
         const size_t R = st.rels.size();
         const Eigen::Index K = st.heads, F = n.grad.cols() / K;
-        if (n.in_list.size() > 2 * R && t.needs_grad(n.in_list[2 * R])) t.accumulate(n.in_list[2 * R], n.grad);  // d base
+        const size_t nb = st.mean ? R : 2 * R;  // the base's place
+        if (n.in_list.size() > nb && t.needs_grad(n.in_list[nb])) t.accumulate(n.in_list[nb], n.grad);  // d base
         for (size_t i = 0; i < R; ++i) {
             const Relation& rel = st.graph.relation(st.rels[i]);
-            const int xid = n.in_list[i], aid = n.in_list[R + i];
+            const int xid = n.in_list[i], aid = st.mean ? -1 : n.in_list[R + i];
             const SourceRows rows = source_rows(st.graph, st.rels[i], t.value(xid).rows());
             const Eigen::Index W = K * F;
             const T* G = n.grad.data();
             const int E = rel.num_edges();
-            const bool need_x = t.needs_grad(xid), need_a = t.needs_grad(aid);
+            const bool need_x = t.needs_grad(xid), need_a = !st.mean && t.needs_grad(aid);
             if (need_x) {
                 // dX[u] = sum over edges out of u of a[e,k] * g[dst e]: source-parallel. When a needs
                 // its gradient too, da[e,k] = <X[u], g[dst e]> comes in the same pass: each edge's
@@ -768,8 +802,9 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
                 bool fresh_x, fresh_a = false;
                 T* DX = t.grad_slot(xid, fresh_x).data();
                 T* DA = need_a ? t.grad_slot(aid, fresh_a).data() : nullptr;
-                const T* A = t.value(aid).data();
+                const T* A = st.mean ? nullptr : t.value(aid).data();
                 const T* X = t.value(xid).data();
+                const int* in_ptr = rel.in_ptr.data();
                 const int* out_eid = rel.out_eid.data();
                 const int* out_dst = rel.out_dst.data();
                 const int* out_ptr = rows.out_ptr;
@@ -782,12 +817,13 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
                         for (int p = out_ptr[u]; p < hi; ++p) {
                             if (p + kPrefetch < E) {
                                 prefetch_row(G + Eigen::Index(out_dst[p + kPrefetch]) * W, W);
-                                __builtin_prefetch(A + Eigen::Index(out_eid[p + kPrefetch]) * K);
+                                if (A) __builtin_prefetch(A + Eigen::Index(out_eid[p + kPrefetch]) * K);
                                 if (DA) __builtin_prefetch(DA + Eigen::Index(out_eid[p + kPrefetch]) * K, 1);
                             }
                             const Eigen::Index e = out_eid[p];
                             const T* gj = G + Eigen::Index(out_dst[p]) * W;
-                            add_head_weighted<decltype(FW)::value>(row, A + e * K, gj, K, F);
+                            T w;
+                            add_head_weighted<decltype(FW)::value>(row, edge_weight(A, in_ptr, out_dst[p], e, K, w), gj, K, F);
                             if (DA) head_dots<decltype(FW)::value>(DA + e * K, x, gj, K, F, fresh_a);
                         }
                     });
@@ -813,6 +849,7 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
     st.graph = g;
     st.rels = rels;
     st.heads = K;
+    st.mean = mean;
     const Eigen::Index F = width / K;
     n.value.resize(N, width);  // each row is started (zeroed, or the base's) by the thread that sums into it
     const T* B0 = base.valid() ? base.value().data() : nullptr;
@@ -824,7 +861,7 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
     long E_total = 0;
     for (size_t i = 0; i < rels.size(); ++i) {
         Xs.push_back(&X[i].value());
-        As.push_back(&a[i].value());
+        As.push_back(mean ? nullptr : &a[i].value());
         E_total += g.num_edges(rels[i]);
     }
     // raw views of each relation, hoisted out of the destination loop
@@ -832,12 +869,12 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
         const int* in_ptr;
         const int* src;
         const T* X;
-        const T* A;
+        const T* A;  // null for the mean
     };
     std::vector<View> views;
     for (size_t i = 0; i < rels.size(); ++i) {
         const Relation& rel = g.relation(rels[i]);
-        views.push_back({rel.in_ptr.data(), rows[i].src, Xs[i]->data(), As[i]->data()});
+        views.push_back({rel.in_ptr.data(), rows[i].src, Xs[i]->data(), As[i] ? As[i]->data() : nullptr});
     }
     T* Y = n.value.data();
     if (rels.size() > 1 && rels == g.schema().edge_types_into(dst_type)) {
@@ -854,7 +891,9 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
                     if (p + kPrefetch < n_entries)
                         prefetch_row(views[size_t(ix.slot[size_t(p + kPrefetch)])].X + Eigen::Index(source_row(p + kPrefetch)) * width, width);
                     const View& v = views[size_t(ix.slot[size_t(p)])];
-                    add_head_weighted<decltype(FW)::value>(y, v.A + Eigen::Index(ix.eid[size_t(p)]) * K, v.X + Eigen::Index(source_row(p)) * width, K, F);
+                    T w;
+                    add_head_weighted<decltype(FW)::value>(y, edge_weight(v.A, v.in_ptr, j, ix.eid[size_t(p)], K, w),
+                                                           v.X + Eigen::Index(source_row(p)) * width, K, F);
                 }
             });
         };
@@ -873,7 +912,9 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
                     const int hi = v.in_ptr[j + 1], last = v.in_ptr[N];
                     for (int e = v.in_ptr[j]; e < hi; ++e) {
                         if (e + kPrefetch < last) prefetch_row(v.X + Eigen::Index(v.src[e + kPrefetch]) * width, width);
-                        add_head_weighted<decltype(FW)::value>(y, v.A + Eigen::Index(e) * K, v.X + Eigen::Index(v.src[e]) * width, K, F);
+                        T w;
+                        add_head_weighted<decltype(FW)::value>(y, edge_weight(v.A, v.in_ptr, j, e, K, w),
+                                                               v.X + Eigen::Index(v.src[e]) * width, K, F);
                     }
                 }
             });
@@ -881,6 +922,7 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
     }
     return out;
 }
+}  // namespace
 
 }  // namespace sorted
 
@@ -948,6 +990,10 @@ template Var<float> u_mul_e_sum(const HeteroGraph&, const std::vector<int>&, con
                                 const std::vector<Var<float>>&, const Var<float>&);
 template Var<double> u_mul_e_sum(const HeteroGraph&, const std::vector<int>&, const std::vector<Var<double>>&,
                                  const std::vector<Var<double>>&, const Var<double>&);
+template Var<float> u_mean_sum(const HeteroGraph&, const std::vector<int>&, const std::vector<Var<float>>&,
+                               const Var<float>&);
+template Var<double> u_mean_sum(const HeteroGraph&, const std::vector<int>&, const std::vector<Var<double>>&,
+                                const Var<double>&);
 template Var<float> gatv2_attention(const HeteroGraph&, int, const Var<float>&, const Var<float>&, const Var<float>&,
                                     Eigen::Index, float);
 template Var<double> gatv2_attention(const HeteroGraph&, int, const Var<double>&, const Var<double>&,

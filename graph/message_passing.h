@@ -84,6 +84,12 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
 template <class T>
 Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std::vector<Var<T>>& X,
                    const std::vector<Var<T>>& a, const Var<T>& base);
+// base + sum over the relations r of each one's mean over j's edges of X_r[src e]: u_mul_e_sum
+// with the weights 1 / deg_r(j), made in the kernel (no weight tensor per relation on the tape,
+// the same values and bits). R-GCN sums its relations multiplied before the mean with it.
+template <class T>
+Var<T> u_mean_sum(const HeteroGraph& g, const std::vector<int>& rels, const std::vector<Var<T>>& X,
+                  const Var<T>& base = Var<T>());
 // GAT's attention from the features: gat_attention(g, r, head_dot(x_src, a_src, heads),
 // head_dot(x_dst, a_dst, heads), slope) as one op (the score terms never reach the tape).
 // x_src (N_src or U_r, K*F), x_dst (D_r, K*F), a_src and a_dst (1, K*F). HetGAT calls it once

@@ -18,18 +18,6 @@ double edge_cost(double rows, double width) {
     return rows * width * double(sizeof(T)) <= double(1 << 20) ? 6.0 : 20.0;
 }
 
-// (E_r, 1) in the internal edge order: 1 / the in-degree of each edge's destination (the mean).
-template <class T>
-Mat<T> mean_weights(const graph::Relation& rel) {
-    Mat<T> w(rel.num_edges(), 1);
-    const int D = int(rel.in_ptr.size()) - 1;
-    for (int j = 0; j < D; ++j) {
-        const int lo = rel.in_ptr[size_t(j)], hi = rel.in_ptr[size_t(j) + 1];
-        for (int e = lo; e < hi; ++e) w(e, 0) = T(1) / T(hi - lo);
-    }
-    return w;
-}
-
 }  // namespace
 
 template <class T>
@@ -125,7 +113,7 @@ std::vector<Var<T>> RGCNLayer<T>::forward(Tape<T>& tape, const graph::HeteroGrap
     // per destination type: the products sum_r mean_r(h) W_r (+ the self term) for one
     // affine_sum, and the relations multiplied before the mean (h_u W_r, their edge weights)
     const size_t nt = static_cast<size_t>(NT);
-    std::vector<std::vector<Var<T>>> xs(nt), ws(nt), pre_x(nt), pre_w(nt);
+    std::vector<std::vector<Var<T>>> xs(nt), ws(nt), pre_x(nt);
     std::vector<std::vector<int>> pre_rels(nt);
     for (int r = 0; r < R; ++r) {
         const int s = g.schema().edge_type(r).src, t = g.schema().edge_type(r).dst;
@@ -159,7 +147,6 @@ std::vector<Var<T>> RGCNLayer<T>::forward(Tape<T>& tape, const graph::HeteroGrap
         } else {
             pre_rels[size_t(t)].push_back(r);
             pre_x[size_t(t)].push_back(matmul(gather ? gather_rows(h[size_t(s)], used.ids) : h[size_t(s)], W));
-            pre_w[size_t(t)].push_back(tape.constant(mean_weights<T>(g.relation(r))));
         }
     }
     std::vector<Var<T>> out(static_cast<size_t>(NT));
@@ -173,9 +160,9 @@ std::vector<Var<T>> RGCNLayer<T>::forward(Tape<T>& tape, const graph::HeteroGrap
         }
         Var<T> z;  // the self term and the relations multiplied after their mean
         if (!xs[size_t(t)].empty()) z = affine_sum(xs[size_t(t)], ws[size_t(t)], bias);
-        // plus those multiplied before: each edge's message h_u W_r weighted 1 / deg_r(j)
+        // plus those multiplied before: each edge's message h_u W_r weighted 1 / deg_r(j), in the kernel
         if (!pre_rels[size_t(t)].empty())
-            z = graph::sorted::u_mul_e_sum(g, pre_rels[size_t(t)], pre_x[size_t(t)], pre_w[size_t(t)], z);
+            z = graph::sorted::u_mean_sum(g, pre_rels[size_t(t)], pre_x[size_t(t)], z);
         if (!z.valid()) z = tape.constant(Mat<T>::Zero(g.num_dst_nodes(t), out_[size_t(t)]));
         out[size_t(t)] = activate(cfg_.activation, z);
     }

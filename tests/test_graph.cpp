@@ -325,6 +325,61 @@ TEST_CASE("float u_mul_e_sum at the vectorised head widths equals the double ref
     }
 }
 
+TEST_CASE("u_mean_sum equals u_mul_e_sum with 1 / in-degree weights, bit for bit, values and gradients",
+          "[graph][mp]") {
+    HeteroGraph g = random_graph(30, 25, 20, 200, 8);
+    auto mean_weights = [&](int r) {  // internal order
+        const Relation& rel = g.relation(r);
+        Matd w(rel.num_edges(), 1);
+        for (size_t j = 0; j + 1 < rel.in_ptr.size(); ++j)
+            for (int e = rel.in_ptr[j]; e < rel.in_ptr[j + 1]; ++e) w(e, 0) = 1.0 / double(rel.in_ptr[j + 1] - rel.in_ptr[j]);
+        return w;
+    };
+    const int F = 16;
+    for (const std::vector<int>& rels : {std::vector<int>{0, 1, 2, 3}, std::vector<int>{2, 1}, std::vector<int>{0}}) {
+        for (const bool with_base : {false, true}) {
+            for (const bool used_rows : {false, true}) {
+                INFO("relations " << rels.size() << ", base " << with_base << ", used-source rows " << used_rows);
+                std::vector<Parameter<double>> P;
+                for (size_t i = 0; i < rels.size(); ++i) {
+                    const int r = rels[i];
+                    const int rows = used_rows ? g.used_sources(r).size() : g.num_nodes(g.relation(r).src_type);
+                    P.push_back(rnd("x", rows, F, 20 + i));
+                }
+                Parameter<double> B = rnd("b", g.num_dst_nodes(1), F, 30);
+                auto run = [&](bool mean, auto tag) {
+                    using T = decltype(tag);
+                    Tape<T> t;
+                    std::vector<Parameter<T>> Q;
+                    for (auto& p : P) Q.emplace_back("x", p.value.template cast<T>());
+                    Parameter<T> QB("b", B.value.template cast<T>());
+                    std::vector<Var<T>> xs, ws;
+                    for (size_t i = 0; i < rels.size(); ++i) {
+                        xs.push_back(t.param(Q[i]));
+                        ws.push_back(t.constant(mean_weights(rels[i]).template cast<T>()));
+                    }
+                    const Var<T> base = with_base ? t.param(QB) : Var<T>();
+                    Var<T> out = mean ? graph::sorted::u_mean_sum<T>(g, rels, xs, base)
+                                      : graph::sorted::u_mul_e_sum<T>(g, rels, xs, ws, base);
+                    const Mat<T> G = rnd("g", out.rows(), out.cols(), 40).value.template cast<T>();
+                    t.backward(out, G);
+                    std::vector<Mat<T>> res = {out.value(), QB.grad};
+                    for (auto& q : Q) res.push_back(q.grad);
+                    return res;
+                };
+                const auto fa = run(true, 0.0f), fb = run(false, 0.0f);  // float, then double
+                for (size_t k = 0; k < fa.size(); ++k) REQUIRE(fa[k].cwiseNotEqual(fb[k]).count() == 0);
+                const auto da = run(true, 0.0), db = run(false, 0.0);
+                for (size_t k = 0; k < da.size(); ++k) REQUIRE(da[k].cwiseNotEqual(db[k]).count() == 0);
+                REQUIRE(da[0].cwiseAbs().maxCoeff() > 0);
+            }
+        }
+    }
+    Tape<double> t;
+    REQUIRE_THROWS_WITH(graph::sorted::u_mean_sum<double>(g, {0, 1}, {t.constant(Matd::Zero(30, 4))}),
+                        "u_mean_sum: 2 relations but 1 feature tensors");
+}
+
 TEST_CASE("fused kernels equal their references on two threads (their parallel passes)", "[graph][mp][threads]") {
     // 6000 edges a relation x 4 heads: above hn::kParallelWork, so every kernel splits its loops
     HeteroGraph g = random_graph(300, 400, 200, 6000, 31);

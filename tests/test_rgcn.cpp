@@ -147,7 +147,8 @@ TEST_CASE("R-GCN multiplying only the sources a relation uses: the equation and 
     t.backward(sum(concat_rows<double>({out[0], out[1]})));
     const auto& ops = t.profile();
     REQUIRE(ops.count("gather_rows") == 1);  // the used items' rows, for "similar"
-    REQUIRE(ops.count("u_mul_e_sum") == 1);  // into item: both relations in one aggregation
+    REQUIRE(ops.count("u_mean_sum") == 1);  // into item: both relations in one aggregation, no weight tensors
+    REQUIRE(ops.count("constant") == 0);
     const auto expect = naive_rgcn(layer, ps, g, {hu.value, hi.value});
     for (int ty = 0; ty < 2; ++ty) REQUIRE(out[size_t(ty)].value().isApprox(expect[size_t(ty)], 1e-12));
     std::vector<Parameter<double>*> probe = {&hu, &hi};
