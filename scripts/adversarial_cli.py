@@ -34,7 +34,8 @@ FLOAT_OPTS = ['--lr', '--gamma', '--lambda', '--policy-coef', '--value-coef', '-
               '--ppo-clip', '--reward-scale', '--gumbel-tau', '--comm-range', '--mpi-timeout']
 TEXT_OPTS = ['--env', '--reward', '--model', '--critic', '--rollout', '--optimizer', '--binarize', '--starts',
              '--config', '--out']
-# values no option may accept: a run given one of them must not succeed
+# values no option may accept (but --seed, an unsigned 64-bit integer, takes any digits): a run
+# given one of them must not succeed
 NEVER = {'0x10', '9999999999', ' 5', '5 ', 'nan', '3.5', '1e3', '5x', '\u0663', '', '1,5', '0x1p3', '1e400',
          '1e309', '  2'}
 
@@ -118,7 +119,7 @@ def main():
                 why = f'a {len(lines[0])}-character message'
             elif rc != 0 and any(ord(c) < 32 and c != '\t' for c in lines[0]):
                 why = 'raw control characters in the message'
-            elif rc == 0 and kind in ('train', 'resume') and value in NEVER:
+            elif rc == 0 and kind in ('train', 'resume') and value in NEVER and not (opt == '--seed' and value.isdigit()):
                 why = f'accepted {value!r}'
             if why:
                 failures.append(f'{why}: hetnet {shown} | {" / ".join(l[:200] for l in lines[:3])}')
