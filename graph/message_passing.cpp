@@ -176,20 +176,12 @@ template <int FW, class T>
 template <int FW, class T>
 [[gnu::always_inline]] inline void head_dots(T* d, const T* __restrict x, const T* __restrict g, Eigen::Index K,
                                              Eigen::Index F, bool fresh) {
+    Eigen::Index k0 = 0;  // the heads done four at a time; the loop below does the rest
 #if defined(__AVX512F__)
-    if constexpr (FW == 16 && std::is_same_v<T, float>) {
-        Eigen::Index k = 0;
-        for (; k + 4 <= K; k += 4) head_dots_4x16(d + k, x + k * 16, g + k * 16, fresh);
-        for (; k < K; ++k) {
-            T s = 0;
-#pragma omp simd reduction(+ : s)
-            for (int f = 0; f < 16; ++f) s += x[k * 16 + f] * g[k * 16 + f];
-            d[k] = fresh ? s : d[k] + s;
-        }
-        return;
-    }
+    if constexpr (FW == 16 && std::is_same_v<T, float>)
+        for (; k0 + 4 <= K; k0 += 4) head_dots_4x16(d + k0, x + k0 * 16, g + k0 * 16, fresh);
 #endif
-    for (Eigen::Index k = 0; k < K; ++k) {
+    for (Eigen::Index k = k0; k < K; ++k) {
         T s = 0;
         if constexpr (FW > 0) {
 #pragma omp simd reduction(+ : s)
@@ -200,7 +192,6 @@ template <int FW, class T>
         d[k] = fresh ? s : d[k] + s;
     }
 }
-
 
 // O (E_r, K) = the softmax over the edges into each destination, per head, of
 // the scores that scores(j, lo, hi, O, KW) writes into rows [lo, hi) of O for
@@ -714,30 +705,8 @@ inline const T* edge_weight(const T* A, const int* in_ptr, int j, Eigen::Index e
     return &tmp;
 }
 
+
 // u_mul_e_sum, or with mean the sum over the relations of each one's mean (no weight tensors).
-template <class T>
-Var<T> weighted_sum(const HeteroGraph& g, const std::vector<int>& rels, const std::vector<Var<T>>& X,
-                    const std::vector<Var<T>>& a, const Var<T>& base, bool mean);
-}  // namespace
-
-template <class T>
-Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std::vector<Var<T>>& X,
-                   const std::vector<Var<T>>& a) {
-    return u_mul_e_sum(g, rels, X, a, Var<T>());
-}
-
-template <class T>
-Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std::vector<Var<T>>& X,
-                   const std::vector<Var<T>>& a, const Var<T>& base) {
-    return weighted_sum(g, rels, X, a, base, false);
-}
-
-template <class T>
-Var<T> u_mean_sum(const HeteroGraph& g, const std::vector<int>& rels, const std::vector<Var<T>>& X, const Var<T>& base) {
-    return weighted_sum(g, rels, X, {}, base, true);
-}
-
-namespace {
 template <class T>
 Var<T> weighted_sum(const HeteroGraph& g, const std::vector<int>& rels, const std::vector<Var<T>>& X,
                     const std::vector<Var<T>>& a, const Var<T>& base, bool mean) {
@@ -923,6 +892,23 @@ Var<T> weighted_sum(const HeteroGraph& g, const std::vector<int>& rels, const st
     return out;
 }
 }  // namespace
+
+template <class T>
+Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std::vector<Var<T>>& X,
+                   const std::vector<Var<T>>& a) {
+    return u_mul_e_sum(g, rels, X, a, Var<T>());
+}
+
+template <class T>
+Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std::vector<Var<T>>& X,
+                   const std::vector<Var<T>>& a, const Var<T>& base) {
+    return weighted_sum(g, rels, X, a, base, false);
+}
+
+template <class T>
+Var<T> u_mean_sum(const HeteroGraph& g, const std::vector<int>& rels, const std::vector<Var<T>>& X, const Var<T>& base) {
+    return weighted_sum(g, rels, X, {}, base, true);
+}
 
 }  // namespace sorted
 
