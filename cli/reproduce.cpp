@@ -245,10 +245,7 @@ std::unique_ptr<io::DirLock> prepare_output(const std::string& out, const std::v
     const fs::file_status st = io::output_dir_status(out, "reproduce: --out");
     if (fs::exists(st) && !fs::is_directory(out, ec))
         throw std::invalid_argument("reproduce: '" + io::printable(out) + "' exists and is not a directory; choose another --out");
-    fs::create_directories(out, ec);
-    if (ec || !fs::is_directory(out, ec))
-        throw std::invalid_argument("reproduce: cannot make the output directory '" + io::printable(out) + "': " +
-                                    (ec ? ec.message() : std::string("something else is in its place")));
+    io::make_output_dir(out, "reproduce");
     auto lock = std::make_unique<io::DirLock>(out);
     io::remove_stale_temps(out);
     if (!io::holds_nothing_but_lock(out)) {

@@ -255,10 +255,7 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
             if (fs::exists(st) && !(fs::is_directory(dir, ec) && io::holds_nothing_but_lock(dir)))
                 throw std::invalid_argument("train: output directory '" + io::printable(dir) +
                                             "' already exists and is not empty; choose another --out, or --resume it");
-            fs::create_directories(dir, ec);
-            if (ec || !fs::is_directory(dir))
-                throw std::invalid_argument("train: cannot make the output directory '" + io::printable(dir) + "': " +
-                                            (ec ? ec.message() : std::string("something else is in its place")));
+            io::make_output_dir(dir, "train");
             lock = std::make_unique<io::DirLock>(dir);
             // a second `train --out` on the same new directory may have passed the check above first
             if (!io::holds_nothing_but_lock(dir))

@@ -58,6 +58,14 @@ std::filesystem::file_status output_dir_status(const std::string& dir, const std
     return st;
 }
 
+void make_output_dir(const std::string& dir, const std::string& who) {
+    std::error_code ec;
+    std::filesystem::create_directories(dir, ec);
+    if (ec || !std::filesystem::is_directory(dir, ec))
+        throw std::invalid_argument(who + ": cannot make the output directory '" + printable(dir) + "': " +
+                                    (ec ? ec.message() : std::string("something else is in its place")));
+}
+
 void check_distinct(const std::string& out, const char* what, const std::string& in, const char* in_what) {
     std::error_code ec;
     if (std::filesystem::equivalent(out, in, ec))

@@ -55,6 +55,9 @@ void check_replaceable(const std::string& path);
 // status says so); any other failure (a name too long, a loop of links, a file where a folder
 // should be) throws std::invalid_argument "<who> '<path>': <reason>".
 std::filesystem::file_status output_dir_status(const std::string& dir, const std::string& who);
+// Creates the output directory `dir` (and its parents); throws std::invalid_argument
+// "<who>: cannot make the output directory '<dir>': <reason>" when it is not one afterwards.
+void make_output_dir(const std::string& dir, const std::string& who);
 // Throws std::invalid_argument when the output `out` is the same file as the input `in`
 // (what = "--json-out", in_what = "--checkpoint").
 void check_distinct(const std::string& out, const char* what, const std::string& in, const char* in_what);
