@@ -17,8 +17,6 @@ using kit::value_of;
 
 // ---------------------------------------------------------------- activations
 namespace {
-// out[i] = f(in[i]), a plain loop the compiler vectorises (Eigen's select()
-// with a comparison does not, and branches on random signs mispredict).
 // body(lo, hi) over [0, n) in blocks of 4096 elements, shared by the threads when the tensor is
 // large enough to pay for it (each element is computed by one thread, as it would be serially).
 template <class B>
@@ -31,6 +29,8 @@ void for_blocks(Eigen::Index n, B&& body) {
     });
 }
 
+// out[i] = f(in[i]), a plain loop the compiler vectorises (Eigen's select()
+// with a comparison does not, and branches on random signs mispredict).
 template <class T, class F>
 void map_into(Mat<T>& out, const Mat<T>& in, F f) {
     out.resize(in.rows(), in.cols());

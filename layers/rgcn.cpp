@@ -111,7 +111,7 @@ std::vector<Var<T>> RGCNLayer<T>::forward(Tape<T>& tape, const graph::HeteroGrap
         for (int b = 0; b < cfg_.num_bases; ++b) bases.push_back(tape.param(*V_[size_t(b)]));
     }
     // per destination type: the products sum_r mean_r(h) W_r (+ the self term) for one
-    // affine_sum, and the relations multiplied before the mean (h_u W_r, their edge weights)
+    // affine_sum, and the relations multiplied before the mean (h_u W_r, for one u_mean_sum)
     const size_t nt = static_cast<size_t>(NT);
     std::vector<std::vector<Var<T>>> xs(nt), ws(nt), pre_x(nt);
     std::vector<std::vector<int>> pre_rels(nt);
