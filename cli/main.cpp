@@ -333,7 +333,8 @@ int main(int argc, char** argv) {
         ->capture_default_str()->check(CLI::Range(0, 64));
     cli::add_enum(train_cmd, "--binarize", tc.model.hetnet.binarize, rl::kBinarizeNames,
                   "how messages become bits (with --message-bits): gumbel (a hard Gumbel-Softmax sample, the soft "
-                  "sample's gradient) or ste (bit = [x > 0], the gradient passed straight through)");
+                  "sample's gradient), ste (bit = [x > 0], the gradient passed straight through) or relaxed "
+                  "(training sends the soft Gumbel-Softmax sample, evaluation the hard bits)");
     train_cmd->add_option("--threads", tr.threads, "threads: the batch is split into this many slices, one per thread (0 = every core; under mpirun, the machine's cores shared among its ranks)")->check(CLI::Range(0, 256));
     train_cmd->add_option("--eval-episodes", tr.eval_episodes, "evaluation episodes at the end (0: 100 of ours, or all of another set)")->capture_default_str()->check(CLI::Range(0, 1000000));
     train_cmd->add_option("--starts", tr.starts, "start set of the evaluation at the end: ours, published or a CSV file")->capture_default_str();
@@ -417,7 +418,7 @@ int main(int argc, char** argv) {
                 throw std::invalid_argument("train: --binarize needs --message-bits M (1..64); without it the messages "
                                             "are real-valued");
             if (tc.model.hetnet.message_bits == 0 && train_cmd->count("--gumbel-tau") > 0)
-                throw std::invalid_argument("train: --gumbel-tau needs --message-bits M (1..64) with --binarize gumbel");
+                throw std::invalid_argument("train: --gumbel-tau needs --message-bits M (1..64) with --binarize gumbel or relaxed");
             if (tc.model.hetnet.binarize == layers::Binarize::ste && train_cmd->count("--gumbel-tau") > 0)
                 throw std::invalid_argument("train: --gumbel-tau is the Gumbel-Softmax temperature; --binarize ste has none");
             tc.model.set_messages(tc.model.hetnet.message_bits, tc.model.hetnet.binarize, tc.model.hetnet.gumbel_tau);

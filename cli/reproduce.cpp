@@ -279,9 +279,13 @@ Method parse_method(const std::string& key) {
         if (key.rfind(head, 0) != 0) continue;
         std::string rest = key.substr(head.size());
         Method b = m;
-        if (rest.size() > 4 && rest.compare(rest.size() - 4, 4, "-ste") == 0) {
-            b.binarize = layers::Binarize::ste;
-            rest.resize(rest.size() - 4);
+        for (layers::Binarize kind : {layers::Binarize::ste, layers::Binarize::relaxed}) {
+            const std::string tail = std::string("-") + rl::to_string(kind);
+            if (rest.size() > tail.size() && rest.compare(rest.size() - tail.size(), tail.size(), tail) == 0) {
+                b.binarize = kind;
+                rest.resize(rest.size() - tail.size());
+                break;
+            }
         }
         const bool digits = !rest.empty() && rest.size() <= 2 && std::all_of(rest.begin(), rest.end(), [](char ch) { return ch >= '0' && ch <= '9'; });
         b.bits = digits ? std::atoi(rest.c_str()) : 0;
@@ -292,7 +296,7 @@ Method parse_method(const std::string& key) {
         return b;
     }
     throw std::invalid_argument("unknown method '" + key + "' (allowed: " + method_keys() +
-                                ", each optionally with -bM or -bM-ste for M-bit messages)");
+                                ", each optionally with -bM, -bM-ste or -bM-relaxed for M-bit messages)");
 }
 
 int run_reproduce(const ReproduceOptions& opt) {

@@ -22,9 +22,11 @@ Var<T> activate(Activation a, const Var<T>& x) {
 }
 
 template <class T>
-Var<T> binarize(Tape<T>& tape, const Var<T>& e, Binarize method, double tau, const Linear<T>& gumbel, const Mat<T>& noise) {
+Var<T> binarize(Tape<T>& tape, const Var<T>& e, Binarize method, double tau, const Linear<T>& gumbel, const Mat<T>& noise,
+                bool relaxed) {
     if (method == Binarize::ste) return ste_bits(e);
-    return gumbel_bits(e, tape.param(gumbel.weight()), tape.param(gumbel.bias()), noise, static_cast<T>(tau));
+    const bool hard = !(relaxed && method == Binarize::relaxed);
+    return gumbel_bits(e, tape.param(gumbel.weight()), tape.param(gumbel.bias()), noise, static_cast<T>(tau), hard);
 }
 
 template <class T>
@@ -105,7 +107,7 @@ HetGATLayer<T>::HetGATLayer(ParamStore<T>& store, const std::string& name, std::
         if (sends_[size_t(t)]) encoder_[size_t(t)] = Linear<T>(store, tn + ".bits.encoder", cfg.in_dim[size_t(t)], M, rng);
         if (hears[size_t(t)]) decoder_[size_t(t)] = Linear<T>(store, tn + ".bits.decoder", M, K * cfg.out_dim[size_t(t)], rng);
     }
-    if (bm.method == Binarize::gumbel) gumbel_ = Linear<T>(store, name + ".bits.gumbel", 1, 2, rng);
+    if (bm.method != Binarize::ste) gumbel_ = Linear<T>(store, name + ".bits.gumbel", 1, 2, rng);
 }
 
 template <class T>
@@ -143,7 +145,8 @@ std::vector<std::vector<double>> HetGATLayer<T>::sent_bits(const graph::HeteroGr
 
 template <class T>
 std::vector<Var<T>> HetGATLayer<T>::forward(Tape<T>& tape, const graph::HeteroGraph& g, const std::vector<Var<T>>& h,
-                                            const BitNoise<T>* noise, std::vector<Var<T>>* sent) const {
+                                            const BitNoise<T>* noise, std::vector<Var<T>>* sent,
+                                            bool relaxed) const {
     if (!schema_) throw std::invalid_argument("HetGAT: a default-constructed layer (build it from a schema first)");
     graph::require_schema(g, schema_, "HetGAT '" + name_ + "'");
     const int NT = g.schema().num_node_types();
@@ -168,14 +171,14 @@ std::vector<Var<T>> HetGATLayer<T>::forward(Tape<T>& tape, const graph::HeteroGr
         if (!sends_[size_t(s)]) continue;
         Var<T> e = encoder_[size_t(s)].forward(tape, h[size_t(s)]);  // (N_s, M)
         Mat<T> L = Mat<T>::Zero(e.rows(), e.cols());
-        if (cfg_.binary.method == Binarize::gumbel && noise && *noise) {
+        if (cfg_.binary.method != Binarize::ste && noise && *noise) {
             (*noise)(s, L);
             if (L.rows() != e.rows() || L.cols() != e.cols())
                 throw std::invalid_argument("HetGAT '" + name_ + "': the bit noise of type '" +
                                             g.schema().node_type_name(s) + "' is " + shape_str(L) + ", need " +
                                             shape_str(e.value()));
         }
-        bits[size_t(s)] = binarize(tape, e, cfg_.binary.method, cfg_.binary.tau, gumbel_, L);
+        bits[size_t(s)] = binarize(tape, e, cfg_.binary.method, cfg_.binary.tau, gumbel_, L, relaxed);
     }
     if (sent) *sent = bits;
     // W_r h_u per relation and the self terms, computed once each
@@ -213,8 +216,8 @@ graph::NodeData<T> HetGATLayer<T>::forward(Tape<T>& tape, const graph::HeteroGra
     return graph::by_name(g.schema(), forward(tape, g, graph::by_type(g, h, who)));
 }
 
-template Var<float> binarize(Tape<float>&, const Var<float>&, Binarize, double, const Linear<float>&, const Matf&);
-template Var<double> binarize(Tape<double>&, const Var<double>&, Binarize, double, const Linear<double>&, const Matd&);
+template Var<float> binarize(Tape<float>&, const Var<float>&, Binarize, double, const Linear<float>&, const Matf&, bool);
+template Var<double> binarize(Tape<double>&, const Var<double>&, Binarize, double, const Linear<double>&, const Matd&, bool);
 template Var<float> activate(Activation, const Var<float>&);
 template Var<double> activate(Activation, const Var<double>&);
 template class HetGATLayer<float>;

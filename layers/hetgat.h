@@ -27,7 +27,11 @@
 //           from one Linear(1 -> 2) shared by every bit and sender type of the
 //           layer: P(b = 1) = sigmoid((w1 - w0) e + (b1 - b0)); the backward is
 //           the soft sample's gradient (gumbel_bits in autograd/ops.h);
-//   ste     b = [e > 0], the gradient passed straight through (ste_bits).
+//   ste     b = [e > 0], the gradient passed straight through (ste_bits);
+//   relaxed the gumbel bits at evaluation; in training (forward's `relaxed`) the
+//           soft sample sigmoid((logit + noise) / tau) itself is sent, so the
+//           gradient is exact and the logistic noise pushes the logits apart
+//           until the hard bits lose little (as DIAL's discretise/regularise unit).
 // Each receiver type t decodes what arrives, m_u = dec_t(b_u) (Linear M ->
 // K*F_t, shared by its sender types), and m_u takes the place of W_r h_u in
 // the attention and the sum above. The Gumbel noise comes from the caller
@@ -51,7 +55,7 @@ enum class HeadMerge { concat, mean };
 template <class T>
 Var<T> activate(Activation a, const Var<T>& x);
 
-enum class Binarize { gumbel, ste };
+enum class Binarize { gumbel, ste, relaxed };
 
 struct BinaryMessages {
     int bits = 0;                          // M per sender and layer; 0 = real-valued messages
@@ -67,9 +71,11 @@ using BitNoise = std::function<void(int node_type, Mat<T>& noise)>;
 
 // The binarization of e (N, M) into bits: ste, or gumbel with `gumbel` the Linear(1 -> 2) of
 // the two logits and `noise` (N, M) their Gumbel difference (zeros: the deterministic bit).
+// relaxed: the soft sample when `relaxed` (training), the hard bits otherwise.
 // Shared by HetGAT and by the baselines' quantized broadcast (rl/policy/commnet.h).
 template <class T>
-Var<T> binarize(Tape<T>& tape, const Var<T>& e, Binarize method, double tau, const Linear<T>& gumbel, const Mat<T>& noise);
+Var<T> binarize(Tape<T>& tape, const Var<T>& e, Binarize method, double tau, const Linear<T>& gumbel, const Mat<T>& noise,
+                bool relaxed = false);
 
 struct HetGATConfig {
     std::vector<int> in_dim;    // per node type: input width (0 = the type has no features)
@@ -102,8 +108,10 @@ public:
     // With binary messages: `noise` gives the Gumbel draws (null: deterministic bits), and
     // `sent`, when given, receives per node type the (N_t, M) bits its rows transmitted (an
     // invalid Var for a type that sends none): exactly what the receivers' decoders read.
+    // `relaxed` (training a Binarize::relaxed layer): the soft samples take the bits' place.
     std::vector<Var<T>> forward(Tape<T>& tape, const graph::HeteroGraph& g, const std::vector<Var<T>>& h,
-                                const BitNoise<T>* noise = nullptr, std::vector<Var<T>>* sent = nullptr) const;
+                                const BitNoise<T>* noise = nullptr, std::vector<Var<T>>* sent = nullptr,
+                                bool relaxed = false) const;
     // The same with the inputs and outputs named by node type (graph/node_data.h).
     graph::NodeData<T> forward(Tape<T>& tape, const graph::HeteroGraph& g, const graph::NodeData<T>& h) const;
 
@@ -132,7 +140,7 @@ private:
     std::vector<std::vector<Rel>> into_;    // per destination type: its relations
     std::vector<Linear<T>> encoder_;        // per sender type with a binary relation: in -> M
     std::vector<Linear<T>> decoder_;        // per receiver type with a binary relation: M -> K*F
-    Linear<T> gumbel_;                      // 1 -> 2, shared (Binarize::gumbel)
+    Linear<T> gumbel_;                      // 1 -> 2, shared (Binarize::gumbel, relaxed)
     std::vector<unsigned char> binary_rel_; // per edge type
     std::vector<unsigned char> sends_;      // per node type: sends bits (empty: no binary relation)
 };

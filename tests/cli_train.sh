@@ -119,8 +119,9 @@ grep -q "messages 4 bits (gumbel), sampled bits: 8.0 bits per agent per step" "$
 grep -q '"messages": "4 bits (gumbel), deterministic bits"' "$tmp/bits.json"
 grep -q '"bits_per_agent_step": 8' "$tmp/bits.json"
 grep -q '"bandwidth_ratio"' "$tmp/bits/eval.json"
-"$hetnet" reproduce "${small[@]}" --envs pcp --seeds 1 --methods hetnet-per-class-b4,commnet-b4-ste --out "$tmp/repro_bits" >/dev/null 2>&1
+"$hetnet" reproduce "${small[@]}" --envs pcp --seeds 1 --methods hetnet-per-class-b4,commnet-b4-ste,hetnet-per-class-b4-relaxed --out "$tmp/repro_bits" >/dev/null 2>&1
 grep -q "HetNet, per-class critic, 4 bits (gumbel)" "$tmp/repro_bits/table.md"
 grep -q "CommNet, 4 bits (ste)" "$tmp/repro_bits/table.md"
+grep -q "HetNet, per-class critic, 4 bits (relaxed)" "$tmp/repro_bits/table.md"
 grep -q "bits per agent-step" "$tmp/repro_bits/table.md"
 echo "train, resume, config files, start sets, the ablation, reproduce, eval and binary messages work"

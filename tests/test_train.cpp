@@ -620,6 +620,47 @@ TEST_CASE("binary HetNet: the bits every receiver reads are exactly 0 or 1, draw
     }
 }
 
+TEST_CASE("relaxed binary HetNet and CommNet: training sends the soft samples, evaluation the gumbel bits", "[train][binary]") {
+    for (ModelKind kind : {ModelKind::hetnet, ModelKind::commnet}) {
+        INFO("model " << (kind == ModelKind::hetnet ? "hetnet" : "commnet"));
+        env::VecEnv venv(env::GridGame(env::EnvConfig::pcp()), 6, 5);
+        auto forward = [&](layers::Binarize method, const MessageNoise& noise) {
+            Model m = pcp_model(kind, 8, true, method);
+            Tape<float> tape;
+            PolicyMemory mem = m.initial_memory(tape, 6);
+            // HetNet's second step: its layer 1 reads the LSTM, which no message reaches
+            for (int step = 0; step < (kind == ModelKind::hetnet ? 2 : 1); ++step) m.forward(tape, venv, mem, noise);
+            std::vector<Matf> bits;  // what the receivers' decoders read
+            if (auto* het = dynamic_cast<HetNetPolicy*>(&m.policy()))
+                for (const auto& layer : het->last_bits())
+                    for (const Var<float>& b : layer) bits.push_back(b.value());
+            if (auto* cn = dynamic_cast<CommNetPolicy*>(&m.policy())) bits.push_back(cn->last_bits().value());
+            return bits;
+        };
+        const auto soft = forward(layers::Binarize::relaxed, {true, 11, 0, true});
+        const auto hard = forward(layers::Binarize::relaxed, {true, 11, 0, false});
+        const auto gumbel = forward(layers::Binarize::gumbel, {true, 11, 0, true});
+        const auto greedy = forward(layers::Binarize::relaxed, {false, 11, 0, false});
+        REQUIRE(!soft.empty());
+        REQUIRE(soft.size() == hard.size());
+        bool fractional = false;
+        for (size_t i = 0; i < soft.size(); ++i) {
+            REQUIRE(soft[i].size() == hard[i].size());
+            for (Eigen::Index k = 0; k < soft[i].size(); ++k) {
+                const float y = soft[i].data()[k], b = hard[i].data()[k];
+                REQUIRE((y > 0.0f && y < 1.0f));
+                fractional = fractional || (y > 0.01f && y < 0.99f);
+                REQUIRE((b == 0.0f || b == 1.0f));                  // what evaluation sends: bits
+                if (i < 2)  // the same inputs (a layer 2 reads what layer 1 sent): the soft sample's own bit
+                    REQUIRE(b == (y > 0.5f ? 1.0f : 0.0f));
+                REQUIRE((greedy[i].data()[k] == 0.0f || greedy[i].data()[k] == 1.0f));
+            }
+            REQUIRE(gumbel[i] == hard[i]);  // the same parameters and draws as the gumbel model's, trained or not
+        }
+        REQUIRE(fractional);
+    }
+}
+
 TEST_CASE("a checkpoint from before binary messages loads as a real-valued model; bits round-trip", "[train][binary]") {
     TrainConfig c = tiny();
     c.model.set_messages(16, layers::Binarize::ste, 0.5);

@@ -29,7 +29,7 @@ CommNetPolicy::CommNetPolicy(ParamStore<float>& store, const env::Team& env, con
         if (!(std::isfinite(cfg.gumbel_tau) && cfg.gumbel_tau > 0))
             throw std::invalid_argument(n + ": gumbel_tau must be a positive finite number");
         bit_encoder_ = Linear<float>(store, n + ".bits.encoder", cfg.hidden, cfg.message_bits, rng);
-        if (cfg.binarize == layers::Binarize::gumbel) bit_gumbel_ = Linear<float>(store, n + ".bits.gumbel", 1, 2, rng);
+        if (cfg.binarize != layers::Binarize::ste) bit_gumbel_ = Linear<float>(store, n + ".bits.gumbel", 1, 2, rng);
         bit_decoder_ = Linear<float>(store, n + ".bits.decoder", cfg.message_bits, cfg.hidden, rng);
     }
     schema_ = std::make_shared<graph::Schema>();
@@ -99,7 +99,7 @@ PolicyOutput CommNetPolicy::forward(Tape<float>& tape, const env::VecEnv& env, P
     if (cfg_.message_bits > 0) {
         Var<float> e = bit_encoder_.forward(tape, said);  // (N, M)
         Matf L = Matf::Zero(e.rows(), e.cols());
-        if (noise.sample && cfg_.binarize == layers::Binarize::gumbel)
+        if (noise.sample && cfg_.binarize != layers::Binarize::ste)
             L = noise_cache_.draws(noise, 0, L.rows(), L.cols(), [&](Matf& D) {
                 int row = 0;  // class-major: class c's agent j of team b
                 for (int c = 0; c < C; ++c)
@@ -109,7 +109,7 @@ PolicyOutput CommNetPolicy::forward(Tape<float>& tape, const env::VecEnv& env, P
                                 D(row, m) = message_odds(noise, 0, b, env_.first_agent(c) + j, int(m));
                 logistic_draws(D);
             });
-        last_bits_ = layers::binarize(tape, e, cfg_.binarize, cfg_.gumbel_tau, bit_gumbel_, L);
+        last_bits_ = layers::binarize(tape, e, cfg_.binarize, cfg_.gumbel_tau, bit_gumbel_, L, noise.train);
         said = bit_decoder_.forward(tape, last_bits_);
     }
     // the bandwidth: every agent that speaks (IC3Net: its gate is on) to teammates who exist

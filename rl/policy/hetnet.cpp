@@ -168,7 +168,7 @@ PolicyOutput HetNetPolicy::forward(Tape<float>& tape, const env::VecEnv& env, Po
                 });
             };
             std::vector<Var<float>> sent;
-            h = gat_[l].forward(tape, g, h, noise.sample ? &draw : nullptr, &sent);
+            h = gat_[l].forward(tape, g, h, noise.sample ? &draw : nullptr, &sent, noise.train);
             sent.resize(size_t(C));  // the agent classes' bits (S sends none)
             last_bits_.push_back(std::move(sent));
         }

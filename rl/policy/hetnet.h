@@ -57,9 +57,10 @@ struct HetNetConfig {
     double gumbel_tau = 1.0;
 };
 
-inline constexpr io::EnumNames<layers::Binarize, 2> kBinarizeNames{
-    "binarize", {{{layers::Binarize::gumbel, "gumbel"}, {layers::Binarize::ste, "ste"}}}};
-static_assert(kBinarizeNames.size() == size_t(layers::Binarize::ste) + 1, "every binarization has a name");
+inline constexpr io::EnumNames<layers::Binarize, 3> kBinarizeNames{
+    "binarize",
+    {{{layers::Binarize::gumbel, "gumbel"}, {layers::Binarize::ste, "ste"}, {layers::Binarize::relaxed, "relaxed"}}}};
+static_assert(kBinarizeNames.size() == size_t(layers::Binarize::relaxed) + 1, "every binarization has a name");
 inline const char* to_string(layers::Binarize b) { return kBinarizeNames.name(b); }
 
 class HetNetPolicy : public TeamPolicy {

@@ -30,6 +30,7 @@ struct MessageNoise {
     bool sample = false;   // false: deterministic bits (1 iff P(bit = 1) > 1/2)
     uint64_t key = 0;      // the step's key
     int first_world = 0;   // the global index of the forward's world 0
+    bool train = false;    // a training forward: Binarize::relaxed sends its soft samples
 };
 
 // The key of step `t` of update `update` of a run seeded `seed` (training), or of step t of

@@ -26,9 +26,9 @@ void take(Shard::Step& s, const rl::PolicyOutput& out, bool gated) {
 
 // Step 2: one rollout of the shard's worlds, on its tape.
 // The message noise of step t of update `update` in shard sh (binary messages: sampled bits,
-// the same in every PPO replay of the step).
+// the same in every PPO replay of the step; relaxed ones send their soft samples).
 MessageNoise step_noise(const Shard& sh, const TrainConfig& cfg, long update, long t) {
-    return {true, message_key(cfg.seed, update, t), sh.first};
+    return {true, message_key(cfg.seed, update, t), sh.first, true};
 }
 
 }  // namespace
