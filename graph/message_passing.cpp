@@ -359,6 +359,51 @@ struct OnAttention {
 };
 }  // namespace
 
+// One destination j's part of attention_backward (below) with the head count KC a compile-time
+// constant: heads are the inner loop, so each edge reads its source's K score terms and adds
+// to its K gradient entries once, where the heads-outer loop touched that row K times. Every
+// value is computed by the same operations in the same order as the heads-outer loop's, so
+// the two give the same bits: hence no contraction here but the one the heads-outer loop's
+// compiled form has (ds h + (1 - h) slope ds as one fused multiply-add on FMA machines).
+template <int KC, class T>
+__attribute__((optimize("fp-contract=off"))) void attention_backward_row(
+    int j, int lo, int hi, const int* __restrict src, T slope, const T* __restrict A, const T* __restrict G,
+    const T* __restrict L, const T* __restrict R, T* __restrict D, T* __restrict rj, bool fresh_r, T* __restrict dl) {
+    T d[KC];
+    for (int k = 0; k < KC; ++k) d[k] = 0;
+    for (int e = lo; e < hi; ++e)
+        for (int k = 0; k < KC; ++k) {
+            const T ga = G[e * KC + k] * A[e * KC + k];
+            d[k] = d[k] + ga;
+        }
+    for (int k = 0; k < KC; ++k) D[Eigen::Index(j) * KC + k] = d[k];
+    if (!rj && !dl) return;
+    const T* r = R + Eigen::Index(j) * KC;
+    T sum[KC];
+    for (int k = 0; k < KC; ++k) sum[k] = 0;
+    for (int e = lo; e < hi; ++e) {
+        const int u = src[e];
+        const T* l = L + Eigen::Index(u) * KC;
+        T dp[KC];
+        for (int k = 0; k < KC; ++k) {
+            const T ds = A[e * KC + k] * (G[e * KC + k] - d[k]);
+            const T p = l[k] + r[k];
+            const T h = (std::copysign(T(1), p) + T(1)) * T(0.5);
+            const T rest = (T(1) - h) * (ds * slope);
+#ifdef __FMA__
+            dp[k] = std::fma(ds, h, rest);
+#else
+            dp[k] = ds * h + rest;
+#endif
+            sum[k] = sum[k] + dp[k];
+        }
+        if (dl)
+            for (int k = 0; k < KC; ++k) dl[Eigen::Index(u) * KC + k] = dl[Eigen::Index(u) * KC + k] + dp[k];
+    }
+    if (rj)
+        for (int k = 0; k < KC; ++k) rj[k] = fresh_r ? sum[k] : rj[k] + sum[k];
+}
+
 // The backward of GAT's attention a (E_r, K) on relation r, given G = dL/da: d el into DL
 // (NL, K) and d er into DR (D_r, K), each assigned when fresh, else added to; either may be
 // null (not wanted). a = softmax_j(s), s = leaky(p), p[e] = el[src e] + er[dst e]. Per
@@ -389,9 +434,14 @@ void attention_backward(const Relation& rel, const int* src, T slope, Eigen::Ind
     };
     // destination j's dot products and d er[j]; with dl, also j's sources' terms of d el,
     // added into dl (a thread's own copy: two destinations may share a source)
-    auto by_destination = [&](int j, T* dl) {
+    auto by_destination = [&](int j, T* dl, auto KW) {
+        constexpr int KC = decltype(KW)::value;
         const int lo = rel.in_ptr[size_t(j)], hi = rel.in_ptr[size_t(j) + 1];
         T* rj = need_r ? DR + Eigen::Index(j) * K : nullptr;
+        if constexpr (KC > 0) {
+            attention_backward_row<KC>(j, lo, hi, src, slope, A, G, L, R, D, rj, fresh_r, dl);
+            return;
+        }
         for (Eigen::Index k = 0; k < K; ++k) {  // head by head: sums in registers, not in memory
             T d = 0;
             for (int e = lo; e < hi; ++e) d += G[e * K + k] * A[e * K + k];
@@ -411,7 +461,9 @@ void attention_backward(const Relation& rel, const int* src, T slope, Eigen::Ind
     // a second, source-ordered pass would gather every edge's terms at random.
     if (DL && fresh_l) std::fill(DL, DL + Eigen::Index(NL) * K, T(0));
     if (!parallel) {
-        for (int j = 0; j < N; ++j) by_destination(j, DL);
+        with_heads(K, [&](auto KW) {
+            for (int j = 0; j < N; ++j) by_destination(j, DL, KW);
+        });
         return;
     }
     // Threads: each scatters into its own copy of d el (the first into d el itself), then
@@ -422,8 +474,10 @@ void attention_backward(const Relation& rel, const int* src, T slope, Eigen::Ind
     {
         const int tid = omp_get_thread_num();
         T* mine = !DL ? nullptr : tid == 0 ? DL : copies + Eigen::Index(tid - 1) * NL * K;
+        with_heads(K, [&](auto KW) {
 #pragma omp for schedule(static)
-        for (int j = 0; j < N; ++j) by_destination(j, mine);
+            for (int j = 0; j < N; ++j) by_destination(j, mine, KW);
+        });
         if (DL && extra > 0) {
 #pragma omp for schedule(static)
             for (Eigen::Index i = 0; i < Eigen::Index(NL) * K; ++i)
