@@ -196,7 +196,7 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
     if (opt.threads > 0) omp_set_num_threads(opt.threads);
     else if (job)  // every core of the machine, shared among the job's ranks on it (not each rank all of them)
         omp_set_num_threads(std::max(1, int(std::thread::hardware_concurrency()) / comm.local_size()));
-    const int threads = omp_get_max_threads();
+    int threads = omp_get_max_threads();
     rl::TrainConfig cfg = opt.cfg;
     const bool resuming = !opt.resume.empty();
     const std::string dir = resuming ? opt.resume : opt.out;
@@ -219,6 +219,14 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
             lock = std::make_unique<io::DirLock>(dir);
             io::remove_stale_temps(dir);  // a write killed half-way; with the lock held no one else is writing
             const nlohmann::json config = read_config_json(dir + "/config.json");
+            // the batch is split one slice per thread: the run's own count, unless told, keeps the bits
+            if (opt.threads == 0 && !job && config.contains("threads") && config["threads"].is_number_integer()) {
+                const long stored = config["threads"].get<long>();
+                if (stored >= 1 && stored <= 256) {
+                    omp_set_num_threads(int(stored));
+                    threads = int(stored);
+                }
+            }
             if (!opt.eval_given) {
                 if (config.contains("eval_starts") && config["eval_starts"].is_string())
                     starts_spec = config["eval_starts"].get<std::string>();

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Seeded adversarial runs of `hetnet`: odd option values, odd paths, odd files.
+"""Seeded adversarial runs of `hetnet`: odd option values, odd paths, odd files, kills, full disks, races.
 
 Each case runs one `hetnet` command (a tiny training run, a resume, eval, render or eval-set)
 with one thing wrong or unusual: an integer or float option given a value of the wrong form
@@ -8,7 +8,16 @@ that is a FIFO, a device, a directory, a link loop or a name too long, a config 
 of random lines. A case passes when the command succeeds, or exits non-zero with exactly one
 line on stderr, at most 2100 characters long, with no raw control characters; it fails when it
 hangs (30 s), dies of a signal, prints several lines or none, or exits 0 on a value that must be
-refused. Prints the failures and a count; exits 1 if any.
+refused.
+
+Three kinds of case check the run directory's files against an uninterrupted run of the same
+seed (log.csv byte for byte, timing.csv and eval_curve.csv row for row, the checkpoint loading):
+  kill        SIGKILL at a random moment of a 40-epoch run, then --resume to the end;
+  full-disk   the run on a small tmpfs with a random few KiB free (root only; skipped where
+              mounting is not allowed), then the space freed and the run resumed;
+  concurrent  two trainings into one folder at once, or a training beside an eval writing into
+              its folder: one of them refused in one line, the other's files whole.
+Prints the failures and a count; exits 1 if any.
 
     scripts/adversarial_cli.py --hetnet build/hetnet --seed 1 --cases 500
 """
@@ -16,9 +25,11 @@ import argparse
 import os
 import random
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
+import time
 
 TINY = ['--env', 'pp', '--dim', '3', '--predators', '1', '--max-steps', '6', '--hidden', '4', '--heads', '2',
         '--head-dim', '2', '--batch', '2', '--updates', '1', '--eval-episodes', '3', '--quiet', '--epochs', '1']
@@ -46,6 +57,135 @@ def random_lines(rng, n):
     return '\n'.join(rng.choice(pieces) for _ in range(n)) + rng.choice(['', '\n'])
 
 
+LONG = ['--epochs', '40', '--checkpoint-every', '3', '--threads', '1']  # the kill / full-disk / race runs
+
+
+def rows(path):
+    """The lines of a CSV file, or None when it is missing."""
+    try:
+        with open(path, encoding='utf-8', errors='replace') as f:
+            return f.read().splitlines()
+    except OSError:
+        return None
+
+
+def compare_run(d, ref):
+    """What is wrong with run folder d against the uninterrupted run ref ('' when nothing)."""
+    if rows(os.path.join(d, 'log.csv')) != rows(os.path.join(ref, 'log.csv')):
+        return 'log.csv differs from the uninterrupted run\'s'
+    for name in ('timing.csv', 'eval_curve.csv'):
+        got, want = rows(os.path.join(d, name)), rows(os.path.join(ref, name))
+        if got is None or want is None or len(got) != len(want) or got[0] != want[0]:
+            return f'{name} has {None if got is None else len(got)} lines, the uninterrupted run {len(want)}'
+        if [r.split(',')[0] for r in got] != [r.split(',')[0] for r in want]:
+            return f'{name}\'s epochs differ from the uninterrupted run\'s'
+    with open(os.path.join(d, 'checkpoint.safetensors'), 'rb') as a, open(os.path.join(ref, 'checkpoint.safetensors'), 'rb') as b:
+        if a.read() != b.read():
+            return 'the checkpoint differs from the uninterrupted run\'s'
+    return ''
+
+
+def partial_files_whole(hetnet, d):
+    """What is wrong with an unfinished run folder's files ('' when nothing): every CSV starts
+    with its header, and a checkpoint, when there is one, loads."""
+    for name, head in (('log.csv', 'epoch,env_steps'), ('timing.csv', 'epoch,seconds'), ('eval_curve.csv', 'epoch,env_steps')):
+        r = rows(os.path.join(d, name))
+        if r is not None and r and not r[0].startswith(head):
+            return f'{name} lost its header: {r[0][:60]!r}'
+        if r is not None and any(len(x.split(',')) != len(r[0].split(',')) for x in r[1:]):
+            return f'{name} has a cut row'
+    ck = os.path.join(d, 'checkpoint.safetensors')
+    if os.path.exists(ck):
+        p = subprocess.run([hetnet, 'eval', '--checkpoint', ck, '--episodes', '1'], capture_output=True, timeout=30)
+        if p.returncode != 0:
+            return 'the checkpoint left in place does not load: ' + p.stderr.decode('utf-8', 'replace')[:200]
+    return ''
+
+
+def one_line(err):
+    """An error of a run that had started: one line after the run's own announcements."""
+    lines = [l for l in err.splitlines() if l.strip() and not (l.startswith('training ') and ' -> ' in l)
+             and 'has no checkpoint yet: starting the run over' not in l]
+    return len(lines) == 1 and len(lines[0]) <= 2100
+
+
+def run_kill(hetnet, rng, d, ref, budget):
+    """SIGKILL a run at a random moment, resume it, and compare with the uninterrupted run."""
+    p = subprocess.Popen([hetnet, 'train', *TINY[:-2], *LONG, '--out', d], stdout=subprocess.DEVNULL,
+                         stderr=subprocess.PIPE, stdin=subprocess.DEVNULL)
+    time.sleep(rng.uniform(0, budget))
+    p.send_signal(signal.SIGKILL)
+    p.communicate()
+    if p.returncode == 0:
+        return compare_run(d, ref)  # finished first
+    wrong = partial_files_whole(hetnet, d)
+    if wrong:
+        return 'after the kill: ' + wrong
+    r = subprocess.run([hetnet, 'train', '--resume', d, '--quiet'], capture_output=True, timeout=60, stdin=subprocess.DEVNULL)
+    if r.returncode != 0:
+        if not os.path.exists(os.path.join(d, 'checkpoint.safetensors')) and one_line(r.stderr.decode('utf-8', 'replace')):
+            return ''  # killed before the first checkpoint: nothing to resume, said in one line
+        return 'the resume after a kill failed: ' + r.stderr.decode('utf-8', 'replace')[:300]
+    return compare_run(d, ref)
+
+
+def run_full_disk(hetnet, rng, mnt, ref):
+    """A run on a tmpfs with a few KiB free; then the space freed and the run resumed."""
+    d = os.path.join(mnt, 'run')
+    filler = os.path.join(mnt, 'filler')
+    st = os.statvfs(mnt)
+    free = st.f_bavail * st.f_frsize
+    keep = rng.randint(0, 48) * 1024
+    with open(filler, 'wb') as f:
+        try:
+            f.write(b'\0' * max(0, free - keep))
+        except OSError:
+            pass
+    try:
+        p = subprocess.run([hetnet, 'train', *TINY[:-2], *LONG, '--out', d], capture_output=True, timeout=60,
+                           stdin=subprocess.DEVNULL)
+        err = p.stderr.decode('utf-8', 'replace')
+        if p.returncode != 0 and not one_line(err):
+            return f'on a full disk: not one line on stderr: {err[:300]}'
+        if p.returncode < 0:
+            return f'on a full disk: died of signal {-p.returncode}'
+        if p.returncode == 0:
+            return compare_run(d, ref)
+        wrong = partial_files_whole(hetnet, d)
+        if wrong:
+            return 'on a full disk: ' + wrong
+    finally:
+        os.remove(filler)
+    if not os.path.exists(os.path.join(d, 'checkpoint.safetensors')):
+        return ''
+    r = subprocess.run([hetnet, 'train', '--resume', d, '--quiet'], capture_output=True, timeout=60, stdin=subprocess.DEVNULL)
+    if r.returncode != 0:
+        return 'the resume after a full disk failed: ' + r.stderr.decode('utf-8', 'replace')[:300]
+    return compare_run(d, ref)
+
+
+def run_concurrent(hetnet, rng, d, ref):
+    """Two writers into one run folder at once: one is refused in one line, the other's files whole."""
+    first = [hetnet, 'train', *TINY[:-2], *LONG, '--out', d]
+    second = rng.choice([first, [hetnet, 'eval', '--env', 'pp', '--policy', 'random', '--episodes', '2',
+                                 '--json-out', os.path.join(d, rng.choice(['config.json', 'eval.json', 'x.json']))],
+                         [hetnet, 'eval-set', '--env', 'pp', '--episodes', '2', '--out', os.path.join(d, 'log.csv')]])
+    a = subprocess.Popen(first, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL)
+    time.sleep(rng.uniform(0, 0.05))
+    b = subprocess.run(second, capture_output=True, timeout=60, stdin=subprocess.DEVNULL)
+    _, a_err = a.communicate(timeout=60)
+    for p, err in ((a, a_err), (b, b.stderr)):
+        if p.returncode < 0:
+            return f'died of signal {-p.returncode}'
+        if p.returncode != 0 and not one_line(err.decode('utf-8', 'replace')):
+            return 'a refused writer printed: ' + err.decode('utf-8', 'replace')[:300]
+    if a.returncode == 0 and b.returncode == 0 and second is first:
+        return 'two trainings into one folder both succeeded'
+    if a.returncode != 0 and (second is not first or b.returncode != 0):
+        return 'no training succeeded: ' + a_err.decode('utf-8', 'replace')[:200]
+    return compare_run(d, ref)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--hetnet', default='build/hetnet')
@@ -63,12 +203,41 @@ def main():
         base = os.path.join(work, 'base')
         if subprocess.run([hetnet, 'train', *TINY, '--out', base], capture_output=True).returncode != 0:
             sys.exit('the base run failed')
+        ref = os.path.join(work, 'ref')  # the uninterrupted run the kill, full-disk and race cases must match
+        t0 = time.monotonic()
+        if subprocess.run([hetnet, 'train', *TINY[:-2], *LONG, '--out', ref], capture_output=True).returncode != 0:
+            sys.exit('the reference run failed')
+        budget = 1.2 * (time.monotonic() - t0)
+        mnt = os.path.join(work, 'small-disk')
+        os.mkdir(mnt)
+        can_fill = os.geteuid() == 0 and subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=512k', 'tmpfs', mnt],
+                                                        capture_output=True).returncode == 0
+        if not can_fill:
+            print('full-disk cases skipped: cannot mount a small tmpfs here (needs root)')
         texts = ['', 'x\ty', 'a' * 5000, 'fifo', '.', '/dev/null', 'nonexist/deep/x', '\x1b[31mred', 'loop1/x',
                  'n' * 300, base, base + '/log.csv', base + '/log.csv/x']
         failures, refused, succeeded = [], 0, 0
         for i in range(args.cases):
-            kind = rng.choice(['train', 'train', 'train', 'resume', 'eval', 'render', 'eval-set', 'file'])
+            kind = rng.choice(['train', 'train', 'train', 'resume', 'eval', 'render', 'eval-set', 'file', 'kill',
+                               'full-disk', 'concurrent'])
             value = None
+            if kind in ('kill', 'full-disk', 'concurrent'):
+                if kind == 'full-disk' and not can_fill:
+                    kind = 'kill'
+                d = f'run{i}'
+                try:
+                    why = (run_kill(hetnet, rng, d, ref, budget) if kind == 'kill' else
+                           run_full_disk(hetnet, rng, mnt, ref) if kind == 'full-disk' else
+                           run_concurrent(hetnet, rng, d, ref))
+                except subprocess.TimeoutExpired:
+                    why = 'hung (60 s)'
+                finally:
+                    shutil.rmtree(os.path.join(mnt, 'run'), ignore_errors=True)
+                if why:
+                    failures.append(f'{kind}: {why}')
+                else:
+                    succeeded += 1
+                continue
             if kind == 'train':
                 cmd = [hetnet, 'train', *TINY, '--out', f'run{i}']
                 family = rng.choice(['int', 'float', 'text'])
@@ -134,6 +303,7 @@ def main():
         return 1 if failures else 0
     finally:
         os.chdir('/')
+        subprocess.run(['umount', os.path.join(work, 'small-disk')], capture_output=True)
         shutil.rmtree(work, ignore_errors=True)
 
 

@@ -42,6 +42,12 @@ fc=(--env fc --max-steps 12 --no-lr-decay --no-entropy-decay --hidden 8 --heads 
 "$hetnet" train --resume "$tmp/fc" --epochs 3 --quiet >/dev/null
 "$hetnet" train "${fc[@]}" --epochs 3 --out "$tmp/fc3" >/dev/null
 cmp "$tmp/fc/log.csv" "$tmp/fc3/log.csv" || { echo "an fc resume should continue the run exactly"; exit 1; }
+# a resume without --threads keeps the run's own count (the batch is split one slice per thread)
+"$hetnet" train "${fc[@]}" --epochs 2 --threads 1 --out "$tmp/fc1" >/dev/null
+"$hetnet" train --resume "$tmp/fc1" --epochs 3 --quiet >/dev/null
+"$hetnet" train "${fc[@]}" --epochs 3 --threads 1 --out "$tmp/fc13" >/dev/null
+cmp "$tmp/fc1/log.csv" "$tmp/fc13/log.csv" || { echo "a resume should keep the run's thread count"; exit 1; }
+grep -q '"threads": 1,' "$tmp/fc1/config.json"
 grep -q '"env.game": "fire"' "$tmp/fc/config.json"
 "$hetnet" eval --checkpoint "$tmp/fc/checkpoint.safetensors" --episodes 5 --json | grep -q '"env": "fc"'
 "$hetnet" render --checkpoint "$tmp/fc/checkpoint.safetensors" --episode 1 | grep -q "burning"
