@@ -214,8 +214,10 @@ void softmax_by_destination(const Relation& rel, Eigen::Index K, Mat<T>& Out, Sc
                 T m[KC];
                 for (int k = 0; k < KC; ++k) m[k] = -std::numeric_limits<T>::infinity();
                 for (int e = lo; e < hi; ++e)
+#pragma omp simd
                     for (int k = 0; k < KC; ++k) m[k] = std::max(m[k], O[e * KC + k]);
                 for (int e = lo; e < hi; ++e)
+#pragma omp simd
                     for (int k = 0; k < KC; ++k) O[e * KC + k] -= m[k];
             } else {
                 for (Eigen::Index k = 0; k < K; ++k) {
@@ -234,9 +236,11 @@ void softmax_by_destination(const Relation& rel, Eigen::Index K, Mat<T>& Out, Sc
                 T sum[KC];
                 for (int k = 0; k < KC; ++k) sum[k] = 0;
                 for (int e = lo; e < hi; ++e)
+#pragma omp simd
                     for (int k = 0; k < KC; ++k) sum[k] += O[e * KC + k];
                 for (int k = 0; k < KC; ++k) sum[k] = T(1) / sum[k];
                 for (int e = lo; e < hi; ++e)
+#pragma omp simd
                     for (int k = 0; k < KC; ++k) O[e * KC + k] *= sum[k];
             } else {
                 for (Eigen::Index k = 0; k < K; ++k) {
@@ -372,6 +376,7 @@ __attribute__((optimize("fp-contract=off"))) void attention_backward_row(
     T d[KC];
     for (int k = 0; k < KC; ++k) d[k] = 0;
     for (int e = lo; e < hi; ++e)
+#pragma omp simd
         for (int k = 0; k < KC; ++k) {
             const T ga = G[e * KC + k] * A[e * KC + k];
             d[k] = d[k] + ga;
@@ -385,6 +390,7 @@ __attribute__((optimize("fp-contract=off"))) void attention_backward_row(
         const int u = src[e];
         const T* l = L + Eigen::Index(u) * KC;
         T dp[KC];
+#pragma omp simd
         for (int k = 0; k < KC; ++k) {
             const T ds = A[e * KC + k] * (G[e * KC + k] - d[k]);
             const T p = l[k] + r[k];
@@ -398,6 +404,7 @@ __attribute__((optimize("fp-contract=off"))) void attention_backward_row(
             sum[k] = sum[k] + dp[k];
         }
         if (dl)
+#pragma omp simd
             for (int k = 0; k < KC; ++k) dl[Eigen::Index(u) * KC + k] = dl[Eigen::Index(u) * KC + k] + dp[k];
     }
     if (rj)
@@ -495,6 +502,7 @@ void attention_forward(const Relation& rel, const int* src, Eigen::Index K, cons
         const T* rj = R + Eigen::Index(j) * k_n;
         for (int e = lo; e < hi; ++e) {
             const T* l = L + Eigen::Index(src[e]) * k_n;
+#pragma omp simd
             for (Eigen::Index k = 0; k < k_n; ++k) out[e * k_n + k] = kit::leaky_relu_value(l[k] + rj[k], slope);
         }
     });
