@@ -219,13 +219,15 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
             lock = std::make_unique<io::DirLock>(dir);
             io::remove_stale_temps(dir);  // a write killed half-way; with the lock held no one else is writing
             const nlohmann::json config = read_config_json(dir + "/config.json");
-            // the batch is split one slice per thread: the run's own count, unless told, keeps the bits
-            if (opt.threads == 0 && !job && config.contains("threads") && config["threads"].is_number_integer()) {
-                const long stored = config["threads"].get<long>();
-                if (stored >= 1 && stored <= 256) {
-                    omp_set_num_threads(int(stored));
-                    threads = int(stored);
-                }
+            // the batch is split one slice per thread of each process: unless told, a resume in one
+            // process takes as many threads as the run had slices, which keeps the bits
+            auto count = [&](const char* key) {
+                return config.contains(key) && config[key].is_number_integer() ? config[key].get<long>() : 1L;
+            };
+            const long slices = count("threads") * count("processes");
+            if (opt.threads == 0 && !job && slices >= 1 && slices <= 256) {
+                omp_set_num_threads(int(slices));
+                threads = int(slices);
             }
             if (!opt.eval_given) {
                 if (config.contains("eval_starts") && config["eval_starts"].is_string())

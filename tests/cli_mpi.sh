@@ -33,6 +33,10 @@ cp -r "$tmp/np2" "$tmp/np2b"
 "${mpi[@]}" "$hetnet" train --resume "$tmp/t2" --epochs 4 --threads 1 --quiet >/dev/null 2>&1 || fail "mpirun resume failed"
 cmp -s "$tmp/np2/checkpoint.safetensors" "$tmp/t2/checkpoint.safetensors" ||
     fail "a run resumed with 1 process and one resumed with 2 should agree"
+# without --threads, one process takes the run's 2 slices (2 ranks x 1 thread) as 2 threads
+"$hetnet" train --resume "$tmp/np2b" --epochs 4 --quiet >/dev/null
+cmp -s "$tmp/np2/checkpoint.safetensors" "$tmp/np2b/checkpoint.safetensors" ||
+    fail "a 2-rank run resumed in one process without --threads should continue on 2 slices"
 
 # 3. a hung rank (stopped with SIGSTOP) stops the job within the timeout, naming it; the last
 #    checkpoint is intact and --resume continues from it
