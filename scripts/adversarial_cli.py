@@ -16,7 +16,10 @@ seed (log.csv byte for byte, timing.csv and eval_curve.csv row for row, the chec
   full-disk   the run on a small tmpfs with a random few KiB free (root only; skipped where
               mounting is not allowed), then the space freed and the run resumed;
   concurrent  two trainings into one folder at once, or a training beside an eval writing into
-              its folder: one of them refused in one line, the other's files whole.
+              its folder: one of them refused in one line, the other's files whole;
+  mpi         `mpirun -np 2` training with one rank (or the launcher) killed or stopped at a random
+              moment: the job ends within 30 s, its files are whole, and a resume in one
+              process matches an uninterrupted two-slice run (skipped without mpirun).
 Prints the failures and a count; exits 1 if any.
 
     scripts/adversarial_cli.py --hetnet build/hetnet --seed 1 --cases 500
@@ -57,6 +60,9 @@ def random_lines(rng, n):
     return '\n'.join(rng.choice(pieces) for _ in range(n)) + rng.choice(['', '\n'])
 
 
+# the kinds of case, train three times as often as each other
+KINDS = ['train', 'train', 'train', 'resume', 'eval', 'render', 'eval-set', 'file', 'kill', 'full-disk', 'concurrent',
+         'mpi']
 LONG = ['--epochs', '40', '--checkpoint-every', '3', '--threads', '1']  # the kill / full-disk / race runs
 
 
@@ -186,12 +192,80 @@ def run_concurrent(hetnet, rng, d, ref):
     return compare_run(d, ref)
 
 
+def rank_pids(d):
+    """The pids of the processes training into d, by MPI rank (-1: not a rank)."""
+    found = {}
+    for pid in filter(str.isdigit, os.listdir('/proc')):
+        try:
+            with open(f'/proc/{pid}/cmdline', 'rb') as f:
+                args = f.read().split(b'\0')
+            if d.encode() not in args or not any(a.endswith(b'hetnet') for a in args):
+                continue
+            with open(f'/proc/{pid}/environ', 'rb') as f:
+                env = dict(x.split(b'=', 1) for x in f.read().split(b'\0') if b'=' in x)
+            found[int(env.get(b'OMPI_COMM_WORLD_RANK', b'-1'))] = int(pid)
+        except (OSError, ValueError):
+            pass
+    return found
+
+
+def run_mpi(hetnet, rng, d, ref2):
+    """A 2-rank job with a rank or the launcher killed or stopped at a random moment."""
+    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT='1', OMPI_ALLOW_RUN_AS_ROOT_CONFIRM='1',
+               OMPI_MCA_rmaps_base_oversubscribe='1')
+    d = os.path.abspath(d)
+    job = subprocess.Popen(['mpirun', '-q', '-np', '2', hetnet, 'train', *TINY[:-2], *LONG, '--mpi-timeout', '2',
+                            '--out', d], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL,
+                           env=env, start_new_session=True)
+    time.sleep(rng.uniform(0.3, 1.5))
+    victim = rng.choice([0, 1, 'launcher'])
+    # a stopped launcher is a job paused on purpose (Ctrl-Z), not a fault: only ranks are stopped
+    sig = rng.choice([signal.SIGKILL, signal.SIGTERM] + ([signal.SIGSTOP] if victim != 'launcher' else []))
+    pid = job.pid if victim == 'launcher' else rank_pids(d).get(victim)
+    if pid:
+        try:
+            os.kill(pid, sig)
+        except ProcessLookupError:
+            pid = None
+    try:
+        _, err = job.communicate(timeout=30)
+    except subprocess.TimeoutExpired:
+        os.killpg(job.pid, signal.SIGKILL)
+        job.communicate()
+        return f'{signal.Signals(sig).name} to {victim}: the job did not end within 30 s'
+    finally:
+        for p in rank_pids(d).values():  # a stopped rank the launcher left behind
+            try:
+                os.kill(p, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+    time.sleep(0.2)
+    if job.returncode == 0:
+        return compare_run(d, ref2) if pid is None or sig != signal.SIGKILL else (
+            '' if not compare_run(d, ref2) else f'{victim} killed, yet the job exited 0: ' + compare_run(d, ref2))
+    wrong = partial_files_whole(hetnet, d)
+    if wrong:
+        return f'{signal.Signals(sig).name} to {victim}: ' + wrong
+    r = subprocess.run([hetnet, 'train', '--resume', d, '--quiet'], capture_output=True, timeout=60, stdin=subprocess.DEVNULL)
+    if r.returncode != 0:
+        if not os.path.exists(os.path.join(d, 'config.json')) and one_line(r.stderr.decode('utf-8', 'replace')):
+            return ''  # stopped before the run folder was written: nothing to resume, said in one line
+        return f'{signal.Signals(sig).name} to {victim}: the resume failed: ' + r.stderr.decode('utf-8', 'replace')[:300]
+    return compare_run(d, ref2)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--hetnet', default='build/hetnet')
     ap.add_argument('--seed', type=int, default=1)
     ap.add_argument('--cases', type=int, default=200)
+    ap.add_argument('--kinds', default=','.join(KINDS), help='the kinds of case to draw from (default: all): ' +
+                    ', '.join(dict.fromkeys(KINDS)))
     args = ap.parse_args()
+    kinds = [k for k in KINDS if k in args.kinds.split(',')]
+    unknown = set(args.kinds.split(',')) - set(KINDS)
+    if unknown or not kinds:
+        sys.exit(f'--kinds: unknown {sorted(unknown)} (allowed: {", ".join(dict.fromkeys(KINDS))})')
     hetnet = os.path.abspath(args.hetnet)
     rng = random.Random(args.seed)
     work = tempfile.mkdtemp(prefix='hetnet-adversarial-')
@@ -208,6 +282,13 @@ def main():
         if subprocess.run([hetnet, 'train', *TINY[:-2], *LONG, '--out', ref], capture_output=True).returncode != 0:
             sys.exit('the reference run failed')
         budget = 1.2 * (time.monotonic() - t0)
+        ref2 = os.path.join(work, 'ref2')  # the same on two slices: what a 2-rank job must match
+        two = [a if a != '1' or LONG[i - 1] != '--threads' else '2' for i, a in enumerate(LONG)]
+        if subprocess.run([hetnet, 'train', *TINY[:-2], *two, '--out', ref2], capture_output=True).returncode != 0:
+            sys.exit('the two-thread reference run failed')
+        has_mpi = shutil.which('mpirun') is not None
+        if not has_mpi:
+            print('mpi cases skipped: no mpirun')
         mnt = os.path.join(work, 'small-disk')
         os.mkdir(mnt)
         can_fill = os.geteuid() == 0 and subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=512k', 'tmpfs', mnt],
@@ -216,18 +297,19 @@ def main():
             print('full-disk cases skipped: cannot mount a small tmpfs here (needs root)')
         texts = ['', 'x\ty', 'a' * 5000, 'fifo', '.', '/dev/null', 'nonexist/deep/x', '\x1b[31mred', 'loop1/x',
                  'n' * 300, base, base + '/log.csv', base + '/log.csv/x']
-        failures, refused, succeeded = [], 0, 0
+        failures, refused, succeeded, drawn = [], 0, 0, {}
         for i in range(args.cases):
-            kind = rng.choice(['train', 'train', 'train', 'resume', 'eval', 'render', 'eval-set', 'file', 'kill',
-                               'full-disk', 'concurrent'])
+            kind = rng.choice(kinds)
+            drawn[kind] = drawn.get(kind, 0) + 1
             value = None
-            if kind in ('kill', 'full-disk', 'concurrent'):
-                if kind == 'full-disk' and not can_fill:
+            if kind in ('kill', 'full-disk', 'concurrent', 'mpi'):
+                if (kind == 'full-disk' and not can_fill) or (kind == 'mpi' and not has_mpi):
                     kind = 'kill'
                 d = f'run{i}'
                 try:
                     why = (run_kill(hetnet, rng, d, ref, budget) if kind == 'kill' else
                            run_full_disk(hetnet, rng, mnt, ref) if kind == 'full-disk' else
+                           run_mpi(hetnet, rng, d, ref2) if kind == 'mpi' else
                            run_concurrent(hetnet, rng, d, ref))
                 except subprocess.TimeoutExpired:
                     why = 'hung (60 s)'
@@ -298,6 +380,7 @@ def main():
                 refused += 1
         for f in failures:
             print('FAIL', f)
+        print('cases by kind: ' + ', '.join(f'{k} {drawn[k]}' for k in dict.fromkeys(KINDS) if k in drawn))
         print(f'{args.cases} cases (seed {args.seed}): {succeeded} succeeded, {refused} refused in one line, '
               f'{len(failures)} failed')
         return 1 if failures else 0
