@@ -335,6 +335,10 @@ int main(int argc, char** argv) {
                   "how messages become bits (with --message-bits): gumbel (a hard Gumbel-Softmax sample, the soft "
                   "sample's gradient), ste (bit = [x > 0], the gradient passed straight through) or relaxed "
                   "(training sends the soft Gumbel-Softmax sample, evaluation the hard bits)");
+    train_cmd->add_option("--init-from", tc.init_from,
+                          "start from this checkpoint's parameters wherever they match the model's by name and shape "
+                          "(fine-tuning a related model: another message kind or critic; the rest from --seed, the "
+                          "optimizer fresh)");
     train_cmd->add_option("--threads", tr.threads, "threads: the batch is split into this many slices, one per thread (0 = every core, or with --resume in one process the run's own count of slices; under mpirun, the machine's cores shared among its ranks)")->check(CLI::Range(0, 256));
     train_cmd->add_option("--eval-episodes", tr.eval_episodes, "evaluation episodes at the end (0: 100 of ours, or all of another set)")->capture_default_str()->check(CLI::Range(0, 1000000));
     train_cmd->add_option("--starts", tr.starts, "start set of the evaluation at the end: ours, published or a CSV file")->capture_default_str();

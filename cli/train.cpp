@@ -188,6 +188,19 @@ io::Series read_curve(const std::string& path, const std::string& name, int xcol
     return s;
 }
 
+// --init-from's checkpoint, read and matched against the run's model before anything is
+// written: a file that is not a checkpoint, or shares no parameter with the model, is refused.
+io::SafetensorsFile read_init_from(const rl::TrainConfig& cfg) {
+    try {
+        io::SafetensorsFile f = rl::read_checkpoint(cfg.init_from);
+        rl::Model probe(cfg.game->team(), cfg.model, cfg.seed);
+        io::load_matching_params(f, cfg.init_from, probe.params());
+        return f;
+    } catch (const std::exception& e) {
+        throw std::invalid_argument(std::string("train: --init-from: ") + e.what());
+    }
+}
+
 int run_train(const TrainOptions& opt, rl::EvalResult* result) {
     // Under mpirun the root alone touches the run directory; the others get the
     // configuration from it and (resuming) read the checkpoint themselves.
@@ -205,6 +218,7 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
     std::unique_ptr<io::DirLock> lock;  // one writer per run directory, for the whole run
     bool fresh_start = false;           // resuming a run that never reached a checkpoint
     io::SafetensorsFile checkpoint;     // the run's last checkpoint, when resuming one
+    io::SafetensorsFile init_file;      // --init-from's checkpoint, when the run starts from one
     std::string starts_spec = opt.starts;  // the evaluation: a resume keeps the run's own unless told
     int eval_episodes = opt.eval_episodes;
     std::vector<env::Start> starts;  // the evaluation's (the root's only)
@@ -213,6 +227,12 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
         if (!resuming) {  // refused before the run directory exists
             cfg.validate(threads, comm.size());
             starts = env::load_starts(*cfg.game, starts_spec, eval_episodes);
+            if (!cfg.init_from.empty()) {
+                std::error_code ec;
+                const fs::path abs = fs::absolute(cfg.init_from, ec);
+                if (!ec) cfg.init_from = abs.lexically_normal().string();  // a resume may run from another folder
+                init_file = read_init_from(cfg);
+            }
         }
         if (resuming) {
             if (!fs::is_directory(dir)) throw std::invalid_argument("train: '" + dir + "' is not a run directory: nothing to resume");
@@ -242,6 +262,7 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
             } else if (!config.empty()) {  // killed before its first checkpoint: start it over
                 cfg = recipe_of(config);
                 fresh_start = true;
+                if (!cfg.init_from.empty()) init_file = read_init_from(cfg);
                 if (!opt.silent)
                     std::fprintf(stderr, "%s has no checkpoint yet: starting the run over from its config.json\n",
                                  io::printable(dir).c_str());
@@ -277,7 +298,7 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
         if (!job) throw;
         setup_error = e.what();
     }
-    const bool load = resuming && !fresh_start;
+    bool load = resuming && !fresh_start;
     if (job) {
         parallel::agree(comm, setup_error, "the run's set-up");
         std::map<std::string, std::string> m = cfg.to_metadata();
@@ -287,10 +308,18 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
         io::read_metadata_lines(text, m);
         if (!root) {
             cfg = rl::TrainConfig::from_metadata(m);
-            if (m["job.load_checkpoint"] == "1") checkpoint = rl::read_checkpoint(ckpt);
+            load = m["job.load_checkpoint"] == "1";
+            if (load) checkpoint = rl::read_checkpoint(ckpt);
+            else if (!cfg.init_from.empty()) init_file = read_init_from(cfg);
         }
     }
     rl::Trainer trainer(cfg, threads, comm);
+    if (!load && !cfg.init_from.empty()) {
+        const io::MatchedParams matched = trainer.init_parameters(init_file, cfg.init_from);
+        if (root && !opt.silent)
+            std::fprintf(stderr, "initialised %s from %s\n", io::printable(matched.summary()).c_str(),
+                         io::printable(cfg.init_from).c_str());
+    }
     if (resuming) {
         if (load) trainer.load_checkpoint(checkpoint, ckpt);
         if (root) {

@@ -187,4 +187,44 @@ std::map<std::string, std::string> load_params(const SafetensorsFile& f, const s
     return f.metadata;
 }
 
+std::string MatchedParams::summary() const {
+    auto names = [](const std::vector<std::string>& v) {
+        std::string out;
+        for (size_t i = 0; i < v.size() && i < 6; ++i) out += (i ? ", " : "") + v[i];
+        if (v.size() > 6) out += ", ... (" + std::to_string(v.size()) + ")";
+        return out;
+    };
+    std::string s = std::to_string(copied) + " of " + std::to_string(total) + " tensors (" +
+                    std::to_string(values_copied) + " of " + std::to_string(values_total) + " values)";
+    if (!missing.empty()) s += "; not in it: " + names(missing);
+    if (!reshaped.empty()) s += "; another shape there: " + names(reshaped);
+    return s;
+}
+
+MatchedParams load_matching_params(const SafetensorsFile& f, const std::string& path, ParamStore<float>& params) {
+    MatchedParams m;
+    std::vector<std::pair<Parameter<float>*, const NamedTensor*>> copy;
+    for (Parameter<float>& p : params) {  // check everything before changing anything
+        ++m.total;
+        m.values_total += p.value.size();
+        const NamedTensor* t = f.find(p.name);
+        if (!t) {
+            m.missing.push_back(p.name);
+        } else if (t->value.rows() != p.value.rows() || t->value.cols() != p.value.cols()) {
+            m.reshaped.push_back(p.name + " " + shape_str(t->value) + " for " + shape_str(p.value));
+        } else {
+            if (!t->value.allFinite())
+                bad(path, "tensor '" + p.name + "' holds a value that is not finite (NaN or infinite): it cannot be used");
+            copy.emplace_back(&p, t);
+            ++m.copied;
+            m.values_copied += p.value.size();
+        }
+    }
+    if (copy.empty())
+        bad(path, "shares no parameter tensor (same name and shape) with this model: is it a checkpoint of another "
+                  "kind of model?");
+    for (auto& [p, t] : copy) p->value = t->value;
+    return m;
+}
+
 }  // namespace hn::io

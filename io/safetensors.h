@@ -56,4 +56,18 @@ std::map<std::string, std::string> load_params(const std::string& path, ParamSto
 std::map<std::string, std::string> load_params(const SafetensorsFile& file, const std::string& path,
                                                ParamStore<float>& params, const std::string& ignore_prefix = "");
 
+// What load_matching_params copied: the model's tensors found in the file with the same shape,
+// and by name those it left at their values (not in the file, or another shape there).
+struct MatchedParams {
+    int copied = 0, total = 0;
+    long long values_copied = 0, values_total = 0;
+    std::vector<std::string> missing, reshaped;
+    std::string summary() const;  // "26 of 30 tensors (101234 of 104130 values); not in it: a, b; ..."
+};
+// Copies every parameter of `params` that the file holds under the same name and shape (a
+// fine-tuning start: a checkpoint of a related model); the others keep their values, and the
+// file's other tensors are ignored. Refuses (std::runtime_error, nothing changed) a file that
+// shares no tensor with the model, or whose tensor to be copied is not finite.
+MatchedParams load_matching_params(const SafetensorsFile& file, const std::string& path, ParamStore<float>& params);
+
 }  // namespace hn::io

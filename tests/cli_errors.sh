@@ -83,7 +83,7 @@ expect_error "--ppo-clip: '0' is outside" "$hetnet" train --ppo-clip 0 --out "$t
 expect_error "--message-bits: Value 65 not in range 0 to 64" "$hetnet" train --message-bits 65 --out "$tmp/a"
 expect_error "--message-bits: Value -1 not in range 0 to 64" "$hetnet" train --message-bits -1 --out "$tmp/a"
 expect_error "--binarize needs --message-bits M (1..64)" "$hetnet" train --binarize ste --out "$tmp/a"
-expect_error "not in {gumbel,ste}" "$hetnet" train --message-bits 8 --binarize dither --out "$tmp/a"
+expect_error "not in {gumbel,relaxed,ste}" "$hetnet" train --message-bits 8 --binarize dither --out "$tmp/a"
 expect_error "--gumbel-tau: '0' is not a positive number" "$hetnet" train --message-bits 8 --gumbel-tau 0 --out "$tmp/a"
 expect_error "--gumbel-tau: 'nan' is not a positive number" "$hetnet" train --message-bits 8 --gumbel-tau nan --out "$tmp/a"
 expect_error "--gumbel-tau: 'inf' is not a positive number" "$hetnet" train --message-bits 8 --gumbel-tau inf --out "$tmp/a"
@@ -112,6 +112,13 @@ expect_error "--ppo-clip: '0.1junk' is not a finite number" "$hetnet" train --pp
 # a flag and its negation together are a contradiction, refused (not "the last one wins")
 expect_error "--lr-decay: At Most 1 required but received 2" "$hetnet" train --lr-decay --no-lr-decay --out "$tmp/f9"
 expect_error "--entropy-decay: At Most 1 required but received 2" "$hetnet" reproduce --no-entropy-decay --entropy-decay --out "$tmp/f10"
-for d in f1 f2 f3 f4 f5 f6 f7 f8 f9 f10; do [ ! -e "$tmp/$d" ] || { echo "FAIL: a refused option left $tmp/$d"; fails=$((fails + 1)); }; done
+# --init-from: a missing file, a file that is no checkpoint, a checkpoint of another model; no run folder left
+tiny=(--env pp --dim 3 --predators 1 --max-steps 6 --hidden 4 --heads 2 --head-dim 2 --batch 2 --updates 1 --epochs 1 --eval-episodes 2 --quiet)
+"$hetnet" train "${tiny[@]}" --out "$tmp/init_real" >/dev/null 2>&1
+expect_error "train: --init-from: cannot read" "$hetnet" train "${tiny[@]}" --init-from "$tmp/none.safetensors" --out "$tmp/f11"
+expect_error "train: --init-from: checkpoint" "$hetnet" train "${tiny[@]}" --init-from "$tmp/init_real/log.csv" --out "$tmp/f12"
+expect_error "shares no parameter tensor" "$hetnet" train "${tiny[@]}" --model commnet --init-from "$tmp/init_real/checkpoint.safetensors" --out "$tmp/f13"
+expect_error "--init-from is fixed by the run's checkpoint" "$hetnet" train --resume "$tmp/init_real" --init-from "$tmp/init_real/checkpoint.safetensors"
+for d in f1 f2 f3 f4 f5 f6 f7 f8 f9 f10 f11 f12 f13; do [ ! -e "$tmp/$d" ] || { echo "FAIL: a refused option left $tmp/$d"; fails=$((fails + 1)); }; done
 if [ "$fails" -eq 0 ]; then echo "all CLI error checks passed"; fi
 exit "$fails"

@@ -36,6 +36,13 @@ if "$hetnet" train "${small[@]}" --epochs 20 --lr 1e4 --grad-clip 1e30 --out "$t
 fi
 grep -q "training stopped in epoch" "$tmp/nan.err"
 ! ls "$tmp/nan" | grep -q tmp
+# --init-from: a binary model starts from a real-valued run's matching parameters, and says so
+"$hetnet" train "${small[@]}" --epochs 1 --message-bits 4 --init-from "$tmp/run/checkpoint.safetensors" --out "$tmp/warm" 2>"$tmp/warm.err" >/dev/null
+grep -q "^initialised [0-9]* of [0-9]* tensors .*not in it: hetnet.gat0.P.bits.encoder.W" "$tmp/warm.err" ||
+    { echo "--init-from should say what it copied: $(cat "$tmp/warm.err")"; exit 1; }
+grep -q "\"init_from\": \"$tmp/run/checkpoint.safetensors\"" "$tmp/warm/config.json"
+"$hetnet" train --resume "$tmp/warm" --epochs 2 --quiet >/dev/null
+[ "$(wc -l <"$tmp/warm/log.csv")" -eq 3 ]
 # FireCommander through the same trainer: train, resume bit for bit, evaluate, render
 fc=(--env fc --max-steps 12 --no-lr-decay --no-entropy-decay --hidden 8 --heads 2 --head-dim 4 --batch 4 --updates 2 --eval-episodes 5 --reward-scale 0.01 --quiet)
 "$hetnet" train "${fc[@]}" --epochs 2 --out "$tmp/fc" >/dev/null

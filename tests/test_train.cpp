@@ -661,6 +661,49 @@ TEST_CASE("relaxed binary HetNet and CommNet: training sends the soft samples, e
     }
 }
 
+TEST_CASE("init_parameters: a run starts from a related model's matching parameters, the rest from its seed",
+          "[train][binary]") {
+    TrainConfig real = tiny();
+    real.batch = 4;
+    real.updates_per_epoch = 1;
+    Trainer a(real, 1);
+    a.epoch();
+    const std::string path = (std::filesystem::temp_directory_path() / "hetnet_init_from_test.safetensors").string();
+    a.save_checkpoint(path);
+    const io::SafetensorsFile f = read_checkpoint(path);
+    TrainConfig bits = real;
+    bits.seed = 7;
+    bits.model.set_messages(8, layers::Binarize::gumbel, 1.0);
+    Trainer fresh(bits, 2), b(bits, 2);  // two shards: each holds its own copy of the parameters
+    const io::MatchedParams m = b.init_parameters(f, path);
+    int copied = 0, kept = 0;
+    for (size_t i = 0; i < b.model().params().size(); ++i) {
+        const Parameter<float>& p = b.model().params()[i];
+        const io::NamedTensor* t = f.find(p.name);
+        const bool same_shape = t && t->value.rows() == p.value.rows() && t->value.cols() == p.value.cols();
+        if (same_shape) {
+            REQUIRE(p.value == t->value);
+            ++copied;
+        } else {
+            REQUIRE(p.value == fresh.model().params()[i].value);  // the seed's
+            ++kept;
+        }
+    }
+    REQUIRE(m.copied == copied);
+    REQUIRE(m.total == copied + kept);
+    REQUIRE(kept > 0);  // the bits' encoders and decoders are new
+    REQUIRE(m.summary().find("bits.encoder") != std::string::npos);
+    // every shard trains from the copied values: the first update's statistics differ from the fresh run's
+    REQUIRE(b.update().policy_loss != fresh.update().policy_loss);
+    // a checkpoint sharing nothing with the model is refused, and nothing changes
+    TrainConfig cn = tiny(ModelKind::commnet);
+    Trainer c(cn, 1);
+    const Matf before = c.model().params()[0].value;
+    REQUIRE_THROWS_WITH(c.init_parameters(f, path), Catch::Contains("shares no parameter tensor"));
+    REQUIRE(c.model().params()[0].value == before);
+    std::filesystem::remove(path);
+}
+
 TEST_CASE("a checkpoint from before binary messages loads as a real-valued model; bits round-trip", "[train][binary]") {
     TrainConfig c = tiny();
     c.model.set_messages(16, layers::Binarize::ste, 0.5);

@@ -98,6 +98,15 @@ LoadedModel load_model(const std::string& path) {
 
 void Trainer::load_checkpoint(const std::string& path) { load_checkpoint(read_checkpoint(path), path); }
 
+io::MatchedParams Trainer::init_parameters(const io::SafetensorsFile& f, const std::string& path) {
+    if (updates_done_ > 0) throw std::logic_error("Trainer::init_parameters: the run has started");
+    ParamStore<float>& ps = model_.params();
+    io::MatchedParams m = io::load_matching_params(f, path, ps);
+    for (const auto& sh : shards_)
+        for (size_t i = 0; i < ps.size(); ++i) sh->model.params()[i].value = ps[i].value;
+    return m;
+}
+
 void Trainer::load_checkpoint(const io::SafetensorsFile& f, const std::string& path) {
     check_checkpoint_format(f.metadata);
     ParamStore<float>& ps = model_.params();

@@ -61,6 +61,7 @@ std::map<std::string, std::string> TrainConfig::to_metadata() const {
     m["ppo_epochs"] = std::to_string(ppo_epochs);
     m["ppo_clip"] = num(ppo_clip);
     m["reward_scale"] = num(reward_scale);
+    if (!init_from.empty()) m["init_from"] = init_from;  // only when used: other files stay as they were
     return m;
 }
 
@@ -96,6 +97,7 @@ TrainConfig TrainConfig::from_metadata(const std::map<std::string, std::string>&
     c.ppo_epochs = int(io::meta_int(m, "ppo_epochs", 1, 100, 1));
     c.ppo_clip = io::meta_double(m, "ppo_clip", 1e-6, 10, 0.2);
     c.reward_scale = io::meta_double(m, "reward_scale", 1e-9, 1e9, 1.0);  // written since FireCommander
+    if (m.count("init_from")) c.init_from = io::meta_string(m, "init_from");
     try {
         c.validate();
     } catch (const std::invalid_argument& e) {

@@ -57,6 +57,9 @@ struct TrainConfig {
     // rewards (FireCommander's -0.1 per burning cell per step, +10 a douse) near PP's scale.
     double reward_scale = 1.0;
     int checkpoint_every = 10;  // epochs
+    // A checkpoint whose parameters of the same name and shape start the run (a fine-tuning
+    // start: io::load_matching_params); empty = the seed's initialisation.
+    std::string init_from;
     // Every setting as strings, for config.json and checkpoints, and back.
     std::map<std::string, std::string> to_metadata() const;
     static TrainConfig from_metadata(const std::map<std::string, std::string>& m);  // validated

@@ -128,6 +128,10 @@ public:
     // (from its path, or from the file already read by read_checkpoint).
     void load_checkpoint(const std::string& path);
     void load_checkpoint(const io::SafetensorsFile& file, const std::string& path);
+    // Before the first update: every parameter the file (a checkpoint of a related model, read
+    // by read_checkpoint) holds under the same name and shape replaces the seed's; the rest,
+    // the optimizer state and the generators stay as they were (io::load_matching_params).
+    io::MatchedParams init_parameters(const io::SafetensorsFile& file, const std::string& path);
 
     // FNV-1a hash of the master parameters' bytes (equal on every process of a job).
     uint64_t parameter_hash() const;
