@@ -273,11 +273,25 @@ std::string method_keys() {
 }
 
 Method parse_method(const std::string& key) {
+    // a trailing -warmW: the bits for the last W epochs only
+    int warm = 0;
+    std::string base_key = key;
+    if (const size_t at = key.rfind("-warm"); at != std::string::npos && key.find("-b") < at) {
+        const std::string w = key.substr(at + 5);
+        const bool digits = !w.empty() && w.size() <= 6 && std::all_of(w.begin(), w.end(), [](char ch) { return ch >= '0' && ch <= '9'; });
+        warm = digits ? std::atoi(w.c_str()) : 0;
+        if (warm < 1)
+            throw std::invalid_argument("method '" + key + "': the epochs after '-warm' must be a whole number from 1 to 999999");
+        base_key = key.substr(0, at);
+    }
     for (const Method& m : kMethods) {
-        if (key == m.key) return m;
+        if (base_key == m.key) {
+            if (warm > 0) break;  // -warm needs bits
+            return m;
+        }
         const std::string head = m.key + "-b";
-        if (key.rfind(head, 0) != 0) continue;
-        std::string rest = key.substr(head.size());
+        if (base_key.rfind(head, 0) != 0) continue;
+        std::string rest = base_key.substr(head.size());
         Method b = m;
         for (layers::Binarize kind : {layers::Binarize::ste, layers::Binarize::relaxed}) {
             const std::string tail = std::string("-") + rl::to_string(kind);
@@ -293,10 +307,14 @@ Method parse_method(const std::string& key) {
             throw std::invalid_argument("method '" + key + "': the bits after '-b' must be a whole number from 1 to 64");
         b.key = key;
         b.name = m.name + ", " + std::to_string(b.bits) + " bits (" + rl::to_string(b.binarize) + ")";
+        b.warm_epochs = warm;
+        b.real_key = m.key;
+        if (warm > 0) b.name += ", the last " + std::to_string(warm) + " epochs after real-valued ones";
         return b;
     }
     throw std::invalid_argument("unknown method '" + key + "' (allowed: " + method_keys() +
-                                ", each optionally with -bM, -bM-ste or -bM-relaxed for M-bit messages)");
+                                ", each optionally with -bM, -bM-ste or -bM-relaxed for M-bit messages, "
+                                "then -warmW for bits in the last W epochs only)");
 }
 
 int run_reproduce(const ReproduceOptions& opt) {
@@ -317,7 +335,13 @@ int run_reproduce(const ReproduceOptions& opt) {
         throw parallel::JobError(std::string("reproduce: ") + e.what());
     }
     std::vector<const Method*> methods;
-    for (const Method& m : method_list) methods.push_back(&m);
+    for (const Method& m : method_list) {
+        if (m.warm_epochs >= opt.base.epochs)
+            throw parallel::JobError("reproduce: method '" + m.key + "' takes bits for its last " +
+                                     std::to_string(m.warm_epochs) + " epochs, but the runs have " +
+                                     std::to_string(opt.base.epochs) + " (--epochs): give fewer after -warm");
+        methods.push_back(&m);
+    }
     for (const std::string& e : opt.envs)
         if (!env::find_preset(e))
             throw parallel::JobError("reproduce: unknown env '" + e + "' (allowed: " + env::preset_list() + ")");
@@ -361,6 +385,17 @@ int run_reproduce(const ReproduceOptions& opt) {
                 runs.push_back(r);
             }
     std::mutex print;
+    // one lock per shared first stage (warm methods): two runs of one seed never train it at once
+    std::mutex locks_guard;
+    std::map<std::string, std::mutex> stage_locks;
+    auto lock_of = [&](const std::string& dir) {
+        std::mutex* m;
+        {
+            std::lock_guard<std::mutex> g(locks_guard);
+            m = &stage_locks[dir];
+        }
+        return std::unique_lock<std::mutex>(*m);
+    };
     int done_before = 0;
     if (root)
         for (Run& r : runs) {
@@ -399,6 +434,30 @@ int run_reproduce(const ReproduceOptions& opt) {
             t.eval_episodes = opt.eval_episodes;
             t.eval_given = true;
             t.quiet = t.silent = true;
+            if (r.method->warm_epochs > 0) {
+                // first the real-valued model for the epochs before (shared by every warm method of
+                // this seed with the same split), then the bits from its parameters
+                const int first = base.epochs - r.method->warm_epochs;
+                const std::string bdir = opt.out + "/" + r.env + "/" + r.method->real_key + "-first" +
+                                         std::to_string(first) + "/seed" + std::to_string(r.seed);
+                std::unique_lock<std::mutex> hold = lock_of(bdir);
+                if (!fs::exists(bdir + "/eval.json")) {
+                    TrainOptions b = t;
+                    b.cfg.model.set_messages(0, layers::Binarize::gumbel, base.model.hetnet.gumbel_tau);
+                    b.cfg.epochs = first;
+                    if (fs::exists(bdir + "/checkpoint.safetensors")) {
+                        b.resume = bdir;
+                        b.epochs_given = true;
+                    } else {
+                        fs::remove_all(bdir);
+                        fs::create_directories(fs::path(bdir).parent_path());
+                        b.out = bdir;
+                    }
+                    if (run_train(b, nullptr) != 0) throw std::runtime_error("training failed (see " + bdir + ")");
+                }
+                t.cfg.epochs = r.method->warm_epochs;
+                t.cfg.init_from = fs::absolute(bdir + "/checkpoint.safetensors").lexically_normal().string();
+            }
             if (fs::exists(r.dir + "/checkpoint.safetensors")) {
                 t.resume = r.dir;
                 t.epochs_given = true;

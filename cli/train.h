@@ -59,9 +59,14 @@ struct Method {
     bool comm = true;
     int bits = 0;  // 0: real-valued messages
     layers::Binarize binarize = layers::Binarize::gumbel;
+    // > 0 (binary only): the last warm_epochs epochs of the budget with bits, started from the
+    // same model trained real-valued for the epochs before (train --init-from); 0: bits throughout
+    int warm_epochs = 0;
+    std::string real_key;  // warm: the real-valued method of the first epochs ("hetnet-per-class")
 };
-// The method a key names: one of method_keys(), optionally with -bM or -bM-ste (binary
-// messages of M = 1..64 bits); throws std::invalid_argument listing what is allowed.
+// The method a key names: one of method_keys(), optionally with -bM, -bM-ste or -bM-relaxed
+// (binary messages of M = 1..64 bits), then optionally -warmW (those bits for the last W
+// epochs only, after real-valued ones); throws std::invalid_argument listing what is allowed.
 Method parse_method(const std::string& key);
 std::string method_keys();  // "commnet, ic3net, ..."
 

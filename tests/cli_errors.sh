@@ -91,6 +91,8 @@ expect_error "--gumbel-tau needs --message-bits" "$hetnet" train --gumbel-tau 0.
 expect_error "--binarize ste has none" "$hetnet" train --message-bits 8 --binarize ste --gumbel-tau 0.5 --out "$tmp/a"
 expect_error "the bits after '-b' must be a whole number from 1 to 64" "$hetnet" reproduce --out "$tmp/r" --methods hetnet-per-class-b99
 expect_error "unknown method 'hetnet-b8'" "$hetnet" reproduce --out "$tmp/r" --methods hetnet-b8
+expect_error "the epochs after '-warm' must be a whole number" "$hetnet" reproduce --out "$tmp/r" --methods hetnet-per-class-b8-warm0
+expect_error "takes bits for its last 5 epochs, but the runs have 5" "$hetnet" reproduce --out "$tmp/r" --epochs 5 --methods hetnet-per-class-b8-warm5
 expect_error "--greedy-bits requires --checkpoint" "$hetnet" eval --env pcp --greedy-bits
 [ -e "$tmp/a" ] && fail "a refused run left its directory"
 "$hetnet" train --env pp --dim 3 --predators 1 --max-steps 10 --hidden 8 --heads 2 --head-dim 4 --batch 2 --updates 1 \
