@@ -2,6 +2,7 @@
 // and early stopping. Users and items; a user's label is the group of the items it buys.
 // Exit 0 when the restored best model beats chance by far on held-out users (a test runs this).
 #include "autograd/optim.h"
+#include "cli/validators.h"
 #include "autograd/schedule.h"
 #include "graph/loader.h"
 #include "graph/metrics.h"
@@ -12,7 +13,10 @@
 
 using namespace hn;
 
-int main() {
+int main(int argc, char** argv) {
+    CLI::App app("example-minibatch-gnn: mini-batch R-GCN training on sampled blocks with a node loader, a metric and early stopping; it takes no options");
+    cli::one_line_errors(app, "example-minibatch-gnn");
+    CLI11_PARSE(app, argc, argv);
     const int U = 2000, I = 200, D = 16;
     Rng rng(1);
     auto schema = std::make_shared<graph::Schema>();

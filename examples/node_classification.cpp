@@ -15,6 +15,7 @@
 // Exit status 0 when the held-out accuracy reaches 0.8 (a test runs this).
 #include "autograd/ops.h"
 #include "autograd/optim.h"
+#include "cli/validators.h"
 #include "layers/hetgat.h"
 #include "layers/hgt.h"
 
@@ -24,11 +25,12 @@
 using namespace hn;
 
 int main(int argc, char** argv) {
-    const bool hgt = argc == 2 && std::string(argv[1]) == "hgt";
-    if (argc > 2 || (argc == 2 && !hgt)) {
-        std::fprintf(stderr, "usage: example-node-classification [hgt]\n");
-        return 2;
-    }
+    std::string layer = "hetgat";
+    CLI::App app("example-node-classification: paper topics read off their authors by a two-layer heterogeneous GNN");
+    cli::one_line_errors(app, "example-node-classification");
+    app.add_option("layer", layer, "the layers: hetgat (the default) or hgt")->check(CLI::IsMember({"hetgat", "hgt"}));
+    CLI11_PARSE(app, argc, argv);
+    const bool hgt = layer == "hgt";
     const int P = 3000, A = 300, D = 8, topics = 3;
     Rng rng(7);
     // ---- the data

@@ -2,6 +2,7 @@
 // Users and items; a user's label is the group of the items it buys. Exit 0 when the reloaded
 // model predicts exactly as the trained one and beats chance by far (a test runs this).
 #include "autograd/optim.h"
+#include "cli/validators.h"
 #include "graph/graph_file.h"
 #include "graph/transform.h"
 #include "io/safetensors.h"
@@ -12,7 +13,10 @@
 
 using namespace hn;
 
-int main() {
+int main(int argc, char** argv) {
+    CLI::App app("example-your-own-gnn: from a typed edge list to a trained, saved and reloaded R-GCN (users and items); it takes no options");
+    cli::one_line_errors(app, "example-your-own-gnn");
+    CLI11_PARSE(app, argc, argv);
     const int U = 2000, I = 200, D = 16;
     Rng rng(1);
     auto schema = std::make_shared<graph::Schema>();                  // 1. the types

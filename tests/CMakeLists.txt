@@ -69,7 +69,9 @@ set_tests_properties(example_debian_sections PROPERTIES
                      PASS_REGULAR_EXPRESSION "HetGAT on the graph +[0-9.]+ +[0-9.]+")
 add_test(NAME example_options_refused
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/example_errors.sh $<TARGET_FILE:example-debian-sections>
-                 $<TARGET_FILE:example-debian-links> ${PROJECT_SOURCE_DIR}/examples/data/dumpavail_sample.txt)
+                 $<TARGET_FILE:example-debian-links> ${PROJECT_SOURCE_DIR}/examples/data/dumpavail_sample.txt
+                 $<TARGET_FILE:example-node-classification> $<TARGET_FILE:example-your-own-gnn>
+                 $<TARGET_FILE:example-minibatch-gnn>)
 add_test(NAME example_debian_links
          COMMAND example-debian-links ${PROJECT_SOURCE_DIR}/examples/data/dumpavail_sample.txt --steps 40 --batch 64)
 set_tests_properties(example_debian_links PROPERTIES

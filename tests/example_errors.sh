@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The example programs refuse bad options with one clear line and a non-zero exit, as hetnet
-# does. Usage: example_errors.sh SECTIONS LINKS SAMPLE_ARCHIVE
+# does. Usage: example_errors.sh SECTIONS LINKS SAMPLE_ARCHIVE [NODE_CLASSIFICATION YOUR_OWN_GNN MINIBATCH_GNN]
 set -u
 sections="$1"
 links="$2"
@@ -15,5 +15,11 @@ done
 expect_error "--epochs: Value 5x not in range" "$sections" "$sample" --epochs 5x
 expect_error "--min-gain: 'nan' is not a finite number" "$sections" "$sample" --min-gain nan
 expect_error "--steps: Value 0 not in range" "$links" "$sample" --steps 0
+# the graph examples take no options (node classification: the layer), and say so
+if [ $# -ge 6 ]; then
+    expect_error "layer: gcn not in {hetgat,hgt}" "$4" gcn
+    expect_error "The following arguments were not expected: 5x --epochs" "$5" --epochs 5x
+    expect_error "The following arguments were not expected: 5x --epochs" "$6" --epochs 5x
+fi
 if [ "$fails" -eq 0 ]; then echo "all example error checks passed"; fi
 exit "$fails"
