@@ -75,9 +75,9 @@ def rows(path):
         return None
 
 
-def compare_run(d, ref):
+def compare_run(d, ref, skip=frozenset()):
     """What is wrong with run folder d against the uninterrupted run ref ('' when nothing)."""
-    if rows(os.path.join(d, 'log.csv')) != rows(os.path.join(ref, 'log.csv')):
+    if 'log.csv' not in skip and rows(os.path.join(d, 'log.csv')) != rows(os.path.join(ref, 'log.csv')):
         return 'log.csv differs from the uninterrupted run\'s'
     for name in ('timing.csv', 'eval_curve.csv'):
         got, want = rows(os.path.join(d, name)), rows(os.path.join(ref, name))
@@ -185,11 +185,20 @@ def run_concurrent(hetnet, rng, d, ref):
             return f'died of signal {-p.returncode}'
         if p.returncode != 0 and not one_line(err.decode('utf-8', 'replace')):
             return 'a refused writer printed: ' + err.decode('utf-8', 'replace')[:300]
-    if a.returncode == 0 and b.returncode == 0 and second is first:
-        return 'two trainings into one folder both succeeded'
-    if a.returncode != 0 and (second is not first or b.returncode != 0):
-        return 'no training succeeded: ' + a_err.decode('utf-8', 'replace')[:200]
-    return compare_run(d, ref)
+    if second is first:  # two trainings: exactly one runs, into a folder like an uninterrupted run's
+        if a.returncode == 0 and b.returncode == 0:
+            return 'two trainings into one folder both succeeded'
+        if a.returncode != 0 and b.returncode != 0:
+            return 'neither training succeeded: ' + a_err.decode('utf-8', 'replace')[:200]
+        return compare_run(d, ref)
+    # a training and an eval writing into its folder: the eval is refused while the training holds
+    # the folder, the training refused when the eval's file is there first; an eval after the
+    # training's end replaces its one file, and the rest must be the uninterrupted run's
+    if a.returncode != 0 and b.returncode != 0:
+        return 'both writers were refused: ' + a_err.decode('utf-8', 'replace')[:200]
+    if a.returncode != 0:
+        return ''
+    return compare_run(d, ref, skip={'log.csv'} if second[1] == 'eval-set' and b.returncode == 0 else set())
 
 
 def rank_pids(d):
