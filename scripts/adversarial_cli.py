@@ -277,6 +277,7 @@ def main():
         sys.exit(f'--kinds: unknown {sorted(unknown)} (allowed: {", ".join(dict.fromkeys(KINDS))})')
     hetnet = os.path.abspath(args.hetnet)
     rng = random.Random(args.seed)
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # a kill still unmounts and removes the scratch folder
     work = tempfile.mkdtemp(prefix='hetnet-adversarial-')
     try:
         os.chdir(work)
