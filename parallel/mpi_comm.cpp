@@ -3,8 +3,12 @@
 
 #include <mpi.h>
 
+#include <unistd.h>
+
 #include <chrono>
+#include <condition_variable>
 #include <cstdio>
+#include <mutex>
 #include <set>
 #include <thread>
 
@@ -20,6 +24,20 @@ constexpr int kTimeoutExit = 3;
 class MpiComm final : public Comm {
 public:
     explicit MpiComm(double timeout_s) : timeout_(timeout_s) {
+        // MPI's start-up waits for every rank with no deadline of its own: a rank stopped or lost
+        // while the job starts would keep the others in MPI_Init for ever. A watchdog gives it the
+        // job's timeout, then ends this process (the launcher then stops the job).
+        std::mutex m;
+        std::condition_variable cv;
+        bool started = false;
+        std::thread watchdog([&] {
+            std::unique_lock<std::mutex> lock(m);
+            if (cv.wait_for(lock, std::chrono::duration<double>(timeout_), [&] { return started; })) return;
+            std::fprintf(stderr, "hetnet: rank %d: the job's start-up did not complete within %.0f s: a rank is dead, "
+                                 "hung or stopped; stopping\n", launcher_rank(), timeout_);
+            std::fflush(stderr);
+            _exit(kTimeoutExit);
+        });
         int provided = 0;
         MPI_Init_thread(nullptr, nullptr, MPI_THREAD_FUNNELED, &provided);
         MPI_Comm_rank(MPI_COMM_WORLD, &rank_);
@@ -28,6 +46,12 @@ public:
         MPI_Comm_split_type(MPI_COMM_WORLD, MPI_COMM_TYPE_SHARED, rank_, MPI_INFO_NULL, &node);
         MPI_Comm_size(node, &local_size_);
         MPI_Comm_free(&node);
+        {
+            std::lock_guard<std::mutex> lock(m);
+            started = true;
+        }
+        cv.notify_one();
+        watchdog.join();
     }
     ~MpiComm() override { MPI_Finalize(); }
     MpiComm(const MpiComm&) = delete;

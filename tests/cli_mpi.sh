@@ -69,6 +69,24 @@ fi
 "${mpi[@]}" "$hetnet" train --resume "$tmp/hang" --quiet >/dev/null 2>&1 || fail "the stopped job should resume"
 [ "$(tail -n 1 "$tmp/hang/log.csv" | cut -d, -f1)" = 150 ] || fail "the resumed job should reach its last epoch"
 
+# 3b. a rank stopped while the job starts (inside MPI's start-up, which has no deadline of its
+#     own): the start-up watchdog ends the job within the timeout
+"${mpi[@]}" "$hetnet" train "${long[@]}" --out "$tmp/early" >/dev/null 2>"$tmp/early.err" &
+job=$!
+pid=""
+for _ in $(seq 500); do pid=$(rank_pid 1 "$tmp/early"); [ -n "$pid" ] && break; sleep 0.01; done
+[ -n "$pid" ] && kill -STOP "$pid"
+for _ in $(seq 60); do kill -0 $job 2>/dev/null || break; sleep 0.5; done
+if kill -0 $job 2>/dev/null; then
+    fail "a rank stopped during start-up should end the job within 30 s"
+    kill -9 $job
+else
+    wait $job && fail "a job whose rank stopped during start-up should exit non-zero"
+    grep -q "did not complete within 2 s\|did not reach" "$tmp/early.err" ||
+        fail "the message should say the job did not start: $(head -c 600 "$tmp/early.err")"
+fi
+[ -n "$pid" ] && kill -9 "$pid" 2>/dev/null
+
 # 4. a rank that dies (SIGKILL): the launcher stops the job and names the rank
 mpirun -np 2 "$hetnet" train "${long[@]}" --out "$tmp/dead" >"$tmp/dead.out" 2>&1 &  # no -q: its report
 job=$!
