@@ -241,6 +241,13 @@ def run_mpi(hetnet, rng, d, ref2):
     except subprocess.TimeoutExpired:
         os.killpg(job.pid, signal.SIGKILL)
         job.communicate()
+        for p in rank_pids(d).values():
+            try:
+                os.kill(p, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        if sig == signal.SIGSTOP and not compare_run(d, ref2):
+            return ''  # stopped after the work was done (in its exit): the launcher waits for it, as any parent would
         return f'{signal.Signals(sig).name} to {victim}: the job did not end within 30 s'
     finally:
         for p in rank_pids(d).values():  # a stopped rank the launcher left behind
