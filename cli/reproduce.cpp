@@ -273,13 +273,17 @@ std::string method_keys() {
 }
 
 Method parse_method(const std::string& key) {
+    // a count in a key: 1 to max_digits decimal digits, else 0
+    auto count = [](const std::string& t, size_t max_digits) {
+        const bool digits = !t.empty() && t.size() <= max_digits &&
+                            std::all_of(t.begin(), t.end(), [](char ch) { return ch >= '0' && ch <= '9'; });
+        return digits ? std::atoi(t.c_str()) : 0;
+    };
     // a trailing -warmW: the bits for the last W epochs only
     int warm = 0;
     std::string base_key = key;
     if (const size_t at = key.rfind("-warm"); at != std::string::npos && key.find("-b") < at) {
-        const std::string w = key.substr(at + 5);
-        const bool digits = !w.empty() && w.size() <= 6 && std::all_of(w.begin(), w.end(), [](char ch) { return ch >= '0' && ch <= '9'; });
-        warm = digits ? std::atoi(w.c_str()) : 0;
+        warm = count(key.substr(at + 5), 6);
         if (warm < 1)
             throw std::invalid_argument("method '" + key + "': the epochs after '-warm' must be a whole number from 1 to 999999");
         base_key = key.substr(0, at);
@@ -301,8 +305,7 @@ Method parse_method(const std::string& key) {
                 break;
             }
         }
-        const bool digits = !rest.empty() && rest.size() <= 2 && std::all_of(rest.begin(), rest.end(), [](char ch) { return ch >= '0' && ch <= '9'; });
-        b.bits = digits ? std::atoi(rest.c_str()) : 0;
+        b.bits = count(rest, 2);
         if (b.bits < 1 || b.bits > 64)
             throw std::invalid_argument("method '" + key + "': the bits after '-b' must be a whole number from 1 to 64");
         b.key = key;
