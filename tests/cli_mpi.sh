@@ -46,6 +46,12 @@ rank_pid() {  # the pid of rank $1 of the job training into $2
         tr '\0' '\n' <"/proc/$p/environ" 2>/dev/null | grep -qx "OMPI_COMM_WORLD_RANK=$1" && { echo "$p"; return; }
     done
 }
+ended() {  # waits up to 30 s for job $1 to end; kills it and fails when it does not
+    local _
+    for _ in $(seq 60); do kill -0 "$1" 2>/dev/null || return 0; sleep 0.5; done
+    kill -9 "$1"
+    return 1
+}
 long=("${small[@]}" --epochs 150 --threads 1 --checkpoint-every 1 --mpi-timeout 2)
 "${mpi[@]}" "$hetnet" train "${long[@]}" --out "$tmp/hang" >/dev/null 2>"$tmp/hang.err" &
 job=$!
@@ -53,10 +59,8 @@ for _ in $(seq 100); do [ -s "$tmp/hang/checkpoint.safetensors" ] && break; slee
 pid=$(rank_pid 1 "$tmp/hang")
 [ -n "$pid" ] && kill -STOP "$pid"
 start=$SECONDS
-for _ in $(seq 60); do kill -0 $job 2>/dev/null || break; sleep 0.5; done
-if kill -0 $job 2>/dev/null; then
+if ! ended $job; then
     fail "a stopped rank should end the job within 30 s"
-    kill -9 $job
     [ -n "$pid" ] && kill -9 "$pid"
 else
     wait $job && fail "a job with a stopped rank should exit non-zero"
@@ -76,10 +80,8 @@ job=$!
 pid=""
 for _ in $(seq 500); do pid=$(rank_pid 1 "$tmp/early"); [ -n "$pid" ] && break; sleep 0.01; done
 [ -n "$pid" ] && kill -STOP "$pid"
-for _ in $(seq 60); do kill -0 $job 2>/dev/null || break; sleep 0.5; done
-if kill -0 $job 2>/dev/null; then
+if ! ended $job; then
     fail "a rank stopped during start-up should end the job within 30 s"
-    kill -9 $job
 else
     wait $job && fail "a job whose rank stopped during start-up should exit non-zero"
     grep -q "did not complete within 2 s\|did not reach" "$tmp/early.err" ||
@@ -93,10 +95,8 @@ job=$!
 for _ in $(seq 100); do [ -s "$tmp/dead/checkpoint.safetensors" ] && break; sleep 0.2; done
 pid=$(rank_pid 1 "$tmp/dead")
 [ -n "$pid" ] && kill -9 "$pid"
-for _ in $(seq 60); do kill -0 $job 2>/dev/null || break; sleep 0.5; done
-if kill -0 $job 2>/dev/null; then
+if ! ended $job; then
     fail "a killed rank should end the job within 30 s"
-    kill -9 $job
 else
     wait $job && fail "a job with a killed rank should exit non-zero"
     grep -q "rank 1" "$tmp/dead.out" || fail "the launcher should name rank 1: $(head -c 600 "$tmp/dead.out")"
