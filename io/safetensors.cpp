@@ -18,6 +18,12 @@ namespace {
     throw std::runtime_error("checkpoint '" + path + "': " + what);
 }
 
+// A tensor a model is to take: a valid checksum says the bytes are as written, not that they are numbers.
+void check_finite(const NamedTensor& t, const std::string& path) {
+    if (!t.value.allFinite())
+        bad(path, "tensor '" + t.name + "' holds a value that is not finite (NaN or infinite): it cannot be used");
+}
+
 }  // namespace
 
 void save_safetensors(const std::string& path, const std::vector<NamedTensor>& tensors,
@@ -173,8 +179,7 @@ std::map<std::string, std::string> load_params(const SafetensorsFile& f, const s
         if (!t) bad(path, "has no tensor '" + p.name + "' that the model needs (does it belong to another model or env?)");
         if (t->value.rows() != p.value.rows() || t->value.cols() != p.value.cols())
             bad(path, "tensor '" + p.name + "' is " + shape_str(t->value) + " but the model's is " + shape_str(p.value));
-        if (!t->value.allFinite())  // a valid checksum says the bytes are as written, not that they are numbers
-            bad(path, "tensor '" + p.name + "' holds a value that is not finite (NaN or infinite): it cannot be used");
+        check_finite(*t, path);
     }
     if (f.tensors.size() != params.size())
         for (const NamedTensor& t : f.tensors) {
@@ -213,8 +218,7 @@ MatchedParams load_matching_params(const SafetensorsFile& f, const std::string& 
         } else if (t->value.rows() != p.value.rows() || t->value.cols() != p.value.cols()) {
             m.reshaped.push_back(p.name + " " + shape_str(t->value) + " for " + shape_str(p.value));
         } else {
-            if (!t->value.allFinite())
-                bad(path, "tensor '" + p.name + "' holds a value that is not finite (NaN or infinite): it cannot be used");
+            check_finite(*t, path);
             copy.emplace_back(&p, t);
             ++m.copied;
             m.values_copied += p.value.size();

@@ -100,10 +100,8 @@ void Trainer::load_checkpoint(const std::string& path) { load_checkpoint(read_ch
 
 io::MatchedParams Trainer::init_parameters(const io::SafetensorsFile& f, const std::string& path) {
     if (updates_done_ > 0) throw std::logic_error("Trainer::init_parameters: the run has started");
-    ParamStore<float>& ps = model_.params();
-    io::MatchedParams m = io::load_matching_params(f, path, ps);
-    for (const auto& sh : shards_)
-        for (size_t i = 0; i < ps.size(); ++i) sh->model.params()[i].value = ps[i].value;
+    io::MatchedParams m = io::load_matching_params(f, path, model_.params());
+    copy_parameters_to_shards();
     return m;
 }
 
@@ -129,8 +127,8 @@ void Trainer::load_checkpoint(const io::SafetensorsFile& f, const std::string& p
                 throw std::runtime_error(std::string("checkpoint: ") + e.what());
             }
         }
-        for (size_t i = 0; i < ps.size(); ++i) sh->model.params()[i].value = ps[i].value;
     }
+    copy_parameters_to_shards();
 }
 
 }  // namespace hn::rl

@@ -217,9 +217,14 @@ double Trainer::step_parameters(double lr) {
         if (!ps[i].value.allFinite())
             throw std::runtime_error("training: parameter '" + ps[i].name +
                                      "' became non-finite after the optimizer step (is --lr too large?)");
+    copy_parameters_to_shards();
+    return norm;
+}
+
+void Trainer::copy_parameters_to_shards() {
+    const ParamStore<float>& ps = model_.params();
     for (auto& sh : shards_)
         for (size_t i = 0; i < ps.size(); ++i) sh->model.params()[i].value = ps[i].value;
-    return norm;
 }
 
 uint64_t Trainer::parameter_hash() const {

@@ -139,6 +139,8 @@ public:
 private:
     // Compares every process's parameter hash; throws parallel::JobError on all when they differ.
     void check_same_parameters();
+    // Copies the master parameters' values into every shard's model.
+    void copy_parameters_to_shards();
     // Sums the shards' gradients into the master (and over the processes), clips them,
     // takes one optimizer step at `lr` and copies the parameters back to every shard.
     // Returns the gradient norm before clipping.
