@@ -23,9 +23,9 @@ Var<T> activate(Activation a, const Var<T>& x) {
 
 template <class T>
 Var<T> binarize(Tape<T>& tape, const Var<T>& e, Binarize method, double tau, const Linear<T>& gumbel, const Mat<T>& noise,
-                bool relaxed) {
+                bool training) {
     if (method == Binarize::ste) return ste_bits(e);
-    const bool hard = !(relaxed && method == Binarize::relaxed);
+    const bool hard = !(training && method == Binarize::relaxed);
     return gumbel_bits(e, tape.param(gumbel.weight()), tape.param(gumbel.bias()), noise, static_cast<T>(tau), hard);
 }
 
@@ -146,7 +146,7 @@ std::vector<std::vector<double>> HetGATLayer<T>::sent_bits(const graph::HeteroGr
 template <class T>
 std::vector<Var<T>> HetGATLayer<T>::forward(Tape<T>& tape, const graph::HeteroGraph& g, const std::vector<Var<T>>& h,
                                             const BitNoise<T>* noise, std::vector<Var<T>>* sent,
-                                            bool relaxed) const {
+                                            bool training) const {
     if (!schema_) throw std::invalid_argument("HetGAT: a default-constructed layer (build it from a schema first)");
     graph::require_schema(g, schema_, "HetGAT '" + name_ + "'");
     const int NT = g.schema().num_node_types();
@@ -178,7 +178,7 @@ std::vector<Var<T>> HetGATLayer<T>::forward(Tape<T>& tape, const graph::HeteroGr
                                             g.schema().node_type_name(s) + "' is " + shape_str(L) + ", need " +
                                             shape_str(e.value()));
         }
-        bits[size_t(s)] = binarize(tape, e, cfg_.binary.method, cfg_.binary.tau, gumbel_, L, relaxed);
+        bits[size_t(s)] = binarize(tape, e, cfg_.binary.method, cfg_.binary.tau, gumbel_, L, training);
     }
     if (sent) *sent = bits;
     // W_r h_u per relation and the self terms, computed once each

@@ -28,7 +28,7 @@
 //           layer: P(b = 1) = sigmoid((w1 - w0) e + (b1 - b0)); the backward is
 //           the soft sample's gradient (gumbel_bits in autograd/ops.h);
 //   ste     b = [e > 0], the gradient passed straight through (ste_bits);
-//   relaxed the gumbel bits at evaluation; in training (forward's `relaxed`) the
+//   relaxed the gumbel bits at evaluation; in training (forward's `training`) the
 //           soft sample sigmoid((logit + noise) / tau) itself is sent, so the
 //           gradient is exact and the logistic noise pushes the logits apart
 //           until the hard bits lose little (as DIAL's discretise/regularise unit).
@@ -71,11 +71,11 @@ using BitNoise = std::function<void(int node_type, Mat<T>& noise)>;
 
 // The binarization of e (N, M) into bits: ste, or gumbel with `gumbel` the Linear(1 -> 2) of
 // the two logits and `noise` (N, M) their Gumbel difference (zeros: the deterministic bit).
-// relaxed: the soft sample when `relaxed` (training), the hard bits otherwise.
+// relaxed: the soft sample in a training forward (`training`), the hard bits otherwise.
 // Shared by HetGAT and by the baselines' quantized broadcast (rl/policy/commnet.h).
 template <class T>
 Var<T> binarize(Tape<T>& tape, const Var<T>& e, Binarize method, double tau, const Linear<T>& gumbel, const Mat<T>& noise,
-                bool relaxed = false);
+                bool training = false);
 
 struct HetGATConfig {
     std::vector<int> in_dim;    // per node type: input width (0 = the type has no features)
@@ -108,10 +108,10 @@ public:
     // With binary messages: `noise` gives the Gumbel draws (null: deterministic bits), and
     // `sent`, when given, receives per node type the (N_t, M) bits its rows transmitted (an
     // invalid Var for a type that sends none): exactly what the receivers' decoders read.
-    // `relaxed` (training a Binarize::relaxed layer): the soft samples take the bits' place.
+    // `training`: a training forward (a Binarize::relaxed layer then sends its soft samples).
     std::vector<Var<T>> forward(Tape<T>& tape, const graph::HeteroGraph& g, const std::vector<Var<T>>& h,
                                 const BitNoise<T>* noise = nullptr, std::vector<Var<T>>* sent = nullptr,
-                                bool relaxed = false) const;
+                                bool training = false) const;
     // The same with the inputs and outputs named by node type (graph/node_data.h).
     graph::NodeData<T> forward(Tape<T>& tape, const graph::HeteroGraph& g, const graph::NodeData<T>& h) const;
 
