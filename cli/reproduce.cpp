@@ -264,6 +264,18 @@ std::unique_ptr<io::DirLock> prepare_output(const std::string& out, const std::v
     return lock;
 }
 
+// A run into `dir`: resumed from its checkpoint, or started there afresh (a run that died
+// before its first checkpoint starts again).
+void train_into(TrainOptions& t, const std::string& dir) {
+    if (fs::exists(dir + "/checkpoint.safetensors")) {
+        t.resume = dir;
+        t.epochs_given = true;
+    } else {
+        fs::remove_all(dir);
+        t.out = dir;
+    }
+}
+
 }  // namespace
 
 std::string method_keys() {
@@ -311,7 +323,6 @@ Method parse_method(const std::string& key) {
         b.key = key;
         b.name = m.name + ", " + std::to_string(b.bits) + " bits (" + rl::to_string(b.binarize) + ")";
         b.warm_epochs = warm;
-        b.real_key = m.key;
         if (warm > 0) b.name += ", the last " + std::to_string(warm) + " epochs after real-valued ones";
         return b;
     }
@@ -441,33 +452,21 @@ int run_reproduce(const ReproduceOptions& opt) {
                 // first the real-valued model for the epochs before (shared by every warm method of
                 // this seed with the same split), then the bits from its parameters
                 const int first = base.epochs - r.method->warm_epochs;
-                const std::string bdir = opt.out + "/" + r.env + "/" + r.method->real_key + "-first" +
+                const std::string real_key = r.method->key.substr(0, r.method->key.find("-b"));  // "hetnet-per-class"
+                const std::string bdir = opt.out + "/" + r.env + "/" + real_key + "-first" +
                                          std::to_string(first) + "/seed" + std::to_string(r.seed);
                 std::unique_lock<std::mutex> hold = lock_of(bdir);
                 if (!fs::exists(bdir + "/eval.json")) {
                     TrainOptions b = t;
                     b.cfg.model.set_messages(0, layers::Binarize::gumbel, base.model.hetnet.gumbel_tau);
                     b.cfg.epochs = first;
-                    if (fs::exists(bdir + "/checkpoint.safetensors")) {
-                        b.resume = bdir;
-                        b.epochs_given = true;
-                    } else {
-                        fs::remove_all(bdir);
-                        fs::create_directories(fs::path(bdir).parent_path());
-                        b.out = bdir;
-                    }
+                    train_into(b, bdir);
                     if (run_train(b, nullptr) != 0) throw std::runtime_error("training failed (see " + bdir + ")");
                 }
                 t.cfg.epochs = r.method->warm_epochs;
-                t.cfg.init_from = fs::absolute(bdir + "/checkpoint.safetensors").lexically_normal().string();
+                t.cfg.init_from = bdir + "/checkpoint.safetensors";  // train records it as an absolute path
             }
-            if (fs::exists(r.dir + "/checkpoint.safetensors")) {
-                t.resume = r.dir;
-                t.epochs_given = true;
-            } else {
-                fs::remove_all(r.dir);  // a run that died before its first checkpoint starts again
-                t.out = r.dir;
-            }
+            train_into(t, r.dir);
             rl::EvalResult ours;
             if (run_train(t, &ours) != 0) throw std::runtime_error("training failed (see " + r.dir + ")");
             r.eval["ours"] = ours;

@@ -62,7 +62,6 @@ struct Method {
     // > 0 (binary only): the last warm_epochs epochs of the budget with bits, started from the
     // same model trained real-valued for the epochs before (train --init-from); 0: bits throughout
     int warm_epochs = 0;
-    std::string real_key;  // warm: the real-valued method of the first epochs ("hetnet-per-class")
 };
 // The method a key names: one of method_keys(), optionally with -bM, -bM-ste or -bM-relaxed
 // (binary messages of M = 1..64 bits), then optionally -warmW (those bits for the last W
