@@ -102,21 +102,23 @@ if [ -w /dev/full ]; then
 fi
 
 # one writer per run directory: a second one is refused, naming the first's pid
-"$hetnet" train --resume "$tmp/run" --epochs 400 --quiet >/dev/null 2>&1 &
+# (10000 epochs: a tiny epoch takes 0.3 ms on an idle machine, and 400 of them ended before
+# the kill below could land)
+target=10000
+"$hetnet" train --resume "$tmp/run" --epochs "$target" --quiet >/dev/null 2>&1 &
 bg=$!
 wait_for_lock "$tmp/run" "$bg"
 expect_error "is in use by another hetnet process (pid $bg)" "$hetnet" train --resume "$tmp/run"
-# kill it past its first checkpoint (epoch 10), which records the new target of 400 epochs
+# kill it past its first checkpoint (epoch 10), which records the new target
 for _ in $(seq 300); do
     [ "$(wc -l <"$tmp/run/log.csv")" -gt 16 ] && break
     sleep 0.05
 done
 kill -9 "$bg" 2>/dev/null
 wait "$bg" 2>/dev/null
-[ "$(wc -l <"$tmp/run/log.csv")" -le 400 ] || fail "the run ended before it could be killed: the kill is not tested"
+[ "$(wc -l <"$tmp/run/log.csv")" -le "$target" ] || fail "the run ended before it could be killed: the kill is not tested"
 # killed mid-run: the lock died with it; stale temp files go; one log row per epoch after resume
 : >"$tmp/run/checkpoint.safetensors.tmp-999999"
-target=400
 "$hetnet" train --resume "$tmp/run" --quiet >/dev/null 2>"$tmp/err" || fail "resume after SIGKILL: $(cat "$tmp/err")"
 [ -e "$tmp/run/checkpoint.safetensors.tmp-999999" ] && fail "a stale temp file was not removed"
 epochs=$(tail -n +2 "$tmp/run/log.csv" | cut -d, -f1 | tr '\n' ' ')
