@@ -331,6 +331,10 @@ int main(int argc, char** argv) {
                           "binary messages: M bits per agent and layer (HetNet) or step (CommNet, IC3Net) instead of "
                           "real-valued ones; 0 = real-valued (32-bit floats)")
         ->capture_default_str()->check(CLI::Range(0, 64));
+    train_cmd->add_option("--last-layer-bits", tc.model.hetnet.last_layer_bits,
+                          "HetNet: the last HetGAT layer's message width in bits, 0 = real-valued there (default: "
+                          "--message-bits, every layer alike); e.g. --message-bits 16 --last-layer-bits 8")
+        ->check(CLI::Range(0, 64));
     cli::add_enum(train_cmd, "--binarize", tc.model.hetnet.binarize, rl::kBinarizeNames,
                   "how messages become bits (with --message-bits): gumbel (a hard Gumbel-Softmax sample, the soft "
                   "sample's gradient), ste (bit = [x > 0], the gradient passed straight through) or relaxed "
@@ -360,8 +364,11 @@ int main(int argc, char** argv) {
     repro_cmd->add_option("--seeds", rp.seeds, "seeds per method and env")->capture_default_str()->check(CLI::Range(1, 100));
     repro_cmd->add_option("--methods", rp.methods,
                           "methods, comma-separated (default: the six real-valued ones): " + cli::method_keys() +
-                          "; each may end in -bM (M = 1..64: binary messages of M bits, Gumbel-Softmax) or -bM-ste "
-                          "(the straight-through threshold), e.g. hetnet-per-class-b16, commnet-b16-ste")
+                          "; each may end in -bM (M = 1..64: binary messages of M bits, Gumbel-Softmax), -bM-ste "
+                          "(the straight-through threshold) or -bM-relaxed (the soft sample in training); HetNet's "
+                          "-bM-lastL gives its last layer L bits (0: real-valued there); then -warmW: the bits for "
+                          "the last W epochs only, after real-valued ones; e.g. hetnet-per-class-b16, commnet-b16-ste, "
+                          "hetnet-per-class-b16-last8")
         ->delimiter(',')
         ->check(CLI::Validator(
             [](std::string& v) {
@@ -418,10 +425,14 @@ int main(int argc, char** argv) {
                                                     "(allowed with --resume: --epochs, --threads, --eval-episodes, "
                                                     "--starts, --quiet, --mpi-timeout)");
             }
-            if (tc.model.hetnet.message_bits == 0 && train_cmd->count("--binarize") > 0)
+            if (tc.model.kind != rl::ModelKind::hetnet && train_cmd->count("--last-layer-bits") > 0)
+                throw std::invalid_argument(std::string("train: --last-layer-bits is HetNet's (its HetGAT layers); ") +
+                                            rl::to_string(tc.model.kind) +
+                                            " broadcasts one message per step: give its width with --message-bits");
+            if (!tc.model.hetnet.binary() && train_cmd->count("--binarize") > 0)
                 throw std::invalid_argument("train: --binarize needs --message-bits M (1..64); without it the messages "
                                             "are real-valued");
-            if (tc.model.hetnet.message_bits == 0 && train_cmd->count("--gumbel-tau") > 0)
+            if (!tc.model.hetnet.binary() && train_cmd->count("--gumbel-tau") > 0)
                 throw std::invalid_argument("train: --gumbel-tau needs --message-bits M (1..64) with --binarize gumbel or relaxed");
             if (tc.model.hetnet.binarize == layers::Binarize::ste && train_cmd->count("--gumbel-tau") > 0)
                 throw std::invalid_argument("train: --gumbel-tau is the Gumbel-Softmax temperature; --binarize ste has none");

@@ -317,18 +317,36 @@ Method parse_method(const std::string& key) {
                 break;
             }
         }
-        b.bits = count(rest, 2);
-        if (b.bits < 1 || b.bits > 64)
-            throw std::invalid_argument("method '" + key + "': the bits after '-b' must be a whole number from 1 to 64");
+        if (const size_t at = rest.find("-last"); at != std::string::npos) {
+            const std::string last = rest.substr(at + 5);
+            b.last_bits = last == "0" ? 0 : count(last, 2);
+            if (m.kind != rl::ModelKind::hetnet)
+                throw std::invalid_argument("method '" + key + "': '-last' is HetNet's (its last HetGAT layer); " +
+                                            m.key + " broadcasts one message per step");
+            if (b.last_bits < 0 || b.last_bits > 64 || (b.last_bits == 0 && last != "0"))
+                throw std::invalid_argument("method '" + key + "': the bits after '-last' must be a whole number from 0 "
+                                            "(real-valued) to 64");
+            rest.resize(at);
+        }
+        b.bits = rest == "0" ? 0 : count(rest, 2);
+        if (b.bits > 64 || (b.bits == 0 && !(rest == "0" && b.last_bits > 0)))
+            throw std::invalid_argument("method '" + key + "': the bits after '-b' must be a whole number from 1 to 64 "
+                                        "(0 only before -lastL with L >= 1: bits on the last layer only)");
+        if (b.last_bits == b.bits) b.last_bits = -1;
         b.key = key;
-        b.name = m.name + ", " + std::to_string(b.bits) + " bits (" + rl::to_string(b.binarize) + ")";
+        rl::ModelConfig mc;
+        mc.kind = m.kind;
+        mc.set_messages(b.bits, b.binarize, 1.0);
+        mc.hetnet.last_layer_bits = b.last_bits;
+        b.name = m.name + ", " + mc.message_kind();
         b.warm_epochs = warm;
         if (warm > 0) b.name += ", the last " + std::to_string(warm) + " epochs after real-valued ones";
         return b;
     }
     throw std::invalid_argument("unknown method '" + key + "' (allowed: " + method_keys() +
-                                ", each optionally with -bM, -bM-ste or -bM-relaxed for M-bit messages, "
-                                "then -warmW for bits in the last W epochs only)");
+                                ", each optionally with -bM, -bM-ste or -bM-relaxed for M-bit messages (HetNet: "
+                                "-bM-lastL for L bits on its last layer, 0 = real-valued there), then -warmW for bits "
+                                "in the last W epochs only)");
 }
 
 int run_reproduce(const ReproduceOptions& opt) {
@@ -365,7 +383,7 @@ int run_reproduce(const ReproduceOptions& opt) {
     std::vector<std::pair<std::string, std::string>> recipe;
     for (auto& [k, v] : base.to_metadata())
         if (k.rfind("env", 0) != 0 && k != "model" && k != "critic" && k != "comm" && k != "seed" &&
-            k != "message_bits" && k != "binarize")  // these are the method's
+            k != "message_bits" && k != "last_layer_bits" && k != "binarize")  // these are the method's
             recipe.emplace_back(k, v);
     recipe.emplace_back("eval_episodes", std::to_string(opt.eval_episodes));
     recipe.emplace_back("baselines", "CommNet and IC3Net: their published loss, gae_lambda 1 (Monte-Carlo returns) and "
@@ -439,6 +457,7 @@ int run_reproduce(const ReproduceOptions& opt) {
             t.cfg.model.hetnet.critic = r.method->critic;
             t.cfg.model.hetnet.comm = r.method->comm;
             t.cfg.model.set_messages(r.method->bits, r.method->binarize, base.model.hetnet.gumbel_tau);
+            t.cfg.model.hetnet.last_layer_bits = r.method->last_bits;
             t.cfg.seed = uint64_t(r.seed);
             if (r.method->kind != rl::ModelKind::hetnet) {  // the baselines' published loss
                 t.cfg.gae_lambda = 1.0;
@@ -596,7 +615,7 @@ int run_reproduce(const ReproduceOptions& opt) {
         sent /= n, real /= n;
         char b[96];
         if (sent == 0) std::snprintf(b, sizeof b, "0");
-        else if (m->bits == 0) std::snprintf(b, sizeof b, "%.0f", sent);
+        else if (m->bits == 0 && m->last_bits <= 0) std::snprintf(b, sizeof b, "%.0f", sent);
         else std::snprintf(b, sizeof b, "%.1f (%.0fx fewer)", sent, real / sent);
         return std::string(b);
     };

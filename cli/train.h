@@ -58,14 +58,17 @@ struct Method {
     rl::CriticKind critic = rl::CriticKind::per_class;
     bool comm = true;
     int bits = 0;  // 0: real-valued messages
+    int last_bits = -1;  // HetNet: the last layer's bits (0: real-valued there); -1: `bits`
     layers::Binarize binarize = layers::Binarize::gumbel;
     // > 0 (binary only): the last warm_epochs epochs of the budget with bits, started from the
     // same model trained real-valued for the epochs before (train --init-from); 0: bits throughout
     int warm_epochs = 0;
 };
 // The method a key names: one of method_keys(), optionally with -bM, -bM-ste or -bM-relaxed
-// (binary messages of M = 1..64 bits), then optionally -warmW (those bits for the last W
-// epochs only, after real-valued ones); throws std::invalid_argument listing what is allowed.
+// (binary messages of M = 1..64 bits; HetNet's -bM-lastL gives its last layer L = 0..64 bits,
+// 0 real-valued, and -b0-lastL bits on the last layer only), then optionally -warmW (those
+// bits for the last W epochs only, after real-valued ones); throws std::invalid_argument
+// listing what is allowed.
 Method parse_method(const std::string& key);
 std::string method_keys();  // "commnet, ic3net, ..."
 

@@ -91,6 +91,11 @@ expect_error "--gumbel-tau needs --message-bits" "$hetnet" train --gumbel-tau 0.
 expect_error "--binarize ste has none" "$hetnet" train --message-bits 8 --binarize ste --gumbel-tau 0.5 --out "$tmp/a"
 expect_error "the bits after '-b' must be a whole number from 1 to 64" "$hetnet" reproduce --out "$tmp/r" --methods hetnet-per-class-b99
 expect_error "unknown method 'hetnet-b8'" "$hetnet" reproduce --out "$tmp/r" --methods hetnet-b8
+expect_error "--last-layer-bits: Value 65 not in range 0 to 64" "$hetnet" train --message-bits 8 --last-layer-bits 65 --out "$tmp/a"
+expect_error "--last-layer-bits is HetNet's" "$hetnet" train --model commnet --message-bits 8 --last-layer-bits 4 --out "$tmp/a"
+expect_error "'-last' is HetNet's" "$hetnet" reproduce --out "$tmp/r" --methods commnet-b8-last4
+expect_error "the bits after '-last' must be a whole number from 0" "$hetnet" reproduce --out "$tmp/r" --methods hetnet-per-class-b8-last65
+expect_error "0 only before -lastL with L >= 1" "$hetnet" reproduce --out "$tmp/r" --methods hetnet-per-class-b0-last0
 expect_error "the epochs after '-warm' must be a whole number" "$hetnet" reproduce --out "$tmp/r" --methods hetnet-per-class-b8-warm0
 expect_error "takes bits for its last 5 epochs, but the runs have 5" "$hetnet" reproduce --out "$tmp/r" --epochs 5 --methods hetnet-per-class-b8-warm5
 expect_error "--greedy-bits requires --checkpoint" "$hetnet" eval --env pcp --greedy-bits

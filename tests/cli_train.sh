@@ -132,10 +132,13 @@ grep -q "messages 4 bits (gumbel), sampled bits: 8.0 bits per agent per step" "$
 grep -q '"messages": "4 bits (gumbel), deterministic bits"' "$tmp/bits.json"
 grep -q '"bits_per_agent_step": 8' "$tmp/bits.json"
 grep -q '"bandwidth_ratio"' "$tmp/bits/eval.json"
-"$hetnet" reproduce "${small[@]:0:12}" --epochs 2 --envs pcp --seeds 1 --methods hetnet-per-class-b4,commnet-b4-ste,hetnet-per-class-b4-relaxed,hetnet-per-class-b4-warm1 --out "$tmp/repro_bits" >/dev/null 2>&1
+"$hetnet" reproduce "${small[@]:0:12}" --epochs 2 --envs pcp --seeds 1 --methods hetnet-per-class-b4,commnet-b4-ste,hetnet-per-class-b4-relaxed,hetnet-per-class-b4-warm1,hetnet-per-class-b4-last0 --out "$tmp/repro_bits" >/dev/null 2>&1
 grep -q "HetNet, per-class critic, 4 bits (gumbel)" "$tmp/repro_bits/table.md"
 grep -q "CommNet, 4 bits (ste)" "$tmp/repro_bits/table.md"
 grep -q "HetNet, per-class critic, 4 bits (relaxed)" "$tmp/repro_bits/table.md"
+# a width per layer: the last layer real-valued
+grep -q "HetNet, per-class critic, 4 bits, the last layer real-valued (gumbel)" "$tmp/repro_bits/table.md"
+grep -q '"last_layer_bits": "0"' "$tmp/repro_bits/pcp/hetnet-per-class-b4-last0/seed1/config.json"
 # a warm method: the real-valued model for the first epochs, then the bits from its parameters
 grep -q "HetNet, per-class critic, 4 bits (gumbel), the last 1 epochs after real-valued ones" "$tmp/repro_bits/table.md"
 grep -q '"init_from": ".*/pcp/hetnet-per-class-first1/seed1/checkpoint.safetensors"' "$tmp/repro_bits/pcp/hetnet-per-class-b4-warm1/seed1/config.json"

@@ -521,11 +521,13 @@ TEST_CASE("edited checkpoint metadata is refused by key, before anything is allo
 namespace {
 
 // A PCP team of the paper's preset with a small model, `bits` per message.
-Model pcp_model(ModelKind kind, int bits, bool comm = true, layers::Binarize method = layers::Binarize::gumbel) {
+Model pcp_model(ModelKind kind, int bits, bool comm = true, layers::Binarize method = layers::Binarize::gumbel,
+                int last_layer_bits = -1) {
     ModelConfig mc;
     mc.kind = kind;
     mc.hetnet.comm = comm;
     mc.set_messages(bits, method, 1.0);
+    mc.hetnet.last_layer_bits = last_layer_bits;
     return Model(env::GridGame(env::EnvConfig::pcp()).team(), mc, 3);
 }
 
@@ -618,6 +620,70 @@ TEST_CASE("binary HetNet: the bits every receiver reads are exactly 0 or 1, draw
             for (size_t i = 0; i < a.size(); ++i) REQUIRE(a[i] == other[i]);  // the threshold draws nothing
         }
     }
+}
+
+TEST_CASE("per-layer widths: each HetGAT layer sends its own number of bits, a real-valued layer floats",
+          "[train][binary]") {
+    // PCP's floats per agent (the bandwidth test above): layer 1 (2 x 2 x 64 + 64) / 3, layer 2 (2 x 44 + 20) / 3
+    const double layer1 = 32.0 * (2 * 128 + 64) / 3.0, layer2 = 32.0 * (2 * 44 + 20) / 3.0;
+    struct Case {
+        int bits, last;
+        double sent;
+        const char* kind;
+    };
+    for (const Case& k : {Case{16, 8, 24.0, "16 bits, the last layer 8 (gumbel)"},
+                          Case{16, 0, 16.0 + layer2, "16 bits, the last layer real-valued (gumbel)"},
+                          Case{0, 16, layer1 + 16.0, "the first layer real-valued, the last layer 16 bits (gumbel)"},
+                          Case{8, 8, 16.0, "8 bits (gumbel)"}}) {
+        INFO("message_bits " << k.bits << ", last_layer_bits " << k.last);
+        Model m = pcp_model(ModelKind::hetnet, k.bits, true, layers::Binarize::gumbel, k.last);
+        const EvalResult r = eval_bits(m);
+        REQUIRE(r.bits_per_agent_step == Approx(k.sent).epsilon(1e-12));
+        REQUIRE(r.real_bits_per_agent_step == Approx(layer1 + layer2).epsilon(1e-12));
+        REQUIRE(m.config().message_kind() == k.kind);
+        // what reached the receivers: per layer, that layer's width of exact bits, or nothing on a real-valued one
+        env::VecEnv venv(env::GridGame(env::EnvConfig::pcp()), 6, 5);
+        auto& pol = dynamic_cast<HetNetPolicy&>(m.policy());
+        Tape<float> tape;
+        PolicyMemory mem = pol.initial_memory(tape, 6);
+        pol.forward(tape, venv, mem, true, MessageNoise{true, 11, 0});
+        REQUIRE(pol.last_bits().size() == 2);
+        for (int l = 0; l < 2; ++l) {
+            const int width = l == 0 ? k.bits : k.last;
+            REQUIRE(pol.last_bits()[size_t(l)].size() == 2);  // classes P and A
+            for (const Var<float>& b : pol.last_bits()[size_t(l)]) {
+                REQUIRE(b.valid() == (width > 0));
+                if (width == 0) continue;
+                REQUIRE(b.cols() == width);
+                for (Eigen::Index i = 0; i < b.value().size(); ++i)
+                    REQUIRE((b.value().data()[i] == 0.0f || b.value().data()[i] == 1.0f));
+            }
+            // a real-valued layer has no encoder, decoder or Gumbel unit
+            bool has_bits = false;
+            for (const auto& p : m.params())
+                has_bits = has_bits || p.name.rfind("hetnet.gat" + std::to_string(l) + ".", 0) == 0 &&
+                                           p.name.find(".bits.") != std::string::npos;
+            REQUIRE(has_bits == (width > 0));
+        }
+    }
+    // the same width on every layer is the uniform model, parameter for parameter
+    Model uniform = pcp_model(ModelKind::hetnet, 8), same = pcp_model(ModelKind::hetnet, 8, true, layers::Binarize::gumbel, 8);
+    REQUIRE(uniform.params().size() == same.params().size());
+    for (size_t i = 0; i < uniform.params().size(); ++i) REQUIRE(uniform.params()[i].value == same.params()[i].value);
+    // the width round-trips through a checkpoint's metadata; files from before it hold uniform widths
+    TrainConfig c = tiny();
+    c.model.set_messages(16, layers::Binarize::gumbel, 1.0);
+    c.model.hetnet.last_layer_bits = 0;
+    REQUIRE(TrainConfig::from_metadata(c.to_metadata()).model.hetnet.last_layer_bits == 0);
+    auto old = c.to_metadata();
+    old.erase("last_layer_bits");
+    REQUIRE(TrainConfig::from_metadata(old).model.hetnet.last_layer_bits == -1);
+    auto bad = c.to_metadata();
+    bad["last_layer_bits"] = "65";
+    REQUIRE_THROWS_WITH(TrainConfig::from_metadata(bad), Catch::Contains("last_layer_bits"));
+    ModelConfig wrong;
+    wrong.hetnet.last_layer_bits = -2;
+    REQUIRE_THROWS_WITH(Model(env::GridGame(env::EnvConfig::pcp()).team(), wrong, 1), Catch::Contains("outside -1..64"));
 }
 
 TEST_CASE("relaxed binary HetNet and CommNet: training sends the soft samples, evaluation the gumbel bits", "[train][binary]") {

@@ -26,6 +26,9 @@ HetNetPolicy::HetNetPolicy(ParamStore<float>& store, const env::Team& env, const
     if (cfg.message_bits < 0 || cfg.message_bits > 64)
         throw std::invalid_argument("HetNet: message_bits = " + std::to_string(cfg.message_bits) +
                                     " is outside 0..64 (0 = real-valued messages)");
+    if (cfg.last_layer_bits < -1 || cfg.last_layer_bits > 64)
+        throw std::invalid_argument("HetNet: last_layer_bits = " + std::to_string(cfg.last_layer_bits) +
+                                    " is outside -1..64 (0 = real-valued messages on the last layer, -1 = message_bits)");
     for (int c = 0; c < C; ++c) {
         const std::string n = std::string("hetnet.") + env_.class_name(c);
         encoder_.emplace_back(store, n + ".encoder", env_.obs_width(c), H, rng);
@@ -41,7 +44,7 @@ HetNetPolicy::HetNetPolicy(ParamStore<float>& store, const env::Team& env, const
         }
         g.merge = last ? layers::HeadMerge::mean : layers::HeadMerge::concat;
         g.activation = last ? layers::Activation::none : layers::Activation::relu;
-        g.binary = {cfg.message_bits, cfg.binarize, cfg.gumbel_tau, channels_};
+        g.binary = {cfg.layer_bits(l), cfg.binarize, cfg.gumbel_tau, channels_};
         gat_.emplace_back(store, "hetnet.gat" + std::to_string(l), schema_, g, rng);
     }
     if (cfg.critic == CriticKind::centralized) {
@@ -152,7 +155,7 @@ PolicyOutput HetNetPolicy::forward(Tape<float>& tape, const env::VecEnv& env, Po
     }
     h[size_t(S)] = tape.constant(desc);
     last_bits_.clear();
-    if (cfg_.message_bits == 0) {
+    if (!cfg_.binary()) {
         for (layers::HetGATLayer<float>& layer : gat_) h = layer.forward(tape, g, h);
     } else {
         // the Gumbel draws of layer l, class c: (key, world, agent, bit), so a replay sees the same bits

@@ -22,6 +22,8 @@
 // Binary messages (message_bits = M > 0): on the agent-to-agent relations
 // only, every HetGAT layer's senders transmit M bits (layers/hetgat.h); the
 // edges into S, the critic's node, stay real-valued (S is not a channel).
+// last_layer_bits >= 0 gives the last layer its own width (0: real-valued
+// there), e.g. 16 bits of what each agent perceives and 8 of what it prefers.
 #pragma once
 
 #include "env/vec_env.h"
@@ -53,8 +55,18 @@ struct HetNetConfig {
     bool comm = true;         // false: no agent-to-agent edges (the ablation: each agent hears only
                               // itself; S still hears every agent, for the critic)
     int message_bits = 0;     // M bits per sender and layer on agent-to-agent edges; 0 = real-valued
+    int last_layer_bits = -1; // the last HetGAT layer's M when >= 0 (0: real-valued there); -1: message_bits
     layers::Binarize binarize = layers::Binarize::gumbel;
     double gumbel_tau = 1.0;
+
+    // The bits layer l's senders transmit (0: real-valued messages on that layer).
+    int layer_bits(int l) const { return l + 1 == layers && last_layer_bits >= 0 ? last_layer_bits : message_bits; }
+    // Some layer sends bits.
+    bool binary() const {
+        for (int l = 0; l < layers; ++l)
+            if (layer_bits(l) > 0) return true;
+        return false;
+    }
 };
 
 inline constexpr io::EnumNames<layers::Binarize, 3> kBinarizeNames{
@@ -88,7 +100,8 @@ public:
     ValueTarget value_target() const override;
     std::string name() const override;
     // The bits each class's rows transmitted in the last forward, per layer (binary models:
-    // (B*n_c, M) of exact 0s and 1s; empty otherwise), for tests and inspection.
+    // (B*n_c, M) of exact 0s and 1s, an empty Var on a real-valued layer; no layers for a
+    // real-valued model), for tests and inspection.
     const std::vector<std::vector<Var<float>>>& last_bits() const { return last_bits_; }
 
     const HetNetConfig& config() const { return cfg_; }

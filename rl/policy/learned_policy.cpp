@@ -46,7 +46,7 @@ bool LearnedPolicy::sent_bits(std::vector<double>& sent, std::vector<double>& re
 
 std::string LearnedPolicy::messages() const {
     const ModelConfig& c = model_.config();
-    if (c.message_bits() == 0) return c.message_kind();
+    if (!c.binary()) return c.message_kind();
     const bool deterministic = greedy_bits_ || c.hetnet.binarize == layers::Binarize::ste;
     return c.message_kind() + (deterministic ? ", deterministic bits" : ", sampled bits");
 }

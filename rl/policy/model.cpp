@@ -20,6 +20,7 @@ std::map<std::string, std::string> ModelConfig::to_metadata() const {
             {"commnet_hidden", std::to_string(commnet.hidden)},
             {"comm_coef", io::format_double(commnet.comm_coef)},
             {"message_bits", std::to_string(message_bits())},
+            {"last_layer_bits", std::to_string(hetnet.last_layer_bits)},
             {"binarize", rl::to_string(hetnet.binarize)},
             {"gumbel_tau", io::format_double(hetnet.gumbel_tau)}};
 }
@@ -31,9 +32,15 @@ void ModelConfig::set_messages(int bits, layers::Binarize method, double tau) {
 }
 
 std::string ModelConfig::message_kind() const {
+    if (!binary()) return "real-valued (32-bit floats)";
     const int M = message_bits();
-    if (M == 0) return "real-valued (32-bit floats)";
-    return std::to_string(M) + " bits (" + rl::to_string(hetnet.binarize) + ")";
+    const std::string method = " (" + std::string(rl::to_string(hetnet.binarize)) + ")";
+    if (kind != ModelKind::hetnet || hetnet.last_layer_bits < 0 || hetnet.last_layer_bits == M)
+        return std::to_string(M) + " bits" + method;
+    const int last = hetnet.last_layer_bits;
+    const std::string before = hetnet.layers > 2 ? "the first layers " : "the first layer ";
+    return (M > 0 ? std::to_string(M) + " bits" : before + "real-valued") + ", the last layer " +
+           (last > 0 ? std::to_string(last) + (M > 0 ? "" : " bits") : std::string("real-valued")) + method;
 }
 
 ModelConfig ModelConfig::from_metadata(const std::map<std::string, std::string>& m) {
@@ -55,6 +62,7 @@ ModelConfig ModelConfig::from_metadata(const std::map<std::string, std::string>&
     const layers::Binarize method = io::meta_enum(m, "binarize", kBinarizeNames, layers::Binarize::gumbel);
     const double tau = io::meta_double(m, "gumbel_tau", 1e-6, 1e6, 1.0);
     c.set_messages(bits, method, tau);
+    c.hetnet.last_layer_bits = int(io::meta_int(m, "last_layer_bits", -1, 64, -1));  // written since per-layer widths
     return c;
 }
 
@@ -77,7 +85,7 @@ Model::Model(const env::Team& env, const ModelConfig& cfg, uint64_t seed) : env_
 
 std::string Model::name() const {
     const std::string name = policy_->name();
-    if (cfg_.message_bits() == 0) return name;
+    if (!cfg_.binary()) return name;
     // "hetnet (per-class critic, 16 bits (gumbel))", "commnet (16 bits (gumbel))"
     return name.back() == ')' ? name.substr(0, name.size() - 1) + ", " + cfg_.message_kind() + ")"
                               : name + " (" + cfg_.message_kind() + ")";

@@ -26,7 +26,9 @@ struct ModelConfig {
     // The messages, for every model kind (HetNet's and the baselines' fields alike).
     void set_messages(int bits, layers::Binarize method, double tau);
     int message_bits() const { return kind == ModelKind::hetnet ? hetnet.message_bits : commnet.message_bits; }
-    // "real-valued (32-bit floats)", "16 bits (gumbel)", ...
+    // Some messages are bits (HetNet: on some layer).
+    bool binary() const { return kind == ModelKind::hetnet ? hetnet.binary() : commnet.message_bits > 0; }
+    // "real-valued (32-bit floats)", "16 bits (gumbel)", "16 bits, the last layer 8 (gumbel)", ...
     std::string message_kind() const;
     // Every setting as strings (stored in checkpoints) and back.
     std::map<std::string, std::string> to_metadata() const;
