@@ -194,7 +194,7 @@ io::SafetensorsFile read_init_from(const rl::TrainConfig& cfg) {
     try {
         io::SafetensorsFile f = rl::read_checkpoint(cfg.init_from);
         rl::Model probe(cfg.game->team(), cfg.model, cfg.seed);
-        io::load_matching_params(f, cfg.init_from, probe.params());
+        io::load_matching_params(f, cfg.init_from, probe.params(), rl::observation_row_maps(f, *cfg.game, probe));
         return f;
     } catch (const std::exception& e) {
         throw std::invalid_argument(std::string("train: --init-from: ") + e.what());

@@ -122,6 +122,12 @@ public:
     // The world's size, one of the features HetNet's state node reads (the grid side; 0 if none).
     virtual float size() const { return 0; }
     virtual std::string action_name(int /*cls*/, int action) const { return std::to_string(action); }
+    // How class cls's observation columns correspond to those of `from`, another configuration
+    // of a game (a smaller grid, say): per column of this game's row, the column of from's row
+    // that means the same, or -1 for none; empty when there is no correspondence (the default).
+    // `train --init-from` then maps the observation encoders' rows of a model trained on `from`
+    // (a curriculum from a smaller world) instead of leaving them to the seed.
+    virtual std::vector<int> observation_map(const Game& /*from*/, int /*cls*/) const { return {}; }
 };
 
 using GamePtr = std::shared_ptr<const Game>;

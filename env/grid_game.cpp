@@ -139,6 +139,22 @@ void GridGame::observe(int agent, float* row) const { encode_obs(w_, cfg_, count
 
 std::string GridGame::render() const { return render_frame(w_, cfg_); }
 
+std::vector<int> GridGame::observation_map(const Game& from, int cls) const {
+    const auto* other = dynamic_cast<const GridGame*>(&from);
+    if (!other || cls < 0 || cls >= team_.n_classes() || cls >= other->team().n_classes()) return {};
+    const EnvConfig& o = other->config();
+    if (o.window_radius(cls) != cfg_.window_radius(cls) || o.blind(cls) != cfg_.blind(cls)) return {};
+    const int D = cfg_.dim, Do = o.dim, cw = cfg_.cell_width(), cwo = o.cell_width();
+    std::vector<int> map(static_cast<size_t>(cfg_.obs_width(cls)), -1);
+    for (int w = 0; w < cfg_.cells(cls); ++w) {
+        for (int r = 0; r < D; ++r)
+            for (int c = 0; c < D; ++c)
+                map[size_t(w * cw + r * D + c)] = w * cwo + (r * Do / D) * Do + c * Do / D;
+        for (int k = 0; k < 4; ++k) map[size_t(w * cw + D * D + k)] = w * cwo + Do * Do + k;
+    }
+    return map;
+}
+
 std::string GridGame::action_name(int /*cls*/, int action) const {
     static const char* names[] = {"UP", "RIGHT", "DOWN", "LEFT", "STAY", "CAPTURE"};
     return action >= 0 && action < 6 ? names[action] : std::to_string(action);

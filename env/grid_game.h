@@ -41,6 +41,10 @@ public:
     std::string render() const override;
     float size() const override { return float(cfg_.dim); }
     std::string action_name(int cls, int action) const override;
+    // From another grid with the same window for cls: each cell's position one-hot takes the
+    // cell of from's grid at the same relative place (r * from_dim / dim, likewise c), the four
+    // class channels their own. Empty if from is not a grid or its window differs.
+    std::vector<int> observation_map(const Game& from, int cls) const override;
 
     const EnvConfig& config() const { return cfg_; }
     const World& world() const { return w_; }

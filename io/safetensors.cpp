@@ -9,6 +9,7 @@
 #include <cstring>
 #include <set>
 #include <stdexcept>
+#include <tuple>
 #include <utility>
 
 namespace hn::io {
@@ -203,18 +204,36 @@ std::string MatchedParams::summary() const {
                     std::to_string(values_copied) + " of " + std::to_string(values_total) + " values)";
     if (!missing.empty()) s += "; not in it: " + names(missing);
     if (!reshaped.empty()) s += "; another shape there: " + names(reshaped);
+    if (!mapped.empty()) s += "; rows mapped from the other game's observations: " + names(mapped);
     return s;
 }
 
-MatchedParams load_matching_params(const SafetensorsFile& f, const std::string& path, ParamStore<float>& params) {
+MatchedParams load_matching_params(const SafetensorsFile& f, const std::string& path, ParamStore<float>& params,
+                                   const std::map<std::string, std::vector<int>>& row_maps) {
     MatchedParams m;
     std::vector<std::pair<Parameter<float>*, const NamedTensor*>> copy;
+    std::vector<std::tuple<Parameter<float>*, const NamedTensor*, const std::vector<int>*>> map_rows;
     for (Parameter<float>& p : params) {  // check everything before changing anything
         ++m.total;
         m.values_total += p.value.size();
         const NamedTensor* t = f.find(p.name);
+        const auto rows = row_maps.find(p.name);
         if (!t) {
             m.missing.push_back(p.name);
+        } else if (rows != row_maps.end() && t->value.cols() == p.value.cols() && t->value.rows() != p.value.rows()) {
+            const std::vector<int>& map = rows->second;
+            if (Eigen::Index(map.size()) != p.value.rows())
+                bad(path, "the row map of '" + p.name + "' has " + std::to_string(map.size()) + " entries for " +
+                              std::to_string(p.value.rows()) + " rows");
+            for (int r : map)
+                if (r < -1 || r >= t->value.rows())
+                    bad(path, "the row map of '" + p.name + "' names row " + std::to_string(r) + " of a tensor of " +
+                                  std::to_string(t->value.rows()));
+            check_finite(*t, path);
+            map_rows.emplace_back(&p, t, &map);
+            ++m.copied;
+            for (int r : map) m.values_copied += r >= 0 ? p.value.cols() : 0;
+            m.mapped.push_back(p.name + " " + shape_str(t->value) + " -> " + shape_str(p.value));
         } else if (t->value.rows() != p.value.rows() || t->value.cols() != p.value.cols()) {
             m.reshaped.push_back(p.name + " " + shape_str(t->value) + " for " + shape_str(p.value));
         } else {
@@ -224,10 +243,13 @@ MatchedParams load_matching_params(const SafetensorsFile& f, const std::string& 
             m.values_copied += p.value.size();
         }
     }
-    if (copy.empty())
+    if (copy.empty() && map_rows.empty())
         bad(path, "shares no parameter tensor (same name and shape) with this model: is it a checkpoint of another "
                   "kind of model?");
     for (auto& [p, t] : copy) p->value = t->value;
+    for (auto& [p, t, map] : map_rows)
+        for (size_t i = 0; i < map->size(); ++i)
+            if ((*map)[i] >= 0) p->value.row(Eigen::Index(i)) = t->value.row((*map)[i]);
     return m;
 }
 

@@ -61,13 +61,17 @@ std::map<std::string, std::string> load_params(const SafetensorsFile& file, cons
 struct MatchedParams {
     int copied = 0, total = 0;
     long long values_copied = 0, values_total = 0;
-    std::vector<std::string> missing, reshaped;
+    std::vector<std::string> missing, reshaped, mapped;
     std::string summary() const;  // "26 of 30 tensors (101234 of 104130 values); not in it: a, b; ..."
 };
 // Copies every parameter of `params` that the file holds under the same name and shape (a
 // fine-tuning start: a checkpoint of a related model); the others keep their values, and the
-// file's other tensors are ignored. Refuses (std::runtime_error, nothing changed) a file that
-// shares no tensor with the model, or whose tensor to be copied is not finite.
-MatchedParams load_matching_params(const SafetensorsFile& file, const std::string& path, ParamStore<float>& params);
+// file's other tensors are ignored. A parameter named in `row_maps` whose file tensor has its
+// columns but other rows takes row i from the file's row row_maps[i] (-1: row i keeps its
+// value): an observation encoder from another size of the game. Refuses (std::runtime_error,
+// nothing changed) a file that shares no tensor with the model, a row map that does not fit,
+// or a tensor to be copied that is not finite.
+MatchedParams load_matching_params(const SafetensorsFile& file, const std::string& path, ParamStore<float>& params,
+                                   const std::map<std::string, std::vector<int>>& row_maps = {});
 
 }  // namespace hn::io

@@ -43,6 +43,10 @@ grep -q "^initialised [0-9]* of [0-9]* tensors .*not in it: hetnet.gat0.P.bits.e
 grep -q "\"init_from\": \"$tmp/run/checkpoint.safetensors\"" "$tmp/warm/config.json"
 "$hetnet" train --resume "$tmp/warm" --epochs 2 --quiet >/dev/null
 [ "$(wc -l <"$tmp/warm/log.csv")" -eq 3 ]
+# a curriculum: the 3 x 3 run starts a 4 x 4 one, its observation encoders' rows mapped
+"$hetnet" train "${small[@]:0:2}" --dim 4 "${small[@]:4}" --epochs 1 --init-from "$tmp/run/checkpoint.safetensors" --out "$tmp/bigger" 2>"$tmp/bigger.err" >/dev/null
+grep -q "rows mapped from the other game's observations: hetnet.P.encoder.W (117x8) -> (180x8)" "$tmp/bigger.err" ||
+    { echo "--init-from should map the encoders' rows across grid sizes: $(cat "$tmp/bigger.err")"; exit 1; }
 # FireCommander through the same trainer: train, resume bit for bit, evaluate, render
 fc=(--env fc --max-steps 12 --no-lr-decay --no-entropy-decay --hidden 8 --heads 2 --head-dim 4 --batch 4 --updates 2 --eval-episodes 5 --reward-scale 0.01 --quiet)
 "$hetnet" train "${fc[@]}" --epochs 2 --out "$tmp/fc" >/dev/null

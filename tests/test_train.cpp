@@ -1,4 +1,5 @@
 // MAHAC training: it learns, it is reproducible, and resume is exact.
+#include "env/fire_game.h"
 #include "rl/eval/evaluate.h"
 #include "rl/policy/learned_policy.h"
 #include "io/file.h"
@@ -768,6 +769,80 @@ TEST_CASE("init_parameters: a run starts from a related model's matching paramet
     REQUIRE_THROWS_WITH(c.init_parameters(f, path), Catch::Contains("shares no parameter tensor"));
     REQUIRE(c.model().params()[0].value == before);
     std::filesystem::remove(path);
+}
+
+TEST_CASE("a curriculum: a model of a smaller grid starts a larger one, its observation encoders' rows mapped",
+          "[train][curriculum]") {
+    // the map itself: a 6 x 6 grid's cells read the 3 x 3 grid's cell at the same relative place
+    env::EnvConfig small = env::EnvConfig::pcp(), large = env::EnvConfig::pcp();
+    small.dim = 3;
+    large.dim = 6;
+    large.max_steps = small.max_steps = 12;
+    const env::GridGame gs(small), gl(large);
+    for (int cls = 0; cls < 2; ++cls) {
+        const std::vector<int> map = gl.observation_map(gs, cls);
+        REQUIRE(int(map.size()) == gl.team().obs_width(cls));  // vision 0: one cell, 36 one-hots + 4 channels
+        REQUIRE(map.size() == 40);
+        REQUIRE(map[0] == 0);              // (0, 0) -> (0, 0)
+        REQUIRE(map[1 * 6 + 1] == 0);      // (1, 1) -> (0, 0)
+        REQUIRE(map[2 * 6 + 5] == 1 * 3 + 2);  // (2, 5) -> (1, 2)
+        REQUIRE(map[5 * 6 + 5] == 8);      // (5, 5) -> (2, 2)
+        for (int k = 0; k < 4; ++k) REQUIRE(map[size_t(36 + k)] == 9 + k);  // the class channels their own
+    }
+    env::EnvConfig seeing = large;
+    seeing.vision = 1;
+    REQUIRE(env::GridGame(seeing).observation_map(gs, 0).empty());  // another window: no map
+    REQUIRE(env::GridGame(seeing).observation_map(gs, 1).empty());  // (the blind class's window follows vision)
+    REQUIRE(gs.observation_map(gl, 0).size() == 13);  // a larger grid to a smaller one maps too
+    REQUIRE(gs.observation_map(gl, 0)[4] == 2 * 6 + 2);  // (1, 1) -> (2, 2)
+    REQUIRE(gl.observation_map(env::FireGame(env::fire::FireConfig{}), 0).empty());
+
+    // a trained 3 x 3 model starts the 6 x 6 one: encoder rows mapped, every other tensor copied
+    for (ModelKind kind : {ModelKind::hetnet, ModelKind::commnet}) {
+        INFO("model " << to_string(kind));
+        TrainConfig c = tiny(kind);
+        c.game = env::GridGame::make(small);
+        c.batch = 4;
+        c.updates_per_epoch = 1;
+        Trainer a(c, 1);
+        a.epoch();
+        const std::string path = (std::filesystem::temp_directory_path() / "hetnet_curriculum_test.safetensors").string();
+        a.save_checkpoint(path);
+        const io::SafetensorsFile f = read_checkpoint(path);
+        TrainConfig big = c;
+        big.game = env::GridGame::make(large);
+        big.seed = 9;
+        Trainer fresh(big, 1), b(big, 1);
+        const io::MatchedParams m = b.init_parameters(f, path);
+        REQUIRE(m.copied == m.total);
+        REQUIRE(m.mapped.size() == (kind == ModelKind::hetnet ? 2 : 1));
+        REQUIRE(m.summary().find("rows mapped") != std::string::npos);
+        const std::vector<int> map = gl.observation_map(gs, 0);
+        int mapped = 0;
+        for (size_t i = 0; i < b.model().params().size(); ++i) {
+            const Parameter<float>& p = b.model().params()[i];
+            const Matf& t = f.find(p.name)->value;
+            if (t.rows() == p.value.rows()) {
+                REQUIRE(p.value == t);
+                continue;
+            }
+            ++mapped;
+            REQUIRE(p.value.rows() == 40);
+            REQUIRE(t.rows() == 13);
+            for (Eigen::Index r = 0; r < 40; ++r) REQUIRE(p.value.row(r) == t.row(map[size_t(r)]));
+            REQUIRE_FALSE(p.value == fresh.model().params()[i].value);
+        }
+        REQUIRE(mapped == int(m.mapped.size()));
+        // a grid with another window maps nothing: the encoders keep the seed's rows
+        TrainConfig other = big;
+        other.game = env::GridGame::make(seeing);
+        Trainer o(other, 1), o_fresh(other, 1);
+        const io::MatchedParams mo = o.init_parameters(f, path);
+        REQUIRE(mo.mapped.empty());
+        REQUIRE(mo.reshaped.size() == m.mapped.size());
+        REQUIRE(o.model().params()[0].value == o_fresh.model().params()[0].value);  // the first encoder's W
+        std::filesystem::remove(path);
+    }
 }
 
 TEST_CASE("a checkpoint from before binary messages loads as a real-valued model; bits round-trip", "[train][binary]") {

@@ -58,6 +58,12 @@ public:
     ValueTarget value_target() const override { return cfg_.gated ? ValueTarget::own : ValueTarget::team_mean; }
     bool gated() const override { return cfg_.gated; }
     std::string name() const override { return cfg_.gated ? "ic3net" : "commnet"; }
+    // The shared encoder reads every class's rows (padded to the widest): one entry per class.
+    std::vector<std::pair<std::string, int>> observation_inputs() const override {
+        std::vector<std::pair<std::string, int>> out;
+        for (int c = 0; c < env_.n_classes(); ++c) out.emplace_back(encoder_.weight().name, c);
+        return out;
+    }
     // The bits broadcast in the last forward (quantized models: (N, M), class-major rows).
     const Var<float>& last_bits() const { return last_bits_; }
 

@@ -57,6 +57,12 @@ HetNetPolicy::HetNetPolicy(ParamStore<float>& store, const env::Team& env, const
     }
 }
 
+std::vector<std::pair<std::string, int>> HetNetPolicy::observation_inputs() const {
+    std::vector<std::pair<std::string, int>> out;
+    for (int c = 0; c < env_.n_classes(); ++c) out.emplace_back(encoder_[size_t(c)].weight().name, c);
+    return out;
+}
+
 std::string HetNetPolicy::name() const {
     return std::string("hetnet (") + to_string(cfg_.critic) + " critic" + (cfg_.comm ? "" : ", no communication") + ")";
 }

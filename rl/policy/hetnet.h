@@ -99,6 +99,7 @@ public:
     std::pair<int, int> value_of(int b, int c, int j) const override;
     ValueTarget value_target() const override;
     std::string name() const override;
+    std::vector<std::pair<std::string, int>> observation_inputs() const override;  // the encoders' W
     // The bits each class's rows transmitted in the last forward, per layer (binary models:
     // (B*n_c, M) of exact 0s and 1s, an empty Var on a real-valued layer; no layers for a
     // real-valued model), for tests and inspection.

@@ -114,6 +114,9 @@ public:
     virtual bool gated() const { return false; }
     // "hetnet (per-class critic)", "commnet", ... (without the message kind)
     virtual std::string name() const = 0;
+    // The parameters whose rows are the observation columns of a class: {name, class}
+    // (a curriculum maps them from another configuration of the game, env::Game::observation_map).
+    virtual std::vector<std::pair<std::string, int>> observation_inputs() const { return {}; }
 };
 
 }  // namespace hn::rl

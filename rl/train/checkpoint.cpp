@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <limits>
 #include <memory>
+#include <set>
 #include <stdexcept>
 #include <string>
 
@@ -98,9 +99,35 @@ LoadedModel load_model(const std::string& path) {
 
 void Trainer::load_checkpoint(const std::string& path) { load_checkpoint(read_checkpoint(path), path); }
 
+std::map<std::string, std::vector<int>> observation_row_maps(const io::SafetensorsFile& f, const env::Game& game,
+                                                             const Model& model) {
+    env::GamePtr from;
+    try {
+        from = TrainConfig::from_metadata(f.metadata).game;
+    } catch (const std::exception&) {
+        return {};  // not a training checkpoint: nothing to map from
+    }
+    std::map<std::string, std::vector<int>> maps;
+    std::set<std::string> disagree;  // a parameter read by classes whose maps differ keeps its seed's rows
+    for (const auto& [name, cls] : model.policy().observation_inputs()) {
+        std::vector<int> map = game.observation_map(*from, cls);
+        if (map.empty() || disagree.count(name)) {
+            disagree.insert(name);
+            maps.erase(name);
+            continue;
+        }
+        const auto [at, fresh] = maps.emplace(name, map);
+        if (!fresh && at->second != map) {
+            disagree.insert(name);
+            maps.erase(at);
+        }
+    }
+    return maps;
+}
+
 io::MatchedParams Trainer::init_parameters(const io::SafetensorsFile& f, const std::string& path) {
     if (updates_done_ > 0) throw std::logic_error("Trainer::init_parameters: the run has started");
-    io::MatchedParams m = io::load_matching_params(f, path, model_.params());
+    io::MatchedParams m = io::load_matching_params(f, path, model_.params(), observation_row_maps(f, *cfg_.game, model_));
     copy_parameters_to_shards();
     return m;
 }

@@ -102,6 +102,13 @@ struct EpochStats {
 
 struct Shard;
 
+// For a checkpoint trained on another configuration of the game (a smaller grid): the row
+// maps of the model's observation encoders (TeamPolicy::observation_inputs through
+// env::Game::observation_map) for io::load_matching_params; empty when none applies (the same
+// game, another kind of game, or classes whose maps differ on a shared encoder).
+std::map<std::string, std::vector<int>> observation_row_maps(const io::SafetensorsFile& file, const env::Game& game,
+                                                             const Model& model);
+
 class Trainer {
 public:
     // threads: how many shards this process's part of the batch is split into (at most
@@ -131,6 +138,8 @@ public:
     // Before the first update: every parameter the file (a checkpoint of a related model, read
     // by read_checkpoint) holds under the same name and shape replaces the seed's; the rest,
     // the optimizer state and the generators stay as they were (io::load_matching_params).
+    // The observation encoders' rows are mapped when the file was trained on another
+    // configuration of the game (observation_row_maps): a curriculum from a smaller grid.
     io::MatchedParams init_parameters(const io::SafetensorsFile& file, const std::string& path);
 
     // FNV-1a hash of the master parameters' bytes (equal on every process of a job).
