@@ -381,6 +381,18 @@ int main(int argc, char** argv) {
             },
             "METHOD", "METHOD"));
     repro_cmd->add_flag("--table-only", rp.table_only, "train nothing: write the table from the runs already finished");
+    repro_cmd->add_option_function<std::string>(
+        "--curriculum",
+        [&rp](const std::string& v) {
+            try {
+                rp.curriculum = cli::parse_curriculum(v);
+            } catch (const std::invalid_argument& e) {
+                throw CLI::ValidationError(e.what());  // CLI11 reports it as a usage error
+            }
+        },
+        "stages before every run, DIM:STEPS:EPOCHS each, comma-separated: the run's grid at that side and episode "
+        "limit for that many epochs, each stage starting from the last one's checkpoint (observation encoders mapped "
+        "across sizes) and the run from the last stage's; e.g. --envs pcp20 --curriculum 5:80:100,10:80:100");
     repro_cmd->add_option("--jobs", rp.jobs, "runs trained at the same time")->capture_default_str()->check(CLI::Range(1, 256));
     repro_cmd->add_option("--threads", rp.threads, "threads of each run")->capture_default_str()->check(CLI::Range(1, 256));
     bind_recipe(repro_cmd, rp.base);

@@ -278,6 +278,37 @@ void train_into(TrainOptions& t, const std::string& dir) {
 
 }  // namespace
 
+std::vector<CurriculumStage> parse_curriculum(const std::string& text) {
+    const std::string allowed = "give DIM:STEPS:EPOCHS per stage, comma-separated, e.g. 5:80:100,10:80:100 (grid side "
+                                "2..1000, episode limit 1..100000, epochs 1..1000000)";
+    std::vector<CurriculumStage> stages;
+    std::stringstream in(text);
+    std::string item;
+    auto number = [&](const std::string& t, long lo, long hi) {
+        const bool digits = !t.empty() && t.size() <= 7 &&
+                            std::all_of(t.begin(), t.end(), [](char ch) { return ch >= '0' && ch <= '9'; });
+        const long v = digits ? std::atol(t.c_str()) : -1;
+        if (v < lo || v > hi) throw std::invalid_argument("--curriculum: '" + text + "': " + allowed);
+        return int(v);
+    };
+    while (std::getline(in, item, ',')) {
+        const size_t a = item.find(':'), b = a == std::string::npos ? a : item.find(':', a + 1);
+        if (b == std::string::npos || item.find(':', b + 1) != std::string::npos)
+            throw std::invalid_argument("--curriculum: stage '" + item + "': " + allowed);
+        stages.push_back({number(item.substr(0, a), 2, 1000), number(item.substr(a + 1, b - a - 1), 1, 100000),
+                          number(item.substr(b + 1), 1, 1000000)});
+    }
+    if (stages.empty() || text.back() == ',') throw std::invalid_argument("--curriculum: '" + text + "': " + allowed);
+    return stages;
+}
+
+std::string curriculum_text(const std::vector<CurriculumStage>& stages) {
+    std::string t;
+    for (const CurriculumStage& s : stages)
+        t += (t.empty() ? "" : ",") + std::to_string(s.dim) + ":" + std::to_string(s.max_steps) + ":" + std::to_string(s.epochs);
+    return t;
+}
+
 std::string method_keys() {
     std::string keys;
     for (const Method& m : kMethods) keys += (keys.empty() ? "" : ", ") + m.key;
@@ -377,6 +408,19 @@ int run_reproduce(const ReproduceOptions& opt) {
     for (const std::string& e : opt.envs)
         if (!env::find_preset(e))
             throw parallel::JobError("reproduce: unknown env '" + e + "' (allowed: " + env::preset_list() + ")");
+    if (!opt.curriculum.empty()) {
+        std::string grids;
+        for (const std::string& p : env::preset_names())
+            if (dynamic_cast<const env::GridGame*>(preset(p).get())) grids += (grids.empty() ? "" : ", ") + p;
+        for (const std::string& e : opt.envs)
+            if (!dynamic_cast<const env::GridGame*>(preset(e).get()))
+                throw parallel::JobError("reproduce: --curriculum changes a grid's size; '" + e +
+                                         "' is not a grid game (allowed with it: " + grids + ")");
+        for (const Method* m : methods)
+            if (m->warm_epochs > 0)
+                throw parallel::JobError("reproduce: --curriculum and the warm method '" + m->key +
+                                         "' both choose where a run starts: use one of them");
+    }
 
     // the recipe, recorded; a re-run must use the same one
     const rl::TrainConfig& base = opt.base;
@@ -386,6 +430,7 @@ int run_reproduce(const ReproduceOptions& opt) {
             k != "message_bits" && k != "last_layer_bits" && k != "binarize")  // these are the method's
             recipe.emplace_back(k, v);
     recipe.emplace_back("eval_episodes", std::to_string(opt.eval_episodes));
+    if (!opt.curriculum.empty()) recipe.emplace_back("curriculum", curriculum_text(opt.curriculum));
     recipe.emplace_back("baselines", "CommNet and IC3Net: their published loss, gae_lambda 1 (Monte-Carlo returns) and "
                                      "value_coef 0.01");
     io::JsonObject recipe_json;
@@ -467,6 +512,25 @@ int run_reproduce(const ReproduceOptions& opt) {
             t.eval_episodes = opt.eval_episodes;
             t.eval_given = true;
             t.quiet = t.silent = true;
+            // the curriculum's stages first, each from the last one's checkpoint (shared by nothing:
+            // every run has its own), then the run from the last stage's
+            for (size_t k = 0; k < opt.curriculum.size(); ++k) {
+                const CurriculumStage& stage = opt.curriculum[k];
+                const std::string sdir = opt.out + "/" + r.env + "/" + r.method->key + "-curriculum/seed" +
+                                         std::to_string(r.seed) + "/stage" + std::to_string(k);
+                if (!fs::exists(sdir + "/eval.json")) {
+                    TrainOptions b = t;
+                    env::EnvConfig grid = dynamic_cast<const env::GridGame&>(*t.cfg.game).config();
+                    grid.dim = stage.dim;
+                    grid.max_steps = stage.max_steps;
+                    b.cfg.game = env::GridGame::make(grid);
+                    b.cfg.env_name = r.env + "-" + std::to_string(stage.dim) + "x" + std::to_string(stage.dim);
+                    b.cfg.epochs = stage.epochs;
+                    train_into(b, sdir);
+                    if (run_train(b, nullptr) != 0) throw std::runtime_error("training failed (see " + sdir + ")");
+                }
+                t.cfg.init_from = sdir + "/checkpoint.safetensors";  // the next stage's start, or the run's
+            }
             if (r.method->warm_epochs > 0) {
                 // first the real-valued model for the epochs before (shared by every warm method of
                 // this seed with the same split), then the bits from its parameters
@@ -624,7 +688,7 @@ int run_reproduce(const ReproduceOptions& opt) {
     std::vector<int> limit_list;
     for (const std::string& e : opt.envs) {
         const env::GamePtr game = preset(e);
-        paper_setting = paper_setting && (e == "pp" || e == "pcp");
+        paper_setting = paper_setting && (e == "pp" || e == "pcp") && opt.curriculum.empty();
         const int limit = base.segment > 0 ? base.segment : game->max_steps();
         if (std::find(limit_list.begin(), limit_list.end(), limit) == limit_list.end()) {
             limit_list.push_back(limit);
@@ -664,6 +728,17 @@ int run_reproduce(const ReproduceOptions& opt) {
        << "sent its teammates per step, counted from the messages the model transmitted (a float is 32 bits; "
        << "binary messages sampled, as trained), and how many times fewer than the same model with real-valued "
        << "messages.\n\n";
+    if (!opt.curriculum.empty()) {
+        md << "Before each run, a curriculum (`--curriculum " << curriculum_text(opt.curriculum)
+           << "`), the same for every method: the same team";
+        for (size_t k = 0; k < opt.curriculum.size(); ++k) {
+            const CurriculumStage& st = opt.curriculum[k];
+            md << (k == 0 ? " on a " : ", then a ") << st.dim << "x" << st.dim << " grid (" << st.max_steps
+               << " steps) for " << st.epochs << (st.epochs == 1 ? " epoch" : " epochs");
+        }
+        md << ", each stage from the last one's checkpoint (`ENV/METHOD-curriculum/seedK/stageN`), the run from "
+           << "the last stage's; the epochs above are the run's own, after the stages.\n\n";
+    }
     for (const std::string& set : kSets) {
         if (std::none_of(opt.envs.begin(), opt.envs.end(), [&](const std::string& e) { return has_set(e, set); }))
             continue;  // no game here has this start set (FireCommander: no published one)

@@ -37,8 +37,19 @@ io::Series read_curve(const std::string& path, const std::string& name, int xcol
 // `threads` threads), into OUT/ENV/METHOD/seedK; a re-run skips finished runs
 // and resumes unfinished ones. Writes table.md, results.json, runs.csv and
 // curves_ENV.svg (cli/reproduce.cpp).
+// A curriculum stage: the run's grid game at another size and episode limit, for some epochs;
+// each stage starts from the last one's checkpoint, the run itself from the last stage's.
+struct CurriculumStage {
+    int dim = 0, max_steps = 0, epochs = 0;
+};
+// "5:80:100,10:80:100" (DIM:STEPS:EPOCHS per stage) -> stages; throws std::invalid_argument
+// saying what is allowed. curriculum_text gives the canonical text back.
+std::vector<CurriculumStage> parse_curriculum(const std::string& text);
+std::string curriculum_text(const std::vector<CurriculumStage>& stages);
+
 struct ReproduceOptions {
     std::string out;
+    std::vector<CurriculumStage> curriculum;  // before every run (grid games); empty: none
     std::vector<std::string> envs = {"pp", "pcp"};
     std::vector<std::string> methods;  // empty: all (see kMethods in cli/reproduce.cpp)
     int seeds = 3;

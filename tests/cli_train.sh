@@ -148,4 +148,14 @@ grep -q "HetNet, per-class critic, 4 bits (gumbel), the last 1 epochs after real
 grep -q '"init_from": ".*/pcp/hetnet-per-class-first1/seed1/checkpoint.safetensors"' "$tmp/repro_bits/pcp/hetnet-per-class-b4-warm1/seed1/config.json"
 [ "$(tail -n +2 "$tmp/repro_bits/pcp/hetnet-per-class-first1/seed1/log.csv" | wc -l)" -eq 1 ]
 grep -q "bits per agent-step" "$tmp/repro_bits/table.md"
+# a curriculum: two smaller grids before each run, each stage from the last one's checkpoint
+"$hetnet" reproduce "${small[@]:0:12}" --epochs 1 --envs pcp --seeds 1 --methods hetnet-per-class,commnet --curriculum 3:10:2,4:10:1 --out "$tmp/repro_cur" >/dev/null 2>&1
+for m in hetnet-per-class commnet; do
+    [ "$(tail -n +2 "$tmp/repro_cur/pcp/$m-curriculum/seed1/stage0/log.csv" | wc -l)" -eq 2 ]
+    grep -q '"env.dim": "4"' "$tmp/repro_cur/pcp/$m-curriculum/seed1/stage1/config.json"
+    grep -q "\"init_from\": \".*/pcp/$m-curriculum/seed1/stage0/checkpoint.safetensors\"" "$tmp/repro_cur/pcp/$m-curriculum/seed1/stage1/config.json"
+    grep -q "\"init_from\": \".*/pcp/$m-curriculum/seed1/stage1/checkpoint.safetensors\"" "$tmp/repro_cur/pcp/$m/seed1/config.json"
+done
+grep -q "Before each run, a curriculum (\`--curriculum 3:10:2,4:10:1\`)" "$tmp/repro_cur/table.md"
+grep -q '"curriculum": "3:10:2,4:10:1"' "$tmp/repro_cur/reproduce.json"
 echo "train, resume, config files, start sets, the ablation, reproduce, eval and binary messages work"
