@@ -108,10 +108,15 @@ std::map<std::string, std::vector<int>> observation_row_maps(const io::Safetenso
         return {};  // not a training checkpoint: nothing to map from
     }
     std::map<std::string, std::vector<int>> maps;
-    std::set<std::string> disagree;  // a parameter read by classes whose maps differ keeps its seed's rows
+    // a parameter read by classes whose maps differ (or do not cover its rows: a shared encoder over
+    // rows of several widths) keeps its seed's rows
+    std::set<std::string> disagree;
     for (const auto& [name, cls] : model.policy().observation_inputs()) {
         std::vector<int> map = game.observation_map(*from, cls);
-        if (map.empty() || disagree.count(name)) {
+        const Parameter<float>* p = nullptr;
+        for (const Parameter<float>& q : model.params())
+            if (q.name == name) p = &q;
+        if (map.empty() || !p || Eigen::Index(map.size()) != p->value.rows() || disagree.count(name)) {
             disagree.insert(name);
             maps.erase(name);
             continue;
