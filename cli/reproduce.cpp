@@ -412,10 +412,20 @@ int run_reproduce(const ReproduceOptions& opt) {
         std::string grids;
         for (const std::string& p : env::preset_names())
             if (dynamic_cast<const env::GridGame*>(preset(p).get())) grids += (grids.empty() ? "" : ", ") + p;
-        for (const std::string& e : opt.envs)
-            if (!dynamic_cast<const env::GridGame*>(preset(e).get()))
+        for (const std::string& e : opt.envs) {
+            const auto* game = dynamic_cast<const env::GridGame*>(preset(e).get());
+            if (!game)
                 throw parallel::JobError("reproduce: --curriculum changes a grid's size; '" + e +
                                          "' is not a grid game (allowed with it: " + grids + ")");
+            for (const CurriculumStage& st : opt.curriculum) try {  // the team must fit every stage's grid
+                env::EnvConfig grid = game->config();
+                grid.dim = st.dim;
+                grid.max_steps = st.max_steps;
+                env::GridGame check(grid);
+            } catch (const std::exception& x) {
+                throw parallel::JobError("reproduce: --curriculum stage " + curriculum_text({st}) + " on " + e + ": " + x.what());
+            }
+        }
         for (const Method* m : methods)
             if (m->warm_epochs > 0)
                 throw parallel::JobError("reproduce: --curriculum and the warm method '" + m->key +

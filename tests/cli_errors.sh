@@ -98,6 +98,7 @@ expect_error "the bits after '-last' must be a whole number from 0" "$hetnet" re
 expect_error "0 only before -lastL with L >= 1" "$hetnet" reproduce --out "$tmp/r" --methods hetnet-per-class-b0-last0
 expect_error "--curriculum: stage '5:80': give DIM:STEPS:EPOCHS per stage" "$hetnet" reproduce --out "$tmp/r" --envs pcp20 --curriculum 5:80
 expect_error "(grid side 2..1000, episode limit 1..100000, epochs 1..1000000)" "$hetnet" reproduce --out "$tmp/r" --envs pcp20 --curriculum 5:80:0
+expect_error "--curriculum stage 2:10:1 on pcp20: environment: agents = 10 is not allowed" "$hetnet" reproduce --out "$tmp/r" --envs pcp20 --curriculum 2:10:1
 expect_error "'fc' is not a grid game (allowed with it: pp, pcp" "$hetnet" reproduce --out "$tmp/r" --envs fc --curriculum 5:80:10
 expect_error "both choose where a run starts" "$hetnet" reproduce --out "$tmp/r" --envs pcp --methods hetnet-per-class-b8-warm2 --curriculum 3:10:2
 expect_error "the epochs after '-warm' must be a whole number" "$hetnet" reproduce --out "$tmp/r" --methods hetnet-per-class-b8-warm0
