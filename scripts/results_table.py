@@ -32,9 +32,16 @@ def name_of(key):
             return name
         if key.startswith(base + "-b"):
             rest = key[len(base) + 2:]
-            method = "ste" if rest.endswith("-ste") else "gumbel"
-            bits = rest[:-4] if rest.endswith("-ste") else rest
-            return f"{name}, {bits}-bit messages ({method})"
+            method = "gumbel"
+            for m in ("ste", "relaxed"):
+                if rest.endswith("-" + m):
+                    method, rest = m, rest[:-len(m) - 1]
+            bits, _, last = rest.partition("-last")
+            if not last:
+                return f"{name}, {bits}-bit messages ({method})"
+            first = f"{bits}-bit messages" if bits != "0" else "real-valued messages"
+            second = f"{last} bits" if last != "0" else "real-valued"
+            return f"{name}, {first}, the last layer {second} ({method})"
     return key
 
 
