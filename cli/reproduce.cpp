@@ -413,7 +413,8 @@ int run_reproduce(const ReproduceOptions& opt) {
         for (const std::string& p : env::preset_names())
             if (dynamic_cast<const env::GridGame*>(preset(p).get())) grids += (grids.empty() ? "" : ", ") + p;
         for (const std::string& e : opt.envs) {
-            const auto* game = dynamic_cast<const env::GridGame*>(preset(e).get());
+            const env::GamePtr kept = preset(e);  // alive while `game` points into it
+            const auto* game = dynamic_cast<const env::GridGame*>(kept.get());
             if (!game)
                 throw parallel::JobError("reproduce: --curriculum changes a grid's size; '" + e +
                                          "' is not a grid game (allowed with it: " + grids + ")");
