@@ -691,7 +691,7 @@ int run_reproduce(const ReproduceOptions& opt) {
         char b[96];
         if (sent == 0) std::snprintf(b, sizeof b, "0");
         else if (m->bits == 0 && m->last_bits <= 0) std::snprintf(b, sizeof b, "%.0f", sent);
-        else std::snprintf(b, sizeof b, "%.1f (%.0fx fewer)", sent, real / sent);
+        else std::snprintf(b, sizeof b, real / sent < 10 ? "%.1f (%.1fx fewer)" : "%.1f (%.0fx fewer)", sent, real / sent);
         return std::string(b);
     };
     bool paper_setting = true;  // every env one of the paper's two
