@@ -264,6 +264,22 @@ std::unique_ptr<io::DirLock> prepare_output(const std::string& out, const std::v
     return lock;
 }
 
+// A count in a method key or a curriculum stage: 1 to max_digits decimal digits, else -1.
+int count_of(const std::string& t, size_t max_digits) {
+    const bool digits = !t.empty() && t.size() <= max_digits &&
+                        std::all_of(t.begin(), t.end(), [](char ch) { return ch >= '0' && ch <= '9'; });
+    return digits ? std::atoi(t.c_str()) : -1;
+}
+
+// The run's grid at a curriculum stage's size and episode limit (validated: throws when the
+// team does not fit).
+env::GamePtr stage_game(const env::Game& run_game, const CurriculumStage& stage) {
+    env::EnvConfig grid = dynamic_cast<const env::GridGame&>(run_game).config();
+    grid.dim = stage.dim;
+    grid.max_steps = stage.max_steps;
+    return env::GridGame::make(grid);
+}
+
 // A run into `dir`: resumed from its checkpoint, or started there afresh (a run that died
 // before its first checkpoint starts again).
 void train_into(TrainOptions& t, const std::string& dir) {
@@ -284,12 +300,10 @@ std::vector<CurriculumStage> parse_curriculum(const std::string& text) {
     std::vector<CurriculumStage> stages;
     std::stringstream in(text);
     std::string item;
-    auto number = [&](const std::string& t, long lo, long hi) {
-        const bool digits = !t.empty() && t.size() <= 7 &&
-                            std::all_of(t.begin(), t.end(), [](char ch) { return ch >= '0' && ch <= '9'; });
-        const long v = digits ? std::atol(t.c_str()) : -1;
+    auto number = [&](const std::string& t, int lo, int hi) {
+        const int v = count_of(t, 7);
         if (v < lo || v > hi) throw std::invalid_argument("--curriculum: '" + text + "': " + allowed);
-        return int(v);
+        return v;
     };
     while (std::getline(in, item, ',')) {
         const size_t a = item.find(':'), b = a == std::string::npos ? a : item.find(':', a + 1);
@@ -316,17 +330,11 @@ std::string method_keys() {
 }
 
 Method parse_method(const std::string& key) {
-    // a count in a key: 1 to max_digits decimal digits, else 0
-    auto count = [](const std::string& t, size_t max_digits) {
-        const bool digits = !t.empty() && t.size() <= max_digits &&
-                            std::all_of(t.begin(), t.end(), [](char ch) { return ch >= '0' && ch <= '9'; });
-        return digits ? std::atoi(t.c_str()) : 0;
-    };
     // a trailing -warmW: the bits for the last W epochs only
     int warm = 0;
     std::string base_key = key;
     if (const size_t at = key.rfind("-warm"); at != std::string::npos && key.find("-b") < at) {
-        warm = count(key.substr(at + 5), 6);
+        warm = count_of(key.substr(at + 5), 6);
         if (warm < 1)
             throw std::invalid_argument("method '" + key + "': the epochs after '-warm' must be a whole number from 1 to 999999");
         base_key = key.substr(0, at);
@@ -350,7 +358,7 @@ Method parse_method(const std::string& key) {
         }
         if (const size_t at = rest.find("-last"); at != std::string::npos) {
             const std::string last = rest.substr(at + 5);
-            b.last_bits = last == "0" ? 0 : count(last, 2);
+            b.last_bits = count_of(last, 2);
             if (m.kind != rl::ModelKind::hetnet)
                 throw std::invalid_argument("method '" + key + "': '-last' is HetNet's (its last HetGAT layer); " +
                                             m.key + " broadcasts one message per step");
@@ -359,8 +367,8 @@ Method parse_method(const std::string& key) {
                                             "(real-valued) to 64");
             rest.resize(at);
         }
-        b.bits = rest == "0" ? 0 : count(rest, 2);
-        if (b.bits > 64 || (b.bits == 0 && !(rest == "0" && b.last_bits > 0)))
+        b.bits = count_of(rest, 2);
+        if (b.bits < 0 || b.bits > 64 || (b.bits == 0 && !(rest == "0" && b.last_bits > 0)))
             throw std::invalid_argument("method '" + key + "': the bits after '-b' must be a whole number from 1 to 64 "
                                         "(0 only before -lastL with L >= 1: bits on the last layer only)");
         if (b.last_bits == b.bits) b.last_bits = -1;
@@ -413,16 +421,12 @@ int run_reproduce(const ReproduceOptions& opt) {
         for (const std::string& p : env::preset_names())
             if (dynamic_cast<const env::GridGame*>(preset(p).get())) grids += (grids.empty() ? "" : ", ") + p;
         for (const std::string& e : opt.envs) {
-            const env::GamePtr kept = preset(e);  // alive while `game` points into it
-            const auto* game = dynamic_cast<const env::GridGame*>(kept.get());
-            if (!game)
+            const env::GamePtr game = preset(e);
+            if (!dynamic_cast<const env::GridGame*>(game.get()))
                 throw parallel::JobError("reproduce: --curriculum changes a grid's size; '" + e +
                                          "' is not a grid game (allowed with it: " + grids + ")");
             for (const CurriculumStage& st : opt.curriculum) try {  // the team must fit every stage's grid
-                env::EnvConfig grid = game->config();
-                grid.dim = st.dim;
-                grid.max_steps = st.max_steps;
-                env::GridGame check(grid);
+                stage_game(*game, st);
             } catch (const std::exception& x) {
                 throw parallel::JobError("reproduce: --curriculum stage " + curriculum_text({st}) + " on " + e + ": " + x.what());
             }
@@ -531,10 +535,7 @@ int run_reproduce(const ReproduceOptions& opt) {
                                          std::to_string(r.seed) + "/stage" + std::to_string(k);
                 if (!fs::exists(sdir + "/eval.json")) {
                     TrainOptions b = t;
-                    env::EnvConfig grid = dynamic_cast<const env::GridGame&>(*t.cfg.game).config();
-                    grid.dim = stage.dim;
-                    grid.max_steps = stage.max_steps;
-                    b.cfg.game = env::GridGame::make(grid);
+                    b.cfg.game = stage_game(*t.cfg.game, stage);
                     b.cfg.env_name = r.env + "-" + std::to_string(stage.dim) + "x" + std::to_string(stage.dim);
                     b.cfg.epochs = stage.epochs;
                     train_into(b, sdir);
