@@ -44,11 +44,8 @@ LoadReport load_state_dict(ParamStore<T>& params, const StateDict<T>& dict, bool
                                         " in the dict but " + shape_str(p.value) + " in the model; nothing loaded");
         }
     }
-    for (const auto& [name, value] : dict) {
-        bool known = false;
-        for (const Parameter<T>& p : params) known = known || p.name == name;
-        if (!known) report.unexpected.push_back(name);
-    }
+    for (const auto& [name, value] : dict)
+        if (!params.find(name)) report.unexpected.push_back(name);
     if (strict && (!report.missing.empty() || !report.unexpected.empty())) {
         std::string what = "load_state_dict:";
         if (!report.missing.empty())

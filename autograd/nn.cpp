@@ -15,10 +15,15 @@ Parameter<T>& ParamStore<T>::add(const std::string& name, Mat<T> value) {
 }
 
 template <class T>
-Parameter<T>* ParamStore<T>::find(const std::string& name) {
-    for (Parameter<T>& p : params_)
+const Parameter<T>* ParamStore<T>::find(const std::string& name) const {
+    for (const Parameter<T>& p : params_)
         if (p.name == name) return &p;
     return nullptr;
+}
+
+template <class T>
+Parameter<T>* ParamStore<T>::find(const std::string& name) {
+    return const_cast<Parameter<T>*>(static_cast<const ParamStore<T>&>(*this).find(name));
 }
 
 template <class T>

@@ -34,6 +34,7 @@ public:
     Parameter<T>& add(const std::string& name, Mat<T> value);
     // nullptr when absent.
     Parameter<T>* find(const std::string& name);
+    const Parameter<T>* find(const std::string& name) const;
     void zero_grad();
     size_t size() const { return params_.size(); }
     size_t num_scalars() const;

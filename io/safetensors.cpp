@@ -185,9 +185,7 @@ std::map<std::string, std::string> load_params(const SafetensorsFile& f, const s
     if (f.tensors.size() != params.size())
         for (const NamedTensor& t : f.tensors) {
             if (!ignore_prefix.empty() && t.name.rfind(ignore_prefix, 0) == 0) continue;
-            bool known = false;
-            for (const Parameter<float>& p : params) known = known || p.name == t.name;
-            if (!known) bad(path, "tensor '" + t.name + "' is not a parameter of this model");
+            if (!params.find(t.name)) bad(path, "tensor '" + t.name + "' is not a parameter of this model");
         }
     for (Parameter<float>& p : params) p.value = f.find(p.name)->value;
     return f.metadata;

@@ -113,9 +113,7 @@ std::map<std::string, std::vector<int>> observation_row_maps(const io::Safetenso
     std::set<std::string> disagree;
     for (const auto& [name, cls] : model.policy().observation_inputs()) {
         std::vector<int> map = game.observation_map(*from, cls);
-        const Parameter<float>* p = nullptr;
-        for (const Parameter<float>& q : model.params())
-            if (q.name == name) p = &q;
+        const Parameter<float>* p = model.params().find(name);
         if (map.empty() || !p || Eigen::Index(map.size()) != p->value.rows() || disagree.count(name)) {
             disagree.insert(name);
             maps.erase(name);
