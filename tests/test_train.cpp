@@ -53,6 +53,15 @@ TrainConfig tiny(ModelKind kind = ModelKind::hetnet) {
     return c;
 }
 
+// A run of `c` trained for one epoch, its checkpoint saved as `file` in the temporary folder: the path.
+std::string checkpoint_after_one_epoch(const TrainConfig& c, const std::string& file) {
+    Trainer t(c, 1);
+    t.epoch();
+    const std::string path = (std::filesystem::temp_directory_path() / file).string();
+    t.save_checkpoint(path);
+    return path;
+}
+
 double eval_steps(Model& m, const env::Game& e) {
     LearnedPolicy p(m, 3);
     return evaluate(e, p, 200, 3, "tiny").avg_steps;
@@ -733,10 +742,7 @@ TEST_CASE("init_parameters: a run starts from a related model's matching paramet
     TrainConfig real = tiny();
     real.batch = 4;
     real.updates_per_epoch = 1;
-    Trainer a(real, 1);
-    a.epoch();
-    const std::string path = (std::filesystem::temp_directory_path() / "hetnet_init_from_test.safetensors").string();
-    a.save_checkpoint(path);
+    const std::string path = checkpoint_after_one_epoch(real, "hetnet_init_from_test.safetensors");
     const io::SafetensorsFile f = read_checkpoint(path);
     TrainConfig bits = real;
     bits.seed = 7;
@@ -804,10 +810,7 @@ TEST_CASE("a curriculum: a model of a smaller grid starts a larger one, its obse
         c.game = env::GridGame::make(small);
         c.batch = 4;
         c.updates_per_epoch = 1;
-        Trainer a(c, 1);
-        a.epoch();
-        const std::string path = (std::filesystem::temp_directory_path() / "hetnet_curriculum_test.safetensors").string();
-        a.save_checkpoint(path);
+        const std::string path = checkpoint_after_one_epoch(c, "hetnet_curriculum_test.safetensors");
         const io::SafetensorsFile f = read_checkpoint(path);
         TrainConfig big = c;
         big.game = env::GridGame::make(large);
