@@ -124,6 +124,11 @@ template <class T> Var<T> ste_bits(const Var<T>& x);
 // tau must be positive and finite. (N,F), (1,2), (1,2), (N,F) -> (N,F)
 template <class T>
 Var<T> gumbel_bits(const Var<T>& e, const Var<T>& w, const Var<T>& b, const Mat<T>& noise, T tau, bool hard = true);
+// The summed entropy (nats) of the bits gumbel_bits(e, w, b, ...) samples: sum over the
+// entries of H(p), p = sigmoid(d), d = (w1 - w0) e + (b1 - b0), H(p) = -p log p - (1-p) log(1-p)
+// = softplus(d) - p d; 0 for a bit that is certain, log 2 for a fair coin. A penalty on it
+// makes the messages decisive (rl/: --bit-entropy-coef). (N,F), (1,2), (1,2) -> (1,1)
+template <class T> Var<T> bit_entropy(const Var<T>& e, const Var<T>& w, const Var<T>& b);
 
 // ---- graph cutting ----
 template <class T> Var<T> detach(const Var<T>& a);  // same value, no gradient flows back

@@ -3,6 +3,7 @@
 #include "autograd/ops.h"
 #include "autograd/op_kit.h"
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 
@@ -70,9 +71,46 @@ Var<T> gumbel_bits(const Var<T>& e, const Var<T>& w, const Var<T>& b, const Mat<
     return out;
 }
 
+template <class T>
+Var<T> bit_entropy(const Var<T>& e, const Var<T>& w, const Var<T>& b) {
+    if (w.rows() != 1 || w.cols() != 2 || b.rows() != 1 || b.cols() != 2)
+        fail("bit_entropy", "w is " + shape_str(w.value()) + " and b " + shape_str(b.value()) +
+                                " (need (1, 2) each: the Linear(1 -> 2) of the two logits)");
+    Tape<T>& t = e.tape();
+    Var<T> out = t.push("bit_entropy", [](Tape<T>& t, Node<T>& n) {
+        // dH/dd = -d p (1 - p); d = (w1 - w0) e + (b1 - b0)
+        const Mat<T>& dH = n.template saved<Mat<T>>();
+        const T g = n.grad(0, 0);
+        const Mat<T>& w = t.value(n.in[1]);
+        t.accumulate(n.in[0], (dH * (g * (w(0, 1) - w(0, 0)))).eval());
+        const T de = g * (dH.array() * t.value(n.in[0]).array()).sum(), dsum = g * dH.sum();
+        Mat<T> dw(1, 2), db(1, 2);
+        dw << -de, de;
+        db << -dsum, dsum;
+        t.accumulate(n.in[1], dw);
+        t.accumulate(n.in[2], db);
+    }, {e, w, b});
+    Node<T>& n = t.node(out.id());
+    Mat<T>& dH = n.template save<Mat<T>>();
+    const Mat<T>& v = e.value();
+    const T slope = w.value()(0, 1) - w.value()(0, 0), shift = b.value()(0, 1) - b.value()(0, 0);
+    dH.resize(v.rows(), v.cols());
+    double total = 0;  // summed in double: a float sum of many entries drifts
+    for (Eigen::Index i = 0; i < v.size(); ++i) {
+        const T d = slope * v.data()[i] + shift;
+        const T p = T(1) / (T(1) + std::exp(-d));
+        const T softplus = std::max(d, T(0)) + std::log1p(std::exp(-std::abs(d)));
+        total += double(softplus - p * d);
+        dH.data()[i] = -d * p * (T(1) - p);
+    }
+    n.value = Mat<T>::Constant(1, 1, T(total));
+    return out;
+}
+
 #define HN_INSTANTIATE_BINARY(T) \
     template Var<T> ste_bits(const Var<T>&); \
-    template Var<T> gumbel_bits(const Var<T>&, const Var<T>&, const Var<T>&, const Mat<T>&, T, bool);
+    template Var<T> gumbel_bits(const Var<T>&, const Var<T>&, const Var<T>&, const Mat<T>&, T, bool); \
+    template Var<T> bit_entropy(const Var<T>&, const Var<T>&, const Var<T>&);
 
 HN_INSTANTIATE_BINARY(float)
 HN_INSTANTIATE_BINARY(double)

@@ -229,6 +229,10 @@ void bind_recipe(CLI::App* app, rl::TrainConfig& cfg) {
     app->add_option("--gumbel-tau", cfg.model.hetnet.gumbel_tau,
                     "binary messages: the Gumbel-Softmax temperature of the relaxed sample whose gradient the bits take")
         ->capture_default_str()->check(kPositive);
+    app->add_option("--bit-entropy-coef", cfg.bit_entropy_coef,
+                    "binary messages (Gumbel-Softmax bits): weight of a penalty on the sampled bits' mean entropy, "
+                    "which makes them decisive (0 = none, the published loss)")
+        ->capture_default_str()->check(kFinite);
     app->add_option("--head-dim", cfg.model.hetnet.head_dim, "width of one head in hidden layers")->capture_default_str()->check(CLI::Range(1, 1024));
 }
 

@@ -436,6 +436,12 @@ int run_reproduce(const ReproduceOptions& opt) {
                 throw parallel::JobError("reproduce: --curriculum and the warm method '" + m->key +
                                          "' both choose where a run starts: use one of them");
     }
+    if (opt.base.bit_entropy_coef != 0 &&
+        std::none_of(methods.begin(), methods.end(), [](const Method* m) {
+            return (m->bits > 0 || m->last_bits > 0) && m->binarize != layers::Binarize::ste;
+        }))
+        throw parallel::JobError("reproduce: --bit-entropy-coef penalises Gumbel-Softmax bits, and none of the methods "
+                                 "sends them (give a -bM method, e.g. hetnet-per-class-b16)");
 
     // the recipe, recorded; a re-run must use the same one
     const rl::TrainConfig& base = opt.base;
@@ -518,6 +524,9 @@ int run_reproduce(const ReproduceOptions& opt) {
             t.cfg.model.hetnet.comm = r.method->comm;
             t.cfg.model.set_messages(r.method->bits, r.method->binarize, base.model.hetnet.gumbel_tau);
             t.cfg.model.hetnet.last_layer_bits = r.method->last_bits;
+            // --bit-entropy-coef penalises Gumbel-Softmax bits; the folder's other methods have none
+            if ((r.method->bits == 0 && r.method->last_bits <= 0) || r.method->binarize == layers::Binarize::ste)
+                t.cfg.bit_entropy_coef = 0;
             t.cfg.seed = uint64_t(r.seed);
             if (r.method->kind != rl::ModelKind::hetnet) {  // the baselines' published loss
                 t.cfg.gae_lambda = 1.0;
@@ -554,6 +563,7 @@ int run_reproduce(const ReproduceOptions& opt) {
                 if (!fs::exists(bdir + "/eval.json")) {
                     TrainOptions b = t;
                     b.cfg.model.set_messages(0, layers::Binarize::gumbel, base.model.hetnet.gumbel_tau);
+                    b.cfg.bit_entropy_coef = 0;
                     b.cfg.epochs = first;
                     train_into(b, bdir);
                     if (run_train(b, nullptr) != 0) throw std::runtime_error("training failed (see " + bdir + ")");

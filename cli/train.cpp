@@ -414,10 +414,13 @@ int run_train(const TrainOptions& opt, rl::EvalResult* result) {
         if (!(error = parallel::shared_error(comm, error, "the epoch's files")).empty()) return stop(error, true);
         const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
         const double eta = elapsed / double(e.epoch - first) * double(cfg.epochs - e.epoch);
-        if (!opt.quiet && root)
-            std::fprintf(stderr, "%sepoch %d/%d | %.0f env-steps/s | avg steps %.2f | success %.0f%% | ETA %s%s",
+        if (!opt.quiet && root) {
+            char bits[64] = "";  // with the bits' entropy penalty: how decisive the bits are
+            if (cfg.bit_entropy_coef != 0) std::snprintf(bits, sizeof bits, " | bit entropy %.3f", e.mean.bit_entropy);
+            std::fprintf(stderr, "%sepoch %d/%d | %.0f env-steps/s | avg steps %.2f | success %.0f%%%s | ETA %s%s",
                          tty ? "\r\033[K" : "", e.epoch, cfg.epochs, double(e.mean.env_steps) / e.seconds,
-                         e.mean.avg_steps, 100 * e.mean.success, duration(eta).c_str(), tty ? "" : "\n");
+                         e.mean.avg_steps, 100 * e.mean.success, bits, duration(eta).c_str(), tty ? "" : "\n");
+        }
     }
     if (!root) return 0;  // the root evaluates and writes the results
     if (tty) std::fprintf(stderr, "\n");

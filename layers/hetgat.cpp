@@ -146,7 +146,7 @@ std::vector<std::vector<double>> HetGATLayer<T>::sent_bits(const graph::HeteroGr
 template <class T>
 std::vector<Var<T>> HetGATLayer<T>::forward(Tape<T>& tape, const graph::HeteroGraph& g, const std::vector<Var<T>>& h,
                                             const BitNoise<T>* noise, std::vector<Var<T>>* sent,
-                                            bool training) const {
+                                            bool training, Var<T>* entropy) const {
     if (!schema_) throw std::invalid_argument("HetGAT: a default-constructed layer (build it from a schema first)");
     graph::require_schema(g, schema_, "HetGAT '" + name_ + "'");
     const int NT = g.schema().num_node_types();
@@ -167,6 +167,7 @@ std::vector<Var<T>> HetGATLayer<T>::forward(Tape<T>& tape, const graph::HeteroGr
     const T slope = static_cast<T>(cfg_.negative_slope);
     // binary messages: each sender type's bits, once for all its binary relations
     std::vector<Var<T>> bits(static_cast<size_t>(NT));
+    if (entropy) *entropy = Var<T>();
     for (int s = 0; s < NT && !sends_.empty(); ++s) {
         if (!sends_[size_t(s)]) continue;
         Var<T> e = encoder_[size_t(s)].forward(tape, h[size_t(s)]);  // (N_s, M)
@@ -179,6 +180,10 @@ std::vector<Var<T>> HetGATLayer<T>::forward(Tape<T>& tape, const graph::HeteroGr
                                             shape_str(e.value()));
         }
         bits[size_t(s)] = binarize(tape, e, cfg_.binary.method, cfg_.binary.tau, gumbel_, L, training);
+        if (entropy && cfg_.binary.method != Binarize::ste) {
+            Var<T> H = bit_entropy(e, tape.param(gumbel_.weight()), tape.param(gumbel_.bias()));
+            *entropy = entropy->valid() ? add(*entropy, H) : H;
+        }
     }
     if (sent) *sent = bits;
     // W_r h_u per relation and the self terms, computed once each

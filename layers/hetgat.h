@@ -109,9 +109,11 @@ public:
     // `sent`, when given, receives per node type the (N_t, M) bits its rows transmitted (an
     // invalid Var for a type that sends none): exactly what the receivers' decoders read.
     // `training`: a training forward (a Binarize::relaxed layer then sends its soft samples).
+    // `entropy`, when given (gumbel or relaxed bits), receives the (1,1) summed entropy of the
+    // bits it sampled (bit_entropy in autograd/ops.h), over every sending row and bit.
     std::vector<Var<T>> forward(Tape<T>& tape, const graph::HeteroGraph& g, const std::vector<Var<T>>& h,
                                 const BitNoise<T>* noise = nullptr, std::vector<Var<T>>* sent = nullptr,
-                                bool training = false) const;
+                                bool training = false, Var<T>* entropy = nullptr) const;
     // The same with the inputs and outputs named by node type (graph/node_data.h).
     graph::NodeData<T> forward(Tape<T>& tape, const graph::HeteroGraph& g, const graph::NodeData<T>& h) const;
 

@@ -148,6 +148,16 @@ grep -q "HetNet, per-class critic, 4 bits (gumbel), the last 1 epochs after real
 grep -q '"init_from": ".*/pcp/hetnet-per-class-first1/seed1/checkpoint.safetensors"' "$tmp/repro_bits/pcp/hetnet-per-class-b4-warm1/seed1/config.json"
 [ "$(tail -n +2 "$tmp/repro_bits/pcp/hetnet-per-class-first1/seed1/log.csv" | wc -l)" -eq 1 ]
 grep -q "bits per agent-step" "$tmp/repro_bits/table.md"
+# the bits' entropy penalty: shown as training goes, recorded where it applies, absent where not
+"$hetnet" train "${small[@]}" --env pcp --message-bits 4 --bit-entropy-coef 0.5 --out "$tmp/bits_ent" >/dev/null 2>"$tmp/bits_ent.err"
+grep -q "| bit entropy 0\.[0-9]* |" "$tmp/bits_ent.err" || { echo "no bit entropy in the progress: $(cat "$tmp/bits_ent.err")"; exit 1; }
+grep -q '"bit_entropy_coef": "0.5"' "$tmp/bits_ent/config.json"
+"$hetnet" reproduce "${small[@]:0:12}" --epochs 1 --envs pcp --seeds 1 --methods hetnet-per-class,hetnet-per-class-b4 --bit-entropy-coef 0.5 --out "$tmp/repro_ent" >/dev/null 2>&1
+grep -q '"bit_entropy_coef": "0.5"' "$tmp/repro_ent/pcp/hetnet-per-class-b4/seed1/config.json"
+if grep -q bit_entropy_coef "$tmp/repro_ent/pcp/hetnet-per-class/seed1/config.json"; then
+    echo "the real-valued method of a --bit-entropy-coef reproduction was given the penalty"; exit 1
+fi
+grep -q '"bit_entropy_coef": "0.5"' "$tmp/repro_ent/reproduce.json"
 # a curriculum: two smaller grids before each run, each stage from the last one's checkpoint
 "$hetnet" reproduce "${small[@]:0:12}" --epochs 1 --envs pcp --seeds 1 --methods hetnet-per-class,commnet --curriculum 3:10:2,4:10:1 --out "$tmp/repro_cur" >/dev/null 2>&1
 for m in hetnet-per-class commnet; do

@@ -682,6 +682,32 @@ TEST_CASE("gumbel_bits: the relaxed sample gradchecks; the hard bits take exactl
     }
 }
 
+TEST_CASE("bit_entropy: the bits' summed entropy, its gradient against finite differences", "[ops][binary][grad]") {
+    Parameter<double> e = rand_param("e", 5, 3, 51, -3.0, 3.0);
+    Parameter<double> w = rand_param("w", 1, 2, 52);
+    Parameter<double> b = rand_param("b", 1, 2, 53);
+    Build H = [&](Tape<double>& t) { return bit_entropy(t.param(e), t.param(w), t.param(b)); };
+    REQUIRE_GRADCHECK(H, &e, &w, &b);
+    // the value: sum of -p log p - (1-p) log(1-p) with p = sigmoid((w1 - w0) e + b1 - b0)
+    Tape<double> t;
+    double want = 0;
+    for (Eigen::Index i = 0; i < e.value.size(); ++i) {
+        const double d = (w.value(0, 1) - w.value(0, 0)) * e.value.data()[i] + b.value(0, 1) - b.value(0, 0);
+        const double p = 1.0 / (1.0 + std::exp(-d));
+        want += -p * std::log(p) - (1 - p) * std::log(1 - p);
+    }
+    REQUIRE(H(t).value()(0, 0) == Approx(want).epsilon(1e-12));
+    // a fair coin is log 2, a certain bit (|d| = 800: exp overflows, the value must not) 0
+    Matd we(1, 2), be(1, 2), x(1, 3);
+    we << 0.0, 1.0;
+    be << 0.0, 0.0;
+    x << 0.0, 800.0, -800.0;
+    const Matd v = bit_entropy(t.constant(x), t.constant(we), t.constant(be)).value();
+    REQUIRE(v(0, 0) == Approx(std::log(2.0)).epsilon(1e-12));
+    REQUIRE_THROWS_WITH(bit_entropy(t.constant(x), t.constant(Matd(Matd::Zero(2, 1))), t.constant(be)),
+                        Catch::Contains("bit_entropy: w is (2x1)"));
+}
+
 TEST_CASE("gumbel_bits: bit = 1 with probability sigmoid(d) under logistic noise; without noise iff sigmoid(d) > 1/2",
           "[ops][binary]") {
     const int n = 40000;

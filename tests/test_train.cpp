@@ -737,6 +737,76 @@ TEST_CASE("relaxed binary HetNet and CommNet: training sends the soft samples, e
     }
 }
 
+TEST_CASE("the bits' entropy: the mean over what a forward sampled; its penalty makes training's bits decisive",
+          "[train][binary]") {
+    env::VecEnv venv(env::GridGame(env::EnvConfig::pcp()), 6, 5);
+    // the entropy a forward reports, with the Gumbel units' logits set to l = (0, shift): d = shift everywhere
+    auto reported = [&](Model& m, double shift, bool ask) {
+        for (auto& p : m.params())
+            if (p.name.find(".bits.gumbel.") != std::string::npos) {
+                p.value.setZero();
+                if (p.name.back() == 'b') p.value(0, 1) = float(shift);
+            }
+        Tape<float> tape;
+        PolicyMemory mem = m.initial_memory(tape, 6);
+        MessageNoise noise{true, 11, 0, true, ask};
+        const Var<float> H = m.forward(tape, venv, mem, noise).bit_entropy;
+        return H.valid() ? double(H.value()(0, 0)) : -1.0;  // -1: none reported
+    };
+    for (ModelKind kind : {ModelKind::hetnet, ModelKind::commnet})
+        for (int last : {-1, 0, 8}) {
+            if (kind == ModelKind::commnet && last != -1) continue;
+            INFO("model " << (kind == ModelKind::hetnet ? "hetnet" : "commnet") << ", last_layer_bits " << last);
+            Model m = pcp_model(kind, 16, true, layers::Binarize::gumbel, last);
+            REQUIRE(reported(m, 0.0, false) == -1.0);  // not asked: not on the tape
+            // a fair coin per bit: ln 2 exactly, whatever the number of layers, widths and senders
+            REQUIRE(reported(m, 0.0, true) == Approx(std::log(2.0)).epsilon(1e-6));
+            // d = 3: H(sigmoid(3)) per bit
+            const double p = 1.0 / (1.0 + std::exp(-3.0));
+            REQUIRE(reported(m, 3.0, true) == Approx(-p * std::log(p) - (1 - p) * std::log(1 - p)).epsilon(1e-5));
+        }
+    Model ste = pcp_model(ModelKind::hetnet, 8, true, layers::Binarize::ste);
+    Tape<float> tape;
+    PolicyMemory mem = ste.initial_memory(tape, 6);
+    REQUIRE(!ste.forward(tape, venv, mem, MessageNoise{true, 11, 0, true, true}).bit_entropy.valid());  // no probability
+
+    // training: two predators that talk in 8 bits; the penalty is reported and lowers the entropy
+    TrainConfig c = tiny();
+    set_grid(c, [](env::EnvConfig& e) { e.n_predators = 2; });
+    c.model.set_messages(8, layers::Binarize::gumbel, 1.0);
+    auto entropy_after = [&](double coef, double& reported_last) {
+        TrainConfig k = c;
+        k.bit_entropy_coef = coef;
+        Trainer t(k, 1);
+        for (int u = 0; u < 10; ++u) reported_last = t.update().bit_entropy;
+        env::VecEnv v(*k.game, 16, 9);
+        Tape<float> tp;
+        PolicyMemory mm = t.model().initial_memory(tp, 16);
+        return double(t.model().forward(tp, v, mm, MessageNoise{true, 3, 0, true, true}).bit_entropy.value()(0, 0));
+    };
+    double none = -1, some = -1;
+    const double h0 = entropy_after(0.0, none), h1 = entropy_after(100.0, some);
+    INFO("entropy after 10 updates: " << h0 << " without the penalty, " << h1 << " with weight 100");
+    REQUIRE(none == 0.0);  // not computed without a weight
+    REQUIRE(some > 0.0);
+    REQUIRE(some < std::log(2.0));
+    REQUIRE(h1 < 0.8 * h0);
+    // the setting: refused without Gumbel-Softmax bits, in the metadata only when used
+    for (layers::Binarize how : {layers::Binarize::ste}) {
+        TrainConfig k = c;
+        k.model.set_messages(8, how, 1.0);
+        k.bit_entropy_coef = 0.5;
+        REQUIRE_THROWS_WITH(k.validate(), Catch::Contains("straight-through bits, which have no probability"));
+    }
+    TrainConfig real = tiny();
+    real.bit_entropy_coef = 0.5;
+    REQUIRE_THROWS_WITH(real.validate(), Catch::Contains("bit_entropy_coef = 0.5 needs Gumbel-Softmax bits"));
+    REQUIRE(c.to_metadata().count("bit_entropy_coef") == 0);
+    TrainConfig k = c;
+    k.bit_entropy_coef = 0.25;
+    REQUIRE(TrainConfig::from_metadata(k.to_metadata()).bit_entropy_coef == 0.25);
+}
+
 TEST_CASE("init_parameters: a run starts from a related model's matching parameters, the rest from its seed",
           "[train][binary]") {
     TrainConfig real = tiny();

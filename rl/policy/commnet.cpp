@@ -96,6 +96,7 @@ PolicyOutput CommNetPolicy::forward(Tape<float>& tape, const env::VecEnv& env, P
     // what each agent broadcasts: its hidden state, or that state's bits decoded
     Var<float> said = memory.lstm[0].h;
     last_bits_ = Var<float>();
+    Var<float> bit_entropy;
     if (cfg_.message_bits > 0) {
         Var<float> e = bit_encoder_.forward(tape, said);  // (N, M)
         Matf L = Matf::Zero(e.rows(), e.cols());
@@ -111,6 +112,9 @@ PolicyOutput CommNetPolicy::forward(Tape<float>& tape, const env::VecEnv& env, P
             });
         last_bits_ = layers::binarize(tape, e, cfg_.binarize, cfg_.gumbel_tau, bit_gumbel_, L, noise.train);
         said = bit_decoder_.forward(tape, last_bits_);
+        if (noise.entropy && cfg_.binarize != layers::Binarize::ste && e.value().size() > 0)
+            bit_entropy = scale(hn::bit_entropy(e, tape.param(bit_gumbel_.weight()), tape.param(bit_gumbel_.bias())),
+                                1.0f / float(e.value().size()));
     }
     // the bandwidth: every agent that speaks (IC3Net: its gate is on) to teammates who exist
     sent_bits_.assign(size_t(B), 0.0);
@@ -132,6 +136,7 @@ PolicyOutput CommNetPolicy::forward(Tape<float>& tape, const env::VecEnv& env, P
     // mask the actions a class does not have
     Matf mask = Matf::Zero(logits.rows(), logits.cols());
     PolicyOutput out;
+    out.bit_entropy = bit_entropy;
     int off = 0;
     std::vector<std::pair<int, int>> blocks;  // (first row, rows) per class
     for (int c = 0; c < C; ++c) {

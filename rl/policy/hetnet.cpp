@@ -161,6 +161,8 @@ PolicyOutput HetNetPolicy::forward(Tape<float>& tape, const env::VecEnv& env, Po
     }
     h[size_t(S)] = tape.constant(desc);
     last_bits_.clear();
+    std::vector<Var<float>> entropies;  // per binary layer, when asked: the summed entropy of its bits
+    double n_bits = 0;
     if (!cfg_.binary()) {
         for (layers::HetGATLayer<float>& layer : gat_) h = layer.forward(tape, g, h);
     } else {
@@ -177,13 +179,20 @@ PolicyOutput HetNetPolicy::forward(Tape<float>& tape, const env::VecEnv& env, Po
                 });
             };
             std::vector<Var<float>> sent;
-            h = gat_[l].forward(tape, g, h, noise.sample ? &draw : nullptr, &sent, noise.train);
+            Var<float> H;
+            h = gat_[l].forward(tape, g, h, noise.sample ? &draw : nullptr, &sent, noise.train,
+                                noise.entropy ? &H : nullptr);
             sent.resize(size_t(C));  // the agent classes' bits (S sends none)
+            if (H.valid()) {
+                entropies.push_back(H);
+                for (const Var<float>& b : sent) n_bits += b.valid() ? double(b.value().size()) : 0.0;
+            }
             last_bits_.push_back(std::move(sent));
         }
     }
 
     PolicyOutput out;
+    if (!entropies.empty() && n_bits > 0) out.bit_entropy = scale(add_n(entropies), float(1.0 / n_bits));
     for (int c = 0; c < C; ++c) out.log_probs.push_back(log_softmax_rows(h[size_t(c)]));
     if (!with_state_node) return out;
     Var<float> hs = relu(h[size_t(S)]);  // (n_state, state_out)

@@ -31,6 +31,7 @@ struct MessageNoise {
     uint64_t key = 0;      // the step's key
     int first_world = 0;   // the global index of the forward's world 0
     bool train = false;    // a training forward: Binarize::relaxed sends its soft samples
+    bool entropy = false;  // report the sampled bits' entropy (PolicyOutput::bit_entropy)
 };
 
 // The key of step `t` of update `update` of a run seeded `seed` (training), or of step t of
@@ -81,6 +82,9 @@ struct PolicyOutput {
     std::vector<Var<float>> log_probs;  // per class: (B*n_c, n_actions_c)
     std::vector<Var<float>> values;     // HetNet: see rl/hetnet.h's critic table; CommNet: per class (B*n_c, 1)
     Var<float> gate_log_probs;          // IC3Net only: (sum_c B*n_c, 2), class-major rows
+    // Asked for by MessageNoise::entropy, with Gumbel-Softmax bits (gumbel or relaxed): (1,1)
+    // the mean entropy (nats) of the forward's sampled bits, over every agent, bit and layer.
+    Var<float> bit_entropy;
 };
 
 // Which return a value row predicts, for the agents it serves.

@@ -62,6 +62,7 @@ std::map<std::string, std::string> TrainConfig::to_metadata() const {
     m["ppo_clip"] = num(ppo_clip);
     m["reward_scale"] = num(reward_scale);
     if (!init_from.empty()) m["init_from"] = init_from;  // only when used: other files stay as they were
+    if (bit_entropy_coef != 0) m["bit_entropy_coef"] = num(bit_entropy_coef);  // likewise
     return m;
 }
 
@@ -98,6 +99,7 @@ TrainConfig TrainConfig::from_metadata(const std::map<std::string, std::string>&
     c.ppo_clip = io::meta_double(m, "ppo_clip", 1e-6, 10, 0.2);
     c.reward_scale = io::meta_double(m, "reward_scale", 1e-9, 1e9, 1.0);  // written since FireCommander
     if (m.count("init_from")) c.init_from = io::meta_string(m, "init_from");
+    c.bit_entropy_coef = io::meta_double(m, "bit_entropy_coef", -1e6, 1e6, 0.0);
     try {
         c.validate();
     } catch (const std::invalid_argument& e) {
@@ -172,6 +174,21 @@ void TrainConfig::validate(int threads, int processes) const {
     need_range("ppo_clip", ppo_clip, 1e-6, 10);
     need_range("reward_scale", reward_scale, 1e-9, 1e9);
     need_range("comm_range", model.hetnet.comm_range, -1e9, 1e9);
+    need_range("bit_entropy_coef", bit_entropy_coef, -1e6, 1e6);
+    if (bit_entropy_coef != 0) {
+        const bool hetnet = model.kind == ModelKind::hetnet;
+        const bool bits = hetnet ? model.hetnet.binary() : model.commnet.message_bits > 0;
+        const layers::Binarize how = hetnet ? model.hetnet.binarize : model.commnet.binarize;
+        if (!bits || how == layers::Binarize::ste)
+        {
+            std::ostringstream os;
+            os << "training: bit_entropy_coef = " << bit_entropy_coef
+               << " needs Gumbel-Softmax bits to penalise (--message-bits M with --binarize gumbel or relaxed); this "
+                  "model's messages are "
+               << (!bits ? "real-valued" : "straight-through bits, which have no probability");
+            throw std::invalid_argument(os.str());
+        }
+    }
     if (!game) throw std::invalid_argument("training: no game");
     game->team().validate();
     const MemoryLimit have = memory_limit();

@@ -43,6 +43,10 @@ struct TrainConfig {
     double policy_coef = 1.0;
     double value_coef = 0.5;
     double entropy_coef = 0.01;
+    // Weight of a penalty on the entropy of the sampled message bits (Gumbel-Softmax bits
+    // only; 0 = none, the published loss): the mean entropy per bit, added to the loss, makes
+    // the bits decisive so that what a receiver reads is what the sender meant. Not decayed.
+    double bit_entropy_coef = 0.0;
     double grad_clip = 0.75;
     int detach_every = 20;      // backprop through 20 LSTM steps (the published code: 5)
     // Passes over each rollout. 1: one actor-critic step (the paper's MAHAC). K > 1: PPO,

@@ -198,6 +198,17 @@ float loss_and_backward(Shard& sh, const TrainConfig& cfg, int pass, double entr
     const Var<float> policy = total(policy_terms), entropy = total(entropy_terms), value = total(value_terms);
     std::vector<Var<float>> weighted = {scale(policy, float(cfg.policy_coef)), scale(value, float(cfg.value_coef))};
     if (entropy_coef != 0) weighted.push_back(scale(entropy, float(-entropy_coef)));  // else no gradient to send
+    // the bits' entropy penalty: the mean over the rollout's steps of each step's mean entropy per bit
+    std::vector<Var<float>> bit_terms;
+    if (cfg.bit_entropy_coef != 0)
+        for (const Shard::Step& s : sh.steps)
+            if (s.bit_entropy.valid()) bit_terms.push_back(s.bit_entropy);
+    if (!bit_terms.empty()) {  // the shard's share of the batch's mean, as the other parts
+        const double share = double(B) / double(cfg.batch);
+        const Var<float> bits = scale(add_n(bit_terms), float(share / double(bit_terms.size())));
+        weighted.push_back(scale(bits, float(cfg.bit_entropy_coef)));
+        sh.st.bit_entropy = bits.value()(0, 0);
+    }
     Var<float> loss = add_n(weighted);
     const float lv = loss.value()(0, 0);
     tm.loss += since(t0);

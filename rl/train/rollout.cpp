@@ -22,13 +22,15 @@ void take(Shard::Step& s, const rl::PolicyOutput& out, bool gated) {
     if (gated) s.gate_logp = pick_cols(out.gate_log_probs, s.gate_pick);
     s.values = out.values;
     s.log_probs = out.log_probs;  // the loss's entropy term reads them, every step at once
+    s.bit_entropy = out.bit_entropy;
 }
 
 // Step 2: one rollout of the shard's worlds, on its tape.
 // The message noise of step t of update `update` in shard sh (binary messages: sampled bits,
-// the same in every PPO replay of the step; relaxed ones send their soft samples).
+// the same in every PPO replay of the step; relaxed ones send their soft samples; the bits'
+// entropy reported when the loss penalises it).
 MessageNoise step_noise(const Shard& sh, const TrainConfig& cfg, long update, long t) {
-    return {true, message_key(cfg.seed, update, t), sh.first, true};
+    return {true, message_key(cfg.seed, update, t), sh.first, true, cfg.bit_entropy_coef != 0};
 }
 
 }  // namespace

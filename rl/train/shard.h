@@ -25,6 +25,7 @@ struct Shard {
         std::vector<Var<float>> logp;       // per class: (B*n_c, 1), the taken actions
         std::vector<Var<float>> log_probs;  // per class: (B*n_c, actions), the policy's
         Var<float> gate_logp;               // IC3Net: (N, 1)
+        Var<float> bit_entropy;             // with --bit-entropy-coef: (1,1), the bits' mean entropy
         std::vector<Var<float>> values;
         std::vector<std::vector<int>> picked;  // per class: (B*n_c) the actions taken
         std::vector<int> gate_pick;            // IC3Net: (N) the gates taken

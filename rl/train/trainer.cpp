@@ -125,7 +125,7 @@ UpdateStats Trainer::update() {
     const double lr = cfg_.lr * (cfg_.lr_decay ? left : 1.0);
     // phase 2 (parallel): each shard's loss and backward (after a replay in a later PPO
     // pass); phase 3: one optimizer step. Once per pass.
-    enum { kBad, kEnvSteps, kEpisodes, kPolicy, kValue, kEntropy, kSteps, kSuccess, kReward, kClipped, kStats };
+    enum { kBad, kEnvSteps, kEpisodes, kPolicy, kValue, kEntropy, kBitEntropy, kSteps, kSuccess, kReward, kClipped, kStats };
     std::array<double, kStats> tot{};
     UpdateStats st;
     for (int pass = 0; pass < cfg_.ppo_epochs; ++pass) {
@@ -150,6 +150,7 @@ UpdateStats Trainer::update() {
             tot[kPolicy] += sh.st.policy_loss;
             tot[kValue] += sh.st.value_loss;
             tot[kEntropy] += sh.st.entropy;
+            tot[kBitEntropy] += sh.st.bit_entropy;
             tot[kSteps] += sh.steps_sum;
             tot[kSuccess] += sh.success_sum;
             tot[kReward] += sh.reward_sum;
@@ -179,6 +180,7 @@ UpdateStats Trainer::update() {
     st.policy_loss = tot[kPolicy];
     st.value_loss = tot[kValue];
     st.entropy = tot[kEntropy];
+    st.bit_entropy = tot[kBitEntropy];
     st.avg_steps = st.episodes ? tot[kSteps] / st.episodes : 0;
     st.success = st.episodes ? tot[kSuccess] / st.episodes : 0;
     st.avg_reward = st.episodes ? tot[kReward] / st.episodes : 0;
@@ -260,6 +262,7 @@ EpochStats Trainer::epoch() {
         e.mean.policy_loss += k * s.policy_loss;
         e.mean.value_loss += k * s.value_loss;
         e.mean.entropy += k * s.entropy;
+        e.mean.bit_entropy += k * s.bit_entropy;
         e.mean.grad_norm += k * s.grad_norm;
         e.mean.clip_fraction += k * s.clip_fraction;
         e.mean.time += s.time;

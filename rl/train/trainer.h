@@ -88,6 +88,7 @@ struct UpdateStats {
     int episodes = 0;
     double avg_steps = 0, success = 0, avg_reward = 0;
     double policy_loss = 0, value_loss = 0, entropy = 0, grad_norm = 0;
+    double bit_entropy = 0;  // with a bit-entropy penalty: the sampled bits' mean entropy (nats)
     // PPO (ppo_epochs > 1), in the last pass: the share of acting agent-steps whose ratio
     // was clipped, and the largest |ratio - 1|. 0 with one pass.
     double clip_fraction = 0, max_ratio_dev = 0;
