@@ -25,6 +25,28 @@ Var<T> ste_bits(const Var<T>& x) {
     return out;
 }
 
+// The Linear(1 -> 2) of the two logits l_k = w_k e + b_k: w and b (1, 2) each.
+template <class T>
+void check_logit_unit(const char* op, const Var<T>& w, const Var<T>& b) {
+    if (w.rows() != 1 || w.cols() != 2 || b.rows() != 1 || b.cols() != 2)
+        fail(op, "w is " + shape_str(w.value()) + " and b " + shape_str(b.value()) +
+                     " (need (1, 2) each: the Linear(1 -> 2) of the two logits)");
+}
+
+// The backward of an op of d = l1 - l0 = (w1 - w0) e + (b1 - b0) (inputs e, w, b) given
+// dL/dd per entry of e.
+template <class T>
+void through_logits(Tape<T>& t, const Node<T>& n, const Mat<T>& dd) {
+    const Mat<T>& w = t.value(n.in[1]);
+    t.accumulate(n.in[0], (dd * (w(0, 1) - w(0, 0))).eval());
+    const T de = (dd.array() * t.value(n.in[0]).array()).sum(), dsum = dd.sum();
+    Mat<T> dw(1, 2), db(1, 2);
+    dw << -de, de;
+    db << -dsum, dsum;
+    t.accumulate(n.in[1], dw);
+    t.accumulate(n.in[2], db);
+}
+
 // gumbel_bits' state: the relaxed sample (N, F) and the temperature.
 template <class T>
 struct GumbelSoft {
@@ -36,24 +58,14 @@ template <class T>
 Var<T> gumbel_bits(const Var<T>& e, const Var<T>& w, const Var<T>& b, const Mat<T>& noise, T tau, bool hard) {
     if (!(std::isfinite(double(tau)) && tau > T(0)))
         fail("gumbel_bits", "tau = " + std::to_string(double(tau)) + " (need a positive finite temperature)");
-    if (w.rows() != 1 || w.cols() != 2 || b.rows() != 1 || b.cols() != 2)
-        fail("gumbel_bits", "w is " + shape_str(w.value()) + " and b " + shape_str(b.value()) +
-                                " (need (1, 2) each: the Linear(1 -> 2) of the two logits)");
+    check_logit_unit("gumbel_bits", w, b);
     if (noise.rows() != e.rows() || noise.cols() != e.cols())
         fail("gumbel_bits", "noise is " + shape_str(noise) + ", scores " + shape_str(e.value()) + " (need the same shape)");
     Tape<T>& t = e.tape();
     Var<T> out = t.push(hard ? "gumbel_bits" : "gumbel_soft", [](Tape<T>& t, Node<T>& n) {
         const GumbelSoft<T>& s = n.template saved<GumbelSoft<T>>();
-        const Mat<T>& w = t.value(n.in[1]);
-        // dL/dd = g soft (1 - soft) / tau; d = (w1 - w0) e + (b1 - b0)
-        const Mat<T> dd = (n.grad.array() * s.soft.array() * (T(1) - s.soft.array()) / s.tau).matrix();
-        t.accumulate(n.in[0], dd * (w(0, 1) - w(0, 0)));
-        const T de = (dd.array() * t.value(n.in[0]).array()).sum(), dsum = dd.sum();
-        Mat<T> dw(1, 2), db(1, 2);
-        dw << -de, de;
-        db << -dsum, dsum;
-        t.accumulate(n.in[1], dw);
-        t.accumulate(n.in[2], db);
+        // dL/dd = g soft (1 - soft) / tau
+        through_logits(t, n, Mat<T>((n.grad.array() * s.soft.array() * (T(1) - s.soft.array()) / s.tau).matrix()));
     }, {e, w, b});
     Node<T>& n = t.node(out.id());
     GumbelSoft<T>& s = n.template save<GumbelSoft<T>>();
@@ -73,22 +85,11 @@ Var<T> gumbel_bits(const Var<T>& e, const Var<T>& w, const Var<T>& b, const Mat<
 
 template <class T>
 Var<T> bit_entropy(const Var<T>& e, const Var<T>& w, const Var<T>& b) {
-    if (w.rows() != 1 || w.cols() != 2 || b.rows() != 1 || b.cols() != 2)
-        fail("bit_entropy", "w is " + shape_str(w.value()) + " and b " + shape_str(b.value()) +
-                                " (need (1, 2) each: the Linear(1 -> 2) of the two logits)");
+    check_logit_unit("bit_entropy", w, b);
     Tape<T>& t = e.tape();
     Var<T> out = t.push("bit_entropy", [](Tape<T>& t, Node<T>& n) {
-        // dH/dd = -d p (1 - p); d = (w1 - w0) e + (b1 - b0)
-        const Mat<T>& dH = n.template saved<Mat<T>>();
-        const T g = n.grad(0, 0);
-        const Mat<T>& w = t.value(n.in[1]);
-        t.accumulate(n.in[0], (dH * (g * (w(0, 1) - w(0, 0)))).eval());
-        const T de = g * (dH.array() * t.value(n.in[0]).array()).sum(), dsum = g * dH.sum();
-        Mat<T> dw(1, 2), db(1, 2);
-        dw << -de, de;
-        db << -dsum, dsum;
-        t.accumulate(n.in[1], dw);
-        t.accumulate(n.in[2], db);
+        // dL/dd = g dH/dd, dH/dd = -d p (1 - p)
+        through_logits(t, n, (n.template saved<Mat<T>>() * n.grad(0, 0)).eval());
     }, {e, w, b});
     Node<T>& n = t.node(out.id());
     Mat<T>& dH = n.template save<Mat<T>>();
