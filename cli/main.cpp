@@ -231,7 +231,8 @@ void bind_recipe(CLI::App* app, rl::TrainConfig& cfg) {
         ->capture_default_str()->check(kPositive);
     app->add_option("--bit-entropy-coef", cfg.bit_entropy_coef,
                     "binary messages (Gumbel-Softmax bits): weight of a penalty on the sampled bits' mean entropy, "
-                    "which makes them decisive (0 = none, the published loss)")
+                    "which makes them decisive, rising linearly from 0 at the first update to this at the last "
+                    "(0 = none, the published loss)")
         ->capture_default_str()->check(kFinite);
     app->add_option("--head-dim", cfg.model.hetnet.head_dim, "width of one head in hidden layers")->capture_default_str()->check(CLI::Range(1, 1024));
 }

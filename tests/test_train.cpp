@@ -774,11 +774,12 @@ TEST_CASE("the bits' entropy: the mean over what a forward sampled; its penalty 
     TrainConfig c = tiny();
     set_grid(c, [](env::EnvConfig& e) { e.n_predators = 2; });
     c.model.set_messages(8, layers::Binarize::gumbel, 1.0);
+    c.epochs = 6;  // 30 updates: the penalty's weight rises to 29/30 of its value
     auto entropy_after = [&](double coef, double& reported_last) {
         TrainConfig k = c;
         k.bit_entropy_coef = coef;
         Trainer t(k, 1);
-        for (int u = 0; u < 10; ++u) reported_last = t.update().bit_entropy;
+        for (int u = 0; u < 30; ++u) reported_last = t.update().bit_entropy;
         env::VecEnv v(*k.game, 16, 9);
         Tape<float> tp;
         PolicyMemory mm = t.model().initial_memory(tp, 16);
@@ -786,11 +787,25 @@ TEST_CASE("the bits' entropy: the mean over what a forward sampled; its penalty 
     };
     double none = -1, some = -1;
     const double h0 = entropy_after(0.0, none), h1 = entropy_after(100.0, some);
-    INFO("entropy after 10 updates: " << h0 << " without the penalty, " << h1 << " with weight 100");
+    INFO("entropy after 30 updates: " << h0 << " without the penalty, " << h1 << " with weight 100");
     REQUIRE(none == 0.0);  // not computed without a weight
     REQUIRE(some > 0.0);
     REQUIRE(some < std::log(2.0));
     REQUIRE(h1 < 0.8 * h0);
+    // the weight rises from 0: the first update is the unpenalised one, the second is not
+    {
+        TrainConfig k = c, w = c;
+        k.epochs = w.epochs = 1;
+        k.updates_per_epoch = w.updates_per_epoch = 2;
+        w.bit_entropy_coef = 50.0;
+        Trainer a(k, 1), b(w, 1);
+        a.update();
+        b.update();
+        REQUIRE(same_params(a.model().params(), b.model().params()));
+        a.update();
+        b.update();
+        REQUIRE(!same_params(a.model().params(), b.model().params()));
+    }
     // the setting: refused without Gumbel-Softmax bits, in the metadata only when used
     for (layers::Binarize how : {layers::Binarize::ste}) {
         TrainConfig k = c;

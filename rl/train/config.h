@@ -45,7 +45,8 @@ struct TrainConfig {
     double entropy_coef = 0.01;
     // Weight of a penalty on the entropy of the sampled message bits (Gumbel-Softmax bits
     // only; 0 = none, the published loss): the mean entropy per bit, added to the loss, makes
-    // the bits decisive so that what a receiver reads is what the sender meant. Not decayed.
+    // the bits decisive so that what a receiver reads is what the sender meant. Its weight
+    // rises linearly from 0 at the first update to this at the last.
     double bit_entropy_coef = 0.0;
     double grad_clip = 0.75;
     int detach_every = 20;      // backprop through 20 LSTM steps (the published code: 5)

@@ -106,7 +106,7 @@ void advantages(Shard& sh, const TrainConfig& cfg) {
 // plain policy gradient); a later pass (PPO) weights each taken action's log-probability
 // by its ratio, and by 0 where the clipped surrogate is the smaller (it is then constant:
 // d/dlogp of r A is r A, so sum(logp * w) has the surrogate's gradient).
-float loss_and_backward(Shard& sh, const TrainConfig& cfg, int pass, double entropy_coef,
+float loss_and_backward(Shard& sh, const TrainConfig& cfg, int pass, double entropy_coef, double bit_entropy_coef,
                         const std::vector<double>& mean, const std::vector<double>& sd, double n_act, double n_val,
                         PhaseTimes& tm) {
     auto t0 = Clock::now();
@@ -206,7 +206,7 @@ float loss_and_backward(Shard& sh, const TrainConfig& cfg, int pass, double entr
     if (!bit_terms.empty()) {  // the shard's share of the batch's mean, as the other parts
         const double share = double(B) / double(cfg.batch);
         const Var<float> bits = scale(add_n(bit_terms), float(share / double(bit_terms.size())));
-        weighted.push_back(scale(bits, float(cfg.bit_entropy_coef)));
+        if (bit_entropy_coef != 0) weighted.push_back(scale(bits, float(bit_entropy_coef)));
         sh.st.bit_entropy = bits.value()(0, 0);
     }
     Var<float> loss = add_n(weighted);

@@ -74,8 +74,9 @@ void replay(Shard& sh, const TrainConfig& cfg, long update, PhaseTimes& tm);
 // Step 3 (loss.cpp): returns and advantages of the shard's rows, and its sums for the
 // batch-wide normalisation.
 void advantages(Shard& sh, const TrainConfig& cfg);
-// Step 4 (loss.cpp): the shard's loss on its tape and its backward, for pass `pass` (> 0: PPO).
-float loss_and_backward(Shard& sh, const TrainConfig& cfg, int pass, double entropy_coef,
+// Step 4 (loss.cpp): the shard's loss on its tape and its backward, for pass `pass` (> 0: PPO),
+// with this update's weights of the entropy bonus and of the bits' entropy penalty.
+float loss_and_backward(Shard& sh, const TrainConfig& cfg, int pass, double entropy_coef, double bit_entropy_coef,
                         const std::vector<double>& mean, const std::vector<double>& sd, double n_act, double n_val,
                         PhaseTimes& tm);
 

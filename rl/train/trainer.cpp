@@ -122,6 +122,9 @@ UpdateStats Trainer::update() {
     const long total_updates = long(cfg_.epochs) * cfg_.updates_per_epoch;
     const double left = total_updates > 0 ? std::max(0.0, 1.0 - double(updates_done_) / double(total_updates)) : 1.0;
     const double entropy_coef = cfg_.entropy_coef * (cfg_.entropy_decay ? left : 1.0);
+    // the bits' entropy penalty rises linearly from 0: bits pushed to be decisive from the
+    // start freeze before they carry anything (docs/results/bits_entropy/)
+    const double bit_entropy_coef = cfg_.bit_entropy_coef * (1.0 - left);
     const double lr = cfg_.lr * (cfg_.lr_decay ? left : 1.0);
     // phase 2 (parallel): each shard's loss and backward (after a replay in a later PPO
     // pass); phase 3: one optimizer step. Once per pass.
@@ -133,7 +136,8 @@ UpdateStats Trainer::update() {
         auto phase2 = [&](int k) {
             Shard& sh = *shards_[size_t(k)];
             if (pass > 0) replay(sh, cfg_, updates_done_, tm[size_t(k)]);
-            losses[size_t(k)] = loss_and_backward(sh, cfg_, pass, entropy_coef, mean, sd, n_act, n_val, tm[size_t(k)]);
+            losses[size_t(k)] = loss_and_backward(sh, cfg_, pass, entropy_coef, bit_entropy_coef, mean, sd, n_act, n_val,
+                                                  tm[size_t(k)]);
         };
         for_each_shard(S, pool_.get(), worker_cpu, phase2);
         // the update's statistics (the first pass's: the rollout's policy), summed over the
