@@ -251,9 +251,26 @@ Var<T> edge_op(const char* name, const HeteroGraph& g, int r, EdgeOp op, const V
         const Mat<T>& X = t.value(n.in[0]);
         const Mat<T>& R = t.value(n.in[1]);
         const bool gx = t.needs_grad(n.in[0]), gr = t.needs_grad(n.in[1]);
+        Mat<T> sum;
+        if (!st.on_edges && st.op != EdgeOp::div) {
+            // each side sums its edges' partials straight from the gradient, none materialised:
+            // d X[u] = sum over u's out-edges of g[e] (add, sub) or g[e] * Y[dst e] (mul, dot: g
+            // one column, broadcast); d Y[j] likewise over j's in-edges, with X[src e], -g for sub
+            const Message m = st.op == EdgeOp::add || st.op == EdgeOp::sub ? Message::copy_e : Message::u_mul_e;
+            const Eigen::Index F = X.cols();
+            if (gx) {
+                reduce_side<T>(out_of_sources(rel), m, Reduce::sum, &R, &n.grad, F, sum, nullptr);
+                t.accumulate(n.in[0], sum);
+            }
+            if (gr) {
+                reduce_side<T>(into_destinations(rel), m, Reduce::sum, &X, &n.grad, F, sum, nullptr);
+                if (st.op == EdgeOp::sub) sum = -sum;
+                t.accumulate(n.in[1], sum);
+            }
+            return;
+        }
         Mat<T> px, pr;
         edge_partials(rel, st.op, X, R, st.on_edges, n.grad, gx ? &px : nullptr, gr ? &pr : nullptr);
-        Mat<T> sum;
         // to the sources: each sums its outgoing edges' partials (the reversed relation)
         if (gx) {
             reduce_side<T>(out_of_sources(rel), Message::copy_e, Reduce::sum, nullptr, &px, px.cols(), sum, nullptr);
