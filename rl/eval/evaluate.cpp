@@ -98,7 +98,7 @@ double EvalResult::bandwidth_ratio() const {
 std::string EvalResult::summary() const {
     char buf[1024];
     std::snprintf(buf, sizeof buf, "%s on %s, %d episodes (%s starts): avg steps %.2f +- %.2f, success %.1f%%, avg reward %.3f +- %.3f",
-                  policy.c_str(), env.c_str(), episodes, io::printable(starts, 200).c_str(), avg_steps, se_steps,
+                  policy.c_str(), env.c_str(), episodes, starts == "ours" ? "our" : io::printable(starts, 200).c_str(), avg_steps, se_steps,
                   100.0 * success_rate, avg_reward,
                   se_reward);
     std::string line = buf;

@@ -35,12 +35,12 @@ std::string ModelConfig::message_kind() const {
     if (!binary()) return "real-valued (32-bit floats)";
     const int M = message_bits();
     const std::string method = " (" + std::string(rl::to_string(hetnet.binarize)) + ")";
-    if (kind != ModelKind::hetnet || hetnet.last_layer_bits < 0 || hetnet.last_layer_bits == M)
-        return std::to_string(M) + " bits" + method;
+    auto bits = [](int n) { return std::to_string(n) + (n == 1 ? " bit" : " bits"); };
+    if (kind != ModelKind::hetnet || hetnet.last_layer_bits < 0 || hetnet.last_layer_bits == M) return bits(M) + method;
     const int last = hetnet.last_layer_bits;
     const std::string before = hetnet.layers > 2 ? "the first layers " : "the first layer ";
-    return (M > 0 ? std::to_string(M) + " bits" : before + "real-valued") + ", the last layer " +
-           (last > 0 ? std::to_string(last) + (M > 0 ? "" : " bits") : std::string("real-valued")) + method;
+    return (M > 0 ? bits(M) : before + "real-valued") + ", the last layer " +
+           (last > 0 ? (M > 0 ? std::to_string(last) : bits(last)) : std::string("real-valued")) + method;
 }
 
 ModelConfig ModelConfig::from_metadata(const std::map<std::string, std::string>& m) {
