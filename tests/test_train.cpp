@@ -136,16 +136,20 @@ TEST_CASE("a resumed run equals the uninterrupted run bit for bit", "[train][che
         OptimizerKind opt;
         ModelKind kind;
         int bits;
+        double bit_entropy = 0;  // the penalty's weight: it rises with the updates done, which a resume restores
     };
     for (const Case& c : {Case{1, OptimizerKind::adam, ModelKind::hetnet, 0}, Case{1, OptimizerKind::rmsprop, ModelKind::hetnet, 0},
                           Case{3, OptimizerKind::adam, ModelKind::hetnet, 0}, Case{3, OptimizerKind::rmsprop, ModelKind::hetnet, 0},
-                          Case{3, OptimizerKind::adam, ModelKind::hetnet, 8}, Case{1, OptimizerKind::adam, ModelKind::ic3net, 8}}) {
-        INFO("ppo " << c.ppo << ", model " << to_string(c.kind) << ", bits " << c.bits);
+                          Case{3, OptimizerKind::adam, ModelKind::hetnet, 8}, Case{1, OptimizerKind::adam, ModelKind::ic3net, 8},
+                          Case{3, OptimizerKind::adam, ModelKind::hetnet, 8, 50.0}}) {
+        INFO("ppo " << c.ppo << ", model " << to_string(c.kind) << ", bits " << c.bits << ", bit entropy " << c.bit_entropy);
         TrainConfig cfg = tiny(c.kind);
         set_grid(cfg, [&](env::EnvConfig& e) { e.n_predators = c.bits > 0 ? 2 : 1; });  // with bits: a team that sends them
         cfg.optimizer = c.opt;
         cfg.ppo_epochs = c.ppo;
         cfg.model.set_messages(c.bits, layers::Binarize::gumbel, 1.0);
+        cfg.bit_entropy_coef = c.bit_entropy;
+        cfg.epochs = 3;  // the weight of the second epoch's updates is then 5/15 .. 9/15 of it
         Trainer straight(cfg);
         straight.epoch();
         EpochStats s2 = straight.epoch();
