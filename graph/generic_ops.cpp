@@ -252,17 +252,21 @@ Var<T> edge_op(const char* name, const HeteroGraph& g, int r, EdgeOp op, const V
         const Mat<T>& R = t.value(n.in[1]);
         const bool gx = t.needs_grad(n.in[0]), gr = t.needs_grad(n.in[1]);
         Mat<T> sum;
-        if (!st.on_edges && st.op != EdgeOp::div) {
-            // each side sums its edges' partials straight from the gradient, none materialised:
-            // d X[u] = sum over u's out-edges of g[e] (add, sub) or g[e] * Y[dst e] (mul, dot: g
-            // one column, broadcast); d Y[j] likewise over j's in-edges, with X[src e], -g for sub
-            const Message m = st.op == EdgeOp::add || st.op == EdgeOp::sub ? Message::copy_e : Message::u_mul_e;
+        const bool additive = st.op == EdgeOp::add || st.op == EdgeOp::sub;
+        if ((!st.on_edges && st.op != EdgeOp::div) || (st.on_edges && additive)) {
+            // each side's partials straight from the gradient, none materialised: d X[u] = sum
+            // over u's out-edges of g[e] (add, sub) or g[e] * Y[dst e] (mul, dot: g one column,
+            // broadcast); d Y[j] likewise over j's in-edges, with X[src e]; d E[e] = g[e]; -g for sub
+            const Message m = additive ? Message::copy_e : Message::u_mul_e;
             const Eigen::Index F = X.cols();
             if (gx) {
                 reduce_side<T>(out_of_sources(rel), m, Reduce::sum, &R, &n.grad, F, sum, nullptr);
                 t.accumulate(n.in[0], sum);
             }
-            if (gr) {
+            if (gr && st.on_edges) {
+                if (st.op == EdgeOp::sub) t.accumulate(n.in[1], (-n.grad).eval());
+                else t.accumulate(n.in[1], n.grad);
+            } else if (gr) {
                 reduce_side<T>(into_destinations(rel), m, Reduce::sum, &X, &n.grad, F, sum, nullptr);
                 if (st.op == EdgeOp::sub) sum = -sum;
                 t.accumulate(n.in[1], sum);
