@@ -179,8 +179,7 @@ void TrainConfig::validate(int threads, int processes) const {
         const bool hetnet = model.kind == ModelKind::hetnet;
         const bool bits = hetnet ? model.hetnet.binary() : model.commnet.message_bits > 0;
         const layers::Binarize how = hetnet ? model.hetnet.binarize : model.commnet.binarize;
-        if (!bits || how == layers::Binarize::ste)
-        {
+        if (!bits || how == layers::Binarize::ste) {
             std::ostringstream os;
             os << "training: bit_entropy_coef = " << bit_entropy_coef
                << " needs Gumbel-Softmax bits to penalise (--message-bits M with --binarize gumbel or relaxed); this "
