@@ -40,7 +40,9 @@ def main(out, paths):
             continue
         mean = sum(v) / len(v)
         sd = math.sqrt(sum((y - mean) ** 2 for y in v) / (len(v) - 1)) if len(v) > 1 else 0
-        pts[env].append((x, mean, sd, "CommNet" if commnet else "HetNet"))
+        pts[env].append((x, mean, sd, "CommNet" if commnet else "HetNet", m))
+    counts = sorted({len(steps[(env, m)]) for (env, m) in steps if (env, m) in {(e, q[4]) for e, p in pts.items() for q in p}})
+    seeds = str(counts[0]) if len(counts) == 1 else f"{counts[0]}-{counts[-1]}"
     W, H, L, R, T, B = 760, 420, 70, 150, 40, 60
     xs = [p[0] for e in pts.values() for p in e]
     ys = [p[1] + s * p[2] for e in pts.values() for p in e for s in (-1, 1)]
@@ -50,7 +52,7 @@ def main(out, paths):
     Y = lambda y: T + (y1 - y) / (y1 - y0) * (H - T - B)
     o = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" font-family="sans-serif" font-size="12">',
          f'<rect width="{W}" height="{H}" fill="white"/>',
-         f'<text x="{W / 2}" y="22" text-anchor="middle" font-size="14">Steps to finish against bits each agent sends per step (our starts, 3 seeds, mean +- sd)</text>']
+         f'<text x="{W / 2}" y="22" text-anchor="middle" font-size="14">Steps to finish against bits each agent sends per step (our starts, mean +- sd over {seeds} seeds)</text>']
     for k in range(int(math.ceil(x0)), int(math.floor(x1)) + 1):
         o.append(f'<line x1="{X(10 ** k)}" y1="{T}" x2="{X(10 ** k)}" y2="{H - B}" stroke="#ddd"/>')
         o.append(f'<text x="{X(10 ** k)}" y="{H - B + 18}" text-anchor="middle">{10 ** k}</text>')
@@ -66,7 +68,7 @@ def main(out, paths):
         het = sorted(q for q in p if q[3] == "HetNet")
         o.append('<polyline fill="none" stroke="%s" stroke-width="2" points="%s"/>' %
                  (c, " ".join(f"{X(q[0]):.1f},{Y(q[1]):.1f}" for q in het)))
-        for x, m, sd, label in p:
+        for x, m, sd, label, _ in p:
             o.append(f'<line x1="{X(x)}" y1="{Y(m - sd)}" x2="{X(x)}" y2="{Y(m + sd)}" stroke="{c}"/>')
             shape = (f'<circle cx="{X(x)}" cy="{Y(m)}" r="4" fill="{c}"/>' if label == "HetNet" else
                      f'<rect x="{X(x) - 4}" y="{Y(m) - 4}" width="8" height="8" fill="none" stroke="{c}" stroke-width="2"/>')
