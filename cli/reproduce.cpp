@@ -437,9 +437,7 @@ int run_reproduce(const ReproduceOptions& opt) {
                                          "' both choose where a run starts: use one of them");
     }
     if (opt.base.bit_entropy_coef != 0 &&
-        std::none_of(methods.begin(), methods.end(), [](const Method* m) {
-            return (m->bits > 0 || m->last_bits > 0) && m->binarize != layers::Binarize::ste;
-        }))
+        std::none_of(methods.begin(), methods.end(), [](const Method* m) { return m->gumbel_bits(); }))
         throw parallel::JobError("reproduce: --bit-entropy-coef penalises Gumbel-Softmax bits, and none of the methods "
                                  "sends them (give a -bM method, e.g. hetnet-per-class-b16)");
 
@@ -525,8 +523,7 @@ int run_reproduce(const ReproduceOptions& opt) {
             t.cfg.model.set_messages(r.method->bits, r.method->binarize, base.model.hetnet.gumbel_tau);
             t.cfg.model.hetnet.last_layer_bits = r.method->last_bits;
             // --bit-entropy-coef penalises Gumbel-Softmax bits; the folder's other methods have none
-            if ((r.method->bits == 0 && r.method->last_bits <= 0) || r.method->binarize == layers::Binarize::ste)
-                t.cfg.bit_entropy_coef = 0;
+            if (!r.method->gumbel_bits()) t.cfg.bit_entropy_coef = 0;
             t.cfg.seed = uint64_t(r.seed);
             if (r.method->kind != rl::ModelKind::hetnet) {  // the baselines' published loss
                 t.cfg.gae_lambda = 1.0;

@@ -74,6 +74,8 @@ struct Method {
     // > 0 (binary only): the last warm_epochs epochs of the budget with bits, started from the
     // same model trained real-valued for the epochs before (train --init-from); 0: bits throughout
     int warm_epochs = 0;
+    // It sends Gumbel-Softmax bits on some layer (what --bit-entropy-coef penalises).
+    bool gumbel_bits() const { return (bits > 0 || last_bits > 0) && binarize != layers::Binarize::ste; }
 };
 // The method a key names: one of method_keys(), optionally with -bM, -bM-ste or -bM-relaxed
 // (binary messages of M = 1..64 bits; HetNet's -bM-lastL gives its last layer L = 0..64 bits,

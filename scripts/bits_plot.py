@@ -40,8 +40,8 @@ def main(out, paths):
             continue
         mean = sum(v) / len(v)
         sd = math.sqrt(sum((y - mean) ** 2 for y in v) / (len(v) - 1)) if len(v) > 1 else 0
-        pts[env].append((x, mean, sd, "CommNet" if commnet else "HetNet", m))
-    counts = sorted({len(steps[(env, m)]) for (env, m) in steps if (env, m) in {(e, q[4]) for e, p in pts.items() for q in p}})
+        pts[env].append((x, mean, sd, "CommNet" if commnet else "HetNet", len(v)))
+    counts = sorted({q[4] for p in pts.values() for q in p})  # the seeds of each point
     seeds = str(counts[0]) if len(counts) == 1 else f"{counts[0]}-{counts[-1]}"
     W, H, L, R, T, B = 760, 420, 70, 150, 40, 60
     xs = [p[0] for e in pts.values() for p in e]

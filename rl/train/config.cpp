@@ -176,9 +176,8 @@ void TrainConfig::validate(int threads, int processes) const {
     need_range("comm_range", model.hetnet.comm_range, -1e9, 1e9);
     need_range("bit_entropy_coef", bit_entropy_coef, -1e6, 1e6);
     if (bit_entropy_coef != 0) {
-        const bool hetnet = model.kind == ModelKind::hetnet;
-        const bool bits = hetnet ? model.hetnet.binary() : model.commnet.message_bits > 0;
-        const layers::Binarize how = hetnet ? model.hetnet.binarize : model.commnet.binarize;
+        const bool bits = model.binary();
+        const layers::Binarize how = model.kind == ModelKind::hetnet ? model.hetnet.binarize : model.commnet.binarize;
         if (!bits || how == layers::Binarize::ste) {
             std::ostringstream os;
             os << "training: bit_entropy_coef = " << bit_entropy_coef

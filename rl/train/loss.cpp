@@ -198,11 +198,11 @@ float loss_and_backward(Shard& sh, const TrainConfig& cfg, int pass, double entr
     const Var<float> policy = total(policy_terms), entropy = total(entropy_terms), value = total(value_terms);
     std::vector<Var<float>> weighted = {scale(policy, float(cfg.policy_coef)), scale(value, float(cfg.value_coef))};
     if (entropy_coef != 0) weighted.push_back(scale(entropy, float(-entropy_coef)));  // else no gradient to send
-    // the bits' entropy penalty: the mean over the rollout's steps of each step's mean entropy per bit
+    // the bits' entropy penalty: the mean over the rollout's steps of each step's mean entropy per
+    // bit (a step reports one only when the run penalises it: rollout.cpp's step_noise)
     std::vector<Var<float>> bit_terms;
-    if (cfg.bit_entropy_coef != 0)
-        for (const Shard::Step& s : sh.steps)
-            if (s.bit_entropy.valid()) bit_terms.push_back(s.bit_entropy);
+    for (const Shard::Step& s : sh.steps)
+        if (s.bit_entropy.valid()) bit_terms.push_back(s.bit_entropy);
     if (!bit_terms.empty()) {  // the shard's share of the batch's mean, as the other parts
         const double share = double(B) / double(cfg.batch);
         const Var<float> bits = scale(add_n(bit_terms), float(share / double(bit_terms.size())));
