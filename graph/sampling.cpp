@@ -115,23 +115,47 @@ std::vector<std::vector<int>> excluded_ids(const char* who, const HeteroGraph& g
     return out;
 }
 
-// How many of node j's in-edges of rel are excluded (`excluded`: sorted internal ids).
-int excluded_into(const Relation& rel, int j, const std::vector<int>& excluded) {
+// How many of the in-edges [lo, hi) of a node are excluded (`excluded`: sorted internal ids).
+int excluded_within(int lo, int hi, const std::vector<int>& excluded) {
     if (excluded.empty()) return 0;
-    auto lo = std::lower_bound(excluded.begin(), excluded.end(), rel.in_ptr[size_t(j)]);
-    auto hi = std::lower_bound(lo, excluded.end(), rel.in_ptr[size_t(j) + 1]);
-    return int(hi - lo);
+    auto first = std::lower_bound(excluded.begin(), excluded.end(), lo);
+    return int(std::lower_bound(first, excluded.end(), hi) - first);
 }
 
-// Up to `fanout` (all when < 0 or when fewer) distinct in-edges of node j in
-// relation rel, uniformly among those not excluded: a partial Fisher-Yates
-// shuffle of its in-edge ids; calls take(edge id) for each.
+// Up to `fanout` (all when < 0 or when fewer) distinct edges among a node's in-edges [lo, hi),
+// uniformly among those not excluded: a partial Fisher-Yates shuffle of the edge ids; calls
+// take(edge id) for each. A hub with many more in-edges than it keeps (a power-law graph's
+// libc6 has 22 k) is shuffled without copying its list: the positions swapped so far are kept
+// aside (at most fanout of them), and the picks are the same as the copied list's.
 template <class Take>
-void pick_in_edges(const Relation& rel, int j, int fanout, const std::vector<int>& excluded, Rng& rng,
-                   std::vector<int>& pick, Take&& take) {
-    const int lo = rel.in_ptr[size_t(j)], hi = rel.in_ptr[size_t(j) + 1];
+void pick_in_edges(int lo, int hi, int fanout, const std::vector<int>& excluded, Rng& rng, std::vector<int>& pick,
+                   Take&& take) {
+    const bool none_excluded = excluded_within(lo, hi, excluded) == 0;
+    const int all = hi - lo;
+    if (none_excluded && fanout >= 0 && fanout <= 64 && all > 8 * fanout) {
+        thread_local std::vector<std::pair<int, int>> moved;  // (position, the edge now there)
+        moved.clear();
+        auto at = [&](int i) {
+            for (const auto& [pos, edge] : moved)
+                if (pos == i) return edge;
+            return lo + i;
+        };
+        for (int e = 0; e < fanout; ++e) {
+            const int other = e + static_cast<int>(rng.below(uint64_t(all - e)));
+            const int chosen = at(other);
+            if (other != e) {  // position e is never read again: only `other` keeps e's edge
+                const int mine = at(e);
+                bool found = false;
+                for (auto& [pos, edge] : moved)
+                    if (pos == other) edge = mine, found = true;
+                if (!found) moved.push_back({other, mine});
+            }
+            take(chosen);
+        }
+        return;
+    }
     pick.clear();
-    if (excluded_into(rel, j, excluded) == 0) {
+    if (none_excluded) {
         for (int e = lo; e < hi; ++e) pick.push_back(e);
     } else {
         for (int e = lo; e < hi; ++e)
@@ -178,6 +202,7 @@ Sample sample_neighbors(const HeteroGraph& g, const std::map<std::string, std::v
     for (int r = 0; r < R; ++r) edges[size_t(r)].edge_type = r;
     std::vector<int> pick;
     std::vector<std::pair<int, int>> picked;  // (source node, destination local id), in pick order
+    std::vector<std::pair<int, int>> range;   // per frontier node: its in-edges [first, second)
     for (const std::vector<int>& fanout : fanouts) {
         std::vector<std::vector<int>> next(static_cast<size_t>(NT));
         for (int t = 0; t < NT; ++t)
@@ -185,11 +210,19 @@ Sample sample_neighbors(const HeteroGraph& g, const std::map<std::string, std::v
                 const Relation& rel = g.relation(r);
                 const std::vector<int>& front = frontier[size_t(t)];
                 picked.clear();
+                // the in-edge ranges first (random reads of in_ptr, asked for ahead), then the
+                // picks, asking for each range's source ids ahead: no read waits on another
+                range.resize(front.size());
                 for (size_t k = 0; k < front.size(); ++k) {
                     if (k + kAhead < front.size())
                         __builtin_prefetch(rel.in_ptr.data() + out.node_ids[size_t(t)][size_t(front[k + kAhead])]);
+                    const int j = out.node_ids[size_t(t)][size_t(front[k])];
+                    range[k] = {rel.in_ptr[size_t(j)], rel.in_ptr[size_t(j) + 1]};
+                }
+                for (size_t k = 0; k < front.size(); ++k) {
+                    if (k + kAhead < front.size()) __builtin_prefetch(rel.src.data() + range[k + kAhead].first);
                     const int lj = front[k];
-                    pick_in_edges(rel, out.node_ids[size_t(t)][size_t(lj)], fanout[size_t(r)], excluded[size_t(r)], rng, pick,
+                    pick_in_edges(range[k].first, range[k].second, fanout[size_t(r)], excluded[size_t(r)], rng, pick,
                                   [&](int e) { picked.push_back({rel.src[size_t(e)], lj}); });
                 }
                 for (size_t k = 0; k < picked.size(); ++k) {  // local ids in the same order as picked
@@ -230,20 +263,25 @@ Blocks sample_blocks(const HeteroGraph& g, const std::map<std::string, std::vect
             for (int r : s.edge_types_into(t)) {
                 const Relation& rel = g.relation(r);
                 const int D = static_cast<int>(dst[size_t(t)].size()), f = fanout[size_t(r)];
+                // each destination's in-edge range, read once here (random reads, asked for
+                // ahead), so the picking pass below reads no in_ptr and can ask for its edges early
+                std::vector<std::pair<int, int>> range(static_cast<size_t>(D));
                 std::vector<int> at(static_cast<size_t>(D) + 1, 0);  // picks of destination lj: [at[lj], at[lj+1])
                 for (int lj = 0; lj < D; ++lj) {
                     if (lj + kAhead < D) __builtin_prefetch(rel.in_ptr.data() + dst[size_t(t)][size_t(lj + kAhead)]);
                     const int j = dst[size_t(t)][size_t(lj)];
-                    const int deg = rel.in_degree(j) - excluded_into(rel, j, excluded[size_t(r)]);
+                    const int lo = rel.in_ptr[size_t(j)], hi = rel.in_ptr[size_t(j) + 1];
+                    range[size_t(lj)] = {lo, hi};
+                    const int deg = hi - lo - excluded_within(lo, hi, excluded[size_t(r)]);
                     at[size_t(lj) + 1] = at[size_t(lj)] + (f < 0 ? deg : std::min(deg, f));
                 }
                 std::vector<int> picked(static_cast<size_t>(at.back()));  // full-graph source ids
                 hn::parallel_for_dynamic(D, 8L * at.back(), [&](int lj) {
-                    if (lj + 4 < D) __builtin_prefetch(rel.src.data() + rel.in_ptr[size_t(dst[size_t(t)][size_t(lj + 4)])]);
+                    if (lj + kAhead < D) __builtin_prefetch(rel.src.data() + range[size_t(lj + kAhead)].first);
                     thread_local std::vector<int> pick;
                     Rng own(hop_seed ^ (0x9E3779B97F4A7C15ULL * (uint64_t(r) * 0x100000001ULL + uint64_t(lj) + 1)));
                     int k = at[size_t(lj)];
-                    pick_in_edges(rel, dst[size_t(t)][size_t(lj)], f, excluded[size_t(r)], own, pick,
+                    pick_in_edges(range[size_t(lj)].first, range[size_t(lj)].second, f, excluded[size_t(r)], own, pick,
                                   [&](int e) { picked[size_t(k++)] = rel.src[size_t(e)]; });
                 });
                 EdgeList& el = edges[size_t(r)];

@@ -902,6 +902,41 @@ TEST_CASE("sample_neighbors: seeds first, at most fanout in-edges per node and r
     REQUIRE(none.graph.num_nodes() == std::vector<int>{1, 1, 0});
 }
 
+TEST_CASE("sample_neighbors: a hub's picks are the partial shuffle of its whole in-edge list, listed or not",
+          "[graph][sampling]") {
+    // b0 has `deg` in-edges from distinct a nodes, given in a scrambled order; with fanout 5 a
+    // hub above 40 in-edges is shuffled without copying its list (graph/sampling.cpp): its picks
+    // must be those of the partial Fisher-Yates shuffle of the whole list, draw for draw
+    for (int deg : {3, 40, 41, 1000}) {
+        INFO("in-degree " << deg);
+        auto schema = std::make_shared<Schema>();
+        schema->add_node_type("A");
+        schema->add_node_type("B");
+        schema->add_edge_type("A", "ab", "B");
+        EdgeList el{0, {}, {}};
+        for (int i = 0; i < deg; ++i) el.src.push_back((i * 7919) % deg), el.dst.push_back(0);
+        const HeteroGraph g(schema, {deg, 1}, {el});
+        for (uint64_t seed : {1u, 2u, 3u}) {
+            const Relation& rel = g.relation(0);
+            std::vector<int> list;
+            for (int e = rel.in_ptr[0]; e < rel.in_ptr[1]; ++e) list.push_back(e);
+            Rng ref(seed);
+            std::vector<int> expected;
+            const int k = std::min(5, deg);
+            for (int e = 0; e < k; ++e) {
+                std::swap(list[size_t(e)], list[size_t(e) + ref.below(uint64_t(deg - e))]);
+                expected.push_back(rel.src[size_t(list[size_t(e)])]);
+            }
+            Rng rng(seed);
+            const Sample sm = sample_neighbors(g, {{"B", {0}}}, {5}, 1, rng);
+            std::vector<int> got;
+            for (int u : sm.graph.relation(0).src) got.push_back(sm.node_ids[0][size_t(u)]);
+            REQUIRE(got == expected);
+            REQUIRE(std::set<int>(got.begin(), got.end()).size() == size_t(k));  // distinct
+        }
+    }
+}
+
 TEST_CASE("sample_neighbors: a call after a refused one samples as if it were the first", "[graph][sampling]") {
     HeteroGraph g = random_graph(30, 40, 10, 300, 4);
     const std::vector<int> f(5, 3);
