@@ -11,6 +11,10 @@
 //   fixed     one batch of blocks sampled once and its input features gathered once,
 //             trained on every step (no sampling, no feature gather): the step
 //             bench/compare_torch_minibatch.py times in PyTorch (--dump DIR writes that batch)
+//   loader    blocks from a graph::NodeLoader over every b node (batches of 1024, shuffled,
+//             drop_last): the next batch is sampled on the loader's own thread while this one
+//             trains, so a step costs about the longer of the two, not their sum (the
+//             threads column counts the model's threads; the loader's is one more)
 // Models: R-GCN (32 -> 32 -> 8, 2 bases), HetGAT (32 -> 4 heads x 8 -> 8), HGT (32 -> 32, 4
 // heads, gated skip -> 8) and GATv2 per relation summed (HeteroConv, 32 -> 4 heads x 8, elu -> 8).
 // Checked first: one output row per seed, a finite loss, a gradient that is not zero.
@@ -20,6 +24,7 @@
 #include "autograd/optim.h"
 #include "io/file.h"
 #include "io/json.h"
+#include "graph/loader.h"
 #include "graph/sampling.h"
 #include "layers/hetero_conv.h"
 #include "layers/hetgat.h"
@@ -30,6 +35,8 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <numeric>
+#include <optional>
 #include <stdexcept>
 
 namespace hn::bench {
@@ -81,7 +88,7 @@ void run_minibatch_suite(Report& report, const BenchOptions& opt) {
     const int N = opt.quick ? 20000 : 1000000, kSeeds = 1024, kIn = 32, kClasses = 8;
     // fixed: one batch of blocks sampled once and trained on again and again (no sampling in
     // the step): what the PyTorch reference times on the same dumped batch
-    const std::vector<std::string> models = {"rgcn", "hetgat", "hgt", "gatv2"}, kinds = {"blocks", "subgraph", "fixed"};
+    const std::vector<std::string> models = {"rgcn", "hetgat", "hgt", "gatv2"}, kinds = {"blocks", "subgraph", "fixed", "loader"};
     bool any = false;
     for (const auto& m : models)
         for (const auto& k : kinds) any = any || opt.selected("minibatch_" + m + "_" + k);
@@ -168,8 +175,26 @@ void run_minibatch_suite(Report& report, const BenchOptions& opt) {
                 Rng rng(7);
                 long sampled = 0, steps = 0;
                 float last_loss = 0;
+                std::unique_ptr<graph::NodeLoader> loader;
+                int epoch = 0;
+                if (kind == "loader") {
+                    std::vector<int> every(static_cast<size_t>(N));
+                    std::iota(every.begin(), every.end(), 0);
+                    graph::LoaderOptions lo;
+                    lo.batch_size = kSeeds;
+                    lo.drop_last = true;
+                    lo.seed = 7;
+                    loader = std::make_unique<graph::NodeLoader>(g, "b", std::move(every), fanouts, lo);
+                    loader->start_epoch(epoch);
+                }
                 auto step = [&] {
-                    const std::vector<int> seeds = kind == "fixed" ? fixed_seeds : random_seeds(N, kSeeds, rng);
+                    std::optional<graph::NodeBatch> batch;
+                    if (loader) {
+                        batch = loader->next();
+                        if (!batch) loader->start_epoch(++epoch), batch = loader->next();
+                    }
+                    const std::vector<int> seeds =
+                        kind == "fixed" ? fixed_seeds : loader ? batch->seeds : random_seeds(N, kSeeds, rng);
                     tape.clear();
                     ps.zero_grad();
                     auto inputs = [&](const std::vector<std::vector<int>>& ids) {
@@ -177,10 +202,11 @@ void run_minibatch_suite(Report& report, const BenchOptions& opt) {
                                                       {"b", gather_rows(tape.borrow(x[1]), ids[1])}};
                     };
                     Var<float> out;  // (1024, 8): the seeds' logits
-                    if (kind == "blocks" || kind == "fixed") {
+                    if (kind != "subgraph") {
                         graph::Blocks fresh;  // the fixed batch is used in place, not copied every step
-                        const graph::Blocks& b =
-                            kind == "fixed" ? fixed : (fresh = graph::sample_blocks(g, {{"b", seeds}}, fanouts, rng));
+                        const graph::Blocks& b = kind == "fixed" ? fixed
+                                                 : loader        ? batch->blocks
+                                                                 : (fresh = graph::sample_blocks(g, {{"b", seeds}}, fanouts, rng));
                         sampled += b.blocks[0].total_edges() + b.blocks[1].total_edges();
                         const graph::NodeData<float> in =
                             kind == "fixed" ? graph::NodeData<float>{{"a", tape.borrow(fixed_in[0])}, {"b", tape.borrow(fixed_in[1])}}
@@ -224,6 +250,8 @@ void run_minibatch_suite(Report& report, const BenchOptions& opt) {
                 if (kind == "blocks") blocks_ms[threads] = ms;
                 else if (kind == "subgraph" && blocks_ms.count(threads))
                     metrics.push_back({"slower_than_blocks", ms / blocks_ms[threads]});
+                else if (kind == "loader" && blocks_ms.count(threads))
+                    metrics.push_back({"speedup_over_blocks", blocks_ms[threads] / ms});
                 report.add({"minibatch", name, {{"threads", std::to_string(threads)}, {"seeds", "1024"}, {"fanouts", "10,5"}},
                             metrics});
                 // where the model's step goes, op by op (the step PyTorch is timed on)

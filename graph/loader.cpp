@@ -3,6 +3,8 @@
 #include "autograd/random.h"
 #include "graph/transform.h"
 
+#include <omp.h>
+
 #include <algorithm>
 #include <stdexcept>
 
@@ -95,8 +97,14 @@ std::optional<Batch> BatchQueue<Batch>::next() {
     // started on the thread
     Batch b = ahead_.valid() ? ahead_.get() : make_(epoch_, index_, order_);
     ++index_;
+    // The batch ahead is sampled serially on its thread: a thread of its own would otherwise
+    // start an OpenMP team of every core for each batch, which competes with the training
+    // thread it is meant to overlap (the sample is the same at any thread count).
     if (opt_.prefetch && index_ < batches)
-        ahead_ = std::async(std::launch::async, [this, epoch = epoch_, index = index_] { return make_(epoch, index, order_); });
+        ahead_ = std::async(std::launch::async, [this, epoch = epoch_, index = index_] {
+            omp_set_num_threads(1);
+            return make_(epoch, index, order_);
+        });
     return b;
 }
 
