@@ -22,7 +22,9 @@ it, and an oversized pool on a busy machine made PyTorch 20-40x slower here).
 
 One step: forward on the two blocks, cross-entropy on the seeds, backward,
 Adam. PyTorch's step has no sampling; the headline compares it with our
-"fixed" step (the same work); our step with sampling is shown beside it.
+"fixed" step (the same work); our step with sampling is shown beside it, serial
+(sample, then train) and with graph::NodeLoader sampling the next batch on its
+own thread while this one trains.
 Usage: bench/compare_torch.sh --minibatch [--threads 1,2] [--json FILE]
 """
 import json
@@ -252,17 +254,18 @@ def main():
     # PyTorch may run slower on more threads (on the 2-core VM it did): the last column but one holds
     # ours against its fastest figure for the model at this thread count or fewer
     print("| model | threads | PyTorch ms | ours, same batch ms | speed-up | vs PyTorch's fastest at <= this many threads "
-          "| ours with sampling ms |")
-    print("|---|---|---|---|---|---|---|")
+          "| ours with sampling ms | ours with the loader ms |")
+    print("|---|---|---|---|---|---|---|---|")
     for r in theirs:
         fixed, sampled = our_ms(r["model"], "fixed", r["threads"]), our_ms(r["model"], "blocks", r["threads"])
+        loaded = our_ms(r["model"], "loader", r["threads"])  # sampled on the loader's thread meanwhile
         ratio = r["ms_per_step"] / fixed if fixed else float("nan")
         fewer = min(q["ms_per_step"] for q in theirs if q["model"] == r["model"] and q["threads"] <= r["threads"])
         ratio_fewer = fewer / fixed if fixed else float("nan")
-        table.append(dict(r, ours_fixed_ms=fixed, ours_with_sampling_ms=sampled, speedup=ratio,
+        table.append(dict(r, ours_fixed_ms=fixed, ours_with_sampling_ms=sampled, ours_with_loader_ms=loaded, speedup=ratio,
                           torch_fastest_at_most_these_threads_ms=fewer, speedup_vs_fastest_at_most_these_threads=ratio_fewer))
         print(f"| {r['model']} | {r['threads']} | {r['ms_per_step']:.2f} | {fixed:.2f} | {ratio:.2f}x | {ratio_fewer:.2f}x "
-              f"| {sampled:.2f} |")
+              f"| {sampled:.2f} | {loaded:.2f} |")
     write_comparison(args.json, blas, table, ours)
 
 
