@@ -40,6 +40,7 @@ struct LoaderOptions {
     bool drop_last = false;
     uint64_t seed = 1;
     bool prefetch = true;  // sample the next batch on a second thread while this one trains
+                           // (serially there: train on one thread fewer than the cores)
 };
 
 namespace detail {
