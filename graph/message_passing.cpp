@@ -87,6 +87,7 @@ SourceRows source_rows(const char* op, const HeteroGraph& g, int r, const Var<T>
 // How many edges ahead the gathers prefetch their source rows.
 constexpr int kPrefetch = 12;
 
+
 template <class T>
 inline void prefetch_row(const T* row, Eigen::Index n) {
     const char* p = reinterpret_cast<const char*>(row);
@@ -260,6 +261,13 @@ void softmax_by_destination(const Relation& rel, Eigen::Index K, Mat<T>& Out, Sc
 // (destination-sorted) order: the graph::sorted API. The given-order API
 // (the public one) wraps them at the end of the file.
 namespace sorted {
+
+// The size of table the last-level cache holds well: on the 2-core EPYC VM, random 256-byte rows
+// of a 16 MiB table take 28 ns each, of a 64 MiB one 100 ns.
+long& relation_major_above() {
+    static long bytes = 16L << 20;
+    return bytes;
+}
 
 // ---------------------------------------------------------------- u_add_v
 template <class T>
@@ -908,7 +916,35 @@ Var<T> weighted_sum(const HeteroGraph& g, const std::vector<int>& rels, const st
         views.push_back({rel.in_ptr.data(), rows[i].src, Xs[i]->data(), As[i] ? As[i]->data() : nullptr});
     }
     T* Y = n.value.data();
-    if (rels.size() > 1 && rels == g.schema().edge_types_into(dst_type)) {
+    // Relation by relation when the sources' tables together are too big for the cache but each
+    // is not (a full graph's per-relation products): each pass then reads one table, where the
+    // destination-major loops below read all of them at random at once. The same sums in the
+    // same order either way (each row: the base, then relation by relation, its edges in order).
+    double table_bytes = 0, largest = 0;
+    for (const Mat<T>* x : Xs) {
+        table_bytes += double(x->size()) * sizeof(T);
+        largest = std::max(largest, double(x->size()) * sizeof(T));
+    }
+    const double cache = double(relation_major_above());
+    if (rels.size() > 1 && table_bytes > cache && largest <= cache) {
+        with_head_width(F, [&](auto FW) {
+            for (size_t i = 0; i < views.size(); ++i) {
+                const View& v = views[i];
+                const long E_i = g.num_edges(rels[i]);
+                hn::parallel_for_dynamic(N, std::max(E_i, 1L) * width, [&](int j) {
+                    T* y = Y + Eigen::Index(j) * width;
+                    if (i == 0) start_row(y, j);
+                    const int hi = v.in_ptr[j + 1], last = v.in_ptr[N];
+                    for (int e = v.in_ptr[j]; e < hi; ++e) {
+                        if (e + kPrefetch < last) prefetch_row(v.X + Eigen::Index(v.src[e + kPrefetch]) * width, width);
+                        T w;
+                        add_head_weighted<decltype(FW)::value>(y, edge_weight(v.A, v.in_ptr, j, e, K, w),
+                                                               v.X + Eigen::Index(v.src[e]) * width, K, F);
+                    }
+                });
+            }
+        });
+    } else if (rels.size() > 1 && rels == g.schema().edge_types_into(dst_type)) {
         // every relation into the type: one merged list per destination, whatever R is
         const DstIndex& ix = g.into(dst_type);
         const int n_entries = ix.ptr.back();

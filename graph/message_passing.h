@@ -90,6 +90,10 @@ Var<T> u_mul_e_sum(const HeteroGraph& g, const std::vector<int>& rels, const std
 template <class T>
 Var<T> u_mean_sum(const HeteroGraph& g, const std::vector<int>& rels, const std::vector<Var<T>>& X,
                   const Var<T>& base = Var<T>());
+// The table size (bytes) above which u_mul_e_sum / u_mean_sum over several relations sum relation
+// by relation rather than destination by destination (the same sums, in the same order): the
+// sources' tables together above it, each at or below it. Settable for the tests.
+long& relation_major_above();
 // GAT's attention from the features: gat_attention(g, r, head_dot(x_src, a_src, heads),
 // head_dot(x_dst, a_dst, heads), slope) as one op (the score terms never reach the tape).
 // x_src (N_src or U_r, K*F), x_dst (D_r, K*F), a_src and a_dst (1, K*F). HetGAT calls it once

@@ -325,6 +325,56 @@ TEST_CASE("float u_mul_e_sum at the vectorised head widths equals the double ref
     }
 }
 
+TEST_CASE("u_mul_e_sum and u_mean_sum relation by relation (tables beyond the cache) give the destination-major bits",
+          "[graph][mp]") {
+    HeteroGraph g = random_graph(30, 25, 20, 200, 9);
+    const long saved = graph::sorted::relation_major_above();
+    for (const std::vector<int>& rels : {std::vector<int>{0, 1, 2, 3}, std::vector<int>{2, 1}}) {
+        for (const bool mean : {false, true}) {
+            for (const bool with_base : {false, true}) {
+                INFO("relations " << rels.size() << ", mean " << mean << ", base " << with_base);
+                auto run = [&](long above) {
+                    graph::sorted::relation_major_above() = above;
+                    Tape<float> t;
+                    std::vector<Parameter<float>> X, A;
+                    for (size_t i = 0; i < rels.size(); ++i) {
+                        X.emplace_back("x", rnd("x", g.num_nodes(g.relation(rels[i]).src_type), 8, 50 + i).value.cast<float>());
+                        A.emplace_back("a", rnd("a", g.num_edges(rels[i]), 2, 60 + i).value.cast<float>());
+                    }
+                    Parameter<float> B("b", rnd("b", g.num_dst_nodes(1), 8, 70).value.cast<float>());
+                    std::vector<Var<float>> xs, as;
+                    for (size_t i = 0; i < rels.size(); ++i) xs.push_back(t.param(X[i])), as.push_back(t.param(A[i]));
+                    const Var<float> base = with_base ? t.param(B) : Var<float>();
+                    Var<float> out = mean ? graph::sorted::u_mean_sum<float>(g, rels, xs, base)
+                                          : graph::sorted::u_mul_e_sum<float>(g, rels, xs, as, base);
+                    t.backward(out, rnd("g", out.rows(), out.cols(), 80).value.cast<float>());
+                    std::vector<Matf> res = {out.value(), B.grad};
+                    for (auto& x : X) res.push_back(x.grad);
+                    for (auto& a : A) res.push_back(a.grad);
+                    return res;
+                };
+                // the tables here are under 1 KiB: above 1 GiB none go relation by relation; above the
+                // largest one's size, all do (together they outgrow it, none alone)
+                long total = 0, largest = 0;
+                for (int r : rels) {
+                    const long bytes = long(g.num_nodes(g.relation(r).src_type)) * 8 * long(sizeof(float));
+                    total += bytes, largest = std::max(largest, bytes);
+                }
+                REQUIRE(total > largest);
+                const auto by_destination = run(1 << 30), by_relation = run(largest);
+                graph::sorted::relation_major_above() = saved;
+                REQUIRE(by_destination.size() == by_relation.size());
+                for (size_t k = 0; k < by_destination.size(); ++k) {
+                    INFO("result " << k);
+                    REQUIRE(by_destination[k].cwiseNotEqual(by_relation[k]).count() == 0);
+                }
+                REQUIRE(by_destination[0].cwiseAbs().maxCoeff() > 0);
+            }
+        }
+    }
+    graph::sorted::relation_major_above() = saved;
+}
+
 TEST_CASE("u_mean_sum equals u_mul_e_sum with 1 / in-degree weights, bit for bit, values and gradients",
           "[graph][mp]") {
     HeteroGraph g = random_graph(30, 25, 20, 200, 8);
