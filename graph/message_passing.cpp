@@ -925,6 +925,16 @@ Var<T> weighted_sum(const HeteroGraph& g, const std::vector<int>& rels, const st
         table_bytes += double(x->size()) * sizeof(T);
         largest = std::max(largest, double(x->size()) * sizeof(T));
     }
+    // y += relation v's edges into j, in their order (the source rows asked for kPrefetch edges ahead)
+    auto add_edges = [&](T* y, const View& v, int j, auto FW) __attribute__((always_inline)) {
+        const int hi = v.in_ptr[j + 1], last = v.in_ptr[N];
+        for (int e = v.in_ptr[j]; e < hi; ++e) {
+            if (e + kPrefetch < last) prefetch_row(v.X + Eigen::Index(v.src[e + kPrefetch]) * width, width);
+            T w;
+            add_head_weighted<decltype(FW)::value>(y, edge_weight(v.A, v.in_ptr, j, e, K, w),
+                                                   v.X + Eigen::Index(v.src[e]) * width, K, F);
+        }
+    };
     const double cache = double(relation_major_above());
     if (rels.size() > 1 && table_bytes > cache && largest <= cache) {
         with_head_width(F, [&](auto FW) {
@@ -934,13 +944,7 @@ Var<T> weighted_sum(const HeteroGraph& g, const std::vector<int>& rels, const st
                 hn::parallel_for_dynamic(N, std::max(E_i, 1L) * width, [&](int j) {
                     T* y = Y + Eigen::Index(j) * width;
                     if (i == 0) start_row(y, j);
-                    const int hi = v.in_ptr[j + 1], last = v.in_ptr[N];
-                    for (int e = v.in_ptr[j]; e < hi; ++e) {
-                        if (e + kPrefetch < last) prefetch_row(v.X + Eigen::Index(v.src[e + kPrefetch]) * width, width);
-                        T w;
-                        add_head_weighted<decltype(FW)::value>(y, edge_weight(v.A, v.in_ptr, j, e, K, w),
-                                                               v.X + Eigen::Index(v.src[e]) * width, K, F);
-                    }
+                    add_edges(y, v, j, FW);
                 });
             }
         });
@@ -976,13 +980,7 @@ Var<T> weighted_sum(const HeteroGraph& g, const std::vector<int>& rels, const st
                 T* y = Y + Eigen::Index(j) * width;
                 start_row(y, j);
                 for (const View& v : views) {
-                    const int hi = v.in_ptr[j + 1], last = v.in_ptr[N];
-                    for (int e = v.in_ptr[j]; e < hi; ++e) {
-                        if (e + kPrefetch < last) prefetch_row(v.X + Eigen::Index(v.src[e + kPrefetch]) * width, width);
-                        T w;
-                        add_head_weighted<decltype(FW)::value>(y, edge_weight(v.A, v.in_ptr, j, e, K, w),
-                                                               v.X + Eigen::Index(v.src[e]) * width, K, F);
-                    }
+                    add_edges(y, v, j, FW);
                 }
             });
         });
