@@ -98,6 +98,7 @@ void reduce_side_as(const Side& s, const Mat<T>* X, const Mat<T>* E, Eigen::Inde
     constexpr bool kSum = R == Reduce::sum || R == Reduce::mean;
     if constexpr (kF == 0 && M == Message::copy_u && kSum) {
         switch (F_) {  // dispatched once per call
+            case 8: return reduce_side_as<M, R, kBcast, 8>(s, X, E, F_, out, arg);
             case 16: return reduce_side_as<M, R, kBcast, 16>(s, X, E, F_, out, arg);
             case 32: return reduce_side_as<M, R, kBcast, 32>(s, X, E, F_, out, arg);
             case 64: return reduce_side_as<M, R, kBcast, 64>(s, X, E, F_, out, arg);
@@ -109,11 +110,18 @@ void reduce_side_as(const Side& s, const Mat<T>* X, const Mat<T>* E, Eigen::Inde
     if constexpr (kSum) out.resize(C, F);  // each row zeroed by the thread that sums into it
     else out.setZero(C, F);
     if constexpr (R == Reduce::max || R == Reduce::min) arg->assign(size_t(C) * size_t(F), -1);
+    const bool far = kX && double(X->size()) * sizeof(T) > double(1 << 20);  // beyond the L2 cache
     hn::parallel_for_dynamic(C, long(s.other->size()) * F, [&](int c) {
         T* y = out.row(c).data();
         if constexpr (kSum) std::fill(y, y + F, T(0));
         const int lo = (*s.ptr)[size_t(c)], hi = (*s.ptr)[size_t(c) + 1];
+        const int n_other = int(s.other->size());
         for (int p = lo; p < hi; ++p) {
+            if constexpr (kX)  // rows of a big table are random reads: ask for the one 12 entries ahead
+                if (far && p + 12 < n_other) {
+                    const char* ahead = reinterpret_cast<const char*>(X->row((*s.other)[size_t(p + 12)]).data());
+                    for (Eigen::Index b = 0; b < F * Eigen::Index(sizeof(T)); b += 64) __builtin_prefetch(ahead + b);
+                }
             const T* x = kX ? X->row((*s.other)[size_t(p)]).data() : nullptr;
             const T* e = kE ? E->row(s.edge(p)).data() : nullptr;
             if constexpr (R == Reduce::sum || R == Reduce::mean) {
