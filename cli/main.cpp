@@ -229,6 +229,11 @@ void bind_recipe(CLI::App* app, rl::TrainConfig& cfg) {
     app->add_option("--gumbel-tau", cfg.model.hetnet.gumbel_tau,
                     "binary messages: the Gumbel-Softmax temperature of the relaxed sample whose gradient the bits take")
         ->capture_default_str()->check(kPositive);
+    app->add_option("--bit-noise", cfg.model.hetnet.bit_noise,
+                    "binary messages (Gumbel-Softmax bits): the scale of the bits' logistic noise, in training and in "
+                    "evaluations that sample them (1 = the published sample; 0 = bit 1 iff its probability > 1/2, "
+                    "the relaxed sample's gradient kept)")
+        ->capture_default_str()->check(finite_in(0.0, 1.0));
     app->add_option("--bit-entropy-coef", cfg.bit_entropy_coef,
                     "binary messages (Gumbel-Softmax bits): weight of a penalty on the sampled bits' mean entropy, "
                     "which makes them decisive, rising linearly from 0 at the first update to this at the last "
@@ -453,7 +458,12 @@ int main(int argc, char** argv) {
                 throw std::invalid_argument("train: --gumbel-tau needs --message-bits M (1..64) with --binarize gumbel or relaxed");
             if (tc.model.hetnet.binarize == layers::Binarize::ste && train_cmd->count("--gumbel-tau") > 0)
                 throw std::invalid_argument("train: --gumbel-tau is the Gumbel-Softmax temperature; --binarize ste has none");
-            tc.model.set_messages(tc.model.hetnet.message_bits, tc.model.hetnet.binarize, tc.model.hetnet.gumbel_tau);
+            if ((!tc.model.hetnet.binary() || tc.model.hetnet.binarize == layers::Binarize::ste) &&
+                train_cmd->count("--bit-noise") > 0)
+                throw std::invalid_argument("train: --bit-noise scales the noise of Gumbel-Softmax bits: it needs "
+                                            "--message-bits M (1..64) with --binarize gumbel or relaxed");
+            tc.model.set_messages(tc.model.hetnet.message_bits, tc.model.hetnet.binarize, tc.model.hetnet.gumbel_tau,
+                                  tc.model.hetnet.bit_noise);
             tr.epochs_given = train_cmd->count("--epochs") > 0;
             tr.eval_given = train_cmd->count("--starts") + train_cmd->count("--eval-episodes") > 0;
             tc.game = tr_env.game();

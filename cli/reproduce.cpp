@@ -440,6 +440,10 @@ int run_reproduce(const ReproduceOptions& opt) {
         std::none_of(methods.begin(), methods.end(), [](const Method* m) { return m->gumbel_bits(); }))
         throw parallel::JobError("reproduce: --bit-entropy-coef penalises Gumbel-Softmax bits, and none of the methods "
                                  "sends them (give a -bM method, e.g. hetnet-per-class-b16)");
+    if (opt.base.model.hetnet.bit_noise != 1.0 &&
+        std::none_of(methods.begin(), methods.end(), [](const Method* m) { return m->gumbel_bits(); }))
+        throw parallel::JobError("reproduce: --bit-noise scales the noise of Gumbel-Softmax bits, and none of the "
+                                 "methods sends them (give a -bM method, e.g. hetnet-per-class-b16)");
 
     // the recipe, recorded; a re-run must use the same one
     const rl::TrainConfig& base = opt.base;
@@ -520,7 +524,9 @@ int run_reproduce(const ReproduceOptions& opt) {
             t.cfg.model.kind = r.method->kind;
             t.cfg.model.hetnet.critic = r.method->critic;
             t.cfg.model.hetnet.comm = r.method->comm;
-            t.cfg.model.set_messages(r.method->bits, r.method->binarize, base.model.hetnet.gumbel_tau);
+            // --bit-noise, like --bit-entropy-coef, is for the methods that sample Gumbel-Softmax bits
+            t.cfg.model.set_messages(r.method->bits, r.method->binarize, base.model.hetnet.gumbel_tau,
+                                     r.method->gumbel_bits() ? base.model.hetnet.bit_noise : 1.0);
             t.cfg.model.hetnet.last_layer_bits = r.method->last_bits;
             // --bit-entropy-coef penalises Gumbel-Softmax bits; the folder's other methods have none
             if (!r.method->gumbel_bits()) t.cfg.bit_entropy_coef = 0;

@@ -98,6 +98,10 @@ expect_error "bit_entropy_coef = 0.1 needs Gumbel-Softmax bits" "$hetnet" train 
 expect_error "straight-through bits, which have no probability" "$hetnet" train --message-bits 8 --binarize ste --bit-entropy-coef 0.1 --out "$tmp/a"
 expect_error "--bit-entropy-coef: 'nan' is not a finite number" "$hetnet" train --message-bits 8 --bit-entropy-coef nan --out "$tmp/a"
 expect_error "none of the methods sends them" "$hetnet" reproduce --out "$tmp/r" --methods hetnet-per-class,commnet-b8-ste --bit-entropy-coef 0.1
+expect_error "--bit-noise scales the noise of Gumbel-Softmax bits: it needs --message-bits" "$hetnet" train --bit-noise 0.5 --out "$tmp/a"
+expect_error "--bit-noise scales the noise of Gumbel-Softmax bits" "$hetnet" train --message-bits 8 --binarize ste --bit-noise 0 --out "$tmp/a"
+expect_error "--bit-noise: '1.5' is outside" "$hetnet" train --message-bits 8 --bit-noise 1.5 --out "$tmp/a"
+expect_error "--bit-noise scales the noise of Gumbel-Softmax bits, and none of the methods sends them" "$hetnet" reproduce --out "$tmp/r" --methods hetnet-per-class,commnet-b8-ste --bit-noise 0
 expect_error "the bits after '-last' must be a whole number from 0" "$hetnet" reproduce --out "$tmp/r" --methods hetnet-per-class-b8-last65
 expect_error "0 only before -lastL with L >= 1" "$hetnet" reproduce --out "$tmp/r" --methods hetnet-per-class-b0-last0
 expect_error "--curriculum: stage '5:80': give DIM:STEPS:EPOCHS per stage" "$hetnet" reproduce --out "$tmp/r" --envs pcp20 --curriculum 5:80

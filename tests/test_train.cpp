@@ -937,6 +937,82 @@ TEST_CASE("a curriculum: a model of a smaller grid starts a larger one, its obse
     }
 }
 
+TEST_CASE("bit noise: at 0 training's bits are the deterministic ones; at 1/2 they lie between those and the sampled",
+          "[train][binary]") {
+    for (ModelKind kind : {ModelKind::hetnet, ModelKind::commnet}) {
+        INFO("model " << (kind == ModelKind::hetnet ? "hetnet" : "commnet"));
+        env::VecEnv venv(env::GridGame(env::EnvConfig::pcp()), 6, 5);
+        auto forward = [&](double noise_scale, const MessageNoise& noise) {
+            ModelConfig mc;
+            mc.kind = kind;
+            mc.set_messages(8, layers::Binarize::gumbel, 1.0, noise_scale);
+            Model m(env::GridGame(env::EnvConfig::pcp()).team(), mc, 3);  // the same parameters at every scale
+            // logits well away from 0 (at initialisation they are near it, where any noise flips a bit;
+            // CommNet's first broadcast encodes a zero state: its encoder's bias alone)
+            for (Parameter<float>& p : m.params()) {
+                if (p.name.find(".bits.gumbel") != std::string::npos) p.value *= 8.0f;
+                if (p.name.find(".bits.encoder") != std::string::npos)
+                    for (Eigen::Index k = 0; k < p.value.size(); ++k) p.value.data()[k] += k % 3 == 0 ? 0.4f : -0.2f;
+            }
+            Tape<float> tape;
+            PolicyMemory mem = m.initial_memory(tape, 6);
+            m.forward(tape, venv, mem, noise);
+            std::vector<Matf> bits;  // what the first layer (CommNet: the broadcast) sent: the same inputs at every scale
+            if (auto* het = dynamic_cast<HetNetPolicy*>(&m.policy()))
+                for (const Var<float>& b : het->last_bits()[0]) bits.push_back(b.value());
+            if (auto* cn = dynamic_cast<CommNetPolicy*>(&m.policy())) bits.push_back(cn->last_bits().value());
+            return bits;
+        };
+        const MessageNoise train{true, 11, 0, true};
+        const auto sampled = forward(1.0, train), half = forward(0.5, train), none = forward(0.0, train);
+        const auto deterministic = forward(1.0, {false, 11, 0, true});
+        REQUIRE(!sampled.empty());
+        long flipped = 0, half_flipped = 0;
+        for (size_t i = 0; i < sampled.size(); ++i) {
+            REQUIRE(none[i] == deterministic[i]);  // no noise: bit = 1 iff P(bit = 1) > 1/2
+            for (Eigen::Index k = 0; k < sampled[i].size(); ++k) {
+                const float d = deterministic[i].data()[k], s = sampled[i].data()[k], h = half[i].data()[k];
+                REQUIRE((h == 0.0f || h == 1.0f));
+                // logit + noise / 2 lies between the logit and logit + noise: where those agree, so does it
+                if (s == d) REQUIRE(h == d);
+                flipped += s != d;
+                half_flipped += h != d;
+            }
+        }
+        REQUIRE(flipped > 0);
+        REQUIRE(half_flipped > 0);        // half the noise still flips some bits,
+        REQUIRE(half_flipped < flipped);  // fewer than the whole
+        // an evaluation of a noise-free model says its bits are deterministic
+        ModelConfig mc;
+        mc.kind = kind;
+        mc.set_messages(8, layers::Binarize::gumbel, 1.0, 0.0);
+        Model m(env::GridGame(env::EnvConfig::pcp()).team(), mc, 3);
+        REQUIRE_THAT(LearnedPolicy(m, 4).messages(), Catch::Contains("deterministic bits") && Catch::Contains("noise 0"));
+        mc.set_messages(8, layers::Binarize::gumbel, 1.0, 1.5);
+        REQUIRE_THROWS_WITH(Model(env::GridGame(env::EnvConfig::pcp()).team(), mc, 3), Catch::Contains("outside [0, 1]"));
+        mc.set_messages(8, layers::Binarize::gumbel, 1.0, std::nan(""));
+        REQUIRE_THROWS_WITH(Model(env::GridGame(env::EnvConfig::pcp()).team(), mc, 3), Catch::Contains("bit_noise"));
+    }
+    // recorded only when set; a file without it holds the published sample
+    TrainConfig c = tiny();
+    c.model.set_messages(16, layers::Binarize::gumbel, 1.0);
+    REQUIRE(c.to_metadata().count("bit_noise") == 0);
+    c.model.set_messages(16, layers::Binarize::gumbel, 1.0, 0.25);
+    REQUIRE(c.to_metadata().at("bit_noise") == "0.25");
+    const TrainConfig d = TrainConfig::from_metadata(c.to_metadata());
+    REQUIRE(d.model.hetnet.bit_noise == 0.25);
+    REQUIRE(d.model.commnet.bit_noise == 0.25);
+    auto bad = c.to_metadata();
+    bad["bit_noise"] = "2";
+    REQUIRE_THROWS_WITH(TrainConfig::from_metadata(bad), Catch::Contains("bit_noise"));
+    c.validate();
+    c.model.set_messages(0, layers::Binarize::gumbel, 1.0, 0.25);  // real-valued messages have no noise to scale
+    REQUIRE_THROWS_WITH(c.validate(), Catch::Contains("bit_noise scales the noise of Gumbel-Softmax bits") &&
+                                       Catch::Contains("real-valued"));
+    c.model.set_messages(16, layers::Binarize::ste, 1.0, 0.25);
+    REQUIRE_THROWS_WITH(c.validate(), Catch::Contains("straight-through"));
+}
+
 TEST_CASE("a checkpoint from before binary messages loads as a real-valued model; bits round-trip", "[train][binary]") {
     TrainConfig c = tiny();
     c.model.set_messages(16, layers::Binarize::ste, 0.5);

@@ -28,6 +28,9 @@ CommNetPolicy::CommNetPolicy(ParamStore<float>& store, const env::Team& env, con
     if (cfg.message_bits > 0) {
         if (!(std::isfinite(cfg.gumbel_tau) && cfg.gumbel_tau > 0))
             throw std::invalid_argument(n + ": gumbel_tau must be a positive finite number");
+        if (!(cfg.bit_noise >= 0 && cfg.bit_noise <= 1))
+            throw std::invalid_argument(n + ": bit_noise = " + std::to_string(cfg.bit_noise) +
+                                        " is outside [0, 1] (the scale of the bits' logistic noise)");
         bit_encoder_ = Linear<float>(store, n + ".bits.encoder", cfg.hidden, cfg.message_bits, rng);
         if (cfg.binarize != layers::Binarize::ste) bit_gumbel_ = Linear<float>(store, n + ".bits.gumbel", 1, 2, rng);
         bit_decoder_ = Linear<float>(store, n + ".bits.decoder", cfg.message_bits, cfg.hidden, rng);
@@ -100,7 +103,7 @@ PolicyOutput CommNetPolicy::forward(Tape<float>& tape, const env::VecEnv& env, P
     if (cfg_.message_bits > 0) {
         Var<float> e = bit_encoder_.forward(tape, said);  // (N, M)
         Matf L = Matf::Zero(e.rows(), e.cols());
-        if (noise.sample && cfg_.binarize != layers::Binarize::ste)
+        if (noise.sample && cfg_.binarize != layers::Binarize::ste && cfg_.bit_noise > 0) {
             L = noise_cache_.draws(noise, 0, L.rows(), L.cols(), [&](Matf& D) {
                 int row = 0;  // class-major: class c's agent j of team b
                 for (int c = 0; c < C; ++c)
@@ -110,6 +113,8 @@ PolicyOutput CommNetPolicy::forward(Tape<float>& tape, const env::VecEnv& env, P
                                 D(row, m) = message_odds(noise, 0, b, env_.first_agent(c) + j, int(m));
                 logistic_draws(D);
             });
+            if (cfg_.bit_noise != 1.0) L *= float(cfg_.bit_noise);
+        }
         last_bits_ = layers::binarize(tape, e, cfg_.binarize, cfg_.gumbel_tau, bit_gumbel_, L, noise.train);
         said = bit_decoder_.forward(tape, last_bits_);
         if (noise.entropy && cfg_.binarize != layers::Binarize::ste && e.value().size() > 0)

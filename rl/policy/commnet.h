@@ -36,6 +36,7 @@ struct CommNetConfig {
     int message_bits = 0;    // M bits per agent and step instead of H floats; 0 = real-valued
     layers::Binarize binarize = layers::Binarize::gumbel;
     double gumbel_tau = 1.0;
+    double bit_noise = 1.0;  // the scale of the bits' logistic noise (HetNetConfig::bit_noise)
 };
 
 class CommNetPolicy : public TeamPolicy {

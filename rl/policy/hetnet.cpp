@@ -26,6 +26,10 @@ HetNetPolicy::HetNetPolicy(ParamStore<float>& store, const env::Team& env, const
     if (cfg.message_bits < 0 || cfg.message_bits > 64)
         throw std::invalid_argument("HetNet: message_bits = " + std::to_string(cfg.message_bits) +
                                     " is outside 0..64 (0 = real-valued messages)");
+    if (!(cfg.bit_noise >= 0 && cfg.bit_noise <= 1))
+        throw std::invalid_argument("HetNet: bit_noise = " + std::to_string(cfg.bit_noise) +
+                                    " is outside [0, 1] (the scale of the bits' logistic noise: 1 the published sample, "
+                                    "0 deterministic bits)");
     if (cfg.last_layer_bits < -1 || cfg.last_layer_bits > 64)
         throw std::invalid_argument("HetNet: last_layer_bits = " + std::to_string(cfg.last_layer_bits) +
                                     " is outside -1..64 (0 = real-valued messages on the last layer, -1 = message_bits)");
@@ -177,10 +181,11 @@ PolicyOutput HetNetPolicy::forward(Tape<float>& tape, const env::VecEnv& env, Po
                             D(row, m) = message_odds(noise, source, int(row / n), int(row % n), int(m));
                     logistic_draws(D);
                 });
+                if (cfg_.bit_noise != 1.0) L *= float(cfg_.bit_noise);
             };
             std::vector<Var<float>> sent;
             Var<float> H;
-            h = gat_[l].forward(tape, g, h, noise.sample ? &draw : nullptr, &sent, noise.train,
+            h = gat_[l].forward(tape, g, h, noise.sample && cfg_.bit_noise > 0 ? &draw : nullptr, &sent, noise.train,
                                 noise.entropy ? &H : nullptr);
             sent.resize(size_t(C));  // the agent classes' bits (S sends none)
             if (H.valid()) {

@@ -58,6 +58,8 @@ struct HetNetConfig {
     int last_layer_bits = -1; // the last HetGAT layer's M when >= 0 (0: real-valued there); -1: message_bits
     layers::Binarize binarize = layers::Binarize::gumbel;
     double gumbel_tau = 1.0;
+    double bit_noise = 1.0;   // Gumbel-Softmax bits: the scale of their logistic noise wherever they are
+                              // sampled (1: the published sample; 0: bit = 1 iff P(bit = 1) > 1/2)
 
     // The bits layer l's senders transmit (0: real-valued messages on that layer).
     int layer_bits(int l) const { return l + 1 == layers && last_layer_bits >= 0 ? last_layer_bits : message_bits; }

@@ -47,7 +47,7 @@ bool LearnedPolicy::sent_bits(std::vector<double>& sent, std::vector<double>& re
 std::string LearnedPolicy::messages() const {
     const ModelConfig& c = model_.config();
     if (!c.binary()) return c.message_kind();
-    const bool deterministic = greedy_bits_ || c.hetnet.binarize == layers::Binarize::ste;
+    const bool deterministic = greedy_bits_ || c.hetnet.binarize == layers::Binarize::ste || c.hetnet.bit_noise == 0;
     return c.message_kind() + (deterministic ? ", deterministic bits" : ", sampled bits");
 }
 

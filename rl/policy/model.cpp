@@ -8,7 +8,7 @@
 namespace hn::rl {
 
 std::map<std::string, std::string> ModelConfig::to_metadata() const {
-    return {{"model", to_string(kind)},
+    std::map<std::string, std::string> m = {{"model", to_string(kind)},
             {"critic", rl::to_string(hetnet.critic)},
             {"encoder_hidden", std::to_string(hetnet.encoder_hidden)},
             {"layers", std::to_string(hetnet.layers)},
@@ -23,18 +23,22 @@ std::map<std::string, std::string> ModelConfig::to_metadata() const {
             {"last_layer_bits", std::to_string(hetnet.last_layer_bits)},
             {"binarize", rl::to_string(hetnet.binarize)},
             {"gumbel_tau", io::format_double(hetnet.gumbel_tau)}};
+    if (hetnet.bit_noise != 1.0) m["bit_noise"] = io::format_double(hetnet.bit_noise);  // written only when set
+    return m;
 }
 
-void ModelConfig::set_messages(int bits, layers::Binarize method, double tau) {
+void ModelConfig::set_messages(int bits, layers::Binarize method, double tau, double noise) {
     hetnet.message_bits = commnet.message_bits = bits;
     hetnet.binarize = commnet.binarize = method;
     hetnet.gumbel_tau = commnet.gumbel_tau = tau;
+    hetnet.bit_noise = commnet.bit_noise = noise;
 }
 
 std::string ModelConfig::message_kind() const {
     if (!binary()) return "real-valued (32-bit floats)";
     const int M = message_bits();
-    const std::string method = " (" + std::string(rl::to_string(hetnet.binarize)) + ")";
+    const std::string method = " (" + std::string(rl::to_string(hetnet.binarize)) +
+                               (hetnet.bit_noise != 1.0 ? ", noise " + io::format_double(hetnet.bit_noise) : "") + ")";
     auto bits = [](int n) { return std::to_string(n) + (n == 1 ? " bit" : " bits"); };
     if (kind != ModelKind::hetnet || hetnet.last_layer_bits < 0 || hetnet.last_layer_bits == M) return bits(M) + method;
     const int last = hetnet.last_layer_bits;
@@ -61,7 +65,7 @@ ModelConfig ModelConfig::from_metadata(const std::map<std::string, std::string>&
     const int bits = int(io::meta_int(m, "message_bits", 0, 64, 0));
     const layers::Binarize method = io::meta_enum(m, "binarize", kBinarizeNames, layers::Binarize::gumbel);
     const double tau = io::meta_double(m, "gumbel_tau", 1e-6, 1e6, 1.0);
-    c.set_messages(bits, method, tau);
+    c.set_messages(bits, method, tau, io::meta_double(m, "bit_noise", 0.0, 1.0, 1.0));
     c.hetnet.last_layer_bits = int(io::meta_int(m, "last_layer_bits", -1, 64, -1));  // written since per-layer widths
     return c;
 }

@@ -24,7 +24,7 @@ struct ModelConfig {
     rl::HetNetConfig hetnet;
     rl::CommNetConfig commnet;
     // The messages, for every model kind (HetNet's and the baselines' fields alike).
-    void set_messages(int bits, layers::Binarize method, double tau);
+    void set_messages(int bits, layers::Binarize method, double tau, double noise = 1.0);
     int message_bits() const { return kind == ModelKind::hetnet ? hetnet.message_bits : commnet.message_bits; }
     // Some messages are bits (HetNet: on some layer).
     bool binary() const { return kind == ModelKind::hetnet ? hetnet.binary() : commnet.message_bits > 0; }

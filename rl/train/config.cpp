@@ -187,6 +187,14 @@ void TrainConfig::validate(int threads, int processes) const {
             throw std::invalid_argument(os.str());
         }
     }
+    need_range("bit_noise", model.hetnet.bit_noise, 0, 1);
+    if (model.hetnet.bit_noise != 1.0) {
+        const layers::Binarize how = model.kind == ModelKind::hetnet ? model.hetnet.binarize : model.commnet.binarize;
+        if (!model.binary() || how == layers::Binarize::ste)
+            throw std::invalid_argument(std::string("training: bit_noise scales the noise of Gumbel-Softmax bits; this "
+                                                    "model's messages are ") +
+                                        (!model.binary() ? "real-valued" : "straight-through bits, which draw none"));
+    }
     if (!game) throw std::invalid_argument("training: no game");
     game->team().validate();
     const MemoryLimit have = memory_limit();
