@@ -16,6 +16,7 @@
 #include "io/file.h"
 #include "io/parse.h"
 #include "io/json.h"
+#include "io/metadata.h"
 #include "rl/policy/learned_policy.h"
 
 #include <nlohmann/json.hpp>
@@ -752,7 +753,12 @@ int run_reproduce(const ReproduceOptions& opt) {
        << "over seeds). Reference policies are deterministic except random. Bits per agent-step: what each agent "
        << "sent its teammates per step, counted from the messages the model transmitted (a float is 32 bits; "
        << "binary messages sampled, as trained), and how many times fewer than the same model with real-valued "
-       << "messages.\n\n";
+       << "messages.";
+    if (base.model.hetnet.bit_noise != 1.0)
+        md << " The Gumbel-Softmax bits' noise is scaled by " << io::format_double(base.model.hetnet.bit_noise)
+           << " (`--bit-noise`) in training and evaluation" << (base.model.hetnet.bit_noise == 0 ? ": deterministic bits" : "")
+           << ".";
+    md << "\n\n";
     if (!opt.curriculum.empty()) {
         md << "Before each run, a curriculum (`--curriculum " << curriculum_text(opt.curriculum)
            << "`), the same for every method: the same team";
