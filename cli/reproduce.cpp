@@ -437,12 +437,11 @@ int run_reproduce(const ReproduceOptions& opt) {
                 throw parallel::JobError("reproduce: --curriculum and the warm method '" + m->key +
                                          "' both choose where a run starts: use one of them");
     }
-    if (opt.base.bit_entropy_coef != 0 &&
-        std::none_of(methods.begin(), methods.end(), [](const Method* m) { return m->gumbel_bits(); }))
+    const bool gumbel = std::any_of(methods.begin(), methods.end(), [](const Method* m) { return m->gumbel_bits(); });
+    if (opt.base.bit_entropy_coef != 0 && !gumbel)
         throw parallel::JobError("reproduce: --bit-entropy-coef penalises Gumbel-Softmax bits, and none of the methods "
                                  "sends them (give a -bM method, e.g. hetnet-per-class-b16)");
-    if (opt.base.model.hetnet.bit_noise != 1.0 &&
-        std::none_of(methods.begin(), methods.end(), [](const Method* m) { return m->gumbel_bits(); }))
+    if (opt.base.model.hetnet.bit_noise != 1.0 && !gumbel)
         throw parallel::JobError("reproduce: --bit-noise scales the noise of Gumbel-Softmax bits, and none of the "
                                  "methods sends them (give a -bM method, e.g. hetnet-per-class-b16)");
 

@@ -74,7 +74,7 @@ struct Method {
     // > 0 (binary only): the last warm_epochs epochs of the budget with bits, started from the
     // same model trained real-valued for the epochs before (train --init-from); 0: bits throughout
     int warm_epochs = 0;
-    // It sends Gumbel-Softmax bits on some layer (what --bit-entropy-coef penalises).
+    // It sends Gumbel-Softmax bits on some layer (what --bit-entropy-coef and --bit-noise act on).
     bool gumbel_bits() const { return (bits > 0 || last_bits > 0) && binarize != layers::Binarize::ste; }
 };
 // The method a key names: one of method_keys(), optionally with -bM, -bM-ste or -bM-relaxed

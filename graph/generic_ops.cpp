@@ -111,11 +111,11 @@ void reduce_side_as(const Side& s, const Mat<T>* X, const Mat<T>* E, Eigen::Inde
     else out.setZero(C, F);
     if constexpr (R == Reduce::max || R == Reduce::min) arg->assign(size_t(C) * size_t(F), -1);
     const bool far = kX && double(X->size()) * sizeof(T) > double(1 << 20);  // beyond the L2 cache
+    const int n_other = int(s.other->size());
     hn::parallel_for_dynamic(C, long(s.other->size()) * F, [&](int c) {
         T* y = out.row(c).data();
         if constexpr (kSum) std::fill(y, y + F, T(0));
         const int lo = (*s.ptr)[size_t(c)], hi = (*s.ptr)[size_t(c) + 1];
-        const int n_other = int(s.other->size());
         for (int p = lo; p < hi; ++p) {
             if constexpr (kX)  // rows of a big table are random reads: ask for the one 12 entries ahead
                 if (far && p + 12 < n_other) {

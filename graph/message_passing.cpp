@@ -87,7 +87,6 @@ SourceRows source_rows(const char* op, const HeteroGraph& g, int r, const Var<T>
 // How many edges ahead the gathers prefetch their source rows.
 constexpr int kPrefetch = 12;
 
-
 template <class T>
 inline void prefetch_row(const T* row, Eigen::Index n) {
     const char* p = reinterpret_cast<const char*>(row);

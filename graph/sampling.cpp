@@ -115,6 +115,19 @@ std::vector<std::vector<int>> excluded_ids(const char* who, const HeteroGraph& g
     return out;
 }
 
+// Each of n nodes' in-edge range [first, second) in rel, id(k) the k-th node's full-graph id: the
+// in_ptr reads are random, so each is asked for kAhead nodes ahead; the picking pass that follows
+// then reads no in_ptr and can ask for its source ids early.
+template <class Id>
+void in_edge_ranges(const Relation& rel, size_t n, Id id, std::vector<std::pair<int, int>>& range) {
+    range.resize(n);
+    for (size_t k = 0; k < n; ++k) {
+        if (k + kAhead < n) __builtin_prefetch(rel.in_ptr.data() + id(k + kAhead));
+        const int j = id(k);
+        range[k] = {rel.in_ptr[size_t(j)], rel.in_ptr[size_t(j) + 1]};
+    }
+}
+
 // How many of the in-edges [lo, hi) of a node are excluded (`excluded`: sorted internal ids).
 int excluded_within(int lo, int hi, const std::vector<int>& excluded) {
     if (excluded.empty()) return 0;
@@ -210,15 +223,9 @@ Sample sample_neighbors(const HeteroGraph& g, const std::map<std::string, std::v
                 const Relation& rel = g.relation(r);
                 const std::vector<int>& front = frontier[size_t(t)];
                 picked.clear();
-                // the in-edge ranges first (random reads of in_ptr, asked for ahead), then the
-                // picks, asking for each range's source ids ahead: no read waits on another
-                range.resize(front.size());
-                for (size_t k = 0; k < front.size(); ++k) {
-                    if (k + kAhead < front.size())
-                        __builtin_prefetch(rel.in_ptr.data() + out.node_ids[size_t(t)][size_t(front[k + kAhead])]);
-                    const int j = out.node_ids[size_t(t)][size_t(front[k])];
-                    range[k] = {rel.in_ptr[size_t(j)], rel.in_ptr[size_t(j) + 1]};
-                }
+                // the in-edge ranges first, then the picks, asking for each range's source ids
+                // ahead: no read waits on another
+                in_edge_ranges(rel, front.size(), [&](size_t k) { return out.node_ids[size_t(t)][size_t(front[k])]; }, range);
                 for (size_t k = 0; k < front.size(); ++k) {
                     if (k + kAhead < front.size()) __builtin_prefetch(rel.src.data() + range[k + kAhead].first);
                     const int lj = front[k];
@@ -263,15 +270,11 @@ Blocks sample_blocks(const HeteroGraph& g, const std::map<std::string, std::vect
             for (int r : s.edge_types_into(t)) {
                 const Relation& rel = g.relation(r);
                 const int D = static_cast<int>(dst[size_t(t)].size()), f = fanout[size_t(r)];
-                // each destination's in-edge range, read once here (random reads, asked for
-                // ahead), so the picking pass below reads no in_ptr and can ask for its edges early
-                std::vector<std::pair<int, int>> range(static_cast<size_t>(D));
+                std::vector<std::pair<int, int>> range;  // each destination's in-edges
+                in_edge_ranges(rel, size_t(D), [&](size_t lj) { return dst[size_t(t)][lj]; }, range);
                 std::vector<int> at(static_cast<size_t>(D) + 1, 0);  // picks of destination lj: [at[lj], at[lj+1])
                 for (int lj = 0; lj < D; ++lj) {
-                    if (lj + kAhead < D) __builtin_prefetch(rel.in_ptr.data() + dst[size_t(t)][size_t(lj + kAhead)]);
-                    const int j = dst[size_t(t)][size_t(lj)];
-                    const int lo = rel.in_ptr[size_t(j)], hi = rel.in_ptr[size_t(j) + 1];
-                    range[size_t(lj)] = {lo, hi};
+                    const auto [lo, hi] = range[size_t(lj)];
                     const int deg = hi - lo - excluded_within(lo, hi, excluded[size_t(r)]);
                     at[size_t(lj) + 1] = at[size_t(lj)] + (f < 0 ? deg : std::min(deg, f));
                 }

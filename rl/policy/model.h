@@ -28,6 +28,10 @@ struct ModelConfig {
     int message_bits() const { return kind == ModelKind::hetnet ? hetnet.message_bits : commnet.message_bits; }
     // Some messages are bits (HetNet: on some layer).
     bool binary() const { return kind == ModelKind::hetnet ? hetnet.binary() : commnet.message_bits > 0; }
+    // Some messages are Gumbel-Softmax bits (sampled, with a probability), not straight-through ones.
+    bool gumbel_bits() const {
+        return binary() && (kind == ModelKind::hetnet ? hetnet.binarize : commnet.binarize) != layers::Binarize::ste;
+    }
     // "real-valued (32-bit floats)", "16 bits (gumbel)", "16 bits, the last layer 8 (gumbel)", ...
     std::string message_kind() const;
     // Every setting as strings (stored in checkpoints) and back.

@@ -175,26 +175,19 @@ void TrainConfig::validate(int threads, int processes) const {
     need_range("reward_scale", reward_scale, 1e-9, 1e9);
     need_range("comm_range", model.hetnet.comm_range, -1e9, 1e9);
     need_range("bit_entropy_coef", bit_entropy_coef, -1e6, 1e6);
-    if (bit_entropy_coef != 0) {
-        const bool bits = model.binary();
-        const layers::Binarize how = model.kind == ModelKind::hetnet ? model.hetnet.binarize : model.commnet.binarize;
-        if (!bits || how == layers::Binarize::ste) {
-            std::ostringstream os;
-            os << "training: bit_entropy_coef = " << bit_entropy_coef
-               << " needs Gumbel-Softmax bits to penalise (--message-bits M with --binarize gumbel or relaxed); this "
-                  "model's messages are "
-               << (!bits ? "real-valued" : "straight-through bits, which have no probability");
-            throw std::invalid_argument(os.str());
-        }
+    if (bit_entropy_coef != 0 && !model.gumbel_bits()) {
+        std::ostringstream os;
+        os << "training: bit_entropy_coef = " << bit_entropy_coef
+           << " needs Gumbel-Softmax bits to penalise (--message-bits M with --binarize gumbel or relaxed); this "
+              "model's messages are "
+           << (!model.binary() ? "real-valued" : "straight-through bits, which have no probability");
+        throw std::invalid_argument(os.str());
     }
     need_range("bit_noise", model.hetnet.bit_noise, 0, 1);
-    if (model.hetnet.bit_noise != 1.0) {
-        const layers::Binarize how = model.kind == ModelKind::hetnet ? model.hetnet.binarize : model.commnet.binarize;
-        if (!model.binary() || how == layers::Binarize::ste)
-            throw std::invalid_argument(std::string("training: bit_noise scales the noise of Gumbel-Softmax bits; this "
-                                                    "model's messages are ") +
-                                        (!model.binary() ? "real-valued" : "straight-through bits, which draw none"));
-    }
+    if (model.hetnet.bit_noise != 1.0 && !model.gumbel_bits())
+        throw std::invalid_argument(std::string("training: bit_noise scales the noise of Gumbel-Softmax bits; this "
+                                                "model's messages are ") +
+                                    (!model.binary() ? "real-valued" : "straight-through bits, which draw none"));
     if (!game) throw std::invalid_argument("training: no game");
     game->team().validate();
     const MemoryLimit have = memory_limit();
