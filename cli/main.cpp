@@ -234,6 +234,10 @@ void bind_recipe(CLI::App* app, rl::TrainConfig& cfg) {
                     "evaluations that sample them (1 = the published sample; 0 = bit 1 iff its probability > 1/2, "
                     "the relaxed sample's gradient kept)")
         ->capture_default_str()->check(finite_in(0.0, 1.0));
+    app->add_option("--bit-decoder-hidden", cfg.model.hetnet.bit_decoder_hidden,
+                    "binary messages, HetNet: each receiver decodes the bits through an MLP of this hidden width "
+                    "(Linear, ReLU, Linear) instead of one Linear (0 = the published Linear decoder)")
+        ->capture_default_str()->check(CLI::Range(0, 4096));
     app->add_option("--bit-entropy-coef", cfg.bit_entropy_coef,
                     "binary messages (Gumbel-Softmax bits): weight of a penalty on the sampled bits' mean entropy, "
                     "which makes them decisive, rising linearly from 0 at the first update to this at the last "
@@ -462,6 +466,13 @@ int main(int argc, char** argv) {
                 train_cmd->count("--bit-noise") > 0)
                 throw std::invalid_argument("train: --bit-noise scales the noise of Gumbel-Softmax bits: it needs "
                                             "--message-bits M (1..64) with --binarize gumbel or relaxed");
+            if (train_cmd->count("--bit-decoder-hidden") > 0 &&
+                (tc.model.kind != rl::ModelKind::hetnet || !tc.model.hetnet.binary()))
+                throw std::invalid_argument(std::string("train: --bit-decoder-hidden shapes the decoder of HetNet's "
+                                                        "bits: it needs --model hetnet with --message-bits M (1..64)") +
+                                            (tc.model.kind != rl::ModelKind::hetnet
+                                                 ? std::string("; ") + rl::to_string(tc.model.kind) + " has none"
+                                                 : std::string()));
             tc.model.set_messages(tc.model.hetnet.message_bits, tc.model.hetnet.binarize, tc.model.hetnet.gumbel_tau,
                                   tc.model.hetnet.bit_noise);
             tr.epochs_given = train_cmd->count("--epochs") > 0;

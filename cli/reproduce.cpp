@@ -444,6 +444,10 @@ int run_reproduce(const ReproduceOptions& opt) {
     if (opt.base.model.hetnet.bit_noise != 1.0 && !gumbel)
         throw parallel::JobError("reproduce: --bit-noise scales the noise of Gumbel-Softmax bits, and none of the "
                                  "methods sends them (give a -bM method, e.g. hetnet-per-class-b16)");
+    if (opt.base.model.hetnet.bit_decoder_hidden != 0 &&
+        std::none_of(methods.begin(), methods.end(), [](const Method* m) { return m->hetnet_bits(); }))
+        throw parallel::JobError("reproduce: --bit-decoder-hidden shapes the decoder of HetNet's bits, and none of the "
+                                 "methods is HetNet with bits (give a -bM method, e.g. hetnet-per-class-b16)");
 
     // the recipe, recorded; a re-run must use the same one
     const rl::TrainConfig& base = opt.base;
@@ -528,6 +532,7 @@ int run_reproduce(const ReproduceOptions& opt) {
             t.cfg.model.set_messages(r.method->bits, r.method->binarize, base.model.hetnet.gumbel_tau,
                                      r.method->gumbel_bits() ? base.model.hetnet.bit_noise : 1.0);
             t.cfg.model.hetnet.last_layer_bits = r.method->last_bits;
+            if (!r.method->hetnet_bits()) t.cfg.model.hetnet.bit_decoder_hidden = 0;  // HetNet's bits only
             // --bit-entropy-coef penalises Gumbel-Softmax bits; the folder's other methods have none
             if (!r.method->gumbel_bits()) t.cfg.bit_entropy_coef = 0;
             t.cfg.seed = uint64_t(r.seed);
@@ -757,6 +762,9 @@ int run_reproduce(const ReproduceOptions& opt) {
         md << " The Gumbel-Softmax bits' noise is scaled by " << io::format_double(base.model.hetnet.bit_noise)
            << " (`--bit-noise`) in training and evaluation" << (base.model.hetnet.bit_noise == 0 ? ": deterministic bits" : "")
            << ".";
+    if (base.model.hetnet.bit_decoder_hidden != 0)
+        md << " HetNet's receivers decode the bits through an MLP of " << base.model.hetnet.bit_decoder_hidden
+           << " hidden units (`--bit-decoder-hidden`) instead of one Linear.";
     md << "\n\n";
     if (!opt.curriculum.empty()) {
         md << "Before each run, a curriculum (`--curriculum " << curriculum_text(opt.curriculum)

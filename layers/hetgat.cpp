@@ -66,6 +66,10 @@ HetGATLayer<T>::HetGATLayer(ParamStore<T>& store, const std::string& name, std::
                                             std::to_string(schema.num_edge_types() - 1) + ")");
             binary_rel_[size_t(r)] = 1;
         }
+        if (bm.decoder_hidden < 0 || bm.decoder_hidden > 4096)
+            throw std::invalid_argument("HetGAT '" + name + "': binary.decoder_hidden = " +
+                                        std::to_string(bm.decoder_hidden) +
+                                        " is outside 0..4096 (0 = a Linear decoder, D > 0 = an MLP with D hidden units)");
     }
     self_.resize(static_cast<size_t>(NT));
     into_.resize(static_cast<size_t>(NT));
@@ -94,6 +98,7 @@ HetGATLayer<T>::HetGATLayer(ParamStore<T>& store, const std::string& name, std::
     if (M == 0) return;
     encoder_.resize(size_t(NT));
     decoder_.resize(size_t(NT));
+    decoder_hidden_.resize(size_t(NT));
     sends_.assign(size_t(NT), 0);
     std::vector<unsigned char> hears(size_t(NT), 0);
     for (int t = 0; t < NT; ++t)
@@ -105,7 +110,10 @@ HetGATLayer<T>::HetGATLayer(ParamStore<T>& store, const std::string& name, std::
     for (int t = 0; t < NT; ++t) {
         const std::string tn = name + "." + schema.node_type_name(t);
         if (sends_[size_t(t)]) encoder_[size_t(t)] = Linear<T>(store, tn + ".bits.encoder", cfg.in_dim[size_t(t)], M, rng);
-        if (hears[size_t(t)]) decoder_[size_t(t)] = Linear<T>(store, tn + ".bits.decoder", M, K * cfg.out_dim[size_t(t)], rng);
+        if (!hears[size_t(t)]) continue;
+        const int D = bm.decoder_hidden;
+        if (D > 0) decoder_hidden_[size_t(t)] = Linear<T>(store, tn + ".bits.decoder_hidden", M, D, rng);
+        decoder_[size_t(t)] = Linear<T>(store, tn + ".bits.decoder", D > 0 ? D : M, K * cfg.out_dim[size_t(t)], rng);
     }
     if (bm.method != Binarize::ste) gumbel_ = Linear<T>(store, name + ".bits.gumbel", 1, 2, rng);
 }
@@ -141,6 +149,12 @@ std::vector<std::vector<double>> HetGATLayer<T>::sent_bits(const graph::HeteroGr
     for (int s = 0; s < NT; ++s)
         for (size_t u = 0; u < on_binary[size_t(s)].size(); ++u) bits[size_t(s)][u] += on_binary[size_t(s)][u] * cfg_.binary.bits;
     return bits;
+}
+
+template <class T>
+Var<T> HetGATLayer<T>::decode(Tape<T>& tape, int t, const Var<T>& bits) const {
+    if (cfg_.binary.decoder_hidden <= 0) return decoder_[size_t(t)].forward(tape, bits);
+    return decoder_[size_t(t)].forward(tape, relu(decoder_hidden_[size_t(t)].forward(tape, bits)));
 }
 
 template <class T>
@@ -199,7 +213,7 @@ std::vector<Var<T>> HetGATLayer<T>::forward(Tape<T>& tape, const graph::HeteroGr
                 if (g.num_edges(rel.r) == 0) continue;  // contributes nothing: skip its transform too
                 const int s = g.schema().edge_type(rel.r).src;
                 Var<T> Wh = rel.binary  // (N_s or U_r, K*F)
-                                ? decoder_[size_t(t)].forward(tape, graph::used_rows(g, rel.r, bits[size_t(s)]))
+                                ? decode(tape, t, graph::used_rows(g, rel.r, bits[size_t(s)]))
                                 : rel.W.forward(tape, graph::used_rows(g, rel.r, h[size_t(s)]));
                 rels.push_back(rel.r);
                 msgs.push_back(Wh);

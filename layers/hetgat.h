@@ -33,7 +33,8 @@
 //           gradient is exact and the logistic noise pushes the logits apart
 //           until the hard bits lose little (as DIAL's discretise/regularise unit).
 // Each receiver type t decodes what arrives, m_u = dec_t(b_u) (Linear M ->
-// K*F_t, shared by its sender types), and m_u takes the place of W_r h_u in
+// K*F_t, shared by its sender types; with binary.decoder_hidden = D > 0 an MLP,
+// Linear M -> D, ReLU, Linear D -> K*F_t), and m_u takes the place of W_r h_u in
 // the attention and the sum above. The Gumbel noise comes from the caller
 // (BitNoise); without it the bits are deterministic: 1 iff P(b = 1) > 1/2.
 #pragma once
@@ -62,6 +63,7 @@ struct BinaryMessages {
     Binarize method = Binarize::gumbel;
     double tau = 1.0;                      // Gumbel-Softmax temperature (> 0)
     std::vector<int> relations;            // the edge types that carry bits (the rest stay real)
+    int decoder_hidden = 0;                // > 0: each decoder an MLP with this hidden width (0: Linear)
 };
 
 // The Gumbel noise of one forward: fill(t, L) writes L, (N_t, M), for sender type t, with
@@ -141,10 +143,14 @@ private:
     std::vector<Linear<T>> self_;           // per node type (unused for in_dim 0)
     std::vector<std::vector<Rel>> into_;    // per destination type: its relations
     std::vector<Linear<T>> encoder_;        // per sender type with a binary relation: in -> M
-    std::vector<Linear<T>> decoder_;        // per receiver type with a binary relation: M -> K*F
+    std::vector<Linear<T>> decoder_;        // per receiver type with a binary relation: M (or D) -> K*F
+    std::vector<Linear<T>> decoder_hidden_; // the same, decoder_hidden D > 0: M -> D, before a ReLU
     Linear<T> gumbel_;                      // 1 -> 2, shared (Binarize::gumbel, relaxed)
     std::vector<unsigned char> binary_rel_; // per edge type
     std::vector<unsigned char> sends_;      // per node type: sends bits (empty: no binary relation)
+
+    // Receiver type t's decoder on the bits it reads: (rows, M) -> (rows, K*F_t).
+    Var<T> decode(Tape<T>& tape, int t, const Var<T>& bits) const;
 };
 
 extern template class HetGATLayer<float>;

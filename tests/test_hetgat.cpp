@@ -61,7 +61,9 @@ std::vector<Matd> naive_hetgat(ParamStore<double>& ps, const std::string& name, 
                 }
                 const Matd bits = e.unaryExpr([](double v) { return v > 0 ? 1.0 : 0.0; });
                 if (sent) (*sent)[size_t(et.src)] = bits;
-                Wh = lin(tn + ".bits.decoder", bits);
+                Wh = cfg.binary.decoder_hidden > 0  // Linear, ReLU, Linear
+                         ? lin(tn + ".bits.decoder", lin(tn + ".bits.decoder_hidden", bits).cwiseMax(0.0))
+                         : lin(tn + ".bits.decoder", bits);
             } else {
                 Wh = lin(rn + ".W", h[size_t(et.src)]);
             }
@@ -143,14 +145,15 @@ TEST_CASE("binary HetGAT: the receivers read exactly 0s and 1s, decoded; the oth
     std::vector<int> channels;  // agent-to-agent relations: bits; into S: real
     for (int r = 0; r < sc.num_edge_types(); ++r)
         if (sc.edge_type(r).dst != S) channels.push_back(r);
-    for (Binarize method : {Binarize::ste, Binarize::gumbel}) {
-        INFO("binarize " << (method == Binarize::ste ? "ste" : "gumbel"));
+    for (Binarize method : {Binarize::ste, Binarize::gumbel})
+    for (int D : {0, 3}) {
+        INFO("binarize " << (method == Binarize::ste ? "ste" : "gumbel") << ", decoder_hidden " << D);
         HetGATConfig cfg;
         cfg.in_dim = {5, 4, 3, 2};
         cfg.out_dim = {3, 2, 4, 2};
         cfg.heads = 2;
         cfg.activation = Activation::elu;
-        cfg.binary = {6, method, 1.0, channels};
+        cfg.binary = {6, method, 1.0, channels, D};
         ParamStore<double> ps;
         Rng rng(2);
         HetGATLayer<double> layer(ps, "gat", sc, cfg, rng);
@@ -158,6 +161,8 @@ TEST_CASE("binary HetGAT: the receivers read exactly 0s and 1s, decoded; the oth
         REQUIRE(ps.find("gat.X-x2y-Y.W.W") == nullptr);
         REQUIRE(ps.find("gat.X-x2s-S.W.W") != nullptr);
         REQUIRE(ps.find("gat.Y.bits.decoder.W") != nullptr);
+        REQUIRE(ps.find("gat.Y.bits.decoder.W")->value.rows() == (D > 0 ? D : 6));
+        REQUIRE((ps.find("gat.Y.bits.decoder_hidden.W") != nullptr) == (D > 0));
         REQUIRE(ps.find("gat.S.bits.encoder.W") == nullptr);  // S sends nothing
         REQUIRE((ps.find("gat.bits.gumbel.W") != nullptr) == (method == Binarize::gumbel));
         std::vector<Matd> h;
@@ -219,6 +224,54 @@ TEST_CASE("binary HetGAT: bad settings are refused by name", "[hetgat][binary][e
     cfg.binary = {8, Binarize::gumbel, 1.0, {99}};
     REQUIRE_THROWS_WITH(HetGATLayer<double>(ps, "gat", g.schema(), cfg, rng),
                         Catch::Contains("binary relation 99 is not an edge type of the schema"));
+    cfg.binary = {8, Binarize::gumbel, 1.0, {0}, -1};
+    REQUIRE_THROWS_WITH(HetGATLayer<double>(ps, "gat", g.schema(), cfg, rng),
+                        Catch::Contains("binary.decoder_hidden = -1 is outside 0..4096"));
+}
+
+TEST_CASE("binary HetGAT: the decoders, Linear or MLP, and everything after the bits pass gradcheck",
+          "[hetgat][binary][grad]") {
+    HeteroGraph g = three_class_graph(5);
+    const Schema& sc = g.schema();
+    std::vector<int> channels;
+    for (int r = 0; r < sc.num_edge_types(); ++r)
+        if (sc.edge_type(r).dst != sc.node_type("S")) channels.push_back(r);
+    for (int D : {0, 3}) {
+        INFO("decoder_hidden " << D);
+        HetGATConfig cfg;
+        cfg.in_dim = {3, 2, 2, 2};
+        cfg.out_dim = {2, 2, 2, 1};
+        cfg.heads = 2;
+        cfg.activation = Activation::tanh;
+        cfg.binary = {4, Binarize::ste, 1.0, channels, D};
+        ParamStore<double> ps;
+        Rng rng(3);
+        HetGATLayer<double> layer(ps, "gat", sc, cfg, rng);
+        std::vector<Matd> h;
+        for (int t = 0; t < 4; ++t) h.push_back(Matd::Random(g.num_nodes(t), cfg.in_dim[size_t(t)]));
+        // the bits are a step function of the encoders (their gradient is ste_bits' own test):
+        // probe every parameter the bits feed
+        std::vector<Parameter<double>*> probe;
+        for (auto& p : ps)
+            if (p.name.find(".bits.encoder") == std::string::npos) probe.push_back(&p);
+        REQUIRE(std::any_of(probe.begin(), probe.end(),
+                            [&](const Parameter<double>* p) { return p->name.find(".bits.decoder") != std::string::npos; }));
+        auto r = gradcheck([&](Tape<double>& t) {
+            std::vector<Var<double>> hv;
+            for (auto& m : h) hv.push_back(t.constant(m));
+            auto out = layer.forward(t, g, hv);
+            std::vector<Var<double>> parts;
+            for (int k = 0; k < 4; ++k) {
+                Rng wr(uint64_t(60 + k));
+                Matd W(out[size_t(k)].rows(), out[size_t(k)].cols());
+                for (Eigen::Index i = 0; i < W.size(); ++i) W.data()[i] = wr.uniform(-1, 1);
+                parts.push_back(sum(mul(out[size_t(k)], t.constant(W))));
+            }
+            return concat_cols(parts);
+        }, probe);
+        INFO(r.message);
+        REQUIRE(r.ok);
+    }
 }
 
 // The four node types of three_class_graph, each with its own input and head width.

@@ -1099,3 +1099,60 @@ TEST_CASE("a checkpoint's fields are checked against each other and its tensors 
     REQUIRE_THAT(resume_error(), Catch::Contains("its data checksum (data_crc32) is missing"));
     std::remove(path.c_str());
 }
+
+TEST_CASE("the bits' MLP decoder: HetNet's receivers decode through Linear, ReLU, Linear; recorded only when set",
+          "[train][binary]") {
+    const env::Team team = env::GridGame(env::EnvConfig::pcp()).team();
+    ModelConfig mc;
+    mc.set_messages(16, layers::Binarize::gumbel, 1.0);
+    mc.hetnet.last_layer_bits = 8;
+    Model linear(team, mc, 3);
+    mc.hetnet.bit_decoder_hidden = 12;
+    Model mlp(team, mc, 3);
+    // every receiver of every layer: a hidden Linear from its layer's bits, then the decoder from 12
+    int decoders = 0;
+    for (int l = 0; l < 2; ++l)
+        for (int c = 0; c < team.n_classes(); ++c) {
+            const std::string n = "hetnet.gat" + std::to_string(l) + "." + team.class_name(c) + ".bits.decoder";
+            INFO(n);
+            const Parameter<float>* lin = linear.params().find(n + ".W");
+            const Parameter<float>* hid = mlp.params().find(n + "_hidden.W");
+            const Parameter<float>* out = mlp.params().find(n + ".W");
+            REQUIRE(lin != nullptr);
+            REQUIRE(linear.params().find(n + "_hidden.W") == nullptr);
+            REQUIRE(hid != nullptr);
+            REQUIRE(out != nullptr);
+            REQUIRE(hid->value.rows() == (l == 0 ? 16 : 8));
+            REQUIRE(hid->value.cols() == 12);
+            REQUIRE(out->value.rows() == 12);
+            REQUIRE(out->value.cols() == lin->value.cols());
+            ++decoders;
+        }
+    REQUIRE(decoders == 2 * team.n_classes());
+    REQUIRE_THAT(LearnedPolicy(mlp, 4).messages(), Catch::Contains("MLP decoder of 12"));
+    REQUIRE_THAT(LearnedPolicy(linear, 4).messages(), !Catch::Contains("MLP"));
+    // recorded only when set; a file without it holds the Linear decoder
+    TrainConfig c = tiny();
+    c.model.set_messages(16, layers::Binarize::gumbel, 1.0);
+    REQUIRE(c.to_metadata().count("bit_decoder_hidden") == 0);
+    c.model.hetnet.bit_decoder_hidden = 32;
+    REQUIRE(c.to_metadata().at("bit_decoder_hidden") == "32");
+    REQUIRE(TrainConfig::from_metadata(c.to_metadata()).model.hetnet.bit_decoder_hidden == 32);
+    auto old = c.to_metadata();
+    old.erase("bit_decoder_hidden");
+    REQUIRE(TrainConfig::from_metadata(old).model.hetnet.bit_decoder_hidden == 0);
+    auto bad = c.to_metadata();
+    bad["bit_decoder_hidden"] = "-3";
+    REQUIRE_THROWS_WITH(TrainConfig::from_metadata(bad), Catch::Contains("bit_decoder_hidden"));
+    c.validate();
+    // refused where there are no HetNet bits to decode
+    c.model.set_messages(0, layers::Binarize::gumbel, 1.0);
+    REQUIRE_THROWS_WITH(c.validate(), Catch::Contains("bit_decoder_hidden shapes the decoder of HetNet's bits") &&
+                                       Catch::Contains("real-valued messages"));
+    TrainConfig b = tiny(ModelKind::commnet);
+    b.model.set_messages(16, layers::Binarize::gumbel, 1.0);
+    b.model.hetnet.bit_decoder_hidden = 32;
+    REQUIRE_THROWS_WITH(b.validate(), Catch::Contains("not HetNet"));
+    mc.hetnet.bit_decoder_hidden = 5000;
+    REQUIRE_THROWS_WITH(Model(team, mc, 3), Catch::Contains("bit_decoder_hidden = 5000 is outside 0..4096"));
+}

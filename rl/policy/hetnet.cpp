@@ -33,6 +33,10 @@ HetNetPolicy::HetNetPolicy(ParamStore<float>& store, const env::Team& env, const
     if (cfg.last_layer_bits < -1 || cfg.last_layer_bits > 64)
         throw std::invalid_argument("HetNet: last_layer_bits = " + std::to_string(cfg.last_layer_bits) +
                                     " is outside -1..64 (0 = real-valued messages on the last layer, -1 = message_bits)");
+    if (cfg.bit_decoder_hidden < 0 || cfg.bit_decoder_hidden > 4096)
+        throw std::invalid_argument("HetNet: bit_decoder_hidden = " + std::to_string(cfg.bit_decoder_hidden) +
+                                    " is outside 0..4096 (0 = a Linear decoder of the bits, D > 0 = an MLP with D "
+                                    "hidden units)");
     for (int c = 0; c < C; ++c) {
         const std::string n = std::string("hetnet.") + env_.class_name(c);
         encoder_.emplace_back(store, n + ".encoder", env_.obs_width(c), H, rng);
@@ -48,7 +52,7 @@ HetNetPolicy::HetNetPolicy(ParamStore<float>& store, const env::Team& env, const
         }
         g.merge = last ? layers::HeadMerge::mean : layers::HeadMerge::concat;
         g.activation = last ? layers::Activation::none : layers::Activation::relu;
-        g.binary = {cfg.layer_bits(l), cfg.binarize, cfg.gumbel_tau, channels_};
+        g.binary = {cfg.layer_bits(l), cfg.binarize, cfg.gumbel_tau, channels_, cfg.bit_decoder_hidden};
         gat_.emplace_back(store, "hetnet.gat" + std::to_string(l), schema_, g, rng);
     }
     if (cfg.critic == CriticKind::centralized) {

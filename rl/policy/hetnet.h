@@ -60,6 +60,8 @@ struct HetNetConfig {
     double gumbel_tau = 1.0;
     double bit_noise = 1.0;   // Gumbel-Softmax bits: the scale of their logistic noise wherever they are
                               // sampled (1: the published sample; 0: bit = 1 iff P(bit = 1) > 1/2)
+    int bit_decoder_hidden = 0; // > 0: each receiver decodes bits through an MLP of this hidden width
+                                // (Linear, ReLU, Linear); 0: one Linear (the published decoder)
 
     // The bits layer l's senders transmit (0: real-valued messages on that layer).
     int layer_bits(int l) const { return l + 1 == layers && last_layer_bits >= 0 ? last_layer_bits : message_bits; }

@@ -24,6 +24,7 @@ std::map<std::string, std::string> ModelConfig::to_metadata() const {
             {"binarize", rl::to_string(hetnet.binarize)},
             {"gumbel_tau", io::format_double(hetnet.gumbel_tau)}};
     if (hetnet.bit_noise != 1.0) m["bit_noise"] = io::format_double(hetnet.bit_noise);  // written only when set
+    if (hetnet.bit_decoder_hidden != 0) m["bit_decoder_hidden"] = std::to_string(hetnet.bit_decoder_hidden);  // the same
     return m;
 }
 
@@ -38,7 +39,11 @@ std::string ModelConfig::message_kind() const {
     if (!binary()) return "real-valued (32-bit floats)";
     const int M = message_bits();
     const std::string method = " (" + std::string(rl::to_string(hetnet.binarize)) +
-                               (hetnet.bit_noise != 1.0 ? ", noise " + io::format_double(hetnet.bit_noise) : "") + ")";
+                               (hetnet.bit_noise != 1.0 ? ", noise " + io::format_double(hetnet.bit_noise) : "") +
+                               (kind == ModelKind::hetnet && hetnet.bit_decoder_hidden > 0
+                                    ? ", MLP decoder of " + std::to_string(hetnet.bit_decoder_hidden)
+                                    : "") +
+                               ")";
     auto bits = [](int n) { return std::to_string(n) + (n == 1 ? " bit" : " bits"); };
     if (kind != ModelKind::hetnet || hetnet.last_layer_bits < 0 || hetnet.last_layer_bits == M) return bits(M) + method;
     const int last = hetnet.last_layer_bits;
@@ -67,6 +72,7 @@ ModelConfig ModelConfig::from_metadata(const std::map<std::string, std::string>&
     const double tau = io::meta_double(m, "gumbel_tau", 1e-6, 1e6, 1.0);
     c.set_messages(bits, method, tau, io::meta_double(m, "bit_noise", 0.0, 1.0, 1.0));
     c.hetnet.last_layer_bits = int(io::meta_int(m, "last_layer_bits", -1, 64, -1));  // written since per-layer widths
+    c.hetnet.bit_decoder_hidden = int(io::meta_int(m, "bit_decoder_hidden", 0, 4096, 0));  // written only when set
     return c;
 }
 

@@ -188,6 +188,11 @@ void TrainConfig::validate(int threads, int processes) const {
         throw std::invalid_argument(std::string("training: bit_noise scales the noise of Gumbel-Softmax bits; this "
                                                 "model's messages are ") +
                                     (!model.binary() ? "real-valued" : "straight-through bits, which draw none"));
+    need_range("bit_decoder_hidden", model.hetnet.bit_decoder_hidden, 0, 4096);
+    if (model.hetnet.bit_decoder_hidden != 0 && (model.kind != ModelKind::hetnet || !model.binary()))
+        throw std::invalid_argument(std::string("training: bit_decoder_hidden shapes the decoder of HetNet's bits; this "
+                                                "model is ") +
+                                    (model.kind != ModelKind::hetnet ? "not HetNet" : "HetNet with real-valued messages"));
     if (!game) throw std::invalid_argument("training: no game");
     game->team().validate();
     const MemoryLimit have = memory_limit();
