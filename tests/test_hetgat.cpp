@@ -99,6 +99,19 @@ std::vector<Matd> naive_hetgat(ParamStore<double>& ps, const std::string& name, 
     return out;
 }
 
+// A scalar per node type for gradcheck: each type's output weighted by a fixed random matrix
+// (drawn from seed + type), summed.
+Var<double> weighted_outputs(Tape<double>& t, const std::vector<Var<double>>& out, uint64_t seed) {
+    std::vector<Var<double>> parts;
+    for (size_t k = 0; k < out.size(); ++k) {
+        Rng wr(seed + k);
+        Matd W(out[k].rows(), out[k].cols());
+        for (Eigen::Index i = 0; i < W.size(); ++i) W.data()[i] = wr.uniform(-1, 1);
+        parts.push_back(sum(mul(out[k], t.constant(W))));
+    }
+    return concat_cols(parts);
+}
+
 }  // namespace
 
 TEST_CASE("HetGAT equals a naive per-edge implementation on a three-class schema", "[hetgat]") {
@@ -247,6 +260,9 @@ TEST_CASE("binary HetGAT: the decoders, Linear or MLP, and everything after the 
         ParamStore<double> ps;
         Rng rng(3);
         HetGATLayer<double> layer(ps, "gat", sc, cfg, rng);
+        // biases start at 0, so a sender whose bits are all 0 would put the hidden ReLU on its kink
+        for (auto& p : ps)
+            if (p.name.find(".bits.decoder_hidden.b") != std::string::npos) p.value.setRandom();
         std::vector<Matd> h;
         for (int t = 0; t < 4; ++t) h.push_back(Matd::Random(g.num_nodes(t), cfg.in_dim[size_t(t)]));
         // the bits are a step function of the encoders (their gradient is ste_bits' own test):
@@ -260,14 +276,7 @@ TEST_CASE("binary HetGAT: the decoders, Linear or MLP, and everything after the 
             std::vector<Var<double>> hv;
             for (auto& m : h) hv.push_back(t.constant(m));
             auto out = layer.forward(t, g, hv);
-            std::vector<Var<double>> parts;
-            for (int k = 0; k < 4; ++k) {
-                Rng wr(uint64_t(60 + k));
-                Matd W(out[size_t(k)].rows(), out[size_t(k)].cols());
-                for (Eigen::Index i = 0; i < W.size(); ++i) W.data()[i] = wr.uniform(-1, 1);
-                parts.push_back(sum(mul(out[size_t(k)], t.constant(W))));
-            }
-            return concat_cols(parts);
+            return weighted_outputs(t, out, 60);
         }, probe);
         INFO(r.message);
         REQUIRE(r.ok);
@@ -319,14 +328,7 @@ TEST_CASE("HetGAT passes gradcheck for every parameter and input", "[hetgat][gra
         std::vector<Var<double>> hv;
         for (auto& p : inputs) hv.push_back(t.param(p));
         auto out = layer.forward(t, g, hv);
-        std::vector<Var<double>> parts;  // every type's output, each weighted by a fixed random matrix
-        for (int k = 0; k < 4; ++k) {
-            Rng wr(uint64_t(40 + k));
-            Matd W(out[size_t(k)].rows(), out[size_t(k)].cols());
-            for (Eigen::Index i = 0; i < W.size(); ++i) W.data()[i] = wr.uniform(-1, 1);
-            parts.push_back(sum(mul(out[size_t(k)], t.constant(W))));
-        }
-        return concat_cols(parts);
+        return weighted_outputs(t, out, 40);
     }, probe);
     INFO(r.message);
     REQUIRE(r.ok);
