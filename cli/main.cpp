@@ -238,6 +238,10 @@ void bind_recipe(CLI::App* app, rl::TrainConfig& cfg) {
                     "binary messages, HetNet: each receiver decodes the bits through an MLP of this hidden width "
                     "(Linear, ReLU, Linear) instead of one Linear (0 = the published Linear decoder)")
         ->capture_default_str()->check(CLI::Range(0, 4096));
+    app->add_flag("--bit-stop-gradient", cfg.model.hetnet.bit_stop_gradient,
+                  "binary messages, HetNet: the bits of every HetGAT layer after the first send no estimated gradient "
+                  "back into the layer before (their encoders still learn), so the first layer's bits are learned "
+                  "only from what their receivers do with them");
     app->add_option("--bit-entropy-coef", cfg.bit_entropy_coef,
                     "binary messages (Gumbel-Softmax bits): weight of a penalty on the sampled bits' mean entropy, "
                     "which makes them decisive, rising linearly from 0 at the first update to this at the last "
@@ -473,6 +477,11 @@ int main(int argc, char** argv) {
                                             (tc.model.kind != rl::ModelKind::hetnet
                                                  ? std::string("; ") + rl::to_string(tc.model.kind) + " has none"
                                                  : std::string()));
+            if (train_cmd->count("--bit-stop-gradient") > 0 &&
+                (tc.model.kind != rl::ModelKind::hetnet || !tc.model.hetnet.binary(1)))
+                throw std::invalid_argument("train: --bit-stop-gradient acts on the bits of HetNet's layers after the "
+                                            "first: it needs --model hetnet with bits there (--message-bits M, "
+                                            "1..64, without --last-layer-bits 0; or --last-layer-bits L > 0)");
             tc.model.set_messages(tc.model.hetnet.message_bits, tc.model.hetnet.binarize, tc.model.hetnet.gumbel_tau,
                                   tc.model.hetnet.bit_noise);
             tr.epochs_given = train_cmd->count("--epochs") > 0;

@@ -448,6 +448,15 @@ int run_reproduce(const ReproduceOptions& opt) {
         std::none_of(methods.begin(), methods.end(), [](const Method* m) { return m->hetnet_bits(); }))
         throw parallel::JobError("reproduce: --bit-decoder-hidden shapes the decoder of HetNet's bits, and none of the "
                                  "methods is HetNet with bits (give a -bM method, e.g. hetnet-per-class-b16)");
+    auto later_bits = [&](const Method* m) {  // HetNet with bits on a layer after the first
+        rl::HetNetConfig h = opt.base.model.hetnet;
+        h.message_bits = m->bits;
+        h.last_layer_bits = m->last_bits;
+        return m->kind == rl::ModelKind::hetnet && h.binary(1);
+    };
+    if (opt.base.model.hetnet.bit_stop_gradient && std::none_of(methods.begin(), methods.end(), later_bits))
+        throw parallel::JobError("reproduce: --bit-stop-gradient acts on the bits of HetNet's layers after the first, "
+                                 "and none of the methods sends them (give a -bM method, e.g. hetnet-per-class-b16)");
 
     // the recipe, recorded; a re-run must use the same one
     const rl::TrainConfig& base = opt.base;
@@ -533,6 +542,8 @@ int run_reproduce(const ReproduceOptions& opt) {
                                      r.method->gumbel_bits() ? base.model.hetnet.bit_noise : 1.0);
             t.cfg.model.hetnet.last_layer_bits = r.method->last_bits;
             if (!r.method->hetnet_bits()) t.cfg.model.hetnet.bit_decoder_hidden = 0;  // HetNet's bits only
+            if (!t.cfg.model.hetnet.binary(1) || r.method->kind != rl::ModelKind::hetnet)
+                t.cfg.model.hetnet.bit_stop_gradient = false;  // HetNet's later layers' bits only
             // --bit-entropy-coef penalises Gumbel-Softmax bits; the folder's other methods have none
             if (!r.method->gumbel_bits()) t.cfg.bit_entropy_coef = 0;
             t.cfg.seed = uint64_t(r.seed);
@@ -765,6 +776,9 @@ int run_reproduce(const ReproduceOptions& opt) {
     if (base.model.hetnet.bit_decoder_hidden != 0)
         md << " HetNet's receivers decode the bits through an MLP of " << base.model.hetnet.bit_decoder_hidden
            << " hidden units (`--bit-decoder-hidden`) instead of one Linear.";
+    if (base.model.hetnet.bit_stop_gradient)
+        md << " The bits of HetNet's layers after the first send no gradient into the layer before "
+              "(`--bit-stop-gradient`).";
     md << "\n\n";
     if (!opt.curriculum.empty()) {
         md << "Before each run, a curriculum (`--curriculum " << curriculum_text(opt.curriculum)

@@ -184,7 +184,8 @@ std::vector<Var<T>> HetGATLayer<T>::forward(Tape<T>& tape, const graph::HeteroGr
     if (entropy) *entropy = Var<T>();
     for (int s = 0; s < NT && !sends_.empty(); ++s) {
         if (!sends_[size_t(s)]) continue;
-        Var<T> e = encoder_[size_t(s)].forward(tape, h[size_t(s)]);  // (N_s, M)
+        const Var<T>& in = h[size_t(s)];
+        Var<T> e = encoder_[size_t(s)].forward(tape, cfg_.binary.detach_input ? detach(in) : in);  // (N_s, M)
         Mat<T> L = Mat<T>::Zero(e.rows(), e.cols());
         if (cfg_.binary.method != Binarize::ste && noise && *noise) {
             (*noise)(s, L);

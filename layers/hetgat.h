@@ -37,6 +37,8 @@
 // Linear M -> D, ReLU, Linear D -> K*F_t), and m_u takes the place of W_r h_u in
 // the attention and the sum above. The Gumbel noise comes from the caller
 // (BitNoise); without it the bits are deterministic: 1 iff P(b = 1) > 1/2.
+// binary.detach_input: e_u = enc_s(detach(h_u)), so that no gradient estimated
+// through the bits reaches the layers before (the encoders still learn).
 #pragma once
 
 #include "autograd/nn.h"
@@ -64,6 +66,8 @@ struct BinaryMessages {
     double tau = 1.0;                      // Gumbel-Softmax temperature (> 0)
     std::vector<int> relations;            // the edge types that carry bits (the rest stay real)
     int decoder_hidden = 0;                // > 0: each decoder an MLP with this hidden width (0: Linear)
+    bool detach_input = false;             // the encoders read their input detached: the bits' estimated
+                                           // gradient trains the encoder and the Gumbel unit, and stops there
 };
 
 // The Gumbel noise of one forward: fill(t, L) writes L, (N_t, M), for sender type t, with

@@ -374,3 +374,52 @@ TEST_CASE("HetGAT inputs by node-type name: unknown names, missing types and wro
                             std::to_string(g.num_nodes(1) + 1) + " rows, the graph has " +
                             std::to_string(g.num_nodes(1)) + " nodes of that type");
 }
+
+TEST_CASE("binary HetGAT: detach_input stops the bits' gradient at their encoder; the forward is unchanged",
+          "[hetgat][binary][grad]") {
+    HeteroGraph g = three_class_graph(5);
+    const Schema& sc = g.schema();
+    std::vector<int> channels;
+    for (int r = 0; r < sc.num_edge_types(); ++r)
+        if (sc.edge_type(r).dst != sc.node_type("S")) channels.push_back(r);
+    std::vector<Matd> h;
+    for (int t = 0; t < 4; ++t) h.push_back(Matd::Random(g.num_nodes(t), 3));
+    // the gradient of a weighted sum of the outputs with respect to the inputs and the encoders
+    struct Grads {
+        std::vector<Matd> out, input;
+        Matd encoder;
+    };
+    auto run = [&](bool detach) {
+        HetGATConfig cfg;
+        cfg.in_dim = {3, 3, 3, 3};
+        cfg.out_dim = {2, 2, 2, 1};
+        cfg.heads = 2;
+        cfg.binary = {4, Binarize::ste, 1.0, channels, 0, detach};
+        ParamStore<double> ps;
+        Rng rng(3);
+        HetGATLayer<double> layer(ps, "gat", sc, cfg, rng);
+        std::vector<Parameter<double>> inputs;
+        for (int t = 0; t < 4; ++t) inputs.emplace_back("h" + std::to_string(t), h[size_t(t)]);
+        Tape<double> tape;
+        std::vector<Var<double>> hv;
+        for (auto& p : inputs) hv.push_back(tape.param(p));
+        auto out = layer.forward(tape, g, hv);
+        tape.backward(sum(weighted_outputs(tape, out, 70)));
+        Grads r;
+        for (auto& o : out) r.out.push_back(o.value());
+        for (auto& p : inputs) r.input.push_back(p.grad);
+        r.encoder = ps.find("gat.X.bits.encoder.W")->grad;
+        return r;
+    };
+    const Grads through = run(false), stopped = run(true);
+    for (size_t t = 0; t < 4; ++t) REQUIRE(through.out[t] == stopped.out[t]);
+    // the encoders learn either way (ste passes the gradient straight to them)
+    REQUIRE(stopped.encoder.norm() > 0);
+    REQUIRE(stopped.encoder.isApprox(through.encoder, 1e-12));
+    // the inputs lose exactly the part that came through the encoders: what is left is the
+    // self transforms', the real relations' and the attention's, and it differs for senders
+    double differ = 0;
+    for (size_t t = 0; t < 3; ++t) differ += (through.input[t] - stopped.input[t]).norm();
+    REQUIRE(differ > 1e-6);
+    REQUIRE(stopped.input[3].isApprox(through.input[3], 1e-12));  // S sends no bits
+}

@@ -1156,3 +1156,28 @@ TEST_CASE("the bits' MLP decoder: HetNet's receivers decode through Linear, ReLU
     mc.hetnet.bit_decoder_hidden = 5000;
     REQUIRE_THROWS_WITH(Model(team, mc, 3), Catch::Contains("bit_decoder_hidden = 5000 is outside 0..4096"));
 }
+
+TEST_CASE("bit stop gradient: recorded only when set, said in the model's name, refused without later layers' bits",
+          "[train][binary]") {
+    TrainConfig c = tiny();
+    c.model.set_messages(16, layers::Binarize::gumbel, 1.0);
+    REQUIRE(c.to_metadata().count("bit_stop_gradient") == 0);
+    c.model.hetnet.bit_stop_gradient = true;
+    REQUIRE(c.to_metadata().at("bit_stop_gradient") == "1");
+    REQUIRE(TrainConfig::from_metadata(c.to_metadata()).model.hetnet.bit_stop_gradient);
+    auto bad = c.to_metadata();
+    bad["bit_stop_gradient"] = "2";
+    REQUIRE_THROWS_WITH(TrainConfig::from_metadata(bad), Catch::Contains("bit_stop_gradient"));
+    c.validate();
+    Model m(c.game->team(), c.model, 3);
+    REQUIRE_THAT(LearnedPolicy(m, 4).messages(), Catch::Contains("gradient stopped"));
+    c.model.hetnet.last_layer_bits = 0;  // bits on the first layer only: nothing after it to stop
+    REQUIRE_THROWS_WITH(c.validate(), Catch::Contains("sends no bits after its first layer"));
+    c.model.set_messages(0, layers::Binarize::gumbel, 1.0);
+    c.model.hetnet.last_layer_bits = 8;  // bits on the last layer only: allowed
+    c.validate();
+    TrainConfig b = tiny(ModelKind::commnet);
+    b.model.set_messages(16, layers::Binarize::gumbel, 1.0);
+    b.model.hetnet.bit_stop_gradient = true;
+    REQUIRE_THROWS_WITH(b.validate(), Catch::Contains("is not HetNet"));
+}

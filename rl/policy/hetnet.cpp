@@ -52,7 +52,8 @@ HetNetPolicy::HetNetPolicy(ParamStore<float>& store, const env::Team& env, const
         }
         g.merge = last ? layers::HeadMerge::mean : layers::HeadMerge::concat;
         g.activation = last ? layers::Activation::none : layers::Activation::relu;
-        g.binary = {cfg.layer_bits(l), cfg.binarize, cfg.gumbel_tau, channels_, cfg.bit_decoder_hidden};
+        g.binary = {cfg.layer_bits(l), cfg.binarize, cfg.gumbel_tau, channels_, cfg.bit_decoder_hidden,
+                    cfg.bit_stop_gradient && l > 0};
         gat_.emplace_back(store, "hetnet.gat" + std::to_string(l), schema_, g, rng);
     }
     if (cfg.critic == CriticKind::centralized) {

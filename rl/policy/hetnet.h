@@ -62,12 +62,14 @@ struct HetNetConfig {
                               // sampled (1: the published sample; 0: bit = 1 iff P(bit = 1) > 1/2)
     int bit_decoder_hidden = 0; // > 0: each receiver decodes bits through an MLP of this hidden width
                                 // (Linear, ReLU, Linear); 0: one Linear (the published decoder)
+    bool bit_stop_gradient = false; // the bits of every layer after the first send no estimated gradient
+                                    // into the layer before (their encoders still learn)
 
     // The bits layer l's senders transmit (0: real-valued messages on that layer).
     int layer_bits(int l) const { return l + 1 == layers && last_layer_bits >= 0 ? last_layer_bits : message_bits; }
-    // Some layer sends bits.
-    bool binary() const {
-        for (int l = 0; l < layers; ++l)
+    // Some layer from `from` on sends bits.
+    bool binary(int from = 0) const {
+        for (int l = from; l < layers; ++l)
             if (layer_bits(l) > 0) return true;
         return false;
     }

@@ -25,6 +25,7 @@ std::map<std::string, std::string> ModelConfig::to_metadata() const {
             {"gumbel_tau", io::format_double(hetnet.gumbel_tau)}};
     if (hetnet.bit_noise != 1.0) m["bit_noise"] = io::format_double(hetnet.bit_noise);  // written only when set
     if (hetnet.bit_decoder_hidden != 0) m["bit_decoder_hidden"] = std::to_string(hetnet.bit_decoder_hidden);  // the same
+    if (hetnet.bit_stop_gradient) m["bit_stop_gradient"] = "1";  // the same
     return m;
 }
 
@@ -43,6 +44,7 @@ std::string ModelConfig::message_kind() const {
                                (kind == ModelKind::hetnet && hetnet.bit_decoder_hidden > 0
                                     ? ", MLP decoder of " + std::to_string(hetnet.bit_decoder_hidden)
                                     : "") +
+                               (kind == ModelKind::hetnet && hetnet.bit_stop_gradient ? ", gradient stopped" : "") +
                                ")";
     auto bits = [](int n) { return std::to_string(n) + (n == 1 ? " bit" : " bits"); };
     if (kind != ModelKind::hetnet || hetnet.last_layer_bits < 0 || hetnet.last_layer_bits == M) return bits(M) + method;
@@ -73,6 +75,7 @@ ModelConfig ModelConfig::from_metadata(const std::map<std::string, std::string>&
     c.set_messages(bits, method, tau, io::meta_double(m, "bit_noise", 0.0, 1.0, 1.0));
     c.hetnet.last_layer_bits = int(io::meta_int(m, "last_layer_bits", -1, 64, -1));  // written since per-layer widths
     c.hetnet.bit_decoder_hidden = int(io::meta_int(m, "bit_decoder_hidden", 0, 4096, 0));  // written only when set
+    c.hetnet.bit_stop_gradient = io::meta_int(m, "bit_stop_gradient", 0, 1, 0) == 1;  // the same
     return c;
 }
 

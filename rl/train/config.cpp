@@ -193,6 +193,11 @@ void TrainConfig::validate(int threads, int processes) const {
         throw std::invalid_argument(std::string("training: bit_decoder_hidden shapes the decoder of HetNet's bits; this "
                                                 "model is ") +
                                     (model.kind != ModelKind::hetnet ? "not HetNet" : "HetNet with real-valued messages"));
+    if (model.hetnet.bit_stop_gradient && (model.kind != ModelKind::hetnet || !model.hetnet.binary(1)))
+        throw std::invalid_argument(std::string("training: bit_stop_gradient stops the gradient of the bits of HetNet's "
+                                                "layers after the first; this model ") +
+                                    (model.kind != ModelKind::hetnet ? "is not HetNet"
+                                                                     : "sends no bits after its first layer"));
     if (!game) throw std::invalid_argument("training: no game");
     game->team().validate();
     const MemoryLimit have = memory_limit();
