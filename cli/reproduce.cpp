@@ -542,8 +542,7 @@ int run_reproduce(const ReproduceOptions& opt) {
                                      r.method->gumbel_bits() ? base.model.hetnet.bit_noise : 1.0);
             t.cfg.model.hetnet.last_layer_bits = r.method->last_bits;
             if (!r.method->hetnet_bits()) t.cfg.model.hetnet.bit_decoder_hidden = 0;  // HetNet's bits only
-            if (!t.cfg.model.hetnet.binary(1) || r.method->kind != rl::ModelKind::hetnet)
-                t.cfg.model.hetnet.bit_stop_gradient = false;  // HetNet's later layers' bits only
+            if (!later_bits(r.method)) t.cfg.model.hetnet.bit_stop_gradient = false;  // their bits only
             // --bit-entropy-coef penalises Gumbel-Softmax bits; the folder's other methods have none
             if (!r.method->gumbel_bits()) t.cfg.bit_entropy_coef = 0;
             t.cfg.seed = uint64_t(r.seed);

@@ -5,6 +5,8 @@ hetnet="$1"
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 small=(--env pp --dim 3 --vision 1 --predators 1 --max-steps 10 --hidden 8 --heads 2 --head-dim 4 --batch 4 --updates 2 --eval-episodes 10 --quiet)
+# `! grep` does not stop a `set -e` script; this does: PATTERN FILE must not match
+absent() { if grep -q "$@"; then echo "FAIL: found '$1' in $2" >&2; exit 1; fi; }
 "$hetnet" train "${small[@]}" --epochs 2 --out "$tmp/run" >/dev/null
 for f in config.json log.csv timing.csv checkpoint.safetensors curve.svg eval.json; do
     [ -s "$tmp/run/$f" ] || { echo "missing $f"; exit 1; }
@@ -35,7 +37,7 @@ if "$hetnet" train "${small[@]}" --epochs 20 --lr 1e4 --grad-clip 1e30 --out "$t
     echo "a diverging run should fail"; exit 1
 fi
 grep -q "training stopped in epoch" "$tmp/nan.err"
-! ls "$tmp/nan" | grep -q tmp
+if ls "$tmp/nan" | grep -q tmp; then echo "FAIL: a diverging run left a temporary file"; exit 1; fi
 # --init-from: a binary model starts from a real-valued run's matching parameters, and says so
 "$hetnet" train "${small[@]}" --epochs 1 --message-bits 4 --init-from "$tmp/run/checkpoint.safetensors" --out "$tmp/warm" 2>"$tmp/warm.err" >/dev/null
 grep -q "^initialised [0-9]* of [0-9]* tensors .*not in it: hetnet.gat0.P.bits.encoder.W" "$tmp/warm.err" ||
@@ -85,7 +87,7 @@ done
 grep -q "The published starts" "$tmp/repro/table.md"
 grep -q "search team" "$tmp/repro/table.md"
 # one seed has no spread: a bare value, never "+- 0.00 (se 0.00)"
-! grep -q "(se 0.00)" "$tmp/repro/table.md"
+absent "(se 0.00)" "$tmp/repro/table.md"
 grep -Eq '^\| HetNet, per-class critic \| -?[0-9]+\.[0-9]{2} \| [0-9]+\.[0-9]{2} \|' "$tmp/repro/table.md"
 [ "$(grep -c '^pcp,' "$tmp/repro/runs.csv")" -eq 4 ]  # 2 runs x 2 start sets
 # a result.csv edited out of range (or another run's) is not taken as finished: that run is finished again
@@ -95,19 +97,19 @@ sed -i 's/^\(pcp,hetnet-no-comm,1,ours,[0-9]*\),[0-9.]*,/\1,1e300,/' "$tmp/repro
 grep -q "hetnet-no-comm/seed1/result.csv is cut, edited or another run's" "$tmp/edit.err" ||
     { echo "an edited result.csv was taken: $(cat "$tmp/edit.err")"; exit 1; }
 grep -q "1 finished before" "$tmp/edit.err"
-! grep -q "e+300" "$tmp/repro_edit/table.md"
+absent "e+300" "$tmp/repro_edit/table.md"
 # FireCommander in reproduce: our set only (it has no published one), its own reference teams
 "$hetnet" reproduce --envs fc --methods hetnet-no-comm --seeds 1 --updates 1 --batch 2 --hidden 8 --heads 2 \
     --head-dim 4 --eval-episodes 3 --epochs 1 --reward-scale 0.01 --out "$tmp/repro_fc" >/dev/null 2>"$tmp/fc.err" ||
     { echo "reproduce --envs fc failed: $(cat "$tmp/fc.err")"; exit 1; }
 grep -q "first 3 of env/eval_sets/fc_5x5.csv" "$tmp/repro_fc/table.md"
-! grep -q "The published starts" "$tmp/repro_fc/table.md"
-! grep -q "oracle" "$tmp/repro_fc/table.md"
+absent "The published starts" "$tmp/repro_fc/table.md"
+absent "oracle" "$tmp/repro_fc/table.md"
 [ "$(grep -c '^fc,' "$tmp/repro_fc/runs.csv")" -eq 1 ]  # one run x one start set
-! grep -q "(published)" "$tmp/fc.err"
+absent "(published)" "$tmp/fc.err"
 "$hetnet" reproduce "${tiny[@]}" --jobs 2 --out "$tmp/repro" >/dev/null 2>"$tmp/again.err"
 grep -q "(2 finished before)" "$tmp/again.err"
-! grep -q "start " "$tmp/again.err"
+absent "start " "$tmp/again.err"
 if "$hetnet" reproduce "${tiny_recipe[@]}" --epochs 2 --out "$tmp/repro" >/dev/null 2>"$tmp/other.err"; then
     echo "reproduce into a folder of other settings should fail"; exit 1
 fi
@@ -120,7 +122,7 @@ grep -q "'ppo_epochs' is 1 there, 2 here" "$tmp/other.err" || { echo "the refusa
 # defaults: the same recipe as one pass per rollout now, and a different one from PPO
 grep -q '"ppo_epochs": "1"' "$tmp/repro/reproduce.json" || { echo "reproduce.json lacks PPO's settings"; exit 1; }
 mkdir -p "$tmp/old" && cp "$(dirname "$0")/../docs/results/paper_budget/reproduce.json" "$tmp/old/"
-! grep -q ppo "$tmp/old/reproduce.json"
+absent ppo "$tmp/old/reproduce.json"
 if "$hetnet" reproduce --out "$tmp/old" --table-only --envs pp --seeds 1 --ppo-epochs 5 >/dev/null 2>&1; then
     echo "a pre-PPO reproduction folder was taken for a PPO one"; exit 1
 fi
@@ -148,6 +150,14 @@ grep -q "HetNet, per-class critic, 4 bits (gumbel), the last 1 epochs after real
 grep -q '"init_from": ".*/pcp/hetnet-per-class-first1/seed1/checkpoint.safetensors"' "$tmp/repro_bits/pcp/hetnet-per-class-b4-warm1/seed1/config.json"
 [ "$(tail -n +2 "$tmp/repro_bits/pcp/hetnet-per-class-first1/seed1/log.csv" | wc -l)" -eq 1 ]
 grep -q "bits per agent-step" "$tmp/repro_bits/table.md"
+# the decoder and stop-gradient options reach only the HetNet methods whose layers they act on
+"$hetnet" reproduce "${small[@]:0:12}" --epochs 1 --envs pcp --seeds 1 --methods commnet-b4,hetnet-per-class-b4,hetnet-per-class-b4-last0 --bit-decoder-hidden 8 --bit-stop-gradient --out "$tmp/repro_dec" >/dev/null 2>&1
+grep -q '"bit_decoder_hidden": "8"' "$tmp/repro_dec/pcp/hetnet-per-class-b4/seed1/config.json"
+grep -q '"bit_stop_gradient": "1"' "$tmp/repro_dec/pcp/hetnet-per-class-b4/seed1/config.json"
+grep -q '"bit_decoder_hidden": "8"' "$tmp/repro_dec/pcp/hetnet-per-class-b4-last0/seed1/config.json"
+absent '"bit_stop_gradient"' "$tmp/repro_dec/pcp/hetnet-per-class-b4-last0/seed1/config.json"
+absent '"bit_decoder_hidden"\|"bit_stop_gradient"' "$tmp/repro_dec/pcp/commnet-b4/seed1/config.json"
+grep -q "MLP of 8 hidden units" "$tmp/repro_dec/table.md"
 # the bits' entropy penalty: shown as training goes, recorded where it applies, absent where not
 "$hetnet" train "${small[@]}" --env pcp --message-bits 4 --bit-entropy-coef 0.5 --out "$tmp/bits_ent" >/dev/null 2>"$tmp/bits_ent.err"
 grep -q "| bit entropy 0\.[0-9]* |" "$tmp/bits_ent.err" || { echo "no bit entropy in the progress: $(cat "$tmp/bits_ent.err")"; exit 1; }
