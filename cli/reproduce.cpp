@@ -444,17 +444,21 @@ int run_reproduce(const ReproduceOptions& opt) {
     if (opt.base.model.hetnet.bit_noise != 1.0 && !gumbel)
         throw parallel::JobError("reproduce: --bit-noise scales the noise of Gumbel-Softmax bits, and none of the "
                                  "methods sends them (give a -bM method, e.g. hetnet-per-class-b16)");
-    if (opt.base.model.hetnet.bit_decoder_hidden != 0 &&
-        std::none_of(methods.begin(), methods.end(), [](const Method* m) { return m->hetnet_bits(); }))
-        throw parallel::JobError("reproduce: --bit-decoder-hidden shapes the decoder of HetNet's bits, and none of the "
-                                 "methods is HetNet with bits (give a -bM method, e.g. hetnet-per-class-b16)");
-    auto later_bits = [&](const Method* m) {  // HetNet with bits on a layer after the first
+    // HetNet with bits on some layer from `from` on: what --bit-decoder-hidden (0) and
+    // --bit-stop-gradient (1) act on
+    auto hetnet_bits = [&](const Method* m, int from) {
         rl::HetNetConfig h = opt.base.model.hetnet;
         h.message_bits = m->bits;
         h.last_layer_bits = m->last_bits;
-        return m->kind == rl::ModelKind::hetnet && h.binary(1);
+        return m->kind == rl::ModelKind::hetnet && h.binary(from);
     };
-    if (opt.base.model.hetnet.bit_stop_gradient && std::none_of(methods.begin(), methods.end(), later_bits))
+    auto any_bits = [&](int from) {
+        return std::any_of(methods.begin(), methods.end(), [&](const Method* m) { return hetnet_bits(m, from); });
+    };
+    if (opt.base.model.hetnet.bit_decoder_hidden != 0 && !any_bits(0))
+        throw parallel::JobError("reproduce: --bit-decoder-hidden shapes the decoder of HetNet's bits, and none of the "
+                                 "methods is HetNet with bits (give a -bM method, e.g. hetnet-per-class-b16)");
+    if (opt.base.model.hetnet.bit_stop_gradient && !any_bits(1))
         throw parallel::JobError("reproduce: --bit-stop-gradient acts on the bits of HetNet's layers after the first, "
                                  "and none of the methods sends them (give a -bM method, e.g. hetnet-per-class-b16)");
 
@@ -541,8 +545,8 @@ int run_reproduce(const ReproduceOptions& opt) {
             t.cfg.model.set_messages(r.method->bits, r.method->binarize, base.model.hetnet.gumbel_tau,
                                      r.method->gumbel_bits() ? base.model.hetnet.bit_noise : 1.0);
             t.cfg.model.hetnet.last_layer_bits = r.method->last_bits;
-            if (!r.method->hetnet_bits()) t.cfg.model.hetnet.bit_decoder_hidden = 0;  // HetNet's bits only
-            if (!later_bits(r.method)) t.cfg.model.hetnet.bit_stop_gradient = false;  // their bits only
+            if (!hetnet_bits(r.method, 0)) t.cfg.model.hetnet.bit_decoder_hidden = 0;  // HetNet's bits only
+            if (!hetnet_bits(r.method, 1)) t.cfg.model.hetnet.bit_stop_gradient = false;  // its later layers' only
             // --bit-entropy-coef penalises Gumbel-Softmax bits; the folder's other methods have none
             if (!r.method->gumbel_bits()) t.cfg.bit_entropy_coef = 0;
             t.cfg.seed = uint64_t(r.seed);

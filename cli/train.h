@@ -76,8 +76,6 @@ struct Method {
     int warm_epochs = 0;
     // It sends Gumbel-Softmax bits on some layer (what --bit-entropy-coef and --bit-noise act on).
     bool gumbel_bits() const { return (bits > 0 || last_bits > 0) && binarize != layers::Binarize::ste; }
-    // HetNet with bits on some layer (what --bit-decoder-hidden acts on).
-    bool hetnet_bits() const { return kind == rl::ModelKind::hetnet && (bits > 0 || last_bits > 0); }
 };
 // The method a key names: one of method_keys(), optionally with -bM, -bM-ste or -bM-relaxed
 // (binary messages of M = 1..64 bits; HetNet's -bM-lastL gives its last layer L = 0..64 bits,

@@ -112,6 +112,36 @@ Var<double> weighted_outputs(Tape<double>& t, const std::vector<Var<double>>& ou
     return concat_cols(parts);
 }
 
+// The agent-to-agent relations of a team schema: every edge type but those into S.
+std::vector<int> agent_channels(const Schema& sc) {
+    std::vector<int> channels;
+    for (int r = 0; r < sc.num_edge_types(); ++r)
+        if (sc.edge_type(r).dst != sc.node_type("S")) channels.push_back(r);
+    return channels;
+}
+
+// The small layer the gradchecks build on three_class_graph's four types.
+HetGATConfig grad_config() {
+    HetGATConfig cfg;
+    cfg.in_dim = {3, 2, 2, 2};
+    cfg.out_dim = {2, 2, 2, 1};
+    cfg.heads = 2;
+    cfg.activation = Activation::tanh;
+    return cfg;
+}
+
+// gradcheck of the layer's weighted outputs on g (weights drawn from `seed`), the inputs fed as
+// parameters, at the parameters in `probe`.
+GradCheckResult layer_gradcheck(const HetGATLayer<double>& layer, const HeteroGraph& g,
+                                std::vector<Parameter<double>>& inputs, const std::vector<Parameter<double>*>& probe,
+                                uint64_t seed) {
+    return gradcheck([&](Tape<double>& t) {
+        std::vector<Var<double>> hv;
+        for (auto& p : inputs) hv.push_back(t.param(p));
+        return weighted_outputs(t, layer.forward(t, g, hv), seed);
+    }, probe);
+}
+
 }  // namespace
 
 TEST_CASE("HetGAT equals a naive per-edge implementation on a three-class schema", "[hetgat]") {
@@ -155,9 +185,7 @@ TEST_CASE("binary HetGAT: the receivers read exactly 0s and 1s, decoded; the oth
     HeteroGraph g = three_class_graph(3);
     const Schema& sc = g.schema();
     const int NT = sc.num_node_types(), S = sc.node_type("S");
-    std::vector<int> channels;  // agent-to-agent relations: bits; into S: real
-    for (int r = 0; r < sc.num_edge_types(); ++r)
-        if (sc.edge_type(r).dst != S) channels.push_back(r);
+    const std::vector<int> channels = agent_channels(sc);  // bits; the relations into S stay real
     for (Binarize method : {Binarize::ste, Binarize::gumbel})
     for (int D : {0, 3}) {
         INFO("binarize " << (method == Binarize::ste ? "ste" : "gumbel") << ", decoder_hidden " << D);
@@ -246,16 +274,10 @@ TEST_CASE("binary HetGAT: the decoders, Linear or MLP, and everything after the 
           "[hetgat][binary][grad]") {
     HeteroGraph g = three_class_graph(5);
     const Schema& sc = g.schema();
-    std::vector<int> channels;
-    for (int r = 0; r < sc.num_edge_types(); ++r)
-        if (sc.edge_type(r).dst != sc.node_type("S")) channels.push_back(r);
+    const std::vector<int> channels = agent_channels(sc);
     for (int D : {0, 3}) {
         INFO("decoder_hidden " << D);
-        HetGATConfig cfg;
-        cfg.in_dim = {3, 2, 2, 2};
-        cfg.out_dim = {2, 2, 2, 1};
-        cfg.heads = 2;
-        cfg.activation = Activation::tanh;
+        HetGATConfig cfg = grad_config();
         cfg.binary = {4, Binarize::ste, 1.0, channels, D};
         ParamStore<double> ps;
         Rng rng(3);
@@ -263,21 +285,16 @@ TEST_CASE("binary HetGAT: the decoders, Linear or MLP, and everything after the 
         // biases start at 0, so a sender whose bits are all 0 would put the hidden ReLU on its kink
         for (auto& p : ps)
             if (p.name.find(".bits.decoder_hidden.b") != std::string::npos) p.value.setRandom();
-        std::vector<Matd> h;
-        for (int t = 0; t < 4; ++t) h.push_back(Matd::Random(g.num_nodes(t), cfg.in_dim[size_t(t)]));
-        // the bits are a step function of the encoders (their gradient is ste_bits' own test):
-        // probe every parameter the bits feed
+        std::vector<Parameter<double>> inputs;
+        for (int t = 0; t < 4; ++t) inputs.emplace_back("h" + std::to_string(t), Matd::Random(g.num_nodes(t), cfg.in_dim[size_t(t)]));
+        // the bits are a step function of the inputs and encoders (their gradient is ste_bits' own
+        // test): probe every parameter the bits feed
         std::vector<Parameter<double>*> probe;
         for (auto& p : ps)
             if (p.name.find(".bits.encoder") == std::string::npos) probe.push_back(&p);
         REQUIRE(std::any_of(probe.begin(), probe.end(),
                             [&](const Parameter<double>* p) { return p->name.find(".bits.decoder") != std::string::npos; }));
-        auto r = gradcheck([&](Tape<double>& t) {
-            std::vector<Var<double>> hv;
-            for (auto& m : h) hv.push_back(t.constant(m));
-            auto out = layer.forward(t, g, hv);
-            return weighted_outputs(t, out, 60);
-        }, probe);
+        auto r = layer_gradcheck(layer, g, inputs, probe, 60);
         INFO(r.message);
         REQUIRE(r.ok);
     }
@@ -311,11 +328,7 @@ TEST_CASE("HetGAT refuses a graph of another schema, naming both; a graph of an 
 
 TEST_CASE("HetGAT passes gradcheck for every parameter and input", "[hetgat][grad]") {
     HeteroGraph g = three_class_graph(5);
-    HetGATConfig cfg;
-    cfg.in_dim = {3, 2, 2, 2};
-    cfg.out_dim = {2, 2, 2, 1};
-    cfg.heads = 2;
-    cfg.activation = Activation::tanh;
+    const HetGATConfig cfg = grad_config();
     ParamStore<double> ps;
     Rng rng(2);
     HetGATLayer<double> layer(ps, "gat", g.schema(), cfg, rng);
@@ -324,12 +337,7 @@ TEST_CASE("HetGAT passes gradcheck for every parameter and input", "[hetgat][gra
     std::vector<Parameter<double>*> probe;
     for (auto& p : inputs) probe.push_back(&p);
     for (auto& p : ps) probe.push_back(&p);
-    auto r = gradcheck([&](Tape<double>& t) {
-        std::vector<Var<double>> hv;
-        for (auto& p : inputs) hv.push_back(t.param(p));
-        auto out = layer.forward(t, g, hv);
-        return weighted_outputs(t, out, 40);
-    }, probe);
+    auto r = layer_gradcheck(layer, g, inputs, probe, 40);
     INFO(r.message);
     REQUIRE(r.ok);
 }
@@ -379,9 +387,7 @@ TEST_CASE("binary HetGAT: detach_input stops the bits' gradient at their encoder
           "[hetgat][binary][grad]") {
     HeteroGraph g = three_class_graph(5);
     const Schema& sc = g.schema();
-    std::vector<int> channels;
-    for (int r = 0; r < sc.num_edge_types(); ++r)
-        if (sc.edge_type(r).dst != sc.node_type("S")) channels.push_back(r);
+    const std::vector<int> channels = agent_channels(sc);
     std::vector<Matd> h;
     for (int t = 0; t < 4; ++t) h.push_back(Matd::Random(g.num_nodes(t), 3));
     // the gradient of a weighted sum of the outputs with respect to the inputs and the encoders
