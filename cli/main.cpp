@@ -384,9 +384,10 @@ int main(int argc, char** argv) {
                           "methods, comma-separated (default: the six real-valued ones): " + cli::method_keys() +
                           "; each may end in -bM (M = 1..64: binary messages of M bits, Gumbel-Softmax), -bM-ste "
                           "(the straight-through threshold) or -bM-relaxed (the soft sample in training); HetNet's "
-                          "-bM-lastL gives its last layer L bits (0: real-valued there); then -warmW: the bits for "
+                          "-bM-lastL gives its last layer L bits (0: real-valued there) and -decH MLP decoders of H "
+                          "hidden units (as --bit-decoder-hidden, for this method only); then -warmW: the bits for "
                           "the last W epochs only, after real-valued ones; e.g. hetnet-per-class-b16, commnet-b16-ste, "
-                          "hetnet-per-class-b16-last8")
+                          "hetnet-per-class-b16-last8, hetnet-per-class-b8-dec64")
         ->delimiter(',')
         ->check(CLI::Validator(
             [](std::string& v) {

@@ -340,8 +340,26 @@ Method parse_method(const std::string& key) {
             throw std::invalid_argument("method '" + key + "': the epochs after '-warm' must be a whole number from 1 to 999999");
         base_key = key.substr(0, at);
     }
+    // then a trailing -decH: HetNet's receivers decode the bits through an MLP of H hidden units
+    int decoder = 0;
+    if (const size_t at = base_key.rfind("-dec"); at != std::string::npos) {
+        decoder = count_of(base_key.substr(at + 4), 4);
+        if (decoder < 1 || decoder > 4096)
+            throw std::invalid_argument("method '" + key + "': the hidden units after '-dec' must be a whole number "
+                                        "from 1 to 4096");
+        base_key = base_key.substr(0, at);
+    }
+    auto decoder_check = [&](const Method& m, bool binary) {
+        if (m.kind != rl::ModelKind::hetnet)
+            throw std::invalid_argument("method '" + key + "': '-dec' shapes HetNet's decoders of the bits; " + m.key +
+                                        " broadcasts its hidden state, decoded by no one");
+        if (!binary)
+            throw std::invalid_argument("method '" + key + "': '-dec' shapes the decoder of the bits, and this "
+                                        "method sends none (give bits on some layer before it: -bM or -b0-lastL)");
+    };
     for (const Method& m : kMethods) {
         if (base_key == m.key) {
+            if (decoder > 0) decoder_check(m, false);
             if (warm > 0) break;  // -warm needs bits
             return m;
         }
@@ -378,6 +396,8 @@ Method parse_method(const std::string& key) {
         mc.kind = m.kind;
         mc.set_messages(b.bits, b.binarize, 1.0);
         mc.hetnet.last_layer_bits = b.last_bits;
+        if (decoder > 0) decoder_check(m, mc.hetnet.binary(0));
+        b.decoder_hidden = mc.hetnet.bit_decoder_hidden = decoder;
         b.name = m.name + ", " + mc.message_kind();
         b.warm_epochs = warm;
         if (warm > 0) b.name += ", the last " + std::to_string(warm) + " epochs after real-valued ones";
@@ -385,8 +405,8 @@ Method parse_method(const std::string& key) {
     }
     throw std::invalid_argument("unknown method '" + key + "' (allowed: " + method_keys() +
                                 ", each optionally with -bM, -bM-ste or -bM-relaxed for M-bit messages (HetNet: "
-                                "-bM-lastL for L bits on its last layer, 0 = real-valued there), then -warmW for bits "
-                                "in the last W epochs only)");
+                                "-bM-lastL for L bits on its last layer, 0 = real-valued there, and -decH for MLP "
+                                "decoders of H hidden units), then -warmW for bits in the last W epochs only)");
 }
 
 int run_reproduce(const ReproduceOptions& opt) {
@@ -455,6 +475,11 @@ int run_reproduce(const ReproduceOptions& opt) {
     auto any_bits = [&](int from) {
         return std::any_of(methods.begin(), methods.end(), [&](const Method* m) { return hetnet_bits(m, from); });
     };
+    if (opt.base.model.hetnet.bit_decoder_hidden != 0)
+        for (const Method* m : methods)
+            if (m->decoder_hidden > 0)
+                throw parallel::JobError("reproduce: method '" + m->key + "' names its decoder (-dec) and "
+                                         "--bit-decoder-hidden gives every method's: use one of them");
     if (opt.base.model.hetnet.bit_decoder_hidden != 0 && !any_bits(0))
         throw parallel::JobError("reproduce: --bit-decoder-hidden shapes the decoder of HetNet's bits, and none of the "
                                  "methods is HetNet with bits (give a -bM method, e.g. hetnet-per-class-b16)");
@@ -545,6 +570,7 @@ int run_reproduce(const ReproduceOptions& opt) {
             t.cfg.model.set_messages(r.method->bits, r.method->binarize, base.model.hetnet.gumbel_tau,
                                      r.method->gumbel_bits() ? base.model.hetnet.bit_noise : 1.0);
             t.cfg.model.hetnet.last_layer_bits = r.method->last_bits;
+            if (r.method->decoder_hidden > 0) t.cfg.model.hetnet.bit_decoder_hidden = r.method->decoder_hidden;
             if (!hetnet_bits(r.method, 0)) t.cfg.model.hetnet.bit_decoder_hidden = 0;  // HetNet's bits only
             if (!hetnet_bits(r.method, 1)) t.cfg.model.hetnet.bit_stop_gradient = false;  // its later layers' only
             // --bit-entropy-coef penalises Gumbel-Softmax bits; the folder's other methods have none
@@ -585,6 +611,9 @@ int run_reproduce(const ReproduceOptions& opt) {
                 if (!fs::exists(bdir + "/eval.json")) {
                     TrainOptions b = t;
                     b.cfg.model.set_messages(0, layers::Binarize::gumbel, base.model.hetnet.gumbel_tau);
+                    b.cfg.model.hetnet.last_layer_bits = -1;  // real-valued on every layer: nothing of the bits
+                    b.cfg.model.hetnet.bit_decoder_hidden = 0;
+                    b.cfg.model.hetnet.bit_stop_gradient = false;
                     b.cfg.bit_entropy_coef = 0;
                     b.cfg.epochs = first;
                     train_into(b, bdir);

@@ -71,6 +71,7 @@ struct Method {
     int bits = 0;  // 0: real-valued messages
     int last_bits = -1;  // HetNet: the last layer's bits (0: real-valued there); -1: `bits`
     layers::Binarize binarize = layers::Binarize::gumbel;
+    int decoder_hidden = 0;  // > 0 (HetNet's bits): MLP decoders of this hidden width (-decH); 0: --bit-decoder-hidden's
     // > 0 (binary only): the last warm_epochs epochs of the budget with bits, started from the
     // same model trained real-valued for the epochs before (train --init-from); 0: bits throughout
     int warm_epochs = 0;
@@ -79,7 +80,8 @@ struct Method {
 };
 // The method a key names: one of method_keys(), optionally with -bM, -bM-ste or -bM-relaxed
 // (binary messages of M = 1..64 bits; HetNet's -bM-lastL gives its last layer L = 0..64 bits,
-// 0 real-valued, and -b0-lastL bits on the last layer only), then optionally -warmW (those
+// 0 real-valued, and -b0-lastL bits on the last layer only), then optionally -decH (HetNet's
+// receivers decode the bits through an MLP of H = 1..4096 hidden units), then -warmW (those
 // bits for the last W epochs only, after real-valued ones); throws std::invalid_argument
 // listing what is allowed.
 Method parse_method(const std::string& key);

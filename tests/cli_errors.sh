@@ -108,6 +108,10 @@ expect_error "--bit-decoder-hidden: Value 5000 not in range" "$hetnet" train --m
 expect_error "--bit-decoder-hidden shapes the decoder of HetNet's bits, and none of the methods is HetNet with bits" "$hetnet" reproduce --out "$tmp/r" --methods hetnet-per-class,commnet-b8 --bit-decoder-hidden 32
 expect_error "--bit-stop-gradient acts on the bits of HetNet's layers after the first: it needs --model hetnet" "$hetnet" train --message-bits 8 --last-layer-bits 0 --bit-stop-gradient --out "$tmp/a"
 expect_error "--bit-stop-gradient acts on the bits of HetNet's layers after the first, and none of the methods sends them" "$hetnet" reproduce --out "$tmp/r" --methods hetnet-per-class-b8-last0,commnet-b8 --bit-stop-gradient
+expect_error "the hidden units after '-dec' must be a whole number from 1 to 4096" "$hetnet" reproduce --out "$tmp/r" --methods hetnet-per-class-b8-dec0
+expect_error "'-dec' shapes HetNet's decoders of the bits; commnet broadcasts" "$hetnet" reproduce --out "$tmp/r" --methods commnet-b8-dec64
+expect_error "'-dec' shapes the decoder of the bits, and this method sends none" "$hetnet" reproduce --out "$tmp/r" --methods hetnet-per-class-dec64
+expect_error "names its decoder (-dec) and --bit-decoder-hidden gives every method's" "$hetnet" reproduce --out "$tmp/r" --methods hetnet-per-class-b8-dec64 --bit-decoder-hidden 32
 expect_error "the bits after '-last' must be a whole number from 0" "$hetnet" reproduce --out "$tmp/r" --methods hetnet-per-class-b8-last65
 expect_error "0 only before -lastL with L >= 1" "$hetnet" reproduce --out "$tmp/r" --methods hetnet-per-class-b0-last0
 expect_error "--curriculum: stage '5:80': give DIM:STEPS:EPOCHS per stage" "$hetnet" reproduce --out "$tmp/r" --envs pcp20 --curriculum 5:80

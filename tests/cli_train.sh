@@ -138,7 +138,7 @@ grep -q "messages 4 bits (gumbel), sampled bits: 8.0 bits per agent per step" "$
 grep -q '"messages": "4 bits (gumbel), deterministic bits"' "$tmp/bits.json"
 grep -q '"bits_per_agent_step": 8' "$tmp/bits.json"
 grep -q '"bandwidth_ratio"' "$tmp/bits/eval.json"
-"$hetnet" reproduce "${small[@]:0:12}" --epochs 2 --envs pcp --seeds 1 --methods hetnet-per-class-b4,commnet-b4-ste,hetnet-per-class-b4-relaxed,hetnet-per-class-b4-warm1,hetnet-per-class-b4-last0 --out "$tmp/repro_bits" >/dev/null 2>&1
+"$hetnet" reproduce "${small[@]:0:12}" --epochs 2 --envs pcp --seeds 1 --methods hetnet-per-class-b4,commnet-b4-ste,hetnet-per-class-b4-relaxed,hetnet-per-class-b4-warm1,hetnet-per-class-b4-last0,hetnet-per-class-b4-dec8 --out "$tmp/repro_bits" >/dev/null 2>&1
 grep -q "HetNet, per-class critic, 4 bits (gumbel)" "$tmp/repro_bits/table.md"
 grep -q "CommNet, 4 bits (ste)" "$tmp/repro_bits/table.md"
 grep -q "HetNet, per-class critic, 4 bits (relaxed)" "$tmp/repro_bits/table.md"
@@ -150,6 +150,17 @@ grep -q "HetNet, per-class critic, 4 bits (gumbel), the last 1 epochs after real
 grep -q '"init_from": ".*/pcp/hetnet-per-class-first1/seed1/checkpoint.safetensors"' "$tmp/repro_bits/pcp/hetnet-per-class-b4-warm1/seed1/config.json"
 [ "$(tail -n +2 "$tmp/repro_bits/pcp/hetnet-per-class-first1/seed1/log.csv" | wc -l)" -eq 1 ]
 grep -q "bits per agent-step" "$tmp/repro_bits/table.md"
+# a decoder per method (-decH): its row says so, its run has it, the method without it has none
+grep -q "HetNet, per-class critic, 4 bits (gumbel, MLP decoder of 8)" "$tmp/repro_bits/table.md"
+grep -q '"bit_decoder_hidden": "8"' "$tmp/repro_bits/pcp/hetnet-per-class-b4-dec8/seed1/config.json"
+absent '"bit_decoder_hidden"' "$tmp/repro_bits/pcp/hetnet-per-class-b4/seed1/config.json"
+# a warm method's first stage is real-valued on every layer, whatever the bit options
+"$hetnet" reproduce "${small[@]:0:12}" --epochs 2 --envs pcp --seeds 1 --methods hetnet-per-class-b0-last4-warm1 --bit-decoder-hidden 8 --bit-stop-gradient --out "$tmp/repro_warm" >/dev/null 2>&1
+grep -q '"last_layer_bits": "-1"' "$tmp/repro_warm/pcp/hetnet-per-class-first1/seed1/config.json"
+grep -q '"message_bits": "0"' "$tmp/repro_warm/pcp/hetnet-per-class-first1/seed1/config.json"
+absent '"bit_decoder_hidden"\|"bit_stop_gradient"' "$tmp/repro_warm/pcp/hetnet-per-class-first1/seed1/config.json"
+grep -q '"bit_decoder_hidden": "8"' "$tmp/repro_warm/pcp/hetnet-per-class-b0-last4-warm1/seed1/config.json"
+grep -q '"last_layer_bits": "4"' "$tmp/repro_warm/pcp/hetnet-per-class-b0-last4-warm1/seed1/config.json"
 # the decoder and stop-gradient options reach only the HetNet methods whose layers they act on
 "$hetnet" reproduce "${small[@]:0:12}" --epochs 1 --envs pcp --seeds 1 --methods commnet-b4,hetnet-per-class-b4,hetnet-per-class-b4-last0 --bit-decoder-hidden 8 --bit-stop-gradient --out "$tmp/repro_dec" >/dev/null 2>&1
 grep -q '"bit_decoder_hidden": "8"' "$tmp/repro_dec/pcp/hetnet-per-class-b4/seed1/config.json"
