@@ -169,6 +169,9 @@ grep -q '"bit_decoder_hidden": "8"' "$tmp/repro_dec/pcp/hetnet-per-class-b4-last
 absent '"bit_stop_gradient"' "$tmp/repro_dec/pcp/hetnet-per-class-b4-last0/seed1/config.json"
 absent '"bit_decoder_hidden"\|"bit_stop_gradient"' "$tmp/repro_dec/pcp/commnet-b4/seed1/config.json"
 grep -q "MLP of 8 hidden units" "$tmp/repro_dec/table.md"
+# -dec8 is --bit-decoder-hidden 8 for one method: the same run, loss for loss
+"$hetnet" reproduce "${small[@]:0:12}" --epochs 1 --envs pcp --seeds 1 --methods hetnet-per-class-b4-dec8 --bit-stop-gradient --out "$tmp/repro_dec8" >/dev/null 2>&1
+cmp "$tmp/repro_dec/pcp/hetnet-per-class-b4/seed1/log.csv" "$tmp/repro_dec8/pcp/hetnet-per-class-b4-dec8/seed1/log.csv"
 # the bits' entropy penalty: shown as training goes, recorded where it applies, absent where not
 "$hetnet" train "${small[@]}" --env pcp --message-bits 4 --bit-entropy-coef 0.5 --out "$tmp/bits_ent" >/dev/null 2>"$tmp/bits_ent.err"
 grep -q "| bit entropy 0\.[0-9]* |" "$tmp/bits_ent.err" || { echo "no bit entropy in the progress: $(cat "$tmp/bits_ent.err")"; exit 1; }
