@@ -234,10 +234,12 @@ void run_train_suite(Report& report, const BenchOptions& opt) {
         int pretrain_epochs;  // > 0: train this long first, so that episodes are short
         int ppo_epochs = 1;   // > 1: PPO's passes per rollout (HetNet per-class and CommNet only)
         int bits = 0;         // > 0: binary messages of this many bits, Gumbel-Softmax (HetNet per-class, CommNet, IC3Net)
+        int decoder = 0;      // > 0: HetNet's bits decoded through an MLP of this hidden width (HetNet per-class only)
     };
     std::vector<Variant> variants = {{0, rl::RolloutKind::segments, 0}, {0, rl::RolloutKind::episodes, 0},
                                      {2, rl::RolloutKind::segments, 0}, {0, rl::RolloutKind::segments, 0, 5},
-                                     {0, rl::RolloutKind::segments, 0, 1, 16}, {0, rl::RolloutKind::segments, 0, 5, 16}};
+                                     {0, rl::RolloutKind::segments, 0, 1, 16}, {0, rl::RolloutKind::segments, 0, 5, 16},
+                                     {0, rl::RolloutKind::segments, 0, 5, 8}, {0, rl::RolloutKind::segments, 0, 5, 8, 64}};
     if (!opt.quick) {
         variants.push_back({2, rl::RolloutKind::segments, 25});
         variants.push_back({2, rl::RolloutKind::episodes, 25});
@@ -251,8 +253,11 @@ void run_train_suite(Report& report, const BenchOptions& opt) {
             if (v.ppo_epochs > 1 && !one_per_family) continue;
             if (v.bits > 0 && !one_per_family && m.kind != rl::ModelKind::ic3net) continue;
             if (v.bits > 0 && v.ppo_epochs > 1 && m.kind != rl::ModelKind::hetnet) continue;
+            if (v.bits > 0 && v.bits != 16 && m.kind != rl::ModelKind::hetnet) continue;  // 8 bits: the decoders' pair
+            if (v.decoder > 0 && m.kind != rl::ModelKind::hetnet) continue;
             const std::string name = std::string("pcp_v") + std::to_string(v.vision) + "_" + m.name + "_" +
                                      (v.bits > 0 ? "b" + std::to_string(v.bits) + "_" : "") +
+                                     (v.decoder > 0 ? "dec" + std::to_string(v.decoder) + "_" : "") +
                                      rl::to_string(v.rollout) +
                                      (v.ppo_epochs > 1 ? "_ppo" + std::to_string(v.ppo_epochs) : "") +
                                      (v.pretrain_epochs > 0 ? "_trained" : "_fresh");
@@ -267,6 +272,7 @@ void run_train_suite(Report& report, const BenchOptions& opt) {
             cfg.rollout = v.rollout;
             cfg.ppo_epochs = v.ppo_epochs;
             cfg.model.set_messages(v.bits, layers::Binarize::gumbel, 1.0);
+            cfg.model.hetnet.bit_decoder_hidden = v.decoder;
             cfg.epochs = 1000000;  // no decay, no end
             time_case(report, opt, name, cfg, v.pretrain_epochs, peak, false);
         }
