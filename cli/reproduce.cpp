@@ -610,10 +610,7 @@ int run_reproduce(const ReproduceOptions& opt) {
                 std::unique_lock<std::mutex> hold = lock_of(bdir);
                 if (!fs::exists(bdir + "/eval.json")) {
                     TrainOptions b = t;
-                    b.cfg.model.set_messages(0, layers::Binarize::gumbel, base.model.hetnet.gumbel_tau);
-                    b.cfg.model.hetnet.last_layer_bits = -1;  // real-valued on every layer: nothing of the bits
-                    b.cfg.model.hetnet.bit_decoder_hidden = 0;
-                    b.cfg.model.hetnet.bit_stop_gradient = false;
+                    b.cfg.model.drop_bits();
                     b.cfg.bit_entropy_coef = 0;
                     b.cfg.epochs = first;
                     train_into(b, bdir);

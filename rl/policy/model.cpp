@@ -36,6 +36,13 @@ void ModelConfig::set_messages(int bits, layers::Binarize method, double tau, do
     hetnet.bit_noise = commnet.bit_noise = noise;
 }
 
+void ModelConfig::drop_bits() {
+    set_messages(0, layers::Binarize::gumbel, hetnet.gumbel_tau);
+    hetnet.last_layer_bits = -1;
+    hetnet.bit_decoder_hidden = 0;
+    hetnet.bit_stop_gradient = false;
+}
+
 std::string ModelConfig::message_kind() const {
     if (!binary()) return "real-valued (32-bit floats)";
     const int M = message_bits();

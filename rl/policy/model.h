@@ -25,6 +25,9 @@ struct ModelConfig {
     rl::CommNetConfig commnet;
     // The messages, for every model kind (HetNet's and the baselines' fields alike).
     void set_messages(int bits, layers::Binarize method, double tau, double noise = 1.0);
+    // Real-valued messages on every layer, none of the bits' options left (the temperature
+    // kept): the model a run trains before its bits are switched on.
+    void drop_bits();
     int message_bits() const { return kind == ModelKind::hetnet ? hetnet.message_bits : commnet.message_bits; }
     // Some messages are bits (HetNet: on some layer).
     bool binary() const { return kind == ModelKind::hetnet ? hetnet.binary() : commnet.message_bits > 0; }
