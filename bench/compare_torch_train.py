@@ -2,7 +2,8 @@
 """Side by side with PyTorch: the HetNet training step, per env-step.
 
 The same policy as `hetnet train --env pcp` (vision 0, per-class critic; `--team pcp10`: the 10x10
-team of 3 predators + 2 capture agents, against our `team5_10x10_hetnet_per_class_complete` case):
+team of 3 predators + 2 capture agents, against our `team5_10x10_hetnet_per_class_complete` case;
+`--team team10`: pcp20's team of 6 + 4 on the 10x10 grid, against `team10_10x10_hetnet_per_class_complete`):
 per class Linear(29, 64) -> ReLU -> LSTMCell(64, 64); two HetGAT layers over
 the team graph (P, A and two state nodes per team; relations p2p, p2a, a2p,
 p2s, a2s; 4 heads x 16 concatenated, then 4 heads averaged to 5 / 6 / 8
@@ -19,7 +20,7 @@ Ours: `hetnet-bench train --filter pcp_v0_hetnet_per_class_segments_fresh`,
 run by this script in the same run: the whole update, which also steps
 the worlds and samples actions (PyTorch's side does neither: its figure is
 the policy's share alone, so the ratio favours PyTorch).
-Usage: bench/compare_torch_train.sh [--threads 1,2] [--rounds N] [--cpu C (with --threads 1)] [--json FILE]
+Usage: bench/compare_torch_train.sh [--team pcp|pcp10|team10] [--threads 1,2] [--rounds N] [--cpu C (with --threads 1)] [--json FILE]
 """
 import argparse
 import json
@@ -45,7 +46,8 @@ B, T, H, K, FH = 32, 40, 64, 4, 16
 OUT = {"P": 5, "A": 6, "S": 8}
 # the team (--team): grid side, predators, capture agents, and our bench case of the same team
 TEAMS = {"pcp": (5, 2, 1, "pcp_v0_hetnet_per_class_segments_fresh"),
-         "pcp10": (10, 3, 2, "team5_10x10_hetnet_per_class_complete")}
+         "pcp10": (10, 3, 2, "team5_10x10_hetnet_per_class_complete"),
+         "team10": (10, 6, 4, "team10_10x10_hetnet_per_class_complete")}
 DIM, N_P, N_A, OURS_CASE = TEAMS["pcp"]
 OBS = DIM * DIM + 4  # vision 0: one cell, its position one-hot and 4 class counts
 
@@ -190,7 +192,8 @@ def main():
                     help="run both sides on this one CPU (with --threads 1): on a virtual machine whose cores run at "
                          "different speeds, both figures of a ratio then come from the same core")
     ap.add_argument("--team", default="pcp", choices=sorted(TEAMS),
-                    help="pcp: 5x5, 2 predators + 1 capture agent (default); pcp10: 10x10, 3 + 2")
+                    help="pcp: 5x5, 2 predators + 1 capture agent (default); pcp10: 10x10, 3 + 2; "
+                         "team10: 10x10, 6 + 4 (pcp20's team of 10 agents)")
     args = ap.parse_args()
     set_team(args.team)
     threads = [int(x) for x in args.threads.split(",")]
