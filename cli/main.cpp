@@ -416,6 +416,8 @@ int main(int argc, char** argv) {
     repro_cmd->add_option("--threads", rp.threads, "threads of each run")->capture_default_str()->check(CLI::Range(1, 256));
     bind_recipe(repro_cmd, rp.base);
     repro_cmd->add_option("--mpi-timeout", mpi_timeout, timeout_help)->capture_default_str()->check(finite_in(1.0, 1e6));
+    repro_cmd->add_option("--progress-every", rp.progress_every, "seconds between the progress lines of the runs under way (their epoch, steps and finished episodes; 0: none)")
+        ->capture_default_str()->check(finite_in(0.0, 86400.0));
     repro_cmd->add_option("--eval-episodes", rp.eval_episodes, "evaluation episodes per run on our set (the published set: all 100)")->capture_default_str()->check(CLI::Range(1, env::kEvalSetSize));
 
     strict_values(app);

@@ -28,8 +28,11 @@
 #include <cctype>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -324,6 +327,37 @@ std::string curriculum_text(const std::vector<CurriculumStage>& stages) {
     return t;
 }
 
+std::string log_progress(const std::string& log_csv, int epochs) {
+    // the file's tail only: a long run's log holds a row per epoch
+    std::ifstream in(log_csv, std::ios::binary);
+    if (!in) return "starting";
+    in.seekg(0, std::ios::end);
+    const std::streamoff size = in.tellg();
+    const std::streamoff from = std::max<std::streamoff>(0, size - 4096);
+    in.seekg(from);
+    std::string tail(size_t(std::max<std::streamoff>(0, size - from)), '\0');
+    if (size <= 0 || !in.read(tail.data(), std::streamsize(tail.size()))) return "starting";
+    // the last complete row: a writer may be half-way through the next one
+    const size_t end = tail.rfind('\n');
+    if (end == std::string::npos) return "starting";
+    size_t begin = end == 0 ? std::string::npos : tail.rfind('\n', end - 1);
+    if (begin != std::string::npos) ++begin;
+    else if (from > 0) return "starting";  // a row longer than the tail: not a row of ours
+    else begin = 0;
+    const std::string row = tail.substr(begin, end - begin);
+    std::vector<std::string> c;
+    std::stringstream ss(row);
+    for (std::string f; std::getline(ss, f, ',');) c.push_back(f);
+    long long epoch = 0;
+    double steps = 0, success = 0;
+    if (c.size() < 5 || !io::parse_long(c[0], epoch) || !io::parse_finite(c[3], steps) ||
+        !io::parse_finite(c[4], success))
+        return "starting";  // the header alone, or not a row of ours
+    char b[96];
+    std::snprintf(b, sizeof b, "epoch %lld/%d, %.2f steps, %.0f%% finished", epoch, epochs, steps, 100 * success);
+    return b;
+}
+
 std::string method_keys() {
     std::string keys;
     for (const Method& m : kMethods) keys += (keys.empty() ? "" : ", ") + m.key;
@@ -550,11 +584,27 @@ int run_reproduce(const ReproduceOptions& opt) {
             }
         }
     if (root)
-        std::fprintf(stderr, "reproduce: %zu runs (%d finished before), %d at a time, %d thread(s) each -> %s\n",
-                     runs.size(), done_before, job ? comm.size() : opt.jobs, opt.threads, io::printable(opt.out).c_str());
+        std::fprintf(stderr, "reproduce: %zu run%s (%d finished before), %d at a time, %d thread(s) each -> %s\n",
+                     runs.size(), runs.size() == 1 ? "" : "s", done_before, job ? comm.size() : opt.jobs, opt.threads, io::printable(opt.out).c_str());
     std::atomic<size_t> next{0};
     std::atomic<int> finished{done_before};
     const auto t_start = std::chrono::steady_clock::now();
+    // what each run under way trains now (the run, or one of its stages), for the progress lines
+    struct Doing {
+        std::string what, dir;  // "pcp10 HetNet, per-class critic seed 1, stage 1 of 2 (5x5)"; its folder
+        int epochs = 0;
+        std::chrono::steady_clock::time_point since;  // the run's start
+    };
+    std::mutex doing_mu;
+    std::map<size_t, Doing> doing;  // by the run's index
+    auto now_doing = [&](const Run& r, const std::string& part, const std::string& dir, int epochs) {
+        std::lock_guard<std::mutex> g(doing_mu);
+        auto [it, fresh] = doing.try_emplace(size_t(&r - runs.data()));
+        if (fresh) it->second.since = std::chrono::steady_clock::now();
+        it->second.what = r.env + " " + r.method->name + " seed " + std::to_string(r.seed) + part;
+        it->second.dir = dir;
+        it->second.epochs = epochs;
+    };
     // one run, start to finish: train, evaluate on both sets, write result.csv last
     auto run_one = [&](Run& r) {
         const auto t0 = std::chrono::steady_clock::now();
@@ -595,6 +645,9 @@ int run_reproduce(const ReproduceOptions& opt) {
                     b.cfg.game = stage_game(*t.cfg.game, stage);
                     b.cfg.env_name = r.env + "-" + std::to_string(stage.dim) + "x" + std::to_string(stage.dim);
                     b.cfg.epochs = stage.epochs;
+                    now_doing(r, ", stage " + std::to_string(k + 1) + " of " + std::to_string(opt.curriculum.size()) + " (" +
+                                     std::to_string(stage.dim) + "x" + std::to_string(stage.dim) + ")",
+                              sdir, stage.epochs);
                     train_into(b, sdir);
                     if (run_train(b, nullptr) != 0) throw std::runtime_error("training failed (see " + sdir + ")");
                 }
@@ -613,12 +666,14 @@ int run_reproduce(const ReproduceOptions& opt) {
                     b.cfg.model.drop_bits();
                     b.cfg.bit_entropy_coef = 0;
                     b.cfg.epochs = first;
+                    now_doing(r, ", its real-valued first " + std::to_string(first) + " epochs", bdir, first);
                     train_into(b, bdir);
                     if (run_train(b, nullptr) != 0) throw std::runtime_error("training failed (see " + bdir + ")");
                 }
                 t.cfg.epochs = r.method->warm_epochs;
                 t.cfg.init_from = bdir + "/checkpoint.safetensors";  // train records it as an absolute path
             }
+            now_doing(r, "", r.dir, t.cfg.epochs);
             train_into(t, r.dir);
             rl::EvalResult ours;
             if (run_train(t, &ours) != 0) throw std::runtime_error("training failed (see " + r.dir + ")");
@@ -634,7 +689,42 @@ int run_reproduce(const ReproduceOptions& opt) {
         } catch (const std::exception& e) {
             r.error = e.what();
         }
+        std::lock_guard<std::mutex> g(doing_mu);
+        doing.erase(size_t(&r - runs.data()));
     };
+    // every --progress-every seconds a line per run under way: its epoch, steps and finished episodes
+    std::mutex monitor_mu;
+    std::condition_variable monitor_cv;
+    bool training_over = false;
+    std::thread monitor;
+    if (!opt.table_only && opt.progress_every > 0)
+        monitor = std::thread([&] {
+            std::unique_lock<std::mutex> lk(monitor_mu);
+            while (!monitor_cv.wait_for(lk, std::chrono::duration<double>(opt.progress_every), [&] { return training_over; })) {
+                std::vector<std::string> lines;
+                {
+                    std::lock_guard<std::mutex> g(doing_mu);
+                    const auto now = std::chrono::steady_clock::now();
+                    for (const auto& [i, d] : doing)
+                        lines.push_back("  ...    " + d.what + ": " + log_progress(d.dir + "/log.csv", d.epochs) + "; run " +
+                                        slow(std::chrono::duration<double>(now - d.since).count()));
+                }
+                std::lock_guard<std::mutex> g(print);
+                for (const std::string& l : lines) std::fprintf(stderr, "%s\n", l.c_str());
+            }
+        });
+    auto stop_monitor = [&] {
+        {
+            std::lock_guard<std::mutex> g(monitor_mu);
+            training_over = true;
+        }
+        monitor_cv.notify_all();
+        if (monitor.joinable()) monitor.join();
+    };
+    struct StopAtExit {  // also when an MPI fault throws out of the loops below
+        std::function<void()> stop;
+        ~StopAtExit() { stop(); }
+    } stop_at_exit{stop_monitor};
     auto announce = [&](const Run& r, int rank) {
         std::lock_guard<std::mutex> lock(print);
         std::fprintf(stderr, "  start  %s %s seed %d%s%s\n", r.env.c_str(), r.method->name.c_str(), r.seed,
@@ -707,6 +797,7 @@ int run_reproduce(const ReproduceOptions& opt) {
             msg = std::to_string(i) + "\n" + (r.ok ? result_csv(r) : "!" + r.error);
         }
     }
+    stop_monitor();
     if (!root) return 0;  // the root writes the table
 
     // ---- the table, per start set, in the paper's layout

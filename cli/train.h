@@ -57,10 +57,15 @@ struct ReproduceOptions {
     bool table_only = false;  // write the table from the finished runs; train nothing
     int threads = 1;
     int eval_episodes = 100;
+    double progress_every = 300;  // seconds between progress lines of the runs under way (0: none)
     rl::TrainConfig base;  // the recipe of every run (env, model and seed are set per run)
     parallel::Comm* comm = nullptr;  // under mpirun: the runs are shared out over its processes
 };
 int run_reproduce(const ReproduceOptions& opt);
+// A run's progress from its log.csv (a header, then one row per epoch: epoch, env_steps,
+// episodes, avg_steps, success, ...): "epoch E/N, S steps, P% finished" from the last complete
+// row, "starting" when there is none yet (or the file cannot be read).
+std::string log_progress(const std::string& log_csv, int epochs);
 
 // A `reproduce` method: a model, its critic, communication on or off, and its messages.
 struct Method {

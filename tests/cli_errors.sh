@@ -47,6 +47,8 @@ expect_error "has 100 start configurations; 101 were asked for" "$hetnet" eval -
 expect_error "not in {oracle,search,random}" "$hetnet" eval --policy nobody
 expect_error "not in {episodes,segments}" "$hetnet" train --rollout forever --out "$tmp/a"
 expect_error "hetnet-no-comm" "$hetnet" reproduce --out "$tmp/r" --methods nothing
+expect_error "--progress-every: '-1' is outside \[0, 86400\]" "$hetnet" reproduce --out "$tmp/r" --progress-every -1
+expect_error "--progress-every: 'nan' is not a finite number" "$hetnet" reproduce --out "$tmp/r" --progress-every nan
 # settings outside their range, and what a resumed run may not change
 expect_error "--lr: 'nan' is not a positive number" "$hetnet" train --lr nan --out "$tmp/a"
 expect_error "--lr: '0' is not a positive number" "$hetnet" train --lr 0 --out "$tmp/a"

@@ -192,4 +192,16 @@ for m in hetnet-per-class commnet; do
 done
 grep -q "Before each run, a curriculum (\`--curriculum 3:10:2,4:10:1\`)" "$tmp/repro_cur/table.md"
 grep -q '"curriculum": "3:10:2,4:10:1"' "$tmp/repro_cur/reproduce.json"
+# progress: every --progress-every seconds a line per run under way, naming its stage, from its log.csv
+"$hetnet" reproduce "${small[@]:0:12}" --epochs 1 --envs pcp --seeds 1 --methods hetnet-per-class --curriculum 3:10:1500 --progress-every 0.1 --out "$tmp/repro_progress" >/dev/null 2>"$tmp/progress.err"
+grep -Eq '^  \.\.\.    pcp HetNet, per-class critic seed 1, stage 1 of 1 \(3x3\): epoch [0-9]+/1500, [0-9]+\.[0-9]{2} steps, [0-9]+% finished; run [0-9]+m[0-9]{2}s$' "$tmp/progress.err" ||
+    { echo "reproduce --progress-every printed no progress line: $(cat "$tmp/progress.err")"; exit 1; }
+# the epochs it names are rows of that stage's log.csv, and they rise
+grep -o 'epoch [0-9]*/1500' "$tmp/progress.err" | sed 's|epoch ||; s|/1500||' > "$tmp/progress.epochs"
+sort -n -c "$tmp/progress.epochs" || { echo "progress epochs do not rise: $(cat "$tmp/progress.epochs")"; exit 1; }
+while read -r e; do grep -q "^$e," "$tmp/repro_progress/pcp/hetnet-per-class-curriculum/seed1/stage0/log.csv" || { echo "progress names epoch $e, not in the stage's log.csv"; exit 1; }; done < "$tmp/progress.epochs"
+# the default (300 s) prints none in a short run, and it is not part of the recipe: a re-run with another value is accepted
+"$hetnet" reproduce "${small[@]:0:12}" --epochs 1 --envs pcp --seeds 1 --methods hetnet-per-class --curriculum 3:10:1500 --out "$tmp/repro_progress" >/dev/null 2>"$tmp/progress2.err" ||
+    { echo "reproduce refused another --progress-every: $(cat "$tmp/progress2.err")"; exit 1; }
+if grep -q '^  \.\.\.' "$tmp/progress2.err"; then echo "a finished folder printed progress"; exit 1; fi
 echo "train, resume, config files, start sets, the ablation, reproduce, eval and binary messages work"
