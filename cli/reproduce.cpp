@@ -889,6 +889,12 @@ int run_reproduce(const ReproduceOptions& opt) {
        << "sent its teammates per step, counted from the messages the model transmitted (a float is 32 bits; "
        << "binary messages sampled, as trained), and how many times fewer than the same model with real-valued "
        << "messages.";
+    if (base.model.hetnet.gumbel_tau != 1.0)
+        md << " The Gumbel-Softmax bits are trained at temperature " << io::format_double(base.model.hetnet.gumbel_tau)
+           << " (`--gumbel-tau`; 1 by default).";
+    if (base.bit_entropy_coef != 0)
+        md << " The sampled bits' mean entropy is added to the loss, its weight rising from 0 to "
+           << io::format_double(base.bit_entropy_coef) << " over the run (`--bit-entropy-coef`).";
     if (base.model.hetnet.bit_noise != 1.0)
         md << " The Gumbel-Softmax bits' noise is scaled by " << io::format_double(base.model.hetnet.bit_noise)
            << " (`--bit-noise`) in training and evaluation" << (base.model.hetnet.bit_noise == 0 ? ": deterministic bits" : "")

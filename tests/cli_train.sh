@@ -182,6 +182,14 @@ if grep -q bit_entropy_coef "$tmp/repro_ent/pcp/hetnet-per-class/seed1/config.js
     echo "the real-valued method of a --bit-entropy-coef reproduction was given the penalty"; exit 1
 fi
 grep -q '"bit_entropy_coef": "0.5"' "$tmp/repro_ent/reproduce.json"
+grep -q "its weight rising from 0 to 0.5 over the run (\`--bit-entropy-coef\`)" "$tmp/repro_ent/table.md" ||
+    { echo "the table does not state the bits' entropy weight"; exit 1; }
+if grep -q 'gumbel-tau' "$tmp/repro_ent/table.md"; then echo "the table names a temperature it was not given"; exit 1; fi
+# a Gumbel-Softmax temperature other than 1 is stated in the table
+"$hetnet" reproduce "${small[@]:0:12}" --epochs 1 --envs pcp --seeds 1 --methods hetnet-per-class-b4 --gumbel-tau 0.5 --out "$tmp/repro_tau" >/dev/null 2>&1
+grep -q "The Gumbel-Softmax bits are trained at temperature 0.5 (\`--gumbel-tau\`; 1 by default)." "$tmp/repro_tau/table.md" ||
+    { echo "the table does not state the temperature"; exit 1; }
+grep -q '"gumbel_tau": "0.5"' "$tmp/repro_tau/pcp/hetnet-per-class-b4/seed1/config.json"
 # a curriculum: two smaller grids before each run, each stage from the last one's checkpoint
 "$hetnet" reproduce "${small[@]:0:12}" --epochs 1 --envs pcp --seeds 1 --methods hetnet-per-class,commnet --curriculum 3:10:2,4:10:1 --out "$tmp/repro_cur" >/dev/null 2>&1
 for m in hetnet-per-class commnet; do
