@@ -192,9 +192,12 @@ bool read_result(Run& r) {
 // it how its last one went), the root answers with the run's index, or -1: no more.
 constexpr int kAskTag = 11, kGiveTag = 12;
 
+// A duration as 7m05s, or 2h03m05s from an hour on (reproduce's runs take minutes to hours).
 std::string slow(double s) {
-    char b[32];
-    std::snprintf(b, sizeof b, "%dm%02ds", int(s / 60), int(std::fmod(s, 60)));
+    char b[40];
+    const long t = long(s);
+    if (t >= 3600) std::snprintf(b, sizeof b, "%ldh%02ldm%02lds", t / 3600, t / 60 % 60, t % 60);
+    else std::snprintf(b, sizeof b, "%ldm%02lds", t / 60, t % 60);
     return b;
 }
 

@@ -202,7 +202,7 @@ grep -q "Before each run, a curriculum (\`--curriculum 3:10:2,4:10:1\`)" "$tmp/r
 grep -q '"curriculum": "3:10:2,4:10:1"' "$tmp/repro_cur/reproduce.json"
 # progress: every --progress-every seconds a line per run under way, naming its stage, from its log.csv
 "$hetnet" reproduce "${small[@]:0:12}" --epochs 1 --envs pcp --seeds 1 --methods hetnet-per-class --curriculum 3:10:1500 --progress-every 0.1 --out "$tmp/repro_progress" >/dev/null 2>"$tmp/progress.err"
-grep -Eq '^  \.\.\.    pcp HetNet, per-class critic seed 1, stage 1 of 1 \(3x3\): epoch [0-9]+/1500, [0-9]+\.[0-9]{2} steps, [0-9]+% finished; run [0-9]+m[0-9]{2}s$' "$tmp/progress.err" ||
+grep -Eq '^  \.\.\.    pcp HetNet, per-class critic seed 1, stage 1 of 1 \(3x3\): epoch [0-9]+/1500, [0-9]+\.[0-9]{2} steps, [0-9]+% finished; run ([0-9]+h)?[0-9]+m[0-9]{2}s$' "$tmp/progress.err" ||
     { echo "reproduce --progress-every printed no progress line: $(cat "$tmp/progress.err")"; exit 1; }
 # the epochs it names are rows of that stage's log.csv, and they rise
 grep -o 'epoch [0-9]*/1500' "$tmp/progress.err" | sed 's|epoch ||; s|/1500||' > "$tmp/progress.epochs"
