@@ -35,6 +35,8 @@ def main(out, paths):
             continue
         if m.endswith("-ste"):  # the plot is of Gumbel-Softmax bits; STE is in the table
             continue
+        if any(t in m for t in ("-last", "-dec", "-relaxed", "-warm")):  # one width, Linear decoders: variants are in the table
+            continue
         x = sum(bits[(env, m)]) / len(bits[(env, m)]) if bits[(env, m)] else LAYOUT.get((env, m))
         if x is None:
             continue
