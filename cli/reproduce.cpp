@@ -31,13 +31,12 @@
 #include <condition_variable>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
-#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
 #include <sstream>
 #include <stdexcept>
+#include <stop_token>
 #include <thread>
 
 namespace fs = std::filesystem;
@@ -141,6 +140,14 @@ int episode_limit(const std::string& e) {
     return f ? f->max_steps : 0;
 }
 
+// The comma-separated cells of one CSV row (a row of ours: no quoting).
+std::vector<std::string> csv_cells(const std::string& row) {
+    std::vector<std::string> c;
+    std::stringstream ss(row);
+    for (std::string cell; std::getline(ss, cell, ',');) c.push_back(cell);
+    return c;
+}
+
 // Parses a result.csv's text (from result_csv()); false if it is not whole or not this run's:
 // every row of r's env, method and seed, a known start set once, every figure in its range.
 bool parse_result(Run& r, const std::string& text) {
@@ -148,10 +155,7 @@ bool parse_result(Run& r, const std::string& text) {
     std::string line;
     std::getline(f, line);
     while (std::getline(f, line)) {
-        std::vector<std::string> c;
-        std::stringstream ss(line);
-        std::string cell;
-        while (std::getline(ss, cell, ',')) c.push_back(cell);
+        const std::vector<std::string> c = csv_cells(line);
         if (c.size() != 11 && c.size() != 13) return false;
         rl::EvalResult e;
         e.env = c[0];
@@ -331,26 +335,18 @@ std::string curriculum_text(const std::vector<CurriculumStage>& stages) {
 }
 
 std::string log_progress(const std::string& log_csv, int epochs) {
-    // the file's tail only: a long run's log holds a row per epoch
-    std::ifstream in(log_csv, std::ios::binary);
-    if (!in) return "starting";
-    in.seekg(0, std::ios::end);
-    const std::streamoff size = in.tellg();
-    const std::streamoff from = std::max<std::streamoff>(0, size - 4096);
-    in.seekg(from);
-    std::string tail(size_t(std::max<std::streamoff>(0, size - from)), '\0');
-    if (size <= 0 || !in.read(tail.data(), std::streamsize(tail.size()))) return "starting";
+    std::string text;
+    try {  // as the run's own file: regular (a FIFO would block), not through a link
+        text = io::read_file(log_csv, kMaxCsvBytes, io::Links::refuse);
+    } catch (const std::exception&) {
+        return "starting";  // not written yet
+    }
     // the last complete row: a writer may be half-way through the next one
-    const size_t end = tail.rfind('\n');
+    const size_t end = text.rfind('\n');
     if (end == std::string::npos) return "starting";
-    size_t begin = end == 0 ? std::string::npos : tail.rfind('\n', end - 1);
-    if (begin != std::string::npos) ++begin;
-    else if (from > 0) return "starting";  // a row longer than the tail: not a row of ours
-    else begin = 0;
-    const std::string row = tail.substr(begin, end - begin);
-    std::vector<std::string> c;
-    std::stringstream ss(row);
-    for (std::string f; std::getline(ss, f, ',');) c.push_back(f);
+    const size_t before = end == 0 ? std::string::npos : text.rfind('\n', end - 1);
+    const size_t begin = before == std::string::npos ? 0 : before + 1;
+    const std::vector<std::string> c = csv_cells(text.substr(begin, end - begin));
     long long epoch = 0;
     double steps = 0, success = 0;
     if (c.size() < 5 || !io::parse_long(c[0], epoch) || !io::parse_finite(c[3], steps) ||
@@ -695,15 +691,16 @@ int run_reproduce(const ReproduceOptions& opt) {
         std::lock_guard<std::mutex> g(doing_mu);
         doing.erase(size_t(&r - runs.data()));
     };
-    // every --progress-every seconds a line per run under way: its epoch, steps and finished episodes
-    std::mutex monitor_mu;
-    std::condition_variable monitor_cv;
-    bool training_over = false;
-    std::thread monitor;
+    // every --progress-every seconds a line per run under way: its epoch, steps and finished
+    // episodes; its destructor stops and joins it also when an MPI fault throws out of the loops below
+    std::jthread monitor;
     if (!opt.table_only && opt.progress_every > 0)
-        monitor = std::thread([&] {
-            std::unique_lock<std::mutex> lk(monitor_mu);
-            while (!monitor_cv.wait_for(lk, std::chrono::duration<double>(opt.progress_every), [&] { return training_over; })) {
+        monitor = std::jthread([&](std::stop_token stop) {
+            std::mutex m;
+            std::condition_variable_any wake;  // woken only by the stop request
+            std::unique_lock<std::mutex> lk(m);
+            while (!wake.wait_for(lk, stop, std::chrono::duration<double>(opt.progress_every), [] { return false; }) &&
+                   !stop.stop_requested()) {
                 std::vector<std::string> lines;
                 {
                     std::lock_guard<std::mutex> g(doing_mu);
@@ -716,18 +713,6 @@ int run_reproduce(const ReproduceOptions& opt) {
                 for (const std::string& l : lines) std::fprintf(stderr, "%s\n", l.c_str());
             }
         });
-    auto stop_monitor = [&] {
-        {
-            std::lock_guard<std::mutex> g(monitor_mu);
-            training_over = true;
-        }
-        monitor_cv.notify_all();
-        if (monitor.joinable()) monitor.join();
-    };
-    struct StopAtExit {  // also when an MPI fault throws out of the loops below
-        std::function<void()> stop;
-        ~StopAtExit() { stop(); }
-    } stop_at_exit{stop_monitor};
     auto announce = [&](const Run& r, int rank) {
         std::lock_guard<std::mutex> lock(print);
         std::fprintf(stderr, "  start  %s %s seed %d%s%s\n", r.env.c_str(), r.method->name.c_str(), r.seed,
@@ -800,7 +785,7 @@ int run_reproduce(const ReproduceOptions& opt) {
             msg = std::to_string(i) + "\n" + (r.ok ? result_csv(r) : "!" + r.error);
         }
     }
-    stop_monitor();
+    monitor = std::jthread();  // stops and joins it: training is over
     if (!root) return 0;  // the root writes the table
 
     // ---- the table, per start set, in the paper's layout

@@ -43,7 +43,6 @@ std::string csv_row(const rl::EpochStats& e) {
     return b;
 }
 
-constexpr std::uintmax_t kMaxCsvBytes = std::uintmax_t(256) << 20;
 const char* kTimingHeader = "epoch,seconds,env_steps_per_s,act_s,env_s,loss_s,backward_s,optim_s";
 const char* kCurveHeader = "epoch,env_steps,avg_steps,se_steps,success_rate";
 

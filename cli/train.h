@@ -29,6 +29,9 @@ struct TrainOptions {
 // curve.svg and eval.json. Returns the exit code; the evaluation goes to *result when given.
 int run_train(const TrainOptions& opt, rl::EvalResult* result = nullptr);
 
+// The largest run CSV (log.csv, eval_curve.csv, timing.csv) read back: a million epochs' rows.
+inline constexpr std::uintmax_t kMaxCsvBytes = std::uintmax_t(256) << 20;
+
 // Columns `xcol` and `ycol` of a CSV written by us (a header line, then numbers).
 io::Series read_curve(const std::string& path, const std::string& name, int xcol, int ycol);
 
