@@ -6,7 +6,8 @@ Prints a Markdown table: per method, mean +- std over seeds (standard error) of 
 steps on each env the files hold (pp, pcp, pcp10, ...: in the order they first appear) and
 start set, the bits per agent-step each agent sent (mean over seeds; a
 file written before the bandwidth was counted has no bits column, and its rows show the figure
-the model's message layout implies, marked *), and how many seeds each cell holds.
+the model's message layout implies on pp and pcp, marked *, and "not counted" elsewhere), and
+how many seeds each cell holds.
 """
 import csv
 import math
@@ -62,8 +63,8 @@ def implied_bits(env, key):
     if key == "hetnet-no-comm":
         return 0
     if key.startswith("hetnet"):
-        return IMPLIED[env]["hetnet"] if env in IMPLIED else None
-    return IMPLIED.get(env, {}).get(key)
+        return IMPLIED[env]["hetnet"]
+    return IMPLIED[env].get(key)
 
 
 def main(paths):
@@ -101,6 +102,8 @@ def main(paths):
             return f"{sum(v) / len(v):.0f}"
         if not steps.get((m, env, "ours")):
             return "-"  # not run on this env
+        if env not in IMPLIED:
+            return "not counted"  # the implied figures are the 5x5 presets'
         b = implied_bits(env, m)
         return "gated, <= 2048*" if b is None else f"{b}*"
 
@@ -111,6 +114,7 @@ def main(paths):
     for m in order:
         print(f"| {name_of(m)} | {' / '.join(bits_cell(m, e) for e in envs)} | "
               + " | ".join(f"{cell(m, e, 'ours')} | {cell(m, e, 'published')}" for e in envs) + " |")
+
 
 if __name__ == "__main__":
     if len(sys.argv) < 2:
